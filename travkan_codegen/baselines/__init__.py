@@ -1,0 +1,1 @@
+"""baselines stage of travkan-codegen (see docs/architecture.md)."""

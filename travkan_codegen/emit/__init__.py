@@ -1,0 +1,1 @@
+"""emit stage of travkan-codegen (see docs/architecture.md)."""

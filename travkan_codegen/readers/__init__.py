@@ -1,0 +1,1 @@
+"""readers stage of travkan-codegen (see docs/architecture.md)."""

@@ -1,0 +1,1 @@
+"""symbolic stage of travkan-codegen (see docs/architecture.md)."""
