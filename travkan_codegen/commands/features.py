@@ -1,0 +1,105 @@
+"""``travkan-codegen features``: scan folders -> feature table(s) (.npz, see table.py)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ..dataset import SPLITS, BuildSettings, build_tables, split_tables
+from ..errors import InputError
+from ..features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, EIGEN_CONVENTIONS, FEATURE_SETS
+from ..grid import PolarGrid
+from ..labels import TERRAIN_POLICIES
+from ..readers import DATASETS, list_scan_files
+from ..table import save_table
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "features", help="extract polar-grid cell features and labels from scans into a feature table",
+        description="Bin every scan into the polar grid, compute the per-cell features (docs/features.md) and "
+        "the cell labels, and write one .npz feature table (or OUT_train/_val/_test.npz with --split).",
+    )  # fmt: skip
+    p.add_argument("--dataset", required=True, choices=DATASETS, help="on-disk layout of --root")
+    p.add_argument("--root", required=True, help="dataset root folder")
+    p.add_argument("--sequences", help="comma-separated sequence folders, e.g. 00,01 (default: all)")
+    p.add_argument("--features", default=DEFAULT_FEATURE_SET, choices=tuple(FEATURE_SETS),
+                   help=f"feature set: geom (22), geom+remission (29), full (36, needs reflectivity); default {DEFAULT_FEATURE_SET}")
+    p.add_argument("--eigen", default=DEFAULT_EIGEN, choices=EIGEN_CONVENTIONS,
+                   help=f"eigenvalue convention of the shape features (default {DEFAULT_EIGEN}; reference = P-SVM code)")
+    p.add_argument("--terrain", default="reference", choices=TERRAIN_POLICIES,
+                   help="terrain class policy (default reference: SemanticKITTI 72 obstacle, nuScenes 27 traversable)")
+    p.add_argument("--unlabelled", action="store_true",
+                   help="allow scans without labels (Ouster): every row gets y = 0 and no cell is dropped")
+    p.add_argument("--split", default="none", choices=SPLITS,
+                   help="none: one table; kitti: 08 test, other scans 80/20 train/val; eastpark: 00,03 / 01,04 / 02,05")
+    p.add_argument("--seed", type=int, default=0, help="seed of the kitti train/val split (default 0)")
+    p.add_argument("--rings", type=int, default=PolarGrid.rings, help="grid rings (default 64)")
+    p.add_argument("--sectors", type=int, default=PolarGrid.sectors, help="grid sectors (default 128)")
+    p.add_argument("--r-min", type=float, default=PolarGrid.r_min, help="inner planar range, m (default 3)")
+    p.add_argument("--r-max", type=float, default=PolarGrid.r_max, help="outer planar range, m (default 40)")
+    p.add_argument("--min-points", type=int, default=PolarGrid.min_points, help="points for a valid cell (default 4)")
+    p.add_argument("--out", required=True, help="output table T.npz (with --split: T_train.npz, T_val.npz, T_test.npz)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes across scan files (default 1)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.set_defaults(func=run)
+
+
+def _sequences(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    seqs = [s.strip() for s in text.split(",")]
+    if not all(seqs):
+        raise InputError(f"--sequences {text!r}: expected a comma-separated list such as 00,01")
+    return seqs
+
+
+def _grid(args: argparse.Namespace) -> PolarGrid:
+    try:
+        return PolarGrid(args.rings, args.sectors, args.r_min, args.r_max, args.min_points)
+    except ValueError as exc:
+        raise InputError(f"--rings/--sectors/--r-min/--r-max/--min-points: {exc}") from None
+
+
+def output_paths(out: str, split: str) -> dict[str, Path]:
+    """Where each part goes: {"": OUT} or {"train": OUT_train.npz, "val": ..., "test": ...}."""
+    path = Path(out)
+    if path.suffix != ".npz":
+        raise InputError(f"--out {out}: must end in .npz")
+    if split == "none":
+        return {"": path}
+    return {part: path.with_name(f"{path.stem}_{part}.npz") for part in ("train", "val", "test")}
+
+
+def _warn(message: str) -> None:
+    tqdm.write(f"travkan-codegen: warning: {message}", file=sys.stderr)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.jobs < 1:
+        raise InputError(f"--jobs {args.jobs}: must be at least 1")
+    outputs = output_paths(args.out, args.split)
+    for path in outputs.values():
+        if path.is_dir():
+            raise InputError(f"--out {path}: is a folder")
+    if not Path(args.root).is_dir():
+        raise InputError(f"--root {args.root}: no such folder")
+    settings = BuildSettings(_grid(args), args.features, args.eigen, args.terrain, args.unlabelled)
+    files = list_scan_files(args.dataset, args.root, _sequences(args.sequences))
+    with tqdm(total=len(files), desc="features", unit="file", disable=args.quiet) as bar:
+        tables = build_tables(files, settings, args.jobs, progress=bar.update, warn=_warn)
+    parts = split_tables(tables, args.split, settings.names, seed=args.seed, warn=_warn)
+    for part, table in parts.items():
+        if not len(table):
+            _warn(f"{outputs[part]}: empty table (no valid cell)")
+    for part, table in parts.items():
+        save_table(table, outputs[part])
+    if not args.quiet:
+        for part, table in parts.items():
+            share = 100.0 * float(table.y.mean()) if len(table) else 0.0
+            print(f"{outputs[part]}: {len(table)} cells x {table.n_features} features from "
+                  f"{len(set(table.frame_id.tolist()))} scans, {share:.1f} % traversable")
+    return 0
