@@ -1,0 +1,118 @@
+"""Checkpoint round trip, refusal of corrupt and code-carrying files, and the train CLI."""
+
+from __future__ import annotations
+
+import os
+import pickle
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from travkan_codegen.checkpoint import check_features, load_checkpoint, model_sha256, save_checkpoint
+from travkan_codegen.cli import main
+from travkan_codegen.errors import InputError
+from travkan_codegen.table import save_table
+from travkan_codegen.training import Stage, TrainConfig, build_travkan
+
+from test_training import synthetic_table
+
+
+@pytest.fixture()
+def model():
+    cfg = TrainConfig(hidden=4, stages=(Stage(6, 1),))
+    m = build_travkan(["a", "b", "c", "d"], cfg)
+    m.set_normalization(torch.randn(100, 4) * 3 + 1)
+    m.update_grids(torch.randn(500, 4) * 3 + 1)
+    return m.eval()
+
+
+def test_round_trip_gives_identical_logits_and_hash(model, tmp_path):
+    path = tmp_path / "m.pt"
+    save_checkpoint(model, path, {"lr": 0.1})
+    loaded = load_checkpoint(path)
+    x = torch.randn(300, 4) * 4
+    with torch.no_grad():
+        assert torch.equal(model(x), loaded(x))
+    assert model_sha256(loaded) == model_sha256(model) == model_sha256(loaded.double())
+    assert loaded.train_config == {"lr": 0.1}
+
+
+def test_hash_changes_with_any_weight(model):
+    before = model_sha256(model)
+    with torch.no_grad():
+        model.layers[1].coef[0, 0, 0] += 1e-6
+    assert model_sha256(model) != before
+
+
+def test_corrupt_file_is_refused(model, tmp_path):
+    path = tmp_path / "m.pt"
+    save_checkpoint(model, path)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(InputError, match=r"m\.pt: not a valid travkan-codegen checkpoint"):
+        load_checkpoint(path)
+    path.write_bytes(b"hello")
+    with pytest.raises(InputError, match="not a valid"):
+        load_checkpoint(path)
+
+
+class Evil:
+    def __reduce__(self):
+        return (os.system, ("echo pwned > /dev/null",))
+
+
+def test_pickle_carrying_code_is_refused(tmp_path):
+    path = tmp_path / "evil.pt"
+    torch.save({"format": "travkan-codegen/checkpoint/1", "payload": Evil()}, path)
+    with pytest.raises(InputError, match="refused"):
+        load_checkpoint(path)
+    raw = tmp_path / "raw.pt"
+    raw.write_bytes(pickle.dumps(Evil()))
+    with pytest.raises(InputError, match="raw.pt"):
+        load_checkpoint(raw)
+
+
+def test_foreign_and_mismatched_checkpoints_are_refused(model, tmp_path):
+    path = tmp_path / "foreign.pt"
+    torch.save({"weights": torch.zeros(3)}, path)
+    with pytest.raises(InputError, match="not a travkan-codegen checkpoint"):
+        load_checkpoint(path)
+    good = tmp_path / "m.pt"
+    save_checkpoint(model, good)
+    obj = torch.load(good, weights_only=True)
+    obj["state_dict"]["layers.0.coef"] = torch.zeros(1)
+    torch.save(obj, path)
+    with pytest.raises(InputError, match="does not match its metadata"):
+        load_checkpoint(path)
+
+
+def test_feature_mismatch_is_named(model):
+    with pytest.raises(InputError, match="expects 4 features, table has 3"):
+        check_features(model, ["a", "b", "c"], "--data t.npz")
+    with pytest.raises(InputError, match="feature 2 is 'x'"):
+        check_features(model, ["a", "b", "x", "d"], "--data t.npz")
+
+
+def test_train_cli_end_to_end_and_bad_input(tmp_path, capsys):
+    save_table(synthetic_table(1500, 0), tmp_path / "tr.npz")
+    save_table(synthetic_table(500, 1), tmp_path / "va.npz")
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("hidden = 4\nbatch_size = 512\n[[stages]]\ngrid = 5\nepochs = 3\n[[stages]]\ngrid = 10\nepochs = 2\n")
+    out = tmp_path / "m.pt"
+    assert main(["train", "--train", str(tmp_path / "tr.npz"), "--val", str(tmp_path / "va.npz"),
+                 "--out", str(out), "--config", str(cfg), "--quiet"]) == 0
+    assert "bal.acc" in capsys.readouterr().out
+    assert load_checkpoint(out).grid_size == 10
+    missing = tmp_path / "nope.npz"
+    proc = subprocess.run([sys.executable, "-m", "travkan_codegen", "train", "--train", str(missing), "--val",
+                           str(tmp_path / "va.npz"), "--out", str(tmp_path / "x.pt")], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "nope.npz" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "x.pt").exists()
+    np.savez(tmp_path / "bad.npz", X=np.zeros((3, 2)))
+    assert main(["train", "--train", str(tmp_path / "bad.npz"), "--val", str(tmp_path / "va.npz"),
+                 "--out", str(tmp_path / "y.pt")]) == 2
+    assert "missing y" in capsys.readouterr().err

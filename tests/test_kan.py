@@ -1,0 +1,148 @@
+"""The KAN layer: B-spline basis, grid update and refinement, and parity with pykan itself."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from travkan_codegen.kan import KANLayer, TravKAN, b_spline_basis, extend_grid, fit_coefficients
+
+
+def cox_de_boor(x: float, t: list[float], m: int, p: int) -> float:
+    """Independent scalar recursion (textbook form, 0/0 := 0, half-open order 0)."""
+    if p == 0:
+        return 1.0 if t[m] <= x < t[m + 1] else 0.0
+    out = 0.0
+    if t[m + p] != t[m]:
+        out += (x - t[m]) / (t[m + p] - t[m]) * cox_de_boor(x, t, m, p - 1)
+    if t[m + p + 1] != t[m + 1]:
+        out += (t[m + p + 1] - x) / (t[m + p + 1] - t[m + 1]) * cox_de_boor(x, t, m + 1, p - 1)
+    return out
+
+
+def nonuniform_grid(G: int, k: int, seed: int = 0) -> torch.Tensor:
+    rng = np.random.default_rng(seed)
+    inner = np.sort(np.concatenate([[-1.0, 1.0], rng.uniform(-1, 1, G - 1)]))
+    return extend_grid(torch.tensor(inner[None, :], dtype=torch.float64), k)
+
+
+def test_basis_matches_independent_cox_de_boor_on_nonuniform_grid():
+    k, G = 3, 7
+    grid = nonuniform_grid(G, k)
+    t = grid[0].tolist()
+    xs = np.concatenate([np.linspace(t[0] - 0.3, t[-1] + 0.3, 301), t])  # includes every knot
+    basis = b_spline_basis(torch.tensor(xs[:, None]), grid, k)[:, 0, :].numpy()
+    ref = np.array([[cox_de_boor(x, t, m, k) for m in range(G + k)] for x in xs])
+    assert np.abs(basis - ref).max() <= 1e-12
+
+
+def test_basis_partition_of_unity_inside_and_zero_outside():
+    k, G = 3, 9
+    grid = nonuniform_grid(G, k, seed=3)
+    t = grid[0]
+    inside = torch.linspace(float(t[k]), float(t[G + k]), 500, dtype=torch.float64)[:-1]
+    s = b_spline_basis(inside[:, None], grid, k).sum(-1)
+    assert torch.allclose(s, torch.ones_like(s), atol=1e-13, rtol=0)
+    outside = torch.tensor([float(t[0]) - 1e-9, float(t[-1]), float(t[-1]) + 1.0, -1e6, 1e6], dtype=torch.float64)
+    assert torch.all(b_spline_basis(outside[:, None], grid, k) == 0)
+    nonfinite = torch.tensor([[float("nan")], [float("inf")], [-float("inf")]], dtype=torch.float64)
+    assert torch.all(b_spline_basis(nonfinite, grid, k) == 0)
+
+
+def random_layer(in_dim: int, out_dim: int, G: int, seed: int) -> KANLayer:
+    torch.manual_seed(seed)
+    layer = KANLayer(in_dim, out_dim, G).double()
+    with torch.no_grad():
+        layer.coef.normal_()
+        layer.scale_base.normal_()
+        layer.scale_sp.normal_()
+    return layer
+
+
+def test_refine_nested_8_to_24_reproduces_edges():
+    layer = random_layer(3, 4, 8, seed=1)
+    x = torch.rand(4000, 3, dtype=torch.float64) * 2 - 1
+    child = layer.refined(24, x)
+    assert child.grid.shape == (3, 24 + 7) and child.coef.shape == (3, 4, 27)
+    err = (child.edge_values(x) - layer.edge_values(x)).abs().max().item()
+    assert err <= 1e-6, err
+
+
+def test_refine_40_to_48_is_lossy_and_measured(capsys):
+    layer = random_layer(3, 4, 40, seed=2)
+    x = torch.rand(4000, 3, dtype=torch.float64) * 2 - 1
+    child = layer.refined(48, x)
+    err = (child.edge_values(x) - layer.edge_values(x)).abs().max().item()
+    peak = layer.edge_values(x).abs().max().item()
+    nested = layer.refined(80, x)
+    err80 = (nested.edge_values(x) - layer.edge_values(x)).abs().max().item()
+    with capsys.disabled():
+        print(f"\n[refine] 40->48 max edge error {err:.3e} ({100 * err / peak:.2f} % of peak {peak:.2f}); "
+              f"40->80 (nested) {err80:.1e}")
+    assert err80 <= 1e-6
+    assert err > 1e3 * err80  # 40 -> 48 really is not nested
+
+
+def test_update_grid_from_samples_moves_knots_to_quantiles_and_keeps_spline():
+    layer = KANLayer(2, 3, 8).double()
+    torch.manual_seed(0)
+    x = torch.cat([(torch.randn(3000, 1) * 0.4).clamp(-1, 1), torch.rand(3000, 1) ** 2 * 2 - 1], 1).double()
+    smooth = torch.stack([torch.sin(2 * x + j) for j in range(3)], dim=2)  # [B, in, out]
+    layer.coef.data = fit_coefficients(x, smooth, layer.grid, 3)
+    before = layer.spline_values(x)
+    layer.update_grid_from_samples(x)
+    inner = layer.grid[:, 3:-3]
+    xs = torch.sort(x, 0).values
+    expected = 0.98 * xs[[int(3000 / 8 * i) for i in range(8)] + [-1]].T + 0.02 * torch.stack(
+        [torch.linspace(float(xs[0, d]), float(xs[-1, d]), 9, dtype=torch.float64) for d in range(2)])
+    assert torch.allclose(inner, expected, atol=1e-12)
+    assert float(layer.grid[0, 3]) == pytest.approx(float(x[:, 0].min()))
+    assert float(layer.grid[1, -4]) == pytest.approx(float(x[:, 1].max()))
+    # the old spline part is refitted onto the new knots, not reset
+    after = layer.spline_values(x)
+    assert (after - before).abs().max() < 5e-3  # cubic-spline approximation error of sin on 8 cells
+
+
+def test_forward_equals_sum_of_edge_values():
+    layer = random_layer(5, 3, 6, seed=4)
+    x = torch.randn(200, 5, dtype=torch.float64) * 1.5
+    assert torch.allclose(layer(x), layer.edge_values(x).sum(1), atol=1e-12, rtol=0)
+
+
+def test_travkan_normalizes_and_clips_inside_forward():
+    model = TravKAN(["a", "b"], hidden=3, grid_size=5).double()
+    X = torch.tensor([[1.0, 10.0], [3.0, 30.0], [5.0, 50.0]], dtype=torch.float64)
+    model.set_normalization(X)
+    z = model.normalize(torch.tensor([[3.0, 30.0], [1e9, -1e9]], dtype=torch.float64))
+    assert torch.allclose(z[0], torch.zeros(2, dtype=torch.float64))
+    assert z[1].tolist() == [5.0, -5.0]
+    assert torch.equal(model(X), model.forward_normalized(model.normalize(X)))
+
+
+@pytest.fixture(scope="module")
+def pykan():
+    kan = pytest.importorskip("kan", reason="pykan (optional 'peers' extra) is not installed")
+    return kan
+
+
+@pytest.mark.parametrize("dtype,tol", [(torch.float32, 1e-5), (torch.float64, 1e-12)])
+def test_layer_equals_pykan_kanlayer(pykan, dtype, tol):
+    from kan.KANLayer import KANLayer as PyKANLayer
+
+    ours = random_layer(4, 3, 8, seed=5)
+    x = torch.randn(500, 4, dtype=torch.float64) * 1.2
+    ours.update_grid_from_samples(x)
+    theirs = PyKANLayer(in_dim=4, out_dim=3, num=8, k=3)
+    with torch.no_grad():
+        theirs.grid.data = ours.grid.clone()
+        theirs.coef.data = ours.coef.clone()
+        theirs.scale_base.data = ours.scale_base.clone()
+        theirs.scale_sp.data = ours.scale_sp.clone()
+        theirs.mask.data = ours.mask.clone()
+    ours, theirs = ours.to(dtype), theirs.to(dtype)
+    xt = torch.cat([x, torch.tensor([[-9.0, 9.0, 0.0, 1e3]], dtype=torch.float64)]).to(dtype)
+    y_theirs = theirs(xt)[0]
+    y_ours = ours(xt)
+    err = ((y_ours - y_theirs).abs() / y_theirs.abs().clamp(min=1.0)).max().item()
+    assert err <= tol, err

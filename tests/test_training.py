@@ -1,0 +1,108 @@
+"""The training protocol on a synthetic problem with a known nonlinear boundary."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from travkan_codegen.table import FeatureTable
+from travkan_codegen.training import DEFAULT_CONFIG, Stage, TrainConfig, build_travkan, fit, load_config
+from travkan_codegen.errors import InputError
+
+
+def synthetic_table(n: int, seed: int) -> FeatureTable:
+    """y = 1 inside a wavy band: x1 > sin(2 x0) - 0.5 x2^2 (x3 is noise, features on odd scales)."""
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-2, 2, (n, 4))
+    y = (X[:, 1] > np.sin(2 * X[:, 0]) - 0.5 * X[:, 2] ** 2).astype(np.int8)
+    X = X * np.array([1.0, 10.0, 0.1, 3.0]) + np.array([0.0, 5.0, -1.0, 2.0])
+    return FeatureTable(X.astype(np.float32), y, ["a", "b", "c", "d"], np.array(["s"] * n), np.arange(n, dtype=np.int32))
+
+
+def balanced_accuracy(model: torch.nn.Module, t: FeatureTable) -> float:
+    with torch.no_grad():
+        pred = model(torch.from_numpy(t.X)).argmax(1).numpy()
+    return float(np.mean([(pred[t.y == c] == c).mean() for c in (0, 1)]))
+
+
+FAST = TrainConfig(hidden=6, batch_size=512, lr=0.02, grid_update_epochs=3, early_stop_patience=6,
+                   stages=(Stage(5, 25), Stage(10, 10)))
+
+
+@pytest.fixture(scope="module")
+def trained():
+    train, val, test = synthetic_table(6000, 0), synthetic_table(2000, 1), synthetic_table(3000, 2)
+    model = build_travkan(train.feature_names, FAST)
+    result = fit(model, train, val, FAST, quiet=True)
+    return model, result, test
+
+
+def test_reaches_95_percent_balanced_accuracy(trained):
+    model, _, test = trained
+    assert balanced_accuracy(model, test) >= 0.95
+
+
+def test_loss_decreases_across_stages_and_grid_is_refined(trained):
+    model, result, _ = trained
+    by_stage = {}
+    for h in result.history:
+        by_stage.setdefault(h["stage"], []).append(h["val_loss"])
+    assert sorted(by_stage) == [0, 1]
+    assert min(by_stage[0]) < by_stage[0][0]
+    assert min(by_stage[1]) <= min(by_stage[0]) + 1e-3
+    assert model.grid_size == 10 and model.layers[0].grid.shape == (4, 10 + 7)
+    lrs = [h["lr"] for h in result.history if h["stage"] == 1]
+    assert lrs[0] == pytest.approx(FAST.lr * FAST.refine_lr_scale)
+
+
+def test_early_stopping_triggers_when_nothing_improves():
+    train, val = synthetic_table(600, 3), synthetic_table(300, 4)
+    cfg = TrainConfig(hidden=3, batch_size=256, lr=0.0, grid_update_epochs=0, early_stop_patience=3,
+                      stages=(Stage(5, 40),))
+    model = build_travkan(train.feature_names, cfg)
+    result = fit(model, train, val, cfg, quiet=True)
+    assert result.stopped_early == [True]
+    assert len(result.history) == 4  # first epoch sets the best, three more without improvement
+
+
+def test_baseline_module_trains_without_grid_machinery():
+    train, val = synthetic_table(1000, 5), synthetic_table(300, 6)
+    net = torch.nn.Sequential(torch.nn.Linear(4, 16), torch.nn.ReLU(), torch.nn.Linear(16, 2))
+    cfg = TrainConfig(batch_size=128, stages=(Stage(8, 3),))
+    result = fit(net, train, val, cfg, quiet=True)
+    assert len(result.history) == 3 and all(h["grid"] == 0 for h in result.history)
+
+
+def test_default_config_is_the_paper_protocol():
+    cfg = load_config(DEFAULT_CONFIG)
+    assert (cfg.lr, cfg.weight_decay, cfg.batch_size) == (0.005, 1e-5, 30000)
+    assert (cfg.plateau_factor, cfg.plateau_patience, cfg.early_stop_patience) == (0.5, 5, 10)
+    assert cfg.stages == (Stage(8, 50), Stage(40, 30), Stage(48, 20)) and cfg.refine_lr_scale == 0.125
+    nested = load_config(DEFAULT_CONFIG.with_name("travkan-nested.toml"))
+    assert [s.grid for s in nested.stages] == [8, 24, 48]
+
+
+def test_bad_config_is_refused(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("lr = 0.1\nlearning_rate = 3\n")
+    with pytest.raises(InputError, match="learning_rate"):
+        load_config(bad)
+    bad.write_text("lr = [")
+    with pytest.raises(InputError, match="not valid TOML"):
+        load_config(bad)
+
+
+@pytest.mark.slow
+def test_nested_vs_paper_schedule_on_same_data(capsys):
+    """Measures both schedules of the issue on one table (run with -m slow)."""
+    train, val, test = synthetic_table(20000, 7), synthetic_table(5000, 8), synthetic_table(10000, 9)
+    scores = {}
+    for name in ("travkan.toml", "travkan-nested.toml"):
+        cfg = load_config(DEFAULT_CONFIG.with_name(name)).with_overrides(hidden=8, batch_size=2048)
+        model = build_travkan(train.feature_names, cfg)
+        fit(model, train, val, cfg, quiet=True)
+        scores[name] = balanced_accuracy(model, test)
+    with capsys.disabled():
+        print(f"\n[schedules] balanced accuracy: {scores}")
+    assert all(v > 0.95 for v in scores.values())
