@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from sklearn import metrics as skm
+from sklearn.exceptions import UndefinedMetricWarning
 
 from travkan_codegen import metrics as m
 
@@ -63,7 +64,7 @@ def test_metrics_perfect_and_inverted_ranking():
 @pytest.mark.parametrize("y", [np.zeros(6, int), np.ones(6, int)])
 def test_metrics_single_class_raises(y):
     s = np.linspace(-1, 1, 6)
-    with pytest.warns(skm._ranking.UndefinedMetricWarning):  # scikit-learn 1.9 warns and returns NaN
+    with pytest.warns(UndefinedMetricWarning):  # scikit-learn 1.9 warns and returns NaN
         assert np.isnan(skm.roc_auc_score(y, s))
     for fn in (m.roc_auc, m.average_precision, m.compute_metrics):
         with pytest.raises(m.MetricError, match="single class"):

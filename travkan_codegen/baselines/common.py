@@ -1,0 +1,49 @@
+"""What the torch baselines share with TravKAN: the same stored input normalisation.
+
+Every neural model sees exactly the z-scores TravKAN sees (training mean and population std,
+clipped to +-clip), so the comparison is about the classifier, not the preprocessing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+
+class Standardize(nn.Module):
+    """z = clamp((x - mean) / std, -clip, clip); buffers travel in the checkpoint."""
+
+    def __init__(self, d: int, clip: float = 5.0) -> None:
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(d))
+        self.register_buffer("std", torch.ones(d))
+        self.register_buffer("clip", torch.tensor(float(clip)))
+
+    @torch.no_grad()
+    def fit(self, X: torch.Tensor) -> None:
+        """Training mean and population std; a constant column gets std 1 (as TravKAN)."""
+        X = X.to(self.mean.dtype)
+        std = X.std(dim=0, unbiased=False)
+        self.mean.copy_(X.mean(dim=0))
+        self.std.copy_(torch.where(std > 1e-12, std, torch.ones_like(std)))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.clamp((x - self.mean) / self.std, -self.clip, self.clip)
+
+
+@torch.no_grad()
+def torch_scores(model: nn.Module, X: np.ndarray, batch_size: int = 65536) -> np.ndarray:
+    """logit(traversable) - logit(not): > 0 predicts traversable; float64 [n]."""
+    model.eval()
+    out = []
+    x = torch.from_numpy(np.ascontiguousarray(X, dtype=np.float32))
+    for start in range(0, x.shape[0], batch_size):
+        logits = model(x[start : start + batch_size])
+        out.append((logits[:, 1] - logits[:, 0]).double().numpy())
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def n_parameters(model: nn.Module) -> int:
+    """Learned numbers (trainable parameters); buffers such as the normaliser are not counted."""
+    return int(sum(p.numel() for p in model.parameters()))
