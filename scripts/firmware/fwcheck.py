@@ -1,0 +1,722 @@
+#!/usr/bin/env python3
+"""Firmware checks for travkan-codegen C artifacts (NAME.c + NAME.h).
+
+Standard library only, so CI can run it on a bare machine before any venv exists.
+Each check is one function returning `Result`s; `check_artifact` runs them all and
+`main` prints a summary table, optionally writes the measured figures as JSON, and
+exits non-zero on any failure. scripts/firmware_check.sh is the user entry point.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+
+STRICT_WARNINGS = (
+    "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wconversion", "-Wdouble-promotion",
+    "-Wshadow", "-Wstrict-prototypes", "-Wmissing-prototypes", "-Wvla",
+)
+PARITY_FLAGS = ("-ffp-contract=off",)  # never -ffast-math: it voids parity and the NaN policy
+CXX_WARNINGS = ("-Wall", "-Wextra", "-Werror")
+SANITIZE = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g", "-O1")
+M4_FLAGS = (
+    "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-Os",
+    "-ffunction-sections", "-fdata-sections",
+)
+M4_LINK = ("--specs=nosys.specs", "-Wl,--gc-sections")
+
+HEAP_FUNCTIONS = frozenset({
+    "malloc", "calloc", "realloc", "free", "reallocarray", "aligned_alloc", "posix_memalign",
+    "memalign", "valloc", "pvalloc", "strdup", "strndup",
+})
+# nm types of symbols that live in writable data: .data (D/d), .bss (B/b), common (C),
+# small-data (G/g, S/s). Any of them is a mutable global (or a function-local static).
+MUTABLE_NM_TYPES = frozenset("DdBbCGgSs")
+# Code on Cortex-M4F's single-precision FPU must not pull in soft-float double helpers.
+SOFT_DOUBLE = re.compile(
+    r"^(__aeabi_(dadd|dsub|drsub|dmul|ddiv|dneg|dcmp\w+|cdcmp\w+|cdrcmp\w+|d2\w+|f2d|i2d|ui2d|l2d|ul2d)"
+    r"|__(add|sub|mul|div|neg|extendsf|truncdf)\w*df\d?"
+    r"|exp|expm1|tanh|sinh|cosh|sin|cos|tan|log|log1p|sqrt|pow|atan|atan2|floor|ceil|fmod)$"
+)
+
+FLASH_TARGETS = {"lite": 8 * 1024, "spline": 64 * 1024}
+STACK_TARGET = 2 * 1024
+
+PASS, FAIL, FLAG, SKIP = "PASS", "FAIL", "FLAG", "SKIP"
+C_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+@dataclass
+class Result:
+    check: str
+    status: str
+    detail: str = ""
+
+
+@dataclass(frozen=True)
+class Artifact:
+    c: Path
+    h: Path
+
+    @property
+    def name(self) -> str:
+        return self.c.stem
+
+    @property
+    def upper(self) -> str:
+        return self.name.upper()
+
+    @property
+    def form(self) -> str:
+        """lite | spline | unknown: from a NAME_FORM macro or the provenance text, else the name."""
+        text = self.h.read_text(errors="replace") + self.c.read_text(errors="replace")
+        m = re.search(rf'#define\s+{self.upper}_FORM\s+"(lite|spline)"', text)
+        m = m or re.search(r'\bform\s*[:=]\s*"?(lite|spline)\b', text, re.IGNORECASE)
+        if m:
+            return m.group(1).lower()
+        for form in ("lite", "spline"):
+            if form in self.name:
+                return form
+        return "unknown"
+
+    def header_int(self, suffix: str) -> int | None:
+        m = re.search(rf"#define\s+{self.upper}_{suffix}\s+\(?(\d+)u?\)?", self.h.read_text(errors="replace"))
+        return int(m.group(1)) if m else None
+
+
+@dataclass
+class Report:
+    artifact: Artifact
+    results: list[Result] = field(default_factory=list)
+    figures: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return all(r.status != FAIL for r in self.results)
+
+
+class CheckError(Exception):
+    """A usage problem (bad path, no artifacts): one line, exit 2."""
+
+
+# ---------------------------------------------------------------- discovery
+
+def find_artifacts(paths: list[str]) -> list[Artifact]:
+    """Every NAME.c with a NAME.h beside it, in the given dirs/files (default: generated/)."""
+    if not paths:
+        paths = [str(REPO / "generated")]
+    found: list[Artifact] = []
+    for raw in paths:
+        p = Path(raw).resolve()
+        if p.is_dir():
+            found += [Artifact(c, c.with_suffix(".h")) for c in sorted(p.glob("*.c")) if c.with_suffix(".h").is_file()]
+        elif p.suffix == ".c" and p.is_file():
+            if not p.with_suffix(".h").is_file():
+                raise CheckError(f"{p}: no matching header {p.with_suffix('.h').name} beside it")
+            found.append(Artifact(p, p.with_suffix(".h")))
+        else:
+            raise CheckError(f"{p}: not a directory or an existing .c file")
+    for a in found:
+        if not C_IDENT.match(a.name):
+            raise CheckError(f"{a.c}: file name {a.name!r} is not a C identifier, so it cannot be the artifact NAME")
+    if not found:
+        raise CheckError(f"{', '.join(paths)}: no NAME.c with a matching NAME.h found")
+    return found
+
+
+# ---------------------------------------------------------------- helpers
+
+def have(tool: str) -> bool:
+    return shutil.which(tool) is not None
+
+
+def run(cmd: list[str], cwd: Path, timeout: float = 120, stdin: str | None = None) -> subprocess.CompletedProcess:
+    try:
+        return subprocess.run(cmd, cwd=cwd, input=stdin if stdin is not None else "", capture_output=True,
+                              text=True, timeout=timeout)
+    except subprocess.TimeoutExpired as exc:
+        return subprocess.CompletedProcess(cmd, 124, exc.stdout or "", f"timed out after {timeout:.0f} s")
+
+
+def tail(proc: subprocess.CompletedProcess, lines: int = 6) -> str:
+    text = (proc.stderr or "") + (proc.stdout or "")
+    return " | ".join(text.strip().splitlines()[-lines:])
+
+
+def missing(check: str, *tools: str) -> Result | None:
+    absent = [t for t in tools if not have(t)]
+    if absent:
+        return Result(check, SKIP, f"{', '.join(absent)} not found (scripts/firmware_check.sh --install)")
+    return None
+
+
+def selftest_defines(a: Artifact, main: bool = True) -> list[str]:
+    flags = [f"-D{a.upper}_WITH_SELFTEST"]
+    return flags + [f"-D{a.upper}_SELFTEST_MAIN"] if main else flags
+
+
+def compile_obj(cc: str, a: Artifact, out: Path, flags: list[str] | tuple[str, ...]) -> subprocess.CompletedProcess:
+    return run([cc, *flags, "-I", str(a.h.parent), "-c", str(a.c), "-o", str(out)], cwd=out.parent)
+
+
+def nm_symbols(obj: Path, nm: str = "nm") -> list[tuple[str, str]]:
+    """(name, type) pairs from POSIX-format nm output."""
+    proc = run([nm, "-P", str(obj)], cwd=obj.parent)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{nm} {obj}: {tail(proc)}")
+    pairs = []
+    for line in proc.stdout.splitlines():
+        parts = line.split()
+        if len(parts) >= 2 and not line.endswith(":"):
+            pairs.append((parts[0], parts[1]))
+    return pairs
+
+
+# ---------------------------------------------------------------- host checks
+
+def check_strict(a: Artifact, work: Path, cc: str, opt: str) -> Result:
+    """Strict warnings, library build and self-test build (with its main), both -Werror."""
+    name = f"strict {cc} {opt}"
+    if (r := missing(name, cc)):
+        return r
+    for label, extra in (("lib", []), ("selftest", selftest_defines(a))):
+        out = work / f"strict_{cc}_{opt.lstrip('-')}_{label}.o"
+        proc = compile_obj(cc, a, out, [*STRICT_WARNINGS, *PARITY_FLAGS, opt, *extra])
+        if proc.returncode != 0:
+            return Result(name, FAIL, f"{label} build: {tail(proc)}")
+    return Result(name, PASS, "lib + selftest builds, -Werror")
+
+
+def check_cxx_header(a: Artifact, work: Path, cxx: str = "g++", cc: str = "gcc") -> Result:
+    """The header parses as C++ and its extern "C" guards let a C++ caller link the C object."""
+    name = f"header as C++ ({cxx})"
+    if (r := missing(name, cxx, cc)):
+        return r
+    for extra in ([], selftest_defines(a, main=False)):
+        proc = run([cxx, "-x", "c++", "-fsyntax-only", *CXX_WARNINGS, *extra, str(a.h)], cwd=work)
+        if proc.returncode != 0:
+            return Result(name, FAIL, f"-fsyntax-only {' '.join(extra)}: {tail(proc)}")
+    obj = work / "cxx_link_c.o"
+    proc = compile_obj(cc, a, obj, ["-std=c99", "-O2", *PARITY_FLAGS])
+    if proc.returncode != 0:
+        return Result(name, FAIL, f"C object: {tail(proc)}")
+    n_in, n_out = a.header_int("N_IN"), a.header_int("N_OUT") or 2
+    if n_in is None:
+        return Result(name, FAIL, f"{a.h.name}: no #define {a.upper}_N_IN")
+    cpp = work / "cxx_link.cpp"
+    cpp.write_text(
+        f'#include "{a.h.name}"\n#include "{a.h.name}"\n'  # twice: include guards
+        f"int main() {{ float x[{n_in}] = {{0}}; float y[{n_out}]; "
+        f"int rc = {a.name}_f32_batch(x, y, 1); (void)rc; return {a.name}_info() == 0; }}\n"
+    )
+    exe = work / "cxx_link"
+    proc = run([cxx, *CXX_WARNINGS, "-I", str(a.h.parent), str(cpp), str(obj), "-lm", "-o", str(exe)], cwd=work)
+    if proc.returncode != 0:
+        return Result(name, FAIL, f"C++ caller does not link (extern \"C\" guards?): {tail(proc)}")
+    proc = run([str(exe)], cwd=work)
+    if proc.returncode != 0:
+        return Result(name, FAIL, f"C++ caller exited {proc.returncode}: {tail(proc)}")
+    return Result(name, PASS, "-fsyntax-only -Wall -Wextra -Werror; C++ caller links and runs")
+
+
+def check_symbols(a: Artifact, work: Path, cc: str = "gcc") -> list[Result]:
+    """nm on -O0/-O2 library and self-test objects: no heap, only NAME_ symbols, no writable data."""
+    names = ("no heap (nm)", "symbols prefixed by NAME_", "no mutable globals (nm)")
+    if (r := missing(names[0], cc, "nm")):
+        return [Result(n, SKIP, r.detail) for n in names]
+    heap, unprefixed, mutable, imports = set(), set(), set(), set()
+    for opt in ("-O0", "-O2"):
+        for label, extra in (("lib", []), ("selftest", selftest_defines(a, main=False))):
+            obj = work / f"nm_{opt.lstrip('-')}_{label}.o"
+            proc = compile_obj(cc, a, obj, ["-std=c99", opt, *PARITY_FLAGS, *extra])
+            if proc.returncode != 0:
+                return [Result(n, FAIL, f"{label} {opt} build: {tail(proc)}") for n in names]
+            for sym, typ in nm_symbols(obj):
+                if typ in "Uw":
+                    imports.add(sym)
+                    if sym in HEAP_FUNCTIONS:
+                        heap.add(sym)
+                elif typ.isupper() and not sym.startswith(a.name + "_"):
+                    unprefixed.add(f"{sym} ({typ})")
+                if typ in MUTABLE_NM_TYPES:
+                    mutable.add(f"{sym} ({typ})")
+    macros = set(re.findall(r"^\s*#\s*define\s+([A-Za-z_]\w*)", a.h.read_text(errors="replace"), re.MULTILINE))
+    bad_macros = sorted(m for m in macros if not m.startswith((a.upper + "_", a.name + "_")))
+    results = [
+        Result(names[0], FAIL if heap else PASS, f"imports {', '.join(sorted(heap))}" if heap
+               else f"imports: {', '.join(sorted(imports)) or 'none'}"),
+        Result(names[1], FAIL if unprefixed or bad_macros else PASS,
+               "; ".join(filter(None, [
+                   f"unprefixed symbols: {', '.join(sorted(unprefixed))}" if unprefixed else "",
+                   f"unprefixed header macros: {', '.join(bad_macros)}" if bad_macros else "",
+               ])) or f"all external symbols and header macros start with {a.name}_/{a.upper}_"),
+        Result(names[2], FAIL if mutable else PASS,
+               f"writable data: {', '.join(sorted(mutable))}" if mutable else "no D/d/B/b/C/G/S symbols"),
+    ]
+    return results
+
+
+def check_selftest_native(a: Artifact, work: Path, cc: str = "gcc") -> Result:
+    name = "self-test native -O2"
+    if (r := missing(name, cc)):
+        return r
+    exe = work / "selftest_native"
+    proc = run([cc, "-std=c99", "-O2", *PARITY_FLAGS, *selftest_defines(a), "-I", str(a.h.parent), str(a.c),
+                "-lm", "-o", str(exe)], cwd=work)
+    if proc.returncode != 0:
+        return Result(name, FAIL, f"build: {tail(proc)}")
+    proc = run([str(exe)], cwd=work)
+    first = (proc.stdout.strip().splitlines() or [""])[0]
+    return Result(name, PASS if proc.returncode == 0 else FAIL, first if proc.returncode == 0 else
+                  f"exit {proc.returncode}: {tail(proc)}")
+
+
+def check_sanitizers(a: Artifact, work: Path, cc: str = "gcc") -> Result:
+    """ASan + UBSan, no recovery: any memory or UB error aborts the self-test main."""
+    name = f"ASan+UBSan self-test ({cc})"
+    if (r := missing(name, cc)):
+        return r
+    exe = work / "selftest_asan"
+    proc = run([cc, "-std=c99", *SANITIZE, *PARITY_FLAGS, *selftest_defines(a), "-I", str(a.h.parent),
+                str(a.c), "-lm", "-o", str(exe)], cwd=work)
+    if proc.returncode != 0:
+        return Result(name, FAIL, f"build: {tail(proc)}")
+    env = dict(os.environ, UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1")
+    proc = subprocess.run([str(exe)], cwd=work, input="", capture_output=True, text=True, timeout=120, env=env)
+    note = ""
+    if proc.returncode != 0 and "LeakSanitizer has encountered a fatal error" in proc.stderr:
+        # LSan cannot run under some ptrace-restricted containers; the heap is checked by nm anyway.
+        env["ASAN_OPTIONS"] = "detect_leaks=0"
+        proc = subprocess.run([str(exe)], cwd=work, input="", capture_output=True, text=True, timeout=120, env=env)
+        note = " (LeakSanitizer unavailable here: detect_leaks=0)"
+    first = (proc.stdout.strip().splitlines() or [""])[0]
+    if proc.returncode != 0:
+        return Result(name, FAIL, f"exit {proc.returncode}: {tail(proc)}")
+    return Result(name, PASS, first + note)
+
+
+def check_aarch64(a: Artifact, work: Path) -> Result:
+    """Static aarch64 build of the self-test main, run under qemu-aarch64."""
+    name = "aarch64 self-test (qemu)"
+    cc = "aarch64-linux-gnu-gcc"
+    if (r := missing(name, cc, "qemu-aarch64")):
+        return r
+    exe = work / "selftest_aarch64"
+    proc = run([cc, *STRICT_WARNINGS, "-O2", *PARITY_FLAGS, "-static", *selftest_defines(a), "-I",
+                str(a.h.parent), str(a.c), "-lm", "-o", str(exe)], cwd=work)
+    if proc.returncode != 0:
+        return Result(name, FAIL, f"build: {tail(proc)}")
+    proc = run(["qemu-aarch64", str(exe)], cwd=work)
+    first = (proc.stdout.strip().splitlines() or [""])[0]
+    if proc.returncode != 0:
+        return Result(name, FAIL, f"exit {proc.returncode}: {tail(proc)}")
+    return Result(name, PASS, first)
+
+
+# ---------------------------------------------------------------- Cortex-M4F
+
+def section_sizes(elf_or_obj: Path, size_tool: str = "arm-none-eabi-size") -> dict[str, int]:
+    """`size -A` as {section: bytes} (sections of the same kind summed by their output name)."""
+    proc = run([size_tool, "-A", str(elf_or_obj)], cwd=elf_or_obj.parent)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{size_tool} {elf_or_obj}: {tail(proc)}")
+    sizes: dict[str, int] = {}
+    for line in proc.stdout.splitlines():
+        parts = line.split()
+        if len(parts) >= 2 and parts[0].startswith(".") and parts[1].isdigit():
+            sizes[parts[0]] = sizes.get(parts[0], 0) + int(parts[1])
+    return sizes
+
+
+def memory_figures(sizes: dict[str, int]) -> dict[str, int]:
+    """flash = code + read-only data + .data's load image; RAM = .data + .bss (stack/heap not included)."""
+    def total(*prefixes: str) -> int:
+        return sum(v for k, v in sizes.items() if k.startswith(prefixes))
+
+    text = total(".text", ".init", ".fini", ".ARM.exidx", ".ARM.extab", ".eh_frame", ".init_array",
+                 ".fini_array", ".preinit_array")
+    rodata, data, bss = total(".rodata"), total(".data"), total(".bss", ".noinit")
+    return {"text": text, "rodata": rodata, "data": data, "bss": bss, "flash": text + rodata + data, "ram": data + bss}
+
+
+def parse_stack_usage(su_text: str) -> dict[str, tuple[int, str]]:
+    """.su lines `file:line:col:function<TAB>bytes<TAB>static|dynamic[,bounded]` -> {function: (bytes, kind)}."""
+    out = {}
+    for line in su_text.splitlines():
+        parts = line.split("\t")
+        if len(parts) == 3 and parts[1].isdigit():
+            out[parts[0].rsplit(":", 1)[-1]] = (int(parts[1]), parts[2].strip())
+    return out
+
+
+def parse_callgraph(ci_text: str) -> tuple[dict[str, int | None], dict[str, list[str]]]:
+    """gcc -fcallgraph-info=su (VCG): ({function: stack bytes or None for external}, {caller: [callees]})."""
+    nodes: dict[str, int | None] = {}
+    for title, label in re.findall(r'node:\s*\{\s*title:\s*"([^"]+)"\s*label:\s*"([^"]*)"', ci_text):
+        m = re.search(r"(\d+) bytes", label)
+        nodes[title] = int(m.group(1)) if m else None
+    edges: dict[str, list[str]] = {}
+    for src, dst in re.findall(r'edge:\s*\{\s*sourcename:\s*"([^"]+)"\s*targetname:\s*"([^"]+)"', ci_text):
+        edges.setdefault(src, []).append(dst)
+    return nodes, edges
+
+
+def deepest_chain(root: str, nodes: dict[str, int | None], edges: dict[str, list[str]]) -> tuple[int, list[str], set[str]]:
+    """Worst-case stack from `root`: max over call paths of the summed frames.
+
+    Returns (bytes, chain, external callees whose frames are not measured). Raises on recursion,
+    which has no static bound.
+    """
+    memo: dict[str, tuple[int, list[str]]] = {}
+    external: set[str] = set()
+
+    def visit(fn: str, active: tuple[str, ...]) -> tuple[int, list[str]]:
+        if fn in active:
+            raise ValueError(f"recursion: {' -> '.join(active + (fn,))}")
+        if fn in memo:
+            return memo[fn]
+        own = nodes.get(fn)
+        if own is None:
+            external.add(fn)
+            own = 0
+        best = (0, [])
+        for callee in edges.get(fn, []):
+            cand = visit(callee, active + (fn,))
+            if cand[0] > best[0] or (cand[0] == best[0] and not best[1]):
+                best = cand
+        memo[fn] = (own + best[0], [fn] + best[1])
+        return memo[fn]
+
+    total, chain = visit(root, ())
+    return total, chain, external
+
+
+def link_map_origins(map_text: str, name: str) -> dict[str, int]:
+    """Flash bytes (code, read-only data, .data image) of a linked ELF by origin, from `ld -Map`."""
+    body = map_text.split("Linker script and memory map", 1)[-1]
+    out: dict[str, int] = {}
+    for sect, size, src in re.findall(r"^ (\.\S+)\s+0x[0-9a-f]+\s+0x([0-9a-f]+)\s+(\S+)$", body, re.MULTILINE):
+        if not sect.startswith((".text", ".rodata", ".data")):
+            continue
+        base = Path(src.split("(", 1)[0]).name
+        origin = "model" if base == f"{name}.o" else base if base.endswith(".a") else "startup"
+        out[origin] = out.get(origin, 0) + int(size, 16)
+    return dict(sorted(out.items()))
+
+
+_FN = re.compile(r"^[0-9a-f]+ <([^>]+)>:$")
+_BL = re.compile(r"^(?:bl|blx|b|b\.n|b\.w)\s+[0-9a-f]+ <([^>+]+)>$")
+
+
+def _reg_count(regs: str) -> int:
+    n = 0
+    for item in regs.split(","):
+        item = item.strip()
+        m = re.match(r"^[a-z]+(\d+)-[a-z]+(\d+)$", item)
+        n += int(m.group(2)) - int(m.group(1)) + 1 if m else 1
+    return n
+
+
+def objdump_frames(disasm: str) -> tuple[dict[str, int], dict[str, list[str]]]:
+    """Per-function stack frames and call edges of a whole Thumb ELF, from its prologues.
+
+    Counts push/stmdb sp! (4 B a register), vpush (8 B a d-register, 4 B an s-register) and
+    `sub sp` in the first 16 instructions; edges are bl/blx and tail-call branches to other
+    functions (a tail call is counted as a nested call, which over-estimates). This covers the
+    prebuilt newlib code that -fstack-usage never sees.
+    """
+    frames: dict[str, int] = {}
+    edges: dict[str, list[str]] = {}
+    fn, seen = None, 0
+    for line in disasm.splitlines():
+        m = _FN.match(line)
+        if m:
+            fn, seen = m.group(1), 0
+            frames[fn], edges[fn] = 0, []
+            continue
+        if fn is None or ":\t" not in line:
+            continue
+        insn = line.split(":\t", 1)[1].split("@", 1)[0].strip()
+        seen += 1
+        if seen <= 16:
+            if (m := re.match(r"^(?:push(?:\.w)?|stmdb(?:\.w)?\s+sp!,)\s*\{([^}]*)\}", insn)):
+                frames[fn] += 4 * _reg_count(m.group(1))
+            elif (m := re.match(r"^vpush\s*\{([^}]*)\}", insn)):
+                frames[fn] += (8 if m.group(1).strip().startswith("d") else 4) * _reg_count(m.group(1))
+            elif (m := re.match(r"^sub(?:\.w|w)?\s+sp,\s*(?:sp,\s*)?#(\d+)", insn)):
+                frames[fn] += int(m.group(1))
+        if (m := _BL.search(insn)) and m.group(1) != fn:
+            edges[fn].append(m.group(1))
+    return frames, edges
+
+
+FW_MAIN = """\
+/* Firmware-link probe: calls only {name}_f32_batch so --gc-sections drops the rest. */
+#include <stddef.h>
+#include "{header}"
+volatile float {name}_probe_in[{n_in}];
+volatile float {name}_probe_out[{n_out}];
+volatile int {name}_probe_rc;
+int main(void)
+{{
+    float x[{n_in}];
+    float y[{n_out}];
+    size_t i;
+    for (i = 0; i < {n_in}; ++i) {{ x[i] = {name}_probe_in[i]; }}
+#ifdef PROBE_CALL
+    {name}_probe_rc = {name}_f32_batch(x, y, 1);
+#else
+    for (i = 0; i < {n_out}; ++i) {{ y[i] = x[i % {n_in}]; }}
+    {name}_probe_rc = 0;
+#endif
+    for (i = 0; i < {n_out}; ++i) {{ {name}_probe_out[i] = y[i]; }}
+    return 0;
+}}
+"""
+
+
+def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list[Result], dict]:
+    """Cortex-M4F: strict cross-compile, object and linked flash/RAM, worst-case stack of the f32 path."""
+    names = ("Cortex-M4F build + link", "M4F flash target", "M4F stack target", "M4F f32 path single precision")
+    cc, size_tool = "arm-none-eabi-gcc", "arm-none-eabi-size"
+    if (r := missing(names[0], cc, size_tool, "arm-none-eabi-nm", "arm-none-eabi-objdump")):
+        return [Result(n, SKIP, r.detail) for n in names], {}
+    m4 = work / "m4"
+    m4.mkdir(exist_ok=True)
+    obj = m4 / f"{a.name}.o"
+    callgraph = ["-fcallgraph-info=su"] if _supports(cc, "-fcallgraph-info=su", m4) else []
+    proc = compile_obj(cc, a, obj, [*STRICT_WARNINGS, *PARITY_FLAGS, *M4_FLAGS, "-fstack-usage", *callgraph])
+    if proc.returncode != 0:
+        return [Result(names[0], FAIL, f"cross-compile: {tail(proc)}")], {}
+    n_in, n_out = a.header_int("N_IN"), a.header_int("N_OUT") or 2
+    if n_in is None:
+        return [Result(names[0], FAIL, f"{a.h.name}: no #define {a.upper}_N_IN")], {}
+    main_c = m4 / "probe_main.c"
+    main_c.write_text(FW_MAIN.format(name=a.name, header=a.h.name, n_in=n_in, n_out=n_out))
+    elves = {}
+    for label, extra in (("baseline", []), ("model", ["-DPROBE_CALL"])):
+        elf = m4 / f"{label}.elf"
+        proc = run([cc, *M4_FLAGS, *M4_LINK, f"-Wl,-Map={label}.map", *extra, "-I", str(a.h.parent), str(main_c),
+                    str(obj), "-lm", "-o", str(elf)], cwd=m4)
+        if proc.returncode != 0:
+            return [Result(names[0], FAIL, f"link ({label}): {tail(proc)}")], {}
+        elves[label] = elf
+    obj_mem = memory_figures(section_sizes(obj, size_tool))
+    linked = memory_figures(section_sizes(elves["model"], size_tool))
+    base = memory_figures(section_sizes(elves["baseline"], size_tool))
+    model = {k: linked[k] - base[k] for k in linked}
+    model["by_origin"] = link_map_origins((m4 / "model.map").read_text(), a.name)
+
+    su = parse_stack_usage((m4 / f"{a.name}.su").read_text()) if (m4 / f"{a.name}.su").is_file() else {}
+    root = f"{a.name}_f32_batch"
+    stack: dict = {"per_function": {f: b for f, (b, _) in sorted(su.items())}, "method": ""}
+    results = [Result(names[0], PASS, "")]
+    ci = m4 / f"{a.name}.ci"
+    if ci.is_file():
+        nodes, edges = parse_callgraph(ci.read_text())
+        try:
+            worst, chain, external = deepest_chain(root, nodes, edges)
+        except ValueError as exc:
+            results[0] = Result(names[0], FAIL, str(exc))
+            worst, chain, external = -1, [], set()
+        stack.update(f32_batch=worst, chain=chain, unmeasured_callees=sorted(external),
+                     method="sum of -fstack-usage frames along the deepest -fcallgraph-info chain")
+    else:
+        worst = max((b for b, _ in su.values()), default=0)
+        stack.update(f32_batch=worst, chain=[], unmeasured_callees=[],
+                     method="largest single -fstack-usage frame (no -fcallgraph-info: chains not summed)")
+    dis = run(["arm-none-eabi-objdump", "-d", "--no-show-raw-insn", str(elves["model"])], cwd=m4)
+    if dis.returncode == 0:
+        frames, calls = objdump_frames(dis.stdout)
+        try:
+            whole, whole_chain, _ = deepest_chain(root, {k: v for k, v in frames.items()}, calls)
+        except ValueError as exc:
+            whole, whole_chain = -1, [str(exc)]
+        stack.update(linked_total=whole, linked_chain=whole_chain,
+                     linked_method="objdump prologues (push/vpush/sub sp) along bl edges of the linked ELF, libm included")
+    dynamic = sorted(f for f, (_, kind) in su.items() if not kind.startswith("static"))
+    stack["declared"] = a.header_int("STACK_BYTES")
+
+    new_syms = {s for s, _ in nm_symbols(elves["model"], "arm-none-eabi-nm")} - \
+               {s for s, _ in nm_symbols(elves["baseline"], "arm-none-eabi-nm")}
+    soft_double = sorted(s for s in new_syms if SOFT_DOUBLE.match(s))
+
+    flag = FAIL if strict_size else FLAG
+    form = a.form
+    target = FLASH_TARGETS.get(form)
+    figures = {"object": obj_mem, "linked": linked, "baseline": base, "model_linked": model, "stack": stack,
+               "targets": {"flash": target, "stack": STACK_TARGET}, "form": form,
+               "libm_linked": sorted(s for s in new_syms if re.match(r"^[a-z]\w*f$", s) and not s.startswith(a.name))}
+    results[0].detail = (f"obj flash {obj_mem['flash']} B (all entry points); linked f32_batch: +{model['flash']} B flash,"
+                         f" +{model['ram']} B RAM over an empty main ({linked['flash']} B total)")
+    if target is None:
+        results.append(Result(names[1], FLAG, f"form unknown, no target; model flash {model['flash']} B"))
+    else:
+        ok = model["flash"] <= target
+        results.append(Result(names[1], PASS if ok else flag, f"{form}: {model['flash']} B <= {target} B" if ok
+                              else f"{form}: {model['flash']} B > target {target} B"))
+    total = max(worst, stack.get("linked_total", worst))
+    stack["total"] = total
+    stack_notes = [f"own code {worst} B (-fstack-usage chain)"]
+    if "linked_total" in stack:
+        stack_notes.append(f"with libm {stack['linked_total']} B (objdump, {' > '.join(stack['linked_chain'])})")
+    elif stack.get("unmeasured_callees"):
+        stack_notes.append(f"+ unmeasured callees: {', '.join(stack['unmeasured_callees'])}")
+    if dynamic:
+        stack_notes.append(f"dynamic frames: {', '.join(dynamic)}")
+    declared = stack["declared"]
+    over_declared = declared is not None and worst > declared
+    if over_declared:
+        stack_notes.append(f"own chain exceeds {a.upper}_STACK_BYTES={declared}")
+    stack_ok = 0 <= total <= STACK_TARGET and not dynamic and not over_declared
+    results.append(Result(names[2], PASS if stack_ok else flag,
+                          f"{root}: {total} B ({'<=' if stack_ok else '>'} {STACK_TARGET} B); " + "; ".join(stack_notes)))
+    results.append(Result(names[3], flag if soft_double else PASS,
+                          f"soft-double code linked: {', '.join(soft_double)}" if soft_double
+                          else "no double-precision helpers or double libm linked"))
+    return results, figures
+
+
+def _supports(cc: str, flag: str, work: Path) -> bool:
+    src = work / "probe_flag.c"
+    src.write_text("int probe_flag(void);\nint probe_flag(void) { return 0; }\n")
+    return run([cc, flag, "-c", str(src), "-o", str(work / "probe_flag.o")], cwd=work).returncode == 0
+
+
+# ---------------------------------------------------------------- driver
+
+CHECKS = ("strict", "cxx", "symbols", "selftest", "sanitizers", "m4", "aarch64")
+
+
+def check_artifact(a: Artifact, work: Path, only: tuple[str, ...] = CHECKS, strict_size: bool = False) -> Report:
+    rep = Report(a)
+    if "strict" in only:
+        rep.results += [check_strict(a, work, cc, opt) for cc in ("gcc", "clang") for opt in ("-O0", "-O2")]
+    if "cxx" in only:
+        rep.results.append(check_cxx_header(a, work))
+    if "symbols" in only:
+        rep.results += check_symbols(a, work)
+    if "selftest" in only:
+        rep.results.append(check_selftest_native(a, work))
+    if "sanitizers" in only:
+        rep.results.append(check_sanitizers(a, work))
+    if "m4" in only:
+        results, rep.figures = measure_m4(a, work, strict_size)
+        rep.results += results
+    if "aarch64" in only:
+        rep.results.append(check_aarch64(a, work))
+    return rep
+
+
+def tool_versions() -> dict[str, str]:
+    out = {}
+    for tool in ("gcc", "clang", "g++", "arm-none-eabi-gcc", "aarch64-linux-gnu-gcc", "qemu-aarch64"):
+        if have(tool):
+            proc = subprocess.run([tool, "--version"], capture_output=True, text=True)
+            out[tool] = (proc.stdout.splitlines() or [""])[0].strip()
+    return out
+
+
+def summary(reports: list[Report]) -> str:
+    lines = []
+    w = max(len(r.artifact.name) for r in reports)
+    for rep in reports:
+        for res in rep.results:
+            lines.append(f"{rep.artifact.name:<{w}}  {res.check:<30} {res.status:<4}  {res.detail}")
+    lines.append("")
+    lines.append(f"{'artifact':<{w}}  {'form':<7} {'obj flash':>9} {'fw flash':>8} {'fw RAM':>6} {'stack':>6}  targets")
+    for rep in reports:
+        f = rep.figures
+        if not f:
+            lines.append(f"{rep.artifact.name:<{w}}  (no Cortex-M4F figures)")
+            continue
+        m, s = f["model_linked"], f["stack"]
+        tgt = f["targets"]["flash"]
+        lines.append(f"{rep.artifact.name:<{w}}  {f['form']:<7} {f['object']['flash']:>9} {m['flash']:>8} {m['ram']:>6}"
+                     f" {s['total']:>6}  flash <= {tgt if tgt else '?'} B, stack <= {STACK_TARGET} B")
+    lines.append("(bytes; 'fw' = linked f32_batch probe minus an empty main, -Os --gc-sections; stack = deepest f32_batch call chain incl. libm)")
+    return "\n".join(lines)
+
+
+def to_json(reports: list[Report], ok: bool) -> dict:
+    return {
+        "format": "travkan-codegen/firmware-check/1",
+        "ok": ok,
+        "tools": tool_versions(),
+        "flags": {"strict": list(STRICT_WARNINGS), "parity": list(PARITY_FLAGS), "m4": list(M4_FLAGS),
+                  "m4_link": list(M4_LINK)},
+        "artifacts": [{
+            "name": r.artifact.name,
+            "c": os.path.relpath(r.artifact.c, REPO) if r.artifact.c.is_relative_to(REPO) else str(r.artifact.c),
+            "form": r.artifact.form,
+            "ok": r.ok,
+            "checks": [asdict(x) for x in r.results],
+            "m4": r.figures,
+        } for r in reports],
+    }
+
+
+def write_json_atomic(path: Path, obj: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(obj, fh, indent=1, sort_keys=True)
+            fh.write("\n")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="firmware_check.sh", description=__doc__.splitlines()[0])
+    ap.add_argument("paths", nargs="*", help="artifact dirs or NAME.c files (default: generated/)")
+    ap.add_argument("--json", type=Path, help="write the measured figures here (for RESULTS.md)")
+    ap.add_argument("--strict-size", action="store_true", help="missed flash/stack targets and flags are failures")
+    ap.add_argument("--allow-missing", action="store_true", help="a missing tool skips its check instead of failing")
+    ap.add_argument("--only", default=",".join(CHECKS), help=f"comma-separated subset of {','.join(CHECKS)}")
+    ap.add_argument("--keep", type=Path, help="keep build products under this directory")
+    args = ap.parse_args(argv)
+    only = tuple(s for s in args.only.split(",") if s)
+    if bad := [s for s in only if s not in CHECKS]:
+        print(f"firmware_check: error: --only: unknown check(s) {', '.join(bad)}", file=sys.stderr)
+        return 2
+    try:
+        artifacts = find_artifacts(args.paths)
+    except CheckError as exc:
+        print(f"firmware_check: error: {exc}", file=sys.stderr)
+        return 2
+    root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="tk-firmware-"))
+    try:
+        reports = []
+        for a in artifacts:
+            work = root / a.name
+            work.mkdir(parents=True, exist_ok=True)
+            reports.append(check_artifact(a, work, only, args.strict_size))
+    finally:
+        if not args.keep:
+            shutil.rmtree(root, ignore_errors=True)
+    print(summary(reports))
+    skipped = any(r.status == SKIP for rep in reports for r in rep.results)
+    ok = all(rep.ok for rep in reports) and (args.allow_missing or not skipped)
+    if args.json:
+        write_json_atomic(args.json, to_json(reports, ok))
+    if skipped and not args.allow_missing:
+        print("firmware_check: tools missing (SKIP above): run with --install, or --allow-missing", file=sys.stderr)
+    print(f"firmware_check: {'OK' if ok else 'FAILED'}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
