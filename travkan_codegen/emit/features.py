@@ -1,0 +1,170 @@
+"""Emit the C99 feature extractor ``NAME_features.{c,h}`` from templates/features.*.j2.
+
+The grid, the feature list (order and eigenvalue convention) and, when a model is given, its
+normalisation are baked in as constants; the formulas mirror travkan_codegen/features.py,
+which is the parity reference (docs/c-features.md).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+from typing import Any, Sequence
+
+from .. import __version__
+from .. import features as F
+from ..atomic import write_text_atomic
+from ..errors import InputError
+from ..grid import PolarGrid
+from .env import check_c_identifier, render
+
+MAX_POINTS = 0xFFFFFFFE  # point indices and counts are uint32 in the workspace
+_CHANNEL_COLUMN = {"rem": 3, "refl": 4}
+_STAT_NAMES = set(F.CHANNEL_STATS)
+_KNOWN = (
+    set(F.GEOMETRIC) | set(F.HEIGHT) | {n + "_ref" for n in F._CONVENTION_DEPENDENT}
+    | {f"{p}_{s}" for p in _CHANNEL_COLUMN for s in F.CHANNEL_STATS}
+)  # fmt: skip
+
+
+def _model_parts(model_ir: Any) -> tuple[list[str], dict | None, str]:
+    """(feature names, normalisation dict, model sha256) from an ir.IR or its to_dict()."""
+    d = model_ir.to_dict() if hasattr(model_ir, "to_dict") else dict(model_ir)
+    names = [str(n) for n in d["model"]["feature_names"]]
+    norm = d.get("normalization")
+    return names, norm, str(d["model"].get("sha256", ""))
+
+
+def resolve_features(feature_set: str | Sequence[str] | None, model_names: list[str] | None) -> list[str]:
+    """The column list to emit: the model's if given (it must agree with ``feature_set``)."""
+    if isinstance(feature_set, str):
+        eigen = F.DEFAULT_EIGEN
+        if model_names is not None and any(n.endswith("_ref") for n in model_names):
+            eigen = "reference"
+        names = F.feature_names(feature_set, eigen)
+    elif feature_set is not None:
+        names = [str(n) for n in feature_set]
+    else:
+        names = None
+    if model_names is not None:
+        if names is not None and names != model_names:
+            raise InputError(
+                f"--features: the model was trained on {len(model_names)} features "
+                f"({', '.join(model_names[:3])}, ...), not on the {len(names)} of this feature set"
+            )
+        names = model_names
+    if not names:
+        raise InputError("--features: no feature set given and no model to take it from")
+    unknown = [n for n in names if n not in _KNOWN]
+    if unknown:
+        raise InputError(f"--features: the C extractor has no formula for {', '.join(unknown)}")
+    if len(set(names)) != len(names):
+        raise InputError("--features: a feature name is repeated")
+    return names
+
+
+def features_context(
+    name: str, grid: PolarGrid, feature_set: str | Sequence[str] | None, model_ir: Any | None = None
+) -> dict[str, Any]:
+    """The typed template context (everything the templates print)."""
+    check_c_identifier(name, "--name")
+    model_names, norm, sha = _model_parts(model_ir) if model_ir is not None else (None, None, "")
+    feats = resolve_features(feature_set, model_names)
+    prefixes = [p for p in _CHANNEL_COLUMN if any(f.startswith(p + "_") for f in feats)]
+    channels = [_CHANNEL_COLUMN[p] for p in prefixes]
+    stride = 5 if "refl" in prefixes else 4
+    if grid.n_cells > 0xFFFFFFFD:
+        raise InputError(f"--grid: {grid.n_cells} cells do not fit the uint32 cell ids")
+    small = grid.n_cells <= 0xFFFD
+    log_features = [f for f in feats if f.removesuffix("_ref") in F.GEOMETRIC]
+    if norm is not None:
+        std = [float(v) for v in norm["std"]]
+        if len(std) != len(feats) or not all(math.isfinite(v) and v > 0.0 for v in std):
+            raise InputError("--model: normalisation std must be finite and > 0 for every feature")
+    info = (
+        f"{name}_features travkan-codegen {__version__}; grid {grid.rings}x{grid.sectors} "
+        f"{grid.r_min!r}..{grid.r_max!r} m min_points {grid.min_points}; points x,y,z,rem"
+        f"{',refl' if stride == 5 else ''}; features {','.join(feats)}; model-sha256 {sha or 'none'}; "
+        "flags -std=c99 -O2 -ffp-contract=off"
+    )
+    return {
+        "name": name,
+        "NAME": name.upper(),
+        "version": __version__,
+        "grid": {
+            "rings": grid.rings,
+            "sectors": grid.sectors,
+            "n_cells": grid.n_cells,
+            "r_min": grid.r_min,
+            "r_max": grid.r_max,
+            "dr": grid.dr,
+            "dtheta": grid.dtheta,
+            "min_points": grid.min_points,
+        },
+        "two_pi": 2.0 * math.pi,
+        "ring_area": [float(a) for a in grid.ring_area(range(grid.rings))],
+        "features": feats,
+        "log_features": log_features,
+        "needs_clip1": any(f == "angle" or f.endswith("_rad_corr") for f in feats),
+        "channels": channels,
+        "channel_slot": {p: i for i, p in enumerate(prefixes)},
+        "channels_doc": "x, y, z, remission" + (", reflectivity" if stride == 5 else ""),
+        "stride": stride,
+        "cell_type": "uint16_t" if small else "uint32_t",
+        "cell_bytes": 2 if small else 4,
+        "cell_none": 0xFFFF if small else 0xFFFFFFFF,
+        "max_points": MAX_POINTS,
+        "eig_floor": F.EIG_FLOOR,
+        "log_eps": F.LOG_EPS,
+        "disp_eps": F.DISP_EPS,
+        "rho_var_eps": F.RHO_VAR_EPS,
+        "channel_var_eps": F.CHANNEL_VAR_EPS,
+        "has_norm": norm is not None,
+        "norm_mean": [float(v) for v in norm["mean"]] if norm is not None else [],
+        "norm_std": [float(v) for v in norm["std"]] if norm is not None else [],
+        "norm_clip": float(norm["clip"]) if norm is not None else 0.0,
+        "model_sha256": sha,
+        "info": info,
+    }
+
+
+def render_features(
+    name: str, grid: PolarGrid, feature_set: str | Sequence[str] | None, model_ir: Any | None = None
+) -> dict[str, str]:
+    """{file name: text} for NAME_features.h and NAME_features.c (byte-deterministic)."""
+    ctx = features_context(name, grid, feature_set, model_ir)
+    return {
+        f"{name}_features.h": render("features.h.j2", **ctx),
+        f"{name}_features.c": render("features.c.j2", **ctx),
+    }
+
+
+def emit_features(
+    out_dir: str | Path,
+    name: str = "travkan",
+    grid: PolarGrid | None = None,
+    feature_set: str | Sequence[str] | None = F.DEFAULT_FEATURE_SET,
+    model_ir: Any | None = None,
+) -> list[Path]:
+    """Write NAME_features.{h,c} into ``out_dir`` (atomically) and return their paths.
+
+    ``feature_set``: a features.FEATURE_SETS key, an explicit list of column names, or None to
+    take the columns from ``model_ir`` (an ir.IR or its dict), whose normalisation is then baked
+    in for NAME_features_normalize_* and -DNAME_CLASSIFY_NORMALIZE.
+    """
+    texts = render_features(name, grid or PolarGrid(), feature_set, model_ir)
+    out = Path(out_dir)
+    paths = []
+    for fname, text in texts.items():
+        write_text_atomic(out / fname, text)
+        paths.append(out / fname)
+    return paths
+
+
+def source_sha256(texts: dict[str, str]) -> str:
+    """Content hash of an emitted pair (for hash-named parity builds)."""
+    h = hashlib.sha256()
+    for fname in sorted(texts):
+        h.update(fname.encode() + b"\0" + texts[fname].encode())
+    return h.hexdigest()
