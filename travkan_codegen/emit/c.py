@@ -1,0 +1,156 @@
+"""Context builder for the C target: templates/model.h.j2 and templates/model.c.j2.
+
+``emit_c(ir, name)`` returns ``{"NAME.c": text, "NAME.h": text}``. All C text comes from the
+templates; this module only turns the plan into typed values (literal strings, sizes, and
+single expressions from the sympy printer).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import __version__
+from ..ir import IR
+from . import literals, reference
+from .env import check_c_identifier, render
+from .plan import LayerPlan, input_symbol, plan
+from .printers import KanCPrinter
+
+FLAGS_PARITY = ("-std=c99", "-O2", "-ffp-contract=off")
+OUTPUT_NAMES = ("logit_not_traversable", "logit_traversable")
+
+
+@dataclass(frozen=True)
+class Precision:
+    name: str          # "f32" / "f64"
+    ctype: str         # "float" / "double"
+    uint: str          # integer type of the same width, for the fast-math-proof bit test
+    exp_mask: str
+    mant_mask: str
+    sign_shift: int
+    fn_suffix: str     # libm name suffix: expf vs exp
+
+    def lit(self, v: float) -> str:
+        return literals.c_float(v, self.name)
+
+    def lits(self, values) -> list[str]:
+        return literals.c_floats(values, self.name)
+
+
+F32 = Precision("f32", "float", "uint32_t", "0x7f800000u", "0x007fffffu", 31, "f")
+F64 = Precision("f64", "double", "uint64_t", "0x7ff0000000000000u", "0x000fffffffffffffu", 63, "")
+PRECISIONS = (F32, F64)
+
+
+def _layer_context(lp: LayerPlan, p: Precision) -> dict:
+    ctx: dict = {"index": lp.index, "in_dim": lp.in_dim, "out_dim": lp.out_dim, "has_bias": lp.has_bias,
+                 "bias": p.lits(lp.bias), "spline": None, "symbolic": None}
+    s = lp.spline
+    if s is not None:
+        ctx["spline"] = {
+            "n_sp": s.n_sp, "k": s.k, "n_knots": s.n_knots, "n_padded_knots": s.n_padded_knots,
+            "n_padded_coef": s.n_padded_coef, "identity": s.identity, "inputs": list(s.inputs),
+            "uniform": s.uniform, "inv_h": p.lits(s.inv_h),
+            "knots": p.lits(s.knots), "coef": p.lits(s.coef), "scale_base": p.lits(s.scale_base),
+        }
+    y = lp.symbolic
+    if y is not None:
+        names = {input_symbol(i).name: f"in[{i}]" for i in range(lp.in_dim)}
+        names.update({t: t for t, _ in y.temps})
+        printer = KanCPrinter(p.name, names)
+        ctx["symbolic"] = {
+            "n_inputs": len(y.inputs), "inputs": list(y.inputs), "lo": p.lits(y.lo), "hi": p.lits(y.hi),
+            "temps": [(t, printer.doprint(e)) for t, e in y.temps],
+            "outputs": [(j, printer.doprint(e)) for j, e in y.outputs],
+        }
+    return ctx
+
+
+def golden_inputs(ir: IR, n: int) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """n self-test rows (float32-representable) and their special injections (kind, column).
+
+    Row 0: the mean (normalised 0); row 1: far outside (clipped); row 2: NaN in one column;
+    row 3: +Inf in one column; the rest: mean + std * U(-3, 3), seeded by the IR hash.
+    Kinds: 0 none, 1 NaN, 2 +Inf, 3 -Inf.
+    """
+    d = ir.n_in
+    mean, std = np.asarray(ir.normalization.mean), np.asarray(ir.normalization.std)
+    rng = np.random.default_rng(int(ir.sha256()[:12], 16))
+    rows, special = [], []
+    for r in range(n):
+        if r == 0:
+            x = mean.copy()
+        elif r == 1:
+            x = mean + 1e3 * std * np.where(np.arange(d) % 2 == 0, 1.0, -1.0)
+        else:
+            x = mean + std * rng.uniform(-3.0, 3.0, d)
+        rows.append(x)
+        special.append((1, 0) if r == 2 else (2, d - 1) if r == 3 else (0, 0))
+    X = np.asarray(rows, dtype=np.float32).astype(np.float64).reshape(n, d)
+    return X, special
+
+
+def _selftest_context(ir: IR, n: int) -> dict:
+    X, special = golden_inputs(ir, n)
+    Xs = X.copy()
+    for r, (kind, col) in enumerate(special):
+        if kind:
+            Xs[r, col] = {1: np.nan, 2: np.inf, 3: -np.inf}[kind]
+    y, flags = reference.forward(ir, Xs) if n else (np.zeros((0, ir.n_out)), np.zeros(0, dtype=int))
+    tol64 = 1e-10 * (1.0 + np.abs(y))
+    tol32 = 1e-4 * (1.0 + np.abs(y))
+    return {"n": n, "x": literals.c_floats(X, "f64"), "special": special, "y": literals.c_floats(y, "f64"),
+            "tol32": literals.c_floats(tol32, "f64"), "tol64": literals.c_floats(tol64, "f64"),
+            "flags": [int(f) for f in flags]}
+
+
+def stack_bytes(ir: IR, plans: tuple[LayerPlan, ...]) -> int:
+    """Worst-case stack of the f64 path (the larger): arrays on the call chain plus frames.
+
+    cell: z[d]; forward: every inter-layer buffer; layer: k+1 bases, left, right and scalars;
+    plus 96 bytes per frame for saved registers and spills (checked against -fstack-usage).
+    """
+    k = ir.model.k
+    doubles = ir.n_in + sum(ir.model.widths[1:-1]) + 3 * (k + 1) + 8
+    frames = 4 + len(plans)
+    return int(8 * doubles + 96 * frames)
+
+
+def emit_c(ir: IR, name: str, selftest_vectors: int = 8) -> dict[str, str]:
+    check_c_identifier(name)
+    plans = plan(ir)
+    ir_sha = ir.sha256()
+    widths = list(ir.model.widths)
+    out_names = list(OUTPUT_NAMES) if ir.n_out == 2 else [f"logit_{j}" for j in range(ir.n_out)]
+    inv_std = 1.0 / np.asarray(ir.normalization.std)
+    info = (f"{name}: travkan-codegen {__version__}; form {ir.form}; widths {'x'.join(map(str, widths))}; "
+            f"k {ir.model.k}; model-sha256 {ir.model.sha256}; ir-sha256 {ir_sha}; "
+            f"build {' '.join(FLAGS_PARITY)} (no -ffast-math); inputs {','.join(ir.model.feature_names)}; "
+            f"outputs {','.join(out_names)}")
+    ctx = {
+        "name": name, "NAME": name.upper(), "version": __version__, "form": ir.form,
+        "model_sha256": ir.model.sha256, "ir_sha256": ir_sha, "flags": " ".join(FLAGS_PARITY),
+        "n_in": ir.n_in, "n_out": ir.n_out, "widths": widths, "max_width": max(widths),
+        "hidden": [(li, w) for li, w in enumerate(widths[1:-1], start=1)],
+        "n_layers": len(plans), "k": ir.model.k,
+        "feature_names": list(ir.model.feature_names), "output_names": out_names,
+        "stack_bytes": stack_bytes(ir, plans), "info": info,
+        "uses_silu": any(lp.spline is not None for lp in plans),
+        "n_spline_edges": sum(len(lay.edges_of("spline")) for lay in ir.layers),
+        "n_symbolic_edges": sum(len(lay.edges_of("symbolic")) for lay in ir.layers),
+        "n_pruned_edges": sum(lp.n_pruned for lp in plans),
+        "selftest": _selftest_context(ir, selftest_vectors),
+        "precisions": [
+            {"name": p.name, "T": p.ctype, "uint": p.uint, "exp_mask": p.exp_mask, "mant_mask": p.mant_mask,
+             "sign_shift": p.sign_shift, "sfx": p.fn_suffix, "zero": p.lit(0.0), "one": p.lit(1.0),
+             "clip": p.lit(ir.normalization.clip), "mean": p.lits(ir.normalization.mean),
+             "inv_std": p.lits(inv_std), "layers": [_layer_context(lp, p) for lp in plans]}
+            for p in PRECISIONS
+        ],
+    }
+    header = render("model.h.j2", **ctx)
+    source = render("model.c.j2", header_sha256=hashlib.sha256(header.encode()).hexdigest(), **ctx)
+    return {f"{name}.h": header, f"{name}.c": source}

@@ -1,0 +1,97 @@
+"""SymPy printers for symbolic edges: one method per node kind, literals via emit.literals.
+
+The C printer is precision-aware (float32: 'f' literals and expf/sinf/...; float64: plain),
+expands small integer powers into products, and maps symbols to C lvalues given by the
+caller; the NumPy printer does the same for the generated NumPy module.
+"""
+
+from __future__ import annotations
+
+import sympy
+from sympy.codegen.ast import float32, float64, real
+from sympy.printing.c import C99CodePrinter
+from sympy.printing.numpy import NumPyPrinter
+
+from . import literals
+
+MAX_EXPANDED_POWER = 8
+
+
+def _expanded_power(printer, expr) -> str | None:
+    """x**n (|n| <= 8) as a product, so no pow() call and no errno semantics."""
+    base, exp = expr.as_base_exp()
+    if not (exp.is_Integer and 1 <= abs(int(exp)) <= MAX_EXPANDED_POWER):
+        return None
+    b = printer.parenthesize(base, sympy.printing.precedence.PRECEDENCE["Mul"] + 1)
+    product = "*".join([b] * abs(int(exp)))
+    if int(exp) < 0:
+        return f"({printer._one()}/({product}))"
+    return f"({product})" if abs(int(exp)) > 1 else product
+
+
+class KanCPrinter(C99CodePrinter):
+    """C99 for one precision ('f32' or 'f64'); ``symbols`` maps symbol names to C text."""
+
+    def __init__(self, precision: str, symbols: dict[str, str]):
+        alias = float32 if precision == "f32" else float64
+        super().__init__({"type_aliases": {real: alias}})
+        self.precision = precision
+        self.symbols = symbols
+
+    def _one(self) -> str:
+        return literals.c_float(1.0, self.precision)
+
+    def _print_Symbol(self, expr) -> str:
+        return self.symbols[expr.name]
+
+    def _print_Float(self, expr) -> str:
+        return literals.c_float(float(expr), self.precision)
+
+    def _print_Integer(self, expr) -> str:
+        return literals.c_float(float(expr), self.precision)
+
+    def _print_Rational(self, expr) -> str:
+        return literals.c_float(float(expr), self.precision)
+
+    def _print_Pow(self, expr) -> str:
+        expanded = _expanded_power(self, expr)
+        if expanded is not None:
+            return expanded
+        if expr.exp == sympy.S.Half:
+            return f"{self._ns_fn('sqrt')}({self._print(expr.base)})"
+        return f"{self._ns_fn('pow')}({self._print(expr.base)}, {self._print(expr.exp)})"
+
+    def _print_Abs(self, expr) -> str:
+        return f"{self._ns_fn('fabs')}({self._print(expr.args[0])})"
+
+    def _ns_fn(self, name: str) -> str:
+        return name + ("f" if self.precision == "f32" else "")
+
+
+class KanNumPyPrinter(NumPyPrinter):
+    """NumPy float64 expressions over column arrays named by ``symbols``."""
+
+    def __init__(self, symbols: dict[str, str]):
+        super().__init__({"fully_qualified_modules": True})
+        self.symbols = symbols
+
+    def _one(self) -> str:
+        return "1.0"
+
+    def _print_Symbol(self, expr) -> str:
+        return self.symbols[expr.name]
+
+    def _print_Float(self, expr) -> str:
+        return literals.py_float(float(expr))
+
+    def _print_Integer(self, expr) -> str:
+        return literals.py_float(float(expr))
+
+    def _print_Rational(self, expr) -> str:
+        return literals.py_float(float(expr))
+
+    def _print_Pow(self, expr, rational=False) -> str:
+        expanded = _expanded_power(self, expr)
+        if expanded is not None:
+            return expanded
+        return super()._print_Pow(expr, rational=rational)

@@ -1,0 +1,110 @@
+"""A float64 NumPy evaluator of an IR, independent of the generated code.
+
+It follows pykan's semantics literally (full Cox-de Boor over every basis, half-open order-0
+support, 0/0 -> 0) and evaluates symbolic edges through sympy's own lambdify, so the emitters
+can embed golden vectors and the parity tests have a second reference besides torch.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from ..ir import IR, Layer, SplineEdge, SymbolicEdge, parse_expr
+
+FLAG_NONFINITE = 1
+FLAG_OUT_OF_GRID = 2
+FLAG_CLIPPED = 4
+
+
+def bspline_basis(x: np.ndarray, grid: np.ndarray, k: int) -> np.ndarray:
+    """x [B, in], grid [in, n] -> [B, in, n-k-1], exactly pykan's ``B_batch``."""
+    x = np.asarray(x, dtype=np.float64)[:, :, None]
+    g = np.asarray(grid, dtype=np.float64)[None]
+    value = ((x >= g[:, :, :-1]) & (x < g[:, :, 1:])).astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for p in range(1, k + 1):
+            n = g.shape[2] - p - 1
+            left = (x - g[:, :, :n]) / (g[:, :, p:p + n] - g[:, :, :n]) * value[:, :, :-1]
+            right = (g[:, :, p + 1:p + 1 + n] - x) / (g[:, :, p + 1:p + 1 + n] - g[:, :, 1:1 + n]) * value[:, :, 1:]
+            value = np.nan_to_num(left + right)
+    return value
+
+
+def silu(x: np.ndarray) -> np.ndarray:
+    with np.errstate(over="ignore"):
+        return x / (1.0 + np.exp(-x))
+
+
+@lru_cache(maxsize=4096)
+def _edge_function(expr: str, names: tuple[str, ...]):
+    import sympy
+
+    parsed = parse_expr(expr, dict.fromkeys(names, 0.0))
+    return sympy.lambdify([sympy.Symbol("x"), *map(sympy.Symbol, names)], parsed, modules="numpy")
+
+
+def symbolic_edge(e: SymbolicEdge, x: np.ndarray) -> np.ndarray:
+    names = tuple(sorted(e.params))
+    fn = _edge_function(e.expr, names)
+    out = fn(x, *(e.params[n] for n in names))
+    return np.broadcast_to(np.asarray(out, dtype=np.float64), x.shape)
+
+
+def layer_forward(layer: Layer, k: int, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """v [B, in] -> (node values [B, out], out-of-grid flag per row)."""
+    out = np.broadcast_to(np.asarray(layer.bias), (v.shape[0], layer.out_dim)).copy()
+    off = np.zeros(v.shape[0], dtype=bool)
+    grids = np.asarray(layer.grids)
+    splines = layer.edges_of("spline")
+    if splines:
+        basis = bspline_basis(v, grids, k)
+        base = silu(v)
+        used = sorted({e.i for e in splines})
+        off |= ((v[:, used] < grids[used, 0]) | (v[:, used] >= grids[used, -1])).any(axis=1)
+        for e in splines:
+            assert isinstance(e, SplineEdge)
+            out[:, e.j] += e.scale_base * base[:, e.i] + e.scale_sp * (basis[:, e.i] @ np.asarray(e.coef))
+    for e in layer.edges_of("symbolic"):
+        assert isinstance(e, SymbolicEdge)
+        x = v[:, e.i]
+        out[:, e.j] += symbolic_edge(e, x)
+        off |= (x < e.domain[0]) | (x > e.domain[1])
+    return out, off
+
+
+def normalize(ir: IR, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The generated code's normalisation: ((x - mean) * (1/std)) clipped; returns (z, flags)."""
+    X = np.asarray(X, dtype=np.float64)
+    nrm = ir.normalization
+    inv_std = 1.0 / np.asarray(nrm.std)
+    with np.errstate(invalid="ignore"):
+        z = (X - np.asarray(nrm.mean)) * inv_std
+        clipped = (np.abs(z) > nrm.clip).any(axis=1)
+    z = np.clip(z, -nrm.clip, nrm.clip)
+    flags = np.where(~np.isfinite(X).all(axis=1), FLAG_NONFINITE, 0) | np.where(clipped, FLAG_CLIPPED, 0)
+    return z, flags
+
+
+def forward_normalized(ir: IR, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised inputs [B, d] -> (logits, flags); a row with any NaN/Inf gives zeros + the flag."""
+    v = np.asarray(Z, dtype=np.float64)
+    nan_rows = ~np.isfinite(v).all(axis=1)
+    v = np.where(nan_rows[:, None], 0.0, v)
+    flags = np.zeros(v.shape[0], dtype=np.int64)
+    for layer in ir.layers:
+        v, off = layer_forward(layer, ir.model.k, v)
+        flags |= np.where(off, FLAG_OUT_OF_GRID, 0)
+    v[nan_rows] = 0.0
+    flags[nan_rows] = FLAG_NONFINITE
+    return v, flags
+
+
+def forward(ir: IR, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Raw features [B, d] -> (logits [B, n_out], flags [B]) under the generated code's policy:
+    NaN anywhere in a row gives logits 0 and only the non-finite flag; +-Inf clips to +-clip."""
+    z, flags = normalize(ir, X)
+    y, f2 = forward_normalized(ir, z)
+    nan_rows = np.isnan(np.asarray(X, dtype=np.float64)).any(axis=1)
+    return y, np.where(nan_rows, FLAG_NONFINITE, flags | f2)
