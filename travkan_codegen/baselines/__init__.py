@@ -1,7 +1,7 @@
 """Baselines beside TravKAN, on the same feature tables: MLP, MLP++, Transformer, P-SVM, XGBoost.
 
 ``BASELINES[name](train, val, cfg=None, quiet=False, options=None)`` trains one and returns the
-fitted model; ``save_model`` / ``load_model`` store it (torch families as checkpoints through
+fitted model (``train_baseline`` also saves it: the ``train --model`` verb); ``save_model`` / ``load_model`` store it (torch families as checkpoints through
 ``checkpoint.py``'s registry, XGBoost as a JSON container, P-SVM as an ``.npz`` of arrays; the
 file suffix picks the format), and ``model_scores(model, table)`` gives every model's score on a
 table (> 0 predicts traversable). Neural baselines train with TravKAN's protocol
@@ -129,10 +129,30 @@ def model_scores(model: Model, table: FeatureTable) -> np.ndarray:
     return model.scores(table.X)
 
 
+def train_baseline(name: str, train: FeatureTable, val: FeatureTable, cfg, out: str | os.PathLike,
+                   quiet: bool = False, options: dict | None = None) -> int:
+    """What ``travkan-codegen train --model NAME`` runs for a baseline: fit, save, one summary line."""
+    from ..metrics import MetricError, as_percent, compute_metrics
+
+    if name not in BASELINES:
+        raise InputError(f"--model: unknown baseline {name!r} (choose {', '.join(BASELINES)})")
+    if Path(out).suffix != SUFFIX[name]:
+        raise InputError(f"--out {out}: a {name} model is saved as a {SUFFIX[name]} file")
+    model = BASELINES[name](train, val, cfg, quiet, options)
+    save_model(model, out, cfg.to_dict() if hasattr(cfg, "to_dict") else None)
+    try:
+        m = as_percent(compute_metrics(val.y, model_scores(model, val)))
+        summary = f"val bal.acc {m['bal_acc']:.1f} %  ROC AUC {m['roc_auc']:.1f} %"
+    except MetricError as exc:
+        summary = f"validation metrics undefined ({exc})"
+    print(f"trained {DISPLAY_NAMES[name]} ({n_parameters(model)} parameters): {summary} -> {out}")
+    return 0
+
+
 def n_parameters(model: Model) -> int:
     return _torch_params(model) if isinstance(model, nn.Module) else model.n_parameters()
 
 
 __all__ = ["BASELINES", "DISPLAY_NAMES", "MODEL_TYPES", "SUFFIX", "MLP", "FeatureTokenTransformer", "PSVM",
            "PSVMConfig", "XGBModel", "XGBConfig", "load_model", "model_scores", "model_type", "n_parameters",
-           "save_model"]
+           "save_model", "train_baseline"]

@@ -1,0 +1,101 @@
+"""``travkan-codegen evaluate``: the table, the JSON schema, the plots, and one-line errors (exit 2)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from _synthetic import synthetic_table
+from travkan_codegen import baselines as B
+from travkan_codegen.cli import main
+from travkan_codegen.features import feature_names
+from travkan_codegen.metrics import METRIC_KEYS, compute_metrics
+from travkan_codegen.table import save_table
+from travkan_codegen.training import Stage, TrainConfig
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("eval")
+    train, val, test = synthetic_table(2, 300, 0), synthetic_table(1, 300, 1), synthetic_table(1, 400, 2)
+    cfg = TrainConfig(stages=(Stage(8, 5),), batch_size=512)
+    paths = {}
+    for name, opts in (("mlp", None), ("xgboost", {"n_estimators": 30}), ("psvm", {"max_samples": 300})):
+        model = B.BASELINES[name](train, val, cfg, True, opts)
+        paths[name] = d / f"{name.replace('+', 'p')}{B.SUFFIX[name]}"
+        B.save_model(model, paths[name])
+    paths["test"] = d / "test.npz"
+    save_table(test, paths["test"])
+    paths["test_table"] = test
+    return paths
+
+
+def test_evaluate_writes_table_json_and_plots(files, tmp_path, capsys):
+    models = ",".join(str(files[k]) for k in ("mlp", "xgboost", "psvm"))
+    rc = main(["evaluate", "--test", str(files["test"]), "--models", models, "--json", str(tmp_path / "r.json"),
+               "--md", str(tmp_path / "r.md"), "--plots", str(tmp_path / "plots")])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[0].startswith("| Model | Bal. Acc. | mIoU | F1 | ROC AUC | PR AUC |")
+    data = json.loads((tmp_path / "r.json").read_text())
+    assert list(data) == ["models"] and list(data["models"]) == ["MLP", "XGBoost", "P-SVM"]
+    for row in data["models"].values():
+        assert list(row) == list(METRIC_KEYS)
+        assert all(0.0 <= v <= 100.0 and round(v, 1) == v for v in row.values())
+    # The JSON equals the metrics computed directly on the saved model's scores.
+    test = files["test_table"]
+    direct = compute_metrics(test.y, B.model_scores(B.load_model(files["xgboost"]), test))
+    assert data["models"]["XGBoost"]["roc_auc"] == round(100 * direct["roc_auc"], 1)
+    assert (tmp_path / "r.md").read_text() == out
+    for png in ("roc.png", "pr.png"):
+        assert (tmp_path / "plots" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_evaluate_same_family_twice_gets_distinct_rows(files, capsys):
+    rc = main(["evaluate", "--test", str(files["test"]), "--models", f"{files['mlp']},{files['mlp']}"])
+    assert rc == 0
+    rows = [line.split("|")[1].strip() for line in capsys.readouterr().out.splitlines()[2:]]
+    assert rows == ["MLP", "MLP (mlp)"]
+
+
+def _table(tmp_path, n_rows=50, names=None, one_class=False):
+    t = synthetic_table(1, max(n_rows, 10), 5, names=names)
+    t = t.subset(np.arange(n_rows))
+    if one_class:
+        t.y[:] = 1
+    p = tmp_path / "t.npz"
+    save_table(t, p)
+    return p
+
+
+@pytest.mark.parametrize("case,match", [
+    ("unknown_suffix", "unknown model file type"),
+    ("missing_model", "no such file"),
+    ("other_features", "model expects 29 features, the test table has 22"),
+    ("empty", "the test table is empty"),
+    ("one_class", "single class"),
+    ("no_models", "give at least one model"),
+])
+def test_evaluate_bad_input_is_one_line_exit_2(files, tmp_path, capsys, case, match):
+    test, models = str(files["test"]), str(files["mlp"])
+    if case == "unknown_suffix":
+        (tmp_path / "m.onnx").write_text("x")
+        models = str(tmp_path / "m.onnx")
+    elif case == "missing_model":
+        models = str(tmp_path / "absent.pt")
+    elif case == "other_features":
+        test = str(_table(tmp_path, names=feature_names("geom")))
+    elif case == "empty":
+        test = str(_table(tmp_path, n_rows=0))
+    elif case == "one_class":
+        test = str(_table(tmp_path, one_class=True))
+    elif case == "no_models":
+        models = ""
+    out = tmp_path / "out.json"
+    rc = main(["evaluate", "--test", test, "--models", models, "--json", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1 and match in err and "Traceback" not in err
+    assert not out.exists()

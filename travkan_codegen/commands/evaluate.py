@@ -1,0 +1,48 @@
+"""``travkan-codegen evaluate``: the paper's metric table for several models on one test table."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..errors import InputError
+from ..table import load_table
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("evaluate", help="Bal. Acc., mIoU, F1, ROC AUC, PR AUC of models on a test table",
+                       description="Score trained models (.pt checkpoints, XGBoost .json, P-SVM .npz) and "
+                       "optionally a TravKAN-Lite manifest (built as C) on the same test cells.")
+    p.add_argument("--test", required=True, help="test feature table (.npz)")
+    p.add_argument("--models", default="", help="comma-separated model files (.pt, .json, .npz)")
+    p.add_argument("--lite", help="TravKAN-Lite IR manifest (.json): compiled to C and scored")
+    p.add_argument("--json", help="write {'models': {NAME: metrics}} here")
+    p.add_argument("--md", help="write the Markdown table here")
+    p.add_argument("--plots", help="folder for roc.png and pr.png")
+    p.add_argument("--quiet", action="store_true", help="do not print the table")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..baselines import DISPLAY_NAMES, load_model, model_type
+    from ..evaluate import lite_entry, metric_rows, markdown_table, plot_curves, score_models, write_outputs
+
+    paths = [s.strip() for s in args.models.split(",") if s.strip()]
+    if not paths and not args.lite:
+        raise InputError("--models: give at least one model file (or --lite)")
+    table = load_table(args.test, "--test")
+    if len(table) == 0:
+        raise InputError(f"--test {args.test}: the test table is empty")
+    loaded = []
+    for path in paths:
+        model = load_model(path, "--models")
+        loaded.append((DISPLAY_NAMES.get(model_type(model), model_type(model)), model, f"--models {path}"))
+    entries = score_models(table, loaded)
+    if args.lite:
+        entries.append(lite_entry(args.lite, table, {e.name for e in entries}))
+    rows = metric_rows(table.y, entries, f"--test {args.test}")
+    write_outputs(rows, args.json, args.md)
+    if args.plots:
+        plot_curves(table.y, entries, args.plots, title=f"({len(table)} test cells)")
+    if not args.quiet:
+        print(markdown_table(rows), end="")
+    return 0
