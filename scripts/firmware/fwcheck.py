@@ -266,6 +266,30 @@ def check_symbols(a: Artifact, work: Path, cc: str = "gcc") -> list[Result]:
     return results
 
 
+def eval_cells(a: Artifact) -> str | None:
+    """stdin for `selftest --eval` (edge rows: zeros, NaN, +-Inf, +-huge, denormal), if the main has it."""
+    if "--eval" not in a.c.read_text(errors="replace"):
+        return None
+    n = a.header_int("N_IN") or 1
+    specials = ["nan", "inf", "-inf", "1e30", "-1e30", "4.9e-324", "-0.0"]
+    rows = [["0"] * n, ["nan"] * n, [specials[i % len(specials)] for i in range(n)], ["1e300", "-1e300"] * (n // 2) + ["3"] * (n % 2)]
+    return "\n".join(" ".join(r) for r in rows) + "\n"
+
+
+def run_selftest(cmd: list[str], a: Artifact, work: Path, env: dict | None = None) -> tuple[subprocess.CompletedProcess, str]:
+    """The self-test main, then (when it offers it) `--eval` on edge rows: (failing or last proc, summary line)."""
+    proc = subprocess.run(cmd, cwd=work, input="", capture_output=True, text=True, timeout=120, env=env)
+    first = (proc.stdout.strip().splitlines() or [""])[0]
+    cells = eval_cells(a)
+    if proc.returncode != 0 or cells is None:
+        return proc, first
+    ev = subprocess.run(cmd + ["--eval"], cwd=work, input=cells, capture_output=True, text=True, timeout=120, env=env)
+    n_lines = len(ev.stdout.strip().splitlines())
+    if ev.returncode == 0 and n_lines != cells.count("\n"):
+        ev = subprocess.CompletedProcess(ev.args, 1, ev.stdout, f"--eval printed {n_lines} lines for {cells.count(chr(10))} cells")
+    return ev, first + ("; --eval on NaN/Inf/huge rows ok" if ev.returncode == 0 else "")
+
+
 def check_selftest_native(a: Artifact, work: Path, cc: str = "gcc") -> Result:
     name = "self-test native -O2"
     if (r := missing(name, cc)):
@@ -275,8 +299,7 @@ def check_selftest_native(a: Artifact, work: Path, cc: str = "gcc") -> Result:
                 "-lm", "-o", str(exe)], cwd=work)
     if proc.returncode != 0:
         return Result(name, FAIL, f"build: {tail(proc)}")
-    proc = run([str(exe)], cwd=work)
-    first = (proc.stdout.strip().splitlines() or [""])[0]
+    proc, first = run_selftest([str(exe)], a, work)
     return Result(name, PASS if proc.returncode == 0 else FAIL, first if proc.returncode == 0 else
                   f"exit {proc.returncode}: {tail(proc)}")
 
@@ -292,14 +315,13 @@ def check_sanitizers(a: Artifact, work: Path, cc: str = "gcc") -> Result:
     if proc.returncode != 0:
         return Result(name, FAIL, f"build: {tail(proc)}")
     env = dict(os.environ, UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1")
-    proc = subprocess.run([str(exe)], cwd=work, input="", capture_output=True, text=True, timeout=120, env=env)
+    proc, first = run_selftest([str(exe)], a, work, env)
     note = ""
     if proc.returncode != 0 and "LeakSanitizer has encountered a fatal error" in proc.stderr:
         # LSan cannot run under some ptrace-restricted containers; the heap is checked by nm anyway.
         env["ASAN_OPTIONS"] = "detect_leaks=0"
-        proc = subprocess.run([str(exe)], cwd=work, input="", capture_output=True, text=True, timeout=120, env=env)
+        proc, first = run_selftest([str(exe)], a, work, env)
         note = " (LeakSanitizer unavailable here: detect_leaks=0)"
-    first = (proc.stdout.strip().splitlines() or [""])[0]
     if proc.returncode != 0:
         return Result(name, FAIL, f"exit {proc.returncode}: {tail(proc)}")
     return Result(name, PASS, first + note)
@@ -316,8 +338,7 @@ def check_aarch64(a: Artifact, work: Path) -> Result:
                 str(a.h.parent), str(a.c), "-lm", "-o", str(exe)], cwd=work)
     if proc.returncode != 0:
         return Result(name, FAIL, f"build: {tail(proc)}")
-    proc = run(["qemu-aarch64", str(exe)], cwd=work)
-    first = (proc.stdout.strip().splitlines() or [""])[0]
+    proc, first = run_selftest(["qemu-aarch64", str(exe)], a, work)
     if proc.returncode != 0:
         return Result(name, FAIL, f"exit {proc.returncode}: {tail(proc)}")
     return Result(name, PASS, first)
@@ -634,7 +655,8 @@ def summary(reports: list[Report]) -> str:
         for res in rep.results:
             lines.append(f"{rep.artifact.name:<{w}}  {res.check:<30} {res.status:<4}  {res.detail}")
     lines.append("")
-    lines.append(f"{'artifact':<{w}}  {'form':<7} {'obj flash':>9} {'fw flash':>8} {'fw RAM':>6} {'stack':>6}  targets")
+    lines.append(f"{'artifact':<{w}}  {'form':<7} {'obj flash':>9} {'fw flash':>8} {'own':>7} {'libm':>6} {'fw RAM':>6}"
+                 f" {'stack':>6}  targets")
     for rep in reports:
         f = rep.figures
         if not f:
@@ -642,9 +664,13 @@ def summary(reports: list[Report]) -> str:
             continue
         m, s = f["model_linked"], f["stack"]
         tgt = f["targets"]["flash"]
-        lines.append(f"{rep.artifact.name:<{w}}  {f['form']:<7} {f['object']['flash']:>9} {m['flash']:>8} {m['ram']:>6}"
+        origin = m.get("by_origin", {})
+        lines.append(f"{rep.artifact.name:<{w}}  {f['form']:<7} {f['object']['flash']:>9} {m['flash']:>8}"
+                     f" {origin.get('model', 0):>7} {origin.get('libm.a', 0):>6} {m['ram']:>6}"
                      f" {s['total']:>6}  flash <= {tgt if tgt else '?'} B, stack <= {STACK_TARGET} B")
-    lines.append("(bytes; 'fw' = linked f32_batch probe minus an empty main, -Os --gc-sections; stack = deepest f32_batch call chain incl. libm)")
+    lines.append("(bytes. obj: the whole object, f64 too. fw: a linked main calling only NAME_f32_batch minus an empty main,"
+                 " -Os --gc-sections;\n own/libm: its flash from NAME.o / libm.a (link map); stack: deepest NAME_f32_batch"
+                 " call chain, libm included)")
     return "\n".join(lines)
 
 

@@ -195,17 +195,29 @@ int fwstub_selftest(double *max_abs_err)
 
 #ifdef FWSTUB_SELFTEST_MAIN
 #include <stdio.h>
-int main(void)
+#include <string.h>
+/* `prog` runs the self-test; `prog --eval` reads FWSTUB_N_IN numbers per cell from stdin and prints
+ * the f64 logits and the flags, one cell per line (the generated main's protocol). */
+int main(int argc, char **argv)
 {
-    double err = 0.0;
-    int failures = fwstub_selftest(&err);
-    float x[FWSTUB_N_IN];
-    float y[FWSTUB_N_OUT];
-    printf("fwstub selftest: %s (failures=%d, max_abs_err=%.3g)\n", failures ? "FAIL" : "PASS", failures, err);
-    while (scanf("%f %f %f %f", &x[0], &x[1], &x[2], &x[3]) == 4) {
-        int rc = fwstub_f32(x, y);
-        printf("%.9g %.9g %d\n", (double)y[0], (double)y[1], rc);
+    if (argc > 1 && strcmp(argv[1], "--eval") == 0) {
+        double x[FWSTUB_N_IN];
+        double y[FWSTUB_N_OUT];
+        for (;;) {
+            int i, rc;
+            for (i = 0; i < FWSTUB_N_IN; ++i) {
+                if (scanf("%lf", &x[i]) != 1) {
+                    return 0;
+                }
+            }
+            rc = fwstub_f64(x, y);
+            printf("%.17g %.17g %d\n", y[0], y[1], rc);
+        }
+    } else {
+        double err = 0.0;
+        int failures = fwstub_selftest(&err);
+        printf("fwstub selftest: %s (failures=%d, max_abs_err=%.3g)\n", failures ? "FAIL" : "PASS", failures, err);
+        return failures ? 1 : 0;
     }
-    return failures ? 1 : 0;
 }
 #endif
