@@ -184,3 +184,49 @@ def compare(c_feats: np.ndarray, ref: np.ndarray, rtol: float, atol: float) -> d
     rel = err / np.maximum(np.abs(r), atol / rtol)
     return {"ok": ok, "n_fail": int((~ok).sum()), "max_rel": rel.max(axis=0) if rel.size else np.zeros(r.shape[1:]),
             "fail_rows": np.flatnonzero(~ok.all(axis=1)) if ok.size else np.empty(0, dtype=np.int64)}
+
+
+def _mp_eigh(a: np.ndarray, dps: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """Eigen-decomposition of one symmetric 3x3 at ``dps`` digits (mpmath), ascending."""
+    import mpmath
+
+    with mpmath.workdps(dps):
+        e, q = mpmath.eigsy(mpmath.matrix(a.tolist()))
+        order = sorted(range(3), key=lambda i: e[i])
+        w = np.array([float(e[i]) for i in order])
+        v = np.array([[float(q[r, i]) for i in order] for r in range(3)])
+    return w, v
+
+
+def precise_reference(compute, *args, rows: np.ndarray | None = None, rel_gap: float = 1e-6, **kwargs):
+    """Run features.compute_features with LAPACK's per-cell eigh refined to 40 digits (mpmath).
+
+    eigh's error is ~eps*lambda_max in absolute terms, so the lambda_1 ratios and the normals of
+    flat or nearly isotropic cells carry LAPACK rounding, not geometry; this gives the exact
+    reference for them.  ``rows``: the cell rows to refine (indices into the valid cells); by
+    default the cells whose smallest eigenvalue or an eigen-gap is below ``rel_gap`` x the largest.
+    Returns (cell_ids, X, n_refined).
+    """
+    original = np.linalg.eigh
+    refined = [0]
+
+    def eigh(a, *a_args, **a_kwargs):
+        w, v = original(a, *a_args, **a_kwargs)
+        if a.ndim == 3 and a.shape[1:] == (3, 3):
+            if rows is None:
+                scale = np.maximum(np.abs(w[:, 2]), np.finfo(float).tiny)
+                gaps = np.minimum(w[:, 0], np.minimum(w[:, 1] - w[:, 0], w[:, 2] - w[:, 1]))
+                todo = np.flatnonzero(gaps < rel_gap * scale)
+            else:
+                todo = np.asarray(rows, dtype=np.int64)
+            for i in todo:
+                w[i], v[i] = _mp_eigh(a[i])
+            refined[0] += int(todo.size)
+        return w, v
+
+    np.linalg.eigh = eigh
+    try:
+        ids, X = compute(*args, **kwargs)
+    finally:
+        np.linalg.eigh = original
+    return ids, X, refined[0]
