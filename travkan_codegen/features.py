@@ -76,7 +76,7 @@ def scene_normal(xyz: np.ndarray) -> np.ndarray:
 def _scene_normal_t(xyz_t: np.ndarray) -> np.ndarray:
     """scene_normal of points given as [3, n] rows."""
     d = xyz_t - xyz_t.mean(axis=1)[:, None]
-    cov = (d @ d.T) / xyz_t.shape[1]
+    cov = np.array([[np.dot(d[a], d[b]) for b in range(3)] for a in range(3)]) / xyz_t.shape[1]
     return np.linalg.eigh(cov)[1][:, 0]
 
 
