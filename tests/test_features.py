@@ -272,3 +272,16 @@ def test_kitti_frame0_sample_matches_direct_formulas(kitti_frame0):
         for j, f in enumerate(names):
             tol = 1e-6 if f in ("angle", "nvx", "nvy", "nvz", "goodness_of_fit") else 1e-8
             assert X[k, j] == pytest.approx(want[f], rel=tol, abs=1e-9), f"cell {ids[k]}: {f}"
+
+
+def test_identical_points_cell_is_finite():
+    """All points equal: every eigenvalue is clamped to 1e-16; features stay finite and exact."""
+    P = place(20, 5, np.zeros(6), np.zeros(6), np.full(6, -1.7))
+    ids, X = compute_features(Scan(P, np.full(6, 0.4)), GRID, "geom+remission", log_transform=False)
+    f = dict(zip(FEATURE_SETS["geom+remission"], X[0]))
+    assert ids.tolist() == [5 * 64 + 20] and np.isfinite(X).all()
+    assert f["sphericity"] == 1.0 and f["linearity"] == 0.0 and f["sum_of_eigenvalues"] == pytest.approx(3e-16)
+    assert f["eigenentropy"] == pytest.approx(math.log(3)) and f["z_diff"] == pytest.approx(0.0, abs=1e-12)
+    assert f["rem_rad_slope"] == 0.0 and f["rem_rad_corr"] == 0.0
+    _, Xref = compute_features(Scan(P, np.full(6, 0.4)), GRID, "geom+remission", eigen="reference")
+    assert np.isfinite(Xref).all()
