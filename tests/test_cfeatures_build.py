@@ -1,0 +1,241 @@
+"""The emitted feature extractor as firmware gets it: strict compiles, symbols, determinism,
+sanitizers, a cross-architecture run, Cortex-M4F size and stack."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from travkan_codegen import features as F
+from travkan_codegen.emit.features import emit_features, render_features
+from travkan_codegen.errors import InputError
+from travkan_codegen.grid import PolarGrid
+
+STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wconversion", "-Wdouble-promotion",
+          "-Wfloat-conversion", "-Wshadow", "-Wstrict-prototypes", "-Wmissing-prototypes", "-Wvla", "-Wcast-qual"]
+VARIANTS = {
+    "tkdef": F.DEFAULT_FEATURE_SET,
+    "tkgeom": "geom",
+    "tkfullref": F.feature_names("full", "reference"),
+}
+
+# A driver exercising every entry point on deterministic data (no libc randomness): a tilted
+# ground ring with posts, zero points, all outside, NaN/Inf, a short workspace, classify_scan.
+DRIVER = r"""
+#include "NAME_features.h"
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#define N_PTS 20000u
+#define STRIDE NAME_U_FEAT_POINT_STRIDE
+static float pts[N_PTS * STRIDE];
+static uint64_t ws[NAME_U_CLASSIFY_WORKSPACE_BYTES(N_PTS) / 8u + 1u];
+static double feats[NAME_U_FEAT_CELLS * NAME_U_FEAT_DIM];
+static unsigned char valid[NAME_U_FEAT_CELLS];
+static float prob[NAME_U_FEAT_CELLS];
+static uint32_t lcg(uint32_t *s) { *s = *s * 1664525u + 1013904223u; return *s >> 8; }
+static float unif(uint32_t *s) { return (float)lcg(s) / 16777216.0f; }
+static int toy_model(const float *x, float *logits, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        logits[2 * i] = 0.0f;
+        logits[2 * i + 1] = -x[i * NAME_U_FEAT_DIM + 8u];  /* steep cells (large angle) not traversable */
+    }
+    return 0;
+}
+int main(void)
+{
+    uint32_t s = 12345u, i, k;
+    NAME_scan_stats st;
+    double sum = 0.0;
+    int rc;
+    for (i = 0; i < N_PTS; ++i) {
+        float r = 3.5f + 30.0f * unif(&s), a = 6.2831853f * unif(&s);
+        float *p = pts + (size_t)i * STRIDE;
+        p[0] = r * cosf(a);
+        p[1] = r * sinf(a);
+        p[2] = (i % 7u == 0u) ? 2.0f * unif(&s) - 1.7f : -1.73f + 0.02f * p[0] + 0.01f * unif(&s);
+        for (k = 3; k < STRIDE; ++k) {
+            p[k] = unif(&s);
+        }
+    }
+    rc = NAME_features_f32(pts, N_PTS, ws, sizeof ws, feats, valid, &st);
+    for (i = 0; i < NAME_U_FEAT_CELLS * NAME_U_FEAT_DIM; ++i) {
+        sum += feats[i];
+    }
+    printf("full rc=%d valid=%lu checksum=%.17g\n", rc, (unsigned long)st.n_valid_cells, sum);
+    for (i = 0; i < NAME_U_FEAT_CELLS; ++i) {
+        if (valid[i]) {
+            printf("cell %lu", (unsigned long)i);
+            for (k = 0; k < NAME_U_FEAT_DIM; ++k) {
+                printf(" %.17g", feats[(size_t)i * NAME_U_FEAT_DIM + k]);
+            }
+            printf("\n");
+            break;
+        }
+    }
+    rc = NAME_features_f32(pts, 0, ws, sizeof ws, feats, valid, &st);
+    printf("zero rc=%d\n", rc);
+    pts[0] = NAN; pts[STRIDE + 2u] = INFINITY;
+    rc = NAME_features_f32(pts, N_PTS, ws, sizeof ws, feats, valid, &st);
+    printf("nonfinite rc=%d skipped=%lu\n", rc, (unsigned long)st.n_nonfinite);
+    rc = NAME_features_f32(pts, N_PTS, ws, NAME_U_WORKSPACE_BYTES(N_PTS) - 1u, feats, valid, &st);
+    printf("small rc=%d\n", rc);
+    for (i = 0; i < N_PTS; ++i) {
+        pts[(size_t)i * STRIDE] = 100.0f;
+        pts[(size_t)i * STRIDE + 2u] = -1.7f;
+    }
+    rc = NAME_features_f32(pts, N_PTS, ws, sizeof ws, feats, valid, &st);
+    printf("outside rc=%d outside=%lu\n", rc, (unsigned long)st.n_outside);
+    s = 12345u;
+    for (i = 0; i < N_PTS; ++i) {
+        float r = 3.5f + 30.0f * unif(&s), a = 6.2831853f * unif(&s);
+        pts[(size_t)i * STRIDE] = r * cosf(a);
+        pts[(size_t)i * STRIDE + 1u] = r * sinf(a);
+    }
+    rc = NAME_classify_scan(pts, N_PTS, ws, sizeof ws, toy_model, prob, valid, &st);
+    sum = 0.0;
+    for (i = 0; i < NAME_U_FEAT_CELLS; ++i) {
+        sum += (double)prob[i];
+    }
+    printf("classify rc=%d valid=%lu psum=%.9g\n", rc, (unsigned long)st.n_valid_cells, sum);
+    return 0;
+}
+"""
+
+
+def emit(tmp_path: Path, name: str, feature_set) -> Path:
+    emit_features(tmp_path, name, PolarGrid(), feature_set)
+    return tmp_path / f"{name}_features.c"
+
+
+def driver(tmp_path: Path, name: str) -> Path:
+    path = tmp_path / f"{name}_driver.c"
+    path.write_text(DRIVER.replace("NAME_U_", name.upper() + "_").replace("NAME_", name + "_"))
+    return path
+
+
+def run(cmd: list[str], **kw) -> subprocess.CompletedProcess:
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120, **kw)
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+@pytest.mark.parametrize("name", list(VARIANTS))
+def test_cfeatures_strict_compile(tmp_path, cc, name):
+    if shutil.which(cc) is None:
+        pytest.skip(f"{cc} not installed")
+    src = emit(tmp_path, name, VARIANTS[name])
+    for opt in ("-O0", "-O2"):
+        r = run([cc, *STRICT, opt, "-c", str(src), "-o", str(tmp_path / f"{name}{opt}.o")])
+        assert r.returncode == 0, r.stderr
+
+
+def test_cfeatures_header_is_cxx_clean(tmp_path):
+    if shutil.which("g++") is None:
+        pytest.skip("g++ not installed")
+    emit(tmp_path, "tkdef", F.DEFAULT_FEATURE_SET)
+    r = run(["g++", "-x", "c++", "-std=c++11", "-Wall", "-Wextra", "-Werror", "-fsyntax-only", str(tmp_path / "tkdef_features.h")])
+    assert r.returncode == 0, r.stderr
+
+
+def test_cfeatures_symbols_no_heap_no_mutable_data(tmp_path):
+    if shutil.which("nm") is None or shutil.which("gcc") is None:
+        pytest.skip("nm/gcc not installed")
+    src = emit(tmp_path, "tkdef", F.DEFAULT_FEATURE_SET)
+    obj = tmp_path / "tkdef.o"
+    assert run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-c", str(src), "-o", str(obj)]).returncode == 0
+    lines = [ln.split() for ln in run(["nm", str(obj)]).stdout.splitlines()]
+    defined = {ln[-1]: ln[-2] for ln in lines if len(ln) == 3}
+    undefined = {ln[-1] for ln in lines if len(ln) == 2 and ln[0] == "U"}
+    exported = {s for s, t in defined.items() if t.isupper()}
+    assert exported and all(s.startswith("tkdef_") for s in exported), exported
+    assert not undefined & {"malloc", "calloc", "realloc", "free", "alloca"}
+    assert undefined <= {"sqrt", "atan2", "floor", "log", "acos", "cbrt", "exp", "expf", "__stack_chk_fail",
+                         "memset", "memcpy"}, undefined  # the compiler may call memset/memcpy for loops
+    assert not {s for s, t in defined.items() if t in "DdBbGgSs"}, "writable data in the object"
+
+
+def test_cfeatures_emission_is_deterministic_and_checked(tmp_path):
+    a = render_features("travkan", PolarGrid(), F.DEFAULT_FEATURE_SET)
+    b = render_features("travkan", PolarGrid(), F.DEFAULT_FEATURE_SET)
+    assert a == b and set(a) == {"travkan_features.h", "travkan_features.c"}
+    paths = emit_features(tmp_path, "travkan", PolarGrid(), F.DEFAULT_FEATURE_SET)
+    assert [p.read_text() for p in paths] == [a[p.name] for p in paths]
+    assert "TRAVKAN_WORKSPACE_BYTES(n_points)" in a["travkan_features.h"]
+    with pytest.raises(InputError, match="--name"):
+        render_features("9lives", PolarGrid(), "geom")
+    with pytest.raises(InputError, match="--features"):
+        render_features("tk", PolarGrid(), ["z_ave", "no_such_feature"])
+
+    class FakeIR:
+        def to_dict(self):
+            return {"model": {"feature_names": F.feature_names("geom"), "sha256": "ab"},
+                    "normalization": {"mean": [0.0] * 22, "std": [1.0] * 22, "clip": 5.0}}
+
+    with pytest.raises(InputError, match="trained on 22 features"):
+        render_features("tk", PolarGrid(), F.DEFAULT_FEATURE_SET, FakeIR())
+    text = render_features("tk", PolarGrid(), None, FakeIR())["tk_features.c"]
+    assert "tk_feat_norm_mean[22]" in text and "model-sha256 ab" in text
+
+
+def _sanitizer_supported(tmp_path: Path) -> bool:
+    probe = tmp_path / "probe.c"
+    probe.write_text("int main(void) { return 0; }\n")
+    r = run(["gcc", "-fsanitize=address,undefined", str(probe), "-o", str(tmp_path / "probe")])
+    return r.returncode == 0 and run([str(tmp_path / "probe")]).returncode == 0
+
+
+def _driver_output(tmp_path: Path, cc: list[str], runner: list[str], name: str, extra: list[str]) -> str:
+    src = emit(tmp_path, name, F.DEFAULT_FEATURE_SET)
+    exe = tmp_path / f"{name}_{Path(cc[0]).name}"
+    r = run([*cc, "-std=c99", "-O1", "-g", "-ffp-contract=off", *extra, "-I", str(tmp_path), str(src),
+             str(driver(tmp_path, name)), "-o", str(exe), "-lm"])
+    assert r.returncode == 0, r.stderr
+    r = run([*runner, str(exe)])
+    assert r.returncode == 0, r.stdout + r.stderr
+    return r.stdout
+
+
+def test_cfeatures_asan_ubsan_driver(tmp_path):
+    if shutil.which("gcc") is None or not _sanitizer_supported(tmp_path):
+        pytest.skip("gcc with -fsanitize=address,undefined not available")
+    out = _driver_output(tmp_path, ["gcc"], [], "tksan",
+                         ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"])
+    assert re.search(r"full rc=0 valid=[1-9]", out), out
+    assert "zero rc=2" in out and "nonfinite rc=1 skipped=2" in out
+    assert "small rc=-2" in out and "outside rc=2 outside=20000" in out
+    assert re.search(r"classify rc=0 valid=[1-9]\d* psum=[1-9]", out), out
+
+
+@pytest.mark.firmware
+def test_cfeatures_aarch64_qemu_matches_native(tmp_path):
+    """Cross-compiled (static, aarch64) under qemu: the same features to the last printed digit."""
+    if not (shutil.which("aarch64-linux-gnu-gcc") and shutil.which("qemu-aarch64")):
+        pytest.skip("aarch64-linux-gnu-gcc / qemu-aarch64 not installed")
+    native = _driver_output(tmp_path, ["gcc"], [], "tkx", [])
+    cross = _driver_output(tmp_path, ["aarch64-linux-gnu-gcc", "-static"], ["qemu-aarch64"], "tkx", [])
+    assert native.splitlines()[:2] == cross.splitlines()[:2]
+
+
+@pytest.mark.firmware
+def test_cfeatures_cortex_m4f_size_and_stack(tmp_path):
+    """arm-none-eabi -mcpu=cortex-m4 hard-float: builds strict; flash and worst frame stay small."""
+    if shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("arm-none-eabi-gcc not installed")
+    src = emit(tmp_path, "tkm4", F.DEFAULT_FEATURE_SET)
+    obj = tmp_path / "tkm4.o"
+    r = run(["arm-none-eabi-gcc", *STRICT, "-Os", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
+             "-ffunction-sections", "-fstack-usage", "-c", str(src), "-o", str(obj)], cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    size = run(["arm-none-eabi-size", str(obj)]).stdout.splitlines()[1].split()
+    text, data, bss = (int(v) for v in size[:3])
+    assert data == 0 and bss == 0
+    assert text < 16 * 1024
+    frames = [int(ln.split("\t")[1]) for ln in (tmp_path / "tkm4.su").read_text().splitlines()]
+    assert max(frames) < 1024
