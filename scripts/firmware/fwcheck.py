@@ -323,7 +323,9 @@ def check_sanitizers(a: Artifact, work: Path, cc: str = "gcc") -> Result:
         proc, first = run_selftest([str(exe)], a, work, env)
         note = " (LeakSanitizer unavailable here: detect_leaks=0)"
     if proc.returncode != 0:
-        return Result(name, FAIL, f"exit {proc.returncode}: {tail(proc)}")
+        report = [ln.strip() for ln in proc.stderr.splitlines()
+                  if re.search(r"runtime error|ERROR: AddressSanitizer|SUMMARY:", ln)]
+        return Result(name, FAIL, f"exit {proc.returncode}: {' | '.join(report[:3]) or tail(proc)}")
     return Result(name, PASS, first + note)
 
 

@@ -1,0 +1,383 @@
+"""Firmware checks (scripts/firmware_check.sh, scripts/firmware/fwcheck.py) on the C artifacts.
+
+Artifacts: the hand-written stand-in tests/firmware_fixtures/fwstub.{c,h}, every generated/*.c with a
+header, and, while generated/ is still empty, two small artifacts emitted from the IR fixtures. Checks
+that need only gcc/g++/clang run always; cross-compilers, sanitizers and qemu are marked `firmware`
+and skip (with the tool named) where the tool is absent. Each artifact's checks run once per session.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+FIXTURES = REPO / "tests" / "firmware_fixtures"
+STUB_C, STUB_H = FIXTURES / "fwstub.c", FIXTURES / "fwstub.h"
+SCRIPT = REPO / "scripts" / "firmware_check.sh"
+
+
+def _load_fwcheck():
+    spec = importlib.util.spec_from_file_location("fwcheck", REPO / "scripts" / "firmware" / "fwcheck.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["fwcheck"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+fw = _load_fwcheck()
+
+HOST = ("strict", "cxx", "symbols", "selftest")
+DEVICE = ("sanitizers", "m4", "aarch64")
+
+
+def _artifact_ids() -> list[str]:
+    gen = REPO / "generated"
+    names = sorted(c.stem for c in gen.glob("*.c") if c.with_suffix(".h").is_file())
+    return ["fixture:fwstub"] + ([f"generated:{n}" for n in names] or ["emitted:lite", "emitted:spline"])
+
+
+@pytest.fixture(scope="session")
+def artifacts(tmp_path_factory) -> dict:
+    """id -> Artifact, emitting the IR-fixture artifacts only when generated/ has none."""
+    cache: dict = {}
+
+    def get(aid: str):
+        if aid not in cache:
+            kind, name = aid.split(":")
+            if kind == "fixture":
+                cache[aid] = fw.Artifact(STUB_C, STUB_H)
+            elif kind == "generated":
+                c = REPO / "generated" / f"{name}.c"
+                cache[aid] = fw.Artifact(c, c.with_suffix(".h"))
+            else:
+                sys.path.insert(0, str(REPO / "tests"))
+                irfixtures = pytest.importorskip("irfixtures")
+                emit_c = pytest.importorskip("travkan_codegen.emit.c").emit_c
+                ir = irfixtures.lite_ir() if name == "lite" else irfixtures.spline_ir()
+                out = tmp_path_factory.mktemp(f"emitted_{name}")
+                for fname, text in emit_c(ir, f"emitted_{name}").items():
+                    (out / fname).write_text(text)
+                cache[aid] = fw.Artifact(out / f"emitted_{name}.c", out / f"emitted_{name}.h")
+        return cache[aid]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def reports(artifacts, tmp_path_factory):
+    """(artifact id, host|device) -> fwcheck.Report, computed once."""
+    cache: dict = {}
+
+    def get(aid: str, group: str):
+        key = (aid, group)
+        if key not in cache:
+            work = tmp_path_factory.mktemp(f"fw_{group}")
+            cache[key] = fw.check_artifact(artifacts(aid), work, HOST if group == "host" else DEVICE)
+        return cache[key]
+
+    return get
+
+
+def result(rep, check: str):
+    """The named result; a SKIP (tool missing) skips the test with the script's reason."""
+    matches = [r for r in rep.results if r.check == check]
+    assert matches, f"no check named {check!r} in {[r.check for r in rep.results]}"
+    res = matches[0]
+    if res.status == fw.SKIP:
+        pytest.skip(f"{check}: {res.detail}")
+    return res
+
+
+def need(*tools: str) -> None:
+    absent = [t for t in tools if shutil.which(t) is None]
+    if absent:
+        pytest.skip(f"{', '.join(absent)} not installed (scripts/firmware_check.sh --install)")
+
+
+ARTS = _artifact_ids()
+
+
+# ---------------------------------------------------------------- host checks, every artifact
+
+@pytest.mark.parametrize("aid", ARTS)
+@pytest.mark.parametrize("opt", ["-O0", "-O2"])
+def test_strict_warnings_gcc(reports, aid, opt):
+    res = result(reports(aid, "host"), f"strict gcc {opt}")
+    assert res.status == fw.PASS, res.detail
+
+
+@pytest.mark.parametrize("aid", ARTS)
+@pytest.mark.parametrize("opt", ["-O0", "-O2"])
+def test_strict_warnings_clang(reports, aid, opt):
+    need("clang")
+    res = result(reports(aid, "host"), f"strict clang {opt}")
+    assert res.status == fw.PASS, res.detail
+
+
+@pytest.mark.parametrize("aid", ARTS)
+def test_header_compiles_as_cxx_and_links(reports, aid):
+    need("g++")
+    res = result(reports(aid, "host"), "header as C++ (g++)")
+    assert res.status == fw.PASS, res.detail
+
+
+@pytest.mark.parametrize("aid", ARTS)
+@pytest.mark.parametrize("check", ["no heap (nm)", "symbols prefixed by NAME_", "no mutable globals (nm)"])
+def test_nm_hygiene(reports, aid, check):
+    res = result(reports(aid, "host"), check)
+    assert res.status == fw.PASS, res.detail
+
+
+@pytest.mark.parametrize("aid", ARTS)
+def test_selftest_native(reports, aid):
+    res = result(reports(aid, "host"), "self-test native -O2")
+    assert res.status == fw.PASS, res.detail
+    assert "PASS" in res.detail
+
+
+# ---------------------------------------------------------------- device checks, every artifact
+
+@pytest.mark.firmware
+@pytest.mark.parametrize("aid", ARTS)
+def test_selftest_under_asan_ubsan(reports, aid):
+    need("gcc")
+    res = result(reports(aid, "device"), "ASan+UBSan self-test (gcc)")
+    assert res.status == fw.PASS, res.detail
+
+
+@pytest.mark.firmware
+@pytest.mark.parametrize("aid", ARTS)
+def test_cortex_m4f_build_sizes_stack(reports, aid):
+    need("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-objdump")
+    rep = reports(aid, "device")
+    assert result(rep, "Cortex-M4F build + link").status == fw.PASS, result(rep, "Cortex-M4F build + link").detail
+    single = result(rep, "M4F f32 path single precision")
+    assert single.status == fw.PASS, single.detail
+    # size and stack targets are reported (FLAG when missed), never a failure without --strict-size
+    for check in ("M4F flash target", "M4F stack target"):
+        assert result(rep, check).status in (fw.PASS, fw.FLAG)
+    f = rep.figures
+    own = f["model_linked"]["by_origin"]["model"]
+    assert 0 < own <= f["model_linked"]["flash"] <= f["linked"]["flash"]
+    assert f["object"]["ram"] == 0, "the artifact's own object has writable data"
+    assert f["object"]["flash"] >= own  # gc-sections only ever drops code
+    assert 0 < f["stack"]["f32_batch"] <= f["stack"]["total"]
+    assert f["stack"]["chain"][0] == f"{rep.artifact.name}_f32_batch"
+
+
+@pytest.mark.firmware
+@pytest.mark.parametrize("aid", ARTS)
+def test_aarch64_selftest_under_qemu(reports, aid):
+    res = result(reports(aid, "device"), "aarch64 self-test (qemu)")
+    assert res.status == fw.PASS, res.detail
+
+
+# ---------------------------------------------------------------- the checks catch what they claim to
+
+def variant(tmp_path: Path, c_edits=(), h_edits=(), append_c: str = "") -> "fw.Artifact":
+    """A copy of the stand-in with exact text replacements (each must apply) and appended code."""
+    c, h = STUB_C.read_text(), STUB_H.read_text()
+    for old, new in c_edits:
+        assert old in c, old
+        c = c.replace(old, new)
+    for old, new in h_edits:
+        assert old in h, old
+        h = h.replace(old, new)
+    d = tmp_path / "variant"
+    d.mkdir(parents=True)
+    (d / "fwstub.c").write_text(c + append_c)
+    (d / "fwstub.h").write_text(h)
+    return fw.Artifact(d / "fwstub.c", d / "fwstub.h")
+
+
+def by_check(results) -> dict:
+    return {r.check: r for r in results}
+
+
+def test_nm_catches_heap_use(tmp_path):
+    a = variant(tmp_path, c_edits=[("#include <stdint.h>", "#include <stdint.h>\n#include <stdlib.h>")],
+                append_c="void *fwstub_scratch(size_t n);\nvoid *fwstub_scratch(size_t n) { return malloc(n); }\n")
+    res = by_check(fw.check_symbols(a, tmp_path))
+    assert res["no heap (nm)"].status == fw.FAIL and "malloc" in res["no heap (nm)"].detail
+    assert res["symbols prefixed by NAME_"].status == fw.PASS
+
+
+def test_nm_catches_mutable_globals(tmp_path):
+    a = variant(tmp_path, append_c="int fwstub_calls;\nfloat fwstub_last(void);\n"
+                "float fwstub_last(void) { static float memo[4]; memo[fwstub_calls & 3] += 1.0f; return memo[0]; }\n")
+    res = by_check(fw.check_symbols(a, tmp_path))
+    assert res["no mutable globals (nm)"].status == fw.FAIL
+    assert "fwstub_calls" in res["no mutable globals (nm)"].detail and "memo" in res["no mutable globals (nm)"].detail
+
+
+def test_nm_catches_unprefixed_symbols_and_macros(tmp_path):
+    a = variant(tmp_path, h_edits=[("#define FWSTUB_OK", "#define N_CELLS 4\n#define FWSTUB_OK")],
+                append_c="int helper_count(void);\nint helper_count(void) { return 3; }\n")
+    res = by_check(fw.check_symbols(a, tmp_path))["symbols prefixed by NAME_"]
+    assert res.status == fw.FAIL and "helper_count" in res.detail and "N_CELLS" in res.detail
+
+
+def test_strict_catches_conversion_warning(tmp_path):
+    a = variant(tmp_path, append_c="float fwstub_half(double v);\nfloat fwstub_half(double v) { return v * 0.5; }\n")
+    res = fw.check_strict(a, tmp_path, "gcc", "-O2")
+    assert res.status == fw.FAIL and "conversion" in res.detail.lower()
+
+
+def test_cxx_check_catches_missing_extern_c(tmp_path):
+    need("g++")
+    a = variant(tmp_path, h_edits=[('extern "C" {', ""), ("#ifdef __cplusplus\n}\n#endif", "")])
+    res = fw.check_cxx_header(a, tmp_path)
+    assert res.status == fw.FAIL and "link" in res.detail
+
+
+def test_selftest_catches_wrong_golden(tmp_path):
+    a = variant(tmp_path, c_edits=[("{0.34584629345598267,", "{0.34584629345598,")])
+    assert fw.check_selftest_native(a, tmp_path).status == fw.PASS  # 1e-14 off: inside the f64 bound
+    b = variant(tmp_path / "b", c_edits=[("{0.34584629345598267,", "{0.3458,")])
+    res = fw.check_selftest_native(b, tmp_path / "b")
+    assert res.status == fw.FAIL and "exit 1" in res.detail
+
+
+@pytest.mark.firmware
+def test_sanitizers_catch_stack_overflow_read(tmp_path):
+    need("gcc")
+    a = variant(tmp_path, c_edits=[("if (max_abs_err != NULL)",
+                                    "for (k = 0; k <= FWSTUB_N_GOLD; ++k) { worst += 0.0 * fwstub_gold_x[0][k + c]; }\n"
+                                    "    if (max_abs_err != NULL)")])
+    assert fw.check_selftest_native(a, tmp_path).status == fw.PASS  # undetected without sanitizers
+    res = fw.check_sanitizers(a, tmp_path)
+    assert res.status == fw.FAIL and "fwstub.c:" in res.detail
+    assert "runtime error" in res.detail or "AddressSanitizer" in res.detail
+
+
+@pytest.mark.firmware
+def test_m4_flags_big_stack_and_soft_double(tmp_path):
+    need("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-objdump")
+    a = variant(tmp_path, c_edits=[
+        ("    float h[FWSTUB_HID];\n    int flags = FWSTUB_OK;",
+         "    float h[FWSTUB_HID];\n    volatile float pad[1024];\n    int flags = FWSTUB_OK;\n"
+         "    pad[1023] = x[0];\n    z[0] = pad[1023];"),
+        ("p[2] * tanhf(z[i])", "p[2] * (float)tanh((double)z[i])"),
+    ])
+    results, figures = fw.measure_m4(a, tmp_path)
+    res = by_check(results)
+    assert res["Cortex-M4F build + link"].status == fw.PASS
+    assert figures["stack"]["f32_batch"] > 4096
+    assert res["M4F stack target"].status == fw.FLAG and "exceeds FWSTUB_STACK_BYTES" in res["M4F stack target"].detail
+    soft = res["M4F f32 path single precision"]
+    assert soft.status == fw.FLAG and "tanh" in soft.detail
+    (tmp_path / "strict").mkdir()
+    strict = by_check(fw.measure_m4(a, tmp_path / "strict", strict_size=True)[0])
+    assert strict["M4F stack target"].status == fw.FAIL
+
+
+# ---------------------------------------------------------------- parsers
+
+def test_parse_stack_usage():
+    su = "a.c:3:5:tk_f32_batch\t112\tstatic\na.c:9:12:tk_cell\t40\tdynamic,bounded\nnoise\n"
+    assert fw.parse_stack_usage(su) == {"tk_f32_batch": (112, "static"), "tk_cell": (40, "dynamic,bounded")}
+
+
+def test_callgraph_deepest_chain_and_recursion():
+    ci = """graph: { title: "a.c"
+node: { title: "root" label: "root\\na.c:1:1\\n16 bytes (static)" }
+node: { title: "small" label: "small\\na.c:2:1\\n8 bytes (static)" }
+node: { title: "big" label: "big\\na.c:3:1\\n100 bytes (static)" }
+node: { title: "expf" label: "expf\\nmath.h:1:1" shape : ellipse }
+edge: { sourcename: "root" targetname: "small" label: "a.c:1:9" }
+edge: { sourcename: "root" targetname: "big" label: "a.c:1:9" }
+edge: { sourcename: "small" targetname: "expf" label: "a.c:2:9" }
+}"""
+    nodes, edges = fw.parse_callgraph(ci)
+    assert nodes == {"root": 16, "small": 8, "big": 100, "expf": None}
+    total, chain, external = fw.deepest_chain("root", nodes, edges)
+    assert (total, chain) == (116, ["root", "big"]) and external == {"expf"}
+    edges["big"] = ["root"]
+    with pytest.raises(ValueError, match="recursion"):
+        fw.deepest_chain("root", nodes, edges)
+
+
+def test_objdump_frames():
+    dis = """
+00008000 <tk_f32_batch>:
+    8000:\tstmdb\tsp!, {r4, r5, r6, r7, r8, r9, sl, fp, lr}
+    8004:\tvpush\t{d8-d10}
+    8008:\tsub\tsp, #52\t@ 0x34
+    800a:\tbl\t8100 <sinf>
+    800e:\tbne.n\t8000 <tk_f32_batch+0x0>
+
+00008100 <sinf>:
+    8100:\tpush\t{r4, lr}
+    8102:\tsub.w\tsp, sp, #360
+    8106:\tb.w\t8200 <__kernel>
+"""
+    frames, edges = fw.objdump_frames(dis)
+    assert frames == {"tk_f32_batch": 36 + 24 + 52, "sinf": 8 + 360}
+    assert edges == {"tk_f32_batch": ["sinf"], "sinf": ["__kernel"]}
+
+
+def test_memory_figures_and_map_origins():
+    mem = fw.memory_figures({".text": 100, ".rodata.tab": 40, ".data": 8, ".bss": 4, ".init": 12, ".comment": 99})
+    assert mem == {"text": 112, "rodata": 40, "data": 8, "bss": 4, "flash": 160, "ram": 12}
+    text = ("Discarded input sections\n .text.gone\n                0x0 0x400 tk.o\n"
+            "Linker script and memory map\n .text.tk_f32_batch\n                0x00008000      0x1a8 tk.o\n"
+            " .text          0x00009000       0xb8 /x/libm.a(lib_a-sf_tanh.o)\n"
+            " .rodata.tk_coef\n                0x0000a000       0x30 tk.o\n"
+            " .comment       0x00000000       0x27 tk.o\n")
+    assert fw.link_map_origins(text, "tk") == {"libm.a": 0xB8, "model": 0x1A8 + 0x30}
+
+
+def test_find_artifacts(tmp_path):
+    assert [a.name for a in fw.find_artifacts([str(FIXTURES)])] == ["fwstub"]
+    (tmp_path / "lonely.c").write_text("int lonely_x(void);\n")
+    with pytest.raises(fw.CheckError, match="no matching header"):
+        fw.find_artifacts([str(tmp_path / "lonely.c")])
+    with pytest.raises(fw.CheckError, match="no NAME.c"):
+        fw.find_artifacts([str(tmp_path)])
+    (tmp_path / "bad-name.c").write_text("")
+    (tmp_path / "bad-name.h").write_text("")
+    with pytest.raises(fw.CheckError, match="not a C identifier"):
+        fw.find_artifacts([str(tmp_path)])
+    assert fw.Artifact(STUB_C, STUB_H).form == "lite"
+
+
+# ---------------------------------------------------------------- the script end to end
+
+def run_script(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["bash", str(SCRIPT), *args], cwd=REPO, capture_output=True, text=True, timeout=300)
+
+
+def test_script_bad_path_exits_2(tmp_path):
+    proc = run_script(str(tmp_path / "nothing_here"))
+    assert proc.returncode == 2 and "nothing_here" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_script_host_checks_fail_on_heap(tmp_path):
+    a = variant(tmp_path, c_edits=[("#include <stdint.h>", "#include <stdint.h>\n#include <stdlib.h>")],
+                append_c="void fwstub_drop(void *p);\nvoid fwstub_drop(void *p) { free(p); }\n")
+    proc = run_script("--only", "symbols", "--allow-missing", str(a.c))
+    assert proc.returncode == 1 and "free" in proc.stdout and "FAILED" in proc.stdout
+
+
+@pytest.mark.firmware
+def test_script_full_run_json(tmp_path):
+    need("gcc", "clang", "g++", "arm-none-eabi-gcc", "aarch64-linux-gnu-gcc", "qemu-aarch64")
+    out = tmp_path / "fw.json"
+    proc = run_script("--json", str(out), str(FIXTURES))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    data = json.loads(out.read_text())
+    assert data["ok"] is True and data["format"] == "travkan-codegen/firmware-check/1"
+    (art,) = data["artifacts"]
+    assert art["name"] == "fwstub" and art["form"] == "lite"
+    assert {c["status"] for c in art["checks"]} == {"PASS"}
+    assert len(art["checks"]) == 15
+    assert art["m4"]["model_linked"]["flash"] > 0 and art["m4"]["stack"]["total"] > 0
+    table = proc.stdout.split("\nartifact ", 1)[1]  # the figures table
+    assert table.splitlines()[1].startswith("fwstub  lite")
