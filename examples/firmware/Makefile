@@ -29,7 +29,7 @@ $(BIN): main.c $(MODEL_DIR)/$(NAME).c $(MODEL_DIR)/$(NAME).h $(EXTRA_SRCS)
 	$(CC) $(WARN) $(FPFLAGS) $(OPT) $(MODEL) $(CPPFLAGS) $(CFLAGS) main.c $(MODEL_DIR)/$(NAME).c $(EXTRA_SRCS) -lm -o $@
 
 run: $(BIN)
-	./$(BIN) $(CELLS)
+	$(BIN) $(CELLS)
 
 clean:
 	rm -rf $(BUILD)
