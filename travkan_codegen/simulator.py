@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -240,10 +240,10 @@ def cast_obstacles(scene: Scene, s: Sensor, elev: np.ndarray, origin: np.ndarray
         hits.update(idx, t, np.full(idx.size, label), np.full(idx.size, ob.rho), cos_inc, noise)
 
 
-def simulate_points(seed: int, index: int, sensor_name: str = "hdl64") -> tuple[np.ndarray, np.ndarray]:
+def simulate_points(seed: int, index: int, sensor_name: str = "hdl64", sequence: str = "00") -> tuple[np.ndarray, np.ndarray]:
     """One scan: float32 records [n, 4] (x, y, z, remission) or [n, 5] (+ reflectivity), uint32 labels [n]."""
     s = sensor(sensor_name)
-    rng = np.random.default_rng((seed, index, s.code))
+    rng = np.random.default_rng((seed, _sequence_number(sequence), index, s.code))
     scene = random_scene(rng)
     elev, az = beam_angles(s, rng)
     d = ray_directions(elev, az)
@@ -251,6 +251,12 @@ def simulate_points(seed: int, index: int, sensor_name: str = "hdl64") -> tuple[
     cast_ground(scene, s.height, elev, az, hits)
     cast_obstacles(scene, s, elev, np.array([0.0, 0.0, s.height]), d, hits, rng)
     return _returns(hits, d, s, rng)
+
+
+def _sequence_number(sequence: str) -> int:
+    if not (sequence.isdigit() and sequence.isascii()):
+        raise InputError(f"--sequences {sequence}: sequence names are digits, e.g. 00 or 08")
+    return int(sequence)
 
 
 def _returns(hits: Hits, d: np.ndarray, s: Sensor, rng: np.random.Generator):
@@ -279,47 +285,67 @@ def _returns(hits: Hits, d: np.ndarray, s: Sensor, rng: np.random.Generator):
     return np.hstack(cols).astype(np.float32), label
 
 
-def simulate_scan(seed: int, index: int, sensor_name: str = "hdl64") -> Scan:
+def simulate_scan(seed: int, index: int, sensor_name: str = "hdl64", sequence: str = "00") -> Scan:
     """The scan that ``simulate`` writes, as a ``Scan`` (float32-rounded, labels masked), without disk."""
-    points, labels = simulate_points(seed, index, sensor_name)
+    points, labels = simulate_points(seed, index, sensor_name, sequence)
     wide = points.astype(np.float64)
     return Scan(
         xyz=np.ascontiguousarray(wide[:, :3]),
         remission=np.ascontiguousarray(wide[:, 3]),
         reflectivity=np.ascontiguousarray(wide[:, 4]) if points.shape[1] == 5 else None,
         labels=labels & 0xFFFF,
-        source=f"simulated:{sensor_name}:seed={seed}:scan={index}",
-        frame_id=f"00/{index:06d}",
+        source=f"simulated:{sensor_name}:seed={seed}:sequence={sequence}:scan={index}",
+        frame_id=f"{sequence}/{index:06d}",
     )
 
 
-def write_dataset(
-    out: Path, n_scans: int, seed: int, sensor_name: str, progress: Callable[[int], None] | None = None
-) -> list[Path]:
-    """Write ``out/sequences/00/{velodyne,labels}/NNNNNN.*`` (each file atomically) and ``simulation.json``."""
-    s = sensor(sensor_name)
-    seq = Path(out) / "sequences" / "00"
+def prepare_dataset(out: Path, sequences: Sequence[str]) -> None:
+    """Check the sequence names and create the output folders (InputError before any scan is simulated)."""
+    for seq in sequences:
+        _sequence_number(seq)
     try:
-        (seq / "velodyne").mkdir(parents=True, exist_ok=True)
-        (seq / "labels").mkdir(parents=True, exist_ok=True)
+        for seq in sequences:
+            for sub in ("velodyne", "labels"):
+                (Path(out) / "sequences" / seq / sub).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise InputError(f"--out {out}: cannot create the output folders ({exc.strerror})") from None
+        raise InputError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
+
+
+def write_dataset(
+    out: Path,
+    n_scans: int,
+    seed: int,
+    sensor_name: str,
+    sequences: Sequence[str] = ("00",),
+    progress: Callable[[int], None] | None = None,
+) -> list[Path]:
+    """Write ``out/sequences/SS/{velodyne,labels}/NNNNNN.*`` for each sequence, then ``out/simulation.json``.
+
+    Each file is written atomically, so an interrupted run leaves whole scans only.
+    """
+    s = sensor(sensor_name)
+    if n_scans < 1:
+        raise InputError(f"--scans {n_scans}: must be at least 1")
+    out = Path(out)
+    prepare_dataset(out, sequences)
     written = []
-    for i in range(n_scans):
-        points, labels = simulate_points(seed, i, s.name)
-        bin_path, label_path = seq / "velodyne" / f"{i:06d}.bin", seq / "labels" / f"{i:06d}.label"
-        try:
-            with atomic_path(bin_path) as tmp:
-                points.astype("<f4").tofile(tmp)
-            with atomic_path(label_path) as tmp:
-                labels.astype("<u4").tofile(tmp)
-        except OSError as exc:
-            raise InputError(f"--out {out}: cannot write {bin_path.name} ({exc.strerror})") from None
-        written.append(bin_path)
-        if progress:
-            progress(1)
-    layout = "kitti5" if s.reflectivity else "semantickitti"
-    info = {"generator": "travkan-codegen simulate", "sensor": s.name, "seed": seed, "scans": n_scans,
-            "dataset": layout, "sensor_height_m": s.height}
-    write_text_atomic(Path(out) / "simulation.json", json.dumps(info, indent=1, sort_keys=True) + "\n")
+    try:
+        for seq in sequences:
+            folder = out / "sequences" / seq
+            for i in range(n_scans):
+                points, labels = simulate_points(seed, i, s.name, seq)
+                bin_path = folder / "velodyne" / f"{i:06d}.bin"
+                with atomic_path(bin_path) as tmp:
+                    points.astype("<f4").tofile(tmp)
+                with atomic_path(folder / "labels" / f"{i:06d}.label") as tmp:
+                    labels.astype("<u4").tofile(tmp)
+                written.append(bin_path)
+                if progress:
+                    progress(1)
+        info = {"generator": "travkan-codegen simulate", "sensor": s.name, "seed": seed, "scans_per_sequence": n_scans,
+                "sequences": list(sequences), "dataset": "kitti5" if s.reflectivity else "semantickitti",
+                "sensor_height_m": s.height}
+        write_text_atomic(out / "simulation.json", json.dumps(info, indent=1, sort_keys=True) + "\n")
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
     return written

@@ -1,0 +1,47 @@
+"""``travkan-codegen simulate``: write labelled synthetic LiDAR scans (SemanticKITTI / kitti5 layout)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from tqdm import tqdm
+
+from ..errors import InputError
+from ..simulator import SENSORS, prepare_dataset, sensor, write_dataset
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "simulate", help="simulate labelled LiDAR scans of procedural street scenes",
+        description="Ray-cast a real beam pattern (hdl64: Velodyne HDL-64E, 64 x 2000; os128: Ouster OS-1-128, "
+        "128 x 1024, with reflectivity) against procedural street scenes and write SemanticKITTI-layout scans "
+        "(os128: the 5-channel kitti5 layout) with per-point SemanticKITTI labels. Same seed, same bytes.",
+    )  # fmt: skip
+    p.add_argument("--out", required=True, help="output dataset root (gets sequences/SS/velodyne and labels)")
+    p.add_argument("--scans", type=int, default=10, help="scans per sequence (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="scene and noise seed (default 0)")
+    p.add_argument("--sensor", default="hdl64", metavar="{" + ",".join(SENSORS) + "}",
+                   help="beam pattern (default hdl64; os128 adds reflectivity, dataset kitti5)")
+    p.add_argument("--sequences", default="00", help="comma-separated sequence folders to fill (default 00)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    s = sensor(args.sensor)
+    if args.scans < 1:
+        raise InputError(f"--scans {args.scans}: must be at least 1")
+    if args.seed < 0:
+        raise InputError(f"--seed {args.seed}: must be >= 0")
+    sequences = [x.strip() for x in args.sequences.split(",")]
+    prepare_dataset(args.out, sequences)
+    start = time.perf_counter()
+    with tqdm(total=args.scans * len(sequences), unit="scan", disable=args.quiet, file=sys.stderr) as bar:
+        written = write_dataset(args.out, args.scans, args.seed, s.name, sequences, progress=bar.update)
+    if not args.quiet:
+        layout = "kitti5" if s.reflectivity else "semantickitti"
+        print(f"wrote {len(written)} {s.name} scans to {args.out} (--dataset {layout}) "
+              f"in {time.perf_counter() - start:.1f} s")
+    return 0
