@@ -53,8 +53,8 @@ def _layer_context(lp: LayerPlan, p: Precision) -> dict:
         ctx["spline"] = {
             "n_sp": s.n_sp, "k": s.k, "n_knots": s.n_knots, "n_padded_knots": s.n_padded_knots,
             "n_padded_coef": s.n_padded_coef, "identity": s.identity, "inputs": list(s.inputs),
-            "uniform": s.uniform, "inv_h": p.lits(s.inv_h),
-            "knots": p.lits(s.knots), "coef": p.lits(s.coef), "scale_base": p.lits(s.scale_base),
+            "uniform": s.uniform, "inv_h": p.lits(s.inv_h), "search_steps": search_steps(s.n_knots),
+            "knots": p.lits(s.knots), "inv_dt": p.lits(s.inv_dt), "coef": p.lits(s.coef), "scale_base": p.lits(s.scale_base),
         }
     y = lp.symbolic
     if y is not None:
@@ -67,6 +67,15 @@ def _layer_context(lp: LayerPlan, p: Precision) -> dict:
             "outputs": [(j, printer.doprint(e)) for j, e in y.outputs],
         }
     return ctx
+
+
+def search_steps(n: int) -> list[int]:
+    """Step sizes of the branch-free binary search over n sorted knots (fixed at generation time)."""
+    steps = []
+    while n > 1:
+        steps.append(n // 2)
+        n -= n // 2
+    return steps
 
 
 def golden_inputs(ir: IR, n: int) -> tuple[np.ndarray, list[tuple[int, int]]]:

@@ -28,6 +28,7 @@ class SplineBlock:
     scale_base: np.ndarray       # [n_sp, out]
     uniform: bool                # every grid uniform: O(1) span estimate + one correction
     inv_h: np.ndarray            # [n_sp] 1/spacing (used when uniform)
+    inv_dt: np.ndarray           # [n_sp, k, n_padded_knots]: 1/(t[p+q] - t[p]), q = 1..k; 0 if empty
 
     @property
     def n_sp(self) -> int:
@@ -109,7 +110,18 @@ def spline_block(layer: Layer, k: int) -> SplineBlock | None:
     spacing = (grids[:, -1] - grids[:, 0]) / (n_knots - 1)
     inv_h = np.where(spacing > 0, 1.0 / np.where(spacing > 0, spacing, 1.0), 0.0)
     knots = np.stack([_pad_knots(g, k) for g in grids])
-    return SplineBlock(inputs, k, n_knots, knots, coef, sb, uniform, inv_h)
+    return SplineBlock(inputs, k, n_knots, knots, coef, sb, uniform, inv_h, _inverse_differences(knots, k))
+
+
+def _inverse_differences(knots: np.ndarray, k: int) -> np.ndarray:
+    """The Cox-de Boor denominators, inverted at generation time so the C has no division."""
+    n = knots.shape[1]
+    out = np.zeros((knots.shape[0], k, n))
+    for q in range(1, k + 1):
+        diff = knots[:, q:] - knots[:, :n - q]
+        with np.errstate(divide="ignore"):
+            out[:, q - 1, :n - q] = np.where(diff > 0, 1.0 / np.where(diff > 0, diff, 1.0), 0.0)
+    return out
 
 
 def symbolic_block(layer: Layer) -> SymbolicBlock | None:

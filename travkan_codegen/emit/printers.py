@@ -78,6 +78,11 @@ class KanNumPyPrinter(NumPyPrinter):
     def _one(self) -> str:
         return "1.0"
 
+    def _module_format(self, fqn, register=True) -> str:
+        """The generated module imports numpy as np."""
+        text = super()._module_format(fqn, register)
+        return "np." + text[len("numpy."):] if text.startswith("numpy.") else text
+
     def _print_Symbol(self, expr) -> str:
         return self.symbols[expr.name]
 

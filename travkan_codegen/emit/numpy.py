@@ -1,0 +1,50 @@
+"""Context builder for the NumPy target: templates/model.py.j2 -> NAME.py (imports only numpy).
+
+Spline layers use the efficient-kan layout: basis [B, n_sp*(G+k)] @ W [n_sp*(G+k), out];
+symbolic edges are the same cse'd sympy expressions as the C target, printed for NumPy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import __version__
+from ..ir import IR
+from . import literals
+from .env import check_c_identifier, render
+from .plan import input_symbol, plan
+from .printers import KanNumPyPrinter
+
+
+def _lits(values) -> list[str]:
+    return [literals.py_float(v) for v in np.asarray(values, dtype=np.float64).ravel()]
+
+
+def emit_numpy(ir: IR, name: str) -> dict[str, str]:
+    check_c_identifier(name)
+    layers = []
+    for lp in plan(ir):
+        ctx = {"index": lp.index, "in_dim": lp.in_dim, "out_dim": lp.out_dim, "has_bias": lp.has_bias,
+               "bias": _lits(lp.bias), "spline": None, "symbolic": None}
+        s = lp.spline
+        if s is not None:
+            k, n_coef = s.k, s.n_knots - s.k - 1
+            w = s.coef[:, k:k + n_coef, :].reshape(s.n_sp * n_coef, lp.out_dim)
+            grids = s.knots[:, k:k + s.n_knots]
+            ctx["spline"] = {"n_sp": s.n_sp, "n_knots": s.n_knots, "n_coef": n_coef, "inputs": list(s.inputs),
+                             "identity": s.identity and s.n_sp == lp.in_dim, "grid": _lits(grids), "w": _lits(w), "sb": _lits(s.scale_base)}
+        y = lp.symbolic
+        if y is not None:
+            names = {input_symbol(i).name: f"v[:, {i}]" for i in range(lp.in_dim)}
+            names.update({t: t for t, _ in y.temps})
+            pr = KanNumPyPrinter(names)
+            ctx["symbolic"] = {"inputs": list(y.inputs), "lo": _lits(y.lo), "hi": _lits(y.hi),
+                               "temps": [(t, pr.doprint(e)) for t, e in y.temps],
+                               "outputs": [(j, pr.doprint(e)) for j, e in y.outputs]}
+        layers.append(ctx)
+    text = render("model.py.j2", name=name, version=__version__, form=ir.form, model_sha256=ir.model.sha256,
+                  ir_sha256=ir.sha256(), n_in=ir.n_in, n_out=ir.n_out, k=ir.model.k, widths=list(ir.model.widths),
+                  feature_names=list(ir.model.feature_names), mean=_lits(ir.normalization.mean),
+                  inv_std=_lits(1.0 / np.asarray(ir.normalization.std)),
+                  clip=literals.py_float(ir.normalization.clip), layers=layers)
+    return {f"{name}.py": text}
