@@ -288,12 +288,12 @@ def test_parse_stack_usage():
 def test_callgraph_deepest_chain_and_recursion():
     ci = """graph: { title: "a.c"
 node: { title: "root" label: "root\\na.c:1:1\\n16 bytes (static)" }
-node: { title: "small" label: "small\\na.c:2:1\\n8 bytes (static)" }
+node: { title: "/src/a.c:small" label: "small\\na.c:2:1\\n8 bytes (static)" }
 node: { title: "big" label: "big\\na.c:3:1\\n100 bytes (static)" }
 node: { title: "expf" label: "expf\\nmath.h:1:1" shape : ellipse }
-edge: { sourcename: "root" targetname: "small" label: "a.c:1:9" }
+edge: { sourcename: "root" targetname: "/src/a.c:small" label: "a.c:1:9" }
 edge: { sourcename: "root" targetname: "big" label: "a.c:1:9" }
-edge: { sourcename: "small" targetname: "expf" label: "a.c:2:9" }
+edge: { sourcename: "/src/a.c:small" targetname: "expf" label: "a.c:2:9" }
 }"""
     nodes, edges = fw.parse_callgraph(ci)
     assert nodes == {"root": 16, "small": 8, "big": 100, "expf": None}

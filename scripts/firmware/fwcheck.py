@@ -384,13 +384,16 @@ def parse_stack_usage(su_text: str) -> dict[str, tuple[int, str]]:
 
 def parse_callgraph(ci_text: str) -> tuple[dict[str, int | None], dict[str, list[str]]]:
     """gcc -fcallgraph-info=su (VCG): ({function: stack bytes or None for external}, {caller: [callees]})."""
+    def bare(title: str) -> str:  # static functions are titled "path/file.c:function"
+        return title.rsplit(":", 1)[-1]
+
     nodes: dict[str, int | None] = {}
     for title, label in re.findall(r'node:\s*\{\s*title:\s*"([^"]+)"\s*label:\s*"([^"]*)"', ci_text):
         m = re.search(r"(\d+) bytes", label)
-        nodes[title] = int(m.group(1)) if m else None
+        nodes[bare(title)] = int(m.group(1)) if m else None
     edges: dict[str, list[str]] = {}
     for src, dst in re.findall(r'edge:\s*\{\s*sourcename:\s*"([^"]+)"\s*targetname:\s*"([^"]+)"', ci_text):
-        edges.setdefault(src, []).append(dst)
+        edges.setdefault(bare(src), []).append(bare(dst))
     return nodes, edges
 
 
