@@ -10,7 +10,7 @@
 # qemu. Exit 0 when every check passes, 1 on a failure (or a missing tool without --allow-missing),
 # 2 on bad arguments. --install first apt-installs the tools that are missing.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+ROOT="$(cd "$(dirname "$0")/.." && pwd)"   # paths in the arguments stay relative to the caller's cwd
 
 TOOLS=(gcc g++ clang nm arm-none-eabi-gcc arm-none-eabi-size arm-none-eabi-objdump aarch64-linux-gnu-gcc qemu-aarch64 python3)
 PACKAGES=(gcc g++ clang binutils gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi
@@ -50,4 +50,4 @@ done
 
 PY=python3
 command -v "$PY" >/dev/null 2>&1 || { echo "firmware_check: error: python3 not found (use --install)" >&2; exit 2; }
-exec "$PY" scripts/firmware/fwcheck.py ${args[@]+"${args[@]}"}
+exec "$PY" "$ROOT/scripts/firmware/fwcheck.py" ${args[@]+"${args[@]}"}
