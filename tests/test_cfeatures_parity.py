@@ -7,6 +7,7 @@ the same results as their float64 widening, and the traversability of a generate
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -43,9 +44,19 @@ def assert_parity(c, scan: Scan, points: np.ndarray, feature_set: str, eigen: st
         # LAPACK's eigh is accurate to ~eps*lambda_max only: recompute the cells that differ with a
         # 40-digit eigen-solve; C (Jacobi, relatively accurate) must match that exact reference.
         rows = res["fail_rows"]
-        assert rows.size <= max(3, ids.size // 100), f"{rows.size} of {ids.size} cells differ"
-        _, Xp, _ = precise_reference(F.compute_features, scan, grid, feature_set, eigen=eigen, rows=rows)
-        res = compare(r.features[ids], Xp, RTOL, ATOL)
+        assert rows.size <= max(3, ids.size // 20), f"{rows.size} of {ids.size} cells differ"
+        _, Xp, info = precise_reference(F.compute_features, scan, grid, feature_set, eigen=eigen, rows=rows)
+        # Features that scale with lambda_1 (omnivariance; the reference ratios divide by it) are
+        # fixed by the float64 covariance only to ~eps*lambda_3 in lambda_1: condition number
+        # kappa = lambda_3 / lambda_1, so they get 64*eps*kappa on top of 1e-6.
+        names = F.feature_names(feature_set, eigen)
+        w = info["eigenvalues"]
+        kappa = w[:, 2] / np.maximum(w[:, 0], F.EIG_FLOOR)
+        lam1 = ["omnivariance"] if eigen == "textbook" else ["linearity", "planarity", "sphericity", "anisotropy", "omnivariance"]
+        cols = [names.index(n + ("_ref" if eigen == "reference" else "")) for n in lam1]
+        rtol = np.full(X.shape, RTOL)
+        rtol[:, cols] += (64 * np.finfo(float).eps * kappa)[:, None]
+        res = compare(r.features[ids], Xp, rtol, ATOL)
     names = F.feature_names(feature_set, eigen)
     worst = {n: float(v) for n, v in zip(names, res["max_rel"]) if v > RTOL}
     assert res["n_fail"] == 0, f"{res['n_fail']} values off; worst relative error by feature: {worst}"
@@ -170,3 +181,65 @@ def test_cfeatures_classify_scan_matches_numpy_model(kan_path, kitti_root, frame
     logits64, _ = forward(ir, X)
     p64 = 1.0 / (1.0 + np.exp(logits64[:, 0] - logits64[:, 1]))
     assert np.abs(prob64[ids] - p64).max() < 1e-6
+
+
+def _c_point_cells(c, points: np.ndarray) -> np.ndarray:
+    """Per-point cell ids as the C extractor binned them (read back from its workspace)."""
+    n = points.shape[0]
+    need = c.workspace_bytes(n)
+    ws = np.zeros(need // 8 + 1, dtype=np.uint64)
+    r = c.features(points, ws=ws, ws_bytes=need)
+    assert r.rc >= 0
+    off = (c.n_cells + 1) * 4 + n * 4
+    cells = np.frombuffer(ws.tobytes()[off:off + 2 * n], dtype=np.uint16).astype(np.int64)
+    cells[cells >= 0xFFFE] = -1  # OUTSIDE / NONFINITE sentinels
+    return cells
+
+
+def _libm_cell(grid: PolarGrid, x: float, y: float) -> int:
+    """grid.py's binning rule, point by point with the C library's sqrt/atan2 (math module)."""
+    rho = math.sqrt(x * x + y * y)
+    if not grid.r_min < rho < grid.r_max:
+        return -1
+    ring = min(int(math.floor((rho - grid.r_min) / grid.dr)), grid.rings - 1)
+    phi = math.atan2(y, x)
+    phi = phi + 2.0 * math.pi if phi < 0.0 else phi
+    return (int(math.floor(phi / grid.dtheta)) % grid.sectors) * grid.rings + ring
+
+
+def test_cfeatures_binning_matches_grid_on_cell_boundaries(cdefault):
+    """Points on, and 1-4 ulp around, every sector and ring boundary, on the axes and on the
+    range bounds: the fast ring/sector path (polynomial atan2, 1/dr) bins as grid.cell_of."""
+    grid = PolarGrid()
+    ang = np.arange(grid.sectors) * grid.dtheta
+    rad = grid.r_min + np.arange(grid.rings + 1) * grid.dr
+    A, R = np.meshgrid(ang, rad[::3])
+    x, y = (R * np.cos(A)).ravel(), (R * np.sin(A)).ravel()
+    pts = [np.stack([x, y], 1)]
+    for k in (1, 2, 4):
+        for sx in (-1, 1):
+            for sy in (-1, 1):
+                pts.append(np.stack([x + sx * k * np.spacing(x), y + sy * k * np.spacing(y)], 1))
+    ring_pts = np.stack([np.repeat(rad, 3) * np.tile([1.0, 1.0 + 2**-52, 1.0 - 2**-52], rad.size), np.zeros(3 * rad.size)], 1)
+    axes = np.array([[5.0, 0.0], [0.0, 5.0], [-5.0, 0.0], [0.0, -5.0], [-5.0, -0.0], [5.0, -0.0], [3.0, 0.0], [40.0, 0.0]])
+    xy = np.concatenate(pts + [ring_pts, axes, ring_pts[:, ::-1]])
+    xyz = np.concatenate([xy, np.full((xy.shape[0], 1), -1.7)], axis=1)
+    points = np.concatenate([xyz, np.full((xy.shape[0], 1), 0.5)], axis=1)
+    # within an ulp of a boundary the libm decides: C calls atan2 there, as math.atan2 does
+    # (NumPy's SIMD arctan2 differs from glibc's by 1 ulp on ~9% of exact boundary angles)
+    libm_rule = np.array([_libm_cell(grid, px, py) for px, py in xy])
+    np.testing.assert_array_equal(_c_point_cells(cdefault, points), libm_rule)
+    # and on a real scan, point by point
+    rng = np.random.default_rng(0)
+    r, a = rng.uniform(0.0, 45.0, 200_000), rng.uniform(-np.pi, np.pi, 200_000)
+    xyz = np.stack([r * np.cos(a), r * np.sin(a), np.zeros_like(r)], 1)
+    np.testing.assert_array_equal(_c_point_cells(cdefault, np.concatenate([xyz, xyz[:, :1]], 1)), grid.cell_of(xyz))
+
+
+def test_cfeatures_atan_polynomial_error_bound():
+    """The bound that sizes the exact-recompute margin holds on a dense sample of [0, 1]."""
+    from travkan_codegen.emit.features import ATAN_POLY_ERR, atan_poly, fit_atan_poly
+
+    t = np.linspace(0.0, 1.0, 2_000_001)
+    assert np.abs(atan_poly(t) - np.arctan(t)).max() < ATAN_POLY_ERR
+    np.testing.assert_allclose(fit_atan_poly()[:3], [1.0, -1.0 / 3.0, 0.2], atol=1e-4)

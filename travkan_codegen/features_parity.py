@@ -171,17 +171,17 @@ def build(
     return CFeatures(module, ctx, model_functions)
 
 
-def compare(c_feats: np.ndarray, ref: np.ndarray, rtol: float, atol: float) -> dict[str, Any]:
+def compare(c_feats: np.ndarray, ref: np.ndarray, rtol: float | np.ndarray, atol: float) -> dict[str, Any]:
     """Column-wise agreement of C vs reference features ([m, d] each, same cells).
 
     A value passes when |c - r| <= rtol * |r| + atol.  Returns the failures and, per column,
-    the worst relative error max |c - r| / max(|r|, atol / rtol).
+    the worst relative error max |c - r| / max(|r|, atol / rtol).  rtol may be an array (per value).
     """
     c = np.asarray(c_feats, dtype=np.float64)
     r = np.asarray(ref, dtype=np.float64)
     err = np.abs(c - r)
     ok = err <= rtol * np.abs(r) + atol
-    rel = err / np.maximum(np.abs(r), atol / rtol)
+    rel = err / np.maximum(np.abs(r), atol / np.min(rtol))
     return {"ok": ok, "n_fail": int((~ok).sum()), "max_rel": rel.max(axis=0) if rel.size else np.zeros(r.shape[1:]),
             "fail_rows": np.flatnonzero(~ok.all(axis=1)) if ok.size else np.empty(0, dtype=np.int64)}
 
@@ -205,10 +205,10 @@ def precise_reference(compute, *args, rows: np.ndarray | None = None, rel_gap: f
     flat or nearly isotropic cells carry LAPACK rounding, not geometry; this gives the exact
     reference for them.  ``rows``: the cell rows to refine (indices into the valid cells); by
     default the cells whose smallest eigenvalue or an eigen-gap is below ``rel_gap`` x the largest.
-    Returns (cell_ids, X, n_refined).
+    Returns (cell_ids, X, info) with info["n_refined"] and info["eigenvalues"] ([m, 3], refined).
     """
     original = np.linalg.eigh
-    refined = [0]
+    info: dict[str, Any] = {"n_refined": 0, "eigenvalues": None}
 
     def eigh(a, *a_args, **a_kwargs):
         w, v = original(a, *a_args, **a_kwargs)
@@ -221,7 +221,8 @@ def precise_reference(compute, *args, rows: np.ndarray | None = None, rel_gap: f
                 todo = np.asarray(rows, dtype=np.int64)
             for i in todo:
                 w[i], v[i] = _mp_eigh(a[i])
-            refined[0] += int(todo.size)
+            info["n_refined"] += int(todo.size)
+            info["eigenvalues"] = w.copy()
         return w, v
 
     np.linalg.eigh = eigh
@@ -229,4 +230,4 @@ def precise_reference(compute, *args, rows: np.ndarray | None = None, rel_gap: f
         ids, X = compute(*args, **kwargs)
     finally:
         np.linalg.eigh = original
-    return ids, X, refined[0]
+    return ids, X, info

@@ -12,6 +12,8 @@ import math
 from pathlib import Path
 from typing import Any, Sequence
 
+import numpy as np
+
 from .. import __version__
 from .. import features as F
 from ..atomic import write_text_atomic
@@ -20,6 +22,15 @@ from ..grid import PolarGrid
 from .env import check_c_identifier, render
 
 MAX_POINTS = 0xFFFFFFFE  # point indices and counts are uint32 in the workspace
+# atan(t) ~ t * sum_k ATAN_POLY[k] t^(2k) on [0, 1]: a least-squares fit on 40001 Chebyshev
+# nodes (fit_atan_poly); fixed here so emission does not depend on the machine's LAPACK.
+ATAN_POLY = (
+    0.999999999549736, -0.3333332776384456, 0.19999807870030412, -0.14282689284613834,
+    0.11084431180205173, -0.08943730660920393, 0.0714892361091901, -0.052601309798647834,
+    0.03231711807634024, -0.014773261583244485, 0.004311985741948323, -0.0005905181279405713,
+)
+ATAN_POLY_ERR = 2.5e-11  # max |t*P(t^2) - atan(t)| on [0, 1], checked by tests/test_cfeatures_build.py
+_EPS = 2.0**-52
 _CHANNEL_COLUMN = {"rem": 3, "refl": 4}
 _STAT_NAMES = set(F.CHANNEL_STATS)
 _KNOWN = (
@@ -64,6 +75,33 @@ def resolve_features(feature_set: str | Sequence[str] | None, model_names: list[
     return names
 
 
+def fit_atan_poly(n_coef: int = 12, n_nodes: int = 40001) -> np.ndarray:
+    """The least-squares fit that produced ATAN_POLY (kept to regenerate it)."""
+    t = np.cos(np.linspace(0.0, np.pi, n_nodes)) * 0.5 + 0.5
+    basis = np.stack([t * (t * t) ** k for k in range(n_coef)], axis=1)
+    return np.linalg.lstsq(basis, np.arctan(t), rcond=None)[0]
+
+
+def atan_poly(t: np.ndarray) -> np.ndarray:
+    """The C fast path's polynomial with the same float64 operations (Estrin's scheme in t^2)."""
+    c = ATAN_POLY
+    s2 = t * t
+    s4 = s2 * s2
+    s8 = s4 * s4
+    r0 = (c[0] + c[1] * s2) + (c[2] + c[3] * s2) * s4
+    r1 = (c[4] + c[5] * s2) + (c[6] + c[7] * s2) * s4
+    r2 = (c[8] + c[9] * s2) + (c[10] + c[11] * s2) * s4
+    return t * ((r0 + r1 * s8) + r2 * (s8 * s8))
+
+
+def _margins(grid: PolarGrid) -> tuple[float, float]:
+    """Fractions of a cell within which the fast ring / sector index is recomputed exactly:
+    8x the fast path's worst error (polynomial + the few roundings of the reconstruction)."""
+    ring_err = 4.0 * _EPS * grid.rings  # u = (rho - r_min) * (1/dr) vs / dr, u <= rings
+    sector_err = (ATAN_POLY_ERR + 8.0 * _EPS * 2.0 * math.pi) / grid.dtheta
+    return 8.0 * ring_err, 8.0 * sector_err
+
+
 def features_context(
     name: str, grid: PolarGrid, feature_set: str | Sequence[str] | None, model_ir: Any | None = None
 ) -> dict[str, Any]:
@@ -103,6 +141,14 @@ def features_context(
             "min_points": grid.min_points,
         },
         "two_pi": 2.0 * math.pi,
+        "pi": math.pi,
+        "half_pi": 0.5 * math.pi,
+        "inv_dr": 1.0 / grid.dr,
+        "inv_dtheta": 1.0 / grid.dtheta,
+        "ring_margin": _margins(grid)[0],
+        "sector_margin": _margins(grid)[1],
+        "atan_poly": list(ATAN_POLY),
+        "atan_err": ATAN_POLY_ERR,
         "ring_area": [float(a) for a in grid.ring_area(range(grid.rings))],
         "features": feats,
         "log_features": log_features,
