@@ -24,7 +24,7 @@ REGION_LABEL = np.array([ROAD, PARKING, SIDEWALK, SIDEWALK, TERRAIN, TERRAIN, PA
 # mean diffuse reflectance (905 nm) per region; patches vary around it
 REGION_RHO = np.array([0.16, 0.22, 0.24, 0.24, 0.26, 0.26, 0.22, 0.23])
 ZONES = (R_BUILDINGS, R_GARDEN, R_PARK, R_LOT, R_PLAZA)
-ZONE_P = (0.22, 0.24, 0.40, 0.08, 0.06)
+ZONE_P = (0.22, 0.25, 0.42, 0.07, 0.04)
 GROUND_RANGE = 90.0  # the ground is only ray-cast this far (m)
 CROSS_WALK = 2.5  # sidewalk width along a cross street (m)
 SLOPE_RUN = 10.0  # terrain beyond a sidewalk slopes for this far, then levels off (m)
@@ -229,18 +229,18 @@ class Scene:
 
 def random_scene(rng: np.random.Generator) -> Scene:
     """Draw a street scene: road geometry, zones, then the obstacles that furnish them."""
-    width = rng.uniform(6.5, 11.0)
+    width = rng.uniform(6.0, 10.0)
     n_seg = int(rng.integers(6, 11))
     bounds = np.sort(rng.uniform(-GROUND_RANGE, GROUND_RANGE, n_seg - 1))
     zone = rng.choice(ZONES, size=(2, n_seg), p=ZONE_P)
     parklane = np.where(rng.random((2, n_seg)) < 0.35, rng.uniform(2.0, 2.6, (2, n_seg)), 0.0)
-    cross = rng.random() < 0.4
+    cross = rng.random() < 0.3
     ground = Ground(
         c0=rng.uniform(-0.3, 0.3) * width,
         c1=rng.uniform(-0.08, 0.08),
         c2=rng.uniform(-1, 1) / rng.uniform(120, 600),
         width=width,
-        sidewalk=np.where((zone == R_PARK) & (rng.random((2, n_seg)) < 0.5), 0.0, rng.uniform(1.2, 3.5, (2, n_seg))),
+        sidewalk=np.where((zone == R_PARK) & (rng.random((2, n_seg)) < 0.5), 0.0, rng.uniform(1.2, 3.0, (2, n_seg))),
         curb=rng.uniform(0.10, 0.16),
         grade=rng.uniform(-0.03, 0.03),
         seg_bounds=bounds,

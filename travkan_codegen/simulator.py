@@ -26,7 +26,7 @@ from .errors import InputError
 from .scan import Scan
 from .simscene import GROUND_RANGE, LANE_MARKING, Obstacle, Scene, random_scene
 
-BISECTIONS = 9
+BISECTIONS = 7
 REMISSION_GAIN = 1.6
 
 
@@ -99,9 +99,9 @@ def ray_directions(elev: np.ndarray, az: np.ndarray) -> np.ndarray:
 
 
 def _profile_ranges() -> np.ndarray:
-    """Planar sample ranges for the ground profiles: 5 cm steps near the sensor, 1 % of the range beyond 5 m."""
-    near = np.arange(0.3, 5.0, 0.05)
-    far = 5.0 * np.exp(np.arange(0.0, np.log(GROUND_RANGE / 5.0), 0.01))
+    """Planar sample ranges for the ground profiles: 10 cm steps near the sensor, 1.5 % of the range beyond 6 m."""
+    near = np.arange(0.3, 6.0, 0.1)
+    far = 6.0 * np.exp(np.arange(0.0, np.log(GROUND_RANGE / 6.0), 0.015))
     return np.concatenate([near, far])
 
 
