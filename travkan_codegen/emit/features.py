@@ -168,7 +168,7 @@ def features_context(
         "channel_var_eps": F.CHANNEL_VAR_EPS,
         "has_norm": norm is not None,
         "norm_mean": [float(v) for v in norm["mean"]] if norm is not None else [],
-        "norm_std": [float(v) for v in norm["std"]] if norm is not None else [],
+        "norm_inv_std": [float(v) for v in 1.0 / np.asarray(norm["std"], dtype=np.float64)] if norm is not None else [],
         "norm_clip": float(norm["clip"]) if norm is not None else 0.0,
         "model_sha256": sha,
         "info": info,
