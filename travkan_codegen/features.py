@@ -241,11 +241,11 @@ def compute_features(
         return np.empty(0, dtype=np.int64), np.empty((0, len(names)))
     if not np.isfinite(scan.xyz.sum()) or any(not np.isfinite(v.sum()) for v in channels.values()):
         raise InputError(f"{scan.source or 'scan'}: NaN or Inf in the points (readers must drop them)")
-    b = binning if binning is not None else grid.bin(scan.xyz)
+    xyz_t = np.ascontiguousarray(scan.xyz.T)  # [3, n]: contiguous coordinate rows for every pass below
+    b = binning if binning is not None else grid.bin(xyz_t.T)
     if b.n_cells == 0:
         return np.empty(0, dtype=np.int64), np.empty((0, len(names)))
     seg = _Segments(b)
-    xyz_t = np.ascontiguousarray(scan.xyz.T)
     p = np.take(xyz_t, b.order, axis=1)
     cols = _geometry(seg, p, grid, b, _scene_normal_t(xyz_t), eigen)
     if channels:
