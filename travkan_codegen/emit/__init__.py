@@ -1,1 +1,44 @@
-"""emit stage of travkan-codegen (see docs/architecture.md)."""
+"""Emitters: IR -> generated C / NumPy text through templates/ (see docs/codegen.md).
+
+Library entry points: ``render(ir, target, name)`` (text per file name, nothing written) and
+``export(ir, target, name, out_dir)`` (atomic writes); model resolution for the CLI lives in
+``emit.sources``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..atomic import write_text_atomic
+from ..errors import InputError
+
+TARGETS = ("c", "numpy")
+DEFAULT_NAMES = {"lite": "travkan_lite", "spline": "travkan_spline"}
+
+
+def render(ir, target: str, name: str, selftest_vectors: int = 8) -> dict[str, str]:
+    """All files of one target, as {file name: text}; byte-deterministic for a given IR."""
+    from .env import check_c_identifier
+
+    check_c_identifier(name)
+    if target == "c":
+        from .c import emit_c
+
+        return emit_c(ir, name, selftest_vectors)
+    if target == "numpy":
+        from .numpy import emit_numpy
+
+        return emit_numpy(ir, name)
+    raise InputError(f"--target {target!r}: must be one of {', '.join(TARGETS)}")
+
+
+def export(ir, target: str, name: str, out_dir: str | os.PathLike, selftest_vectors: int = 8) -> list[Path]:
+    """Render first (a failure writes nothing), then write every file atomically."""
+    files = render(ir, target, name, selftest_vectors)
+    out = Path(out_dir)
+    paths = []
+    for fname in sorted(files):
+        write_text_atomic(out / fname, files[fname])
+        paths.append(out / fname)
+    return paths

@@ -117,15 +117,16 @@ def _selftest_context(ir: IR, n: int) -> dict:
 
 
 def stack_bytes(ir: IR, plans: tuple[LayerPlan, ...]) -> int:
-    """Worst-case stack of the f64 path (the larger): arrays on the call chain plus frames.
+    """Worst-case stack of the f64 path (the larger), as an upper bound on any call chain.
 
-    cell: z[d]; forward: every inter-layer buffer; layer: k+1 bases, left, right and scalars;
-    plus 96 bytes per frame for saved registers and spills (checked against -fstack-usage).
+    cell: z[d]; forward: every inter-layer buffer; the largest layer: span (size_t), k+1 bases and
+    silu per spline input; plus 128 bytes per function for saved registers, spills and scalars
+    (tests compare it with gcc -fstack-usage).
     """
     k = ir.model.k
-    doubles = ir.n_in + sum(ir.model.widths[1:-1]) + 3 * (k + 1) + 8
-    frames = 4 + len(plans)
-    return int(8 * doubles + 96 * frames)
+    layer = max((8 * lp.spline.n_sp * (k + 2) + 8 * lp.spline.n_sp if lp.spline else 0) for lp in plans)
+    doubles = ir.n_in + sum(ir.model.widths[1:-1])
+    return int(8 * doubles + layer + 128 * (4 + len(plans)))
 
 
 def emit_c(ir: IR, name: str, selftest_vectors: int = 8) -> dict[str, str]:

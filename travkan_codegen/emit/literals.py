@@ -39,7 +39,8 @@ def c_float(value: float, precision: str) -> str:
     if not math.isfinite(v):
         raise ValueError(f"cannot print a non-finite constant ({v!r}) as a C literal")
     if precision == "f32":
-        v32 = np.float32(v)
+        with np.errstate(over="ignore"):
+            v32 = np.float32(v)
         if not np.isfinite(v32):
             raise ValueError(f"{v!r} overflows float32")
         return _with_point(str(v32)) + "f"

@@ -1,0 +1,143 @@
+"""Generated C: strict compile, self-test, hygiene (prefixes, no heap, no writable data), stack, determinism."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from irfixtures import lite_ir, spline_ir
+
+from travkan_codegen.emit import render
+from travkan_codegen.parity import FLAGS_PARITY, WARN_FLAGS
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+
+FIXTURES = {
+    "tk_nonuni": lambda: spline_ir(seed=3),
+    "tk_uniform": lambda: spline_ir(seed=4, uniform=True),
+    "tk_k1": lambda: spline_ir(seed=5, k=1, G=4),
+    "tk_k2deep": lambda: spline_ir(seed=6, k=2, widths=(3, 4, 3, 2)),
+    "tk_lite": lambda: lite_ir(seed=1),
+}
+
+
+def write(tmp_path: Path, name: str, files: dict[str, str]) -> Path:
+    for fname, text in files.items():
+        (tmp_path / fname).write_text(text)
+    return tmp_path / f"{name}.c"
+
+
+def gcc(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(["gcc", *args], cwd=cwd, capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("name", sorted(FIXTURES))
+def test_strict_compile_and_selftest(tmp_path, name):
+    c = write(tmp_path, name, render(FIXTURES[name](), "c", name))
+    P = name.upper()
+    exe = tmp_path / name
+    res = gcc([*FLAGS_PARITY, *WARN_FLAGS, f"-D{P}_WITH_SELFTEST", f"-D{P}_SELFTEST_MAIN", "-o", str(exe), str(c), "-lm"],
+              tmp_path)
+    assert res.returncode == 0, res.stderr
+    run = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert run.returncode == 0 and "PASS" in run.stdout, run.stdout
+    # and the library part alone, also at -O0, without the self-test
+    res = gcc(["-std=c99", "-O0", *WARN_FLAGS, "-c", "-o", str(tmp_path / "a.o"), str(c)], tmp_path)
+    assert res.returncode == 0, res.stderr
+
+
+def test_selftest_catches_a_wrong_table(tmp_path):
+    """The self-test is not vacuous: changing one normalisation constant of the f64 path makes it fail."""
+    name = "tk_perturb"
+    files = render(spline_ir(seed=3), "c", name)
+    src = files[f"{name}.c"]
+    m = re.search(r"(tk_perturb_inv_std_f64\[\d+\] = \{\n\s+)([-0-9.e]+)", src)
+    assert m
+    files[f"{name}.c"] = src[:m.start(2)] + repr(float(m.group(2)) * 1.001) + src[m.end(2):]
+    c = write(tmp_path, name, files)
+    exe = tmp_path / name
+    res = gcc([*FLAGS_PARITY, "-DTK_PERTURB_WITH_SELFTEST", "-DTK_PERTURB_SELFTEST_MAIN", "-o", str(exe), str(c), "-lm"],
+              tmp_path)
+    assert res.returncode == 0, res.stderr
+    run = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert run.returncode == 1 and "FAIL" in run.stdout
+
+
+def test_eval_main_prints_logits_and_flags(tmp_path):
+    name = "tk_eval"
+    c = write(tmp_path, name, render(spline_ir(seed=3), "c", name))
+    exe = tmp_path / name
+    assert gcc([*FLAGS_PARITY, "-DTK_EVAL_WITH_SELFTEST", "-DTK_EVAL_SELFTEST_MAIN", "-o", str(exe), str(c), "-lm"],
+               tmp_path).returncode == 0
+    out = subprocess.run([str(exe), "--eval"], input="0 0 0 0 0\nnan 1 1 1 1\n", capture_output=True, text=True).stdout
+    lines = [ln.split() for ln in out.splitlines()]
+    assert len(lines) == 2 and len(lines[0]) == 3
+    assert lines[1] == ["0", "0", "1"]
+
+
+@pytest.mark.parametrize("name", ["tk_nonuni", "tk_lite"])
+def test_symbols_prefixed_no_heap_no_writable_data(tmp_path, name):
+    c = write(tmp_path, name, render(FIXTURES[name](), "c", name))
+    obj = tmp_path / "m.o"
+    assert gcc([*FLAGS_PARITY, "-c", "-o", str(obj), str(c)], tmp_path).returncode == 0
+    nm = subprocess.run(["nm", str(obj)], capture_output=True, text=True, check=True).stdout.splitlines()
+    defined_global = [ln.split()[-1] for ln in nm if re.match(r"^[0-9a-f]+ [TDBR] ", ln)]
+    undefined = [ln.split()[-1] for ln in nm if ln.strip().startswith("U ")]
+    local_data = [ln.split()[-1] for ln in nm if re.match(r"^[0-9a-f]+ [dbDB] ", ln)]
+    assert defined_global and all(s.startswith(name + "_") for s in defined_global), defined_global
+    assert not {"malloc", "calloc", "realloc", "free"} & set(undefined), undefined
+    assert local_data == [], f"mutable data: {local_data}"
+    assert set(undefined) <= {"exp", "expf", "sin", "sinf", "cos", "cosf", "tanh", "tanhf", "sqrt", "sqrtf", "log",
+                              "logf", "fabs", "fabsf", "pow", "powf"}, undefined
+
+
+def test_header_is_valid_cpp(tmp_path):
+    if shutil.which("g++") is None:
+        pytest.skip("g++ not installed")
+    write(tmp_path, "tk_cpp", render(spline_ir(), "c", "tk_cpp"))
+    (tmp_path / "use.cpp").write_text('#include "tk_cpp.h"\nint main() { float x[5] = {0}, y[2]; return tk_cpp_f32(x, y); }\n')
+    res = subprocess.run(["g++", "-std=c++11", "-Wall", "-Wextra", "-Werror", "-fsyntax-only", "use.cpp"], cwd=tmp_path,
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+
+
+@pytest.mark.parametrize("opt", ["-O0", "-O2", "-Os"])
+def test_stack_bytes_bounds_gcc_stack_usage(tmp_path, opt):
+    name = "tk_stack"
+    ir = spline_ir(seed=3, widths=(9, 7, 2))
+    files = render(ir, "c", name)
+    c = write(tmp_path, name, files)
+    assert gcc([*FLAGS_PARITY[:1], opt, "-ffp-contract=off", "-fstack-usage", "-c", "-o", "m.o", str(c)],
+               tmp_path).returncode == 0
+    frames = {}
+    for line in (tmp_path / "m.su").read_text().splitlines():
+        fn, size = line.split("\t")[:2]
+        frames[fn.rsplit(":", 1)[-1]] = int(size)
+    chains = []
+    for p in ("f32", "f64"):  # entry -> cell -> forward -> (one layer at a time) -> silu
+        entry = max(frames.get(f"{name}_{p}{s}", 0) for s in ("", "_batch", "_prenormalized"))
+        layer = max(frames.get(f"{name}_l{li}_{p}", 0) for li in range(2)) + frames.get(f"{name}_silu_{p}", 0)
+        chains.append(entry + frames.get(f"{name}_cell_{p}", 0) + frames.get(f"{name}_forward_{p}", 0) + layer)
+    total = max(chains)
+    declared = int(re.search(r"#define TK_STACK_STACK_BYTES (\d+)", files[f"{name}.h"]).group(1))
+    assert total <= declared, f"deepest call chain {total} > TK_STACK_STACK_BYTES {declared}"
+
+
+@pytest.mark.parametrize("target", ["c", "numpy"])
+def test_render_is_byte_deterministic(target):
+    a = render(lite_ir(seed=2), target, "tk_det")
+    b = render(lite_ir(seed=2), target, "tk_det")
+    assert a == b
+    assert all("\t" not in t and "\r" not in t for t in a.values())
+
+
+def test_header_carries_provenance_and_cdef_block():
+    ir = spline_ir()
+    h = render(ir, "c", "tk_prov")["tk_prov.h"]
+    assert ir.sha256() in h and ir.model.sha256 in h and "-ffp-contract=off" in h
+    assert "TK_PROV_CDEF_BEGIN" in h and "TK_PROV_CDEF_END" in h
+    for fn in ("tk_prov_f32(", "tk_prov_f64(", "tk_prov_f32_batch(", "tk_prov_f64_batch(", "tk_prov_info("):
+        assert fn in h

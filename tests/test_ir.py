@@ -1,0 +1,128 @@
+"""IR: byte-deterministic JSON round trip, validation errors, lowering from a TravKAN, model hash."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from irfixtures import lite_ir, spline_ir
+
+from travkan_codegen.checkpoint import model_sha256
+from travkan_codegen.emit import reference
+from travkan_codegen.errors import InputError
+from travkan_codegen.ir import IR, SplineEdge, check_model_hash, ir_from_model
+from travkan_codegen.kan import TravKAN, b_spline_basis
+
+
+def small_kan(seed: int = 0, d: int = 4, hidden: int = 3, G: int = 6, k: int = 3) -> TravKAN:
+    torch.manual_seed(seed)
+    m = TravKAN([f"f{i}" for i in range(d)], hidden=hidden, grid_size=G, k=k, seed=seed)
+    X = torch.randn(800, d) * 2 + 1
+    m.set_normalization(X)
+    m.update_grids(X)  # adaptive, non-uniform knots
+    with torch.no_grad():
+        for layer in m.layers:
+            layer.coef.normal_(0, 0.4)
+            layer.scale_base.uniform_(-1, 1)
+        m.layers[0].mask[1, 2] = 0.0
+        m.layers[1].mask[0, 1] = 0.0
+    return m.eval()
+
+
+@pytest.mark.parametrize("make", [spline_ir, lite_ir])
+def test_ir_json_round_trip_is_byte_identical(tmp_path, make):
+    ir = make()
+    path = tmp_path / "m.json"
+    ir.save(path)
+    back = IR.from_json(path)
+    assert back == ir
+    assert back.to_json() == ir.to_json() == path.read_text()
+    assert back.sha256() == ir.sha256()
+    assert json.loads(ir.to_json())["format"] == "travkan-ir/1"
+
+
+def _write(tmp_path, data) -> str:
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(data) if not isinstance(data, str) else data)
+    return str(p)
+
+
+@pytest.mark.parametrize("mutate, needle", [
+    (lambda d: d.update(format="other/1"), "format"),
+    (lambda d: d["layers"][0]["edges"].reverse(), "sorted"),
+    (lambda d: d["layers"][0]["edges"][0]["coef"].pop(), "coefficients"),
+    (lambda d: d["layers"][0]["grids"][0].reverse(), "non-decreasing"),
+    (lambda d: d["normalization"]["std"].__setitem__(0, 0.0), "std"),
+    (lambda d: d["model"]["widths"].__setitem__(1, 99), "widths"),
+    (lambda d: d["layers"][1].pop("bias"), "bias"),
+    (lambda d: d["layers"][0]["edges"][0].update(kind="weird"), "kind"),
+])
+def test_ir_validation_names_the_file(tmp_path, mutate, needle):
+    data = json.loads(spline_ir().to_json())
+    mutate(data)
+    path = _write(tmp_path, data)
+    with pytest.raises(InputError) as exc:
+        IR.from_json(path)
+    assert path in str(exc.value) and needle in str(exc.value)
+
+
+@pytest.mark.parametrize("expr, needle", [
+    ("p0*y", "unknown symbols"),
+    ("p0*gamma(x)", "parsable"),
+    ("p0*x +* 2", "parsable"),
+    ("__import__('os')", "parsable"),
+])
+def test_ir_symbolic_expr_is_checked(tmp_path, expr, needle):
+    data = json.loads(lite_ir().to_json())
+    edge = next(e for e in data["layers"][0]["edges"] if e["kind"] == "symbolic")
+    edge["expr"] = expr
+    with pytest.raises(InputError, match=needle):
+        IR.from_json(_write(tmp_path, data))
+
+
+def test_ir_rejects_nonfinite_and_garbage(tmp_path):
+    text = spline_ir().to_json().replace('"clip": 5.0', '"clip": NaN')
+    with pytest.raises(InputError, match="JSON"):
+        IR.from_json(_write(tmp_path, text))
+    with pytest.raises(InputError, match="JSON"):
+        IR.from_json(_write(tmp_path, "{not json"))
+    with pytest.raises(InputError, match="no such file"):
+        IR.from_json(tmp_path / "absent.json")
+
+
+def test_ir_from_model_folds_mask_and_scales():
+    m = small_kan()
+    ir = ir_from_model(m)
+    assert ir.form == "spline" and ir.model.sha256 == model_sha256(m)
+    assert ir.model.widths == (4, 3, 2) and ir.model.k == 3
+    l0 = ir.layers[0]
+    assert (1, 2) not in {(e.i, e.j) for e in l0.edges} and len(l0.edges) == 4 * 3 - 1
+    e = next(e for e in l0.edges if (e.i, e.j) == (2, 1))
+    assert isinstance(e, SplineEdge)
+    assert e.scale_sp == float(m.layers[0].scale_sp[2, 1].detach()) and e.coef[0] == float(m.layers[0].coef[2, 1, 0].detach())
+    assert np.array_equal(np.asarray(l0.grids), m.layers[0].grid.double().numpy())
+
+
+def test_reference_matches_torch_float64():
+    """The NumPy reference (used for goldens) equals torch's float64 forward, in and out of the grid."""
+    m = small_kan(1)
+    ir = ir_from_model(m)
+    X = np.random.default_rng(0).normal(1, 4, (500, 4))
+    with torch.no_grad():
+        want = m.double()(torch.from_numpy(X)).numpy()
+    got, flags = reference.forward(ir, X)
+    assert np.max(np.abs(got - want)) <= 1e-12 * max(1.0, np.abs(want).max())
+    assert (flags & reference.FLAG_CLIPPED).any()
+    g = m.layers[0].grid.double()
+    x = torch.cat([g[:1], g[:1] - 1e-9, g[-1:] + 0.0, g[-1:] - 1e-9], dim=1).T.repeat(1, 4)
+    assert np.allclose(reference.bspline_basis(x.numpy(), g.numpy(), 3), b_spline_basis(x, g, 3).numpy(), atol=1e-15)
+
+
+def test_manifest_from_another_model_is_refused():
+    m1, m2 = small_kan(0), small_kan(5)
+    ir = ir_from_model(m1)
+    check_model_hash(ir, m1)
+    with pytest.raises(InputError, match="another model"):
+        check_model_hash(ir, m2)

@@ -1,0 +1,38 @@
+"""``travkan-codegen export``: emit C or NumPy for the spline (exact) or lite (symbolic) form."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..emit import DEFAULT_NAMES, TARGETS, export
+from ..emit.env import check_c_identifier
+from ..emit.sources import resolve
+from ..errors import InputError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("export", help="emit dependency-free C (NAME.c/.h) or NumPy (NAME.py) for a model",
+                       description="Generate code from the trained model (--form spline, exact) or its "
+                       "symbolic manifest (--form lite). Without --model/--lite the packaged default model is used.")
+    p.add_argument("--target", required=True, choices=TARGETS, help="c: NAME.c + NAME.h; numpy: NAME.py")
+    p.add_argument("--form", choices=("lite", "spline"), default="lite", help="lite (symbolic, default) or spline (exact)")
+    p.add_argument("--model", help="trained checkpoint (.pt); default: the packaged default model")
+    p.add_argument("--lite", help="symbolic IR manifest (lite.json); default: the packaged one")
+    p.add_argument("--name", help="C identifier prefixing every symbol (default travkan_lite / travkan_spline)")
+    p.add_argument("--out", default="generated", help="output directory (default: generated/)")
+    p.add_argument("--selftest-vectors", type=int, default=8, help="golden vectors embedded for NAME_selftest (default 8)")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    name = check_c_identifier(args.name or DEFAULT_NAMES[args.form], "--name")
+    if not 0 <= args.selftest_vectors <= 4096:
+        raise InputError(f"--selftest-vectors {args.selftest_vectors}: must be in 0..4096")
+    src = resolve(args.model, args.lite, args.form)
+    ir = src.spline_ir() if args.form == "spline" else src.lite_ir()
+    paths = export(ir, args.target, name, args.out, args.selftest_vectors)
+    if not args.quiet:
+        for p in paths:
+            print(p)
+    return 0
