@@ -33,7 +33,7 @@ def _load_fwcheck():
 
 fw = _load_fwcheck()
 
-HOST = ("strict", "cxx", "symbols", "selftest")
+HOST = ("strict", "cxx", "symbols", "stack", "selftest")
 DEVICE = ("sanitizers", "m4", "aarch64")
 
 
@@ -132,6 +132,12 @@ def test_header_compiles_as_cxx_and_links(reports, aid):
 @pytest.mark.parametrize("check", ["no heap (nm)", "symbols prefixed by NAME_", "no mutable globals (nm)"])
 def test_nm_hygiene(reports, aid, check):
     res = result(reports(aid, "host"), check)
+    assert res.status == fw.PASS, res.detail
+
+
+@pytest.mark.parametrize("aid", ARTS)
+def test_declared_stack_bytes_bound_the_host_stack(reports, aid):
+    res = result(reports(aid, "host"), "stack <= NAME_STACK_BYTES (host)")
     assert res.status == fw.PASS, res.detail
 
 
@@ -271,6 +277,7 @@ def test_m4_flags_big_stack_and_soft_double(tmp_path):
     assert res["Cortex-M4F build + link"].status == fw.PASS
     assert figures["stack"]["f32_batch"] > 4096
     assert res["M4F stack target"].status == fw.FLAG and "exceeds FWSTUB_STACK_BYTES" in res["M4F stack target"].detail
+    assert fw.check_stack_declared(a, tmp_path).status == fw.FLAG  # the host frame is as large
     soft = res["M4F f32 path single precision"]
     assert soft.status == fw.FLAG and "tanh" in soft.detail
     (tmp_path / "strict").mkdir()
@@ -377,7 +384,7 @@ def test_script_full_run_json(tmp_path):
     (art,) = data["artifacts"]
     assert art["name"] == "fwstub" and art["form"] == "lite"
     assert {c["status"] for c in art["checks"]} == {"PASS"}
-    assert len(art["checks"]) == 15
+    assert len(art["checks"]) == 16
     assert art["m4"]["model_linked"]["flash"] > 0 and art["m4"]["stack"]["total"] > 0
     table = proc.stdout.split("\nartifact ", 1)[1]  # the figures table
     assert table.splitlines()[1].startswith("fwstub  lite")

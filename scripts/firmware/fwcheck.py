@@ -427,6 +427,44 @@ def deepest_chain(root: str, nodes: dict[str, int | None], edges: dict[str, list
     return total, chain, external
 
 
+def entry_stacks(obj: Path, nm_tool: str = "nm") -> dict[str, int]:
+    """Own-code worst-case stack of every exported function of `obj` (needs its .su and .ci beside it)."""
+    ci = obj.with_suffix(".ci")
+    if not ci.is_file():
+        su = parse_stack_usage(obj.with_suffix(".su").read_text()) if obj.with_suffix(".su").is_file() else {}
+        return {f: b for f, (b, _) in su.items()}
+    nodes, edges = parse_callgraph(ci.read_text())
+    entries = [sym for sym, typ in nm_symbols(obj, nm_tool) if typ == "T" and sym in nodes]
+    return {e: deepest_chain(e, nodes, edges)[0] for e in sorted(entries)}
+
+
+def check_stack_declared(a: Artifact, work: Path, cc: str = "gcc") -> Result:
+    """The header's NAME_STACK_BYTES bounds every entry point's stack on the host (gcc -O2)."""
+    name = "stack <= NAME_STACK_BYTES (host)"
+    if (r := missing(name, cc, "nm")):
+        return r
+    d = work / "host_stack"
+    d.mkdir(exist_ok=True)
+    obj = d / f"{a.name}.o"
+    callgraph = ["-fcallgraph-info=su"] if _supports(cc, "-fcallgraph-info=su", d) else []
+    proc = compile_obj(cc, a, obj, ["-std=c99", "-O2", *PARITY_FLAGS, "-fstack-usage", *callgraph])
+    if proc.returncode != 0:
+        return Result(name, FAIL, f"build: {tail(proc)}")
+    try:
+        stacks = entry_stacks(obj)
+    except ValueError as exc:
+        return Result(name, FAIL, str(exc))
+    worst = max(stacks, key=lambda f: stacks[f], default=None)
+    if worst is None:
+        return Result(name, FAIL, "no exported functions found")
+    declared = a.header_int("STACK_BYTES")
+    text = f"deepest entry {worst}: {stacks[worst]} B"
+    if declared is None:
+        return Result(name, FLAG, f"{a.h.name} has no {a.upper}_STACK_BYTES; {text}")
+    ok = stacks[worst] <= declared
+    return Result(name, PASS if ok else FLAG, f"{text} {'<=' if ok else '>'} {a.upper}_STACK_BYTES={declared}")
+
+
 def link_map_origins(map_text: str, name: str) -> dict[str, int]:
     """Flash bytes (code, read-only data, .data image) of a linked ELF by origin, from `ld -Map`."""
     body = map_text.split("Linker script and memory map", 1)[-1]
@@ -572,6 +610,10 @@ def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list
                      linked_method="objdump prologues (push/vpush/sub sp) along bl edges of the linked ELF, libm included")
     dynamic = sorted(f for f, (_, kind) in su.items() if not kind.startswith("static"))
     stack["declared"] = a.header_int("STACK_BYTES")
+    try:
+        stack["entries"] = entry_stacks(obj, "arm-none-eabi-nm")
+    except ValueError:
+        stack["entries"] = {}
 
     new_syms = {s for s, _ in nm_symbols(elves["model"], "arm-none-eabi-nm")} - \
                {s for s, _ in nm_symbols(elves["baseline"], "arm-none-eabi-nm")}
@@ -601,10 +643,11 @@ def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list
     if dynamic:
         stack_notes.append(f"dynamic frames: {', '.join(dynamic)}")
     declared = stack["declared"]
-    over_declared = declared is not None and worst > declared
+    deepest_entry = max(stack["entries"].values(), default=worst)
+    over_declared = declared is not None and max(worst, deepest_entry) > declared
     if over_declared:
-        stack_notes.append(f"own chain exceeds {a.upper}_STACK_BYTES={declared}")
-    stack_ok = 0 <= total <= STACK_TARGET and not dynamic and not over_declared
+        stack_notes.append(f"own chain of an entry point ({max(worst, deepest_entry)} B) exceeds {a.upper}_STACK_BYTES={declared}")
+    stack_ok = 0 <= total <= STACK_TARGET and not dynamic  # NAME_STACK_BYTES itself: the host "stack" check
     results.append(Result(names[2], PASS if stack_ok else flag,
                           f"{root}: {total} B ({'<=' if stack_ok else '>'} {STACK_TARGET} B); " + "; ".join(stack_notes)))
     results.append(Result(names[3], flag if soft_double else PASS,
@@ -621,7 +664,7 @@ def _supports(cc: str, flag: str, work: Path) -> bool:
 
 # ---------------------------------------------------------------- driver
 
-CHECKS = ("strict", "cxx", "symbols", "selftest", "sanitizers", "m4", "aarch64")
+CHECKS = ("strict", "cxx", "symbols", "stack", "selftest", "sanitizers", "m4", "aarch64")
 
 
 def check_artifact(a: Artifact, work: Path, only: tuple[str, ...] = CHECKS, strict_size: bool = False) -> Report:
@@ -632,6 +675,8 @@ def check_artifact(a: Artifact, work: Path, only: tuple[str, ...] = CHECKS, stri
         rep.results.append(check_cxx_header(a, work))
     if "symbols" in only:
         rep.results += check_symbols(a, work)
+    if "stack" in only:
+        rep.results.append(check_stack_declared(a, work))
     if "selftest" in only:
         rep.results.append(check_selftest_native(a, work))
     if "sanitizers" in only:

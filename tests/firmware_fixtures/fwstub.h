@@ -15,7 +15,7 @@ extern "C" {
 #define FWSTUB_FORM            "lite"
 #define FWSTUB_N_IN            4
 #define FWSTUB_N_OUT           2
-#define FWSTUB_STACK_BYTES     128
+#define FWSTUB_STACK_BYTES     256
 #define FWSTUB_OK              0
 #define FWSTUB_NONFINITE_INPUT 1  /* bit flags, OR-ed over the batch */
 #define FWSTUB_OUT_OF_GRID     2
