@@ -111,7 +111,7 @@ def test_cfeatures_workspace_too_small_is_refused(c, short_by):
 def test_cfeatures_workspace_macro_figure(c):
     """The stated figure: 130k points on the 64 x 128 grid (docs/c-features.md)."""
     assert c.workspace_bytes(130_000) == 812_776 == (8193 * 4 + 130_000 * 6 + 7) // 8 * 8
-    assert c.workspace_bytes(130_000, classify=True) == 812_776 + 8192 * ((29 + 2) * 8 + 8)
+    assert c.workspace_bytes(130_000, classify=True) == 812_776 + 64 * ((29 + 2) * 8 + 8) == 829_160
 
 
 def test_cfeatures_null_and_misaligned_workspace(c):
