@@ -49,9 +49,10 @@ def test_grid_hand_points():
         [10.0, 0.0, 100.0],       # planar range 10 (3-D norm 100 would be outside)
         [2.0, 2.0, 0.0],          # rho 2.83 < r_min
         [39.999999999, 0.0, 0.0],  # last ring
+        [10.0, -1e-300, 0.0],     # phi = -1e-301 + 2 pi rounds to 2 pi: wraps to sector 0
     ])  # fmt: skip
     ring10 = int((10.0 - 3.0) // g.dr)
-    expected = [-1, -1, 0, 32 * 64 + ring10, 64 * 64 + ring10, 127 * 64 + ring10, ring10, -1, 63]
+    expected = [-1, -1, 0, 32 * 64 + ring10, 64 * 64 + ring10, 127 * 64 + ring10, ring10, -1, 63, ring10]
     assert g.cell_of(pts).tolist() == expected
 
 
