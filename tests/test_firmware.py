@@ -385,6 +385,9 @@ def test_script_full_run_json(tmp_path):
     assert art["name"] == "fwstub" and art["form"] == "lite"
     assert {c["status"] for c in art["checks"]} == {"PASS"}
     assert len(art["checks"]) == 16
-    assert art["m4"]["model_linked"]["flash"] > 0 and art["m4"]["stack"]["total"] > 0
+    head = art["summary"]
+    assert head["flash_fw"] == art["m4"]["model_linked"]["flash"] > head["flash_own"] > 0
+    assert head["stack_fw"] >= head["stack_own"] > 0 and head["ram_object"] == 0
+    assert head["flash_target"] == 8192 and head["flash_target_met"] and head["stack_target_met"]
     table = proc.stdout.split("\nartifact ", 1)[1]  # the figures table
     assert table.splitlines()[1].startswith("fwstub  lite")

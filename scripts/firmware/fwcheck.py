@@ -724,6 +724,23 @@ def summary(reports: list[Report]) -> str:
     return "\n".join(lines)
 
 
+def headline(rep: Report) -> dict:
+    """The figures RESULTS.md quotes (bytes), flat; empty when the Cortex-M4F check did not run."""
+    f = rep.figures
+    if not f:
+        return {}
+    m, st = f["model_linked"], f["stack"]
+    tgt = f["targets"]["flash"]
+    return {
+        "form": f["form"], "flash_object": f["object"]["flash"], "ram_object": f["object"]["ram"],
+        "flash_fw": m["flash"], "flash_own": m.get("by_origin", {}).get("model", 0),
+        "flash_libm": m.get("by_origin", {}).get("libm.a", 0), "ram_fw": m["ram"],
+        "stack_fw": st["total"], "stack_own": st["f32_batch"], "stack_declared": st.get("declared"),
+        "flash_target": tgt, "stack_target": STACK_TARGET,
+        "flash_target_met": tgt is not None and m["flash"] <= tgt, "stack_target_met": 0 <= st["total"] <= STACK_TARGET,
+    }
+
+
 def to_json(reports: list[Report], ok: bool) -> dict:
     return {
         "format": "travkan-codegen/firmware-check/1",
@@ -737,6 +754,7 @@ def to_json(reports: list[Report], ok: bool) -> dict:
             "form": r.artifact.form,
             "ok": r.ok,
             "checks": [asdict(x) for x in r.results],
+            "summary": headline(r),
             "m4": r.figures,
         } for r in reports],
     }
