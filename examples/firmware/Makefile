@@ -33,3 +33,25 @@ run: $(BIN)
 
 clean:
 	rm -rf $(BUILD)
+
+# Raw scan -> traversability map (issue 7): the generated feature extractor plus the model.
+#   make scan                                 build $(BUILD)/scan_map (FEAT_DIR defaults to MODEL_DIR)
+#   make run-scan SCAN=path/000000.bin PGM=map.pgm
+FEAT_NAME  ?= travkan
+FEAT_DIR   ?= $(MODEL_DIR)
+SCAN       ?= ../../../shared/data/semantickitti/sequences/00/velodyne/000000.bin
+PGM        ?=
+FEAT_UNAME := $(shell echo $(FEAT_NAME) | tr a-z A-Z)
+FEAT       := -I$(FEAT_DIR) -DFEAT_NAME=$(FEAT_NAME) -DFEAT_UNAME=$(FEAT_UNAME) -DFEAT_HEADER='"$(FEAT_NAME)_features.h"'
+SCAN_BIN   := $(BUILD)/scan_map
+
+.PHONY: scan run-scan
+
+scan: $(SCAN_BIN)
+
+$(SCAN_BIN): scan_map.c $(MODEL_DIR)/$(NAME).c $(MODEL_DIR)/$(NAME).h $(FEAT_DIR)/$(FEAT_NAME)_features.c $(FEAT_DIR)/$(FEAT_NAME)_features.h
+	@mkdir -p $(BUILD)
+	$(CC) $(WARN) $(FPFLAGS) $(OPT) $(MODEL) $(FEAT) $(CPPFLAGS) $(CFLAGS) scan_map.c $(MODEL_DIR)/$(NAME).c $(FEAT_DIR)/$(FEAT_NAME)_features.c -lm -o $@
+
+run-scan: $(SCAN_BIN)
+	$(SCAN_BIN) $(SCAN) $(PGM)
