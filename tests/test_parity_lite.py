@@ -1,0 +1,71 @@
+"""Lite form: generated C f64 vs generated NumPy vs the IR's sympy expressions (<= 1e-10), flags, NaN."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+from irfixtures import lite_ir
+
+from travkan_codegen import parity
+from travkan_codegen.emit import reference, render
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+
+CASES = {
+    "tk_lite_a": dict(seed=1),
+    "tk_lite_b": dict(seed=5, widths=(7, 5, 3, 2), k=2),
+    "tk_lite_c": dict(seed=9, widths=(4, 6, 2), n_spline=0),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(CASES))
+def lite_case(request, tmp_path_factory):
+    name = request.param
+    ir = lite_ir(**CASES[name])
+    tmp = tmp_path_factory.mktemp(name)
+    for fname, text in {**render(ir, "c", name), **render(ir, "numpy", name)}.items():
+        (tmp / fname).write_text(text)
+    cm = parity.build_c_model(tmp / f"{name}.c", tmp / f"{name}.h", name, selftest=True)
+    return ir, cm, parity.load_numpy_module(tmp / f"{name}.py")
+
+
+def cells(ir, n=1200, seed=0, spread=1.5):
+    mean, std = np.asarray(ir.normalization.mean), np.asarray(ir.normalization.std)
+    return mean + std * np.random.default_rng(seed).normal(0, spread, (n, ir.n_in))
+
+
+def test_lite_three_way_parity(lite_case):
+    ir, cm, mod = lite_case
+    rows = parity.lite_parity(cm, ir, mod, cells(ir))
+    assert all(r.ok for r in rows), parity.format_table(rows)
+    assert cm.selftest()[0] == 0
+
+
+def test_lite_uses_every_edge_kind(lite_case):
+    ir, _, _ = lite_case
+    kinds = {e.kind for layer in ir.layers for e in layer.edges}
+    assert {"symbolic", "pruned"} <= kinds
+
+
+def test_lite_flags_match_reference_and_numpy(lite_case):
+    ir, cm, mod = lite_case
+    X = cells(ir, 200, seed=3, spread=4.0)  # many inputs outside the fit domains / clipped
+    X[5, 0], X[6, -1], X[7, 1] = np.nan, np.inf, -np.inf
+    y, flags = cm.f64_rows(X)
+    ref_y, ref_flags = reference.forward(ir, X)
+    np_y, np_flags = mod.predict_logits_and_flags(X)
+    assert np.array_equal(flags, ref_flags) and np.array_equal(np_flags, ref_flags)
+    assert (ref_flags & parity.FLAG_OUT_OF_GRID).any() and (ref_flags & parity.FLAG_CLIPPED).any()
+    assert np.all(y[5] == 0.0) and flags[5] == parity.FLAG_NONFINITE
+    assert parity.rel_err(y, ref_y) <= 1e-10 and parity.rel_err(np_y, ref_y) <= 1e-10
+
+
+def test_lite_c_expands_powers_and_uses_precision_libm(lite_case):
+    ir, _, _ = lite_case
+    text = render(ir, "c", "tk_txt")["tk_txt.c"]
+    f32 = text[:text.index("tk_txt_forward_f32")]
+    assert "pow(" not in text and "powf(" not in text
+    assert any(f + "f(" in f32 for f in ("exp", "tanh", "sin"))
+    assert not any(f"{f}(" in f32.replace(f + "f(", "") for f in ("tanh", "sin"))

@@ -1,0 +1,136 @@
+"""Spline form: generated C (cffi API and ABI) and NumPy vs the torch model, pykan semantics."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from travkan_codegen import parity
+from travkan_codegen.emit import reference, render
+from travkan_codegen.ir import ir_from_model
+from travkan_codegen.kan import TravKAN
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+
+
+def make_kan(d=6, hidden=5, G=8, k=3, seed=0, adaptive=True) -> TravKAN:
+    torch.manual_seed(seed)
+    m = TravKAN([f"f{i}" for i in range(d)], hidden=hidden, grid_size=G, k=k, seed=seed)
+    X = torch.randn(600, d) * 2 + 1
+    m.set_normalization(X)
+    if adaptive:
+        m.update_grids(X)
+    with torch.no_grad():
+        for layer in m.layers:
+            layer.coef.normal_(0, 0.4)
+            layer.scale_base.uniform_(-1, 1)
+        m.layers[0].mask[0, 0] = 0.0
+    return m.eval()
+
+
+def build(tmp_path, ir, name):
+    for fname, text in render(ir, "c", name).items():
+        (tmp_path / fname).write_text(text)
+    return tmp_path / f"{name}.c", tmp_path / f"{name}.h"
+
+
+@pytest.fixture(scope="module")
+def spline_case(tmp_path_factory):
+    m = make_kan()
+    ir = ir_from_model(m)
+    tmp = tmp_path_factory.mktemp("spline")
+    c, h = build(tmp, ir, "tk_par")
+    return m, ir, parity.build_c_model(c, h, "tk_par", selftest=True), (c, h)
+
+
+def cells(m, n=1500, seed=1):
+    mean, std = m.norm_mean.double().numpy(), m.norm_std.double().numpy()
+    return mean + std * np.random.default_rng(seed).normal(0, 2.0, (n, mean.size))
+
+
+def test_spline_parity_matrix(spline_case):
+    m, ir, cm, _ = spline_case
+    rows = parity.spline_parity(m, cm, ir, cells(m))
+    assert all(r.ok for r in rows), parity.format_table(rows)
+    assert cm.selftest()[0] == 0
+
+
+def test_f64_is_bit_faithful_to_torch_at_knots(spline_case):
+    m, ir, cm, _ = spline_case
+    z0, _ = reference.normalize(ir, cells(m, 1))
+    Z = parity.knot_probe_rows(ir, z0[0])
+    got, flags = cm.f64_prenormalized(Z)
+    want = parity.torch_logits(m, Z, "f64", normalized=True)
+    assert np.max(np.abs(got - want)) <= 1e-12 * max(1.0, np.abs(want).max())
+    outside = (Z < np.asarray(ir.layers[0].grids)[:, 0]) | (Z >= np.asarray(ir.layers[0].grids)[:, -1])
+    assert np.all((flags[outside.any(axis=1)] & parity.FLAG_OUT_OF_GRID) != 0)
+
+
+def test_flags_and_nonfinite_policy(spline_case):
+    m, ir, cm, _ = spline_case
+    X = cells(m, 4)
+    X[1, 2] = np.nan
+    X[2, 3] = np.inf
+    X[3, 0] = 1e30
+    y, flags = cm.f64_rows(X)
+    assert flags[0] & parity.FLAG_NONFINITE == 0
+    assert flags[1] == parity.FLAG_NONFINITE and np.all(y[1] == 0.0)
+    assert flags[2] & parity.FLAG_NONFINITE and flags[2] & parity.FLAG_CLIPPED
+    assert flags[3] & parity.FLAG_CLIPPED and not flags[3] & parity.FLAG_NONFINITE
+    want = parity.torch_logits(m, X[[0, 2, 3]], "f64")
+    assert np.max(np.abs(y[[0, 2, 3]] - want)) <= 1e-12 * max(1.0, np.abs(want).max())
+    _, batch_flags = cm.f64(X)
+    assert batch_flags == int(np.bitwise_or.reduce(flags))
+    y32, f32 = cm.f32_rows(X.astype(np.float32))
+    assert f32[1] == parity.FLAG_NONFINITE and np.all(y32[1] == 0.0)
+
+
+def test_abi_build_of_shipped_file_matches_api_build(spline_case):
+    m, ir, cm, (c, h) = spline_case
+    abi = parity.load_c_abi(c, h, "tk_par")
+    X = cells(m, 300).astype(np.float32)
+    assert np.array_equal(abi(X), cm(X))
+    assert np.array_equal(abi.f64(X)[0], cm.f64(X)[0])
+    syms = parity.exported_symbols(abi.path)
+    assert syms and all(s.startswith("tk_par_") for s in syms), syms
+    assert "tk_par" in abi.info() and ir.sha256() in abi.info()
+
+
+def test_numpy_target_matches_torch(tmp_path, spline_case):
+    m, ir, _, _ = spline_case
+    for fname, text in render(ir, "numpy", "tk_np").items():
+        (tmp_path / fname).write_text(text)
+    mod = parity.load_numpy_module(tmp_path / "tk_np.py")
+    X = cells(m, 800)
+    want = parity.torch_logits(m, X, "f64")
+    assert parity.rel_err(mod.predict_logits(X), want) <= 1e-12
+    p = mod.predict_proba(X)
+    assert np.allclose(p.sum(axis=1), 1.0) and np.array_equal(p.argmax(1), want.argmax(1))
+
+
+@settings(max_examples=12, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(d=st.integers(1, 5), hidden=st.integers(1, 4), G=st.integers(1, 10), k=st.sampled_from([1, 2, 3]),
+       adaptive=st.booleans(), seed=st.integers(0, 10_000))
+def test_hypothesis_random_kans(tmp_path, d, hidden, G, k, adaptive, seed):
+    """Random widths, grid sizes, orders and (non-)uniform grids: C f64 == torch f64 to 1e-12; f32 argmax agrees."""
+    m = make_kan(d, hidden, G, k, seed, adaptive)
+    ir = ir_from_model(m)
+    name = f"tk_h{seed}_{d}{hidden}{G}{k}{int(adaptive)}"
+    out = tmp_path / name
+    out.mkdir()
+    c, h = build(out, ir, name)
+    cm = parity.load_c_abi(c, h, name)
+    X = cells(m, 300, seed)
+    z0, _ = reference.normalize(ir, X[:1])
+    Z = parity.knot_probe_rows(ir, z0[0])
+    assert parity.rel_err(cm.f64(X)[0], parity.torch_logits(m, X, "f64")) <= 1e-12
+    assert parity.rel_err(cm.f64_prenormalized(Z)[0], parity.torch_logits(m, Z, "f64", normalized=True)) <= 1e-12
+    y32 = cm(X.astype(np.float32))
+    t32 = parity.torch_logits(m, X.astype(np.float32), "f32")
+    assert parity.argmax_mismatches(y32, t32) == 0
+    assert parity.ulp_err(y32, t32) <= parity.F32_ULP_BOUND
