@@ -287,6 +287,13 @@ def test_m4_flags_big_stack_and_soft_double(tmp_path):
 
 # ---------------------------------------------------------------- parsers
 
+def test_parse_nm_and_size():
+    nm = "a.o:\ntk_f32 T 0000000000000000 0000000000000010\nexpf U\ntk_tab r 0000000000000000 0000000000000040\n"
+    assert fw.parse_nm(nm) == [("tk_f32", "T"), ("expf", "U"), ("tk_tab", "r")]
+    size = "tk.o  :\nsection            size   addr\n.text.tk_f32        16      0\n.rodata.tk_tab      64      0\nTotal 80\n"
+    assert fw.parse_size_sections(size) == {".text.tk_f32": 16, ".rodata.tk_tab": 64}
+
+
 def test_parse_stack_usage():
     su = "a.c:3:5:tk_f32_batch\t112\tstatic\na.c:9:12:tk_cell\t40\tdynamic,bounded\nnoise\n"
     assert fw.parse_stack_usage(su) == {"tk_f32_batch": (112, "static"), "tk_cell": (40, "dynamic,bounded")}

@@ -21,6 +21,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from toolparse import (  # noqa: E402
+    deepest_chain, link_map_origins, memory_figures, objdump_frames, parse_callgraph, parse_nm,
+    parse_size_sections, parse_stack_usage,
+)
 
 STRICT_WARNINGS = (
     "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wconversion", "-Wdouble-promotion",
@@ -170,16 +175,11 @@ def compile_obj(cc: str, a: Artifact, out: Path, flags: list[str] | tuple[str, .
 
 
 def nm_symbols(obj: Path, nm: str = "nm") -> list[tuple[str, str]]:
-    """(name, type) pairs from POSIX-format nm output."""
+    """(name, type) pairs of `nm -P obj`."""
     proc = run([nm, "-P", str(obj)], cwd=obj.parent)
     if proc.returncode != 0:
         raise RuntimeError(f"{nm} {obj}: {tail(proc)}")
-    pairs = []
-    for line in proc.stdout.splitlines():
-        parts = line.split()
-        if len(parts) >= 2 and not line.endswith(":"):
-            pairs.append((parts[0], parts[1]))
-    return pairs
+    return parse_nm(proc.stdout)
 
 
 # ---------------------------------------------------------------- host checks
@@ -349,82 +349,10 @@ def check_aarch64(a: Artifact, work: Path) -> Result:
 # ---------------------------------------------------------------- Cortex-M4F
 
 def section_sizes(elf_or_obj: Path, size_tool: str = "arm-none-eabi-size") -> dict[str, int]:
-    """`size -A` as {section: bytes} (sections of the same kind summed by their output name)."""
     proc = run([size_tool, "-A", str(elf_or_obj)], cwd=elf_or_obj.parent)
     if proc.returncode != 0:
         raise RuntimeError(f"{size_tool} {elf_or_obj}: {tail(proc)}")
-    sizes: dict[str, int] = {}
-    for line in proc.stdout.splitlines():
-        parts = line.split()
-        if len(parts) >= 2 and parts[0].startswith(".") and parts[1].isdigit():
-            sizes[parts[0]] = sizes.get(parts[0], 0) + int(parts[1])
-    return sizes
-
-
-def memory_figures(sizes: dict[str, int]) -> dict[str, int]:
-    """flash = code + read-only data + .data's load image; RAM = .data + .bss (stack/heap not included)."""
-    def total(*prefixes: str) -> int:
-        return sum(v for k, v in sizes.items() if k.startswith(prefixes))
-
-    text = total(".text", ".init", ".fini", ".ARM.exidx", ".ARM.extab", ".eh_frame", ".init_array",
-                 ".fini_array", ".preinit_array")
-    rodata, data, bss = total(".rodata"), total(".data"), total(".bss", ".noinit")
-    return {"text": text, "rodata": rodata, "data": data, "bss": bss, "flash": text + rodata + data, "ram": data + bss}
-
-
-def parse_stack_usage(su_text: str) -> dict[str, tuple[int, str]]:
-    """.su lines `file:line:col:function<TAB>bytes<TAB>static|dynamic[,bounded]` -> {function: (bytes, kind)}."""
-    out = {}
-    for line in su_text.splitlines():
-        parts = line.split("\t")
-        if len(parts) == 3 and parts[1].isdigit():
-            out[parts[0].rsplit(":", 1)[-1]] = (int(parts[1]), parts[2].strip())
-    return out
-
-
-def parse_callgraph(ci_text: str) -> tuple[dict[str, int | None], dict[str, list[str]]]:
-    """gcc -fcallgraph-info=su (VCG): ({function: stack bytes or None for external}, {caller: [callees]})."""
-    def bare(title: str) -> str:  # static functions are titled "path/file.c:function"
-        return title.rsplit(":", 1)[-1]
-
-    nodes: dict[str, int | None] = {}
-    for title, label in re.findall(r'node:\s*\{\s*title:\s*"([^"]+)"\s*label:\s*"([^"]*)"', ci_text):
-        m = re.search(r"(\d+) bytes", label)
-        nodes[bare(title)] = int(m.group(1)) if m else None
-    edges: dict[str, list[str]] = {}
-    for src, dst in re.findall(r'edge:\s*\{\s*sourcename:\s*"([^"]+)"\s*targetname:\s*"([^"]+)"', ci_text):
-        edges.setdefault(bare(src), []).append(bare(dst))
-    return nodes, edges
-
-
-def deepest_chain(root: str, nodes: dict[str, int | None], edges: dict[str, list[str]]) -> tuple[int, list[str], set[str]]:
-    """Worst-case stack from `root`: max over call paths of the summed frames.
-
-    Returns (bytes, chain, external callees whose frames are not measured). Raises on recursion,
-    which has no static bound.
-    """
-    memo: dict[str, tuple[int, list[str]]] = {}
-    external: set[str] = set()
-
-    def visit(fn: str, active: tuple[str, ...]) -> tuple[int, list[str]]:
-        if fn in active:
-            raise ValueError(f"recursion: {' -> '.join(active + (fn,))}")
-        if fn in memo:
-            return memo[fn]
-        own = nodes.get(fn)
-        if own is None:
-            external.add(fn)
-            own = 0
-        best = (0, [])
-        for callee in edges.get(fn, []):
-            cand = visit(callee, active + (fn,))
-            if cand[0] > best[0] or (cand[0] == best[0] and not best[1]):
-                best = cand
-        memo[fn] = (own + best[0], [fn] + best[1])
-        return memo[fn]
-
-    total, chain = visit(root, ())
-    return total, chain, external
+    return parse_size_sections(proc.stdout)
 
 
 def entry_stacks(obj: Path, nm_tool: str = "nm") -> dict[str, int]:
@@ -465,65 +393,6 @@ def check_stack_declared(a: Artifact, work: Path, cc: str = "gcc") -> Result:
     return Result(name, PASS if ok else FLAG, f"{text} {'<=' if ok else '>'} {a.upper}_STACK_BYTES={declared}")
 
 
-def link_map_origins(map_text: str, name: str) -> dict[str, int]:
-    """Flash bytes (code, read-only data, .data image) of a linked ELF by origin, from `ld -Map`."""
-    body = map_text.split("Linker script and memory map", 1)[-1]
-    out: dict[str, int] = {}
-    for sect, size, src in re.findall(r"^ (\.\S+)\s+0x[0-9a-f]+\s+0x([0-9a-f]+)\s+(\S+)$", body, re.MULTILINE):
-        if not sect.startswith((".text", ".rodata", ".data")):
-            continue
-        base = Path(src.split("(", 1)[0]).name
-        origin = "model" if base == f"{name}.o" else base if base.endswith(".a") else "startup"
-        out[origin] = out.get(origin, 0) + int(size, 16)
-    return dict(sorted(out.items()))
-
-
-_FN = re.compile(r"^[0-9a-f]+ <([^>]+)>:$")
-_BL = re.compile(r"^(?:bl|blx|b|b\.n|b\.w)\s+[0-9a-f]+ <([^>+]+)>$")
-
-
-def _reg_count(regs: str) -> int:
-    n = 0
-    for item in regs.split(","):
-        item = item.strip()
-        m = re.match(r"^[a-z]+(\d+)-[a-z]+(\d+)$", item)
-        n += int(m.group(2)) - int(m.group(1)) + 1 if m else 1
-    return n
-
-
-def objdump_frames(disasm: str) -> tuple[dict[str, int], dict[str, list[str]]]:
-    """Per-function stack frames and call edges of a whole Thumb ELF, from its prologues.
-
-    Counts push/stmdb sp! (4 B a register), vpush (8 B a d-register, 4 B an s-register) and
-    `sub sp` in the first 16 instructions; edges are bl/blx and tail-call branches to other
-    functions (a tail call is counted as a nested call, which over-estimates). This covers the
-    prebuilt newlib code that -fstack-usage never sees.
-    """
-    frames: dict[str, int] = {}
-    edges: dict[str, list[str]] = {}
-    fn, seen = None, 0
-    for line in disasm.splitlines():
-        m = _FN.match(line)
-        if m:
-            fn, seen = m.group(1), 0
-            frames[fn], edges[fn] = 0, []
-            continue
-        if fn is None or ":\t" not in line:
-            continue
-        insn = line.split(":\t", 1)[1].split("@", 1)[0].strip()
-        seen += 1
-        if seen <= 16:
-            if (m := re.match(r"^(?:push(?:\.w)?|stmdb(?:\.w)?\s+sp!,)\s*\{([^}]*)\}", insn)):
-                frames[fn] += 4 * _reg_count(m.group(1))
-            elif (m := re.match(r"^vpush\s*\{([^}]*)\}", insn)):
-                frames[fn] += (8 if m.group(1).strip().startswith("d") else 4) * _reg_count(m.group(1))
-            elif (m := re.match(r"^sub(?:\.w|w)?\s+sp,\s*(?:sp,\s*)?#(\d+)", insn)):
-                frames[fn] += int(m.group(1))
-        if (m := _BL.search(insn)) and m.group(1) != fn:
-            edges[fn].append(m.group(1))
-    return frames, edges
-
-
 FW_MAIN = """\
 /* Firmware-link probe: calls only {name}_f32_batch so --gc-sections drops the rest. */
 #include <stddef.h>
@@ -549,111 +418,123 @@ int main(void)
 """
 
 
-def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list[Result], dict]:
-    """Cortex-M4F: strict cross-compile, object and linked flash/RAM, worst-case stack of the f32 path."""
-    names = ("Cortex-M4F build + link", "M4F flash target", "M4F stack target", "M4F f32 path single precision")
-    cc, size_tool = "arm-none-eabi-gcc", "arm-none-eabi-size"
-    if (r := missing(names[0], cc, size_tool, "arm-none-eabi-nm", "arm-none-eabi-objdump")):
-        return [Result(n, SKIP, r.detail) for n in names], {}
-    m4 = work / "m4"
-    m4.mkdir(exist_ok=True)
+M4_CHECKS = ("Cortex-M4F build + link", "M4F flash target", "M4F stack target", "M4F f32 path single precision")
+ARM = {"cc": "arm-none-eabi-gcc", "size": "arm-none-eabi-size", "nm": "arm-none-eabi-nm", "objdump": "arm-none-eabi-objdump"}
+
+
+def m4_build(a: Artifact, m4: Path) -> tuple[Path, dict[str, Path]] | str:
+    """Strict cross-compile of NAME.o (.su/.ci beside it) and the two probe links; an error text on failure."""
     obj = m4 / f"{a.name}.o"
-    callgraph = ["-fcallgraph-info=su"] if _supports(cc, "-fcallgraph-info=su", m4) else []
-    proc = compile_obj(cc, a, obj, [*STRICT_WARNINGS, *PARITY_FLAGS, *M4_FLAGS, "-fstack-usage", *callgraph])
+    callgraph = ["-fcallgraph-info=su"] if _supports(ARM["cc"], "-fcallgraph-info=su", m4) else []
+    proc = compile_obj(ARM["cc"], a, obj, [*STRICT_WARNINGS, *PARITY_FLAGS, *M4_FLAGS, "-fstack-usage", *callgraph])
     if proc.returncode != 0:
-        return [Result(names[0], FAIL, f"cross-compile: {tail(proc)}")], {}
+        return f"cross-compile: {tail(proc)}"
     n_in, n_out = a.header_int("N_IN"), a.header_int("N_OUT") or 2
     if n_in is None:
-        return [Result(names[0], FAIL, f"{a.h.name}: no #define {a.upper}_N_IN")], {}
+        return f"{a.h.name}: no #define {a.upper}_N_IN"
     main_c = m4 / "probe_main.c"
     main_c.write_text(FW_MAIN.format(name=a.name, header=a.h.name, n_in=n_in, n_out=n_out))
     elves = {}
     for label, extra in (("baseline", []), ("model", ["-DPROBE_CALL"])):
         elf = m4 / f"{label}.elf"
-        proc = run([cc, *M4_FLAGS, *M4_LINK, f"-Wl,-Map={label}.map", *extra, "-I", str(a.h.parent), str(main_c),
-                    str(obj), "-lm", "-o", str(elf)], cwd=m4)
+        proc = run([ARM["cc"], *M4_FLAGS, *M4_LINK, f"-Wl,-Map={label}.map", *extra, "-I", str(a.h.parent),
+                    str(main_c), str(obj), "-lm", "-o", str(elf)], cwd=m4)
         if proc.returncode != 0:
-            return [Result(names[0], FAIL, f"link ({label}): {tail(proc)}")], {}
+            return f"link ({label}): {tail(proc)}"
         elves[label] = elf
-    obj_mem = memory_figures(section_sizes(obj, size_tool))
-    linked = memory_figures(section_sizes(elves["model"], size_tool))
-    base = memory_figures(section_sizes(elves["baseline"], size_tool))
-    model = {k: linked[k] - base[k] for k in linked}
-    model["by_origin"] = link_map_origins((m4 / "model.map").read_text(), a.name)
+    return obj, elves
 
-    su = parse_stack_usage((m4 / f"{a.name}.su").read_text()) if (m4 / f"{a.name}.su").is_file() else {}
+
+def m4_sizes(a: Artifact, obj: Path, elves: dict[str, Path]) -> dict:
+    """Object, linked, baseline and model (= linked - baseline) memory figures, the model split by origin."""
+    obj_mem = memory_figures(section_sizes(obj, ARM["size"]))
+    linked = memory_figures(section_sizes(elves["model"], ARM["size"]))
+    base = memory_figures(section_sizes(elves["baseline"], ARM["size"]))
+    model: dict = {k: linked[k] - base[k] for k in linked}
+    model["by_origin"] = link_map_origins(elves["model"].with_suffix(".map").read_text(), a.name)
+    return {"object": obj_mem, "linked": linked, "baseline": base, "model_linked": model}
+
+
+def m4_stack(a: Artifact, obj: Path, elf: Path) -> dict:
+    """Own-code chain from .su/.ci, libm-inclusive chain from the linked ELF's disassembly; raises on recursion."""
+    su_path, ci_path = obj.with_suffix(".su"), obj.with_suffix(".ci")
+    su = parse_stack_usage(su_path.read_text()) if su_path.is_file() else {}
     root = f"{a.name}_f32_batch"
-    stack: dict = {"per_function": {f: b for f, (b, _) in sorted(su.items())}, "method": ""}
-    results = [Result(names[0], PASS, "")]
-    ci = m4 / f"{a.name}.ci"
-    if ci.is_file():
-        nodes, edges = parse_callgraph(ci.read_text())
-        try:
-            worst, chain, external = deepest_chain(root, nodes, edges)
-        except ValueError as exc:
-            results[0] = Result(names[0], FAIL, str(exc))
-            worst, chain, external = -1, [], set()
-        stack.update(f32_batch=worst, chain=chain, unmeasured_callees=sorted(external),
+    stack: dict = {"per_function": {f: b for f, (b, _) in sorted(su.items())},
+                   "dynamic": sorted(f for f, (_, kind) in su.items() if not kind.startswith("static")),
+                   "declared": a.header_int("STACK_BYTES")}
+    if ci_path.is_file():
+        own, chain, external = deepest_chain(root, *parse_callgraph(ci_path.read_text()))
+        stack.update(f32_batch=own, chain=chain, unmeasured_callees=sorted(external),
                      method="sum of -fstack-usage frames along the deepest -fcallgraph-info chain")
     else:
-        worst = max((b for b, _ in su.values()), default=0)
-        stack.update(f32_batch=worst, chain=[], unmeasured_callees=[],
+        own = max((b for b, _ in su.values()), default=0)
+        stack.update(f32_batch=own, chain=[], unmeasured_callees=[],
                      method="largest single -fstack-usage frame (no -fcallgraph-info: chains not summed)")
-    dis = run(["arm-none-eabi-objdump", "-d", "--no-show-raw-insn", str(elves["model"])], cwd=m4)
+    stack["entries"] = entry_stacks(obj, ARM["nm"])
+    dis = run([ARM["objdump"], "-d", "--no-show-raw-insn", str(elf)], cwd=elf.parent)
     if dis.returncode == 0:
-        frames, calls = objdump_frames(dis.stdout)
-        try:
-            whole, whole_chain, _ = deepest_chain(root, {k: v for k, v in frames.items()}, calls)
-        except ValueError as exc:
-            whole, whole_chain = -1, [str(exc)]
+        whole, whole_chain, _ = deepest_chain(root, *objdump_frames(dis.stdout))
         stack.update(linked_total=whole, linked_chain=whole_chain,
                      linked_method="objdump prologues (push/vpush/sub sp) along bl edges of the linked ELF, libm included")
-    dynamic = sorted(f for f, (_, kind) in su.items() if not kind.startswith("static"))
-    stack["declared"] = a.header_int("STACK_BYTES")
+    stack["total"] = max(own, stack.get("linked_total", own))
+    return stack
+
+
+def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list[Result], dict]:
+    """Cortex-M4F: strict cross-compile, object and linked flash/RAM, worst-case stack of the f32 path."""
+    names = M4_CHECKS
+    if (r := missing(names[0], *ARM.values())):
+        return [Result(n, SKIP, r.detail) for n in names], {}
+    m4 = work / "m4"
+    m4.mkdir(exist_ok=True)
+    built = m4_build(a, m4)
+    if isinstance(built, str):
+        return [Result(names[0], FAIL, built)], {}
+    obj, elves = built
+    figures = m4_sizes(a, obj, elves)
     try:
-        stack["entries"] = entry_stacks(obj, "arm-none-eabi-nm")
-    except ValueError:
-        stack["entries"] = {}
-
-    new_syms = {s for s, _ in nm_symbols(elves["model"], "arm-none-eabi-nm")} - \
-               {s for s, _ in nm_symbols(elves["baseline"], "arm-none-eabi-nm")}
+        stack = m4_stack(a, obj, elves["model"])
+    except ValueError as exc:  # recursion: no static bound
+        return [Result(names[0], FAIL, str(exc))], figures
+    new_syms = ({s for s, _ in nm_symbols(elves["model"], ARM["nm"])}
+                - {s for s, _ in nm_symbols(elves["baseline"], ARM["nm"])})
     soft_double = sorted(s for s in new_syms if SOFT_DOUBLE.match(s))
-
-    flag = FAIL if strict_size else FLAG
-    form = a.form
-    target = FLASH_TARGETS.get(form)
-    figures = {"object": obj_mem, "linked": linked, "baseline": base, "model_linked": model, "stack": stack,
-               "targets": {"flash": target, "stack": STACK_TARGET}, "form": form,
-               "libm_linked": sorted(s for s in new_syms if re.match(r"^[a-z]\w*f$", s) and not s.startswith(a.name))}
-    results[0].detail = (f"obj flash {obj_mem['flash']} B (all entry points); linked f32_batch: +{model['flash']} B flash,"
-                         f" +{model['ram']} B RAM over an empty main ({linked['flash']} B total)")
+    target = FLASH_TARGETS.get(a.form)
+    figures.update(stack=stack, targets={"flash": target, "stack": STACK_TARGET}, form=a.form,
+                   libm_linked=sorted(s for s in new_syms if re.match(r"^[a-z]\w*f$", s) and not s.startswith(a.name)))
+    model, flag = figures["model_linked"], FAIL if strict_size else FLAG
+    results = [Result(names[0], PASS, f"obj flash {figures['object']['flash']} B (all entry points); linked f32_batch:"
+                      f" +{model['flash']} B flash, +{model['ram']} B RAM over an empty main"
+                      f" ({figures['linked']['flash']} B total)")]
     if target is None:
         results.append(Result(names[1], FLAG, f"form unknown, no target; model flash {model['flash']} B"))
     else:
         ok = model["flash"] <= target
-        results.append(Result(names[1], PASS if ok else flag, f"{form}: {model['flash']} B <= {target} B" if ok
-                              else f"{form}: {model['flash']} B > target {target} B"))
-    total = max(worst, stack.get("linked_total", worst))
-    stack["total"] = total
-    stack_notes = [f"own code {worst} B (-fstack-usage chain)"]
-    if "linked_total" in stack:
-        stack_notes.append(f"with libm {stack['linked_total']} B (objdump, {' > '.join(stack['linked_chain'])})")
-    elif stack.get("unmeasured_callees"):
-        stack_notes.append(f"+ unmeasured callees: {', '.join(stack['unmeasured_callees'])}")
-    if dynamic:
-        stack_notes.append(f"dynamic frames: {', '.join(dynamic)}")
-    declared = stack["declared"]
-    deepest_entry = max(stack["entries"].values(), default=worst)
-    over_declared = declared is not None and max(worst, deepest_entry) > declared
-    if over_declared:
-        stack_notes.append(f"own chain of an entry point ({max(worst, deepest_entry)} B) exceeds {a.upper}_STACK_BYTES={declared}")
-    stack_ok = 0 <= total <= STACK_TARGET and not dynamic  # NAME_STACK_BYTES itself: the host "stack" check
-    results.append(Result(names[2], PASS if stack_ok else flag,
-                          f"{root}: {total} B ({'<=' if stack_ok else '>'} {STACK_TARGET} B); " + "; ".join(stack_notes)))
+        results.append(Result(names[1], PASS if ok else flag,
+                              f"{a.form}: {model['flash']} B {'<=' if ok else '>'} target {target} B"))
+    results.append(_m4_stack_result(a, stack, flag))
     results.append(Result(names[3], flag if soft_double else PASS,
                           f"soft-double code linked: {', '.join(soft_double)}" if soft_double
                           else "no double-precision helpers or double libm linked"))
     return results, figures
+
+
+def _m4_stack_result(a: Artifact, stack: dict, flag: str) -> Result:
+    own, total = stack["f32_batch"], stack["total"]
+    notes = [f"own code {own} B (-fstack-usage chain)"]
+    if "linked_total" in stack:
+        notes.append(f"with libm {stack['linked_total']} B (objdump, {' > '.join(stack['linked_chain'])})")
+    elif stack["unmeasured_callees"]:
+        notes.append(f"+ unmeasured callees: {', '.join(stack['unmeasured_callees'])}")
+    if stack["dynamic"]:
+        notes.append(f"dynamic frames: {', '.join(stack['dynamic'])}")
+    deepest_entry = max([own, *stack["entries"].values()])
+    if stack["declared"] is not None and deepest_entry > stack["declared"]:
+        notes.append(f"own chain of an entry point ({deepest_entry} B) exceeds {a.upper}_STACK_BYTES={stack['declared']}")
+    ok = 0 <= total <= STACK_TARGET and not stack["dynamic"]  # NAME_STACK_BYTES itself: the host "stack" check
+    return Result(M4_CHECKS[2], PASS if ok else flag,
+                  f"{a.name}_f32_batch: {total} B ({'<=' if ok else '>'} {STACK_TARGET} B); " + "; ".join(notes))
 
 
 def _supports(cc: str, flag: str, work: Path) -> bool:
