@@ -195,3 +195,55 @@ def test_simulator_cli_unwritable_out(tmp_path: Path, capsys: pytest.CaptureFixt
         locked.mkdir(mode=0o500)
         assert main(["simulate", "--out", str(locked / "sim"), "--scans", "1"]) == 2
         one_error_line(capsys, "--out")
+
+
+# --- ray casting -----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def cast_setup():
+    from travkan_codegen import simulator as sim
+    from travkan_codegen.simscene import random_scene
+
+    s = sim.sensor("hdl64")
+    rng = np.random.default_rng(11)
+    scene = random_scene(rng)
+    elev, az = sim.beam_angles(s, rng)
+    return sim, s, scene, elev, az, sim.ray_directions(elev, az)
+
+
+def test_simulator_ground_hits_lie_on_the_heightfield(cast_setup) -> None:
+    sim, s, scene, elev, az, d = cast_setup
+    hits = sim.Hits.empty(d.shape[0])
+    sim.cast_ground(scene, s.height, elev, az, hits)
+    hit = np.flatnonzero(np.isfinite(hits.t))
+    assert hit.size > 0.6 * d.shape[0]
+    p = d[hit] * hits.t[hit, None]
+    ground = scene.ground.height
+    z = p[:, 2] + s.height
+    assert np.median(np.abs(z - ground(p[:, 0], p[:, 1]))) < 0.001
+    # on the surface, or on a step face (curb, vegetation edge): between the heights 2 cm either side
+    u = d[hit, :2] / np.linalg.norm(d[hit, :2], axis=1, keepdims=True)
+    before = ground(p[:, 0] - 0.02 * u[:, 0], p[:, 1] - 0.02 * u[:, 1])
+    after = ground(p[:, 0] + 0.02 * u[:, 0], p[:, 1] + 0.02 * u[:, 1])
+    on_surface = (z >= np.minimum(before, after) - 0.003) & (z <= np.maximum(before, after) + 0.003)
+    assert on_surface.mean() > 0.995
+    # the first crossing: hardly a ray is below the ground before its hit (the profile samples every
+    # 1.5 % of the range, so a bump narrower than that may be skipped by a grazing ray)
+    for f in (0.25, 0.5, 0.75, 0.95):
+        q = p * f
+        assert np.mean(q[:, 2] + s.height < ground(q[:, 0], q[:, 1]) - 0.003) < 0.003
+
+
+def test_simulator_ray_blocks_cover_every_hit(cast_setup) -> None:
+    """Culling obstacles to a block of rays loses no hit: compare with all rays, for the solid kinds."""
+    sim, s, scene, elev, az, d = cast_setup
+    origin = np.array([0.0, 0.0, s.height])
+    solid = [ob for ob in scene.obstacles if ob.kind in ("box", "cylinder")]
+    assert len(solid) > 5
+    rng = np.random.default_rng(0)
+    for ob in solid[:40]:
+        t_all, _ = sim.HIT[ob.kind](ob, origin, d, rng)
+        hit = np.flatnonzero(np.isfinite(t_all) & (t_all < s.max_range))
+        block = sim._ray_block(ob, s, s.height, elev, 2 * np.pi / s.n_azimuth)
+        assert np.isin(hit, block).all(), ob

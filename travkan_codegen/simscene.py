@@ -28,6 +28,7 @@ ZONE_P = (0.22, 0.25, 0.42, 0.07, 0.04)
 GROUND_RANGE = 90.0  # the ground is only ray-cast this far (m)
 CROSS_WALK = 2.5  # sidewalk width along a cross street (m)
 SLOPE_RUN = 10.0  # terrain beyond a sidewalk slopes for this far, then levels off (m)
+SLOPE_TAPER = 6.0  # ... and eases to flat over this far before a zone boundary, so slopes meet without cliffs
 
 
 @dataclass(frozen=True)
@@ -147,7 +148,8 @@ class Ground:
         return s - lat * slope / norm, y + lat / norm, np.arctan(slope)
 
     def regions(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Region code per point, plus lateral offset, |lateral| and (side, segment) flat index."""
+        """Region code per point, the signed lateral offset, the distance beyond the sidewalk's outer
+        edge, and the (side, segment) flat index."""
         lat = self.lateral(x, y)
         a = np.abs(lat)
         cell = (lat < 0).astype(np.intp) * self.zone.shape[1] + np.searchsorted(self.seg_bounds, x)
@@ -181,7 +183,10 @@ class Ground:
         if park.size:
             c, b = cell.flat[park], np.maximum(beyond.flat[park], 0)
             xp, yp = x.flat[park], y.flat[park]
-            lift = self.tcurb.reshape(-1)[c] + self.tslope.reshape(-1)[c] * np.minimum(b, SLOPE_RUN)
+            m = c % self.zone.shape[1]
+            edges = np.concatenate([[-np.inf], self.seg_bounds, [np.inf]])
+            taper = np.clip(np.minimum(xp - edges[m], edges[m + 1] - xp) / SLOPE_TAPER, 0.0, 1.0)
+            lift = self.tcurb.reshape(-1)[c] + self.tslope.reshape(-1)[c] * np.minimum(b, SLOPE_RUN) * taper
             lift += self.veg_height * _veg_cover(self.vegmask(xp, yp))
             if detail:
                 lift += self.trough.reshape(-1)[c] * self.bumps(xp, yp)

@@ -120,7 +120,7 @@ def cast_ground(scene: Scene, height: float, elev: np.ndarray, az: np.ndarray, h
     g = scene.ground
     n_az, n_p = az.size, PROFILE.size
     cos_az, sin_az = np.cos(az), np.sin(az)
-    h = g.height(PROFILE[None, :] * cos_az[:, None], PROFILE[None, :] * sin_az[:, None], detail=False)
+    h = g.height(PROFILE[None, :] * cos_az[:, None], PROFILE[None, :] * sin_az[:, None])
     horizon = np.maximum.accumulate(np.clip((h - height) / PROFILE[None, :], -50.0, 50.0), axis=1)
     keys = (horizon + 200.0 * np.arange(n_az)[:, None]).ravel()
     tan_e = np.tan(elev)
