@@ -43,8 +43,8 @@
 
 /* ------------------------------------------------------------------ input stage
  * A cell source fills up to `max` rows of N_IN floats and returns how many it wrote (0 = done,
- * -1 = error, already reported). This one reads a TKC1 cells file. A raw-scan source (scan ->
- * generated feature extractor -> the same rows) plugs in here beside it: issue 7. */
+ * -1 = error, already reported). This one reads a TKC1 cells file; scan_map.c computes the
+ * rows from a raw scan with the generated feature extractor instead. */
 struct cell_file {
     FILE *fp;
     const char *path;
