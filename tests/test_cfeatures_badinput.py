@@ -45,7 +45,7 @@ def test_cfeatures_zero_points(c):
     assert r.stats["n_points"] == r.stats["n_binned"] == r.stats["n_valid_cells"] == 0
     np.testing.assert_array_equal(r.stats["scene_normal"], [0.0, 0.0, 1.0])
     # a NULL point pointer is fine with zero points
-    st = c.ffi.new("tkbad_scan_stats *")
+    st = c.ffi.new("tkbad_features_scan_stats *")
     ws = np.zeros(c.workspace_bytes(0) // 8 + 1, dtype=np.uint64)
     feats = np.ones((c.n_cells, c.dim))
     valid = np.ones(c.n_cells, dtype=np.uint8)
@@ -144,11 +144,11 @@ def test_cfeatures_classify_bad_input(c):
     valid = np.ones(c.n_cells, dtype=np.uint8)
     args = (ffi.from_buffer("float[]", pts), 500, ffi.from_buffer(ws))
     out = (ffi.from_buffer("float[]", prob), ffi.from_buffer("unsigned char[]", valid), ffi.NULL)
-    assert lib.tkbad_classify_scan(*args, need, ffi.NULL, *out) == ERR_NULL
+    assert lib.tkbad_features_classify_scan(*args, need, ffi.NULL, *out) == ERR_NULL
     assert not prob.any() and not valid.any()
     prob[:] = 9.0
-    fake = ffi.cast("tkbad_model_f32_fn", 1)  # never called: the workspace check comes first
-    assert lib.tkbad_classify_scan(*args, need - 1, fake, *out) == ERR_WORKSPACE
+    fake = ffi.cast("tkbad_features_model_f32_fn", 1)  # never called: the workspace check comes first
+    assert lib.tkbad_features_classify_scan(*args, need - 1, fake, *out) == ERR_WORKSPACE
     assert not prob.any() and not valid.any()
 
 

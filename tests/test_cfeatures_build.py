@@ -32,12 +32,12 @@ DRIVER = r"""
 #include <stdio.h>
 #include <string.h>
 #define N_PTS 20000u
-#define STRIDE NAME_U_FEAT_POINT_STRIDE
+#define STRIDE NAME_U_FEATURES_POINT_STRIDE
 static float pts[N_PTS * STRIDE];
-static uint64_t ws[NAME_U_CLASSIFY_WORKSPACE_BYTES(N_PTS) / 8u + 1u];
-static double feats[NAME_U_FEAT_CELLS * NAME_U_FEAT_DIM];
-static unsigned char valid[NAME_U_FEAT_CELLS];
-static float prob[NAME_U_FEAT_CELLS];
+static uint64_t ws[NAME_U_FEATURES_CLASSIFY_WORKSPACE_BYTES(N_PTS) / 8u + 1u];
+static double feats[NAME_U_FEATURES_CELLS * NAME_U_FEATURES_DIM];
+static unsigned char valid[NAME_U_FEATURES_CELLS];
+static float prob[NAME_U_FEATURES_CELLS];
 static uint32_t lcg(uint32_t *s) { *s = *s * 1664525u + 1013904223u; return *s >> 8; }
 static float unif(uint32_t *s) { return (float)lcg(s) / 16777216.0f; }
 static int toy_model(const float *x, float *logits, size_t n)
@@ -45,14 +45,14 @@ static int toy_model(const float *x, float *logits, size_t n)
     size_t i;
     for (i = 0; i < n; ++i) {
         logits[2 * i] = 0.0f;
-        logits[2 * i + 1] = -x[i * NAME_U_FEAT_DIM + 8u];  /* steep cells (large angle) not traversable */
+        logits[2 * i + 1] = -x[i * NAME_U_FEATURES_DIM + 8u];  /* steep cells (large angle) not traversable */
     }
     return 0;
 }
 int main(void)
 {
     uint32_t s = 12345u, i, k;
-    NAME_scan_stats st;
+    NAME_features_scan_stats st;
     double sum = 0.0;
     int rc;
     for (i = 0; i < N_PTS; ++i) {
@@ -66,15 +66,15 @@ int main(void)
         }
     }
     rc = NAME_features_f32(pts, N_PTS, ws, sizeof ws, feats, valid, &st);
-    for (i = 0; i < NAME_U_FEAT_CELLS * NAME_U_FEAT_DIM; ++i) {
+    for (i = 0; i < NAME_U_FEATURES_CELLS * NAME_U_FEATURES_DIM; ++i) {
         sum += feats[i];
     }
     printf("full rc=%d valid=%lu checksum=%.17g\n", rc, (unsigned long)st.n_valid_cells, sum);
-    for (i = 0; i < NAME_U_FEAT_CELLS; ++i) {
+    for (i = 0; i < NAME_U_FEATURES_CELLS; ++i) {
         if (valid[i]) {
             printf("cell %lu", (unsigned long)i);
-            for (k = 0; k < NAME_U_FEAT_DIM; ++k) {
-                printf(" %.17g", feats[(size_t)i * NAME_U_FEAT_DIM + k]);
+            for (k = 0; k < NAME_U_FEATURES_DIM; ++k) {
+                printf(" %.17g", feats[(size_t)i * NAME_U_FEATURES_DIM + k]);
             }
             printf("\n");
             break;
@@ -85,7 +85,7 @@ int main(void)
     pts[0] = NAN; pts[STRIDE + 2u] = INFINITY;
     rc = NAME_features_f32(pts, N_PTS, ws, sizeof ws, feats, valid, &st);
     printf("nonfinite rc=%d skipped=%lu\n", rc, (unsigned long)st.n_nonfinite);
-    rc = NAME_features_f32(pts, N_PTS, ws, NAME_U_WORKSPACE_BYTES(N_PTS) - 1u, feats, valid, &st);
+    rc = NAME_features_f32(pts, N_PTS, ws, NAME_U_FEATURES_WORKSPACE_BYTES(N_PTS) - 1u, feats, valid, &st);
     printf("small rc=%d\n", rc);
     for (i = 0; i < N_PTS; ++i) {
         pts[(size_t)i * STRIDE] = 100.0f;
@@ -99,9 +99,9 @@ int main(void)
         pts[(size_t)i * STRIDE] = r * cosf(a);
         pts[(size_t)i * STRIDE + 1u] = r * sinf(a);
     }
-    rc = NAME_classify_scan(pts, N_PTS, ws, sizeof ws, toy_model, prob, valid, &st);
+    rc = NAME_features_classify_scan(pts, N_PTS, ws, sizeof ws, toy_model, prob, valid, &st);
     sum = 0.0;
-    for (i = 0; i < NAME_U_FEAT_CELLS; ++i) {
+    for (i = 0; i < NAME_U_FEATURES_CELLS; ++i) {
         sum += (double)prob[i];
     }
     printf("classify rc=%d valid=%lu psum=%.9g\n", rc, (unsigned long)st.n_valid_cells, sum);
@@ -167,7 +167,7 @@ def test_cfeatures_emission_is_deterministic_and_checked(tmp_path):
     assert a == b and set(a) == {"travkan_features.h", "travkan_features.c"}
     paths = emit_features(tmp_path, "travkan", PolarGrid(), F.DEFAULT_FEATURE_SET)
     assert [p.read_text() for p in paths] == [a[p.name] for p in paths]
-    assert "TRAVKAN_WORKSPACE_BYTES(n_points)" in a["travkan_features.h"]
+    assert "TRAVKAN_FEATURES_WORKSPACE_BYTES(n_points)" in a["travkan_features.h"]
     with pytest.raises(InputError, match="--name"):
         render_features("9lives", PolarGrid(), "geom")
     with pytest.raises(InputError, match="--features"):

@@ -266,7 +266,7 @@ def test_cfeatures_baked_normalisation_matches_model_reference(kan_path, kitti_r
         "    return rc;\n}\n"
     )
     c2 = build("tkcls", PolarGrid(), None, ir, model_sources={**emit_c(ir, "tkm"), "tkw.c": wrapper},
-               model_functions=("tkw_f64_batch",), defines=("TKCLS_CLASSIFY_NORMALIZE",), tmpdir=tmp_path)
+               model_functions=("tkw_f64_batch",), defines=("TKCLS_FEATURES_CLASSIFY_NORMALIZE",), tmpdir=tmp_path)
     rc, prob, valid, _ = c2.classify(raw.astype(np.float64), "tkw_f64_batch")
     rc_raw, prob_raw, valid_raw, _ = c.classify(raw.astype(np.float64), "tkm_f64_batch")
     assert rc >= 0 and rc_raw >= 0

@@ -49,7 +49,8 @@ class CFeatures:
         self.stride = ctx["stride"]
         self.models = tuple(models)
         self._fn = {k: getattr(self.lib, f"{self.name}_{k}") for k in
-                    ("features_f32", "features_f64", "classify_scan", "classify_scan_f64", "ws_bytes", "classify_ws_bytes")}
+                    ("features_f32", "features_f64", "features_classify_scan", "features_classify_scan_f64",
+                     "features_ws_bytes", "features_classify_ws_bytes")}
 
     # -- buffers -------------------------------------------------------------------------------
     def points(self, xyz: np.ndarray, *channels: np.ndarray, dtype=np.float32) -> np.ndarray:
@@ -61,7 +62,7 @@ class CFeatures:
         return np.ascontiguousarray(pts, dtype=dtype)
 
     def workspace_bytes(self, n_points: int, classify: bool = False) -> int:
-        return int(self._fn["classify_ws_bytes" if classify else "ws_bytes"](n_points))
+        return int(self._fn["features_classify_ws_bytes" if classify else "features_ws_bytes"](n_points))
 
     def _workspace(self, n_points: int, classify: bool, ws_bytes: int | None) -> tuple[np.ndarray, int]:
         need = self.workspace_bytes(n_points, classify)
@@ -88,7 +89,7 @@ class CFeatures:
         guard = buf[size // 8 + 1:].copy() if ws is None else None
         feats = np.full((self.n_cells, self.dim), np.nan)
         valid = np.full(self.n_cells, 7, dtype=np.uint8)
-        st = self.ffi.new(f"{self.name}_scan_stats *")
+        st = self.ffi.new(f"{self.name}_features_scan_stats *")
         kind = "float" if pts.dtype == np.float32 else "double"
         rc = self._fn["features_f32" if kind == "float" else "features_f64"](
             self.ffi.from_buffer(f"{kind}[]", pts), n, self.ffi.from_buffer(buf, require_writable=True), size,
@@ -107,9 +108,9 @@ class CFeatures:
         f64 = pts.dtype == np.float64
         prob = np.full(self.n_cells, np.nan, dtype=np.float64 if f64 else np.float32)
         valid = np.full(self.n_cells, 7, dtype=np.uint8)
-        st = self.ffi.new(f"{self.name}_scan_stats *")
+        st = self.ffi.new(f"{self.name}_features_scan_stats *")
         kind = "double" if f64 else "float"
-        rc = self._fn["classify_scan_f64" if f64 else "classify_scan"](
+        rc = self._fn["features_classify_scan_f64" if f64 else "features_classify_scan"](
             self.ffi.from_buffer(f"{kind}[]", pts), n, self.ffi.from_buffer(buf, require_writable=True), size,
             self.ffi.addressof(self.lib, model), self.ffi.from_buffer(f"{kind}[]", prob, require_writable=True),
             self.ffi.from_buffer("unsigned char[]", valid, require_writable=True), st,
@@ -152,8 +153,8 @@ def build(
     upper = name.upper()
     wrappers = (
         f'#include "{name}_features.h"\n'
-        f"size_t {name}_ws_bytes(size_t n) {{ return {upper}_WORKSPACE_BYTES(n); }}\n"
-        f"size_t {name}_classify_ws_bytes(size_t n) {{ return {upper}_CLASSIFY_WORKSPACE_BYTES(n); }}\n"
+        f"size_t {name}_features_ws_bytes(size_t n) {{ return {upper}_FEATURES_WORKSPACE_BYTES(n); }}\n"
+        f"size_t {name}_features_classify_ws_bytes(size_t n) {{ return {upper}_FEATURES_CLASSIFY_WORKSPACE_BYTES(n); }}\n"
         + "".join(
             f"int {m}(const {'float' if 'f32' in m else 'double'} *x, {'float' if 'f32' in m else 'double'} *y, size_t n);\n"
             for m in model_functions

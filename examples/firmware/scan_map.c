@@ -39,17 +39,17 @@
 #define FEAT_FN(suffix) TK_CAT(FEAT_NAME, suffix)
 #define FEAT_K(suffix) TK_CAT(FEAT_UNAME, suffix)
 
-#define RINGS FEAT_K(_FEAT_RINGS)
-#define SECTORS FEAT_K(_FEAT_SECTORS)
-#define CELLS FEAT_K(_FEAT_CELLS)
-#define STRIDE FEAT_K(_FEAT_POINT_STRIDE)
+#define RINGS FEAT_K(_FEATURES_RINGS)
+#define SECTORS FEAT_K(_FEATURES_SECTORS)
+#define CELLS FEAT_K(_FEATURES_CELLS)
+#define STRIDE FEAT_K(_FEATURES_POINT_STRIDE)
 #ifndef SCAN_MAX_POINTS
 #define SCAN_MAX_POINTS 200000u
 #endif
 #define PGM_SIDE 801 /* pixels: +-40 m at 10 px/m */
 
 static float points[SCAN_MAX_POINTS * STRIDE];
-static uint64_t workspace[FEAT_K(_CLASSIFY_WORKSPACE_BYTES)(SCAN_MAX_POINTS) / 8u + 1u];
+static uint64_t workspace[FEAT_K(_FEATURES_CLASSIFY_WORKSPACE_BYTES)(SCAN_MAX_POINTS) / 8u + 1u];
 static float prob[CELLS];
 static unsigned char valid[CELLS];
 static unsigned char image[PGM_SIDE * PGM_SIDE];
@@ -110,7 +110,7 @@ static void print_map(void)
 /* Top-down raster: each pixel centre is binned like a point (the extractor's rule, in float64). */
 static int write_pgm(const char *path)
 {
-    const double r_min = FEAT_K(_FEAT_R_MIN), r_max = FEAT_K(_FEAT_R_MAX);
+    const double r_min = FEAT_K(_FEATURES_R_MIN), r_max = FEAT_K(_FEATURES_R_MAX);
     const double dr = (r_max - r_min) / (double)RINGS, dtheta = 6.283185307179586 / (double)SECTORS;
     FILE *fp;
     int row, col;
@@ -145,7 +145,7 @@ static int write_pgm(const char *path)
 
 int main(int argc, char **argv)
 {
-    FEAT_FN(_scan_stats) st;
+    FEAT_FN(_features_scan_stats) st;
     unsigned long traversable = 0;
     size_t c;
     long n;
@@ -158,7 +158,7 @@ int main(int argc, char **argv)
         return 2;
     }
     /* the firmware call: points -> features -> model -> P(traversable) per cell */
-    rc = FEAT_FN(_classify_scan)(points, (size_t)n, workspace, sizeof workspace, MODEL_FN(_f32_batch), prob, valid, &st);
+    rc = FEAT_FN(_features_classify_scan)(points, (size_t)n, workspace, sizeof workspace, MODEL_FN(_f32_batch), prob, valid, &st);
     if (rc < 0) {
         fprintf(stderr, "scan_map: error: %s: classify_scan failed with code %d\n", argv[1], rc);
         return 2;

@@ -88,7 +88,7 @@ def test_bench_cfeatures_c_extractor(benchmark, frame0, cpath, provenance):
     ws = np.zeros(need // 8 + 1, dtype=np.uint64)
     feats = np.zeros((c.n_cells, c.dim))
     valid = np.zeros(c.n_cells, dtype=np.uint8)
-    st = ffi.new("tkbench_scan_stats *")
+    st = ffi.new("tkbench_features_scan_stats *")
     args = (ffi.from_buffer("float[]", pts), n, ffi.from_buffer(ws), need,
             ffi.from_buffer("double[]", feats), ffi.from_buffer("unsigned char[]", valid), st)
     _info(benchmark, provenance, pts, c)
@@ -104,13 +104,13 @@ def test_bench_cfeatures_c_scan_to_traversability(benchmark, frame0, cpath, prov
     """Points -> features -> the model's spline C (f32) -> P(traversable) per cell, in C."""
     _, pts = frame0
     c, source = cpath
-    ffi, fn = c.ffi, c.lib.tkbench_classify_scan
+    ffi, fn = c.ffi, c.lib.tkbench_features_classify_scan
     n = pts.shape[0]
     need = c.workspace_bytes(n, classify=True)
     ws = np.zeros(need // 8 + 1, dtype=np.uint64)
     prob = np.zeros(c.n_cells, dtype=np.float32)
     valid = np.zeros(c.n_cells, dtype=np.uint8)
-    st = ffi.new("tkbench_scan_stats *")
+    st = ffi.new("tkbench_features_scan_stats *")
     args = (ffi.from_buffer("float[]", pts), n, ffi.from_buffer(ws), need, ffi.addressof(c.lib, "tkbm_f32_batch"),
             ffi.from_buffer("float[]", prob), ffi.from_buffer("unsigned char[]", valid), st)
     _info(benchmark, provenance, pts, c)
