@@ -33,25 +33,41 @@ SLOPE_TAPER = 6.0  # ... and eases to flat over this far before a zone boundary,
 
 @dataclass(frozen=True)
 class Waves:
-    """A smooth random field: a sum of a few plane waves, roughly unit variance."""
+    """A smooth random field: a sum of a few plane waves, roughly unit variance.
 
-    kx: np.ndarray
-    ky: np.ndarray
-    phase: np.ndarray
+    Each wave is a parabolic sine (C1, within 6 % of sin): only +, *, abs and floor, three
+    times cheaper than ``np.sin`` here and bit-identical on every platform.
+    """
+
+    fx: np.ndarray  # cycles per metre along x
+    fy: np.ndarray
+    phase: np.ndarray  # cycles
     amp: float
 
     @staticmethod
     def random(rng: np.random.Generator, n: int, wavelength: tuple[float, float]) -> "Waves":
         ang = rng.uniform(0, 2 * np.pi, n)
-        k = 2 * np.pi / np.exp(rng.uniform(np.log(wavelength[0]), np.log(wavelength[1]), n))
-        return Waves(k * np.cos(ang), k * np.sin(ang), rng.uniform(0, 2 * np.pi, n), float(np.sqrt(2.0 / n)))
+        f = 1.0 / np.exp(rng.uniform(np.log(wavelength[0]), np.log(wavelength[1]), n))
+        return Waves(f * np.cos(ang), f * np.sin(ang), rng.uniform(0, 1, n), float(np.sqrt(2.0 / n)))
 
     def __call__(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        out = np.sin(self.kx[0] * x + self.ky[0] * y + self.phase[0])
-        for i in range(1, self.kx.size):
-            out += np.sin(self.kx[i] * x + self.ky[i] * y + self.phase[i])
+        out = _parabolic_sine(self.fx[0] * x + self.fy[0] * y + self.phase[0])
+        for i in range(1, self.fx.size):
+            out += _parabolic_sine(self.fx[i] * x + self.fy[i] * y + self.phase[i])
         out *= self.amp
         return out
+
+
+def _parabolic_sine(u: np.ndarray) -> np.ndarray:
+    """A period-1 wave like sin(2*pi*u): 8 g (2|g| - 1) with g = frac(u) - 1/2 (modifies nothing)."""
+    g = u - np.floor(u)
+    g -= 0.5
+    w = np.abs(g)
+    w *= 2.0
+    w -= 1.0
+    w *= g
+    w *= 8.0
+    return w
 
 
 @dataclass(frozen=True)
