@@ -239,3 +239,19 @@ def test_cfeatures_cortex_m4f_size_and_stack(tmp_path):
     assert text < 16 * 1024
     frames = [int(ln.split("\t")[1]) for ln in (tmp_path / "tkm4.su").read_text().splitlines()]
     assert max(frames) < 1024
+
+
+@pytest.mark.parametrize("name", ["tkdef", "tkfullref"])
+def test_cfeatures_embedded_selftest_passes(tmp_path, name):
+    """-DNAME_FEATURES_WITH_SELFTEST: features.py's values for a fixed cloud, checked in C."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not installed")
+    src = emit(tmp_path, name, VARIANTS[name])
+    up = name.upper()
+    exe = tmp_path / f"{name}_selftest"
+    r = run(["gcc", *STRICT, "-O2", "-ffp-contract=off", f"-D{up}_FEATURES_WITH_SELFTEST", f"-D{up}_FEATURES_SELFTEST_MAIN",
+             str(src), "-lm", "-o", str(exe)])
+    assert r.returncode == 0, r.stderr
+    r = run([str(exe)])
+    assert r.returncode == 0 and f"{name}_features selftest: ok, 6 cells" in r.stdout, r.stdout
+    assert float(r.stdout.split()[-1]) < 1e-6

@@ -102,6 +102,65 @@ def _margins(grid: PolarGrid) -> tuple[float, float]:
     return 8.0 * ring_err, 8.0 * sector_err
 
 
+def _selftest_cloud(grid: PolarGrid, stride: int) -> np.ndarray:
+    """A fixed 256-point float32 cloud: six cells of 32 points (flat, sloped and stepped ground, a
+    wall, a pole, a bush) and 64 points scattered over the annulus (they move the scene normal)."""
+    rng = np.random.default_rng(20261214)
+    rows = []
+    shapes = ("flat", "slope", "step", "wall", "pole", "bush")
+    for k, shape in enumerate(shapes):
+        ring = (3 + 9 * k) % grid.rings
+        sector = (11 + 37 * k) % grid.sectors
+        r_in = grid.r_min + ring * grid.dr
+        rho = rng.uniform(r_in + 0.1 * grid.dr, r_in + 0.9 * grid.dr, 32)
+        phi = rng.uniform((sector + 0.1) * grid.dtheta, (sector + 0.9) * grid.dtheta, 32)
+        z = -1.73 + 0.02 * rng.standard_normal(32)
+        if shape == "slope":
+            z += 0.2 * (rho - r_in)
+        elif shape == "step":
+            z += np.where(phi > (sector + 0.5) * grid.dtheta, 0.15, 0.0)
+        elif shape in ("wall", "pole"):
+            z += rng.uniform(0.0, 2.5, 32)
+            if shape == "pole":
+                rho = r_in + 0.5 * grid.dr + 0.03 * rng.standard_normal(32)
+        elif shape == "bush":
+            z += rng.uniform(0.0, 0.6, 32)
+        rows.append(np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1))
+    rho = rng.uniform(grid.r_min, grid.r_max, 64)
+    phi = rng.uniform(0.0, 2.0 * np.pi, 64)
+    rows.append(np.stack([rho * np.cos(phi), rho * np.sin(phi), -1.73 + 0.3 * rng.standard_normal(64)], axis=1))
+    xyz = np.concatenate(rows)
+    channels = rng.uniform(0.0, 1.0, (xyz.shape[0], stride - 3)) * np.array([1.0, 255.0][: stride - 3])
+    return np.concatenate([xyz, channels], axis=1).astype(np.float32)
+
+
+def selftest_context(grid: PolarGrid, feats: list[str], stride: int) -> dict[str, Any]:
+    """Golden vectors for NAME_features_selftest: the cloud, its valid cells and their features
+    by features.py (rounded to 12 significant digits so the literals do not depend on the
+    machine's LAPACK/libm last bits; the self-test tolerance is 1e-6 relative)."""
+    from ..scan import Scan
+
+    pts = _selftest_cloud(grid, stride)
+    wide = pts.astype(np.float64)
+    scan = Scan(xyz=np.ascontiguousarray(wide[:, :3]), remission=np.ascontiguousarray(wide[:, 3]),
+                reflectivity=np.ascontiguousarray(wide[:, 4]) if stride == 5 else None)
+    base = "full" if stride == 5 else "geom+remission"
+    columns: dict[str, np.ndarray] = {}
+    ids = None
+    for eigen in F.EIGEN_CONVENTIONS:
+        ids, X = F.compute_features(scan, grid, base, eigen=eigen)
+        columns.update(zip(F.feature_names(base, eigen), X.T))
+    expected = np.stack([columns[f] for f in feats], axis=1)
+    counts = np.bincount(grid.cell_of(wide[:, :3])[grid.cell_of(wide[:, :3]) >= 0], minlength=grid.n_cells)
+    return {
+        "points": [float(v) for v in pts.ravel()],
+        "n_points": int(pts.shape[0]),
+        "cells": [int(c) for c in ids],
+        "counts": [int(counts[c]) for c in ids],
+        "expected": [[float(f"{v:.12g}") for v in row] for row in expected],
+    }
+
+
 def features_context(
     name: str, grid: PolarGrid, feature_set: str | Sequence[str] | None, model_ir: Any | None = None
 ) -> dict[str, Any]:
@@ -172,6 +231,7 @@ def features_context(
         "norm_clip": float(norm["clip"]) if norm is not None else 0.0,
         "model_sha256": sha,
         "info": info,
+        "selftest": selftest_context(grid, feats, stride),
     }
 
 
