@@ -53,7 +53,10 @@ def _layer_context(lp: LayerPlan, p: Precision) -> dict:
         ctx["spline"] = {
             "n_sp": s.n_sp, "k": s.k, "n_knots": s.n_knots, "n_padded_knots": s.n_padded_knots,
             "n_padded_coef": s.n_padded_coef, "identity": s.identity, "inputs": list(s.inputs),
-            "uniform": s.uniform, "inv_h": p.lits(s.inv_h), "search_steps": search_steps(s.n_knots),
+            "search_steps": search_steps(s.n_knots), "lut": None if s.lut is None else {
+                "buckets": s.lut.buckets, "steps": s.lut.steps, "inv_w": p.lits(s.lut.inv_w),
+                "start": [int(v) for v in s.lut.start.ravel()],
+                "itype": "unsigned char" if s.n_knots <= 256 else "unsigned short"},
             "knots": p.lits(s.knots), "inv_dt": p.lits(s.inv_dt), "coef": p.lits(s.coef), "scale_base": p.lits(s.scale_base),
         }
     y = lp.symbolic

@@ -15,7 +15,6 @@ import sympy
 
 from ..ir import IR, Layer, SplineEdge, SymbolicEdge, parse_expr
 
-UNIFORM_RTOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -26,8 +25,7 @@ class SplineBlock:
     knots: np.ndarray            # [n_sp, n_knots + 2k], padded
     coef: np.ndarray             # [n_sp, G + 3k, out], scale_sp folded, zero-padded
     scale_base: np.ndarray       # [n_sp, out]
-    uniform: bool                # every grid uniform: O(1) span estimate + one correction
-    inv_h: np.ndarray            # [n_sp] 1/spacing (used when uniform)
+    lut: "SpanTable | None"      # bucket -> first candidate span; None: binary search
     inv_dt: np.ndarray           # [n_sp, k, n_padded_knots]: 1/(t[p+q] - t[p]), q = 1..k; 0 if empty
 
     @property
@@ -84,12 +82,41 @@ def _pad_knots(grid: np.ndarray, k: int) -> np.ndarray:
     return np.concatenate([left, grid, right])
 
 
-def _is_uniform(grid: np.ndarray) -> bool:
-    h = (grid[-1] - grid[0]) / (len(grid) - 1)
-    if not h > 0:
-        return False
-    ideal = grid[0] + h * np.arange(len(grid))
-    return bool(np.max(np.abs(grid - ideal)) <= UNIFORM_RTOL * h)
+@dataclass(frozen=True)
+class SpanTable:
+    """O(1) span search: bucket b = floor((x - t_0) * inv_w[a]) gives a lower bound start[a][b] of
+    the span, and ``steps`` branch-free increments s += (t[s+1] <= x) reach it exactly. Each start is
+    taken one bucket early and ``steps`` covers two buckets, so a rounding error of the bucket index
+    (float32 included) cannot miss the span; uniform grids need 1-2 steps, adaptive grids a few."""
+
+    buckets: int
+    steps: int
+    inv_w: np.ndarray            # [n_sp]
+    start: np.ndarray            # [n_sp, buckets] int
+
+
+MAX_LUT_STEPS = 4
+
+
+def span_table(grids: np.ndarray) -> SpanTable | None:
+    """The smallest bucket table (2, 4, 8 or 16 buckets per knot interval) needing <= 4 steps."""
+    n = grids.shape[1]
+    if np.any(grids[:, -1] <= grids[:, 0]):
+        return None
+    for per_interval in (2, 4, 8, 16):
+        B = per_interval * (n - 1)
+        width = (grids[:, -1] - grids[:, 0]) / B
+        edges = grids[:, :1] + width[:, None] * np.arange(-1, B + 2)[None, :]  # bucket b spans edges[b+1..b+2]
+        count = np.stack([np.searchsorted(g, e, side="right") for g, e in zip(grids, edges)])
+        start = np.clip(count[:, :B] - 1, 0, n - 2)            # span at lo of bucket b-1
+        top = np.clip(count[:, 3:B + 3] - 1, 0, n - 2)          # span at hi of bucket b+1
+        steps = int(np.max(top - start))
+        ulp32 = np.spacing(np.maximum(np.abs(grids[:, 0]), np.abs(grids[:, -1])).astype(np.float32)).astype(np.float64)
+        if np.any(width < 64 * ulp32):  # buckets must dwarf float32 rounding of x and of the knots
+            return None
+        if steps <= MAX_LUT_STEPS:
+            return SpanTable(B, max(steps, 1), 1.0 / width, start)
+    return None
 
 
 def spline_block(layer: Layer, k: int) -> SplineBlock | None:
@@ -106,11 +133,8 @@ def spline_block(layer: Layer, k: int) -> SplineBlock | None:
     for e in edges:
         coef[row[e.i], k:k + n_coef, e.j] = np.asarray(e.coef) * e.scale_sp
         sb[row[e.i], e.j] = e.scale_base
-    uniform = all(_is_uniform(g) for g in grids)
-    spacing = (grids[:, -1] - grids[:, 0]) / (n_knots - 1)
-    inv_h = np.where(spacing > 0, 1.0 / np.where(spacing > 0, spacing, 1.0), 0.0)
     knots = np.stack([_pad_knots(g, k) for g in grids])
-    return SplineBlock(inputs, k, n_knots, knots, coef, sb, uniform, inv_h, _inverse_differences(knots, k))
+    return SplineBlock(inputs, k, n_knots, knots, coef, sb, span_table(grids), _inverse_differences(knots, k))
 
 
 def _inverse_differences(knots: np.ndarray, k: int) -> np.ndarray:
