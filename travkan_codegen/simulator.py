@@ -1,15 +1,16 @@
 """A LiDAR simulator: ray-cast a real beam pattern against procedural street scenes.
 
 Rays from a spinning sensor are intersected, vectorised, with the scene of ``simscene``: the
-heightfield ground by a coarse march to the first sign change then bisection (this finds curb
-faces and occluding bumps that plain fixed-point iteration skips), and each obstacle
-analytically on the block of rays its bounding cylinder can reach. Remission follows material
-reflectance, incidence angle and range, with noise; reflectivity (``os128``) is the calibrated,
+heightfield ground by a horizon search along each azimuth column (the first crossing, so curb
+faces and occluding bumps are found) refined by bisection, and each obstacle analytically on
+the block of rays its bounding cylinder can reach. Remission follows material reflectance,
+incidence angle and range, with noise; reflectivity (``os128``) is the calibrated,
 range-independent reflectance. Output follows SemanticKITTI (``hdl64``) or the 5-channel
 kitti5 layout (``os128``), labels as SemanticKITTI ids with instance ids in the upper 16 bits.
 
-Every number comes from ``numpy.random.default_rng((seed, index, sensor))``, so a (seed, scan
-index, sensor) triple gives identical bytes on a given machine and platform.
+Every number comes from ``numpy.random.default_rng((seed, sequence, index, sensor))``: the
+same arguments give identical bytes on a given platform (the hot path uses only arithmetic,
+but ray directions use libm's sin/cos, which may differ in the last bit between platforms).
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ REMISSION_GAIN = 1.6
 
 @dataclass(frozen=True)
 class Sensor:
+    """A spinning multi-beam LiDAR: ``code`` keys its random stream."""
+
     name: str
     code: int
     elevations_deg: np.ndarray  # per beam, top to bottom
@@ -114,8 +117,8 @@ def cast_ground(scene: Scene, height: float, elev: np.ndarray, az: np.ndarray, h
     All beams of one azimuth column share a vertical plane, so the ground is sampled once per
     column along ``PROFILE``. A ray at elevation e first meets the ground where the running
     maximum of (h(rho) - height)/rho exceeds tan(e), a monotone sequence searched by
-    ``searchsorted``; this finds curb faces and occluding bumps. Bisection on the detailed
-    heightfield then refines each bracket to well under a millimetre.
+    ``searchsorted``; this finds curb faces and occluding bumps. Bisection then refines each
+    bracket to a few millimetres (below the 12 mm range noise).
     """
     g = scene.ground
     n_az, n_p = az.size, PROFILE.size
@@ -148,7 +151,7 @@ def cast_ground(scene: Scene, height: float, elev: np.ndarray, az: np.ndarray, h
     hits.update(idx, 0.5 * (lo + hi) / ce, label, rho, cos_inc, noise)
 
 
-def _ray_block(ob: Obstacle, s: Sensor, origin_z: float, elev_world: np.ndarray, az_step: float) -> np.ndarray:
+def _ray_block(ob: Obstacle, s: Sensor, origin_z: float, elev: np.ndarray, az_step: float) -> np.ndarray:
     """Flat indices of the rays that can reach ``ob``'s bounding cylinder (azimuth wedge x beam band)."""
     r, z0, z1 = ob.bounds()
     dist = float(np.hypot(ob.cx, ob.cy))
@@ -166,7 +169,7 @@ def _ray_block(ob: Obstacle, s: Sensor, origin_z: float, elev_world: np.ndarray,
     near = max(dist - r, 0.1)
     lo = min(np.arctan2(z0 - origin_z, near), np.arctan2(z0 - origin_z, dist + r)) - 0.02
     hi = max(np.arctan2(z1 - origin_z, near), np.arctan2(z1 - origin_z, dist + r)) + 0.02
-    rows = np.flatnonzero((elev_world >= lo) & (elev_world <= hi))
+    rows = np.flatnonzero((elev >= lo) & (elev <= hi))
     return (rows[:, None] * s.n_azimuth + cols[None, :]).reshape(-1)
 
 
@@ -194,6 +197,7 @@ def _hit_box(ob: Obstacle, o: np.ndarray, d: np.ndarray, rng: np.random.Generato
 
 
 def _hit_cylinder(ob: Obstacle, o: np.ndarray, d: np.ndarray, rng: np.random.Generator):
+    """Vertical cylinder (pole, trunk): the nearer root of the circle in the plane, within z0..z1."""
     r = ob.size[0]
     px, py = o[0] - ob.cx, o[1] - ob.cy
     a = d[:, 0] ** 2 + d[:, 1] ** 2
