@@ -21,6 +21,8 @@ from sklearn.preprocessing import StandardScaler
 from travkan_codegen.dataset import BuildSettings, scan_table
 from travkan_codegen.simulator import simulate_scan
 
+CLASSES = {40: "road", 48: "sidewalk", 72: "terrain", 70: "vegetation", 50: "building", 10: "car", 60: "lane-marking"}
+
 
 def simple_columns(table) -> np.ndarray:
     """z std, z range and mean remission per cell."""
@@ -43,12 +45,14 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     settings = BuildSettings(feature_set="full" if args.sensor == "os128" else "geom+remission")
-    tables, seconds = [], []
+    tables, seconds, remission = [], [], {c: [] for c in CLASSES}
     for i in range(args.scans):
         start = time.process_time()
         scan = simulate_scan(args.seed, i, args.sensor)
         seconds.append(time.process_time() - start)
         tables.append(scan_table(scan, settings))
+        for c in CLASSES:
+            remission[c].append(scan.remission[scan.labels == c])
     cells = np.array([len(t) for t in tables])
     share = np.array([t.y.mean() for t in tables])
     half = args.scans // 2
@@ -57,6 +61,8 @@ def main() -> None:
     print(f"valid cells per scan: mean {cells.mean():.0f} (min {cells.min()}, max {cells.max()})")
     print(f"traversable share of valid cells: {np.concatenate([t.y for t in tables]).mean():.3f} "
           f"(per scan {share.min():.2f}..{share.max():.2f})")
+    print("mean remission per class: " + ", ".join(
+        f"{name} {np.concatenate(remission[c]).mean():.2f}" for c, name in CLASSES.items() if np.concatenate(remission[c]).size))
     print(f"logistic regression, balanced accuracy on scans {half}..{args.scans - 1}:")
     print(f"  z std, z range, mean remission: {balanced_accuracy(tables[:half], tables[half:], simple_columns):.3f}")
     print(f"  all {len(tables[0].feature_names)} features:            "
