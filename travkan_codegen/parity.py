@@ -261,7 +261,11 @@ def format_table(rows: list[ParityRow]) -> str:
     return "\n".join(lines)
 
 
-F32_ULP_BOUND = 4096.0  # measured worst case is reported by `verify`; see docs/codegen.md
+# float32 budget, measured (docs/codegen.md): worst 205 ULP at max(|y|, 1) over five random [d,24,2]
+# models (G 8..48, cells and knot probes), where C's and torch's own float32 errors against float64
+# are alike (ratio <= 1.8). The bound leaves 2.5x headroom; NO_WORSE_THAN_TORCH caps the ratio.
+F32_ULP_BOUND = 512.0
+NO_WORSE_THAN_TORCH = 3.0
 
 
 def spline_parity(model, cm: CModel, ir, X: np.ndarray) -> list[ParityRow]:
@@ -274,6 +278,10 @@ def spline_parity(model, cm: CModel, ir, X: np.ndarray) -> list[ParityRow]:
     out.append(ParityRow("C f64 vs torch f64 (cells)", len(X), rel_err(c64, t64), 1e-12, "rel"))
     out.append(ParityRow("C f32 vs torch f32 (cells)", len(X), ulp_err(c32, t32), F32_ULP_BOUND, "ulp@max(1,|y|)"))
     out.append(ParityRow("C f32 argmax != torch f32 (non-tie cells)", len(X), argmax_mismatches(c32, t32), 0, "cells"))
+    torch_err = float(np.max(np.abs(t32 - t64))) if len(X) else 0.0
+    c_err = float(np.max(np.abs(c32 - t64))) if len(X) else 0.0
+    out.append(ParityRow("|C f32 - torch f64| / |torch f32 - torch f64|", len(X), c_err / max(torch_err, 1e-30),
+                         NO_WORSE_THAN_TORCH, "ratio"))
     from .emit.reference import normalize
 
     z, _ = normalize(ir, X[:1])
