@@ -2,7 +2,8 @@
 
 One 124,668-point SemanticKITTI scan (frame 0), 64 x 128 grid, 29 features, one core:
   taskset -c 0 .venv/bin/python -m pytest tests/bench/test_bench_cfeatures.py --benchmark-only -q \
-      --benchmark-columns=min,median,iqr,rounds
+      -p no:randomly --benchmark-columns=min,median,iqr,rounds --benchmark-min-rounds=30 \
+      --benchmark-timer=time.process_time   (CPU time: the figures to read on a shared machine)
 The C calls go straight to the compiled entry points with preallocated buffers (no per-call
 NumPy allocation), built with FLAGS_PARITY (-std=c99 -O2 -ffp-contract=off).
 """
