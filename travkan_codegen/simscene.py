@@ -3,14 +3,14 @@ analytic obstacles (boxes, vertical cylinders, porous ellipsoids).
 
 The ground is laid out in road coordinates: a curved road (centre line y = c0 + c1·x + c2·x²)
 with lane markings, optional parking lanes, sidewalks behind a curb, and per-side zones along
-the road (buildings, park, parking lot, plaza), plus an optional cross street. Everything a
+the road (buildings, gardens, parks, parking lots, plazas), plus an optional cross street. Everything a
 scene holds is drawn from one ``numpy.random.Generator``, so a seed fixes the scene.
 Heights are metres above the road at the sensor's foot (z = 0).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -141,15 +141,6 @@ class Ground:
     vegmask: Waves  # low vegetation in parks
     veg_height: float
     tint: Waves  # slow reflectance variation
-    g_lo: float = field(init=False, default=0.0)
-    g_hi: float = field(init=False, default=0.0)
-
-    def __post_init__(self) -> None:
-        # height bounds apart from the grade: h - grade*x lies in [g_lo, g_hi] (ray-marching brackets)
-        lift = self.tcurb + self.tslope * SLOPE_RUN
-        rough = float(np.max(self.trough)) + self.road_rough + 0.05
-        object.__setattr__(self, "g_lo", -self.und_amp - 0.015 * 0.5 * self.width + min(0.0, float(lift.min())) - rough)
-        object.__setattr__(self, "g_hi", self.und_amp + self.curb + max(0.0, float(lift.max())) + self.veg_height + rough)
 
     def lateral(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Signed distance from the road centre line (approximately), + to the left."""
@@ -181,20 +172,18 @@ class Ground:
         region[a < 0.5 * self.width] = R_ROAD
         return region, lat, a - e_side, cell
 
-    def height(self, x: np.ndarray, y: np.ndarray, detail: bool = True) -> np.ndarray:
-        """Ground height (m) at (x, y); ``detail=False`` leaves out the centimetre roughness (for marching)."""
+    def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Ground height (m) at (x, y)."""
         region, lat, beyond, cell = self.regions(x, y)
         h = self.grade * x + self.und_amp * self.undulation(x, y)
         h -= 0.015 * np.minimum(np.abs(lat), 0.5 * self.width)  # road crown
         h[region >= R_SIDEWALK] += self.curb
-        if detail:
-            road = np.flatnonzero(region == R_ROAD)
-            patch = self.patches(x.flat[road], y.flat[road])
-            road, patch = road[patch > 0], patch[patch > 0]
-            h.flat[road] += self.road_rough * patch * self.bumps(x.flat[road], y.flat[road])
-        if detail:
-            garden = np.flatnonzero(region == R_GARDEN)
-            h.flat[garden] += self.trough.reshape(-1)[cell.flat[garden]] * self.bumps(x.flat[garden], y.flat[garden])
+        road = np.flatnonzero(region == R_ROAD)
+        patch = self.patches(x.flat[road], y.flat[road])
+        road, patch = road[patch > 0], patch[patch > 0]
+        h.flat[road] += self.road_rough * patch * self.bumps(x.flat[road], y.flat[road])
+        garden = np.flatnonzero(region == R_GARDEN)
+        h.flat[garden] += self.trough.reshape(-1)[cell.flat[garden]] * self.bumps(x.flat[garden], y.flat[garden])
         park = np.flatnonzero(region == R_PARK)
         if park.size:
             c, b = cell.flat[park], np.maximum(beyond.flat[park], 0)
@@ -204,8 +193,7 @@ class Ground:
             taper = np.clip(np.minimum(xp - edges[m], edges[m + 1] - xp) / SLOPE_TAPER, 0.0, 1.0)
             lift = self.tcurb.reshape(-1)[c] + self.tslope.reshape(-1)[c] * np.minimum(b, SLOPE_RUN) * taper
             lift += self.veg_height * _veg_cover(self.vegmask(xp, yp))
-            if detail:
-                lift += self.trough.reshape(-1)[c] * self.bumps(xp, yp)
+            lift += self.trough.reshape(-1)[c] * self.bumps(xp, yp)
             h.flat[park] += lift
         return h
 
