@@ -34,7 +34,7 @@ _EPS = 2.0**-52
 _CHANNEL_COLUMN = {"rem": 3, "refl": 4}
 _STAT_NAMES = set(F.CHANNEL_STATS)
 _KNOWN = (
-    set(F.GEOMETRIC) | set(F.HEIGHT) | {n + "_ref" for n in F._CONVENTION_DEPENDENT}
+    set(F.GEOMETRIC) | set(F.HEIGHT) | {n for n in F.feature_names("geom", "reference") if n.endswith("_ref")}
     | {f"{p}_{s}" for p in _CHANNEL_COLUMN for s in F.CHANNEL_STATS}
 )  # fmt: skip
 
