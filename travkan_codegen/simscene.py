@@ -84,7 +84,8 @@ class Swell:
     def __call__(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         u, v = x / GROUND_RANGE, y / GROUND_RANGE
         c = self.coef
-        return c[0] + u * (c[1] + u * (c[3] + u * c[6] + v * c[7])) + v * (c[2] + v * (c[5] + v * c[9] + u * c[8]) + u * c[4])
+        cubic_u = u * (c[1] + u * (c[3] + u * c[6] + v * c[7]))
+        return c[0] + cubic_u + v * (c[2] + v * (c[5] + v * c[9] + u * c[8]) + u * c[4])
 
 
 @dataclass(frozen=True)

@@ -128,7 +128,8 @@ def cast_ground(scene: Scene, height: float, elev: np.ndarray, az: np.ndarray, h
     keys = (horizon + 200.0 * np.arange(n_az)[:, None]).ravel()
     tan_e = np.tan(elev)
     col = np.arange(n_az)[None, :]
-    pos = np.searchsorted(keys, (tan_e[:, None] + 200.0 * col).ravel(), side="right") - np.tile(col.ravel() * n_p, elev.size)
+    pos = np.searchsorted(keys, (tan_e[:, None] + 200.0 * col).ravel(), side="right")
+    pos -= np.tile(col.ravel() * n_p, elev.size)
     idx = np.flatnonzero(pos < n_p)  # flat ray index b * n_az + j
     pos = pos[idx]
     beam, j = idx // n_az, idx % n_az
@@ -231,7 +232,9 @@ def _hit_blob(ob: Obstacle, o: np.ndarray, d: np.ndarray, rng: np.random.Generat
 HIT = {"box": _hit_box, "hedge": _hit_box, "cylinder": _hit_cylinder, "blob": _hit_blob}
 
 
-def cast_obstacles(scene: Scene, s: Sensor, elev: np.ndarray, origin: np.ndarray, d: np.ndarray, hits: Hits, rng) -> None:
+def cast_obstacles(
+    scene: Scene, s: Sensor, elev: np.ndarray, origin: np.ndarray, d: np.ndarray, hits: Hits, rng: np.random.Generator
+) -> None:
     """Each obstacle against the block of rays that can reach it, through the z-buffer in ``hits``."""
     az_step = 2 * np.pi / s.n_azimuth
     for ob in scene.obstacles:
@@ -244,7 +247,9 @@ def cast_obstacles(scene: Scene, s: Sensor, elev: np.ndarray, origin: np.ndarray
         hits.update(idx, t, np.full(idx.size, label), np.full(idx.size, ob.rho), cos_inc, noise)
 
 
-def simulate_points(seed: int, index: int, sensor_name: str = "hdl64", sequence: str = "00") -> tuple[np.ndarray, np.ndarray]:
+def simulate_points(
+    seed: int, index: int, sensor_name: str = "hdl64", sequence: str = "00"
+) -> tuple[np.ndarray, np.ndarray]:
     """One scan: float32 records [n, 4] (x, y, z, remission) or [n, 5] (+ reflectivity), uint32 labels [n]."""
     s = sensor(sensor_name)
     rng = np.random.default_rng((seed, _sequence_number(sequence), index, s.code))
