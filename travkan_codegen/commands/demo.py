@@ -1,0 +1,110 @@
+"""``travkan-codegen demo``: the main job end to end on simulated data (what ``make demo`` runs).
+
+simulate -> features -> train -> symbolic -> export C and NumPy (both forms) -> verify parity ->
+per-frame timing, then a summary. Each stage runs through its own CLI verb, so the demo
+exercises exactly what a user types; the figures in the summary are recomputed from the files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..checkpoint import load_checkpoint
+from ..errors import InputError
+from ..table import load_table
+
+DEMO_CONFIG = Path(__file__).resolve().parents[2] / "train" / "configs" / "demo.toml"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="run the whole pipeline on simulated scans and print a summary",
+                       description="simulate -> features -> train -> symbolic -> export C/NumPy -> verify -> bench.")
+    p.add_argument("--out", default="demo-out", help="working folder (default demo-out)")
+    p.add_argument("--scans", type=int, default=12, help="simulated scans per sequence: 00 train/val, 08 test (default 12)")
+    p.add_argument("--seed", type=int, default=1, help="simulator seed (default 1)")
+    p.add_argument("--config", default=str(DEMO_CONFIG), help="training recipe (default train/configs/demo.toml)")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes for features and symbolic fitting (default 2)")
+    p.set_defaults(func=run)
+
+
+def _stage(title: str, argv: list[str]) -> float:
+    from ..cli import main
+
+    print(f"\n== {title}: travkan-codegen {' '.join(argv)}", flush=True)
+    t0 = time.perf_counter()
+    rc = main(argv)
+    if rc != 0:
+        raise InputError(f"demo stage '{title}' failed with exit code {rc}")
+    return time.perf_counter() - t0
+
+
+def _frame_timings(model: torch.nn.Module, lite_path: Path, test_path: Path) -> dict[str, float]:
+    """Median ms per 1,100-cell frame, single thread (indicative; tests/bench is the reference)."""
+    from ..complexity import c_runner, frame_of, measure, single_thread, torch_runner
+    from ..ir import IR, ir_from_model
+
+    single_thread()
+    frame = frame_of(load_table(test_path, "--test"))
+    runners = {
+        "torch KAN": torch_runner("torch_kan", model, frame),
+        "spline C": c_runner("spline_c", ir_from_model(model), frame),
+        "lite C": c_runner("lite_c", IR.from_json(lite_path), frame),
+    }
+    return {name: measure(r)["median_ms"] for name, r in runners.items()}
+
+
+def _lite_metrics(model: torch.nn.Module, lite_numpy: Path, test_path: Path) -> dict[str, dict[str, float]]:
+    from ..metrics import as_percent, compute_metrics
+    from ..parity import load_numpy_module
+
+    test = load_table(test_path, "--test")
+    with torch.no_grad():
+        full = model.double()(torch.from_numpy(test.X).double()).numpy()
+    lite = load_numpy_module(lite_numpy).predict_logits(test.X.astype(np.float64))
+    score = {"TravKAN": full[:, 1] - full[:, 0], "TravKAN-Lite": lite[:, 1] - lite[:, 0]}
+    out = {k: as_percent(compute_metrics(test.y, v)) for k, v in score.items()}
+    out["TravKAN-Lite"]["agreement"] = 100.0 * float(((full.argmax(1) == lite.argmax(1))).mean())
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    scans, tables, gen = out / "scans", out / "tables", out / "generated"
+    model_path, lite_path = out / "model.pt", out / "lite.json"
+    t = {}
+    t["simulate"] = _stage("simulate", ["simulate", "--out", str(scans), "--scans", str(args.scans),
+                                        "--sequences", "00,08", "--seed", str(args.seed), "--quiet"])
+    t["features"] = _stage("features", ["features", "--dataset", "semantickitti", "--root", str(scans), "--split", "kitti",
+                                        "--out", str(tables / "sim.npz"), "--jobs", str(args.jobs), "--quiet"])
+    train, val, test = (tables / f"sim_{p}.npz" for p in ("train", "val", "test"))
+    t["train"] = _stage("train", ["train", "--train", str(train), "--val", str(val), "--out", str(model_path),
+                                  "--config", args.config, "--quiet"])
+    t["symbolic"] = _stage("symbolic", ["symbolic", "--model", str(model_path), "--data", str(train), "--test", str(test),
+                                        "--out", str(lite_path), "--jobs", str(args.jobs), "--quiet"])
+    t["export"] = 0.0
+    for target in ("c", "numpy"):
+        for form in ("lite", "spline"):
+            t["export"] += _stage(f"export {form} {target}", ["export", "--target", target, "--form", form, "--model",
+                                                              str(model_path), "--lite", str(lite_path), "--out", str(gen),
+                                                              "--quiet"])
+    t["verify"] = _stage("verify", ["verify", "--model", str(model_path), "--lite", str(lite_path), "--data", str(test)])
+    model = load_checkpoint(model_path)
+    metrics = _lite_metrics(model, gen / "travkan_lite.py", test)
+    frame_ms = _frame_timings(load_checkpoint(model_path), lite_path, test)
+    print("\n== summary")
+    print(f"test cells: {len(load_table(test, '--test'))} from simulated sequence 08")
+    for name, m in metrics.items():
+        extra = f"  argmax agreement with TravKAN {m['agreement']:.2f} %" if "agreement" in m else ""
+        print(f"{name:13s} bal.acc {m['bal_acc']:.1f}  mIoU {m['miou']:.1f}  F1 {m['f1']:.1f}  "
+              f"ROC AUC {m['roc_auc']:.1f}  PR AUC {m['pr_auc']:.1f}{extra}")
+    print("per 1,100-cell frame, one core (median): "
+          + ", ".join(f"{k} {v:.3f} ms" for k, v in frame_ms.items())
+          + f"  (spline C is {frame_ms['torch KAN'] / frame_ms['spline C']:.0f}x torch)")
+    print("stage seconds: " + ", ".join(f"{k} {v:.1f}" for k, v in t.items()))
+    print(f"artifacts: {gen}/travkan_lite.c|.h, travkan_spline.c|.h, travkan_lite.py, travkan_spline.py")
+    return 0
