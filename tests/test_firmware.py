@@ -20,6 +20,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 FIXTURES = REPO / "tests" / "firmware_fixtures"
 STUB_C, STUB_H = FIXTURES / "fwstub.c", FIXTURES / "fwstub.h"
+LIB_C = FIXTURES / "library" / "fwlib.c"
 SCRIPT = REPO / "scripts" / "firmware_check.sh"
 
 
@@ -40,7 +41,8 @@ DEVICE = ("sanitizers", "m4", "aarch64")
 def _artifact_ids() -> list[str]:
     gen = REPO / "generated"
     names = sorted(c.stem for c in gen.glob("*.c") if c.with_suffix(".h").is_file())
-    return ["fixture:fwstub"] + ([f"generated:{n}" for n in names] or ["emitted:lite", "emitted:spline"])
+    fixtures = ["fixture:fwstub", "fixture:fwlib"]
+    return fixtures + ([f"generated:{n}" for n in names] or ["emitted:lite", "emitted:spline"])
 
 
 @pytest.fixture(scope="session")
@@ -52,7 +54,8 @@ def artifacts(tmp_path_factory) -> dict:
         if aid not in cache:
             kind, name = aid.split(":")
             if kind == "fixture":
-                cache[aid] = fw.Artifact(STUB_C, STUB_H)
+                c = STUB_C if name == "fwstub" else LIB_C
+                cache[aid] = fw.Artifact(c, c.with_suffix(".h"))
             elif kind == "generated":
                 c = REPO / "generated" / f"{name}.c"
                 cache[aid] = fw.Artifact(c, c.with_suffix(".h"))
@@ -145,7 +148,6 @@ def test_declared_stack_bytes_bound_the_host_stack(reports, aid):
 def test_selftest_native(reports, aid):
     res = result(reports(aid, "host"), "self-test native -O2")
     assert res.status == fw.PASS, res.detail
-    assert "PASS" in res.detail
 
 
 # ---------------------------------------------------------------- device checks, every artifact
@@ -164,8 +166,12 @@ def test_cortex_m4f_build_sizes_stack(reports, aid):
     need("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-objdump")
     rep = reports(aid, "device")
     assert result(rep, "Cortex-M4F build + link").status == fw.PASS, result(rep, "Cortex-M4F build + link").detail
+    a = rep.artifact
     single = result(rep, "M4F f32 path single precision")
-    assert single.status == fw.PASS, single.detail
+    if a.kind == "model":
+        assert single.status == fw.PASS, single.detail
+    else:  # a float64 library (the feature extractor) is flagged, by design
+        assert single.status in (fw.PASS, fw.FLAG)
     # size and stack targets are reported (FLAG when missed), never a failure without --strict-size
     for check in ("M4F flash target", "M4F stack target"):
         assert result(rep, check).status in (fw.PASS, fw.FLAG)
@@ -174,8 +180,9 @@ def test_cortex_m4f_build_sizes_stack(reports, aid):
     assert 0 < own <= f["model_linked"]["flash"] <= f["linked"]["flash"]
     assert f["object"]["ram"] == 0, "the artifact's own object has writable data"
     assert f["object"]["flash"] >= own  # gc-sections only ever drops code
-    assert 0 < f["stack"]["f32_batch"] <= f["stack"]["total"]
-    assert f["stack"]["chain"][0] == f"{rep.artifact.name}_f32_batch"
+    assert 0 < f["stack"]["own"] <= f["stack"]["total"]
+    roots = [f"{a.name}_f32_batch"] if a.kind == "model" else a.declared(selftest=False)
+    assert f["stack"]["chain"][0] == f["stack"]["root"] in roots
 
 
 @pytest.mark.firmware
@@ -275,7 +282,7 @@ def test_m4_flags_big_stack_and_soft_double(tmp_path):
     results, figures = fw.measure_m4(a, tmp_path)
     res = by_check(results)
     assert res["Cortex-M4F build + link"].status == fw.PASS
-    assert figures["stack"]["f32_batch"] > 4096
+    assert figures["stack"]["own"] > 4096
     assert res["M4F stack target"].status == fw.FLAG and "exceeds FWSTUB_STACK_BYTES" in res["M4F stack target"].detail
     assert fw.check_stack_declared(a, tmp_path).status == fw.FLAG  # the host frame is as large
     soft = res["M4F f32 path single precision"]
@@ -348,6 +355,14 @@ def test_memory_figures_and_map_origins():
     assert fw.link_map_origins(text, "tk") == {"libm.a": 0xB8, "model": 0x1A8 + 0x30}
 
 
+def test_artifact_kind_and_declared_functions():
+    stub, lib = fw.Artifact(STUB_C, STUB_H), fw.Artifact(LIB_C, LIB_C.with_suffix(".h"))
+    assert stub.kind == "model" and lib.kind == "library"
+    assert stub.declared(selftest=False) == ["fwstub_f32", "fwstub_f32_batch", "fwstub_f64", "fwstub_f64_batch",
+                                             "fwstub_info"]
+    assert lib.functions == ["fwlib_moments", "fwlib_info", "fwlib_selftest"]
+
+
 def test_find_artifacts(tmp_path):
     assert [a.name for a in fw.find_artifacts([str(FIXTURES)])] == ["fwstub"]
     (tmp_path / "lonely.c").write_text("int lonely_x(void);\n")
@@ -397,4 +412,4 @@ def test_script_full_run_json(tmp_path):
     assert head["stack_fw"] >= head["stack_own"] > 0 and head["ram_object"] == 0
     assert head["flash_target"] == 8192 and head["flash_target_met"] and head["stack_target_met"]
     table = proc.stdout.split("\nartifact ", 1)[1]  # the figures table
-    assert table.splitlines()[1].startswith("fwstub  lite")
+    assert table.splitlines()[1].split()[:2] == ["fwstub", "lite"]

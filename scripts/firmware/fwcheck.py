@@ -94,6 +94,24 @@ class Artifact:
                 return form
         return "unknown"
 
+    @property
+    def functions(self) -> list[str]:
+        """Functions the header declares (self-test ones included), in order."""
+        return self.declared(selftest=True)
+
+    def declared(self, selftest: bool) -> list[str]:
+        """Declared function names, comments and macros stripped; without the NAME_WITH_SELFTEST block unless asked."""
+        text = re.sub(r"/\*.*?\*/", " ", self.h.read_text(errors="replace"), flags=re.DOTALL)
+        if not selftest:
+            text = re.sub(rf"#\s*ifdef\s+{self.upper}_WITH_SELFTEST\b.*?#\s*endif", " ", text, flags=re.DOTALL)
+        text = "\n".join(ln for ln in text.splitlines() if not ln.lstrip().startswith("#"))
+        return list(dict.fromkeys(re.findall(rf"\b({self.name}_\w+)\s*\(", text)))
+
+    @property
+    def kind(self) -> str:
+        """model (the NAME_f32_batch API: probed through it) or library (e.g. the feature extractor)."""
+        return "model" if f"{self.name}_f32_batch" in self.functions else "library"
+
     def header_int(self, suffix: str) -> int | None:
         m = re.search(rf"#define\s+{self.upper}_{suffix}\s+\(?(\d+)u?\)?", self.h.read_text(errors="replace"))
         return int(m.group(1)) if m else None
@@ -207,18 +225,21 @@ def check_cxx_header(a: Artifact, work: Path, cxx: str = "g++", cc: str = "gcc")
         if proc.returncode != 0:
             return Result(name, FAIL, f"-fsyntax-only {' '.join(extra)}: {tail(proc)}")
     obj = work / "cxx_link_c.o"
-    proc = compile_obj(cc, a, obj, ["-std=c99", "-O2", *PARITY_FLAGS])
+    proc = compile_obj(cc, a, obj, ["-std=c99", "-O2", *PARITY_FLAGS, *selftest_defines(a, main=False)])
     if proc.returncode != 0:
         return Result(name, FAIL, f"C object: {tail(proc)}")
-    n_in, n_out = a.header_int("N_IN"), a.header_int("N_OUT") or 2
-    if n_in is None:
-        return Result(name, FAIL, f"{a.h.name}: no #define {a.upper}_N_IN")
     cpp = work / "cxx_link.cpp"
-    cpp.write_text(
-        f'#include "{a.h.name}"\n#include "{a.h.name}"\n'  # twice: include guards
-        f"int main() {{ float x[{n_in}] = {{0}}; float y[{n_out}]; "
-        f"int rc = {a.name}_f32_batch(x, y, 1); (void)rc; return {a.name}_info() == 0; }}\n"
-    )
+    if a.kind == "model":
+        n_in, n_out = a.header_int("N_IN"), a.header_int("N_OUT") or 2
+        if n_in is None:
+            return Result(name, FAIL, f"{a.h.name}: no #define {a.upper}_N_IN")
+        body = (f"float x[{n_in}] = {{0}}; float y[{n_out}]; int rc = {a.name}_f32_batch(x, y, 1); (void)rc; "
+                f"return {a.name}_info() == 0;")
+    else:  # take every declared function's address: each must resolve to a C-linkage definition
+        refs = ", ".join(f"reinterpret_cast<fn>(&{f})" for f in a.functions)
+        body = f"typedef void (*fn)(void); fn volatile all[] = {{{refs}}}; return all[0] == 0;"
+    cpp.write_text(f'#define {a.upper}_WITH_SELFTEST\n#include "{a.h.name}"\n#include "{a.h.name}"\n'  # twice: guards
+                   f"int main() {{ {body} }}\n")
     exe = work / "cxx_link"
     proc = run([cxx, *CXX_WARNINGS, "-I", str(a.h.parent), str(cpp), str(obj), "-lm", "-o", str(exe)], cwd=work)
     if proc.returncode != 0:
@@ -226,7 +247,8 @@ def check_cxx_header(a: Artifact, work: Path, cxx: str = "g++", cc: str = "gcc")
     proc = run([str(exe)], cwd=work)
     if proc.returncode != 0:
         return Result(name, FAIL, f"C++ caller exited {proc.returncode}: {tail(proc)}")
-    return Result(name, PASS, "-fsyntax-only -Wall -Wextra -Werror; C++ caller links and runs")
+    return Result(name, PASS, f"-fsyntax-only -Wall -Wextra -Werror; C++ caller of {len(a.functions)} declared"
+                              " functions links and runs")
 
 
 def check_symbols(a: Artifact, work: Path, cc: str = "gcc") -> list[Result]:
@@ -418,6 +440,22 @@ int main(void)
 """
 
 
+FW_MAIN_LIBRARY = """\
+/* Firmware-link probe for a library artifact: keeps every declared function. */
+#include "{header}"
+typedef void (*{name}_probe_fn)(void);
+int main(void)
+{{
+#ifdef PROBE_CALL
+    {name}_probe_fn volatile all[] = {{{refs}}};
+    return all[0] == 0;
+#else
+    return 0;
+#endif
+}}
+"""
+
+
 M4_CHECKS = ("Cortex-M4F build + link", "M4F flash target", "M4F stack target", "M4F f32 path single precision")
 ARM = {"cc": "arm-none-eabi-gcc", "size": "arm-none-eabi-size", "nm": "arm-none-eabi-nm", "objdump": "arm-none-eabi-objdump"}
 
@@ -429,11 +467,15 @@ def m4_build(a: Artifact, m4: Path) -> tuple[Path, dict[str, Path]] | str:
     proc = compile_obj(ARM["cc"], a, obj, [*STRICT_WARNINGS, *PARITY_FLAGS, *M4_FLAGS, "-fstack-usage", *callgraph])
     if proc.returncode != 0:
         return f"cross-compile: {tail(proc)}"
-    n_in, n_out = a.header_int("N_IN"), a.header_int("N_OUT") or 2
-    if n_in is None:
-        return f"{a.h.name}: no #define {a.upper}_N_IN"
     main_c = m4 / "probe_main.c"
-    main_c.write_text(FW_MAIN.format(name=a.name, header=a.h.name, n_in=n_in, n_out=n_out))
+    if a.kind == "model":
+        n_in, n_out = a.header_int("N_IN"), a.header_int("N_OUT") or 2
+        if n_in is None:
+            return f"{a.h.name}: no #define {a.upper}_N_IN"
+        main_c.write_text(FW_MAIN.format(name=a.name, header=a.h.name, n_in=n_in, n_out=n_out))
+    else:
+        refs = ", ".join(f"({a.name}_probe_fn)&{f}" for f in a.declared(selftest=False))
+        main_c.write_text(FW_MAIN_LIBRARY.format(name=a.name, header=a.h.name, refs=refs))
     elves = {}
     for label, extra in (("baseline", []), ("model", ["-DPROBE_CALL"])):
         elf = m4 / f"{label}.elf"
@@ -459,22 +501,24 @@ def m4_stack(a: Artifact, obj: Path, elf: Path) -> dict:
     """Own-code chain from .su/.ci, libm-inclusive chain from the linked ELF's disassembly; raises on recursion."""
     su_path, ci_path = obj.with_suffix(".su"), obj.with_suffix(".ci")
     su = parse_stack_usage(su_path.read_text()) if su_path.is_file() else {}
-    root = f"{a.name}_f32_batch"
+    roots = [f"{a.name}_f32_batch"] if a.kind == "model" else a.declared(selftest=False)
     stack: dict = {"per_function": {f: b for f, (b, _) in sorted(su.items())},
                    "dynamic": sorted(f for f, (_, kind) in su.items() if not kind.startswith("static")),
                    "declared": a.header_int("STACK_BYTES")}
     if ci_path.is_file():
-        own, chain, external = deepest_chain(root, *parse_callgraph(ci_path.read_text()))
-        stack.update(f32_batch=own, chain=chain, unmeasured_callees=sorted(external),
+        graph = parse_callgraph(ci_path.read_text())
+        own, chain, external = max((deepest_chain(r, *graph) for r in roots), key=lambda c: c[0])
+        stack.update(root=chain[0], own=own, chain=chain, unmeasured_callees=sorted(external),
                      method="sum of -fstack-usage frames along the deepest -fcallgraph-info chain")
     else:
         own = max((b for b, _ in su.values()), default=0)
-        stack.update(f32_batch=own, chain=[], unmeasured_callees=[],
+        stack.update(root=roots[0], own=own, chain=[], unmeasured_callees=[],
                      method="largest single -fstack-usage frame (no -fcallgraph-info: chains not summed)")
     stack["entries"] = entry_stacks(obj, ARM["nm"])
     dis = run([ARM["objdump"], "-d", "--no-show-raw-insn", str(elf)], cwd=elf.parent)
     if dis.returncode == 0:
-        whole, whole_chain, _ = deepest_chain(root, *objdump_frames(dis.stdout))
+        frames = objdump_frames(dis.stdout)
+        whole, whole_chain, _ = max((deepest_chain(r, *frames) for r in roots), key=lambda c: c[0])
         stack.update(linked_total=whole, linked_chain=whole_chain,
                      linked_method="objdump prologues (push/vpush/sub sp) along bl edges of the linked ELF, libm included")
     stack["total"] = max(own, stack.get("linked_total", own))
@@ -499,15 +543,18 @@ def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list
         return [Result(names[0], FAIL, str(exc))], figures
     new_syms = ({s for s, _ in nm_symbols(elves["model"], ARM["nm"])}
                 - {s for s, _ in nm_symbols(elves["baseline"], ARM["nm"])})
-    soft_double = sorted(s for s in new_syms if SOFT_DOUBLE.match(s))
-    target = FLASH_TARGETS.get(a.form)
-    figures.update(stack=stack, targets={"flash": target, "stack": STACK_TARGET}, form=a.form,
+    soft_double = sorted((s for s in new_syms if SOFT_DOUBLE.match(s)), key=lambda s: (s.startswith("_"), s))
+    target = FLASH_TARGETS.get(a.form) if a.kind == "model" else None
+    figures.update(kind=a.kind, stack=stack, targets={"flash": target, "stack": STACK_TARGET}, form=a.form,
                    libm_linked=sorted(s for s in new_syms if re.match(r"^[a-z]\w*f$", s) and not s.startswith(a.name)))
     model, flag = figures["model_linked"], FAIL if strict_size else FLAG
-    results = [Result(names[0], PASS, f"obj flash {figures['object']['flash']} B (all entry points); linked f32_batch:"
+    probe = "f32_batch" if a.kind == "model" else "every declared function"
+    results = [Result(names[0], PASS, f"obj flash {figures['object']['flash']} B (all entry points); linked {probe}:"
                       f" +{model['flash']} B flash, +{model['ram']} B RAM over an empty main"
                       f" ({figures['linked']['flash']} B total)")]
-    if target is None:
+    if a.kind != "model":
+        results.append(Result(names[1], PASS, f"library artifact, no flash target; {model['flash']} B"))
+    elif target is None:
         results.append(Result(names[1], FLAG, f"form unknown, no target; model flash {model['flash']} B"))
     else:
         ok = model["flash"] <= target
@@ -515,13 +562,14 @@ def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list
                               f"{a.form}: {model['flash']} B {'<=' if ok else '>'} target {target} B"))
     results.append(_m4_stack_result(a, stack, flag))
     results.append(Result(names[3], flag if soft_double else PASS,
-                          f"soft-double code linked: {', '.join(soft_double)}" if soft_double
+                          f"soft-double code linked ({len(soft_double)}): {', '.join(soft_double[:8])}"
+                          f"{', ...' if len(soft_double) > 8 else ''}" if soft_double
                           else "no double-precision helpers or double libm linked"))
     return results, figures
 
 
 def _m4_stack_result(a: Artifact, stack: dict, flag: str) -> Result:
-    own, total = stack["f32_batch"], stack["total"]
+    own, total = stack["own"], stack["total"]
     notes = [f"own code {own} B (-fstack-usage chain)"]
     if "linked_total" in stack:
         notes.append(f"with libm {stack['linked_total']} B (objdump, {' > '.join(stack['linked_chain'])})")
@@ -534,7 +582,7 @@ def _m4_stack_result(a: Artifact, stack: dict, flag: str) -> Result:
         notes.append(f"own chain of an entry point ({deepest_entry} B) exceeds {a.upper}_STACK_BYTES={stack['declared']}")
     ok = 0 <= total <= STACK_TARGET and not stack["dynamic"]  # NAME_STACK_BYTES itself: the host "stack" check
     return Result(M4_CHECKS[2], PASS if ok else flag,
-                  f"{a.name}_f32_batch: {total} B ({'<=' if ok else '>'} {STACK_TARGET} B); " + "; ".join(notes))
+                  f"{stack['root']}: {total} B ({'<=' if ok else '>'} {STACK_TARGET} B); " + "; ".join(notes))
 
 
 def _supports(cc: str, flag: str, work: Path) -> bool:
@@ -581,7 +629,7 @@ def tool_versions() -> dict[str, str]:
 
 def summary(reports: list[Report]) -> str:
     lines = []
-    w = max(len(r.artifact.name) for r in reports)
+    w = max(len("artifact"), *(len(r.artifact.name) for r in reports))
     for rep in reports:
         for res in rep.results:
             lines.append(f"{rep.artifact.name:<{w}}  {res.check:<30} {res.status:<4}  {res.detail}")
@@ -596,12 +644,13 @@ def summary(reports: list[Report]) -> str:
         m, s = f["model_linked"], f["stack"]
         tgt = f["targets"]["flash"]
         origin = m.get("by_origin", {})
-        lines.append(f"{rep.artifact.name:<{w}}  {f['form']:<7} {f['object']['flash']:>9} {m['flash']:>8}"
+        form = f["form"] if f["kind"] == "model" else "library"
+        lines.append(f"{rep.artifact.name:<{w}}  {form:<7} {f['object']['flash']:>9} {m['flash']:>8}"
                      f" {origin.get('model', 0):>7} {origin.get('libm.a', 0):>6} {m['ram']:>6}"
-                     f" {s['total']:>6}  flash <= {tgt if tgt else '?'} B, stack <= {STACK_TARGET} B")
-    lines.append("(bytes. obj: the whole object, f64 too. fw: a linked main calling only NAME_f32_batch minus an empty main,"
-                 " -Os --gc-sections;\n own/libm: its flash from NAME.o / libm.a (link map); stack: deepest NAME_f32_batch"
-                 " call chain, libm included)")
+                     f" {s['total']:>6}  {f'flash <= {tgt} B' if tgt else 'no flash target'}, stack <= {STACK_TARGET} B")
+    lines.append("(bytes. obj: the whole object, f64 too. fw: a linked main calling only NAME_f32_batch (a library: all its"
+                 " functions)\n minus an empty main, -Os --gc-sections; own/libm: its flash from NAME.o / libm.a (link map);"
+                 " stack: deepest\n call chain from NAME_f32_batch (a library: from any function), libm included)")
     return "\n".join(lines)
 
 
@@ -616,7 +665,7 @@ def headline(rep: Report) -> dict:
         "form": f["form"], "flash_object": f["object"]["flash"], "ram_object": f["object"]["ram"],
         "flash_fw": m["flash"], "flash_own": m.get("by_origin", {}).get("model", 0),
         "flash_libm": m.get("by_origin", {}).get("libm.a", 0), "ram_fw": m["ram"],
-        "stack_fw": st["total"], "stack_own": st["f32_batch"], "stack_declared": st.get("declared"),
+        "stack_fw": st["total"], "stack_own": st["own"], "stack_root": st["root"], "stack_declared": st.get("declared"),
         "flash_target": tgt, "stack_target": STACK_TARGET,
         "flash_target_met": tgt is not None and m["flash"] <= tgt, "stack_target_met": 0 <= st["total"] <= STACK_TARGET,
     }
