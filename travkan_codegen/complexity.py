@@ -196,10 +196,108 @@ class CodegenMissing(RuntimeError):
     """A codegen stage this row needs is not in the checkout (the row is skipped with this reason)."""
 
 
-def c_batch(ir) -> Callable[[np.ndarray], np.ndarray]:
-    """logits = f(X float32 [n, d]) through the generated C, one ``NAME_f32_batch`` call per batch."""
+def _need(module: str, what: str):
+    import importlib
+
     try:
-        from . import parity
+        return importlib.import_module(f"travkan_codegen.{module}")
     except ImportError:
-        raise CodegenMissing("travkan_codegen.parity (the cffi builder of generated C) is not in this checkout") from None
-    raise CodegenMissing(f"parity.py has no batch builder this module knows ({sorted(vars(parity))[:0]})")
+        raise CodegenMissing(f"travkan_codegen.{module} ({what}) is not in this checkout") from None
+
+
+def lite_ir(model: nn.Module, table: FeatureTable):
+    """The TravKAN-Lite IR of ``model``, fitted on ``table`` (the symbolic stage's default budget)."""
+    lite = _need("symbolic.lite", "symbolic extraction")
+    return lite.to_ir(lite.extract(model, table, "--data"), model, {})
+
+
+def spline_ir(model: nn.Module):
+    return _need("ir", "the IR").ir_from_model(model)
+
+
+def ir_parameters(ir) -> int:
+    """Learned numbers in a manifest: spline coefficients and scales, symbolic parameters, non-zero biases."""
+    n = 0
+    for layer in ir.layers:
+        n += sum(1 for b in layer.bias if b != 0.0)
+        for e in layer.edges:
+            n += len(e.coef) + 2 if hasattr(e, "coef") else len(getattr(e, "params", {}))
+    return n
+
+
+def emit_to_dir(ir, name: str, target: str) -> Path:
+    """Write the generated files of ``ir`` into a fresh temporary folder; returns it."""
+    out = Path(tempfile.mkdtemp(prefix=f"tk_{name}_"))
+    if target == "c":
+        files = _need("emit.c", "the C emitter").emit_c(ir, name)
+    else:
+        files = _need("emit.numpy", "the NumPy emitter").emit_numpy(ir, name)
+    for fname, text in files.items():
+        (out / fname).write_text(text)
+    return out
+
+
+def build_c(ir, name: str):
+    """cffi build (parity.build_c_model, FLAGS_PARITY) of the generated C of ``ir``."""
+    parity = _need("parity", "the cffi builder of generated C")
+    out = emit_to_dir(ir, name, "c")
+    return parity.build_c_model(out / f"{name}.c", out / f"{name}.h", name), out
+
+
+def object_size(c_path: Path) -> int | None:
+    """text + data bytes of the .c compiled alone with the parity flags (what firmware links)."""
+    import subprocess
+
+    from .emit.c import FLAGS_PARITY
+
+    obj = c_path.with_suffix(".o")
+    try:
+        subprocess.run(["cc", *FLAGS_PARITY, "-c", "-o", str(obj), str(c_path)], check=True, capture_output=True)
+        fields_ = subprocess.run(["size", str(obj)], check=True, capture_output=True, text=True).stdout.split("\n")[1]
+        text, data = fields_.split()[:2]
+        return int(text) + int(data)
+    except (OSError, subprocess.CalledProcessError, IndexError, ValueError):
+        return None
+
+
+def c_batch(ir) -> Callable[[np.ndarray], np.ndarray]:
+    """logits = f(X float32 [n, d]) through the generated C, one ``NAME_f32_batch`` call."""
+    cm, _ = build_c(ir, "travkan_lite" if ir.form == "lite" else "travkan_spline")
+    return cm
+
+
+def c_runner(bench: str, ir, frame: FeatureTable) -> Runner:
+    """Times ONE ``NAME_f32_batch`` call over the frame; buffers are made once, outside the timing."""
+    name = "travkan_lite" if ir.form == "lite" else "travkan_spline"
+    cm, out = build_c(ir, name)
+    X = np.ascontiguousarray(frame.X, dtype=np.float32)
+    Y = np.empty((X.shape[0], cm.n_out), dtype=np.float32)
+    xp, yp = cm.ffi.from_buffer("float[]", X), cm.ffi.from_buffer("float[]", Y, require_writable=True)
+    batch, n = getattr(cm.lib, f"{name}_f32_batch"), X.shape[0]
+
+    def fn():
+        batch(xp, yp, n)
+        return Y
+
+    return Runner(bench, fn, ir_parameters(ir), object_size(out / f"{name}.c"),
+                  {"size": "object code text+data", "form": ir.form, "call": f"{name}_f32_batch once per frame"})
+
+
+def numpy_runner(bench: str, ir, frame: FeatureTable) -> Runner:
+    parity = _need("parity", "the generated-module loader")
+    name = "travkan_lite" if ir.form == "lite" else "travkan_spline"
+    out = emit_to_dir(ir, name, "numpy")
+    module = parity.load_numpy_module(out / f"{name}.py")
+    X = np.ascontiguousarray(frame.X, dtype=np.float32)
+    return Runner(bench, lambda: module.predict_logits(X), ir_parameters(ir), (out / f"{name}.py").stat().st_size,
+                  {"size": "generated .py", "form": ir.form})
+
+
+def codegen_runner(bench: str, model: nn.Module, frame: FeatureTable, lite=None, lite_table: FeatureTable | None = None
+                   ) -> Runner:
+    """spline_c / spline_numpy / lite_c / lite_numpy for ``model``; ``lite`` (an IR) skips the symbolic fit."""
+    if bench.startswith("lite"):
+        ir = lite if lite is not None else lite_ir(model, lite_table if lite_table is not None else frame)
+    else:
+        ir = spline_ir(model)
+    return (c_runner if bench.endswith("_c") else numpy_runner)(bench, ir, frame)

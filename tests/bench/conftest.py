@@ -1,0 +1,134 @@
+"""Per-frame benchmark fixtures: one thread everywhere, one fixed frame, quickly trained models.
+
+Run: ``taskset -c 0 pytest --benchmark-only tests/bench`` (pinned to one core). The thread
+variables are forced *before* numpy/torch/xgboost are imported, so no library starts a pool.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import platform  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import torch  # noqa: E402
+
+torch.set_num_threads(1)
+try:
+    torch.set_num_interop_threads(1)
+except RuntimeError:  # already set by an earlier import in this process
+    pass
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the synthetic table helper
+
+from _synthetic import synthetic_table  # noqa: E402
+
+from travkan_codegen import complexity as cx  # noqa: E402
+
+DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "train" / "default" / "travkan.pt"
+
+
+def _compiler() -> str:
+    try:
+        return subprocess.run(["cc", "--version"], capture_output=True, text=True, check=True).stdout.splitlines()[0]
+    except (OSError, subprocess.CalledProcessError, IndexError):
+        return "unknown"
+
+
+@pytest.fixture(scope="session")
+def provenance() -> dict:
+    """Thread counts (asserted to be 1), compiler and flags, for every benchmark's extra_info."""
+    threads = cx.single_thread()
+    assert threads["torch_threads"] == 1 and threads["blas_threads"] == [1], threads
+    try:
+        from travkan_codegen.emit.c import FLAGS_PARITY
+
+        flags = " ".join(FLAGS_PARITY)
+    except ImportError:
+        flags = "n/a"
+    affinity = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    return {**threads, "omp_num_threads": os.environ["OMP_NUM_THREADS"], "cpu_affinity": affinity,
+            "compiler": _compiler(), "c_flags": flags, "python": platform.python_version(),
+            "torch": torch.__version__, "frame_cells": cx.FRAME_CELLS}
+
+
+@pytest.fixture(scope="session")
+def bench_data():
+    """Training and validation tables (synthetic, 29 features) and one fixed 1,100-cell frame."""
+    train = synthetic_table(n_frames=4, cells=1500, seed=11, noise=1.0)
+    val = synthetic_table(n_frames=1, cells=1500, seed=12, noise=1.0)
+    frame = cx.frame_of(synthetic_table(n_frames=1, cells=cx.FRAME_CELLS, seed=13), cx.FRAME_CELLS)
+    return train, val, frame
+
+
+@pytest.fixture(scope="session")
+def travkan_model(bench_data):
+    """The committed default model when present, else [29, 24, 2] trained briefly through G 8 -> 40 -> 48."""
+    from travkan_codegen.checkpoint import load_checkpoint
+    from travkan_codegen.training import Stage, TrainConfig, build_travkan, fit
+
+    train, val, frame = bench_data
+    if DEFAULT_MODEL.is_file():
+        model = load_checkpoint(DEFAULT_MODEL)
+        if list(model.feature_names) == frame.feature_names:
+            return model
+    cfg = TrainConfig(stages=(Stage(8, 3), Stage(40, 1), Stage(48, 1)), batch_size=2048, grid_update_epochs=2)
+    model = build_travkan(train.feature_names, cfg)
+    fit(model, train, val, cfg, quiet=True)
+    return model.eval()
+
+
+class Runners:
+    """Builds each model's runner on first use, so ``-k lite_c`` trains nothing else."""
+
+    def __init__(self, data, travkan) -> None:
+        self.train, self.val, self.frame = data
+        self.travkan = travkan
+        self.cache: dict[str, cx.Runner] = {}
+        self.lite = None
+
+    def get(self, name: str) -> cx.Runner:
+        if name not in self.cache:
+            self.cache[name] = self._build(name)
+        return self.cache[name]
+
+    def _build(self, name: str) -> cx.Runner:
+        from travkan_codegen import baselines as B
+        from travkan_codegen.training import Stage, TrainConfig
+
+        if name == "torch_kan":
+            return cx.torch_runner(name, self.travkan, self.frame)
+        if name == "pykan":
+            pytest.importorskip("kan", reason="pykan not installed (optional peer: pip install pykan==0.2.8)")
+            return cx.pykan_runner(self.travkan, self.frame)
+        if name in ("spline_c", "spline_numpy", "lite_c", "lite_numpy"):
+            try:
+                if name.startswith("lite") and self.lite is None:
+                    self.lite = cx.lite_ir(self.travkan, self.train)
+                return cx.codegen_runner(name, self.travkan, self.frame, lite=self.lite)
+            except cx.CodegenMissing as exc:
+                pytest.skip(f"{name}: {exc}")
+        cfg = TrainConfig(stages=(Stage(8, 1),), batch_size=2048)
+        family = {"mlp_pp": "mlp++"}.get(name, name)
+        options = {
+            # timing is proportional to the number of support vectors: fit on 4,000 cells (about 1-2k SVs)
+            "psvm": {"max_samples": 4000},
+            # 3000 trees of depth 6, early stopping off so all of them exist, one thread
+            "xgboost": {"n_estimators": 3000, "max_depth": 6, "early_stopping_rounds": None, "n_jobs": 1},
+        }.get(family)
+        # the neural models' speed does not depend on their training: one epoch on 1,000 cells
+        train = self.train if family in ("psvm", "xgboost") else self.train.subset(np.arange(1000))
+        model = B.BASELINES[family](train, self.val, cfg, True, options)
+        return cx.model_runner(model, self.frame)
+
+
+@pytest.fixture(scope="session")
+def runners(bench_data, travkan_model) -> Runners:
+    return Runners(bench_data, travkan_model)
