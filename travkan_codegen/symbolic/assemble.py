@@ -1,0 +1,239 @@
+"""From a lite IR manifest to one formula per logit, simplified per edge, CSE'd for the whole model.
+
+The formula's inputs are the normalised features z_i = clamp((x_i - mean_i)/std_i, -clip, clip),
+named ``z0 .. z{d-1}``; the normalisation itself stays in the manifest. Polynomial edges are put
+in Horner form (the only per-edge rewrite that helps; the other families are emitted minimal),
+and sympy.simplify is never called on the network. Whole-model CSE runs twice -- sympy.cse and a
+CasADi SX function with {"cse": True} -- and the report keeps both operation counts.
+
+Everything here reads the manifest only (edge ``expr`` strings and numbers), so it also checks
+that the manifest alone reproduces the model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import sympy
+from sympy.printing.numpy import NumPyPrinter
+
+from ..ir import IR, SplineEdge, SymbolicEdge, parse_expr
+from .spline import basis, pieces
+
+X = sympy.Symbol("x")
+
+
+class _ExactPrinter(NumPyPrinter):
+    """lambdify printer that writes floats as repr (17 digits), so float64 survives the round trip."""
+
+    def _print_Float(self, expr):  # noqa: N802 (sympy's naming)
+        return repr(float(expr))
+
+
+def lambdify(args, expr):
+    printer = _ExactPrinter({"fully_qualified_modules": False, "inline": True, "allow_unknown_functions": True,
+                             "user_functions": {}})
+    return sympy.lambdify(args, expr, modules="numpy", printer=printer)
+
+
+def edge_expr(e: SymbolicEdge) -> sympy.Expr:
+    """The edge as a sympy expression in ``x`` with its numbers substituted, simplified per edge."""
+    parsed = parse_expr(e.expr, e.params)
+    expr = parsed.xreplace({sympy.Symbol(k): sympy.Float(v, 17) for k, v in e.params.items()})
+    if expr.is_polynomial(X):
+        expr = sympy.horner(sympy.expand(expr), X)
+    return expr
+
+
+def spline_expr(e: SplineEdge, grid: tuple[float, ...], k: int, x: sympy.Expr = X) -> sympy.Expr:
+    """scale_base*silu(x) + scale_sp*S(x), S piecewise polynomial, exactly 0 outside [t_0, t_last)."""
+    g = np.asarray(grid, dtype=np.float64)
+    brk, c = pieces(g, np.asarray(e.coef, dtype=np.float64), k)
+    # evaluate=False: deciding x < t on a whole hidden-node expression is what makes sympy slow
+    def below(t: float):
+        return sympy.StrictLessThan(x, sympy.Float(t, 17), evaluate=False)
+
+    branches = [(sympy.Integer(0), below(brk[0]))]
+    for m in range(brk.size - 1):
+        if brk[m + 1] <= brk[m]:
+            continue
+        loc = x - sympy.Float(brk[m], 17)
+        poly = sympy.Integer(0)
+        for q in range(k + 1):
+            poly = poly * loc + sympy.Float(c[q, m], 17)
+        branches.append((poly, below(brk[m + 1])))
+    branches.append((sympy.Integer(0), sympy.true))
+    spline = sympy.Piecewise(*branches, evaluate=False)
+    return sympy.Float(e.scale_base, 17) * x / (1 + sympy.exp(-x)) + sympy.Float(e.scale_sp, 17) * spline
+
+
+def spline_function(e: SplineEdge, grid: tuple[float, ...], k: int, name: str):
+    """A spline edge as an opaque sympy function with a float64 NumPy implementation.
+
+    A Piecewise of a whole hidden-node sum makes sympy decide inequalities symbolically (it
+    calls simplify on them), so the network formula refers to each kept spline by name; its
+    exact piecewise form is ``spline_expr`` and its operations are counted separately.
+    """
+    from sympy.utilities.lambdify import implemented_function
+
+    g = np.asarray(grid, dtype=np.float64)
+    coef = np.asarray(e.coef, dtype=np.float64)
+
+    def value(x):
+        x = np.asarray(x, dtype=np.float64)
+        flat = x.reshape(-1)
+        s = basis(flat, g, k) @ coef
+        return (e.scale_base * flat / (1.0 + np.exp(-flat)) + e.scale_sp * s).reshape(x.shape)
+
+    return implemented_function(sympy.Function(name), value)
+
+
+def layer_exprs(ir: IR, li: int, inputs: list[sympy.Expr]) -> list[sympy.Expr]:
+    layer = ir.layers[li]
+    out = [sympy.Float(b, 17) for b in layer.bias]
+    terms: list[list[sympy.Expr]] = [[] for _ in out]
+    for e in layer.edges:
+        if isinstance(e, SymbolicEdge):
+            terms[e.j].append(edge_expr(e).xreplace({X: inputs[e.i]}))
+        elif isinstance(e, SplineEdge):
+            fn = spline_function(e, layer.grids[e.i], ir.model.k, f"spline{li}_{e.i}_{e.j}")
+            terms[e.j].append(fn(inputs[e.i]))
+    return [sympy.Add(b, *t) for b, t in zip(out, terms)]
+
+
+def spline_ops(ir: IR) -> int:
+    """Operations of every kept spline edge in its exact piecewise form (one evaluation each)."""
+    total = 0
+    for layer in ir.layers:
+        for e in layer.edges:
+            if isinstance(e, SplineEdge):
+                total += int(sympy.count_ops(spline_expr(e, layer.grids[e.i], ir.model.k)))
+    return total
+
+
+def node_exprs(ir: IR) -> tuple[list[list[sympy.Expr]], list[list[sympy.Symbol]]]:
+    """Per layer, each node's expression in that layer's input symbols (z.., then h0_.., ...)."""
+    syms = [list(sympy.symbols(f"z0:{ir.n_in}"))]
+    exprs = []
+    for li in range(len(ir.layers)):
+        exprs.append(layer_exprs(ir, li, syms[-1]))
+        syms.append(list(sympy.symbols(f"h{li}_0:{ir.layers[li].out_dim}")))
+    return exprs, syms
+
+
+def logit_exprs(ir: IR) -> tuple[list[sympy.Expr], list[sympy.Symbol]]:
+    """One sympy expression per logit in the normalised inputs z0..z{d-1}.
+
+    Built per layer on node symbols, then substituted with automatic evaluation off: sympy would
+    otherwise distribute every numeric coefficient over a whole hidden-node sum.
+    """
+    exprs, syms = node_exprs(ir)
+    values = exprs[0]
+    with sympy.evaluate(False):
+        for li in range(1, len(exprs)):
+            sub = dict(zip(syms[li], values))
+            values = [e.xreplace(sub) for e in exprs[li]]
+    return values, syms[0]
+
+
+@dataclass
+class Cse:
+    sympy_ops: int
+    casadi_ops: int
+    casadi_instructions: int
+    sympy_ops_no_cse: int
+
+    @property
+    def best(self) -> str:
+        return "casadi" if self.casadi_ops < self.sympy_ops else "sympy"
+
+
+def sympy_cse(exprs: list[sympy.Expr]) -> tuple[list, list, int]:
+    """sympy.cse and its operation count (replacements plus reduced outputs)."""
+    repl, reduced = sympy.cse(exprs, optimizations="basic", order="none")
+    ops = sum(sympy.count_ops(rhs) for _, rhs in repl) + sum(sympy.count_ops(r) for r in reduced)
+    return repl, reduced, int(ops)
+
+
+def casadi_function(ir: IR):
+    """The manifest as a CasADi SX function z [d] -> logits [n_out], built with CSE."""
+    import casadi as ca
+
+    z = ca.SX.sym("z", ir.n_in)
+    values = [z[i] for i in range(ir.n_in)]
+    fns = {"exp": ca.exp, "sin": ca.sin, "cos": ca.cos, "tanh": ca.tanh, "sqrt": ca.sqrt, "log": ca.log, "Abs": ca.fabs}
+    for layer in ir.layers:
+        out = [ca.SX(b) for b in layer.bias]
+        for e in layer.edges:
+            x = values[e.i]
+            if isinstance(e, SymbolicEdge):
+                names = sorted(e.params)
+                f = sympy.lambdify([X, *[sympy.Symbol(n) for n in names]], parse_expr(e.expr, e.params), modules=[fns])
+                out[e.j] = out[e.j] + f(x, *[e.params[n] for n in names])
+            elif isinstance(e, SplineEdge):
+                out[e.j] = out[e.j] + _casadi_spline(ca, e, layer.grids[e.i], ir.model.k, x)
+        values = out
+    return ca.Function("travkan_lite", [z], [ca.vertcat(*values)], ["z"], ["logits"], {"cse": True})
+
+
+def _casadi_spline(ca, e: SplineEdge, grid, k: int, x):
+    g = np.asarray(grid, dtype=np.float64)
+    brk, c = pieces(g, np.asarray(e.coef, dtype=np.float64), k)
+    acc = ca.SX(0.0)
+    for m in range(brk.size - 2, -1, -1):
+        if brk[m + 1] <= brk[m]:
+            continue
+        loc = x - float(brk[m])
+        poly = ca.SX(float(c[0, m]))
+        for q in range(1, k + 1):
+            poly = poly * loc + float(c[q, m])
+        acc = ca.if_else(x < float(brk[m + 1]), poly, acc)
+    acc = ca.if_else(x < float(brk[0]), 0.0, acc)
+    return e.scale_base * x / (1 + ca.exp(-x)) + e.scale_sp * acc
+
+
+def casadi_ops(f) -> tuple[int, int]:
+    """(arithmetic instructions, all instructions) of a CasADi function."""
+    import casadi as ca
+
+    skip = {ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_PARAMETER}
+    n = f.n_instructions()
+    return sum(1 for k in range(n) if f.instruction_id(k) not in skip), n
+
+
+def count_ops(ir: IR) -> Cse:
+    exprs, _ = logit_exprs(ir)
+    _, _, s_ops = sympy_cse(exprs)
+    s_ops += spline_ops(ir)
+    f = casadi_function(ir)
+    c_ops, c_all = casadi_ops(f)
+    return Cse(s_ops, c_ops, c_all, int(sum(sympy.count_ops(e) for e in exprs)) + spline_ops(ir))
+
+
+# -- independent NumPy evaluation of a manifest -------------------------------------------------------
+def normalize(ir: IR, X_raw: np.ndarray) -> np.ndarray:
+    n = ir.normalization
+    return np.clip((np.asarray(X_raw, dtype=np.float64) - np.asarray(n.mean)) / np.asarray(n.std), -n.clip, n.clip)
+
+
+def manifest_logits_normalized(ir: IR, z: np.ndarray) -> np.ndarray:
+    """Evaluate the manifest edge by edge in float64 (expr strings lambdified, splines by de Boor)."""
+    values = np.asarray(z, dtype=np.float64)
+    for layer in ir.layers:
+        out = np.tile(np.asarray(layer.bias, dtype=np.float64), (values.shape[0], 1))
+        for e in layer.edges:
+            x = values[:, e.i]
+            if isinstance(e, SymbolicEdge):
+                names = sorted(e.params)
+                f = lambdify([X, *[sympy.Symbol(n) for n in names]], parse_expr(e.expr, e.params))
+                out[:, e.j] += f(x, *[e.params[n] for n in names])
+            elif isinstance(e, SplineEdge):
+                s = basis(x, np.asarray(layer.grids[e.i]), ir.model.k) @ np.asarray(e.coef)
+                out[:, e.j] += e.scale_base * x / (1.0 + np.exp(-x)) + e.scale_sp * s
+        values = out
+    return values
+
+
+def manifest_logits(ir: IR, X_raw: np.ndarray) -> np.ndarray:
+    return manifest_logits_normalized(ir, normalize(ir, X_raw))

@@ -1,0 +1,262 @@
+"""Per-edge fitting by variable projection, chosen by an error budget in logit units.
+
+The unit of work is one input node with all its outgoing edges: they share the sample points,
+so every candidate's columns are built once and the coarse theta search is one batched normal-
+equation solve for all edges. Only the candidates whose grid estimate is near the budget are
+refined (bounded trust-region least squares on theta, linear parameters by lstsq inside).
+
+Selection: an edge whose whole variation costs at most ``tol`` in logit RMS is pruned (its
+weighted mean goes to the bias); otherwise the lowest tier (fewest emitted parameters) with a
+guarded candidate within ``tol`` wins, the smallest error breaking ties; if none, the edge stays
+an exact spline. Nothing is zeroed silently.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .families import Context, Family, library
+
+GATE = 4.0  # refine a nonlinear candidate when its grid estimate is within GATE x the budget
+RIDGE = 1e-12
+CANCEL_MAX = 1e3  # reject members whose terms exceed the edge's magnitude this much (float32 cancellation)
+
+
+@dataclass
+class Unit:
+    """All edges leaving one input node, sampled in float64.
+
+    x [N] sample points, w [N] sampling weights (sum 1), y [N, E] edge values, sens2 [N, E]
+    squared logit-margin sensitivity, js the E output indices; [lo, hi] the data domain and
+    [glo, ghi] the guard interval, both in x units.
+    """
+
+    layer: int
+    i: int
+    x: np.ndarray
+    w: np.ndarray
+    y: np.ndarray
+    sens2: np.ndarray
+    js: list[int]
+    lo: float
+    hi: float
+    glo: float
+    ghi: float
+
+
+@dataclass
+class Candidate:
+    family: Family
+    params: tuple[float, ...]
+    const: float
+    rms: float
+    linf: float
+    logit_rms: float
+    rejected: str | None = None
+
+
+@dataclass
+class EdgeFit:
+    """The decision for one edge. status: symbolic | pruned | spline."""
+
+    layer: int
+    i: int
+    j: int
+    status: str
+    family: str = ""
+    expr: str = ""
+    params: tuple[float, ...] = ()
+    const: float = 0.0
+    rms: float = 0.0
+    linf: float = 0.0
+    logit_rms: float = 0.0
+    contribution: float = 0.0
+    reason: str = ""
+    rejected: dict[str, str] = field(default_factory=dict)
+
+
+def _context(unit: Unit) -> Context:
+    m, s = 0.5 * (unit.lo + unit.hi), 0.5 * (unit.hi - unit.lo)
+    return Context(m, s, (unit.glo - m) / s, (unit.ghi - m) / s)
+
+
+def _with_const(a: np.ndarray) -> np.ndarray:
+    return np.concatenate([a, np.ones(a.shape[:-1] + (1,))], axis=-1)
+
+
+def _lstsq(a: np.ndarray, y: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Weighted least squares with column equilibration (scale-free, SVD-based)."""
+    r = np.sqrt(omega)
+    aw = a * r[:, None]
+    norm = np.linalg.norm(aw, axis=0)
+    norm[norm == 0] = 1.0
+    sol = np.linalg.lstsq(aw / norm, y * r, rcond=None)[0]
+    return sol / norm
+
+
+def grid_residuals(fam: Family, u: np.ndarray, w: np.ndarray, yc: np.ndarray, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted residual energy of the best linear fit at every grid theta for every edge.
+
+    yc [N, E] must be centred; returns (theta grid [T, n_theta], residual energy [T, E]).
+    """
+    theta = fam.theta_grid(ctx)
+    a = _with_const(fam.columns_u(u, theta, ctx))  # [T, N, q]
+    aw = a * w[None, :, None]
+    gram = np.swapaxes(aw, 1, 2) @ a  # [T, q, q]
+    rhs = np.swapaxes(aw, 1, 2) @ yc  # [T, q, E]
+    q = gram.shape[1]
+    scale = np.trace(gram, axis1=1, axis2=2)[:, None, None] / q
+    sol = np.linalg.solve(gram + RIDGE * scale * np.eye(q), rhs)
+    energy = (w[:, None] * yc * yc).sum(axis=0)
+    return theta, np.maximum(energy[None, :] - (rhs * sol).sum(axis=1), 0.0)
+
+
+def finish(fam: Family, tx: np.ndarray, x: np.ndarray, y: np.ndarray, w: np.ndarray, omega: np.ndarray, glo: float, ghi: float) -> Candidate:
+    """Solve the linear parameters in x for fixed x-space theta, then measure and guard."""
+    a = _with_const(fam.columns_x(x, tx))
+    sol = _lstsq(a, y, omega)
+    params = fam.params(tx, sol[:-1])
+    const = float(sol[-1])
+    with np.errstate(all="ignore"):
+        diff = fam.evaluate(x, params) + const - y
+    if not np.all(np.isfinite(diff)):
+        return Candidate(fam, params, const, np.inf, np.inf, np.inf, "non-finite values on the samples")
+    size = max(float(np.max(np.abs(y))), 1e-300)
+    terms = max(float(np.max(np.abs(diff + y - const))), abs(const))
+    cancel = f"terms {terms:.3g} cancel to values of size {size:.3g}" if terms > CANCEL_MAX * size else None
+    return Candidate(
+        fam,
+        params,
+        const,
+        float(np.sqrt(np.sum(w * diff * diff))),
+        float(np.max(np.abs(diff))),
+        float(np.sqrt(np.sum(omega * diff * diff))),
+        fam.guard(params, glo, ghi) or cancel,
+    )
+
+
+def refine(fam: Family, theta0: np.ndarray, u: np.ndarray, y: np.ndarray, omega: np.ndarray, ctx: Context) -> np.ndarray:
+    """Variable projection: minimise the weighted residual over theta with c, d solved inside."""
+    lo, hi = fam.theta_bounds(ctx)
+    r = np.sqrt(omega)
+    scale = np.sqrt(np.sum(omega * (y - np.sum(omega * y) / max(np.sum(omega), 1e-300)) ** 2)) or 1.0
+    yr = y * r / scale
+
+    def resid(theta: np.ndarray) -> np.ndarray:
+        a = _with_const(fam.columns_u(u, theta[None, :], ctx)[0]) * r[:, None]
+        norm = np.linalg.norm(a, axis=0)
+        norm[norm == 0] = 1.0
+        c = np.linalg.lstsq(a / norm, yr, rcond=None)[0]
+        return (a / norm) @ c - yr
+
+    start = np.clip(theta0, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
+    res = least_squares(resid, start, bounds=(lo, hi), method="trf", jac="3-point", x_scale="jac",
+                        ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=60)
+    return res.x
+
+
+def fit_family(fam: Family, x: np.ndarray, y: np.ndarray, w: np.ndarray | None = None, omega: np.ndarray | None = None,
+               guard: tuple[float, float] | None = None) -> Candidate:
+    """Best member of one family for a single edge (grid, then refinement when it has theta)."""
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    w = np.full(x.shape, 1.0 / x.size) if w is None else np.asarray(w, dtype=np.float64)
+    omega = w if omega is None else omega
+    lo, hi = float(x.min()), float(x.max())
+    glo, ghi = guard if guard is not None else (lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
+    unit = Unit(0, 0, x, w, y[:, None], (omega / w)[:, None], [0], lo, hi, glo, ghi)
+    ctx = _context(unit)
+    u = ctx.u(x)
+    if fam.n_theta == 0:
+        return finish(fam, fam.theta_to_x(np.zeros(0), ctx), x, y, w, omega, glo, ghi)
+    yc = y - np.sum(w * y)
+    theta, res = grid_residuals(fam, u, w, yc[:, None], ctx)
+    best = theta[int(np.argmin(res[:, 0]))]
+    t = refine(fam, best, u, y, omega, ctx)
+    return finish(fam, fam.theta_to_x(t, ctx), x, y, w, omega, glo, ghi)
+
+
+def fit_unit(unit: Unit, tol: float, families: list[Family] | None = None) -> list[EdgeFit]:
+    """Decide every edge of one input node (see the module docstring)."""
+    fams = families if families is not None else library()
+    x, w = unit.x, unit.w
+    n_edges = unit.y.shape[1]
+    omegas = w[:, None] * unit.sens2  # [N, E]
+    mass = omegas.sum(axis=0)
+    safe = np.where(mass > 0, mass, 1.0)
+    means = np.where(mass > 0, (omegas * unit.y).sum(axis=0) / safe, (w[:, None] * unit.y).sum(axis=0))
+    contrib = np.sqrt((omegas * (unit.y - means) ** 2).sum(axis=0))
+    out: list[EdgeFit | None] = [None] * n_edges
+    live = []
+    degenerate = not unit.hi - unit.lo > 1e-12 * max(1.0, abs(unit.lo), abs(unit.hi))
+    for e, j in enumerate(unit.js):
+        if degenerate or contrib[e] <= tol:
+            why = ("input constant on the training data" if degenerate else
+                   f"constant within budget: logit-RMS variation {contrib[e]:.3g} <= {tol:.3g}")
+            out[e] = EdgeFit(unit.layer, unit.i, j, "pruned", "constant", "0", (), float(means[e]),
+                             contribution=float(contrib[e]), reason=why, logit_rms=float(contrib[e]))
+        else:
+            live.append(e)
+    if live:
+        ctx = _context(unit)
+        u = ctx.u(x)
+        yc = unit.y[:, live] - (w[:, None] * unit.y[:, live]).sum(axis=0)
+        sens_rms = np.sqrt(mass[live])
+        grids = {}
+        for fam in fams:
+            if fam.n_theta:
+                theta, res = grid_residuals(fam, u, w, yc, ctx)
+                best = np.argmin(res, axis=0)
+                grids[fam.key] = (theta[best], np.sqrt(res[best, np.arange(len(live))]) * sens_rms)
+        for col, e in enumerate(live):
+            out[e] = _select(unit, e, col, fams, grids, omegas[:, e], ctx, u, tol, float(contrib[e]))
+    return out  # type: ignore[return-value]
+
+
+def _select(unit: Unit, e: int, col: int, fams: list[Family], grids: dict, omega: np.ndarray, ctx: Context,
+            u: np.ndarray, tol: float, contribution: float) -> EdgeFit:
+    y = unit.y[:, e]
+    j = unit.js[e]
+    rejected: dict[str, str] = {}
+    for tier in sorted({f.tier for f in fams if f.tier > 0}):
+        passing = []
+        for fam in (f for f in fams if f.tier == tier):
+            if fam.n_theta:
+                theta, est = grids[fam.key]
+                if est[col] > GATE * tol:
+                    continue
+                t = refine(fam, theta[col], u, y, omega, ctx)
+                cand = finish(fam, fam.theta_to_x(t, ctx), unit.x, y, unit.w, omega, unit.glo, unit.ghi)
+            else:
+                cand = finish(fam, fam.theta_to_x(np.zeros(0), ctx), unit.x, y, unit.w, omega, unit.glo, unit.ghi)
+            if cand.rejected:
+                rejected[fam.key] = cand.rejected
+            elif cand.logit_rms <= tol:
+                passing.append(cand)
+        if passing:
+            best = min(passing, key=lambda c: c.logit_rms)
+            return EdgeFit(unit.layer, unit.i, j, "symbolic", best.family.name, best.family.expr, best.params,
+                           best.const, best.rms, best.linf, best.logit_rms, contribution, rejected=rejected)
+    return EdgeFit(unit.layer, unit.i, j, "spline", contribution=contribution,
+                   reason=f"no family within budget {tol:.3g}", rejected=rejected)
+
+
+def remeasure(fit: EdgeFit, unit: Unit, e: int, fam: Family) -> tuple[float, float, float, str | None]:
+    """Errors of a symbolic edge against its spline after parameters moved (best constant
+    re-centred), and its guard verdict: (rms, linf, logit_rms, rejection or None)."""
+    omega = unit.w * unit.sens2[:, e]
+    y = unit.y[:, e]
+    with np.errstate(all="ignore"):
+        diff = fam.evaluate(unit.x, fit.params) - y
+    if not np.all(np.isfinite(diff)):
+        return np.inf, np.inf, np.inf, "non-finite values on the samples"
+    mass = omega.sum()
+    diff = diff - (np.sum(omega * diff) / mass if mass > 0 else np.sum(unit.w * diff))
+    size = max(float(np.max(np.abs(y))), 1e-300)
+    terms = float(np.max(np.abs(diff + y)))
+    cancel = f"terms {terms:.3g} cancel to values of size {size:.3g}" if terms > CANCEL_MAX * size else None
+    return (float(np.sqrt(np.sum(unit.w * diff * diff))), float(np.max(np.abs(diff))),
+            float(np.sqrt(np.sum(omega * diff * diff))), fam.guard(fit.params, unit.glo, unit.ghi) or cancel)
