@@ -86,19 +86,19 @@ def feature_groups(train: FeatureTable, val: FeatureTable, test: FeatureTable, c
 
 def _metric_cells(row: dict) -> str:
     if "note" in row:
-        return " | ".join(["—"] * len(METRIC_KEYS)) + f" | — | {row['note']}"
-    return " | ".join(f"{row[k]:.1f}" for k in METRIC_KEYS) + f" | {row['params']:,} | "
+        return " | ".join(["—"] * (len(METRIC_KEYS) + 1))
+    return " | ".join(f"{row[k]:.1f}" for k in METRIC_KEYS) + f" | {row['params']:,}"
 
 
 def hidden_grid_markdown(rows: list[dict]) -> str:
-    head = "| hidden | grid G | " + " | ".join(METRIC_LABELS[k] for k in METRIC_KEYS) + " | #Params | |"
-    lines = [head, "|---:|---:|" + "---:|" * len(METRIC_KEYS) + "---:|---|"]
+    head = "| hidden | grid G | " + " | ".join(METRIC_LABELS[k] for k in METRIC_KEYS) + " | #Params |"
+    lines = [head, "|---:|---:|" + "---:|" * (len(METRIC_KEYS) + 1)]
     lines += [f"| {r['hidden']} | {r['grid']} | {_metric_cells(r)} |" for r in rows]
     return "\n".join(lines) + "\n"
 
 
 def feature_groups_markdown(rows: list[dict]) -> str:
     head = "| features | d | " + " | ".join(METRIC_LABELS[k] for k in METRIC_KEYS) + " | #Params | note |"
-    lines = [head, "|---|---:|" + "---:|" * len(METRIC_KEYS) + "---:|---|"]
-    lines += [f"| {r['group']} | {r['d']} | {_metric_cells(r)} |" for r in rows]
+    lines = [head, "|---|---:|" + "---:|" * (len(METRIC_KEYS) + 1) + "---|"]
+    lines += [f"| {r['group']} | {r['d']} | {_metric_cells(r)} | {r.get('note', '')} |" for r in rows]
     return "\n".join(lines) + "\n"

@@ -1,0 +1,50 @@
+"""``travkan-codegen report --quick``: every section is produced from the stage APIs on tiny data."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from travkan_codegen.cli import main
+from travkan_codegen.complexity import LABELS
+
+
+def _fake_bench(path):
+    benches = [{"group": "per-frame", "name": f"test_per_frame[{m}]", "param": m,
+                "extra_info": {"model": m, "torch_threads": 1, "blas_threads": [1], "omp_num_threads": "1",
+                               "cpu_affinity": [0], "compiler": "gcc", "c_flags": "-O2"},
+                "stats": {"median": t, "iqr": t / 10, "min": t * 0.9, "rounds": 5}}
+               for m, t in (("xgboost", 0.05), ("lite_c", 2e-5), ("spline_c", 1e-3), ("pykan", 0.14))]
+    path.write_text(json.dumps({"machine_info": {"cpu": {"brand_raw": "Test CPU"}, "system": "Linux",
+                                                 "python_version": "3.11"}, "benchmarks": benches}))
+
+
+def test_report_quick_writes_every_section(tmp_path, capsys):
+    bench = tmp_path / "bench.json"
+    _fake_bench(bench)
+    out = tmp_path / "RESULTS.md"
+    assert main(["report", "--quick", "--quiet", "--out", str(out), "--bench-json", str(bench)]) == 0
+    text = out.read_text()
+    for heading in ("## 1. Metrics on simulated scans", "## 2. Metrics on real scans", "## 3. Complexity",
+                    "## 4. Ablations", "### Hidden width x initial grid", "### Feature groups",
+                    "## 5. Benchmark suite"):
+        assert heading in text
+    assert "do not edit by hand" in text
+    sim = text.split("## 1.")[1].split("## 2.")[0]
+    for row in ("| TravKAN |", "| MLP |", "| MLP++ |", "| Transformer |", "| P-SVM |", "| XGBoost |"):
+        assert row in sim
+    complexity = text.split("## 3.")[1].split("## 4.")[0]
+    for label in LABELS.values():
+        assert f"| {label} |" in complexity  # measured, or skipped with its reason
+    assert "pytest-benchmark" in complexity  # xgboost's time came from the JSON
+    assert "Test CPU" in text and "test_per_frame[lite_c]" in text
+    assert text.count("| 2 | 4 |") == 1 and "| geom | 22 |" in text
+
+
+def test_report_bad_bench_json_fails_first(tmp_path, capsys):
+    bad = tmp_path / "b.json"
+    bad.write_text("[1, 2]")
+    out = tmp_path / "R.md"
+    assert main(["report", "--quick", "--out", str(out), "--bench-json", str(bad)]) == 2
+    assert "--bench-json" in capsys.readouterr().err and not out.exists()

@@ -1,0 +1,45 @@
+"""``travkan-codegen report``: write RESULTS.md from fresh runs of every stage (never by hand)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("report", help="train, evaluate, time and ablate everything, then write RESULTS.md",
+                       description="Simulate scans, train TravKAN and the baselines, fit TravKAN-Lite, evaluate on "
+                       "simulated and real scans, time every model per frame, run the ablations, and write one "
+                       "Markdown report.")
+    p.add_argument("--out", default="RESULTS.md", help="output Markdown (default RESULTS.md)")
+    p.add_argument("--quick", action="store_true", help="tiny data and recipes: a smoke test (minutes -> seconds)")
+    p.add_argument("--bench-json", help="pytest-benchmark JSON of tests/bench (per-frame group) to include")
+    p.add_argument("--data", help="real-scan folder (default ../shared/data or $TRAVKAN_SHARED_DATA)")
+    p.add_argument("--seed", type=int, default=0, help="simulator and sampling seed (default 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=run)
+
+
+def default_data_dir() -> Path:
+    import os
+
+    repo = Path(__file__).resolve().parents[2]
+    return Path(os.environ.get("TRAVKAN_SHARED_DATA", repo.parent / "shared" / "data"))
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..atomic import write_text_atomic
+    from ..errors import InputError
+    from ..report import Plan, build_report, quick_plan, read_bench, stderr_progress
+
+    if args.bench_json:
+        read_bench(args.bench_json)  # a bad file fails before minutes of training
+    data = Path(args.data) if args.data else default_data_dir()
+    if args.data and not data.is_dir():
+        raise InputError(f"--data {data}: no such folder")
+    plan = quick_plan(args.seed) if args.quick else Plan(quick=False, seed=args.seed)
+    text = build_report(plan, data if data.is_dir() else None, args.bench_json, stderr_progress(args.quiet))
+    write_text_atomic(args.out, text)
+    if not args.quiet:
+        print(f"wrote {args.out}")
+    return 0
