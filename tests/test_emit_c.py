@@ -141,3 +141,25 @@ def test_header_carries_provenance_and_cdef_block():
     assert "TK_PROV_CDEF_BEGIN" in h and "TK_PROV_CDEF_END" in h
     for fn in ("tk_prov_f32(", "tk_prov_f64(", "tk_prov_f32_batch(", "tk_prov_f64_batch(", "tk_prov_info("):
         assert fn in h
+
+
+def test_degenerate_lite_layers_compile(tmp_path):
+    """A layer whose edges are all pruned (node = bias) and nodes whose only edge is the '0' family."""
+    from dataclasses import replace
+
+    from travkan_codegen.ir import Layer, PrunedEdge, SymbolicEdge
+
+    ir = lite_ir(seed=2)
+    l0 = ir.layers[0]
+    zero_edges = tuple(SymbolicEdge(e.i, e.j, "zero", "0", {}, (-1.0, 1.0), {}) if e.j == 0 else e for e in l0.edges)
+    l1 = ir.layers[1]
+    pruned = tuple(PrunedEdge(e.i, e.j, "test", 0.0) for e in l1.edges)
+    ir = replace(ir, layers=(Layer(l0.in_dim, l0.out_dim, l0.grids, l0.bias, zero_edges),
+                             Layer(l1.in_dim, l1.out_dim, l1.grids, l1.bias, pruned)))
+    name = "tk_degen"
+    c = write(tmp_path, name, render(ir, "c", name))
+    exe = tmp_path / name
+    res = gcc([*FLAGS_PARITY, *WARN_FLAGS, "-DTK_DEGEN_WITH_SELFTEST", "-DTK_DEGEN_SELFTEST_MAIN", "-o", str(exe), str(c),
+               "-lm"], tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert subprocess.run([str(exe)], capture_output=True, text=True).returncode == 0

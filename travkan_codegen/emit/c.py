@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import __version__
+from ..errors import InputError
 from ..ir import IR
 from . import literals, reference
 from .env import check_c_identifier, render
@@ -134,6 +135,9 @@ def stack_bytes(ir: IR, plans: tuple[LayerPlan, ...]) -> int:
 
 def emit_c(ir: IR, name: str, selftest_vectors: int = 8) -> dict[str, str]:
     check_c_identifier(name)
+    bad = [f for f in ir.model.feature_names if not (f.isascii() and f.isprintable())]
+    if bad:
+        raise InputError(f"model: feature name {bad[0]!r} is not printable ASCII (it goes into C comments and strings)")
     plans = plan(ir)
     ir_sha = ir.sha256()
     widths = list(ir.model.widths)

@@ -48,7 +48,7 @@ class SplineBlock:
 @dataclass(frozen=True)
 class SymbolicBlock:
     inputs: tuple[int, ...]      # inputs feeding >= 1 symbolic edge
-    lo: tuple[float, ...]        # union of those edges' fit domains, per input
+    lo: tuple[float, ...]        # intersection of those edges' fit domains, per input
     hi: tuple[float, ...]
     temps: tuple[tuple[str, sympy.Expr], ...]      # cse temporaries in evaluation order
     outputs: tuple[tuple[int, sympy.Expr], ...]    # (node j, expression added to node j)
@@ -162,8 +162,8 @@ def symbolic_block(layer: Layer) -> SymbolicBlock | None:
         subs[x] = input_symbol(e.i)
         term = parsed.xreplace(subs)
         per_node[e.j] = per_node.get(e.j, sympy.S.Zero) + term
-        lo[e.i] = min(lo.get(e.i, e.domain[0]), e.domain[0])
-        hi[e.i] = max(hi.get(e.i, e.domain[1]), e.domain[1])
+        lo[e.i] = max(lo.get(e.i, e.domain[0]), e.domain[0])  # outside any edge's domain <=> outside the
+        hi[e.i] = min(hi.get(e.i, e.domain[1]), e.domain[1])  # intersection of its input's domains
     nodes = sorted(per_node)
     temps, reduced = sympy.cse([per_node[j] for j in nodes], symbols=sympy.numbered_symbols("t"), order="canonical")
     inputs = tuple(sorted(lo))
