@@ -99,3 +99,32 @@ def test_evaluate_bad_input_is_one_line_exit_2(files, tmp_path, capsys, case, ma
     assert rc == 2
     assert len(err.strip().splitlines()) == 1 and match in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_evaluate_ir_manifest_runs_through_generated_c(files, tmp_path, capsys):
+    """--lite takes an IR manifest; a spline-form one must reproduce the torch model's metrics."""
+    from travkan_codegen.ir import ir_from_model
+    from travkan_codegen.kan import TravKAN
+    from travkan_codegen.checkpoint import save_checkpoint
+    import torch
+
+    test = files["test_table"]
+    kan = TravKAN(test.feature_names, hidden=3, grid_size=5)
+    kan.set_normalization(torch.from_numpy(test.X))
+    save_checkpoint(kan, tmp_path / "kan.pt")
+    ir_from_model(kan).save(tmp_path / "spline.json")
+    rc = main(["evaluate", "--test", str(files["test"]), "--models", str(tmp_path / "kan.pt"),
+               "--lite", str(tmp_path / "spline.json"), "--json", str(tmp_path / "r.json")])
+    assert rc == 0, capsys.readouterr().err
+    rows = json.loads((tmp_path / "r.json").read_text())["models"]
+    assert list(rows) == ["TravKAN", "TravKAN spline (C)"]
+    assert rows["TravKAN"] == rows["TravKAN spline (C)"]
+
+
+def test_evaluate_lite_with_other_features_is_refused(files, tmp_path, capsys):
+    from travkan_codegen.ir import ir_from_model
+    from travkan_codegen.kan import TravKAN
+
+    ir_from_model(TravKAN(feature_names("geom"), hidden=2, grid_size=3)).save(tmp_path / "g.json")
+    rc = main(["evaluate", "--test", str(files["test"]), "--lite", str(tmp_path / "g.json")])
+    assert rc == 2 and "model expects 22 features" in capsys.readouterr().err

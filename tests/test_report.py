@@ -32,12 +32,13 @@ def test_report_quick_writes_every_section(tmp_path, capsys):
         assert heading in text
     assert "do not edit by hand" in text
     sim = text.split("## 1.")[1].split("## 2.")[0]
-    for row in ("| TravKAN |", "| MLP |", "| MLP++ |", "| Transformer |", "| P-SVM |", "| XGBoost |"):
+    for row in ("| TravKAN |", "| TravKAN-Lite (C) |", "| MLP |", "| MLP++ |", "| Transformer |", "| P-SVM |", "| XGBoost |"):
         assert row in sim
     complexity = text.split("## 3.")[1].split("## 4.")[0]
     for label in LABELS.values():
         assert f"| {label} |" in complexity  # measured, or skipped with its reason
     assert "pytest-benchmark" in complexity  # xgboost's time came from the JSON
+    assert "TravKAN-Lite C is 2,500x faster than XGBoost per frame (target >= 1000x: met)" in complexity
     assert "Test CPU" in text and "test_per_frame[lite_c]" in text
     assert text.count("| 2 | 4 |") == 1 and "| geom | 22 |" in text
 

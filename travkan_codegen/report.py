@@ -50,7 +50,8 @@ class Plan:
     transformer_options: dict | None = None
     psvm_samples: int = 10000
     xgb_trees: int = 3000
-    lite: bool = True
+    lite: bool = True  # fit TravKAN-Lite on the simulated data
+    lite_kitti: bool = True  # ... and on the real scans
     ablation: TrainConfig = field(default_factory=lambda: replace(load_config(), stages=(Stage(8, 30),)))
     ablation_rows: int = 20000
     hidden: tuple[int, ...] = (8, 16, 24, 30)
@@ -63,7 +64,7 @@ def quick_plan(seed: int = 0) -> Plan:
     return Plan(quick=True, seed=seed, sim_scans=(2, 1, 1), group_scans=(1, 1, 1), travkan=tiny,
                 neural=replace(tiny, stages=(Stage(5, 3),)), transformer=replace(tiny, stages=(Stage(5, 1),)),
                 transformer_rows=500, transformer_options={"d_model": 16, "n_layers": 1, "ff": 32},
-                psvm_samples=400, xgb_trees=40, lite=False, ablation=replace(tiny, stages=(Stage(5, 2),)),
+                psvm_samples=400, xgb_trees=40, lite=True, lite_kitti=False, ablation=replace(tiny, stages=(Stage(5, 2),)),
                 ablation_rows=1500, hidden=(2, 4), grids=(4, 6))
 
 
@@ -165,7 +166,7 @@ def complexity_rows(models: dict[str, object], frame: FeatureTable, lite, bench:
 
 def _codegen(name: str, model, frame: FeatureTable, lite) -> Runner:
     if name.startswith("lite") and lite is None:
-        raise CodegenMissing("no Lite IR in this run (--quick skips the symbolic fit)")
+        raise CodegenMissing("no Lite IR in this run (the symbolic fit was skipped)")
     return codegen_runner(name, model, frame, lite=lite)
 
 
@@ -283,7 +284,7 @@ def build_report(plan: Plan, data_dir: Path | None, bench_json: str | None, say:
         say("SemanticKITTI models")
         kmodels = train_models(ktr, kva, plan, say)
         klite = None
-        if plan.lite:
+        if plan.lite_kitti:
             say("symbolic fit (TravKAN-Lite, KITTI)")
             klite = lite_ir(kmodels["travkan"], ktr)
         kmd, krows = metric_section(kte, kmodels, klite, say)
