@@ -69,10 +69,13 @@ def test_ir_validation_names_the_file(tmp_path, mutate, needle):
 
 
 @pytest.mark.parametrize("expr, needle", [
-    ("p0*y", "unknown symbols"),
+    ("p0*y", "'y' is not allowed"),
     ("p0*gamma(x)", "parsable"),
     ("p0*x +* 2", "parsable"),
     ("__import__('os')", "parsable"),
+    ("().__class__.__base__", "parsable"),
+    ("x[0]", "parsable"),
+    ("p0*x if x else 1", "parsable"),
 ])
 def test_ir_symbolic_expr_is_checked(tmp_path, expr, needle):
     data = json.loads(lite_ir().to_json())

@@ -342,7 +342,8 @@ def _validate_expr(e: SymbolicEdge) -> str | None:
     try:
         parsed = parse_expr(e.expr, e.params)
     except Exception as exc:  # sympy raises many kinds; all mean "not parsable"
-        return f"expr {e.expr!r} is not sympy-parsable ({exc.__class__.__name__})"
+        why = str(exc) if isinstance(exc, ValueError) and str(exc) else exc.__class__.__name__
+        return f"expr {e.expr!r} is not sympy-parsable ({why})"
     import sympy
 
     allowed = {sympy.Symbol("x"), *(sympy.Symbol(p) for p in e.params)}
@@ -355,9 +356,35 @@ def _validate_expr(e: SymbolicEdge) -> str | None:
     return None
 
 
+_EXPR_OPS = frozenset({"+", "-", "*", "/", "**", "(", ")", ","})
+
+
+def _check_tokens(expr: str, names: set[str]) -> None:
+    """Only numbers, the allowed names and arithmetic: the manifest is untrusted and sympy's
+    parser evaluates Python, so nothing else (attributes, subscripts, strings) may reach it."""
+    import io
+    import tokenize
+
+    try:
+        tokens = list(tokenize.generate_tokens(io.StringIO(expr).readline))
+    except (tokenize.TokenError, IndentationError, SyntaxError) as exc:
+        raise ValueError(f"cannot tokenize ({exc.__class__.__name__})") from None
+    for tok in tokens:
+        if tok.type in (tokenize.NEWLINE, tokenize.NL, tokenize.ENDMARKER) or (tok.type == tokenize.NUMBER
+                                                                              and tok.string[-1:] not in "jJ"):
+            continue
+        if tok.type == tokenize.NAME and tok.string in names:
+            continue
+        if tok.type == tokenize.OP and tok.string in _EXPR_OPS:
+            continue
+        raise ValueError(f"token {tok.string!r} is not allowed")
+
+
 def parse_expr(expr: str, params: dict[str, float]):
     """Parse an edge expression with ``x`` and the parameter names as plain real symbols."""
     import sympy
+
+    _check_tokens(expr, {"x", *params, *ALLOWED_FUNCTIONS})
     from sympy.parsing.sympy_parser import parse_expr as _sympy_parse
 
     names = {"x": sympy.Symbol("x"), **{p: sympy.Symbol(p) for p in params}}
