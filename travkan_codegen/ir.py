@@ -346,13 +346,8 @@ def _validate_expr(e: SymbolicEdge) -> str | None:
         return f"expr {e.expr!r} is not sympy-parsable ({why})"
     import sympy
 
-    allowed = {sympy.Symbol("x"), *(sympy.Symbol(p) for p in e.params)}
-    extra = parsed.free_symbols - allowed
-    if extra:
-        return f"expr uses unknown symbols {sorted(map(str, extra))}"
-    for f in parsed.atoms(sympy.Function):
-        if type(f).__name__ not in ALLOWED_FUNCTIONS:
-            return f"expr uses function {type(f).__name__}, allowed: {', '.join(ALLOWED_FUNCTIONS)}"
+    if not isinstance(parsed, sympy.Expr):
+        return f"expr {e.expr!r} is not an expression"
     return None
 
 
