@@ -84,7 +84,8 @@ def spline_function(e: SplineEdge, grid: tuple[float, ...], k: int, name: str):
         x = np.asarray(x, dtype=np.float64)
         flat = x.reshape(-1)
         s = basis(flat, g, k) @ coef
-        return (e.scale_base * flat / (1.0 + np.exp(-flat)) + e.scale_sp * s).reshape(x.shape)
+        with np.errstate(over="ignore"):
+            return (e.scale_base * flat / (1.0 + np.exp(-flat)) + e.scale_sp * s).reshape(x.shape)
 
     return implemented_function(sympy.Function(name), value)
 
@@ -230,7 +231,8 @@ def manifest_logits_normalized(ir: IR, z: np.ndarray) -> np.ndarray:
                 out[:, e.j] += f(x, *[e.params[n] for n in names])
             elif isinstance(e, SplineEdge):
                 s = basis(x, np.asarray(layer.grids[e.i]), ir.model.k) @ np.asarray(e.coef)
-                out[:, e.j] += e.scale_base * x / (1.0 + np.exp(-x)) + e.scale_sp * s
+                with np.errstate(over="ignore"):
+                    out[:, e.j] += e.scale_base * x / (1.0 + np.exp(-x)) + e.scale_sp * s
         values = out
     return values
 

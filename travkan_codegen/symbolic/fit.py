@@ -20,7 +20,8 @@ from scipy.optimize import least_squares
 
 from .families import Context, Family, library
 
-GATE = 4.0  # refine a nonlinear candidate when its grid estimate is within GATE x the budget
+GATE = 4.0  # refine a nonlinear candidate when its grid estimate is within GATE x the budget,
+TOP_REFINE = 2  # and always the best TOP_REFINE grid estimates of a tier (the grid is coarse)
 RIDGE = 1e-12
 CANCEL_MAX = 1e3  # reject members whose terms exceed the edge's magnitude this much (float32 cancellation)
 
@@ -223,11 +224,14 @@ def _select(unit: Unit, e: int, col: int, fams: list[Family], grids: dict, omega
     rejected: dict[str, str] = {}
     for tier in sorted({f.tier for f in fams if f.tier > 0}):
         passing = []
-        for fam in (f for f in fams if f.tier == tier):
+        members = [f for f in fams if f.tier == tier]
+        ranked = sorted((grids[f.key][1][col], n) for n, f in enumerate(members) if f.n_theta)
+        keep = {n for rank, (est, n) in enumerate(ranked) if rank < TOP_REFINE or est <= GATE * tol}
+        for n, fam in enumerate(members):
             if fam.n_theta:
-                theta, est = grids[fam.key]
-                if est[col] > GATE * tol:
+                if n not in keep:
                     continue
+                theta, _ = grids[fam.key]
                 t = refine(fam, theta[col], u, y, omega, ctx)
                 cand = finish(fam, fam.theta_to_x(t, ctx), unit.x, y, unit.w, omega, unit.glo, unit.ghi)
             else:

@@ -18,9 +18,9 @@ from ..kan import b_spline_basis
 from .families import FAMILIES
 from .fit import remeasure
 
-FIT_ROWS = 4096
+FIT_ROWS = 2048
 VAL_ROWS = 4096
-MAX_ITER = 150
+MAX_ITER = 100
 SEED = 1
 COMMON_MODE = 0.01
 

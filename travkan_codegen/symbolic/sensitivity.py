@@ -27,7 +27,8 @@ def margin_slope(layer: LayerArrays, h: np.ndarray) -> np.ndarray:
     for j in range(h.shape[1]):
         up = layer.edges_from(j, h[:, j] + step[:, j])
         dn = layer.edges_from(j, h[:, j] - step[:, j])
-        out[:, j] = ((up[:, 1] - up[:, 0]) - (dn[:, 1] - dn[:, 0])) / (2 * step[:, j])
+        with np.errstate(invalid="ignore", over="ignore"):  # non-finite models are reported by the caller
+            out[:, j] = ((up[:, 1] - up[:, 0]) - (dn[:, 1] - dn[:, 0])) / (2 * step[:, j])
     return out
 
 

@@ -27,7 +27,8 @@ def basis(x: np.ndarray, grid: np.ndarray, k: int) -> np.ndarray:
 
 
 def silu(x: np.ndarray) -> np.ndarray:
-    return x / (1.0 + np.exp(-x))
+    with np.errstate(over="ignore"):
+        return x / (1.0 + np.exp(-x))
 
 
 @dataclass(frozen=True)
@@ -46,7 +47,8 @@ class LayerArrays:
 
     def edges_from(self, i: int, x: np.ndarray) -> np.ndarray:
         """phi_ij(x) for every j of input i: x [N] -> [N, out]."""
-        spline = basis(x, self.grid[i], self.k) @ self.coef[i].T
+        with np.errstate(invalid="ignore", over="ignore"):  # non-finite models are reported by the caller
+            spline = basis(x, self.grid[i], self.k) @ self.coef[i].T
         return self.mask[i] * (self.scale_base[i] * silu(x)[:, None] + self.scale_sp[i] * spline)
 
     def forward(self, z: np.ndarray) -> np.ndarray:
