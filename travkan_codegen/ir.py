@@ -337,8 +337,9 @@ def _validate_layer(layer: Layer, n_in: int, n_out: int, k: int, form: str) -> s
 def _validate_expr(e: SymbolicEdge) -> str | None:
     if not all(math.isfinite(v) for v in (*e.params.values(), *e.domain)):
         return "params/domain hold NaN/Inf"
-    if "x" in e.params:
-        return "'x' cannot be a parameter name"
+    bad = [p for p in e.params if p == "x" or p in ALLOWED_FUNCTIONS or not p.isidentifier() or p.startswith("_")]
+    if bad:
+        return f"{bad[0]!r} cannot be a parameter name"
     try:
         parsed = parse_expr(e.expr, e.params)
     except Exception as exc:  # sympy raises many kinds; all mean "not parsable"
