@@ -41,19 +41,20 @@ class Plan:
 
     quick: bool
     seed: int = 0
-    sim_scans: tuple[int, int, int] = (12, 3, 5)  # hdl64 train / val / test scans
-    group_scans: tuple[int, int, int] = (6, 2, 3)  # os128 (with reflectivity) for the feature-group ablation
+    sim_scans: tuple[int, int, int] = (6, 2, 3)  # hdl64 train / val / test scans
+    group_scans: tuple[int, int, int] = (4, 1, 2)  # os128 (with reflectivity) for the feature-group ablation
     travkan: TrainConfig = field(default_factory=load_config)
     neural: TrainConfig = field(default_factory=load_config)  # MLP, MLP++
-    transformer: TrainConfig = field(default_factory=lambda: replace(load_config(), stages=(Stage(8, 8),)))
-    transformer_rows: int = 10000  # training rows for the 2 M-parameter Transformer (CPU budget)
+    transformer: TrainConfig = field(default_factory=lambda: replace(load_config(), stages=(Stage(8, 5),)))
+    transformer_rows: int = 4000  # training rows for the 2 M-parameter Transformer (CPU budget: ~3 s per frame)
+    transformer_val_rows: int = 2000
     transformer_options: dict | None = None
     psvm_samples: int = 10000
     xgb_trees: int = 3000
     lite: bool = True  # fit TravKAN-Lite on the simulated data
     lite_kitti: bool = True  # ... and on the real scans
-    ablation: TrainConfig = field(default_factory=lambda: replace(load_config(), stages=(Stage(8, 30),)))
-    ablation_rows: int = 20000
+    ablation: TrainConfig = field(default_factory=lambda: replace(load_config(), stages=(Stage(8, 20),)))
+    ablation_rows: int = 6000
     hidden: tuple[int, ...] = (8, 16, 24, 30)
     grids: tuple[int, ...] = (8, 16, 24, 30)
 
@@ -63,7 +64,7 @@ def quick_plan(seed: int = 0) -> Plan:
                    stages=(Stage(5, 3), Stage(10, 1)))
     return Plan(quick=True, seed=seed, sim_scans=(2, 1, 1), group_scans=(1, 1, 1), travkan=tiny,
                 neural=replace(tiny, stages=(Stage(5, 3),)), transformer=replace(tiny, stages=(Stage(5, 1),)),
-                transformer_rows=500, transformer_options={"d_model": 16, "n_layers": 1, "ff": 32},
+                transformer_rows=500, transformer_val_rows=500, transformer_options={"d_model": 16, "n_layers": 1, "ff": 32},
                 psvm_samples=400, xgb_trees=40, lite=True, lite_kitti=False, ablation=replace(tiny, stages=(Stage(5, 2),)),
                 ablation_rows=1500, hidden=(2, 4), grids=(4, 6))
 
@@ -112,16 +113,18 @@ def train_models(train: FeatureTable, val: FeatureTable, plan: Plan, say: Progre
     kan = build_travkan(train.feature_names, plan.travkan)
     fit(kan, train, val, plan.travkan, quiet=True)
     models["travkan"] = kan.eval()
+    small_val = _rows(val, plan.transformer_val_rows, plan.seed)
     recipes = {
-        "mlp": (train, plan.neural, None),
-        "mlp++": (train, plan.neural, None),
-        "transformer": (_rows(train, plan.transformer_rows, plan.seed), plan.transformer, plan.transformer_options),
-        "psvm": (train, plan.neural, {"max_samples": plan.psvm_samples}),
-        "xgboost": (train, plan.neural, {"n_estimators": plan.xgb_trees}),
+        "mlp": (train, val, plan.neural, None),
+        "mlp++": (train, val, plan.neural, None),
+        "transformer": (_rows(train, plan.transformer_rows, plan.seed), small_val, plan.transformer,
+                        plan.transformer_options),
+        "psvm": (train, val, plan.neural, {"max_samples": plan.psvm_samples}),
+        "xgboost": (train, val, plan.neural, {"n_estimators": plan.xgb_trees}),
     }
-    for name, (tr, cfg, options) in recipes.items():
+    for name, (tr, va, cfg, options) in recipes.items():
         say(f"{DISPLAY_NAMES[name]} on {len(tr)} cells")
-        models[name] = BASELINES[name](tr, val, cfg, True, options)
+        models[name] = BASELINES[name](tr, va, cfg, True, options)
     return models
 
 
@@ -273,7 +276,7 @@ def build_report(plan: Plan, data_dir: Path | None, bench_json: str | None, say:
             f"Simulator `hdl64`, seed {plan.seed}: {plan.sim_scans[0]} training, {plan.sim_scans[1]} validation and "
             f"{plan.sim_scans[2]} test scans (distinct scenes); {len(train)} / {len(val)} / {len(test)} cells, "
             f"{train.n_features} features (geom+remission). Percentages; threshold at logit 0.", "", md]
-    doc += _roc_gap(sim_rows) + [""]
+    doc += _roc_gap(sim_rows) + ["", "Recipes:", ""] + recipe_lines(plan, models, lite) + [""]
 
     doc += ["## 2. Metrics on real scans (SemanticKITTI)", ""]
     kitti = kitti_tables(data_dir / "semantickitti", plan.seed) if data_dir else None
@@ -326,6 +329,28 @@ def build_report(plan: Plan, data_dir: Path | None, bench_json: str | None, say:
                 "`travkan-codegen report --bench-json bench.json`.", ""]
     doc += [f"_Report built in {time.time() - t0:.0f} s._", ""]
     return "\n".join(doc)
+
+
+def recipe_lines(plan: Plan, models: dict, lite) -> list[str]:
+    """What each row was trained with, read back from the plan and the fitted models."""
+    kan, tf = plan.travkan, plan.transformer
+    stages = " -> ".join(f"G={s.grid} ({s.epochs} ep.)" for s in kan.stages)
+    lines = [f"- TravKAN [d, {kan.hidden}, 2], k={kan.k}: AdamW lr {kan.lr}, batch {kan.batch_size}, plateau LR, early "
+             f"stopping (patience {kan.early_stop_patience}); grid stages {stages}.",
+             f"- MLP, MLP++: the same protocol, {sum(s.epochs for s in plan.neural.stages)} epochs at most. MLP is "
+             "read literally as stacked linear layers (no activation), i.e. a linear classifier.",
+             f"- Transformer (feature tokens, d_model {models['transformer'].d_model}): {sum(s.epochs for s in tf.stages)} "
+             f"epochs at most on {plan.transformer_rows} training cells and {plan.transformer_val_rows} validation "
+             "cells (CPU budget).",
+             f"- P-SVM: nu-SVR pyramid on a {plan.psvm_samples}-cell subsample per level; support vectors per level "
+             f"{'/'.join(map(str, models['psvm'].n_support_vectors()))}.",
+             f"- XGBoost: {models['xgboost'].n_trees} trees used of {plan.xgb_trees} (early stopping on validation), "
+             "depth 6, lr 0.1."]
+    if lite is not None:
+        kinds = [e.kind for layer in lite.layers for e in layer.edges]
+        counts = {k: kinds.count(k) for k in sorted(set(kinds))}
+        lines.append(f"- TravKAN-Lite: symbolic fit of the TravKAN above, built as C (FLAGS_PARITY); edges {counts}.")
+    return lines
 
 
 def _roc_gap(rows: dict) -> list[str]:

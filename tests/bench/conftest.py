@@ -32,7 +32,7 @@ from _synthetic import synthetic_table  # noqa: E402
 
 from travkan_codegen import complexity as cx  # noqa: E402
 
-DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "train" / "default" / "travkan.pt"
+DEFAULT_DIR = Path(__file__).resolve().parents[2] / "train" / "default"  # the packaged model.pt + lite.json
 
 
 def _compiler() -> str:
@@ -70,13 +70,13 @@ def bench_data():
 
 @pytest.fixture(scope="session")
 def travkan_model(bench_data):
-    """The committed default model when present, else [29, 24, 2] trained briefly through G 8 -> 40 -> 48."""
+    """The packaged default model when present, else [29, 24, 2] trained briefly through G 8 -> 40 -> 48."""
     from travkan_codegen.checkpoint import load_checkpoint
     from travkan_codegen.training import Stage, TrainConfig, build_travkan, fit
 
     train, val, frame = bench_data
-    if DEFAULT_MODEL.is_file():
-        model = load_checkpoint(DEFAULT_MODEL)
+    if (DEFAULT_DIR / "model.pt").is_file():
+        model = load_checkpoint(DEFAULT_DIR / "model.pt")
         if list(model.feature_names) == frame.feature_names:
             return model
     cfg = TrainConfig(stages=(Stage(8, 3), Stage(40, 1), Stage(48, 1)), batch_size=2048, grid_update_epochs=2)
@@ -92,7 +92,18 @@ class Runners:
         self.train, self.val, self.frame = data
         self.travkan = travkan
         self.cache: dict[str, cx.Runner] = {}
-        self.lite = None
+        self.lite = self._packaged_lite()
+
+    def _packaged_lite(self):
+        """The packaged lite.json when it belongs to the benchmarked model (saves a minutes-long symbolic fit)."""
+        from travkan_codegen.checkpoint import model_sha256
+        from travkan_codegen.ir import IR
+
+        path = DEFAULT_DIR / "lite.json"
+        if not path.is_file():
+            return None
+        ir = IR.from_json(path)
+        return ir if ir.model.sha256 == model_sha256(self.travkan) else None
 
     def get(self, name: str) -> cx.Runner:
         if name not in self.cache:
