@@ -143,10 +143,6 @@ def emit_c(ir: IR, name: str, selftest_vectors: int = 8) -> dict[str, str]:
     widths = list(ir.model.widths)
     out_names = list(OUTPUT_NAMES) if ir.n_out == 2 else [f"logit_{j}" for j in range(ir.n_out)]
     inv_std = 1.0 / np.asarray(ir.normalization.std)
-    info = (f"{name}: travkan-codegen {__version__}; form {ir.form}; widths {'x'.join(map(str, widths))}; "
-            f"k {ir.model.k}; model-sha256 {ir.model.sha256}; ir-sha256 {ir_sha}; "
-            f"build {' '.join(FLAGS_PARITY)} (no -ffast-math); inputs {','.join(ir.model.feature_names)}; "
-            f"outputs {','.join(out_names)}")
     ctx = {
         "name": name, "NAME": name.upper(), "version": __version__, "form": ir.form,
         "model_sha256": ir.model.sha256, "ir_sha256": ir_sha, "flags": " ".join(FLAGS_PARITY),
@@ -154,7 +150,7 @@ def emit_c(ir: IR, name: str, selftest_vectors: int = 8) -> dict[str, str]:
         "hidden": [(li, w) for li, w in enumerate(widths[1:-1], start=1)],
         "n_layers": len(plans), "k": ir.model.k,
         "feature_names": list(ir.model.feature_names), "output_names": out_names,
-        "stack_bytes": stack_bytes(ir, plans), "info": info,
+        "stack_bytes": stack_bytes(ir, plans),
         "uses_silu": any(lp.spline is not None for lp in plans),
         "n_spline_edges": sum(len(lay.edges_of("spline")) for lay in ir.layers),
         "n_symbolic_edges": sum(len(lay.edges_of("symbolic")) for lay in ir.layers),
