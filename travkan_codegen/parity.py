@@ -9,8 +9,11 @@ flags, built in a fresh temporary directory, because a loaded extension cannot b
 from __future__ import annotations
 
 import hashlib
+import importlib.machinery
 import importlib.util
+import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -110,30 +113,44 @@ def _digest(*parts: bytes | str) -> str:
     return h.hexdigest()[:16]
 
 
+def _build_cache() -> Path:
+    """Where content-hashed builds live ($TRAVKAN_BUILD_CACHE, else <tmp>/travkan-codegen-builds)."""
+    root = Path(os.environ.get("TRAVKAN_BUILD_CACHE", Path(tempfile.gettempdir()) / "travkan-codegen-builds"))
+    root.mkdir(parents=True, exist_ok=True)
+    return root
+
+
 def build_c_model(c_path: str | Path, h_path: str | Path, name: str, *, extra_flags: Sequence[str] = (),
                   selftest: bool = False) -> CModel:
-    """cffi API (out-of-line) build of a generated NAME.c/NAME.h; cached per content hash."""
+    """cffi API (out-of-line) build of a generated NAME.c/NAME.h; cached per content hash of source,
+    header and flags (in-process and on disk), so a benchmark fixture can call it freely."""
     import cffi
 
     c_path, h_path = Path(c_path), Path(h_path)
     header = h_path.read_text()
     flags = FLAGS_PARITY + list(extra_flags) + ([f"-D{name.upper()}_WITH_SELFTEST"] if selftest else [])
-    modname = f"_tk_{name}_{_digest(c_path.read_bytes(), header, ' '.join(flags))}"
+    modname = f"_tk_{name}_{_digest(c_path.read_bytes(), header, ' '.join(flags), cffi.__version__)}"
     if modname not in _LOADED:
-        cdef = cdef_of(header, name)
-        if selftest:
-            cdef += f"int {name}_selftest(double *max_abs_err);\n"
-        ffi = cffi.FFI()
-        ffi.cdef(cdef)
-        ffi.set_source(modname, f'#include "{h_path.name}"', sources=[str(c_path)], include_dirs=[str(h_path.parent)],
-                       extra_compile_args=flags, libraries=["m"])
-        tmp = Path(tempfile.mkdtemp(prefix=modname + "_"))
-        so = ffi.compile(tmpdir=str(tmp), verbose=False)
+        so = _build_cache() / f"{modname}{importlib.machinery.EXTENSION_SUFFIXES[0]}"
+        if not so.is_file():  # the name is a content hash: a finished build is always the right one
+            cdef = cdef_of(header, name)
+            if selftest:
+                cdef += f"int {name}_selftest(double *max_abs_err);\n"
+            ffi = cffi.FFI()
+            ffi.cdef(cdef)
+            ffi.set_source(modname, f'#include "{h_path.name}"', sources=[str(c_path)],
+                           include_dirs=[str(h_path.parent)], extra_compile_args=flags, libraries=["m"])
+            tmp = Path(tempfile.mkdtemp(prefix=modname + "_"))
+            try:
+                built = ffi.compile(tmpdir=str(tmp), verbose=False)
+                os.replace(built, so)  # atomic: a concurrent build of the same hash yields the same file
+            finally:
+                shutil.rmtree(tmp, ignore_errors=True)
         spec = importlib.util.spec_from_file_location(modname, so)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
         sys.modules[modname] = module
-        _LOADED[modname] = (module, Path(so))
+        _LOADED[modname] = (module, so)
     module, so = _LOADED[modname]
     lib = module.lib
     return CModel(name, module.ffi, lib, int(getattr(lib, f"{name.upper()}_N_IN")),
@@ -145,11 +162,19 @@ def compile_shared(c_path: str | Path, name: str, flags: Sequence[str] = tuple(F
     """Build the shipped .c alone into a hash-named shared library (never overwrite a loaded one)."""
     c_path = Path(c_path)
     tag = _digest(c_path.read_bytes(), " ".join(flags), cc)
-    out = Path(tempfile.mkdtemp(prefix=f"tk_abi_{name}_")) / f"lib{name}-{tag}.so"
-    cmd = [cc, *flags, "-fPIC", "-shared", "-I", str(c_path.parent), "-o", str(out), str(c_path), "-lm"]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    if res.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr}")
+    out = _build_cache() / f"lib{name}-{tag}.so"
+    if out.is_file():
+        return out
+    tmp = Path(tempfile.mkdtemp(prefix=f"tk_abi_{name}_"))
+    try:
+        built = tmp / out.name
+        cmd = [cc, *flags, "-fPIC", "-shared", "-I", str(c_path.parent), "-o", str(built), str(c_path), "-lm"]
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        if res.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr}")
+        os.replace(built, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     return out
 
 
