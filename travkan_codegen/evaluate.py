@@ -27,13 +27,12 @@ class Entry:
 
 
 def check_feature_names(expected: list[str], table: FeatureTable, where: str) -> None:
-    """Refuse a test table whose feature set differs from the model's (count first, then names)."""
-    names = list(table.feature_names)
-    if len(names) != len(expected):
-        raise InputError(f"{where}: model expects {len(expected)} features, the test table has {len(names)}")
-    if names != list(expected):
-        bad = next(i for i, (a, b) in enumerate(zip(names, expected)) if a != b)
-        raise InputError(f"{where}: test table feature {bad} is {names[bad]!r}, the model expects {expected[bad]!r}")
+    """Refuse a test table whose feature set differs from the model's (checkpoint.check_features' rule)."""
+    from types import SimpleNamespace
+
+    from .checkpoint import check_features
+
+    check_features(SimpleNamespace(feature_names=list(expected)), list(table.feature_names), where)
 
 
 def unique_name(name: str, taken: set[str], hint: str) -> str:
@@ -41,14 +40,14 @@ def unique_name(name: str, taken: set[str], hint: str) -> str:
     return name if name not in taken else f"{name} ({hint})"
 
 
-def score_models(table: FeatureTable, models: list[tuple[str, object, str]]) -> list[Entry]:
-    """Score (name, model, where) triples from ``baselines.load_model`` on ``table``."""
+def score_models(table: FeatureTable, models: list[tuple[str, object, str]], arg: str = "--models") -> list[Entry]:
+    """Score (row name, model, file path) triples from ``baselines.load_model`` on ``table``."""
     from .baselines import model_scores
 
     entries, taken = [], set()
-    for name, model, where in models:
-        check_feature_names(model.feature_names, table, where)
-        entry = Entry(unique_name(name, taken, Path(where.split(" ", 1)[-1]).stem), model_scores(model, table))
+    for name, model, path in models:
+        check_feature_names(model.feature_names, table, f"{arg} {path}")
+        entry = Entry(unique_name(name, taken, Path(path).stem), model_scores(model, table))
         taken.add(entry.name)
         entries.append(entry)
     return entries

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     loaded = []
     for path in paths:
         model = load_model(path, "--models")
-        loaded.append((DISPLAY_NAMES.get(model_type(model), model_type(model)), model, f"--models {path}"))
+        loaded.append((DISPLAY_NAMES.get(model_type(model), model_type(model)), model, path))
     entries = score_models(table, loaded)
     if args.lite:
         entries.append(lite_entry(args.lite, table, {e.name for e in entries}))
