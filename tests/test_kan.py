@@ -37,6 +37,19 @@ def test_basis_matches_independent_cox_de_boor_on_nonuniform_grid():
     assert np.abs(basis - ref).max() <= 1e-12
 
 
+def test_basis_at_repeated_knots_takes_textbook_values():
+    """Quantile knots repeat for discrete features; the basis must stay the textbook one there
+    (pykan's per-order nan_to_num would zero B_4 just left of this triple knot)."""
+    k = 3
+    grid = extend_grid(torch.tensor([[-1.0, -0.5, 0.0, 0.0, 0.0, 0.5, 1.0]], dtype=torch.float64), k)
+    t = grid[0].tolist()
+    xs = np.concatenate([np.linspace(-2, 2, 801), [-1e-17, 0.0, 1e-17]])
+    basis = b_spline_basis(torch.tensor(xs[:, None]), grid, k)[:, 0, :].numpy()
+    ref = np.array([[cox_de_boor(x, t, m, k) for m in range(len(t) - k - 1)] for x in xs])
+    assert np.abs(basis - ref).max() <= 1e-12
+    assert basis[-3, 4] == pytest.approx(1.0)
+
+
 def test_basis_partition_of_unity_inside_and_zero_outside():
     k, G = 3, 9
     grid = nonuniform_grid(G, k, seed=3)

@@ -25,20 +25,46 @@ def extend_grid(grid: torch.Tensor, k: int) -> torch.Tensor:
     return torch.cat([left, grid, right], dim=1)
 
 
+def _padded_basis(x: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
+    """The bases on a knot vector padded by k knots per side: [B, in, G+3k] (the G+k real bases
+    sit at k..G+2k-1). Only the k+1 nonzero values per input are computed, by de Boor's triangle
+    after a span search, then scattered; the padding keeps every index in range at the ends."""
+    n_in, n_knots = grid.shape
+    h = (grid[:, -1:] - grid[:, :1]) / (n_knots - 1)
+    steps = torch.arange(1, k + 1, dtype=grid.dtype, device=grid.device)
+    tp = torch.cat([grid[:, :1] - h * steps.flip(0), grid, grid[:, -1:] + h * steps], dim=1)
+    xt = x.T.contiguous()  # [in, B]
+    valid = (xt >= grid[:, :1]) & (xt < grid[:, -1:])  # half-open support; NaN is never valid
+    xs = torch.where(valid, xt, grid[:, :1].expand_as(xt))
+    span = torch.searchsorted(grid.contiguous(), xs.detach().contiguous(), right=True) - 1 + k  # t_span <= x < t_span+1
+    left = [None] + [xs - torch.gather(tp, 1, span + 1 - r) for r in range(1, k + 1)]
+    right = [None] + [torch.gather(tp, 1, span + r) - xs for r in range(1, k + 1)]
+    values = [torch.ones_like(xs)]
+    for p in range(1, k + 1):
+        saved = torch.zeros_like(xs)
+        nxt = []
+        for r in range(p):
+            temp = values[r] / (right[r + 1] + left[p - r])  # > 0: the span itself is non-empty
+            nxt.append(saved + right[r + 1] * temp)
+            saved = left[p - r] * temp
+        nxt.append(saved)
+        values = nxt
+    vals = torch.where(valid.unsqueeze(-1), torch.stack(values, dim=-1), torch.zeros((), dtype=x.dtype))
+    idx = (span - k).unsqueeze(-1) + torch.arange(k + 1, device=x.device)
+    dense = torch.zeros(x.shape[0], n_in, n_knots + k - 1, dtype=x.dtype, device=x.device)
+    return dense.scatter(2, idx.permute(1, 0, 2), vals.permute(1, 0, 2))
+
+
 def b_spline_basis(x: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
     """All G+k order-k B-spline bases of each input: x [B, in], grid [in, G+2k+1] -> [B, in, G+k].
 
-    Cox-de Boor exactly as pykan: order 0 is 1 on t_m <= x < t_{m+1}; 0/0 from repeated knots
-    becomes 0 via nan_to_num at every order.
+    pykan's semantics: order-0 support is half-open (t_m <= x < t_{m+1}), so every basis is
+    exactly 0 outside [t_0, t_last) and for NaN. One deliberate difference: at repeated knots
+    pykan's ``nan_to_num`` after each order zeroes whole bases next to the repeated knot (a
+    jump); here they take the textbook values (0/0 terms are 0), which is what de Boor's
+    algorithm in the generated C computes. On distinct knots the two agree to rounding.
     """
-    xe = x.unsqueeze(2)
-    g = grid.unsqueeze(0)
-    value = ((xe >= g[:, :, :-1]) & (xe < g[:, :, 1:])).to(x.dtype)
-    for p in range(1, k + 1):
-        left = (xe - g[:, :, : -(p + 1)]) / (g[:, :, p:-1] - g[:, :, : -(p + 1)])
-        right = (g[:, :, p + 1 :] - xe) / (g[:, :, p + 1 :] - g[:, :, 1:-p])
-        value = torch.nan_to_num(left * value[:, :, :-1] + right * value[:, :, 1:])
-    return value
+    return _padded_basis(x, grid, k)[:, :, k:-k]
 
 
 def fit_coefficients(x: torch.Tensor, y: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
@@ -87,8 +113,9 @@ class KANLayer(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """x [B, in] -> [B, out], without materialising per-edge values."""
-        basis = b_spline_basis(x, self.grid, self.k).reshape(x.shape[0], -1)
-        spline_w = (self.coef * (self.scale_sp * self.mask).unsqueeze(2)).permute(0, 2, 1).reshape(-1, self.out_dim)
+        basis = _padded_basis(x, self.grid, self.k).reshape(x.shape[0], -1)
+        weights = F.pad(self.coef * (self.scale_sp * self.mask).unsqueeze(2), (self.k, self.k))
+        spline_w = weights.permute(0, 2, 1).reshape(-1, self.out_dim)
         return F.silu(x) @ (self.scale_base * self.mask) + basis @ spline_w
 
     def edge_values(self, x: torch.Tensor) -> torch.Tensor:
