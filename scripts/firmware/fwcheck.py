@@ -163,10 +163,11 @@ def have(tool: str) -> bool:
     return shutil.which(tool) is not None
 
 
-def run(cmd: list[str], cwd: Path, timeout: float = 120, stdin: str | None = None) -> subprocess.CompletedProcess:
+def run(cmd: list[str], cwd: Path, timeout: float = 120, stdin: str = "",
+        env: dict | None = None) -> subprocess.CompletedProcess:
+    """Run to completion; a hang becomes exit 124 with a message instead of an exception."""
     try:
-        return subprocess.run(cmd, cwd=cwd, input=stdin if stdin is not None else "", capture_output=True,
-                              text=True, timeout=timeout)
+        return subprocess.run(cmd, cwd=cwd, input=stdin, capture_output=True, text=True, timeout=timeout, env=env)
     except subprocess.TimeoutExpired as exc:
         return subprocess.CompletedProcess(cmd, 124, exc.stdout or "", f"timed out after {timeout:.0f} s")
 
@@ -300,12 +301,12 @@ def eval_cells(a: Artifact) -> str | None:
 
 def run_selftest(cmd: list[str], a: Artifact, work: Path, env: dict | None = None) -> tuple[subprocess.CompletedProcess, str]:
     """The self-test main, then (when it offers it) `--eval` on edge rows: (failing or last proc, summary line)."""
-    proc = subprocess.run(cmd, cwd=work, input="", capture_output=True, text=True, timeout=120, env=env)
+    proc = run(cmd, work, env=env)
     first = (proc.stdout.strip().splitlines() or [""])[0]
     cells = eval_cells(a)
     if proc.returncode != 0 or cells is None:
         return proc, first
-    ev = subprocess.run(cmd + ["--eval"], cwd=work, input=cells, capture_output=True, text=True, timeout=120, env=env)
+    ev = run(cmd + ["--eval"], work, stdin=cells, env=env)
     n_lines = len(ev.stdout.strip().splitlines())
     if ev.returncode == 0 and n_lines != cells.count("\n"):
         ev = subprocess.CompletedProcess(ev.args, 1, ev.stdout, f"--eval printed {n_lines} lines for {cells.count(chr(10))} cells")
