@@ -18,10 +18,13 @@ from travkan_codegen.kan import TravKAN
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
 
 
-def make_kan(d=6, hidden=5, G=8, k=3, seed=0, adaptive=True) -> TravKAN:
+def make_kan(d=6, hidden=5, G=8, k=3, seed=0, adaptive=True, binary=False) -> TravKAN:
     torch.manual_seed(seed)
-    m = TravKAN([f"f{i}" for i in range(d)], hidden=hidden, grid_size=G, k=k, seed=seed)
+    m = TravKAN([f"f{i}" for i in range(d)], hidden=hidden, grid_size=G, k=k, seed=seed,
+                grid_eps=0.0 if binary else 0.02)  # grid_eps 0: the repeats are exact
     X = torch.randn(600, d) * 2 + 1
+    if binary:  # a 0/1 feature: adaptive grids get long runs of repeated quantile knots
+        X[:, 0] = torch.randint(0, 2, (600,)).float()
     m.set_normalization(X)
     if adaptive:
         m.update_grids(X)
@@ -101,6 +104,28 @@ def test_abi_build_of_shipped_file_matches_api_build(spline_case):
     assert "tk_par" in abi.info() and ir.sha256() in abi.info()
 
 
+def test_repeated_knots_binary_feature(tmp_path):
+    """Binary features put many knots on the same value; C, NumPy and the reference agree with torch
+    there (textbook Cox-de Boor values), also exactly on the repeated knots."""
+    m = make_kan(d=4, hidden=3, G=8, seed=2, binary=True)
+    ir = ir_from_model(m)
+    g = np.asarray(ir.layers[0].grids[0])
+    assert len(np.unique(g)) < len(g) - 2, "fixture should have repeated knots"
+    X = cells(m, 400, seed=3)
+    X[:, 0] = np.random.default_rng(0).integers(0, 2, 400)
+    c, h = build(tmp_path, ir, "tk_rep")
+    for fname, text in render(ir, "numpy", "tk_rep").items():
+        (tmp_path / fname).write_text(text)
+    cm = parity.load_c_abi(c, h, "tk_rep")
+    want = parity.torch_logits(m, X, "f64")
+    assert parity.rel_err(cm.f64(X)[0], want) <= 1e-12
+    assert parity.rel_err(reference.forward(ir, X)[0], want) <= 1e-12
+    assert parity.rel_err(parity.load_numpy_module(tmp_path / "tk_rep.py").predict_logits(X), want) <= 1e-12
+    z0, _ = reference.normalize(ir, X[:1])
+    Z = parity.knot_probe_rows(ir, z0[0])
+    assert parity.rel_err(cm.f64_prenormalized(Z)[0], parity.torch_logits(m, Z, "f64", normalized=True)) <= 1e-12
+
+
 def test_numpy_target_matches_torch(tmp_path, spline_case):
     m, ir, _, _ = spline_case
     for fname, text in render(ir, "numpy", "tk_np").items():
@@ -115,12 +140,13 @@ def test_numpy_target_matches_torch(tmp_path, spline_case):
 
 @settings(max_examples=12, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(d=st.integers(1, 5), hidden=st.integers(1, 4), G=st.integers(1, 10), k=st.sampled_from([1, 2, 3]),
-       adaptive=st.booleans(), seed=st.integers(0, 10_000))
-def test_hypothesis_random_kans(tmp_path, d, hidden, G, k, adaptive, seed):
-    """Random widths, grid sizes, orders and (non-)uniform grids: C f64 == torch f64 to 1e-12; f32 argmax agrees."""
-    m = make_kan(d, hidden, G, k, seed, adaptive)
+       adaptive=st.booleans(), binary=st.booleans(), seed=st.integers(0, 10_000))
+def test_hypothesis_random_kans(tmp_path, d, hidden, G, k, adaptive, binary, seed):
+    """Random widths, grid sizes, orders, (non-)uniform grids, repeated knots: C f64 == torch f64 to 1e-12;
+    f32 argmax agrees."""
+    m = make_kan(d, hidden, G, k, seed, adaptive, binary)
     ir = ir_from_model(m)
-    name = f"tk_h{seed}_{d}{hidden}{G}{k}{int(adaptive)}"
+    name = f"tk_h{seed}_{d}{hidden}{G}{k}{int(adaptive)}{int(binary)}"
     out = tmp_path / name
     out.mkdir()
     c, h = build(out, ir, name)

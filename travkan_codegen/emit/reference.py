@@ -1,7 +1,7 @@
 """A float64 NumPy evaluator of an IR, independent of the generated code.
 
-It follows pykan's semantics literally (full Cox-de Boor over every basis, half-open order-0
-support, 0/0 -> 0) and evaluates symbolic edges through sympy's own lambdify, so the emitters
+It follows the KAN's semantics (full Cox-de Boor over every basis, pykan's half-open order-0
+support, a 0/0 term is 0) and evaluates symbolic edges through sympy's own lambdify, so the emitters
 can embed golden vectors and the parity tests have a second reference besides torch.
 """
 
@@ -19,16 +19,20 @@ FLAG_CLIPPED = 4
 
 
 def bspline_basis(x: np.ndarray, grid: np.ndarray, k: int) -> np.ndarray:
-    """x [B, in], grid [in, n] -> [B, in, n-k-1], exactly pykan's ``B_batch``."""
+    """x [B, in], grid [in, n] -> [B, in, n-k-1]: Cox-de Boor with pykan's half-open order-0 support
+    (every basis exactly 0 outside [t_0, t_last)). A term whose knot difference is 0 (repeated knots)
+    is 0 -- the textbook value, which the C's de Boor triangle and ``kan.b_spline_basis`` compute
+    (pykan's nan_to_num after the sum zeroes the whole basis there instead)."""
     x = np.asarray(x, dtype=np.float64)[:, :, None]
     g = np.asarray(grid, dtype=np.float64)[None]
     value = ((x >= g[:, :, :-1]) & (x < g[:, :, 1:])).astype(np.float64)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        for p in range(1, k + 1):
-            n = g.shape[2] - p - 1
-            left = (x - g[:, :, :n]) / (g[:, :, p:p + n] - g[:, :, :n]) * value[:, :, :-1]
-            right = (g[:, :, p + 1:p + 1 + n] - x) / (g[:, :, p + 1:p + 1 + n] - g[:, :, 1:1 + n]) * value[:, :, 1:]
-            value = np.nan_to_num(left + right)
+    for p in range(1, k + 1):
+        n = g.shape[2] - p - 1
+        d_left = g[:, :, p:p + n] - g[:, :, :n]
+        d_right = g[:, :, p + 1:p + 1 + n] - g[:, :, 1:1 + n]
+        left = np.where(d_left > 0, (x - g[:, :, :n]) / np.where(d_left > 0, d_left, 1.0), 0.0) * value[:, :, :-1]
+        right = np.where(d_right > 0, (g[:, :, p + 1:p + 1 + n] - x) / np.where(d_right > 0, d_right, 1.0), 0.0)
+        value = left + right * value[:, :, 1:]
     return value
 
 
