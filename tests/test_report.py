@@ -37,9 +37,11 @@ def test_report_quick_writes_every_section(tmp_path, capsys):
     complexity = text.split("## 3.")[1].split("## 4.")[0]
     for label in LABELS.values():
         assert f"| {label} |" in complexity  # measured, or skipped with its reason
-    assert "pytest-benchmark" in complexity  # xgboost's time came from the JSON
-    assert "TravKAN-Lite C is 2,500x faster than XGBoost per frame (target >= 1000x: met)" in complexity
-    assert "Test CPU" in text and "test_per_frame[lite_c]" in text
+    assert "TravKAN-Lite C is " in complexity and "TravKAN exact-spline C is " in complexity  # both timed here
+    bench_section = text.split("## 5.")[1]
+    assert "Test CPU" in bench_section and "test_per_frame[lite_c]" in bench_section
+    assert "TravKAN-Lite C is 2,500x faster than XGBoost per frame (target >= 1000x: met)" in bench_section
+    assert "TravKAN exact-spline C is 140x faster than TravKAN in pykan 0.2.8" in bench_section
     assert text.count("| 2 | 4 |") == 1 and "| geom | 22 |" in text
 
 

@@ -141,9 +141,8 @@ def metric_section(test: FeatureTable, models: dict[str, object], lite, say: Pro
 
 
 # --- complexity ----------------------------------------------------------------------------------
-def complexity_rows(models: dict[str, object], frame: FeatureTable, lite, bench: dict | None,
-                    say: Progress) -> list[dict]:
-    """One row per model of ``LABELS``; times from ``bench`` (a pytest-benchmark JSON) when given."""
+def complexity_rows(models: dict[str, object], frame: FeatureTable, lite, say: Progress) -> list[dict]:
+    """One row per model of ``LABELS``, all timed side by side in this run."""
     rows = []
     builders: dict[str, Callable[[], Runner]] = {k: (lambda m=m: model_runner(m, frame)) for k, m in models.items()}
     builders["pykan"] = lambda: pykan_runner(models["travkan"], frame)
@@ -158,12 +157,8 @@ def complexity_rows(models: dict[str, object], frame: FeatureTable, lite, bench:
             rows.append({"name": name, "params": None, "size_bytes": None, "median_ms": None, "note": f"skipped: {exc}"})
             continue
         say(f"timing {name}")
-        row = {"name": name, "params": runner.n_params, "size_bytes": runner.size_bytes}
-        if bench and name in bench:
-            row.update(median_ms=bench[name]["median_ms"], iqr_ms=bench[name]["iqr_ms"], note="pytest-benchmark")
-        else:
-            row.update(measure(runner), note=_note(runner))
-        rows.append(row)
+        rows.append({"name": name, "params": runner.n_params, "size_bytes": runner.size_bytes, **measure(runner),
+                     "note": _note(runner)})
     return rows
 
 
@@ -216,6 +211,18 @@ def read_bench(path: str | os.PathLike) -> tuple[dict, dict]:
         out[model] = {"median_ms": 1e3 * s["median"], "iqr_ms": 1e3 * s["iqr"], "min_ms": 1e3 * s["min"],
                       "rounds": s["rounds"], "extra": b.get("extra_info", {})}
     return out, data.get("machine_info", {})
+
+
+def bench_rows(bench: dict) -> list[dict]:
+    """The benchmark JSON as complexity rows (its own models: params and sizes from extra_info)."""
+    rows = []
+    for model, b in bench.items():
+        extra = b["extra"]
+        note = f"{extra['trees']} trees" if "trees" in extra else (
+            "SVs per level " + "/".join(map(str, extra["support_vectors"])) if "support_vectors" in extra else "")
+        rows.append({"name": model, "params": extra.get("params"), "size_bytes": extra.get("size_bytes"),
+                     "median_ms": b["median_ms"], "iqr_ms": b["iqr_ms"], "note": note})
+    return rows
 
 
 def bench_markdown(bench: dict, machine: dict) -> str:
@@ -298,8 +305,8 @@ def build_report(plan: Plan, data_dir: Path | None, bench_json: str | None, say:
 
     say("complexity table")
     frame = frame_of(test, FRAME_CELLS, plan.seed)
-    crow = complexity_rows(models, frame, lite, bench, say)
-    source = "pytest-benchmark JSON " + str(bench_json) if bench else "`complexity.measure` in this run (min 0.3 s per model)"
+    crow = complexity_rows(models, frame, lite, say)
+    source = "`complexity.measure` in this run, side by side (median of >= 5 calls and >= 0.3 s per model)"
     doc += ["## 3. Complexity", "",
             f"The same {FRAME_CELLS} cells of one simulated test frame for every model, one thread "
             f"(torch.set_num_threads(1), BLAS 1 thread, xgboost nthread=1). Times: {source}. #Params counts learned "
@@ -322,8 +329,11 @@ def build_report(plan: Plan, data_dir: Path | None, bench_json: str | None, say:
 
     doc += ["## 5. Benchmark suite (pytest-benchmark)", ""]
     if bench:
+        brows = bench_rows(bench)
         doc += [f"From `{bench_json}` (`taskset -c 0 pytest --benchmark-only tests/bench -k per_frame "
-                "--benchmark-json=...`).", "", bench_markdown(bench, machine)]
+                "--benchmark-json=...`): the suite's own models (tests/bench/conftest.py: XGBoost with all 3000 "
+                "trees, P-SVM on 4,000 cells), timed side by side in one run.", "", bench_markdown(bench, machine),
+                complexity_markdown(brows), *ratio_lines(brows), ""]
     else:
         doc += ["Not given: run `make bench` with `--benchmark-json=bench.json`, then "
                 "`travkan-codegen report --bench-json bench.json`.", ""]
