@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 
-
 from travkan_codegen.cli import main
 from travkan_codegen.complexity import LABELS
 
