@@ -81,6 +81,8 @@ class XGBModel:
             obj = json.loads(p.read_text(encoding="utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError):
             raise InputError(f"{where}: not a JSON file") from None
+        if isinstance(obj, dict) and str(obj.get("format", "")).startswith("travkan-ir/"):
+            raise InputError(f"{where}: is an IR manifest, not a model; pass it with --lite")
         if not isinstance(obj, dict) or obj.get("format") != FORMAT:
             raise InputError(f"{where}: not a travkan-codegen XGBoost model (missing format {FORMAT!r})")
         try:
