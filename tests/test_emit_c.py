@@ -49,6 +49,19 @@ def test_strict_compile_and_selftest(tmp_path, name):
     assert res.returncode == 0, res.stderr
 
 
+@pytest.mark.parametrize("spline_eval", ["basis", "ppoly"])
+def test_strict_compile_both_spline_evaluations(tmp_path, spline_eval):
+    name = f"tk_{spline_eval}"
+    c = write(tmp_path, name, render(spline_ir(seed=7, k=2, widths=(4, 5, 3)), "c", name, spline_eval=spline_eval))
+    assert ("_ppoly_f32" in c.read_text()) == (spline_eval == "ppoly")
+    P, exe = name.upper(), tmp_path / name
+    res = gcc([*FLAGS_PARITY, *WARN_FLAGS, f"-D{P}_WITH_SELFTEST", f"-D{P}_SELFTEST_MAIN", "-o", str(exe), str(c), "-lm"],
+              tmp_path)
+    assert res.returncode == 0, res.stderr
+    run = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert run.returncode == 0 and "PASS" in run.stdout, run.stdout
+
+
 def test_selftest_catches_a_wrong_table(tmp_path):
     """The self-test is not vacuous: changing one normalisation constant of the f64 path makes it fail."""
     name = "tk_perturb"

@@ -36,8 +36,8 @@ def make_kan(d=6, hidden=5, G=8, k=3, seed=0, adaptive=True, binary=False) -> Tr
     return m.eval()
 
 
-def build(tmp_path, ir, name):
-    for fname, text in render(ir, "c", name).items():
+def build(tmp_path, ir, name, spline_eval="auto"):
+    for fname, text in render(ir, "c", name, spline_eval=spline_eval).items():
         (tmp_path / fname).write_text(text)
     return tmp_path / f"{name}.c", tmp_path / f"{name}.h"
 
@@ -138,18 +138,30 @@ def test_numpy_target_matches_torch(tmp_path, spline_case):
     assert np.allclose(p.sum(axis=1), 1.0) and np.array_equal(p.argmax(1), want.argmax(1))
 
 
+@pytest.mark.parametrize("spline_eval", ["basis", "ppoly"])
+def test_both_spline_evaluations_match_torch(tmp_path, spline_case, spline_eval):
+    """De Boor bases and per-span polynomials, forced for every layer, agree with torch alike."""
+    m, ir, _, _ = spline_case
+    c, h = build(tmp_path, ir, f"tk_ev_{spline_eval}", spline_eval)
+    assert (f"_ppoly_f32" in c.read_text()) == (spline_eval == "ppoly")
+    cm = parity.load_c_abi(c, h, f"tk_ev_{spline_eval}")
+    rows = parity.spline_parity(m, cm, ir, cells(m, 800))
+    assert all(r.ok for r in rows), parity.format_table(rows)
+
+
 @settings(max_examples=12, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(d=st.integers(1, 5), hidden=st.integers(1, 4), G=st.integers(1, 10), k=st.sampled_from([1, 2, 3]),
-       adaptive=st.booleans(), binary=st.booleans(), seed=st.integers(0, 10_000))
-def test_hypothesis_random_kans(tmp_path, d, hidden, G, k, adaptive, binary, seed):
+       adaptive=st.booleans(), binary=st.booleans(), spline_eval=st.sampled_from(["auto", "basis", "ppoly"]),
+       seed=st.integers(0, 10_000))
+def test_hypothesis_random_kans(tmp_path, d, hidden, G, k, adaptive, binary, spline_eval, seed):
     """Random widths, grid sizes, orders, (non-)uniform grids, repeated knots: C f64 == torch f64 to 1e-12;
     f32 argmax agrees."""
     m = make_kan(d, hidden, G, k, seed, adaptive, binary)
     ir = ir_from_model(m)
-    name = f"tk_h{seed}_{d}{hidden}{G}{k}{int(adaptive)}{int(binary)}"
+    name = f"tk_h{seed}_{d}{hidden}{G}{k}{int(adaptive)}{int(binary)}{spline_eval}"
     out = tmp_path / name
     out.mkdir()
-    c, h = build(out, ir, name)
+    c, h = build(out, ir, name, spline_eval)
     cm = parity.load_c_abi(c, h, name)
     X = cells(m, 300, seed)
     z0, _ = reference.normalize(ir, X[:1])

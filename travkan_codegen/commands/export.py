@@ -21,6 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--name", help="C identifier prefixing every symbol (default travkan_lite / travkan_spline)")
     p.add_argument("--out", default="generated", help="output directory (default: generated/)")
     p.add_argument("--selftest-vectors", type=int, default=8, help="golden vectors embedded for NAME_selftest (default 8)")
+    p.add_argument("--spline-eval", choices=("auto", "basis", "ppoly"), default="auto",
+                   help="C spline layers: de Boor bases (basis, smallest), per-span polynomials (ppoly, fastest, "
+                   "larger tables) or auto (ppoly only where tables at most double: narrow layers)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run)
 
@@ -31,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--selftest-vectors {args.selftest_vectors}: must be in 0..4096")
     src = resolve(args.model, args.lite, args.form)
     ir = src.spline_ir() if args.form == "spline" else src.lite_ir()
-    paths = export(ir, args.target, name, args.out, args.selftest_vectors)
+    paths = export(ir, args.target, name, args.out, args.selftest_vectors, args.spline_eval)
     if not args.quiet:
         for p in paths:
             print(p)

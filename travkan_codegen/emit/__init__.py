@@ -17,15 +17,17 @@ TARGETS = ("c", "numpy")
 DEFAULT_NAMES = {"lite": "travkan_lite", "spline": "travkan_spline"}
 
 
-def render(ir, target: str, name: str, selftest_vectors: int = 8) -> dict[str, str]:
-    """All files of one target, as {file name: text}; byte-deterministic for a given IR."""
+def render(ir, target: str, name: str, selftest_vectors: int = 8, spline_eval: str = "auto") -> dict[str, str]:
+    """All files of one target, as {file name: text}; byte-deterministic for a given IR.
+
+    ``spline_eval`` (C only): "auto", "basis" or "ppoly", see emit.plan.SPLINE_EVALS."""
     from .env import check_c_identifier
 
     check_c_identifier(name)
     if target == "c":
         from .c import emit_c
 
-        return emit_c(ir, name, selftest_vectors)
+        return emit_c(ir, name, selftest_vectors, spline_eval)
     if target == "numpy":
         from .numpy import emit_numpy
 
@@ -33,9 +35,10 @@ def render(ir, target: str, name: str, selftest_vectors: int = 8) -> dict[str, s
     raise InputError(f"--target {target!r}: must be one of {', '.join(TARGETS)}")
 
 
-def export(ir, target: str, name: str, out_dir: str | os.PathLike, selftest_vectors: int = 8) -> list[Path]:
+def export(ir, target: str, name: str, out_dir: str | os.PathLike, selftest_vectors: int = 8,
+           spline_eval: str = "auto") -> list[Path]:
     """Render first (a failure writes nothing), then write every file atomically."""
-    files = render(ir, target, name, selftest_vectors)
+    files = render(ir, target, name, selftest_vectors, spline_eval)
     out = Path(out_dir)
     paths = []
     for fname in sorted(files):

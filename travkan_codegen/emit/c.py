@@ -58,7 +58,10 @@ def _layer_context(lp: LayerPlan, p: Precision) -> dict:
                 "buckets": s.lut.buckets, "steps": s.lut.steps, "inv_w": p.lits(s.lut.inv_w),
                 "start": [int(v) for v in s.lut.start.ravel()],
                 "itype": "unsigned char" if s.n_knots <= 256 else "unsigned short"},
-            "knots": p.lits(s.knots), "inv_dt": p.lits(s.inv_dt), "coef": p.lits(s.coef), "scale_base": p.lits(s.scale_base),
+            "knots": p.lits(s.knots), "scale_base": p.lits(s.scale_base),
+            "ppoly": None if s.ppoly is None else p.lits(s.ppoly),
+            "inv_dt": p.lits(s.inv_dt) if s.ppoly is None else None,
+            "coef": p.lits(s.coef) if s.ppoly is None else None,
         }
     y = lp.symbolic
     if y is not None:
@@ -128,17 +131,17 @@ def stack_bytes(ir: IR, plans: tuple[LayerPlan, ...]) -> int:
     (tests compare it with gcc -fstack-usage).
     """
     k = ir.model.k
-    layer = max((8 * lp.spline.n_sp * (k + 2) + 8 * lp.spline.n_sp if lp.spline else 0) for lp in plans)
+    layer = max((8 * lp.spline.n_sp * (k + 2) + 8 * lp.spline.n_sp if lp.spline else 0) for lp in plans)  # >= ppoly's
     doubles = ir.n_in + sum(ir.model.widths[1:-1])
     return int(8 * doubles + layer + 128 * (4 + len(plans)))
 
 
-def emit_c(ir: IR, name: str, selftest_vectors: int = 8) -> dict[str, str]:
+def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "auto") -> dict[str, str]:
     check_c_identifier(name)
     bad = [f for f in ir.model.feature_names if not (f.isascii() and f.isprintable())]
     if bad:
         raise InputError(f"model: feature name {bad[0]!r} is not printable ASCII (it goes into C comments and strings)")
-    plans = plan(ir)
+    plans = plan(ir, spline_eval)
     ir_sha = ir.sha256()
     widths = list(ir.model.widths)
     out_names = list(OUTPUT_NAMES) if ir.n_out == 2 else [f"logit_{j}" for j in range(ir.n_out)]

@@ -27,6 +27,8 @@ class SplineBlock:
     scale_base: np.ndarray       # [n_sp, out]
     lut: "SpanTable | None"      # bucket -> first candidate span; None: binary search
     inv_dt: np.ndarray           # [n_sp, k, n_padded_knots]: 1/(t[p+q] - t[p]), q = 1..k; 0 if empty
+    ppoly: np.ndarray | None     # [n_sp, n_knots, k+1, out]: per-span monomials in u = x - t_s
+                                 # (last slab zero, for "outside"); used instead of coef/inv_dt when set
 
     @property
     def n_sp(self) -> int:
@@ -119,7 +121,7 @@ def span_table(grids: np.ndarray) -> SpanTable | None:
     return None
 
 
-def spline_block(layer: Layer, k: int) -> SplineBlock | None:
+def spline_block(layer: Layer, k: int, spline_eval: str = "auto") -> SplineBlock | None:
     edges = [e for e in layer.edges if isinstance(e, SplineEdge)]
     if not edges:
         return None
@@ -134,7 +136,34 @@ def spline_block(layer: Layer, k: int) -> SplineBlock | None:
         coef[row[e.i], k:k + n_coef, e.j] = np.asarray(e.coef) * e.scale_sp
         sb[row[e.i], e.j] = e.scale_base
     knots = np.stack([_pad_knots(g, k) for g in grids])
-    return SplineBlock(inputs, k, n_knots, knots, coef, sb, span_table(grids), _inverse_differences(knots, k))
+    inv_dt = _inverse_differences(knots, k)
+    ppoly = None
+    growth = len(inputs) * n_knots * (k + 1) * layer.out_dim / (coef.size + inv_dt.size)
+    if spline_eval == "ppoly" or (spline_eval == "auto" and growth <= PPOLY_MAX_GROWTH):
+        ppoly = _piecewise_polynomials(knots, coef, k)
+    return SplineBlock(inputs, k, n_knots, knots, coef, sb, span_table(grids), inv_dt, ppoly)
+
+
+# "auto": per-span polynomials (no basis triangle) where they at most double the tables, i.e. narrow
+# layers such as hidden -> 2 logits; "ppoly": everywhere (fastest, ~3.4x the tables of a 24-wide layer);
+# "basis": de Boor everywhere (smallest).
+SPLINE_EVALS = ("auto", "basis", "ppoly")
+PPOLY_MAX_GROWTH = 2
+
+
+def _piecewise_polynomials(knots: np.ndarray, coef: np.ndarray, k: int) -> np.ndarray:
+    """Exact per-span monomial form of every edge's spline (scipy's PPoly.from_spline on the padded
+    spline, whose base interval is the original [t_0, t_last]); the last slab stays 0."""
+    from scipy.interpolate import BSpline, PPoly
+
+    n_sp, _, out = coef.shape
+    n_knots = knots.shape[1] - 2 * k
+    result = np.zeros((n_sp, n_knots, k + 1, out))
+    for a in range(n_sp):
+        for j in range(out):
+            pp = PPoly.from_spline(BSpline(knots[a], coef[a, :, j], k, extrapolate=False))
+            result[a, :n_knots - 1, :, j] = pp.c[::-1, k:k + n_knots - 1].T
+    return np.where(np.isfinite(result), result, 0.0)  # zero-length spans are never selected
 
 
 def _inverse_differences(knots: np.ndarray, k: int) -> np.ndarray:
@@ -171,9 +200,11 @@ def symbolic_block(layer: Layer) -> SymbolicBlock | None:
                          tuple((str(s), e) for s, e in temps), tuple(zip(nodes, reduced)))
 
 
-def plan(ir: IR) -> tuple[LayerPlan, ...]:
+def plan(ir: IR, spline_eval: str = "auto") -> tuple[LayerPlan, ...]:
+    if spline_eval not in SPLINE_EVALS:
+        raise ValueError(f"spline_eval must be one of {SPLINE_EVALS}")
     out = []
     for index, layer in enumerate(ir.layers):
-        out.append(LayerPlan(index, layer.in_dim, layer.out_dim, layer.bias, spline_block(layer, ir.model.k),
+        out.append(LayerPlan(index, layer.in_dim, layer.out_dim, layer.bias, spline_block(layer, ir.model.k, spline_eval),
                              symbolic_block(layer), len(layer.edges_of("pruned"))))
     return tuple(out)
