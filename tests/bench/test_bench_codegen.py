@@ -43,8 +43,10 @@ def setup(tmp_path_factory):
     m.eval()
     tmp = tmp_path_factory.mktemp("bench")
     built = {}
-    for name, ir in (("bench_spline", ir_from_model(m)), ("bench_lite", lite_ir((d, 24, 2), G=48, n_spline=0, seed=3))):
-        for fname, text in render(ir, "c", name).items():
+    spline = ir_from_model(m)
+    lite = lite_ir((d, 24, 2), G=48, n_spline=0, seed=3)
+    for name, ir, how in (("bench_spline", spline, "auto"), ("bench_spline_pp", spline, "ppoly"), ("bench_lite", lite, "auto")):
+        for fname, text in render(ir, "c", name, spline_eval=how).items():
             (tmp / fname).write_text(text)
         built[name] = parity.build_c_model(tmp / f"{name}.c", tmp / f"{name}.h", name)
     frame = np.ascontiguousarray(X[:N_CELLS].numpy(), dtype=np.float32)
@@ -62,6 +64,13 @@ def test_bench_spline_c_f32(benchmark, setup):
     _info(benchmark, "spline C f32, one batch call per frame")
     y = benchmark(built["bench_spline"], frame)
     assert y.shape == (N_CELLS, 2) and np.isfinite(y).all()
+
+
+def test_bench_spline_c_f32_ppoly(benchmark, setup):
+    _, built, frame = setup
+    _info(benchmark, "spline C f32, --spline-eval ppoly (every layer), one batch call per frame")
+    y = benchmark(built["bench_spline_pp"], frame)
+    assert np.allclose(y, built["bench_spline"](frame), rtol=1e-4, atol=1e-4)
 
 
 def test_bench_spline_c_f64(benchmark, setup):
