@@ -143,7 +143,7 @@ def test_both_spline_evaluations_match_torch(tmp_path, spline_case, spline_eval)
     """De Boor bases and per-span polynomials, forced for every layer, agree with torch alike."""
     m, ir, _, _ = spline_case
     c, h = build(tmp_path, ir, f"tk_ev_{spline_eval}", spline_eval)
-    assert (f"_ppoly_f32" in c.read_text()) == (spline_eval == "ppoly")
+    assert ("_ppoly_f32" in c.read_text()) == (spline_eval == "ppoly")
     cm = parity.load_c_abi(c, h, f"tk_ev_{spline_eval}")
     rows = parity.spline_parity(m, cm, ir, cells(m, 800))
     assert all(r.ok for r in rows), parity.format_table(rows)
