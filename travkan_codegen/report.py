@@ -45,16 +45,17 @@ class Plan:
     group_scans: tuple[int, int, int] = (4, 1, 2)  # os128 (with reflectivity) for the feature-group ablation
     travkan: TrainConfig = field(default_factory=load_config)
     neural: TrainConfig = field(default_factory=load_config)  # MLP, MLP++
-    transformer: TrainConfig = field(default_factory=lambda: replace(load_config(), stages=(Stage(8, 5),)))
-    transformer_rows: int = 4000  # training rows for the 2 M-parameter Transformer (CPU budget: ~3 s per frame)
-    transformer_val_rows: int = 2000
+    transformer: TrainConfig = field(default_factory=lambda: replace(load_config(), batch_size=500,
+                                                                      stages=(Stage(8, 3),)))
+    transformer_rows: int = 2000  # training rows for the 2 M-parameter Transformer (CPU budget: ~3 s per frame)
+    transformer_val_rows: int = 1000
     transformer_options: dict | None = None
     psvm_samples: int = 10000
     xgb_trees: int = 3000
     lite: bool = True  # fit TravKAN-Lite on the simulated data
     lite_kitti: bool = True  # ... and on the real scans
-    ablation: TrainConfig = field(default_factory=lambda: replace(load_config(), stages=(Stage(8, 20),)))
-    ablation_rows: int = 6000
+    ablation: TrainConfig = field(default_factory=lambda: replace(load_config(), stages=(Stage(8, 15),)))
+    ablation_rows: int = 4000
     hidden: tuple[int, ...] = (8, 16, 24, 30)
     grids: tuple[int, ...] = (8, 16, 24, 30)
 
@@ -350,8 +351,8 @@ def recipe_lines(plan: Plan, models: dict, lite) -> list[str]:
              f"- MLP, MLP++: the same protocol, {sum(s.epochs for s in plan.neural.stages)} epochs at most. MLP is "
              "read literally as stacked linear layers (no activation), i.e. a linear classifier.",
              f"- Transformer (feature tokens, d_model {models['transformer'].d_model}): {sum(s.epochs for s in tf.stages)} "
-             f"epochs at most on {plan.transformer_rows} training cells and {plan.transformer_val_rows} validation "
-             "cells (CPU budget).",
+             f"epochs at most, batch {tf.batch_size}, on {plan.transformer_rows} training cells and "
+             f"{plan.transformer_val_rows} validation cells (CPU budget: a 2 M-parameter encoder over 29 tokens per cell).",
              f"- P-SVM: nu-SVR pyramid on a {plan.psvm_samples}-cell subsample per level; support vectors per level "
              f"{'/'.join(map(str, models['psvm'].n_support_vectors()))}.",
              f"- XGBoost: {models['xgboost'].n_trees} trees used of {plan.xgb_trees} (early stopping on validation), "
