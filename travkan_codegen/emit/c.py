@@ -116,6 +116,9 @@ def _selftest_context(ir: IR, n: int) -> dict:
         if kind:
             Xs[r, col] = {1: np.nan, 2: np.inf, 3: -np.inf}[kind]
     y, flags = reference.forward(ir, Xs) if n else (np.zeros((0, ir.n_out)), np.zeros(0, dtype=int))
+    # 12 significant digits: far inside the tolerances, and an ulp-level libm difference on another
+    # machine (NumPy's SIMD exp) does not change the generated text
+    y = np.array([float(f"{v:.12g}") for v in y.ravel()]).reshape(y.shape)
     tol64 = 1e-10 * (1.0 + np.abs(y))
     tol32 = 1e-4 * (1.0 + np.abs(y))
     return {"n": n, "x": literals.c_floats(X, "f64"), "special": special, "y": literals.c_floats(y, "f64"),
