@@ -81,6 +81,13 @@ def test_bad_model_refused(tmp_path, model_files, capsys, model, needle):
     assert not (tmp_path / "o").exists()
 
 
+def test_out_that_is_a_file_refused(tmp_path, model_files, capsys):
+    (tmp_path / "f").write_text("x")
+    rc, _, err = run(["export", "--target", "c", "--form", "spline", "--model", model_files / "model.pt", "--out",
+                      tmp_path / "f"], capsys)
+    assert rc == 2 and "--out" in err and (tmp_path / "f").read_text() == "x"
+
+
 def test_corrupt_manifest_refused(tmp_path, model_files, capsys):
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "travkan-ir/1"}')

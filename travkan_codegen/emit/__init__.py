@@ -40,8 +40,13 @@ def export(ir, target: str, name: str, out_dir: str | os.PathLike, selftest_vect
     """Render first (a failure writes nothing), then write every file atomically."""
     files = render(ir, target, name, selftest_vectors, spline_eval)
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a directory")
     paths = []
-    for fname in sorted(files):
-        write_text_atomic(out / fname, files[fname])
-        paths.append(out / fname)
+    try:
+        for fname in sorted(files):
+            write_text_atomic(out / fname, files[fname])
+            paths.append(out / fname)
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot write {fname} ({exc.strerror or exc})") from None
     return paths
