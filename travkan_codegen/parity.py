@@ -120,26 +120,24 @@ def _build_cache() -> Path:
     return root
 
 
-def build_c_model(c_path: str | Path, h_path: str | Path, name: str, *, extra_flags: Sequence[str] = (),
-                  selftest: bool = False) -> CModel:
-    """cffi API (out-of-line) build of a generated NAME.c/NAME.h; cached per content hash of source,
-    header and flags (in-process and on disk), so a benchmark fixture can call it freely."""
+def build_cffi(c_path: str | Path, h_path: str | Path, cdef: str, *, flags: Sequence[str] = tuple(FLAGS_PARITY),
+               tag: str = "m"):
+    """cffi API (out-of-line) build of one generated .c/.h with the given cdef -> (ffi, lib, so path).
+
+    Cached per content hash of source, header, cdef, flags and cffi version, in-process and on disk,
+    so fixtures can call it freely; any template set (models, feature extractors) can use it."""
     import cffi
 
     c_path, h_path = Path(c_path), Path(h_path)
     header = h_path.read_text()
-    flags = FLAGS_PARITY + list(extra_flags) + ([f"-D{name.upper()}_WITH_SELFTEST"] if selftest else [])
-    modname = f"_tk_{name}_{_digest(c_path.read_bytes(), header, ' '.join(flags), cffi.__version__)}"
+    modname = f"_tk_{tag}_{_digest(c_path.read_bytes(), header, cdef, ' '.join(flags), cffi.__version__)}"
     if modname not in _LOADED:
         so = _build_cache() / f"{modname}{importlib.machinery.EXTENSION_SUFFIXES[0]}"
         if not so.is_file():  # the name is a content hash: a finished build is always the right one
-            cdef = cdef_of(header, name)
-            if selftest:
-                cdef += f"int {name}_selftest(double *max_abs_err);\n"
             ffi = cffi.FFI()
             ffi.cdef(cdef)
             ffi.set_source(modname, f'#include "{h_path.name}"', sources=[str(c_path)],
-                           include_dirs=[str(h_path.parent)], extra_compile_args=flags, libraries=["m"])
+                           include_dirs=[str(h_path.parent)], extra_compile_args=list(flags), libraries=["m"])
             tmp = Path(tempfile.mkdtemp(prefix=modname + "_"))
             try:
                 built = ffi.compile(tmpdir=str(tmp), verbose=False)
@@ -152,9 +150,20 @@ def build_c_model(c_path: str | Path, h_path: str | Path, name: str, *, extra_fl
         sys.modules[modname] = module
         _LOADED[modname] = (module, so)
     module, so = _LOADED[modname]
-    lib = module.lib
-    return CModel(name, module.ffi, lib, int(getattr(lib, f"{name.upper()}_N_IN")),
-                  int(getattr(lib, f"{name.upper()}_N_OUT")), so)
+    return module.ffi, module.lib, so
+
+
+def build_c_model(c_path: str | Path, h_path: str | Path, name: str, *, extra_flags: Sequence[str] = (),
+                  selftest: bool = False) -> CModel:
+    """The generated model NAME.c/NAME.h through cffi API mode; calling the result runs ONE
+    ``NAME_f32_batch`` call (float32 [n, d] -> logits), which is what benchmarks should time."""
+    flags = FLAGS_PARITY + list(extra_flags) + ([f"-D{name.upper()}_WITH_SELFTEST"] if selftest else [])
+    cdef = cdef_of(Path(h_path).read_text(), name)
+    if selftest:
+        cdef += f"int {name}_selftest(double *max_abs_err);\n"
+    ffi, lib, so = build_cffi(c_path, h_path, cdef, flags=flags, tag=name)
+    return CModel(name, ffi, lib, int(getattr(lib, f"{name.upper()}_N_IN")), int(getattr(lib, f"{name.upper()}_N_OUT")),
+                  so)
 
 
 def compile_shared(c_path: str | Path, name: str, flags: Sequence[str] = tuple(FLAGS_PARITY),
@@ -370,6 +379,6 @@ def require_compiler() -> None:
         raise InputError("gcc: not found; parity checks need a C compiler") from None
 
 
-__all__ = ["FLAGS_PARITY", "WARN_FLAGS", "CModel", "build_c_model", "load_c_abi", "compile_shared", "exported_symbols",
+__all__ = ["FLAGS_PARITY", "WARN_FLAGS", "CModel", "build_cffi", "build_c_model", "cdef_of", "load_c_abi", "compile_shared", "exported_symbols",
            "torch_logits", "rel_err", "ulp_err", "argmax_mismatches", "spline_parity", "lite_parity", "ParityRow",
            "format_table", "load_numpy_module", "FLAG_NONFINITE", "FLAG_OUT_OF_GRID", "FLAG_CLIPPED"]
