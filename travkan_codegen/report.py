@@ -188,7 +188,8 @@ def ratio_lines(rows: list[dict]) -> list[str]:
         if t.get(fast) and t.get(slow):
             ratio = t[slow] / t[fast]
             verdict = "" if target is None else (f" (target >= {target}x: {'met' if ratio >= target else 'NOT met'})")
-            lines.append(f"- {LABELS[fast]} is {ratio:,.0f}x faster than {LABELS[slow]} per frame{verdict}.")
+            shown = f"{ratio:,.0f}" if ratio >= 10 else f"{ratio:.2f}"
+            lines.append(f"- {LABELS[fast]} is {shown}x faster than {LABELS[slow]} per frame{verdict}.")
         else:
             lines.append(f"- {LABELS[fast]} vs {LABELS[slow]}: not measured in this run (a row is missing).")
     return lines
