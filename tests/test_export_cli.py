@@ -124,3 +124,22 @@ def test_generated_dir_equals_a_fresh_export():
         path = REPO / "generated" / fname
         assert path.is_file(), f"generated/{fname} missing: run `travkan-codegen export` (see docs/codegen.md)"
         assert path.read_text() == text, f"generated/{fname} is stale: re-export it"
+
+
+def test_export_with_features_writes_the_extractor_beside_the_model(tmp_path):
+    from travkan_codegen.cli import main
+    from travkan_codegen.checkpoint import save_checkpoint
+    from travkan_codegen.features import feature_names
+    from travkan_codegen.kan import TravKAN
+
+    model = TravKAN(feature_names(), hidden=3, grid_size=5)
+    save_checkpoint(model, tmp_path / "m.pt")
+    out = tmp_path / "gen"
+    assert main(["export", "--target", "c", "--form", "spline", "--model", str(tmp_path / "m.pt"), "--out", str(out),
+                 "--with-features", "--quiet"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["travkan_features.c", "travkan_features.h",
+                                                     "travkan_spline.c", "travkan_spline.h"]
+    assert "travkan_features_classify_scan" in (out / "travkan_features.h").read_text()
+    assert main(["export", "--target", "numpy", "--form", "spline", "--model", str(tmp_path / "m.pt"),
+                 "--out", str(tmp_path / "np"), "--with-features"]) == 2
+    assert not (tmp_path / "np").exists()

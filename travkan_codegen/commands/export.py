@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from ..emit import DEFAULT_NAMES, TARGETS, export
+from ..atomic import write_text_atomic
 from ..emit.env import check_c_identifier
+from ..emit.features import render_features
 from ..emit.sources import resolve
 from ..errors import InputError
+from ..grid import PolarGrid
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,6 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--spline-eval", choices=("auto", "basis", "ppoly"), default="auto",
                    help="C spline layers: de Boor bases (basis, smallest), per-span polynomials (ppoly, fastest, "
                    "larger tables) or auto (ppoly only where tables at most double: narrow layers)")
+    p.add_argument("--with-features", action="store_true",
+                   help="also emit the C feature extractor FEATURES_NAME_features.c/.h (grid and normalisation baked in)")
+    p.add_argument("--features-name", default="travkan", help="symbol prefix of the feature extractor (default travkan)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run)
 
@@ -32,9 +39,16 @@ def run(args: argparse.Namespace) -> int:
     name = check_c_identifier(args.name or DEFAULT_NAMES[args.form], "--name")
     if not 0 <= args.selftest_vectors <= 4096:
         raise InputError(f"--selftest-vectors {args.selftest_vectors}: must be in 0..4096")
+    if args.with_features and args.target != "c":
+        raise InputError("--with-features: the feature extractor exists for --target c only")
+    features_name = check_c_identifier(args.features_name, "--features-name")
     src = resolve(args.model, args.lite, args.form)
     ir = src.spline_ir() if args.form == "spline" else src.lite_ir()
+    features = render_features(features_name, PolarGrid(), None, ir) if args.with_features else {}
     paths = export(ir, args.target, name, args.out, args.selftest_vectors, args.spline_eval)
+    for fname, text in sorted(features.items()):
+        write_text_atomic(Path(args.out) / fname, text)
+        paths.append(Path(args.out) / fname)
     if not args.quiet:
         for p in paths:
             print(p)
