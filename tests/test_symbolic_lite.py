@@ -48,8 +48,10 @@ def test_formula_casadi_and_manifest_agree(kan, lite_ir):
     sym = np.array(assemble.lambdify(syms, exprs)(*z.T)).T
     fn = assemble.casadi_function(ir)
     cas = np.array(fn(z.T)).T
-    assert np.abs(sym - ref).max() <= 1e-10
-    assert np.abs(cas - ref).max() <= 1e-10
+    # absolute on the cells; relative far out, where symbolic edges extrapolate to large values
+    scale = np.maximum(1.0, np.abs(ref))
+    assert np.abs(sym - ref)[:400].max() <= 1e-10 and np.abs(cas - ref)[:400].max() <= 1e-10
+    assert (np.abs(sym - ref) / scale).max() <= 1e-10 and (np.abs(cas - ref) / scale).max() <= 1e-10
 
 
 def test_agreement_target_on_held_out_split(kan, lite_ir):

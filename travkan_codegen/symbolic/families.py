@@ -176,7 +176,7 @@ class Exponential(Family):
 
     def theta_grid(self, ctx):
         hi = self._alpha_max(ctx)
-        return _log_grid(min(0.02, hi / 10), hi, 48)[:, None]
+        return _log_grid(min(0.02, hi / 10), hi, 40)[:, None]
 
     def theta_bounds(self, ctx):
         hi = self._alpha_max(ctx)
@@ -226,7 +226,7 @@ class Sine(Family):
         self.n_theta = 1
 
     def theta_grid(self, ctx):
-        return _log_grid(self.W_MIN, self.W_MAX, 96)[:, None]
+        return _log_grid(self.W_MIN, self.W_MAX, 64)[:, None]
 
     def theta_bounds(self, ctx):
         return np.array([self.W_MIN / 2]), np.array([self.W_MAX])
@@ -287,7 +287,7 @@ class Sigmoidal(Family):
 
     def theta_grid(self, ctx):
         lo, hi = self.A_RANGE[self.kind]
-        return _mesh(_log_grid(lo, hi, 22), np.linspace(-self.U0, self.U0, 25))
+        return _mesh(_log_grid(lo, hi, 16), np.linspace(-self.U0, self.U0, 17))
 
     def theta_bounds(self, ctx):
         lo, hi = self.A_RANGE[self.kind]
@@ -342,7 +342,7 @@ class Rational(Family):
         return ctx.gh + POLE_MARGIN + e if self.sign > 0 else ctx.gl - POLE_MARGIN - e
 
     def theta_grid(self, ctx):
-        return _log_grid(*self.E_RANGE, 64)[:, None]
+        return _log_grid(*self.E_RANGE, 48)[:, None]
 
     def theta_bounds(self, ctx):
         return np.array([self.E_RANGE[0] / 2]), np.array([self.E_RANGE[1]])

@@ -3,7 +3,7 @@
 The unit of work is one input node with all its outgoing edges: they share the sample points,
 so every candidate's columns are built once and the coarse theta search is one batched normal-
 equation solve for all edges. Only the candidates whose grid estimate is near the budget are
-refined (bounded trust-region least squares on theta, linear parameters by lstsq inside).
+refined (box-bounded Levenberg-Marquardt on theta, linear parameters solved inside).
 
 Selection: an edge whose whole variation costs at most ``tol`` in logit RMS is pruned (its
 weighted mean goes to the bias); otherwise the lowest tier (fewest emitted parameters) with a
@@ -16,13 +16,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .families import Context, Family, library
 
 GATE = 4.0  # refine a nonlinear candidate when its grid estimate is within GATE x the budget,
 TOP_REFINE = 2  # and always the best TOP_REFINE grid estimates of a tier (the grid is coarse)
 RIDGE = 1e-12
+REFINE_POINTS = 256
 CANCEL_MAX = 1e3  # reject members whose terms exceed the edge's magnitude this much (float32 cancellation)
 
 
@@ -142,21 +142,57 @@ def finish(fam: Family, tx: np.ndarray, x: np.ndarray, y: np.ndarray, w: np.ndar
 def refine(fam: Family, theta0: np.ndarray, u: np.ndarray, y: np.ndarray, omega: np.ndarray, ctx: Context) -> np.ndarray:
     """Variable projection: minimise the weighted residual over theta with c, d solved inside."""
     lo, hi = fam.theta_bounds(ctx)
+    if u.size > 2 * REFINE_POINTS:  # theta from a thinned sample; finish() re-solves on all points
+        step = u.size // REFINE_POINTS
+        u, y, omega = u[::step], y[::step], omega[::step]
     r = np.sqrt(omega)
     scale = np.sqrt(np.sum(omega * (y - np.sum(omega * y) / max(np.sum(omega), 1e-300)) ** 2)) or 1.0
     yr = y * r / scale
 
     def resid(theta: np.ndarray) -> np.ndarray:
+        # normal equations on equilibrated columns: q <= 4, and finish() re-solves by SVD
         a = _with_const(fam.columns_u(u, theta[None, :], ctx)[0]) * r[:, None]
-        norm = np.linalg.norm(a, axis=0)
-        norm[norm == 0] = 1.0
-        c = np.linalg.lstsq(a / norm, yr, rcond=None)[0]
-        return (a / norm) @ c - yr
+        a = a / np.maximum(np.sqrt(np.einsum("nq,nq->q", a, a)), 1e-300)
+        gram = a.T @ a
+        c = np.linalg.solve(gram + RIDGE * np.eye(gram.shape[0]), a.T @ yr)
+        return a @ c - yr
 
-    start = np.clip(theta0, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
-    res = least_squares(resid, start, bounds=(lo, hi), method="trf", jac="3-point", x_scale="jac",
-                        ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=60)
-    return res.x
+    return levenberg_marquardt(resid, np.clip(theta0, lo, hi), lo, hi)
+
+
+def levenberg_marquardt(resid, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, max_iter: int = 40) -> np.ndarray:
+    """Box-projected Levenberg-Marquardt for 1-2 parameters with forward-difference Jacobians.
+
+    scipy's trust-region machinery costs ~20x more per step than the residual itself here.
+    """
+    r = resid(x)
+    cost = float(r @ r)
+    lam = 1e-3
+    for _ in range(max_iter):
+        h = 1e-7 * np.maximum(np.abs(x), 1e-3)
+        h = np.where(x + h > hi, -h, h)
+        jac = np.stack([(resid(x + h[q] * np.eye(x.size)[q]) - r) / h[q] for q in range(x.size)], axis=1)
+        a, g = jac.T @ jac, jac.T @ r
+        damp = np.diag(np.maximum(np.diag(a), 1e-300))
+        while lam < 1e10:
+            try:
+                step = np.linalg.solve(a + lam * damp, -g)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            xn = np.clip(x + step, lo, hi)
+            rn = resid(xn)
+            cn = float(rn @ rn)
+            if cn < cost:
+                break
+            lam *= 10.0
+        else:
+            return x
+        done = cost - cn <= 1e-13 * cost or np.all(np.abs(xn - x) <= 1e-12 * (np.abs(x) + 1e-12))
+        x, r, cost, lam = xn, rn, cn, max(lam / 10.0, 1e-12)
+        if done or cost == 0.0:
+            break
+    return x
 
 
 def fit_family(fam: Family, x: np.ndarray, y: np.ndarray, w: np.ndarray | None = None, omega: np.ndarray | None = None,
@@ -225,7 +261,11 @@ def _select(unit: Unit, e: int, col: int, fams: list[Family], grids: dict, omega
     for tier in sorted({f.tier for f in fams if f.tier > 0}):
         passing = []
         members = [f for f in fams if f.tier == tier]
-        ranked = sorted((grids[f.key][1][col], n) for n, f in enumerate(members) if f.n_theta)
+        best_of_name: dict[str, tuple[float, int]] = {}  # sign variants of one family count once
+        for n, f in enumerate(members):
+            if f.n_theta:
+                best_of_name[f.name] = min(best_of_name.get(f.name, (np.inf, -1)), (grids[f.key][1][col], n))
+        ranked = sorted(best_of_name.values())
         keep = {n for rank, (est, n) in enumerate(ranked) if rank < TOP_REFINE or est <= GATE * tol}
         for n, fam in enumerate(members):
             if fam.n_theta:

@@ -18,7 +18,7 @@ from ..kan import b_spline_basis
 from .families import FAMILIES
 from .fit import remeasure
 
-FIT_ROWS = 2048
+FIT_ROWS = 8192
 VAL_ROWS = 4096
 MAX_ITER = 100
 SEED = 1

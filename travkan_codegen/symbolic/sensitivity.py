@@ -17,7 +17,7 @@ from .spline import LayerArrays
 N_QUANTILE = 768
 N_UNIFORM = 256
 UNIFORM_SHARE = 0.2
-LAYER1_GUARD_MARGIN = 0.25  # guard interval of a hidden input: data range +- 25 % of its width
+LAYER1_GUARD_MARGIN = 0.25  # guard interval of a hidden input: data range +- 25 %, and all it can reach
 
 
 def margin_slope(layer: LayerArrays, h: np.ndarray) -> np.ndarray:
@@ -67,8 +67,23 @@ def build_units(layers: list[LayerArrays], z_sub: np.ndarray, h_sub: np.ndarray,
         lo, hi = float(z_range[0][i]), float(z_range[1][i])
         units.append(_unit(0, i, l0, z_sub[:, i], slope2, lo, hi, min(lo, -clip), max(hi, clip)))
     ones = np.ones((h_sub.shape[0], l1.coef.shape[1]))
+    reach_lo, reach_hi = reachable_hidden(l0, clip)
     for j in range(h_sub.shape[1]):
         lo, hi = float(h_range[0][j]), float(h_range[1][j])
         pad = LAYER1_GUARD_MARGIN * max(hi - lo, 1e-9)
-        units.append(_unit(1, j, l1, h_sub[:, j], ones, lo, hi, lo - pad, hi + pad))
+        glo, ghi = min(lo - pad, float(reach_lo[j])), max(hi + pad, float(reach_hi[j]))
+        units.append(_unit(1, j, l1, h_sub[:, j], ones, lo, hi, glo, ghi))
     return units
+
+
+def reachable_hidden(l0: LayerArrays, clip: float, n: int = 2001) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of every hidden node over all inputs in [-clip, clip]^d (sum of per-edge extremes
+    on a dense grid): a layer-1 pole or exp guard must hold there, not only on the data."""
+    x = np.linspace(-clip, clip, n)
+    lo = np.zeros(l0.coef.shape[1])
+    hi = np.zeros(l0.coef.shape[1])
+    for i in range(l0.coef.shape[0]):
+        v = l0.edges_from(i, x)
+        lo += v.min(axis=0)
+        hi += v.max(axis=0)
+    return lo, hi

@@ -14,15 +14,19 @@ from scipy.interpolate import BSpline, PPoly
 
 
 def basis(x: np.ndarray, grid: np.ndarray, k: int) -> np.ndarray:
-    """Cox-de Boor for one input: x [N], grid [G+2k+1] -> [N, G+k] (half-open, 0 outside)."""
+    """Cox-de Boor for one input: x [N], grid [G+2k+1] -> [N, G+k] (half-open, 0 outside).
+
+    pykan turns the 0/0 of a repeated knot into 0: the same division, skipped where the span
+    is empty, gives identical numbers without a nan_to_num pass.
+    """
     xe = x[:, None]
-    g = grid[None, :]
-    value = ((xe >= g[:, :-1]) & (xe < g[:, 1:])).astype(np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        for p in range(1, k + 1):
-            left = (xe - g[:, : -(p + 1)]) / (g[:, p:-1] - g[:, : -(p + 1)])
-            right = (g[:, p + 1 :] - xe) / (g[:, p + 1 :] - g[:, 1:-p])
-            value = np.nan_to_num(left * value[:, :-1] + right * value[:, 1:], nan=0.0, posinf=0.0, neginf=0.0)
+    value = ((xe >= grid[:-1]) & (xe < grid[1:])).astype(np.float64)
+    for p in range(1, k + 1):
+        d_l = grid[p:-1] - grid[: -(p + 1)]
+        d_r = grid[p + 1 :] - grid[1:-p]
+        left = np.divide(xe - grid[: -(p + 1)], d_l, out=np.zeros((x.size, d_l.size)), where=d_l != 0)
+        right = np.divide(grid[p + 1 :] - xe, d_r, out=np.zeros((x.size, d_r.size)), where=d_r != 0)
+        value = left * value[:, :-1] + right * value[:, 1:]
     return value
 
 
@@ -46,10 +50,36 @@ class LayerArrays:
         return self.grid.shape[1] - self.coef.shape[2] - 1
 
     def edges_from(self, i: int, x: np.ndarray) -> np.ndarray:
-        """phi_ij(x) for every j of input i: x [N] -> [N, out]."""
-        with np.errstate(invalid="ignore", over="ignore"):  # non-finite models are reported by the caller
-            spline = basis(x, self.grid[i], self.k) @ self.coef[i].T
+        """phi_ij(x) for every j of input i: x [N] -> [N, out].
+
+        The spline is evaluated from its per-interval cubics (Horner in the local coordinate),
+        which agrees with Cox-de Boor to ~1e-15 and costs a gather instead of a full basis.
+        """
+        g, h, cs = self._pieces(i)
+        m = np.searchsorted(g, x, side="right") - 1
+        inside = (m >= 0) & (m < h.size)
+        mm = np.clip(m, 0, h.size - 1)
+        s = (x - g[mm]) / np.where(h[mm] > 0, h[mm], 1.0)
+        c = cs[mm]  # [N, k+1, out]
+        acc = c[:, 0]
+        for q in range(1, c.shape[1]):
+            acc = acc * s[:, None] + c[:, q]
+        spline = np.where(inside[:, None], acc, 0.0)
         return self.mask[i] * (self.scale_base[i] * silu(x)[:, None] + self.scale_sp[i] * spline)
+
+    def _pieces(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(knots, interval widths, local cubic coefficients [n_int, k+1, out], highest power first)."""
+        cache = self.__dict__.setdefault("_piece_cache", {})
+        if i not in cache:
+            g, k = self.grid[i], self.k
+            h = np.diff(g)
+            frac = np.arange(k + 1) / (k + 1)  # k+1 points inside [t_m, t_{m+1})
+            pts = g[:-1, None] + h[:, None] * frac
+            with np.errstate(invalid="ignore", over="ignore"):
+                vals = (basis(pts.ravel(), g, k) @ self.coef[i].T).reshape(h.size, k + 1, -1)
+            vander = frac[:, None] ** np.arange(k, -1, -1)[None, :]
+            cache[i] = (g, h, np.linalg.solve(vander, vals))
+        return cache[i]
 
     def forward(self, z: np.ndarray) -> np.ndarray:
         """z [B, in] -> [B, out]."""
