@@ -352,7 +352,7 @@ def recipe_lines(plan: Plan, models: dict, lite) -> list[str]:
              f"- MLP, MLP++: the same protocol, {sum(s.epochs for s in plan.neural.stages)} epochs at most. MLP is "
              "read literally as stacked linear layers (no activation), i.e. a linear classifier.",
              f"- Transformer (feature tokens, d_model {models['transformer'].d_model}): {sum(s.epochs for s in tf.stages)} "
-             f"epochs at most, batch {tf.batch_size}, on {plan.transformer_rows} training cells and "
+             f"epochs at most, batch {tf.batch_size}, lr 5e-4 (at 0.005 it collapses to one class), on {plan.transformer_rows} training cells and "
              f"{plan.transformer_val_rows} validation cells (CPU budget: a 2 M-parameter encoder over 29 tokens per cell).",
              f"- P-SVM: nu-SVR pyramid on a {plan.psvm_samples}-cell subsample per level; support vectors per level "
              f"{'/'.join(map(str, models['psvm'].n_support_vectors()))}.",

@@ -69,10 +69,18 @@ def train_mlp_pp(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool =
     return _train_torch(MLP(train.feature_names, plus=True, seed=_seed(cfg), **(options or {})), train, val, cfg, quiet)
 
 
+TRANSFORMER_LR = 5e-4
+
+
 def train_transformer(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool = False,
                       options: dict | None = None):
+    """The protocol, but at learning rate ``TRANSFORMER_LR``: at the protocol's 0.005 (no warm-up) the
+    encoder collapsed to predicting one class in our runs (bal. acc. 50.0 %, vs 82.7 % at 5e-4, on 2,000
+    simulated cells, 3 epochs)."""
+    from ..training import TrainConfig
+
     model = FeatureTokenTransformer(train.feature_names, seed=_seed(cfg), **(options or {}))
-    return _train_torch(model, train, val, cfg, quiet)
+    return _train_torch(model, train, val, replace(cfg if cfg is not None else TrainConfig(), lr=TRANSFORMER_LR), quiet)
 
 
 def train_psvm(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool = False, options: dict | None = None):
