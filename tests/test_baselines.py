@@ -19,7 +19,7 @@ CFG = TrainConfig(stages=(Stage(8, 12),), batch_size=512, seed=0)
 OPTIONS = {
     "mlp": None,
     "mlp++": None,
-    "transformer": {"d_model": 16, "n_layers": 1, "ff": 32},
+    "transformer": {"d_model": 32, "n_layers": 1, "ff": 64},
     "psvm": {"max_samples": 600},
     "xgboost": {"n_estimators": 60},
 }
