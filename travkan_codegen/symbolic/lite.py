@@ -27,7 +27,7 @@ from .spline import LayerArrays
 
 MIN_ROWS = 50
 MAX_SAMPLE_ROWS = 20000
-DEFAULT_BUDGET = 0.05
+DEFAULT_BUDGET = 0.3
 SEED = 0
 
 
