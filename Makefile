@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo test bench results firmware clean
+.PHONY: demo test bench results firmware default-model clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -26,6 +26,9 @@ bench: $(STAMP)
 
 results: $(STAMP)
 	$(BIN)/travkan-codegen report --out RESULTS.md
+
+default-model: $(STAMP)
+	BIN=$(BIN) bash train/make_default.sh
 
 firmware: $(STAMP)
 	bash scripts/firmware_check.sh
