@@ -20,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Train a model on a feature table (.npz) and keep the best checkpoint.")
     p.add_argument("--train", required=True, help="training feature table (.npz)")
     p.add_argument("--val", required=True, help="validation feature table (.npz): LR plateau and early stopping")
-    p.add_argument("--out", required=True, help="output checkpoint (.pt for torch models)")
+    p.add_argument("--out", required=True, help="output model: .pt (travkan, mlp, mlp++, transformer), .npz (psvm), .json (xgboost)")
     p.add_argument("--config", help="training recipe TOML (default: train/configs/travkan.toml)")
     p.add_argument("--model", default="travkan", choices=MODELS, help="model family (default: travkan)")
     p.add_argument("--hidden", type=int, help="override the hidden width")
