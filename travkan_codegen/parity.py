@@ -128,7 +128,7 @@ def build_cffi(c_path: str | Path, h_path: str | Path, cdef: str, *, flags: Sequ
     so fixtures can call it freely; any template set (models, feature extractors) can use it."""
     import cffi
 
-    c_path, h_path = Path(c_path), Path(h_path)
+    c_path, h_path = Path(c_path).resolve(), Path(h_path).resolve()  # cffi compiles in its own tmpdir
     header = h_path.read_text()
     modname = f"_tk_{tag}_{_digest(c_path.read_bytes(), header, cdef, ' '.join(flags), cffi.__version__)}"
     if modname not in _LOADED:

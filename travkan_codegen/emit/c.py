@@ -115,12 +115,16 @@ def _selftest_context(ir: IR, n: int) -> dict:
     for r, (kind, col) in enumerate(special):
         if kind:
             Xs[r, col] = {1: np.nan, 2: np.inf, 3: -np.inf}[kind]
-    y, flags = reference.forward(ir, Xs) if n else (np.zeros((0, ir.n_out)), np.zeros(0, dtype=int))
+    magnitude = np.zeros(n)
+    y, flags = reference.forward(ir, Xs, magnitude) if n else (np.zeros((0, ir.n_out)), np.zeros(0, dtype=int))
     # 12 significant digits: far inside the tolerances, and an ulp-level libm difference on another
     # machine (NumPy's SIMD exp) does not change the generated text
     y = np.array([float(f"{v:.12g}") for v in y.ravel()]).reshape(y.shape)
     tol64 = 1e-10 * (1.0 + np.abs(y))
-    tol32 = 1e-4 * (1.0 + np.abs(y))
+    # f32 rounding grows with the sum of |terms| (cancellation in long symbolic sums), not |y|
+    # (rounded to 3 digits so the text stays machine-independent)
+    scale = np.array([float(f"{m:.3g}") for m in magnitude])[:, None]
+    tol32 = 1e-4 * (1.0 + np.abs(y)) + 64 * float(np.finfo(np.float32).eps) * scale
     return {"n": n, "x": literals.c_floats(X, "f64"), "special": special, "y": literals.c_floats(y, "f64"),
             "tol32": literals.c_floats(tol32, "f64"), "tol64": literals.c_floats(tol64, "f64"),
             "flags": [int(f) for f in flags]}

@@ -56,9 +56,13 @@ def symbolic_edge(e: SymbolicEdge, x: np.ndarray) -> np.ndarray:
     return np.broadcast_to(np.asarray(out, dtype=np.float64), x.shape)
 
 
-def layer_forward(layer: Layer, k: int, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """v [B, in] -> (node values [B, out], out-of-grid flag per row)."""
+def layer_forward(layer: Layer, k: int, v: np.ndarray, magnitude: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """v [B, in] -> (node values [B, out], out-of-grid flag per row). If ``magnitude`` [B] is
+    given, the absolute value of every term summed (bias and edges) is added to it: the scale
+    that floating-point rounding error is proportional to."""
     out = np.broadcast_to(np.asarray(layer.bias), (v.shape[0], layer.out_dim)).copy()
+    terms = [] if magnitude is None else [np.abs(out).sum(axis=1)]
     off = np.zeros(v.shape[0], dtype=bool)
     grids = np.asarray(layer.grids)
     splines = layer.edges_of("spline")
@@ -69,12 +73,20 @@ def layer_forward(layer: Layer, k: int, v: np.ndarray) -> tuple[np.ndarray, np.n
         off |= ((v[:, used] < grids[used, 0]) | (v[:, used] >= grids[used, -1])).any(axis=1)
         for e in splines:
             assert isinstance(e, SplineEdge)
-            out[:, e.j] += e.scale_base * base[:, e.i] + e.scale_sp * (basis[:, e.i] @ np.asarray(e.coef))
+            term = e.scale_base * base[:, e.i] + e.scale_sp * (basis[:, e.i] @ np.asarray(e.coef))
+            out[:, e.j] += term
+            if magnitude is not None:
+                terms.append(np.abs(term))
     for e in layer.edges_of("symbolic"):
         assert isinstance(e, SymbolicEdge)
         x = v[:, e.i]
-        out[:, e.j] += symbolic_edge(e, x)
+        term = symbolic_edge(e, x)
+        out[:, e.j] += term
+        if magnitude is not None:
+            terms.append(np.abs(term))
         off |= (x < e.domain[0]) | (x > e.domain[1])
+    if magnitude is not None:
+        magnitude += np.sum(terms, axis=0)
     return out, off
 
 
@@ -91,24 +103,25 @@ def normalize(ir: IR, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return z, flags
 
 
-def forward_normalized(ir: IR, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Normalised inputs [B, d] -> (logits, flags); a row with any NaN/Inf gives zeros + the flag."""
+def forward_normalized(ir: IR, Z: np.ndarray, magnitude: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised inputs [B, d] -> (logits, flags); a row with any NaN/Inf gives zeros + the flag.
+    ``magnitude``: see ``layer_forward`` (summed over the layers)."""
     v = np.asarray(Z, dtype=np.float64)
     nan_rows = ~np.isfinite(v).all(axis=1)
     v = np.where(nan_rows[:, None], 0.0, v)
     flags = np.zeros(v.shape[0], dtype=np.int64)
     for layer in ir.layers:
-        v, off = layer_forward(layer, ir.model.k, v)
+        v, off = layer_forward(layer, ir.model.k, v, magnitude)
         flags |= np.where(off, FLAG_OUT_OF_GRID, 0)
     v[nan_rows] = 0.0
     flags[nan_rows] = FLAG_NONFINITE
     return v, flags
 
 
-def forward(ir: IR, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def forward(ir: IR, X: np.ndarray, magnitude: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Raw features [B, d] -> (logits [B, n_out], flags [B]) under the generated code's policy:
     NaN anywhere in a row gives logits 0 and only the non-finite flag; +-Inf clips to +-clip."""
     z, flags = normalize(ir, X)
-    y, f2 = forward_normalized(ir, z)
+    y, f2 = forward_normalized(ir, z, magnitude)
     nan_rows = np.isnan(np.asarray(X, dtype=np.float64)).any(axis=1)
     return y, np.where(nan_rows, FLAG_NONFINITE, flags | f2)
