@@ -7,11 +7,14 @@ the names in ``features.FEATURE_SETS``, so every group sees the very same cells.
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
+from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
+from .atomic import write_text_atomic
 from .baselines import n_parameters, model_scores
 from .errors import InputError
 from .features import FEATURE_SETS
@@ -102,3 +105,11 @@ def feature_groups_markdown(rows: list[dict]) -> str:
     lines = [head, "|---|---:|" + "---:|" * (len(METRIC_KEYS) + 1) + "---|"]
     lines += [f"| {r['group']} | {r['d']} | {_metric_cells(r)} | {r.get('note', '')} |" for r in rows]
     return "\n".join(lines) + "\n"
+
+
+def write_rows(rows: list[dict], markdown: str, out: str | Path, json_path: str | Path | None) -> None:
+    """The ablation scripts' outputs: the Markdown table (also printed) and optionally the rows as JSON."""
+    write_text_atomic(out, markdown)
+    if json_path:
+        write_text_atomic(json_path, json.dumps(rows, indent=1) + "\n")
+    print(markdown, end="")

@@ -10,11 +10,9 @@ group the tables cannot provide gets a row saying so.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
-from travkan_codegen.ablations import GROUPS, feature_groups, feature_groups_markdown
-from travkan_codegen.atomic import write_text_atomic
+from travkan_codegen.ablations import GROUPS, feature_groups, feature_groups_markdown, write_rows
 from travkan_codegen.errors import InputError
 from travkan_codegen.table import load_table
 from travkan_codegen.training import load_config
@@ -40,10 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"feature_groups: error: {exc}", file=sys.stderr)
         return 2
-    write_text_atomic(args.out, feature_groups_markdown(rows))
-    if args.json:
-        write_text_atomic(args.json, json.dumps(rows, indent=1) + "\n")
-    print(feature_groups_markdown(rows), end="")
+    write_rows(rows, feature_groups_markdown(rows), args.out, args.json)
     return 0
 
 

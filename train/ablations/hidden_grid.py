@@ -10,11 +10,9 @@ first stage's grid replaced; later grid refinements are kept when finer than the
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
-from travkan_codegen.ablations import GRIDS, HIDDEN, hidden_grid, hidden_grid_markdown
-from travkan_codegen.atomic import write_text_atomic
+from travkan_codegen.ablations import GRIDS, HIDDEN, hidden_grid, hidden_grid_markdown, write_rows
 from travkan_codegen.errors import InputError
 from travkan_codegen.table import load_table
 from travkan_codegen.training import load_config
@@ -48,10 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"hidden_grid: error: {exc}", file=sys.stderr)
         return 2
-    write_text_atomic(args.out, hidden_grid_markdown(rows))
-    if args.json:
-        write_text_atomic(args.json, json.dumps(rows, indent=1) + "\n")
-    print(hidden_grid_markdown(rows), end="")
+    write_rows(rows, hidden_grid_markdown(rows), args.out, args.json)
     return 0
 
 
