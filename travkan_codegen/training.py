@@ -139,7 +139,7 @@ def fit(
     history: list[dict] = []
     stopped: list[bool] = []
     lr = cfg.lr
-    best_overall = math.inf
+    final_best = math.inf
     for si, stage in enumerate(stages):
         if is_kan and si > 0:
             model.refine(stage.grid, _grid_sample(Xtr, cfg.grid_sample_size, gen))
@@ -176,9 +176,9 @@ def fit(
                     break
         model.load_state_dict(best_state)
         stopped.append(early)
-        best_overall = best
+        final_best = best
     model.eval()
-    return TrainResult(history, best_overall, stopped)
+    return TrainResult(history, final_best, stopped)
 
 
 def _optimizer(model: nn.Module, lr: float, cfg: TrainConfig):

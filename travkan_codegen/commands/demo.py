@@ -16,7 +16,7 @@ import torch
 
 from ..checkpoint import load_checkpoint
 from ..errors import InputError
-from ..table import load_table
+from ..table import FeatureTable, load_table
 
 DEMO_CONFIG = Path(__file__).resolve().parents[2] / "train" / "configs" / "demo.toml"
 
@@ -43,13 +43,13 @@ def _stage(title: str, argv: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-def _frame_timings(model: torch.nn.Module, lite_path: Path, test_path: Path) -> dict[str, float]:
+def _frame_timings(model: torch.nn.Module, lite_path: Path, test: FeatureTable) -> dict[str, float]:
     """Median ms per 1,100-cell frame, single thread (indicative; tests/bench is the reference)."""
     from ..complexity import c_runner, frame_of, measure, single_thread, torch_runner
     from ..ir import IR, ir_from_model
 
     single_thread()
-    frame = frame_of(load_table(test_path, "--test"))
+    frame = frame_of(test)
     runners = {
         "torch KAN": torch_runner("torch_kan", model, frame),
         "spline C": c_runner("spline_c", ir_from_model(model), frame),
@@ -58,11 +58,11 @@ def _frame_timings(model: torch.nn.Module, lite_path: Path, test_path: Path) -> 
     return {name: measure(r)["median_ms"] for name, r in runners.items()}
 
 
-def _lite_metrics(model: torch.nn.Module, lite_numpy: Path, test_path: Path) -> dict[str, dict[str, float]]:
+def _lite_metrics(model: torch.nn.Module, lite_numpy: Path, test: FeatureTable) -> dict[str, dict[str, float]]:
+    """Full (float64: converts ``model`` in place) and Lite metrics on the same test cells."""
     from ..metrics import as_percent, compute_metrics
     from ..parity import load_numpy_module
 
-    test = load_table(test_path, "--test")
     with torch.no_grad():
         full = model.double()(torch.from_numpy(test.X).double()).numpy()
     lite = load_numpy_module(lite_numpy).predict_logits(test.X.astype(np.float64))
@@ -93,11 +93,11 @@ def run(args: argparse.Namespace) -> int:
                                                               str(model_path), "--lite", str(lite_path), "--out", str(gen),
                                                               "--quiet"])
     t["verify"] = _stage("verify", ["verify", "--model", str(model_path), "--lite", str(lite_path), "--data", str(test)])
-    model = load_checkpoint(model_path)
-    metrics = _lite_metrics(model, gen / "travkan_lite.py", test)
-    frame_ms = _frame_timings(load_checkpoint(model_path), lite_path, test)
+    model, test_table = load_checkpoint(model_path), load_table(test, "--test")
+    frame_ms = _frame_timings(model, lite_path, test_table)
+    metrics = _lite_metrics(model, gen / "travkan_lite.py", test_table)
     print("\n== summary")
-    print(f"test cells: {len(load_table(test, '--test'))} from simulated sequence 08")
+    print(f"test cells: {len(test_table)} from simulated sequence 08")
     for name, m in metrics.items():
         extra = f"  argmax agreement with TravKAN {m['agreement']:.2f} %" if "agreement" in m else ""
         print(f"{name:13s} bal.acc {m['bal_acc']:.1f}  mIoU {m['miou']:.1f}  F1 {m['f1']:.1f}  "
