@@ -80,6 +80,12 @@ def fit_coefficients(x: torch.Tensor, y: torch.Tensor, grid: torch.Tensor, k: in
     return sol.permute(0, 2, 1).to(y.dtype)
 
 
+def normalization_stats(X: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-feature mean and population std of a training table; a constant column gets std 1."""
+    std = X.std(dim=0, unbiased=False)
+    return X.mean(dim=0), torch.where(std > 1e-12, std, torch.ones_like(std))
+
+
 class KANLayer(nn.Module):
     """One KAN layer; tensor names, shapes and initialisation follow pykan's ``KANLayer``."""
 
@@ -214,11 +220,10 @@ class TravKAN(nn.Module):
 
     @torch.no_grad()
     def set_normalization(self, X: torch.Tensor) -> None:
-        """Per-feature mean and population std of the training table; a constant column gets std 1."""
-        X = X.to(self.norm_mean.dtype)
-        std = X.std(dim=0, unbiased=False)
-        self.norm_mean.copy_(X.mean(dim=0))
-        self.norm_std.copy_(torch.where(std > 1e-12, std, torch.ones_like(std)))
+        """Stored so ``forward`` normalises exactly as in training (see ``normalization_stats``)."""
+        mean, std = normalization_stats(X.to(self.norm_mean.dtype))
+        self.norm_mean.copy_(mean)
+        self.norm_std.copy_(std)
 
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
         z = (x - self.norm_mean) / self.norm_std

@@ -10,6 +10,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..kan import normalization_stats
+
 
 class Standardize(nn.Module):
     """z = clamp((x - mean) / std, -clip, clip); buffers travel in the checkpoint."""
@@ -23,10 +25,9 @@ class Standardize(nn.Module):
     @torch.no_grad()
     def fit(self, X: torch.Tensor) -> None:
         """Training mean and population std; a constant column gets std 1 (as TravKAN)."""
-        X = X.to(self.mean.dtype)
-        std = X.std(dim=0, unbiased=False)
-        self.mean.copy_(X.mean(dim=0))
-        self.std.copy_(torch.where(std > 1e-12, std, torch.ones_like(std)))
+        mean, std = normalization_stats(X.to(self.mean.dtype))
+        self.mean.copy_(mean)
+        self.std.copy_(std)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.clamp((x - self.mean) / self.std, -self.clip, self.clip)
