@@ -63,8 +63,8 @@ def main(argv: list[str] | None = None) -> int:
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from travkan_codegen.atomic import write_bytes_atomic
+    from travkan_codegen.data.table import load_table
     from travkan_codegen.errors import InputError
-    from travkan_codegen.table import load_table
 
     try:
         table = load_table(args.table, arg="table")

@@ -21,12 +21,12 @@ sys.path.insert(0, str(REPO / "tests"))
 
 from irfixtures import lite_ir  # noqa: E402
 
-from travkan_codegen import parity  # noqa: E402
-from travkan_codegen.checkpoint import model_sha256, save_checkpoint  # noqa: E402
 from travkan_codegen.cli import main  # noqa: E402
 from travkan_codegen.emit import reference, render  # noqa: E402
-from travkan_codegen.ir import ir_from_model  # noqa: E402
-from travkan_codegen.kan import TravKAN  # noqa: E402
+from travkan_codegen.ir.manifest import ir_from_model  # noqa: E402
+from travkan_codegen.model.checkpoint import model_sha256, save_checkpoint  # noqa: E402
+from travkan_codegen.model.kan import TravKAN  # noqa: E402
+from travkan_codegen.verify import model_parity as parity  # noqa: E402
 
 
 def make_kan(d: int, hidden: int, G: int, seed: int) -> TravKAN:

@@ -18,8 +18,8 @@ from sklearn.metrics import balanced_accuracy_score
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from travkan_codegen.dataset import BuildSettings, scan_table
-from travkan_codegen.simulator import simulate_scan
+from travkan_codegen.data.dataset import BuildSettings, scan_table
+from travkan_codegen.sim.lidar import simulate_scan
 
 CLASSES = {40: "road", 48: "sidewalk", 72: "terrain", 70: "vegetation", 50: "building", 10: "car", 60: "lane-marking"}
 

@@ -8,7 +8,7 @@ import functools
 import numpy as np
 import torch
 
-from travkan_codegen.table import FeatureTable
+from travkan_codegen.data.table import FeatureTable
 
 NAMES = ["height_range", "slope", "density", "flag"]
 
@@ -26,7 +26,7 @@ def synthetic_table(n: int, seed: int) -> FeatureTable:
 @functools.lru_cache(maxsize=None)
 def trained(hidden: int = 5, grid: int = 8, epochs: int = 40):
     """(model, train table, test table): [4, hidden, 2], G=grid, a few seconds of AdamW."""
-    from travkan_codegen.training import Stage, TrainConfig, build_travkan, fit
+    from travkan_codegen.model.training import Stage, TrainConfig, build_travkan, fit
 
     train, val, test = synthetic_table(4000, 0), synthetic_table(1000, 1), synthetic_table(3000, 2)
     cfg = TrainConfig(hidden=hidden, lr=0.02, batch_size=500, stages=(Stage(grid, epochs),), grid_update_epochs=3,

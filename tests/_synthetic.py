@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from travkan_codegen.features import feature_names
-from travkan_codegen.table import FeatureTable
+from travkan_codegen.data.features import feature_names
+from travkan_codegen.data.table import FeatureTable
 
 
 def synthetic_table(n_frames: int = 3, cells: int = 400, seed: int = 0, names: list[str] | None = None,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from travkan_codegen import __version__
-from travkan_codegen.ir import IR, Layer, ModelInfo, Normalization, PrunedEdge, SplineEdge, SymbolicEdge
+from travkan_codegen.ir.manifest import IR, Layer, ModelInfo, Normalization, PrunedEdge, SplineEdge, SymbolicEdge
 
 
 def random_grid(rng: np.random.Generator, G: int, k: int, lo: float, hi: float, uniform: bool) -> np.ndarray:

@@ -7,13 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from _synthetic import synthetic_table
-from travkan_codegen import ablations as A
+
+from travkan_codegen.data.features import FEATURE_SETS, feature_names
+from travkan_codegen.data.table import save_table
 from travkan_codegen.errors import InputError
-from travkan_codegen.features import FEATURE_SETS, feature_names
-from travkan_codegen.table import save_table
-from travkan_codegen.training import load_config
+from travkan_codegen.evaluation import ablations as A
+from travkan_codegen.model.training import load_config
 
 REPO = Path(__file__).resolve().parents[1]
 CI = REPO / "train" / "ablations" / "ci.toml"

@@ -7,13 +7,13 @@ import json
 import numpy as np
 import pytest
 import torch
-
 from _synthetic import synthetic_table
-from travkan_codegen import baselines as B
-from travkan_codegen.baselines.psvm import PSVM, PSVMConfig, _rbf_decision
+
 from travkan_codegen.errors import InputError
-from travkan_codegen.metrics import roc_auc
-from travkan_codegen.training import Stage, TrainConfig
+from travkan_codegen.evaluation.metrics import roc_auc
+from travkan_codegen.model import baselines as B
+from travkan_codegen.model.baselines.psvm import PSVM, PSVMConfig, _rbf_decision
+from travkan_codegen.model.training import Stage, TrainConfig
 
 CFG = TrainConfig(stages=(Stage(8, 12),), batch_size=512, seed=0)
 OPTIONS = {

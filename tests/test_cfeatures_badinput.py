@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from travkan_codegen import features as F
-from travkan_codegen.features_parity import build, compare
-from travkan_codegen.grid import PolarGrid
-from travkan_codegen.scan import Scan
+from travkan_codegen.data import features as F
+from travkan_codegen.data.grid import PolarGrid
+from travkan_codegen.data.scan import Scan
+from travkan_codegen.verify.feature_parity import build, compare
 
 OK, WARN_NONFINITE, WARN_NO_VALID = 0, 1, 2
 ERR_NULL, ERR_WORKSPACE, ERR_ALIGN, ERR_TOO_MANY = -1, -2, -3, -4

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from travkan_codegen import features as F
+from travkan_codegen.data import features as F
+from travkan_codegen.data.grid import PolarGrid
 from travkan_codegen.emit.features import emit_features, render_features
 from travkan_codegen.errors import InputError
-from travkan_codegen.grid import PolarGrid
 
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wconversion", "-Wdouble-promotion",
           "-Wfloat-conversion", "-Wshadow", "-Wstrict-prototypes", "-Wmissing-prototypes", "-Wvla", "-Wcast-qual"]

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from travkan_codegen import features as F
-from travkan_codegen.readers import semantickitti
+from travkan_codegen.data import features as F
+from travkan_codegen.data.readers import semantickitti
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "firmware"
 
@@ -26,8 +26,8 @@ def scan_map(kitti_root, tmp_path_factory):
 
     from travkan_codegen.emit.c import emit_c
     from travkan_codegen.emit.features import emit_features
-    from travkan_codegen.ir import ir_from_model
-    from travkan_codegen.kan import TravKAN
+    from travkan_codegen.ir.manifest import ir_from_model
+    from travkan_codegen.model.kan import TravKAN
 
     out = tmp_path_factory.mktemp("scanmap")
     _, X = F.compute_features(semantickitti.read(kitti_root / "sequences" / "00" / "velodyne" / "000000.bin"))

@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from travkan_codegen import features as F
-from travkan_codegen.features_parity import build, compare, precise_reference
-from travkan_codegen.grid import PolarGrid
-from travkan_codegen.readers import semantickitti
-from travkan_codegen.scan import Scan
+from travkan_codegen.data import features as F
+from travkan_codegen.data.grid import PolarGrid
+from travkan_codegen.data.readers import semantickitti
+from travkan_codegen.data.scan import Scan
+from travkan_codegen.verify.feature_parity import build, compare, precise_reference
 
 RTOL = 1e-6  # the contract (issue 7)
 ATOL = 1e-12  # for values that are 0 in exact arithmetic (slopes, correlations of flat cells)
@@ -95,7 +95,7 @@ def test_cfeatures_kitti_f32_features_bound(cdefault, kitti_root):
 
 @pytest.mark.parametrize("seed,index", [(3, 0), (11, 4)])
 def test_cfeatures_simulated_hdl64_parity(cdefault, seed, index):
-    from travkan_codegen.simulator import simulate_points, simulate_scan
+    from travkan_codegen.sim.lidar import simulate_points, simulate_scan
 
     points, _ = simulate_points(seed, index, "hdl64")
     assert_parity(cdefault, simulate_scan(seed, index, "hdl64"), points, F.DEFAULT_FEATURE_SET)
@@ -103,7 +103,7 @@ def test_cfeatures_simulated_hdl64_parity(cdefault, seed, index):
 
 def test_cfeatures_simulated_full_reference_convention(tmp_path):
     """36 features (reflectivity, 5 fields a point) under the reference eigenvalue convention."""
-    from travkan_codegen.simulator import simulate_points, simulate_scan
+    from travkan_codegen.sim.lidar import simulate_points, simulate_scan
 
     c = build("tkfull", PolarGrid(), F.feature_names("full", "reference"), tmpdir=tmp_path)
     assert c.stride == 5 and c.dim == 36
@@ -138,8 +138,8 @@ def kan_path(kitti_root, tmp_path_factory):
     import torch
 
     from travkan_codegen.emit.c import emit_c
-    from travkan_codegen.ir import ir_from_model
-    from travkan_codegen.kan import TravKAN
+    from travkan_codegen.ir.manifest import ir_from_model
+    from travkan_codegen.model.kan import TravKAN
 
     names = F.feature_names()
     scan0, _ = kitti_scan(kitti_root, 0)

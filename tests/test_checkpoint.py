@@ -10,14 +10,13 @@ import sys
 import numpy as np
 import pytest
 import torch
-
-from travkan_codegen.checkpoint import check_features, load_checkpoint, model_sha256, save_checkpoint
-from travkan_codegen.cli import main
-from travkan_codegen.errors import InputError
-from travkan_codegen.table import save_table
-from travkan_codegen.training import Stage, TrainConfig, build_travkan
-
 from test_training import synthetic_table
+
+from travkan_codegen.cli import main
+from travkan_codegen.data.table import save_table
+from travkan_codegen.errors import InputError
+from travkan_codegen.model.checkpoint import check_features, load_checkpoint, model_sha256, save_checkpoint
+from travkan_codegen.model.training import Stage, TrainConfig, build_travkan
 
 
 @pytest.fixture()

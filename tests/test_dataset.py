@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from travkan_codegen.cli import main
-from travkan_codegen.dataset import BuildSettings, scan_table
-from travkan_codegen.readers import read_scan
-from travkan_codegen.table import load_table
+from travkan_codegen.data.dataset import BuildSettings, scan_table
+from travkan_codegen.data.readers import read_scan
+from travkan_codegen.data.table import load_table
 
 
 def synthetic_scan(rng: np.random.Generator, n_fields: int = 4, n: int = 6000) -> tuple[np.ndarray, np.ndarray]:

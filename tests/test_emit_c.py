@@ -11,7 +11,7 @@ import pytest
 from irfixtures import lite_ir, spline_ir
 
 from travkan_codegen.emit import render
-from travkan_codegen.parity import FLAGS_PARITY, WARN_FLAGS
+from travkan_codegen.verify.model_parity import FLAGS_PARITY, WARN_FLAGS
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
 
@@ -160,7 +160,7 @@ def test_degenerate_lite_layers_compile(tmp_path):
     """A layer whose edges are all pruned (node = bias) and nodes whose only edge is the '0' family."""
     from dataclasses import replace
 
-    from travkan_codegen.ir import Layer, PrunedEdge, SymbolicEdge
+    from travkan_codegen.ir.manifest import Layer, PrunedEdge, SymbolicEdge
 
     ir = lite_ir(seed=2)
     l0 = ir.layers[0]

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from travkan_codegen.emit import render
-from travkan_codegen.ir import IR
+from travkan_codegen.ir.manifest import IR
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 CASES = [("tiny_spline.json", "tk_gold_spline", "c"), ("tiny_lite.json", "tk_gold_lite", "c"),

@@ -6,14 +6,14 @@ import json
 
 import numpy as np
 import pytest
-
 from _synthetic import synthetic_table
-from travkan_codegen import baselines as B
+
 from travkan_codegen.cli import main
-from travkan_codegen.features import feature_names
-from travkan_codegen.metrics import METRIC_KEYS, compute_metrics
-from travkan_codegen.table import save_table
-from travkan_codegen.training import Stage, TrainConfig
+from travkan_codegen.data.features import feature_names
+from travkan_codegen.data.table import save_table
+from travkan_codegen.evaluation.metrics import METRIC_KEYS, compute_metrics
+from travkan_codegen.model import baselines as B
+from travkan_codegen.model.training import Stage, TrainConfig
 
 
 @pytest.fixture(scope="module")
@@ -103,10 +103,11 @@ def test_evaluate_bad_input_is_one_line_exit_2(files, tmp_path, capsys, case, ma
 
 def test_evaluate_ir_manifest_runs_through_generated_c(files, tmp_path, capsys):
     """--lite takes an IR manifest; a spline-form one must reproduce the torch model's metrics."""
-    from travkan_codegen.ir import ir_from_model
-    from travkan_codegen.kan import TravKAN
-    from travkan_codegen.checkpoint import save_checkpoint
     import torch
+
+    from travkan_codegen.ir.manifest import ir_from_model
+    from travkan_codegen.model.checkpoint import save_checkpoint
+    from travkan_codegen.model.kan import TravKAN
 
     test = files["test_table"]
     kan = TravKAN(test.feature_names, hidden=3, grid_size=5)
@@ -122,8 +123,8 @@ def test_evaluate_ir_manifest_runs_through_generated_c(files, tmp_path, capsys):
 
 
 def test_evaluate_lite_with_other_features_is_refused(files, tmp_path, capsys):
-    from travkan_codegen.ir import ir_from_model
-    from travkan_codegen.kan import TravKAN
+    from travkan_codegen.ir.manifest import ir_from_model
+    from travkan_codegen.model.kan import TravKAN
 
     ir_from_model(TravKAN(feature_names("geom"), hidden=2, grid_size=3)).save(tmp_path / "g.json")
     rc = main(["evaluate", "--test", str(files["test"]), "--lite", str(tmp_path / "g.json")])

@@ -9,11 +9,11 @@ import pytest
 import torch
 from irfixtures import lite_ir
 
-from travkan_codegen.checkpoint import model_sha256, save_checkpoint
 from travkan_codegen.cli import main
 from travkan_codegen.emit import render
-from travkan_codegen.emit.sources import default_model_dir, resolve
-from travkan_codegen.kan import TravKAN
+from travkan_codegen.emit.inputs import default_model_dir, resolve
+from travkan_codegen.model.checkpoint import model_sha256, save_checkpoint
+from travkan_codegen.model.kan import TravKAN
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -128,9 +128,9 @@ def test_generated_dir_equals_a_fresh_export():
 
 def test_export_with_features_writes_the_extractor_beside_the_model(tmp_path):
     from travkan_codegen.cli import main
-    from travkan_codegen.checkpoint import save_checkpoint
-    from travkan_codegen.features import feature_names
-    from travkan_codegen.kan import TravKAN
+    from travkan_codegen.data.features import feature_names
+    from travkan_codegen.model.checkpoint import save_checkpoint
+    from travkan_codegen.model.kan import TravKAN
 
     model = TravKAN(feature_names(), hidden=3, grid_size=5)
     save_checkpoint(model, tmp_path / "m.pt")

@@ -8,17 +8,11 @@ import math
 import numpy as np
 import pytest
 
+from travkan_codegen.data.features import FEATURE_SETS, GEOMETRIC, compute_features, feature_names, scene_normal
+from travkan_codegen.data.grid import PolarGrid
+from travkan_codegen.data.readers import read_scan
+from travkan_codegen.data.scan import Scan
 from travkan_codegen.errors import InputError
-from travkan_codegen.features import (
-    FEATURE_SETS,
-    GEOMETRIC,
-    compute_features,
-    feature_names,
-    scene_normal,
-)
-from travkan_codegen.grid import PolarGrid
-from travkan_codegen.readers import read_scan
-from travkan_codegen.scan import Scan
 
 GRID = PolarGrid()
 

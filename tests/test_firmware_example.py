@@ -160,7 +160,7 @@ def test_cells_roundtrip_and_cli(tmp_path):
     np.testing.assert_array_equal(cells_to_bin.decode_cells(cells_to_bin.encode_cells(X)), X)
     with pytest.raises(ValueError):
         cells_to_bin.decode_cells(cells_to_bin.encode_cells(X)[:-1])
-    from travkan_codegen.table import FeatureTable, save_table
+    from travkan_codegen.data.table import FeatureTable, save_table
 
     Xf = np.nan_to_num(X, nan=0.0)
     table = FeatureTable(Xf, np.zeros(9, np.int8), ["a", "b", "c", "d"], np.array(["f0"] * 4 + ["f1"] * 5),

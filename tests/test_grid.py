@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from travkan_codegen.grid import PolarGrid
+from travkan_codegen.data.grid import PolarGrid
 
 
 def _brute_cell(grid: PolarGrid, p: np.ndarray) -> int:

@@ -9,11 +9,11 @@ import pytest
 import torch
 from irfixtures import lite_ir, spline_ir
 
-from travkan_codegen.checkpoint import model_sha256
 from travkan_codegen.emit import reference
 from travkan_codegen.errors import InputError
-from travkan_codegen.ir import IR, SplineEdge, check_model_hash, ir_from_model
-from travkan_codegen.kan import TravKAN, b_spline_basis
+from travkan_codegen.ir.manifest import IR, SplineEdge, check_model_hash, ir_from_model
+from travkan_codegen.model.checkpoint import model_sha256
+from travkan_codegen.model.kan import TravKAN, b_spline_basis
 
 
 def small_kan(seed: int = 0, d: int = 4, hidden: int = 3, G: int = 6, k: int = 3) -> TravKAN:

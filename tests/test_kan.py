@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from travkan_codegen.kan import KANLayer, TravKAN, b_spline_basis, extend_grid, fit_coefficients
+from travkan_codegen.model.kan import KANLayer, TravKAN, b_spline_basis, extend_grid, fit_coefficients
 
 
 def cox_de_boor(x: float, t: list[float], m: int, p: int) -> float:

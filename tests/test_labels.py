@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from travkan_codegen.data.grid import Binning, PolarGrid
+from travkan_codegen.data.labels import RULES, cell_labels, traversable_set
 from travkan_codegen.errors import InputError
-from travkan_codegen.grid import Binning, PolarGrid
-from travkan_codegen.labels import RULES, cell_labels, traversable_set
 
 
 def binning_of(cells: list[list[int]]) -> tuple[np.ndarray, Binning]:

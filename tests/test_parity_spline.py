@@ -10,10 +10,10 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from travkan_codegen import parity
 from travkan_codegen.emit import reference, render
-from travkan_codegen.ir import ir_from_model
-from travkan_codegen.kan import TravKAN
+from travkan_codegen.ir.manifest import ir_from_model
+from travkan_codegen.model.kan import TravKAN
+from travkan_codegen.verify import model_parity as parity
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
 

@@ -8,14 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from travkan_codegen.data.readers import DATASETS, iter_scans, list_scan_files, read_scan, read_scan_file
 from travkan_codegen.errors import InputError
-from travkan_codegen.readers import (
-    DATASETS,
-    iter_scans,
-    list_scan_files,
-    read_scan,
-    read_scan_file,
-)
 
 HAVE_OUSTER = importlib.util.find_spec("ouster") is not None and importlib.util.find_spec("ouster.sdk") is not None
 NUSC_SCAN = "samples/LIDAR_TOP/n015-2018-08-02-17-16-37+0800__LIDAR_TOP__1533201470948018.pcd.bin"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from travkan_codegen.cli import main
-from travkan_codegen.complexity import LABELS
+from travkan_codegen.evaluation.runners import LABELS
 
 
 def _fake_bench(path):

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from travkan_codegen.cli import main
-from travkan_codegen.dataset import BuildSettings, scan_table
+from travkan_codegen.data.dataset import BuildSettings, scan_table
+from travkan_codegen.data.readers import iter_scans
 from travkan_codegen.errors import InputError
-from travkan_codegen.readers import iter_scans
-from travkan_codegen.simulator import SENSORS, simulate_points, simulate_scan, write_dataset
+from travkan_codegen.sim.lidar import SENSORS, simulate_points, simulate_scan, write_dataset
 
 TRAVERSABLE = (40, 44, 48, 49, 60)
 
@@ -202,8 +202,8 @@ def test_simulator_cli_unwritable_out(tmp_path: Path, capsys: pytest.CaptureFixt
 
 @pytest.fixture(scope="module")
 def cast_setup():
-    from travkan_codegen import simulator as sim
-    from travkan_codegen.simscene import random_scene
+    from travkan_codegen.sim import lidar as sim
+    from travkan_codegen.sim.scene import random_scene
 
     s = sim.sensor("hdl64")
     rng = np.random.default_rng(11)

@@ -8,14 +8,14 @@ import json
 import numpy as np
 import pytest
 import torch
-
 from _symbolic_model import synthetic_table, trained
+
 from travkan_codegen.cli import main
-from travkan_codegen.checkpoint import save_checkpoint
-from travkan_codegen.ir import IR
+from travkan_codegen.data.table import FeatureTable, save_table
+from travkan_codegen.ir.manifest import IR
+from travkan_codegen.model.checkpoint import save_checkpoint
 from travkan_codegen.symbolic import assemble
-from travkan_codegen.symbolic.lite import full_logits, run_pipeline
-from travkan_codegen.table import FeatureTable, save_table
+from travkan_codegen.symbolic.pipeline import full_logits, run_pipeline
 
 BUDGET = 0.2
 

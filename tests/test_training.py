@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from travkan_codegen.table import FeatureTable
-from travkan_codegen.training import DEFAULT_CONFIG, Stage, TrainConfig, build_travkan, fit, load_config
+from travkan_codegen.data.table import FeatureTable
 from travkan_codegen.errors import InputError
+from travkan_codegen.model.training import DEFAULT_CONFIG, Stage, TrainConfig, build_travkan, fit, load_config
 
 
 def synthetic_table(n: int, seed: int) -> FeatureTable:

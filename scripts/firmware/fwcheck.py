@@ -23,8 +23,14 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from toolparse import (  # noqa: E402
-    deepest_chain, link_map_origins, memory_figures, objdump_frames, parse_callgraph, parse_nm,
-    parse_size_sections, parse_stack_usage,
+    deepest_chain,
+    link_map_origins,
+    memory_figures,
+    objdump_frames,
+    parse_callgraph,
+    parse_nm,
+    parse_size_sections,
+    parse_stack_usage,
 )
 
 STRICT_WARNINGS = (

@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the synt
 
 from _synthetic import synthetic_table  # noqa: E402
 
-from travkan_codegen import complexity as cx  # noqa: E402
+from travkan_codegen.evaluation import runners as cx  # noqa: E402
 
 DEFAULT_DIR = Path(__file__).resolve().parents[2] / "train" / "default"  # the packaged model.pt + lite.json
 
@@ -71,8 +71,8 @@ def bench_data():
 @pytest.fixture(scope="session")
 def travkan_model(bench_data):
     """The packaged default model when present, else [29, 24, 2] trained briefly through G 8 -> 40 -> 48."""
-    from travkan_codegen.checkpoint import load_checkpoint
-    from travkan_codegen.training import Stage, TrainConfig, build_travkan, fit
+    from travkan_codegen.model.checkpoint import load_checkpoint
+    from travkan_codegen.model.training import Stage, TrainConfig, build_travkan, fit
 
     train, val, frame = bench_data
     if (DEFAULT_DIR / "model.pt").is_file():
@@ -96,8 +96,8 @@ class Runners:
 
     def _packaged_lite(self):
         """The packaged lite.json when it belongs to the benchmarked model (saves a minutes-long symbolic fit)."""
-        from travkan_codegen.checkpoint import model_sha256
-        from travkan_codegen.ir import IR
+        from travkan_codegen.ir.manifest import IR
+        from travkan_codegen.model.checkpoint import model_sha256
 
         path = DEFAULT_DIR / "lite.json"
         if not path.is_file():
@@ -111,8 +111,8 @@ class Runners:
         return self.cache[name]
 
     def _build(self, name: str) -> cx.Runner:
-        from travkan_codegen import baselines as B
-        from travkan_codegen.training import Stage, TrainConfig
+        from travkan_codegen.model import baselines as B
+        from travkan_codegen.model.training import Stage, TrainConfig
 
         if name == "torch_kan":
             return cx.torch_runner(name, self.travkan, self.frame)

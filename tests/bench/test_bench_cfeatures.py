@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from travkan_codegen import features as F
-from travkan_codegen.features_parity import FLAGS_PARITY, build
-from travkan_codegen.grid import PolarGrid
-from travkan_codegen.readers import semantickitti
+from travkan_codegen.data import features as F
+from travkan_codegen.data.grid import PolarGrid
+from travkan_codegen.data.readers import semantickitti
+from travkan_codegen.verify.feature_parity import FLAGS_PARITY, build
 
 DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "train" / "default" / "travkan.pt"
 
@@ -34,11 +34,11 @@ def _model():
     [29, 24, 2] TravKAN (G = 8): the spline C cost depends on the shape, not on the weights."""
     import torch
 
-    from travkan_codegen.kan import TravKAN
+    from travkan_codegen.model.kan import TravKAN
 
     names = F.feature_names()
     if DEFAULT_MODEL.is_file():
-        from travkan_codegen.checkpoint import load_checkpoint
+        from travkan_codegen.model.checkpoint import load_checkpoint
 
         model = load_checkpoint(DEFAULT_MODEL)
         if list(model.feature_names) == names:
@@ -52,7 +52,7 @@ def cpath(frame0, tmp_path_factory):
     import torch
 
     from travkan_codegen.emit.c import emit_c
-    from travkan_codegen.ir import ir_from_model
+    from travkan_codegen.ir.manifest import ir_from_model
 
     model, source = _model()
     if source.startswith("seeded"):

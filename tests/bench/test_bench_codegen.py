@@ -19,10 +19,10 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from irfixtures import lite_ir  # noqa: E402
 
-from travkan_codegen import parity  # noqa: E402
 from travkan_codegen.emit import render  # noqa: E402
-from travkan_codegen.ir import ir_from_model  # noqa: E402
-from travkan_codegen.kan import TravKAN  # noqa: E402
+from travkan_codegen.ir.manifest import ir_from_model  # noqa: E402
+from travkan_codegen.model.kan import TravKAN  # noqa: E402
+from travkan_codegen.verify import model_parity as parity  # noqa: E402
 
 pytestmark = [pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed"),
               pytest.mark.benchmark(group="codegen", warmup=True, disable_gc=True)]

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import pytest
 
-from travkan_codegen.features import compute_features
-from travkan_codegen.grid import PolarGrid
-from travkan_codegen.readers import read_scan
+from travkan_codegen.data.features import compute_features
+from travkan_codegen.data.grid import PolarGrid
+from travkan_codegen.data.readers import read_scan
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from travkan_codegen.simulator import simulate_points
+from travkan_codegen.sim.lidar import simulate_points
 
 
 @pytest.mark.benchmark(group="simulator")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from travkan_codegen.symbolic.lite import DEFAULT_BUDGET, extract
+from travkan_codegen.symbolic.pipeline import DEFAULT_BUDGET, extract
 
 
 @pytest.mark.benchmark(group="symbolic")

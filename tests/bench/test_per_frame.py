@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from travkan_codegen.complexity import FRAME_CELLS, LABELS
+from travkan_codegen.evaluation.runners import FRAME_CELLS, LABELS
 
 MODELS = list(LABELS)  # torch_kan, pykan, spline_c, spline_numpy, lite_c, lite_numpy, mlp, mlp_pp, ...
 

@@ -12,10 +12,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from travkan_codegen.ablations import GROUPS, feature_groups, feature_groups_markdown, write_rows
+from travkan_codegen.data.table import load_table
 from travkan_codegen.errors import InputError
-from travkan_codegen.table import load_table
-from travkan_codegen.training import load_config
+from travkan_codegen.evaluation.ablations import GROUPS, feature_groups, feature_groups_markdown, write_rows
+from travkan_codegen.model.training import load_config
 
 
 def main(argv: list[str] | None = None) -> int:

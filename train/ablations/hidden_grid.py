@@ -12,10 +12,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from travkan_codegen.ablations import GRIDS, HIDDEN, hidden_grid, hidden_grid_markdown, write_rows
+from travkan_codegen.data.table import load_table
 from travkan_codegen.errors import InputError
-from travkan_codegen.table import load_table
-from travkan_codegen.training import load_config
+from travkan_codegen.evaluation.ablations import GRIDS, HIDDEN, hidden_grid, hidden_grid_markdown, write_rows
+from travkan_codegen.model.training import load_config
 
 
 def _ints(text: str, arg: str) -> list[int]:

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..checkpoint import load_checkpoint
+from ..data.table import FeatureTable, load_table
 from ..errors import InputError
-from ..table import FeatureTable, load_table
+from ..model.checkpoint import load_checkpoint
 
 DEMO_CONFIG = Path(__file__).resolve().parents[2] / "train" / "configs" / "demo.toml"
 
@@ -45,8 +45,8 @@ def _stage(title: str, argv: list[str]) -> float:
 
 def _frame_timings(model: torch.nn.Module, lite_path: Path, test: FeatureTable) -> dict[str, float]:
     """Median ms per 1,100-cell frame, single thread (indicative; tests/bench is the reference)."""
-    from ..complexity import c_runner, frame_of, measure, single_thread, torch_runner
-    from ..ir import IR, ir_from_model
+    from ..evaluation.runners import c_runner, frame_of, measure, single_thread, torch_runner
+    from ..ir.manifest import IR, ir_from_model
 
     single_thread()
     frame = frame_of(test)
@@ -60,8 +60,8 @@ def _frame_timings(model: torch.nn.Module, lite_path: Path, test: FeatureTable) 
 
 def _lite_metrics(model: torch.nn.Module, lite_numpy: Path, test: FeatureTable) -> dict[str, dict[str, float]]:
     """Full (float64: converts ``model`` in place) and Lite metrics on the same test cells."""
-    from ..metrics import as_percent, compute_metrics
-    from ..parity import load_numpy_module
+    from ..evaluation.metrics import as_percent, compute_metrics
+    from ..verify.model_parity import load_numpy_module
 
     with torch.no_grad():
         full = model.double()(torch.from_numpy(test.X).double()).numpy()

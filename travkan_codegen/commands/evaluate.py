@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..data.table import load_table
 from ..errors import InputError
-from ..table import load_table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,8 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..baselines import DISPLAY_NAMES, load_model, model_type
-    from ..evaluate import lite_entry, metric_rows, markdown_table, plot_curves, score_models, write_outputs
+    from ..evaluation.compare import lite_entry, markdown_table, metric_rows, plot_curves, score_models, write_outputs
+    from ..model.baselines import DISPLAY_NAMES, load_model, model_type
 
     paths = [s.strip() for s in args.models.split(",") if s.strip()]
     if not paths and not args.lite:

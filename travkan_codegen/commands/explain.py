@@ -19,12 +19,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..checkpoint import load_checkpoint, model_sha256
-    from ..ir import IR
-    from ..kan import TravKAN
+    from ..data.table import load_table
+    from ..ir.manifest import IR
+    from ..model.checkpoint import load_checkpoint, model_sha256
+    from ..model.kan import TravKAN
     from ..symbolic.explain import explain
-    from ..symbolic.lite import check_table, model_arrays
-    from ..table import load_table
+    from ..symbolic.pipeline import check_table, model_arrays
 
     model = load_checkpoint(args.model, "--model")
     if not isinstance(model, TravKAN):

@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..emit import DEFAULT_NAMES, TARGETS, export
 from ..atomic import write_text_atomic
+from ..data.grid import PolarGrid
+from ..emit import DEFAULT_NAMES, TARGETS, export
 from ..emit.env import check_c_identifier
 from ..emit.features import render_features
-from ..emit.sources import resolve
+from ..emit.inputs import resolve
 from ..errors import InputError
-from ..grid import PolarGrid
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -8,13 +8,13 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..dataset import SPLITS, BuildSettings, build_tables, split_tables
+from ..data.dataset import SPLITS, BuildSettings, build_tables, split_tables
+from ..data.features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, EIGEN_CONVENTIONS, FEATURE_SETS
+from ..data.grid import PolarGrid
+from ..data.labels import TERRAIN_POLICIES
+from ..data.readers import DATASETS, list_scan_files
+from ..data.table import save_table
 from ..errors import InputError
-from ..features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, EIGEN_CONVENTIONS, FEATURE_SETS
-from ..grid import PolarGrid
-from ..labels import TERRAIN_POLICIES
-from ..readers import DATASETS, list_scan_files
-from ..table import save_table
 
 
 def register(sub: argparse._SubParsersAction) -> None:

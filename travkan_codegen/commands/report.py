@@ -30,7 +30,7 @@ def default_data_dir() -> Path:
 def run(args: argparse.Namespace) -> int:
     from ..atomic import write_text_atomic
     from ..errors import InputError
-    from ..report import Plan, build_report, quick_plan, read_bench, stderr_progress
+    from ..evaluation.results import Plan, build_report, quick_plan, read_bench, stderr_progress
 
     if args.bench_json:
         read_bench(args.bench_json)  # a bad file fails before minutes of training

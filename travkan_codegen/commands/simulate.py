@@ -9,7 +9,7 @@ import time
 from tqdm import tqdm
 
 from ..errors import InputError
-from ..simulator import SENSORS, prepare_dataset, sensor, write_dataset
+from ..sim.lidar import SENSORS, prepare_dataset, sensor, write_dataset
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from ..data.table import load_table
 from ..errors import InputError
-from ..table import load_table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -29,9 +29,9 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ..atomic import write_text_atomic
-    from ..checkpoint import load_checkpoint
-    from ..kan import TravKAN
-    from ..symbolic.lite import DEFAULT_BUDGET, check_table, run_pipeline
+    from ..model.checkpoint import load_checkpoint
+    from ..model.kan import TravKAN
+    from ..symbolic.pipeline import DEFAULT_BUDGET, check_table, run_pipeline
 
     budget = DEFAULT_BUDGET if args.budget is None else args.budget
     if not budget > 0:

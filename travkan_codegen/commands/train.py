@@ -7,10 +7,10 @@ import argparse
 import numpy as np
 import torch
 
-from ..checkpoint import save_checkpoint
+from ..data.table import load_table
 from ..errors import InputError
-from ..table import load_table
-from ..training import build_travkan, fit, load_config
+from ..model.checkpoint import save_checkpoint
+from ..model.training import build_travkan, fit, load_config
 
 MODELS = ("travkan", "mlp", "mlp++", "transformer", "psvm", "xgboost")
 
@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     if val.feature_names != train.feature_names:
         raise InputError(f"--val {args.val}: feature set differs from --train {args.train}")
     if args.model != "travkan":
-        from ..baselines import train_baseline
+        from ..model.baselines import train_baseline
 
         return train_baseline(args.model, train, val, cfg, args.out, quiet=args.quiet)
     model = build_travkan(train.feature_names, cfg)

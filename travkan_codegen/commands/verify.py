@@ -28,8 +28,8 @@ def _cells(model, data: str | None, max_cells: int) -> np.ndarray:
         mean = model.norm_mean.detach().double().numpy()
         std = model.norm_std.detach().double().numpy()
         return mean + std * np.random.default_rng(0).normal(0.0, 1.5, (2000, mean.size))
-    from ..checkpoint import check_features
-    from ..table import load_table
+    from ..data.table import load_table
+    from ..model.checkpoint import check_features
 
     table = load_table(data, arg="--data")
     check_features(model, table.feature_names, f"--data {data}")
@@ -37,9 +37,9 @@ def _cells(model, data: str | None, max_cells: int) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import parity
     from ..emit import render
-    from ..emit.sources import resolve
+    from ..emit.inputs import resolve
+    from ..verify import model_parity as parity
 
     parity.require_compiler()
     if args.max_cells < 1:

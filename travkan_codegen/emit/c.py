@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
-from ..ir import IR
+from ..ir.manifest import IR
 from . import literals, reference
 from .env import check_c_identifier, render
 from .plan import LayerPlan, input_symbol, plan

@@ -15,10 +15,10 @@ from typing import Any, Sequence
 import numpy as np
 
 from .. import __version__
-from .. import features as F
 from ..atomic import write_text_atomic
+from ..data import features as F
+from ..data.grid import PolarGrid
 from ..errors import InputError
-from ..grid import PolarGrid
 from .env import check_c_identifier, render
 
 MAX_POINTS = 0xFFFFFFFE  # point indices and counts are uint32 in the workspace
@@ -138,7 +138,7 @@ def selftest_context(grid: PolarGrid, feats: list[str], stride: int) -> dict[str
     """Golden vectors for NAME_features_selftest: the cloud, its valid cells and their features
     by features.py (rounded to 12 significant digits so the literals do not depend on the
     machine's LAPACK/libm last bits; the self-test tolerance is 1e-6 relative)."""
-    from ..scan import Scan
+    from ..data.scan import Scan
 
     pts = _selftest_cloud(grid, stride)
     wide = pts.astype(np.float64)

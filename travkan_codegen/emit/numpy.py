@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import __version__
-from ..ir import IR
+from ..ir.manifest import IR
 from . import literals
 from .env import check_c_identifier, render
 from .plan import input_symbol, plan

@@ -13,8 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy
 
-from ..ir import IR, Layer, SplineEdge, SymbolicEdge, parse_expr
-
+from ..ir.manifest import IR, Layer, SplineEdge, SymbolicEdge, parse_expr
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..ir import IR, Layer, SplineEdge, SymbolicEdge, parse_expr
+from ..ir.manifest import IR, Layer, SplineEdge, SymbolicEdge, parse_expr
 
 FLAG_NONFINITE = 1
 FLAG_OUT_OF_GRID = 2

@@ -18,8 +18,8 @@ import numpy as np
 import sympy
 from sympy.printing.numpy import NumPyPrinter
 
-from ..ir import IR, SplineEdge, SymbolicEdge, parse_expr
-from .spline import basis, pieces
+from ..ir.manifest import IR, SplineEdge, SymbolicEdge, parse_expr
+from .edge_eval import basis, pieces
 
 X = sympy.Symbol("x")
 

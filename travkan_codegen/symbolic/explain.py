@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..ir import IR, SplineEdge, SymbolicEdge
+from ..ir.manifest import IR, SplineEdge, SymbolicEdge
 from .assemble import edge_expr, manifest_logits_normalized, normalize
+from .edge_eval import LayerArrays
 from .families import FAMILIES
-from .spline import LayerArrays
 
 GROUPS = (("linear", "Linear terms"), ("polynomial", "Quadratic and cubic terms"), ("exponential", "Exponential terms"),
           ("trigonometric", "Trigonometric terms"), ("rational", "Rational terms"), ("composite", "Composite terms"),
@@ -29,7 +29,7 @@ def _edge_values(ir: IR, li: int, e, x: np.ndarray) -> np.ndarray:
         fam = FAMILIES[e.family]
         return fam.evaluate(x, [e.params[f"p{n}"] for n in range(len(e.params))])
     if isinstance(e, SplineEdge):
-        from .spline import basis
+        from .edge_eval import basis
 
         s = basis(x, np.asarray(layer.grids[e.i]), ir.model.k) @ np.asarray(e.coef)
         return e.scale_base * x / (1.0 + np.exp(-x)) + e.scale_sp * s

@@ -14,7 +14,7 @@ import copy
 import numpy as np
 import torch
 
-from ..kan import b_spline_basis
+from ..model.kan import b_spline_basis
 from .families import FAMILIES
 from .fit import remeasure
 
@@ -35,7 +35,7 @@ class _TorchLite:
     """The Lite forward in torch float64 with the symbolic parameters and biases as leaves."""
 
     def __init__(self, lite, z0: np.ndarray) -> None:
-        from .lite import symbolic_groups
+        from .pipeline import symbolic_groups
 
         self.lite = lite
         self.groups = []  # per layer: list of (name, ii, onehot, P leaf, fits)

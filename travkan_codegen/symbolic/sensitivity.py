@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .edge_eval import LayerArrays
 from .fit import Unit
-from .spline import LayerArrays
 
 N_QUANTILE = 768
 N_UNIFORM = 256

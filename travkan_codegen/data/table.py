@@ -1,0 +1,99 @@
+"""The feature-table format shared by every stage (features -> train -> symbolic -> export).
+
+A table is an ``.npz`` with:
+  X             float32 [n, d]   one row per valid polar-grid cell
+  y             int8    [n]      1 = traversable, 0 = not
+  feature_names str     [d]      names in column order (see features.FEATURE_SETS)
+  frame_id      str     [n]      which scan the cell came from
+  cell_id       int32   [n]      flat cell index in the grid (sector * rings + ring)
+"""
+
+from __future__ import annotations
+
+import os
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import atomic_path
+from ..errors import InputError
+
+REQUIRED = ("X", "y", "feature_names", "frame_id", "cell_id")
+
+
+@dataclass
+class FeatureTable:
+    X: np.ndarray
+    y: np.ndarray
+    feature_names: list[str]
+    frame_id: np.ndarray
+    cell_id: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.X.shape[0])
+
+    @property
+    def n_features(self) -> int:
+        return int(self.X.shape[1])
+
+    def subset(self, idx: np.ndarray) -> "FeatureTable":
+        return FeatureTable(self.X[idx], self.y[idx], list(self.feature_names), self.frame_id[idx], self.cell_id[idx])
+
+    @classmethod
+    def concat(cls, tables: list["FeatureTable"]) -> "FeatureTable":
+        if not tables:
+            raise ValueError("concat needs at least one table")
+        names = tables[0].feature_names
+        for t in tables[1:]:
+            if t.feature_names != names:
+                raise ValueError("cannot concatenate tables with different feature sets")
+        return cls(
+            np.concatenate([t.X for t in tables]).astype(np.float32),
+            np.concatenate([t.y for t in tables]).astype(np.int8),
+            list(names),
+            np.concatenate([t.frame_id for t in tables]).astype(str),
+            np.concatenate([t.cell_id for t in tables]).astype(np.int32),
+        )
+
+
+def save_table(table: FeatureTable, path: str | os.PathLike) -> None:
+    """Write atomically: a failure leaves no partial file."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(
+                fh,
+                X=np.ascontiguousarray(table.X, dtype=np.float32),
+                y=np.asarray(table.y, dtype=np.int8),
+                feature_names=np.asarray(table.feature_names, dtype=str),
+                frame_id=np.asarray(table.frame_id, dtype=str),
+                cell_id=np.asarray(table.cell_id, dtype=np.int32),
+            )
+
+
+def load_table(path: str | os.PathLike, arg: str = "table") -> FeatureTable:
+    """Read and validate a table; every problem is an InputError naming the file."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{arg} {p}: no such file")
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            missing = [k for k in REQUIRED if k not in z.files]
+            if missing:
+                raise InputError(f"{arg} {p}: not a feature table (missing {', '.join(missing)})")
+            X, y = z["X"], z["y"]
+            names = [str(s) for s in z["feature_names"]]
+            frame_id, cell_id = z["frame_id"], z["cell_id"]
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise InputError(f"{arg} {p}: not a readable .npz feature table ({exc.__class__.__name__})") from None
+    if X.ndim != 2 or X.shape[1] != len(names):
+        raise InputError(f"{arg} {p}: X has shape {X.shape} but {len(names)} feature names")
+    n = X.shape[0]
+    if y.shape != (n,) or frame_id.shape != (n,) or cell_id.shape != (n,):
+        raise InputError(f"{arg} {p}: y/frame_id/cell_id must have {n} rows")
+    if n and not np.isfinite(X).all():
+        raise InputError(f"{arg} {p}: X contains NaN or Inf")
+    if n and not np.isin(y, (0, 1)).all():
+        raise InputError(f"{arg} {p}: y must be 0 or 1")
+    return FeatureTable(X.astype(np.float32), y.astype(np.int8), names, frame_id.astype(str), cell_id.astype(np.int32))

@@ -1,0 +1,141 @@
+"""The paper's metric table for several models on one test table, plus ROC and PR curves.
+
+Each model becomes an ``Entry``: a row name and its scores on the test cells (> 0 predicts
+traversable). Every entry sees the very same cells, so the rows are comparable.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..atomic import atomic_path, write_text_atomic
+from ..data.table import FeatureTable
+from ..errors import InputError
+from .metrics import (
+    METRIC_KEYS,
+    METRIC_LABELS,
+    MetricError,
+    as_percent,
+    compute_metrics,
+    precision_recall_curve,
+    roc_curve,
+)
+
+
+@dataclass
+class Entry:
+    name: str
+    scores: np.ndarray
+
+
+def check_feature_names(expected: list[str], table: FeatureTable, where: str) -> None:
+    """Refuse a test table whose feature set differs from the model's (checkpoint.check_features' rule)."""
+    from types import SimpleNamespace
+
+    from ..model.checkpoint import check_features
+
+    check_features(SimpleNamespace(feature_names=list(expected)), list(table.feature_names), where)
+
+
+def unique_name(name: str, taken: set[str], hint: str) -> str:
+    """Row names must be unique: a second model of one family gets its file stem appended."""
+    return name if name not in taken else f"{name} ({hint})"
+
+
+def score_models(table: FeatureTable, models: list[tuple[str, object, str]], arg: str = "--models") -> list[Entry]:
+    """Score (row name, model, file path) triples from ``baselines.load_model`` on ``table``."""
+    from ..model.baselines import model_scores
+
+    entries, taken = [], set()
+    for name, model, path in models:
+        check_feature_names(model.feature_names, table, f"{arg} {path}")
+        entry = Entry(unique_name(name, taken, Path(path).stem), model_scores(model, table))
+        taken.add(entry.name)
+        entries.append(entry)
+    return entries
+
+
+def metric_rows(y: np.ndarray, entries: list[Entry], where: str = "--test") -> dict[str, dict[str, float]]:
+    """{name: metrics in percent (one decimal)}; a single-class test table is an InputError."""
+    try:
+        return {e.name: as_percent(compute_metrics(y, e.scores)) for e in entries}
+    except MetricError as exc:
+        raise InputError(f"{where}: {exc}") from None
+
+
+def results_json(rows: dict[str, dict[str, float]]) -> str:
+    return json.dumps({"models": rows}, indent=1, sort_keys=False) + "\n"
+
+
+def markdown_table(rows: dict[str, dict[str, float]], first: str = "Model") -> str:
+    head = f"| {first} | " + " | ".join(METRIC_LABELS[k] for k in METRIC_KEYS) + " |"
+    sep = "|---|" + "---:|" * len(METRIC_KEYS)
+    body = [f"| {name} | " + " | ".join(f"{m[k]:.1f}" for k in METRIC_KEYS) + " |" for name, m in rows.items()]
+    return "\n".join([head, sep, *body]) + "\n"
+
+
+def plot_curves(y: np.ndarray, entries: list[Entry], out_dir: str | os.PathLike, title: str = "") -> list[Path]:
+    """roc.png and pr.png in ``out_dir`` (matplotlib Agg, each written atomically)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    written = []
+    curves: dict[str, Callable] = {
+        "roc": lambda e: roc_curve(y, e.scores)[:2],
+        "pr": lambda e: precision_recall_curve(y, e.scores)[1::-1],
+    }
+    axes_labels = {"roc": ("false positive rate", "true positive rate"), "pr": ("recall (traversable)", "precision")}
+    for kind, curve in curves.items():
+        fig, ax = plt.subplots(figsize=(5, 4.5), dpi=110)
+        for e in entries:
+            xs, ys = curve(e)
+            if kind == "pr":
+                xs, ys = np.r_[0.0, xs], np.r_[ys[0], ys]
+            ax.plot(xs, ys, label=e.name, lw=1.3, drawstyle="steps-post" if kind == "pr" else "default")
+        if kind == "roc":
+            ax.plot([0, 1], [0, 1], color="0.7", lw=0.8, ls="--")
+        ax.set_xlabel(axes_labels[kind][0])
+        ax.set_ylabel(axes_labels[kind][1])
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1.01)
+        ax.set_title(f"{kind.upper()} {title}".strip())
+        ax.legend(loc="lower right" if kind == "roc" else "lower left", fontsize=8)
+        fig.tight_layout()
+        path = out / f"{kind}.png"
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png", metadata={"Software": None})
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def write_outputs(rows: dict[str, dict[str, float]], json_path: str | None, md_path: str | None) -> None:
+    if json_path:
+        write_text_atomic(json_path, results_json(rows))
+    if md_path:
+        write_text_atomic(md_path, markdown_table(rows))
+
+
+def lite_entry(path: str, table: FeatureTable, taken: set[str]) -> Entry:
+    """Score a Lite (or spline) IR manifest through its generated C, built on the spot."""
+    from ..ir.manifest import IR
+    from .runners import CodegenMissing, c_batch
+
+    ir = IR.from_json(path, "--lite")
+    check_feature_names(list(ir.model.feature_names), table, f"--lite {path}")
+    try:
+        run = c_batch(ir)
+    except CodegenMissing as exc:
+        raise InputError(f"--lite {path}: cannot build the C model: {exc}") from None
+    logits = np.asarray(run(table.X), dtype=np.float64)
+    name = "TravKAN-Lite (C)" if ir.form == "lite" else "TravKAN spline (C)"
+    return Entry(unique_name(name, taken, Path(path).stem), logits[:, 1] - logits[:, 0])

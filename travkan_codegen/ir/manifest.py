@@ -1,0 +1,446 @@
+"""The IR: the one model description every emitter reads (docs/architecture.md, "IR").
+
+A manifest is JSON, byte-deterministic (sorted keys, indent 1, floats as repr so float64
+round-trips). ``ir_from_model`` lowers a trained ``TravKAN`` to the "spline" form (mask,
+scale_base and scale_sp folded per edge, masked edges dropped); the symbolic stage writes
+the "lite" form in the same schema.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Union
+
+import numpy as np
+
+from .. import __version__
+from ..errors import InputError
+
+FORMAT = "travkan-ir/1"
+FORMS = ("spline", "lite")
+ALLOWED_FUNCTIONS = ("exp", "sin", "cos", "tanh", "sqrt", "log", "Abs")
+
+
+@dataclass(frozen=True)
+class SplineEdge:
+    """phi(x) = scale_base*silu(x) + scale_sp*sum_m coef[m]*B_m(x; grid_i), mask already applied."""
+
+    i: int
+    j: int
+    coef: tuple[float, ...]
+    scale_base: float
+    scale_sp: float
+    kind: str = field(default="spline", init=False)
+
+
+@dataclass(frozen=True)
+class SymbolicEdge:
+    """phi(x) = expr(x; params); constant offsets live in the layer's bias."""
+
+    i: int
+    j: int
+    family: str
+    expr: str
+    params: dict[str, float]
+    domain: tuple[float, float]
+    fit_error: dict[str, float]
+    kind: str = field(default="symbolic", init=False)
+
+
+@dataclass(frozen=True)
+class PrunedEdge:
+    """An edge the symbolic stage removed (phi == 0 apart from a constant folded into bias)."""
+
+    i: int
+    j: int
+    reason: str
+    contribution: float
+    kind: str = field(default="pruned", init=False)
+
+
+Edge = Union[SplineEdge, SymbolicEdge, PrunedEdge]
+
+
+@dataclass(frozen=True)
+class Layer:
+    in_dim: int
+    out_dim: int
+    grids: tuple[tuple[float, ...], ...]
+    bias: tuple[float, ...]
+    edges: tuple[Edge, ...]
+
+    @property
+    def n_knots(self) -> int:
+        return len(self.grids[0]) if self.grids else 0
+
+    def edges_of(self, kind: str) -> tuple[Edge, ...]:
+        return tuple(e for e in self.edges if e.kind == kind)
+
+
+@dataclass(frozen=True)
+class Normalization:
+    mean: tuple[float, ...]
+    std: tuple[float, ...]
+    clip: float
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    sha256: str
+    feature_names: tuple[str, ...]
+    widths: tuple[int, ...]
+    k: int
+
+
+@dataclass(frozen=True)
+class IR:
+    form: str
+    generator: dict[str, str]
+    model: ModelInfo
+    normalization: Normalization
+    layers: tuple[Layer, ...]
+    report: dict[str, Any]
+
+    # -- serialisation -------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format": FORMAT,
+            "form": self.form,
+            "generator": dict(self.generator),
+            "model": {
+                "sha256": self.model.sha256,
+                "feature_names": list(self.model.feature_names),
+                "widths": list(self.model.widths),
+                "k": self.model.k,
+            },
+            "normalization": {
+                "mean": list(self.normalization.mean),
+                "std": list(self.normalization.std),
+                "clip": self.normalization.clip,
+            },
+            "layers": [
+                {
+                    "in_dim": layer.in_dim,
+                    "out_dim": layer.out_dim,
+                    "grids": [list(g) for g in layer.grids],
+                    "bias": list(layer.bias),
+                    "edges": [_edge_to_dict(e) for e in layer.edges],
+                }
+                for layer in self.layers
+            ],
+            "report": self.report,
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True, indent=1, allow_nan=False) + "\n"
+
+    def sha256(self) -> str:
+        return hashlib.sha256(self.to_json().encode()).hexdigest()
+
+    def save(self, path: str | os.PathLike) -> None:
+        from ..atomic import write_text_atomic
+
+        write_text_atomic(path, self.to_json())
+
+    @classmethod
+    def from_json(cls, path: str | os.PathLike, arg: str = "--lite") -> "IR":
+        p = Path(path)
+        if not p.is_file():
+            raise InputError(f"{arg} {p}: no such file")
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"), parse_constant=_reject_constant)
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise InputError(f"{arg} {p}: not a readable JSON IR manifest ({exc})") from None
+        return cls.from_dict(data, source=f"{arg} {p}")
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "IR") -> "IR":
+        """Build and validate; any schema problem is an InputError naming ``source``."""
+        try:
+            ir = _parse(data)
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            msg = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
+            raise InputError(f"{source}: invalid IR manifest: {msg}") from None
+        problem = validate(ir)
+        if problem:
+            raise InputError(f"{source}: invalid IR manifest: {problem}")
+        return ir
+
+    # -- queries -------------------------------------------------------------------------------
+    @property
+    def n_in(self) -> int:
+        return self.model.widths[0]
+
+    @property
+    def n_out(self) -> int:
+        return self.model.widths[-1]
+
+
+def _reject_constant(name: str) -> float:
+    raise ValueError(f"non-finite number {name} in manifest")
+
+
+def _edge_to_dict(e: Edge) -> dict[str, Any]:
+    if isinstance(e, SplineEdge):
+        return {"i": e.i, "j": e.j, "kind": "spline", "coef": list(e.coef),
+                "scale_base": e.scale_base, "scale_sp": e.scale_sp}
+    if isinstance(e, SymbolicEdge):
+        return {"i": e.i, "j": e.j, "kind": "symbolic", "family": e.family, "expr": e.expr,
+                "params": dict(e.params), "domain": list(e.domain), "fit_error": dict(e.fit_error)}
+    return {"i": e.i, "j": e.j, "kind": "pruned", "reason": e.reason, "contribution": e.contribution}
+
+
+def _floats(values: Any, what: str) -> tuple[float, ...]:
+    if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
+        raise TypeError(f"{what} must be a list of numbers")
+    out = []
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise TypeError(f"{what} must hold numbers, got {type(v).__name__}")
+        out.append(float(v))
+    return tuple(out)
+
+
+def _float(v: Any, what: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise TypeError(f"{what} must be a number")
+    return float(v)
+
+
+def _int(v: Any, what: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise TypeError(f"{what} must be an integer")
+    return v
+
+
+def _parse_edge(d: dict[str, Any], where: str) -> Edge:
+    i, j, kind = _int(d["i"], f"{where}.i"), _int(d["j"], f"{where}.j"), d["kind"]
+    if kind == "spline":
+        return SplineEdge(i, j, _floats(d["coef"], f"{where}.coef"),
+                          _float(d["scale_base"], f"{where}.scale_base"), _float(d["scale_sp"], f"{where}.scale_sp"))
+    if kind == "symbolic":
+        params = {str(k): _float(v, f"{where}.params.{k}") for k, v in dict(d["params"]).items()}
+        fit = {str(k): _float(v, f"{where}.fit_error.{k}") for k, v in dict(d.get("fit_error", {})).items()}
+        dom = _floats(d["domain"], f"{where}.domain")
+        if len(dom) != 2:
+            raise ValueError(f"{where}.domain must be [lo, hi]")
+        if not isinstance(d["expr"], str) or not isinstance(d["family"], str):
+            raise TypeError(f"{where}: expr and family must be strings")
+        return SymbolicEdge(i, j, d["family"], d["expr"], params, (dom[0], dom[1]), fit)
+    if kind == "pruned":
+        return PrunedEdge(i, j, str(d.get("reason", "")), _float(d.get("contribution", 0.0), f"{where}.contribution"))
+    raise ValueError(f"{where}.kind {kind!r} is not spline, symbolic or pruned")
+
+
+def _parse(data: Any) -> IR:
+    if not isinstance(data, dict):
+        raise TypeError("top level must be an object")
+    if data.get("format") != FORMAT:
+        raise ValueError(f"format must be {FORMAT!r}, got {data.get('format')!r}")
+    m, nrm = data["model"], data["normalization"]
+    model = ModelInfo(str(m["sha256"]), tuple(str(s) for s in m["feature_names"]),
+                      tuple(_int(w, "model.widths") for w in m["widths"]), _int(m["k"], "model.k"))
+    norm = Normalization(_floats(nrm["mean"], "normalization.mean"), _floats(nrm["std"], "normalization.std"),
+                         _float(nrm["clip"], "normalization.clip"))
+    layers = []
+    for li, ld in enumerate(data["layers"]):
+        where = f"layers[{li}]"
+        layers.append(Layer(
+            _int(ld["in_dim"], f"{where}.in_dim"), _int(ld["out_dim"], f"{where}.out_dim"),
+            tuple(_floats(g, f"{where}.grids") for g in ld["grids"]),
+            _floats(ld["bias"], f"{where}.bias"),
+            tuple(_parse_edge(e, f"{where}.edges[{n}]") for n, e in enumerate(ld["edges"])),
+        ))
+    gen = {str(k): str(v) for k, v in dict(data.get("generator", {})).items()}
+    report = data.get("report", {})
+    if not isinstance(report, dict):
+        raise TypeError("report must be an object")
+    return IR(str(data["form"]), gen, model, norm, tuple(layers), report)
+
+
+def validate(ir: IR) -> str | None:
+    """Return the first problem found, or None. Emitters may rely on everything checked here."""
+    if ir.form not in FORMS:
+        return f"form {ir.form!r} is not one of {FORMS}"
+    w, k = ir.model.widths, ir.model.k
+    if len(w) < 2 or any(x < 1 for x in w):
+        return f"model.widths {list(w)} must have >= 2 positive entries"
+    if not 1 <= k <= 5:
+        return f"model.k={k} must be in 1..5"
+    d = w[0]
+    if len(ir.model.feature_names) != d:
+        return f"{len(ir.model.feature_names)} feature names for {d} inputs"
+    nrm = ir.normalization
+    if len(nrm.mean) != d or len(nrm.std) != d:
+        return f"normalization mean/std must have {d} entries"
+    every = list(nrm.mean) + list(nrm.std) + [nrm.clip]
+    if not all(math.isfinite(v) for v in every):
+        return "normalization holds NaN/Inf"
+    if any(s <= 0 for s in nrm.std) or nrm.clip <= 0:
+        return "normalization std and clip must be > 0"
+    if len(ir.layers) != len(w) - 1:
+        return f"{len(ir.layers)} layers for widths {list(w)}"
+    for li, layer in enumerate(ir.layers):
+        problem = _validate_layer(layer, w[li], w[li + 1], k, ir.form)
+        if problem:
+            return f"layers[{li}]: {problem}"
+    return None
+
+
+def _validate_layer(layer: Layer, n_in: int, n_out: int, k: int, form: str) -> str | None:
+    if (layer.in_dim, layer.out_dim) != (n_in, n_out):
+        return f"in_dim/out_dim {layer.in_dim}/{layer.out_dim} do not match widths {n_in}/{n_out}"
+    if len(layer.bias) != n_out or not all(math.isfinite(b) for b in layer.bias):
+        return f"bias must hold {n_out} finite numbers"
+    if len(layer.grids) != n_in:
+        return f"{len(layer.grids)} grids for {n_in} inputs"
+    n_knots = layer.n_knots
+    if n_knots < 2 * k + 2:
+        return f"grids need at least 2k+2={2 * k + 2} knots"
+    for gi, g in enumerate(layer.grids):
+        if len(g) != n_knots:
+            return f"grids[{gi}] has {len(g)} knots, grids[0] has {n_knots}"
+        if not all(math.isfinite(t) for t in g) or any(b < a for a, b in zip(g, g[1:])):
+            return f"grids[{gi}] must be finite and non-decreasing"
+    n_coef = n_knots - k - 1
+    seen = set()
+    for e in layer.edges:
+        if not (0 <= e.i < n_in and 0 <= e.j < n_out):
+            return f"edge ({e.i}, {e.j}) out of range"
+        if (e.i, e.j) in seen:
+            return f"edge ({e.i}, {e.j}) appears twice"
+        seen.add((e.i, e.j))
+        if isinstance(e, SplineEdge):
+            if len(e.coef) != n_coef:
+                return f"edge ({e.i}, {e.j}) has {len(e.coef)} coefficients, expected G+k={n_coef}"
+            if not all(math.isfinite(v) for v in (*e.coef, e.scale_base, e.scale_sp)):
+                return f"edge ({e.i}, {e.j}) holds NaN/Inf"
+        elif isinstance(e, SymbolicEdge):
+            if form == "spline":
+                return f"edge ({e.i}, {e.j}) is symbolic in a spline-form IR"
+            problem = _validate_expr(e)
+            if problem:
+                return f"edge ({e.i}, {e.j}): {problem}"
+        elif form == "spline":
+            return f"edge ({e.i}, {e.j}) is pruned in a spline-form IR"
+    keys = [(e.j, e.i) for e in layer.edges]
+    if keys != sorted(keys):
+        return "edges must be sorted by (j, i)"
+    return None
+
+
+def _validate_expr(e: SymbolicEdge) -> str | None:
+    if not all(math.isfinite(v) for v in (*e.params.values(), *e.domain)):
+        return "params/domain hold NaN/Inf"
+    bad = [p for p in e.params if p == "x" or p in ALLOWED_FUNCTIONS or not p.isidentifier() or p.startswith("_")]
+    if bad:
+        return f"{bad[0]!r} cannot be a parameter name"
+    try:
+        parsed = parse_expr(e.expr, e.params)
+    except Exception as exc:  # sympy raises many kinds; all mean "not parsable"
+        why = str(exc) if isinstance(exc, ValueError) and str(exc) else exc.__class__.__name__
+        return f"expr {e.expr!r} is not sympy-parsable ({why})"
+    import sympy
+
+    if not isinstance(parsed, sympy.Expr):
+        return f"expr {e.expr!r} is not an expression"
+    return None
+
+
+_EXPR_OPS = frozenset({"+", "-", "*", "/", "**", "(", ")", ","})
+
+
+def _check_tokens(expr: str, names: set[str]) -> None:
+    """Only numbers, the allowed names and arithmetic: the manifest is untrusted and sympy's
+    parser evaluates Python, so nothing else (attributes, subscripts, strings) may reach it."""
+    import io
+    import tokenize
+
+    try:
+        tokens = list(tokenize.generate_tokens(io.StringIO(expr).readline))
+    except (tokenize.TokenError, IndentationError, SyntaxError) as exc:
+        raise ValueError(f"cannot tokenize ({exc.__class__.__name__})") from None
+    for tok in tokens:
+        if tok.type in (tokenize.NEWLINE, tokenize.NL, tokenize.ENDMARKER) or (tok.type == tokenize.NUMBER
+                                                                              and tok.string[-1:] not in "jJ"):
+            continue
+        if tok.type == tokenize.NAME and tok.string in names:
+            continue
+        if tok.type == tokenize.OP and tok.string in _EXPR_OPS:
+            continue
+        raise ValueError(f"token {tok.string!r} is not allowed")
+
+
+def parse_expr(expr: str, params: dict[str, float]):
+    """Parse an edge expression with ``x`` and the parameter names as plain real symbols."""
+    import sympy
+
+    _check_tokens(expr, {"x", *params, *ALLOWED_FUNCTIONS})
+    from sympy.parsing.sympy_parser import parse_expr as _sympy_parse
+
+    names = {"x": sympy.Symbol("x"), **{p: sympy.Symbol(p) for p in params}}
+    names.update({f: getattr(sympy, f) for f in ALLOWED_FUNCTIONS})
+    return _sympy_parse(expr, local_dict=names, global_dict={"__builtins__": {}, "Integer": sympy.Integer,
+                                                             "Float": sympy.Float, "Rational": sympy.Rational,
+                                                             "Symbol": sympy.Symbol})
+
+
+# -- lowering a trained TravKAN ------------------------------------------------------------------
+def _np(t) -> np.ndarray:
+    return t.detach().to("cpu").double().numpy()
+
+
+def layer_arrays(layer) -> dict[str, np.ndarray]:
+    """grid [in, n_knots], coef [in, out, G+k], scale_base/scale_sp/mask [in, out] as float64."""
+    return {name: _np(getattr(layer, name)) for name in ("grid", "coef", "scale_base", "scale_sp", "mask")}
+
+
+def ir_from_model(model, report: dict[str, Any] | None = None) -> IR:
+    """Lower a TravKAN to the spline-form IR: every unmasked edge a spline edge, mask folded."""
+    from ..model.checkpoint import model_sha256
+
+    layers = []
+    widths = [int(model.layers[0].grid.shape[0])]
+    k = None
+    for layer in model.layers:
+        a = layer_arrays(layer)
+        n_in, n_out, n_coef = a["coef"].shape
+        layer_k = a["grid"].shape[1] - n_coef - 1
+        k = layer_k if k is None else k
+        if layer_k != k:
+            raise ValueError("all layers must share the spline order k")
+        widths.append(n_out)
+        mask = a["mask"]
+        edges = []
+        for j in range(n_out):
+            for i in range(n_in):
+                if mask[i, j] == 0.0:
+                    continue
+                edges.append(SplineEdge(i, j, tuple(float(c) for c in a["coef"][i, j]),
+                                        float(a["scale_base"][i, j] * mask[i, j]),
+                                        float(a["scale_sp"][i, j] * mask[i, j])))
+        layers.append(Layer(n_in, n_out, tuple(tuple(float(t) for t in g) for g in a["grid"]),
+                            tuple(0.0 for _ in range(n_out)), tuple(edges)))
+    norm = Normalization(tuple(float(v) for v in _np(model.norm_mean)), tuple(float(v) for v in _np(model.norm_std)),
+                         float(_np(model.norm_clip).reshape(())))
+    info = ModelInfo(model_sha256(model), tuple(str(s) for s in model.feature_names), tuple(widths), int(k))
+    ir = IR("spline", {"name": "travkan-codegen", "version": __version__}, info, norm, tuple(layers), report or {})
+    problem = validate(ir)
+    if problem:
+        raise ValueError(f"model lowers to an invalid IR: {problem}")
+    return ir
+
+
+def check_model_hash(ir: IR, model, arg: str = "--lite") -> None:
+    """Refuse a manifest produced from a different model than the one given."""
+    from ..model.checkpoint import model_sha256
+
+    actual = model_sha256(model)
+    if ir.model.sha256 != actual:
+        raise InputError(f"{arg}: manifest is from another model (model sha256 {ir.model.sha256[:12]}..., "
+                         f"the given model is {actual[:12]}...)")

@@ -1,0 +1,108 @@
+"""Checkpoints: a state dict plus JSON metadata, loaded with ``torch.load(weights_only=True)``.
+
+Only tensors, strings and plain containers are stored, so loading never runs pickled code; a
+file carrying code, a corrupt file or a foreign dict is refused with one line naming the file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import pickle
+from pathlib import Path
+from typing import Callable
+
+import torch
+from torch import nn
+
+from .. import __version__
+from ..atomic import atomic_path
+from ..errors import InputError
+from .kan import TravKAN
+
+FORMAT = "travkan-codegen/checkpoint/1"
+
+MODEL_TYPES: dict[str, Callable[[dict], nn.Module]] = {"travkan": TravKAN.from_meta}
+
+
+def register_model_type(name: str, builder: Callable[[dict], nn.Module]) -> None:
+    """Let a baseline family be saved and loaded; ``builder(meta)`` rebuilds an empty model."""
+    MODEL_TYPES[name] = builder
+
+
+def model_meta(model: nn.Module, train_config: dict | None = None) -> dict:
+    meta = dict(model.meta())
+    meta["package_version"] = __version__
+    if train_config is not None:
+        meta["train_config"] = train_config
+    return meta
+
+
+def save_checkpoint(model: nn.Module, path: str | os.PathLike, train_config: dict | None = None) -> None:
+    payload = {
+        "format": FORMAT,
+        "meta_json": json.dumps(model_meta(model, train_config), sort_keys=True),
+        "state_dict": {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()},
+    }
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
+
+
+def _builder(meta: dict, where: str) -> Callable[[dict], nn.Module]:
+    kind = meta.get("model_type")
+    if kind not in MODEL_TYPES:
+        from . import baselines  # noqa: F401  (registers the baseline families)
+    if kind not in MODEL_TYPES:
+        raise InputError(f"{where}: unknown model_type {kind!r} in checkpoint")
+    return MODEL_TYPES[kind]
+
+
+def load_checkpoint(path: str | os.PathLike, arg: str = "--model") -> nn.Module:
+    """Rebuild the model in eval mode; every failure is an InputError naming the file."""
+    p = Path(path)
+    where = f"{arg} {p}"
+    if not p.is_file():
+        raise InputError(f"{where}: no such file")
+    try:
+        obj = torch.load(p, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:
+        raise InputError(f"{where}: refused, the file is not a plain-tensor checkpoint (it carries code or objects)") from None
+    except Exception:  # torch raises KeyError, RuntimeError, EOFError... for garbage bytes
+        raise InputError(f"{where}: not a valid travkan-codegen checkpoint (corrupt or not a torch file)") from None
+    if not isinstance(obj, dict) or obj.get("format") != FORMAT or not isinstance(obj.get("state_dict"), dict):
+        raise InputError(f"{where}: not a travkan-codegen checkpoint (missing format {FORMAT!r})")
+    try:
+        meta = json.loads(obj["meta_json"])
+    except (KeyError, TypeError, json.JSONDecodeError):
+        raise InputError(f"{where}: checkpoint metadata is missing or not JSON") from None
+    try:
+        model = _builder(meta, where)(meta)
+        model.load_state_dict(obj["state_dict"], strict=True)
+    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__
+        raise InputError(f"{where}: checkpoint does not match its metadata ({first})") from None
+    model.train_config = meta.get("train_config")
+    return model.eval()
+
+
+def check_features(model: nn.Module, names: list[str], where: str) -> None:
+    """Refuse data whose feature set differs from the model's (count first, then names)."""
+    expected = list(model.feature_names)
+    if len(names) != len(expected):
+        raise InputError(f"{where}: model expects {len(expected)} features, table has {len(names)}")
+    if names != expected:
+        bad = next(i for i, (a, b) in enumerate(zip(names, expected)) if a != b)
+        raise InputError(f"{where}: feature {bad} is {names[bad]!r}, the model expects {expected[bad]!r}")
+
+
+def model_sha256(model: nn.Module) -> str:
+    """Content hash of architecture and weights: sorted keys, floats widened to little-endian
+    float64, so ``model`` and ``model.double()`` hash alike."""
+    h = hashlib.sha256(json.dumps(model.meta(), sort_keys=True).encode())
+    for key, value in sorted(model.state_dict().items()):
+        t = value.detach().cpu().contiguous()
+        arr = t.double().numpy() if t.is_floating_point() else t.numpy()
+        h.update(f"{key}:{tuple(t.shape)}".encode())
+        h.update(arr.astype(arr.dtype.newbyteorder("<")).tobytes())
+    return h.hexdigest()

@@ -1,0 +1,273 @@
+"""Build the emitted C feature extractor through cffi and compare it with features.py.
+
+API out-of-line mode, compiled into a fresh directory under a module name derived from the
+hash of the sources and flags (a compiled extension cannot be reloaded under the same name).
+``CFeatures`` wraps the entry points with checked NumPy buffers.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..data.grid import PolarGrid
+from ..emit.env import render
+from ..emit.features import features_context, render_features
+
+FLAGS_PARITY = ("-std=c99", "-O2", "-ffp-contract=off")
+ERROR_CODES = {-1: "null", -2: "workspace", -3: "align", -4: "too_many"}
+
+
+@dataclass
+class CResult:
+    """One extractor call: return code, dense features [cells, d], valid mask, stats dict."""
+
+    rc: int
+    features: np.ndarray
+    valid: np.ndarray
+    stats: dict[str, Any]
+
+    def cell_ids(self) -> np.ndarray:
+        return np.flatnonzero(self.valid)
+
+
+class CFeatures:
+    """A compiled NAME_features.c with NumPy-friendly wrappers (test and benchmark harness)."""
+
+    def __init__(self, module: Any, ctx: dict[str, Any], models: Sequence[str]):
+        self.ffi, self.lib, self.ctx = module.ffi, module.lib, ctx
+        self.name = ctx["name"]
+        self.n_cells = ctx["grid"]["n_cells"]
+        self.dim = len(ctx["features"])
+        self.stride = ctx["stride"]
+        self.models = tuple(models)
+        self._fn = {k: getattr(self.lib, f"{self.name}_{k}") for k in
+                    ("features_f32", "features_f64", "features_classify_scan", "features_classify_scan_f64",
+                     "features_ws_bytes", "features_classify_ws_bytes")}
+
+    # -- buffers -------------------------------------------------------------------------------
+    def points(self, xyz: np.ndarray, *channels: np.ndarray, dtype=np.float32) -> np.ndarray:
+        """Row-major [n, stride] point array from coordinates and intensity channels."""
+        cols = [np.asarray(xyz, dtype=np.float64)] + [np.asarray(c, dtype=np.float64)[:, None] for c in channels]
+        pts = np.concatenate(cols, axis=1) if cols[0].size or len(cols) > 1 else np.empty((0, self.stride))
+        if pts.shape[1] != self.stride:
+            raise ValueError(f"need {self.stride} fields per point, got {pts.shape[1]}")
+        return np.ascontiguousarray(pts, dtype=dtype)
+
+    def workspace_bytes(self, n_points: int, classify: bool = False) -> int:
+        return int(self._fn["features_classify_ws_bytes" if classify else "features_ws_bytes"](n_points))
+
+    def _workspace(self, n_points: int, classify: bool, ws_bytes: int | None) -> tuple[np.ndarray, int]:
+        need = self.workspace_bytes(n_points, classify)
+        size = need if ws_bytes is None else int(ws_bytes)
+        # uint64 storage is 8-byte aligned; one guard word past the declared size catches overruns
+        buf = np.full(max(size, 0) // 8 + 2, 0xA5A5A5A5A5A5A5A5, dtype=np.uint64)
+        return buf, size
+
+    def _stats(self, st: Any) -> dict[str, Any]:
+        return {
+            "n_points": int(st.n_points), "n_nonfinite": int(st.n_nonfinite), "n_outside": int(st.n_outside),
+            "n_binned": int(st.n_binned), "n_valid_cells": int(st.n_valid_cells),
+            "scene_normal": np.array([st.scene_normal[k] for k in range(3)]),
+        }
+
+    # -- calls ---------------------------------------------------------------------------------
+    def features(self, points: np.ndarray, ws_bytes: int | None = None, ws: np.ndarray | None = None) -> CResult:
+        """Run NAME_features_f32/f64 (by the points' dtype); ws_bytes < need tests the guard."""
+        pts = np.ascontiguousarray(points)
+        if pts.ndim != 2 or pts.shape[1] != self.stride or pts.dtype not in (np.float32, np.float64):
+            raise ValueError(f"points must be [n, {self.stride}] float32/float64, got {pts.shape} {pts.dtype}")
+        n = pts.shape[0]
+        buf, size = (ws, ws.nbytes if ws_bytes is None else ws_bytes) if ws is not None else self._workspace(n, False, ws_bytes)
+        guard = buf[size // 8 + 1:].copy() if ws is None else None
+        feats = np.full((self.n_cells, self.dim), np.nan)
+        valid = np.full(self.n_cells, 7, dtype=np.uint8)
+        st = self.ffi.new(f"{self.name}_features_scan_stats *")
+        kind = "float" if pts.dtype == np.float32 else "double"
+        rc = self._fn["features_f32" if kind == "float" else "features_f64"](
+            self.ffi.from_buffer(f"{kind}[]", pts), n, self.ffi.from_buffer(buf, require_writable=True), size,
+            self.ffi.from_buffer("double[]", feats, require_writable=True),
+            self.ffi.from_buffer("unsigned char[]", valid, require_writable=True), st,
+        )
+        if guard is not None and not np.array_equal(buf[size // 8 + 1:], guard):
+            raise AssertionError("the extractor wrote past the declared workspace size")
+        return CResult(int(rc), feats, valid.astype(bool) if valid.max(initial=0) <= 1 else valid, self._stats(st))
+
+    def classify(self, points: np.ndarray, model: str, ws_bytes: int | None = None) -> tuple[int, np.ndarray, np.ndarray, dict]:
+        """NAME_classify_scan[_f64] with a model compiled into the module (by its C name)."""
+        pts = np.ascontiguousarray(points)
+        n = pts.shape[0]
+        buf, size = self._workspace(n, True, ws_bytes)
+        f64 = pts.dtype == np.float64
+        prob = np.full(self.n_cells, np.nan, dtype=np.float64 if f64 else np.float32)
+        valid = np.full(self.n_cells, 7, dtype=np.uint8)
+        st = self.ffi.new(f"{self.name}_features_scan_stats *")
+        kind = "double" if f64 else "float"
+        rc = self._fn["features_classify_scan_f64" if f64 else "features_classify_scan"](
+            self.ffi.from_buffer(f"{kind}[]", pts), n, self.ffi.from_buffer(buf, require_writable=True), size,
+            self.ffi.addressof(self.lib, model), self.ffi.from_buffer(f"{kind}[]", prob, require_writable=True),
+            self.ffi.from_buffer("unsigned char[]", valid, require_writable=True), st,
+        )
+        return int(rc), prob, valid.astype(bool), self._stats(st)
+
+
+def build(
+    name: str = "travkan",
+    grid: PolarGrid | None = None,
+    feature_set: str | Sequence[str] | None = "geom+remission",
+    model_ir: Any | None = None,
+    *,
+    model_sources: dict[str, str] | None = None,
+    model_functions: Sequence[str] = (),
+    extra_cflags: Sequence[str] = (),
+    defines: Sequence[str] = (),
+    tmpdir: str | Path | None = None,
+) -> CFeatures:
+    """Emit, compile (FLAGS_PARITY + extra) and import NAME_features.c under a hash-unique name.
+
+    model_sources: extra {file name: C text} compiled alongside (a generated model, or a test
+    model); model_functions: their batch functions as C names, reachable as fn pointers.
+    """
+    import cffi
+
+    grid = grid or PolarGrid()
+    ctx = features_context(name, grid, feature_set, model_ir)
+    texts = dict(render_features(name, grid, feature_set, model_ir))
+    texts.update(model_sources or {})
+    flags = list(FLAGS_PARITY) + list(extra_cflags) + [f"-D{d}" for d in defines]
+    digest = hashlib.sha256(repr((sorted(texts.items()), flags, tuple(model_functions))).encode()).hexdigest()[:12]
+    modname = f"_tkfeat_{digest}"
+    out = Path(tmpdir or tempfile.mkdtemp(prefix="tkfeat-")) / modname
+    out.mkdir(parents=True, exist_ok=True)
+    for fname, text in texts.items():
+        (out / fname).write_text(text)
+    ffi = cffi.FFI()
+    ffi.cdef(render("features_cdef.h.j2", **ctx, models=list(model_functions)))
+    upper = name.upper()
+    wrappers = (
+        f'#include "{name}_features.h"\n'
+        f"size_t {name}_features_ws_bytes(size_t n) {{ return {upper}_FEATURES_WORKSPACE_BYTES(n); }}\n"
+        f"size_t {name}_features_classify_ws_bytes(size_t n) {{ return {upper}_FEATURES_CLASSIFY_WORKSPACE_BYTES(n); }}\n"
+        + "".join(
+            f"int {m}(const {'float' if 'f32' in m else 'double'} *x, {'float' if 'f32' in m else 'double'} *y, size_t n);\n"
+            for m in model_functions
+        )
+    )
+    ffi.set_source(
+        modname, wrappers, sources=[str(out / f) for f in texts if f.endswith(".c")], include_dirs=[str(out)],
+        extra_compile_args=flags, libraries=["m"],
+    )
+    so = ffi.compile(tmpdir=str(out), verbose=False)
+    spec = importlib.util.spec_from_file_location(modname, so)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[modname] = module
+    spec.loader.exec_module(module)
+    return CFeatures(module, ctx, model_functions)
+
+
+def compare(c_feats: np.ndarray, ref: np.ndarray, rtol: float | np.ndarray, atol: float) -> dict[str, Any]:
+    """Column-wise agreement of C vs reference features ([m, d] each, same cells).
+
+    A value passes when |c - r| <= rtol * |r| + atol.  Returns the failures and, per column,
+    the worst relative error max |c - r| / max(|r|, atol / rtol).  rtol may be an array (per value).
+    """
+    c = np.asarray(c_feats, dtype=np.float64)
+    r = np.asarray(ref, dtype=np.float64)
+    err = np.abs(c - r)
+    ok = err <= rtol * np.abs(r) + atol
+    rel = err / np.maximum(np.abs(r), atol / np.min(rtol))
+    return {"ok": ok, "n_fail": int((~ok).sum()), "max_rel": rel.max(axis=0) if rel.size else np.zeros(r.shape[1:]),
+            "fail_rows": np.flatnonzero(~ok.all(axis=1)) if ok.size else np.empty(0, dtype=np.int64)}
+
+
+def _mp_eigh(a: np.ndarray, dps: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """Eigen-decomposition of one symmetric 3x3 at ``dps`` digits (mpmath), ascending."""
+    import mpmath
+
+    with mpmath.workdps(dps):
+        e, q = mpmath.eigsy(mpmath.matrix(a.tolist()))
+        order = sorted(range(3), key=lambda i: e[i])
+        w = np.array([float(e[i]) for i in order])
+        v = np.array([[float(q[r, i]) for i in order] for r in range(3)])
+    return w, v
+
+
+def precise_reference(compute, *args, rows: np.ndarray | None = None, rel_gap: float = 1e-6, **kwargs):
+    """Run features.compute_features with LAPACK's per-cell eigh refined to 40 digits (mpmath).
+
+    eigh's error is ~eps*lambda_max in absolute terms, so the lambda_1 ratios and the normals of
+    flat or nearly isotropic cells carry LAPACK rounding, not geometry; this gives the exact
+    reference for them.  ``rows``: the cell rows to refine (indices into the valid cells); by
+    default the cells whose smallest eigenvalue or an eigen-gap is below ``rel_gap`` x the largest.
+    Returns (cell_ids, X, info) with info["n_refined"] and info["eigenvalues"] ([m, 3], refined).
+    """
+    original = np.linalg.eigh
+    info: dict[str, Any] = {"n_refined": 0, "eigenvalues": None}
+
+    def eigh(a, *a_args, **a_kwargs):
+        w, v = original(a, *a_args, **a_kwargs)
+        if a.ndim == 3 and a.shape[1:] == (3, 3):
+            if rows is None:
+                scale = np.maximum(np.abs(w[:, 2]), np.finfo(float).tiny)
+                gaps = np.minimum(w[:, 0], np.minimum(w[:, 1] - w[:, 0], w[:, 2] - w[:, 1]))
+                todo = np.flatnonzero(gaps < rel_gap * scale)
+            else:
+                todo = np.asarray(rows, dtype=np.int64)
+            for i in todo:
+                w[i], v[i] = _mp_eigh(a[i])
+            info["n_refined"] += int(todo.size)
+            info["eigenvalues"] = w.copy()
+        return w, v
+
+    np.linalg.eigh = eigh
+    try:
+        ids, X = compute(*args, **kwargs)
+    finally:
+        np.linalg.eigh = original
+    return ids, X, info
+
+
+def parity_report(kitti_root: Path | None, sim: Sequence[tuple[int, int]] = ((3, 0), (11, 4))) -> str:
+    """Measured C-vs-NumPy figures for docs/c-features.md (python -m travkan_codegen.verify.feature_parity)."""
+    from ..data import features as F
+    from ..data.readers import semantickitti
+    from ..sim.lidar import simulate_points, simulate_scan
+
+    c = build("tkreport", PolarGrid(), F.DEFAULT_FEATURE_SET)
+    names = F.feature_names()
+    jobs = []
+    if kitti_root is not None:
+        for frame in range(3):
+            path = Path(kitti_root) / "sequences" / "00" / "velodyne" / f"{frame:06d}.bin"
+            jobs.append((f"kitti 00/{frame:06d}", semantickitti.read(path), np.fromfile(path, dtype="<f4").reshape(-1, 4)))
+    for seed, index in sim:
+        jobs.append((f"sim hdl64 {seed}/{index}", simulate_scan(seed, index, "hdl64"), simulate_points(seed, index, "hdl64")[0]))
+    lines = ["scan | points | valid cells | same cells | worst rel. vs NumPy (feature) | cells > 1e-6 vs NumPy "
+             "| worst rel. vs 40-digit eigh (feature) | worst rel. float32-rounded vs 40-digit",
+             "---|---|---|---|---|---|---|---"]
+    for label, scan, pts in jobs:
+        ids, X = F.compute_features(scan)
+        r = c.features(pts)
+        same = bool(np.array_equal(r.cell_ids(), ids))
+        a = compare(r.features[ids], X, 1e-6, 1e-12)
+        _, Xp, _ = precise_reference(F.compute_features, scan)
+        b = compare(r.features[ids], Xp, 1e-6, 1e-12)
+        f32 = np.abs(r.features[ids].astype(np.float32).astype(np.float64) - Xp) / np.maximum(np.abs(Xp), 1e-12)
+        ja, jb = int(np.argmax(a["max_rel"])), int(np.argmax(b["max_rel"]))
+        lines.append(f"{label} | {pts.shape[0]} | {ids.size} | {same} | {a['max_rel'][ja]:.1e} ({names[ja]}) | "
+                     f"{a['fail_rows'].size} | {b['max_rel'][jb]:.1e} ({names[jb]}) | {f32.max():.1e}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    import os
+
+    root = Path(os.environ.get("TRAVKAN_SHARED_DATA", Path(__file__).resolve().parents[3] / "shared" / "data")) / "semantickitti"
+    print(parity_report(root if (root / "sequences" / "00" / "velodyne").is_dir() else None))
