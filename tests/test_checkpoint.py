@@ -13,9 +13,9 @@ import torch
 from test_training import synthetic_table
 
 from travkan_codegen.cli import main
-from travkan_codegen.data.table import save_table
+from travkan_codegen.data.table import check_feature_names, save_table
 from travkan_codegen.errors import InputError
-from travkan_codegen.model.checkpoint import check_features, load_checkpoint, model_sha256, save_checkpoint
+from travkan_codegen.model.checkpoint import load_checkpoint, model_sha256, save_checkpoint
 from travkan_codegen.model.training import Stage, TrainConfig, build_travkan
 
 
@@ -90,9 +90,9 @@ def test_foreign_and_mismatched_checkpoints_are_refused(model, tmp_path):
 
 def test_feature_mismatch_is_named(model):
     with pytest.raises(InputError, match="expects 4 features, table has 3"):
-        check_features(model, ["a", "b", "c"], "--data t.npz")
+        check_feature_names(model.feature_names, ["a", "b", "c"], "--data t.npz")
     with pytest.raises(InputError, match="feature 2 is 'x'"):
-        check_features(model, ["a", "b", "x", "d"], "--data t.npz")
+        check_feature_names(model.feature_names, ["a", "b", "x", "d"], "--data t.npz")
 
 
 def test_train_cli_end_to_end_and_bad_input(tmp_path, capsys):

@@ -28,11 +28,10 @@ def _cells(model, data: str | None, max_cells: int) -> np.ndarray:
         mean = model.norm_mean.detach().double().numpy()
         std = model.norm_std.detach().double().numpy()
         return mean + std * np.random.default_rng(0).normal(0.0, 1.5, (2000, mean.size))
-    from ..data.table import load_table
-    from ..model.checkpoint import check_features
+    from ..data.table import check_feature_names, load_table
 
     table = load_table(data, arg="--data")
-    check_features(model, table.feature_names, f"--data {data}")
+    check_feature_names(model.feature_names, table.feature_names, f"--data {data}")
     return table.X[:max_cells].astype(np.float64)
 
 

@@ -14,6 +14,7 @@ import os
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
@@ -56,6 +57,17 @@ class FeatureTable:
             np.concatenate([t.frame_id for t in tables]).astype(str),
             np.concatenate([t.cell_id for t in tables]).astype(np.int32),
         )
+
+
+def check_feature_names(expected: Sequence[str], names: Sequence[str], where: str) -> None:
+    """Refuse data whose feature set differs from a model's (count first, then the first differing name):
+    a model scores columns by position, so a reordered or foreign table would be silently wrong."""
+    expected, names = list(expected), list(names)
+    if len(names) != len(expected):
+        raise InputError(f"{where}: model expects {len(expected)} features, table has {len(names)}")
+    if names != expected:
+        bad = next(i for i, (a, b) in enumerate(zip(names, expected)) if a != b)
+        raise InputError(f"{where}: feature {bad} is {names[bad]!r}, the model expects {expected[bad]!r}")
 
 
 def save_table(table: FeatureTable, path: str | os.PathLike) -> None:

@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from ..atomic import atomic_path, write_text_atomic
-from ..data.table import FeatureTable
+from ..data.table import FeatureTable, check_feature_names
 from ..errors import InputError
 from .metrics import (
     METRIC_KEYS,
@@ -34,15 +34,6 @@ class Entry:
     scores: np.ndarray
 
 
-def check_feature_names(expected: list[str], table: FeatureTable, where: str) -> None:
-    """Refuse a test table whose feature set differs from the model's (checkpoint.check_features' rule)."""
-    from types import SimpleNamespace
-
-    from ..model.checkpoint import check_features
-
-    check_features(SimpleNamespace(feature_names=list(expected)), list(table.feature_names), where)
-
-
 def unique_name(name: str, taken: set[str], hint: str) -> str:
     """Row names must be unique: a second model of one family gets its file stem appended."""
     return name if name not in taken else f"{name} ({hint})"
@@ -54,7 +45,7 @@ def score_models(table: FeatureTable, models: list[tuple[str, object, str]], arg
 
     entries, taken = [], set()
     for name, model, path in models:
-        check_feature_names(model.feature_names, table, f"{arg} {path}")
+        check_feature_names(model.feature_names, table.feature_names, f"{arg} {path}")
         entry = Entry(unique_name(name, taken, Path(path).stem), model_scores(model, table))
         taken.add(entry.name)
         entries.append(entry)
@@ -131,7 +122,7 @@ def lite_entry(path: str, table: FeatureTable, taken: set[str]) -> Entry:
     from .runners import CodegenMissing, c_batch
 
     ir = IR.from_json(path, "--lite")
-    check_feature_names(list(ir.model.feature_names), table, f"--lite {path}")
+    check_feature_names(ir.model.feature_names, table.feature_names, f"--lite {path}")
     try:
         run = c_batch(ir)
     except CodegenMissing as exc:

@@ -86,16 +86,6 @@ def load_checkpoint(path: str | os.PathLike, arg: str = "--model") -> nn.Module:
     return model.eval()
 
 
-def check_features(model: nn.Module, names: list[str], where: str) -> None:
-    """Refuse data whose feature set differs from the model's (count first, then names)."""
-    expected = list(model.feature_names)
-    if len(names) != len(expected):
-        raise InputError(f"{where}: model expects {len(expected)} features, table has {len(names)}")
-    if names != expected:
-        bad = next(i for i, (a, b) in enumerate(zip(names, expected)) if a != b)
-        raise InputError(f"{where}: feature {bad} is {names[bad]!r}, the model expects {expected[bad]!r}")
-
-
 def model_sha256(model: nn.Module) -> str:
     """Content hash of architecture and weights: sorted keys, floats widened to little-endian
     float64, so ``model`` and ``model.double()`` hash alike."""

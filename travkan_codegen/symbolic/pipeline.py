@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from .. import __version__
-from ..data.table import FeatureTable
+from ..data.table import FeatureTable, check_feature_names
 from ..errors import InputError
 from ..ir.manifest import IR, Layer, ModelInfo, Normalization, PrunedEdge, SplineEdge, SymbolicEdge, layer_arrays
 from .edge_eval import LayerArrays
@@ -101,12 +101,8 @@ def model_arrays(model) -> tuple[list[LayerArrays], np.ndarray, np.ndarray, floa
 
 
 def check_table(model, table: FeatureTable, where: str) -> None:
-    names = list(getattr(model, "feature_names", []))
-    if table.n_features != len(names):
-        raise InputError(f"{where}: table has {table.n_features} features but the model expects {len(names)}")
-    if list(table.feature_names) != names:
-        bad = next(i for i, (a, b) in enumerate(zip(table.feature_names, names)) if a != b)
-        raise InputError(f"{where}: feature {bad} is {table.feature_names[bad]!r}, the model expects {names[bad]!r}")
+    """The model's feature set, and finite values (an in-memory table skips load_table's check)."""
+    check_feature_names(model.feature_names, table.feature_names, where)
     if not np.isfinite(table.X).all():
         raise InputError(f"{where}: X contains NaN or Inf")
 
