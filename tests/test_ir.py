@@ -11,6 +11,7 @@ from irfixtures import lite_ir, spline_ir
 
 from travkan_codegen.emit import reference
 from travkan_codegen.errors import InputError
+from travkan_codegen.ir.bspline import bspline_basis
 from travkan_codegen.ir.manifest import IR, SplineEdge, check_model_hash, ir_from_model
 from travkan_codegen.model.checkpoint import model_sha256
 from travkan_codegen.model.kan import TravKAN, b_spline_basis
@@ -120,7 +121,7 @@ def test_reference_matches_torch_float64():
     assert (flags & reference.FLAG_CLIPPED).any()
     g = m.layers[0].grid.double()
     x = torch.cat([g[:1], g[:1] - 1e-9, g[-1:] + 0.0, g[-1:] - 1e-9], dim=1).T.repeat(1, 4)
-    assert np.allclose(reference.bspline_basis(x.numpy(), g.numpy(), 3), b_spline_basis(x, g, 3).numpy(), atol=1e-15)
+    assert np.allclose(bspline_basis(x.numpy(), g.numpy(), 3), b_spline_basis(x, g, 3).numpy(), atol=1e-15)
 
 
 def test_manifest_from_another_model_is_refused():

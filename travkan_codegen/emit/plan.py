@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy
 
+from ..ir.bspline import pad_knots, spline_pieces
 from ..ir.manifest import IR, Layer, SplineEdge, SymbolicEdge, parse_expr
 
 
@@ -74,15 +75,6 @@ def input_symbol(i: int) -> sympy.Symbol:
     return sympy.Symbol(f"in_{i}", real=True)
 
 
-def _pad_knots(grid: np.ndarray, k: int) -> np.ndarray:
-    """k extra knots per side; any strictly increasing values work (their bases get 0 weight)."""
-    span = grid[-1] - grid[0]
-    h = span / (len(grid) - 1) if span > 0 else 1.0
-    left = grid[0] - h * np.arange(k, 0, -1)
-    right = grid[-1] + h * np.arange(1, k + 1)
-    return np.concatenate([left, grid, right])
-
-
 @dataclass(frozen=True)
 class SpanTable:
     """O(1) span search: bucket b = floor((x - t_0) * inv_w[a]) gives a lower bound start[a][b] of
@@ -134,12 +126,12 @@ def spline_block(layer: Layer, k: int, spline_eval: str = "auto") -> SplineBlock
     for e in edges:
         coef[row[e.i], k:k + n_coef, e.j] = np.asarray(e.coef) * e.scale_sp
         sb[row[e.i], e.j] = e.scale_base
-    knots = np.stack([_pad_knots(g, k) for g in grids])
+    knots = np.stack([pad_knots(g, k) for g in grids])
     inv_dt = _inverse_differences(knots, k)
     ppoly = None
     growth = len(inputs) * n_knots * (k + 1) * layer.out_dim / (coef.size + inv_dt.size)
     if spline_eval == "ppoly" or (spline_eval == "auto" and growth <= PPOLY_MAX_GROWTH):
-        ppoly = _piecewise_polynomials(knots, coef, k)
+        ppoly = _span_polynomials(grids, coef, k)
     return SplineBlock(inputs, k, n_knots, knots, coef, sb, span_table(grids), inv_dt, ppoly)
 
 
@@ -150,18 +142,14 @@ SPLINE_EVALS = ("auto", "basis", "ppoly")
 PPOLY_MAX_GROWTH = 2
 
 
-def _piecewise_polynomials(knots: np.ndarray, coef: np.ndarray, k: int) -> np.ndarray:
-    """Exact per-span monomial form of every edge's spline (scipy's PPoly.from_spline on the padded
-    spline, whose base interval is the original [t_0, t_last]); the last slab stays 0."""
-    from scipy.interpolate import BSpline, PPoly
-
-    n_sp, _, out = coef.shape
-    n_knots = knots.shape[1] - 2 * k
-    result = np.zeros((n_sp, n_knots, k + 1, out))
+def _span_polynomials(grids: np.ndarray, coef: np.ndarray, k: int) -> np.ndarray:
+    """grids [n_sp, n_knots], padded coef [n_sp, G+3k, out] -> [n_sp, n_knots, k+1, out]: every edge's
+    per-span monomials in u = x - t_s (``bspline.spline_pieces``); the last slab stays 0 ("outside")."""
+    n_sp, n_knots = grids.shape
+    n_coef = n_knots - k - 1
+    result = np.zeros((n_sp, n_knots, k + 1, coef.shape[2]))
     for a in range(n_sp):
-        for j in range(out):
-            pp = PPoly.from_spline(BSpline(knots[a], coef[a, :, j], k, extrapolate=False))
-            result[a, :n_knots - 1, :, j] = pp.c[::-1, k:k + n_knots - 1].T
+        result[a, :n_knots - 1] = spline_pieces(grids[a], coef[a, k:k + n_coef], k)
     return np.where(np.isfinite(result), result, 0.0)  # zero-length spans are never selected
 
 

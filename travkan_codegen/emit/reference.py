@@ -11,34 +11,12 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..ir.bspline import bspline_basis, silu
 from ..ir.manifest import IR, Layer, SplineEdge, SymbolicEdge, parse_expr
 
 FLAG_NONFINITE = 1
 FLAG_OUT_OF_GRID = 2
 FLAG_CLIPPED = 4
-
-
-def bspline_basis(x: np.ndarray, grid: np.ndarray, k: int) -> np.ndarray:
-    """x [B, in], grid [in, n] -> [B, in, n-k-1]: Cox-de Boor with pykan's half-open order-0 support
-    (every basis exactly 0 outside [t_0, t_last)). A term whose knot difference is 0 (repeated knots)
-    is 0 -- the textbook value, which the C's de Boor triangle and ``kan.b_spline_basis`` compute
-    (pykan's nan_to_num after the sum zeroes the whole basis there instead)."""
-    x = np.asarray(x, dtype=np.float64)[:, :, None]
-    g = np.asarray(grid, dtype=np.float64)[None]
-    value = ((x >= g[:, :, :-1]) & (x < g[:, :, 1:])).astype(np.float64)
-    for p in range(1, k + 1):
-        n = g.shape[2] - p - 1
-        d_left = g[:, :, p:p + n] - g[:, :, :n]
-        d_right = g[:, :, p + 1:p + 1 + n] - g[:, :, 1:1 + n]
-        left = np.where(d_left > 0, (x - g[:, :, :n]) / np.where(d_left > 0, d_left, 1.0), 0.0) * value[:, :, :-1]
-        right = np.where(d_right > 0, (g[:, :, p + 1:p + 1 + n] - x) / np.where(d_right > 0, d_right, 1.0), 0.0)
-        value = left + right * value[:, :, 1:]
-    return value
-
-
-def silu(x: np.ndarray) -> np.ndarray:
-    with np.errstate(over="ignore"):
-        return x / (1.0 + np.exp(-x))
 
 
 @lru_cache(maxsize=4096)

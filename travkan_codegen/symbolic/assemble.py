@@ -18,8 +18,8 @@ import numpy as np
 import sympy
 from sympy.printing.numpy import NumPyPrinter
 
+from ..ir.bspline import bspline_basis, spline_pieces
 from ..ir.manifest import IR, SplineEdge, SymbolicEdge, parse_expr
-from .edge_eval import basis, pieces
 
 X = sympy.Symbol("x")
 
@@ -48,8 +48,8 @@ def edge_expr(e: SymbolicEdge) -> sympy.Expr:
 
 def spline_expr(e: SplineEdge, grid: tuple[float, ...], k: int, x: sympy.Expr = X) -> sympy.Expr:
     """scale_base*silu(x) + scale_sp*S(x), S piecewise polynomial, exactly 0 outside [t_0, t_last)."""
-    g = np.asarray(grid, dtype=np.float64)
-    brk, c = pieces(g, np.asarray(e.coef, dtype=np.float64), k)
+    brk = np.asarray(grid, dtype=np.float64)
+    c = spline_pieces(brk, np.asarray(e.coef, dtype=np.float64), k)  # [n_knots-1, k+1]
     # evaluate=False: deciding x < t on a whole hidden-node expression is what makes sympy slow
     def below(t: float):
         return sympy.StrictLessThan(x, sympy.Float(t, 17), evaluate=False)
@@ -60,8 +60,8 @@ def spline_expr(e: SplineEdge, grid: tuple[float, ...], k: int, x: sympy.Expr = 
             continue
         loc = x - sympy.Float(brk[m], 17)
         poly = sympy.Integer(0)
-        for q in range(k + 1):
-            poly = poly * loc + sympy.Float(c[q, m], 17)
+        for q in range(k, -1, -1):
+            poly = poly * loc + sympy.Float(c[m, q], 17)
         branches.append((poly, below(brk[m + 1])))
     branches.append((sympy.Integer(0), sympy.true))
     spline = sympy.Piecewise(*branches, evaluate=False)
@@ -83,7 +83,7 @@ def spline_function(e: SplineEdge, grid: tuple[float, ...], k: int, name: str):
     def value(x):
         x = np.asarray(x, dtype=np.float64)
         flat = x.reshape(-1)
-        s = basis(flat, g, k) @ coef
+        s = bspline_basis(flat[:, None], g[None], k)[:, 0] @ coef
         with np.errstate(over="ignore"):
             return (e.scale_base * flat / (1.0 + np.exp(-flat)) + e.scale_sp * s).reshape(x.shape)
 
@@ -179,16 +179,16 @@ def casadi_function(ir: IR):
 
 
 def _casadi_spline(ca, e: SplineEdge, grid, k: int, x):
-    g = np.asarray(grid, dtype=np.float64)
-    brk, c = pieces(g, np.asarray(e.coef, dtype=np.float64), k)
+    brk = np.asarray(grid, dtype=np.float64)
+    c = spline_pieces(brk, np.asarray(e.coef, dtype=np.float64), k)  # [n_knots-1, k+1]
     acc = ca.SX(0.0)
     for m in range(brk.size - 2, -1, -1):
         if brk[m + 1] <= brk[m]:
             continue
         loc = x - float(brk[m])
-        poly = ca.SX(float(c[0, m]))
-        for q in range(1, k + 1):
-            poly = poly * loc + float(c[q, m])
+        poly = ca.SX(float(c[m, k]))
+        for q in range(k - 1, -1, -1):
+            poly = poly * loc + float(c[m, q])
         acc = ca.if_else(x < float(brk[m + 1]), poly, acc)
     acc = ca.if_else(x < float(brk[0]), 0.0, acc)
     return e.scale_base * x / (1 + ca.exp(-x)) + e.scale_sp * acc
@@ -230,7 +230,7 @@ def manifest_logits_normalized(ir: IR, z: np.ndarray) -> np.ndarray:
                 f = lambdify([X, *[sympy.Symbol(n) for n in names]], parse_expr(e.expr, e.params))
                 out[:, e.j] += f(x, *[e.params[n] for n in names])
             elif isinstance(e, SplineEdge):
-                s = basis(x, np.asarray(layer.grids[e.i]), ir.model.k) @ np.asarray(e.coef)
+                s = bspline_basis(x[:, None], np.asarray(layer.grids[e.i])[None], ir.model.k)[:, 0] @ np.asarray(e.coef)
                 with np.errstate(over="ignore"):
                     out[:, e.j] += e.scale_base * x / (1.0 + np.exp(-x)) + e.scale_sp * s
         values = out

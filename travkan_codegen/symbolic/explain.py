@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..ir.bspline import bspline_basis
 from ..ir.manifest import IR, SplineEdge, SymbolicEdge
 from .assemble import edge_expr, manifest_logits_normalized, normalize
 from .edge_eval import LayerArrays
@@ -29,9 +30,7 @@ def _edge_values(ir: IR, li: int, e, x: np.ndarray) -> np.ndarray:
         fam = FAMILIES[e.family]
         return fam.evaluate(x, [e.params[f"p{n}"] for n in range(len(e.params))])
     if isinstance(e, SplineEdge):
-        from .edge_eval import basis
-
-        s = basis(x, np.asarray(layer.grids[e.i]), ir.model.k) @ np.asarray(e.coef)
+        s = bspline_basis(x[:, None], np.asarray(layer.grids[e.i])[None], ir.model.k)[:, 0] @ np.asarray(e.coef)
         return e.scale_base * x / (1.0 + np.exp(-x)) + e.scale_sp * s
     return np.zeros_like(x)
 
