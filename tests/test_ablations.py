@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import runpy
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,9 @@ from travkan_codegen.data.features import FEATURE_SETS, feature_names
 from travkan_codegen.data.table import save_table
 from travkan_codegen.errors import InputError
 from travkan_codegen.evaluation import ablations as A
-from travkan_codegen.model.training import load_config
+from travkan_codegen.evaluation.metrics import METRIC_KEYS, as_percent, compute_metrics
+from travkan_codegen.model.baselines import model_scores
+from travkan_codegen.model.training import build_travkan, fit, load_config
 
 REPO = Path(__file__).resolve().parents[1]
 CI = REPO / "train" / "ablations" / "ci.toml"
@@ -37,9 +40,17 @@ def test_ablations_reduced_hidden_grid(full_tables):
     d = len(full_tables[0].feature_names)
     # params of a [d, h, 2] KAN with G grid cells, k = 3: (d*h + 2h) * (G + 3 + 2)
     assert [r["params"] for r in rows] == [(d * h + 2 * h) * (g + 5) for h, g in ((2, 3), (2, 6), (4, 3), (4, 6))]
-    assert all(50.0 <= r["roc_auc"] <= 100.0 for r in rows)
-    md = A.hidden_grid_markdown(rows)
-    assert md.count("\n") == 2 + 4
+    # a row is the test metrics of the model that cell trains: retrain one cell directly and compare
+    train, val, test = full_tables
+    cfg = replace(load_config(CI), hidden=4, stages=A.stages_from(load_config(CI), 6))
+    model = build_travkan(train.feature_names, cfg)
+    fit(model, train, val, cfg, quiet=True)
+    want = as_percent(compute_metrics(test.y, model_scores(model, test)))
+    assert {k: rows[3][k] for k in METRIC_KEYS} == want
+    assert all(r["roc_auc"] > 55.0 for r in rows)  # trained: column 0 carries the label (chance is 50)
+    md = A.hidden_grid_markdown(rows).splitlines()
+    assert len(md) == 2 + 4
+    assert md[5] == "| 4 | 6 | " + " | ".join(f"{want[k]:.1f}" for k in METRIC_KEYS) + f" | {rows[3]['params']:,} |"
 
 
 def test_ablations_feature_groups_slice_columns(full_tables):
@@ -48,6 +59,9 @@ def test_ablations_feature_groups_slice_columns(full_tables):
     np.testing.assert_array_equal(sliced.X, full_tables[0].X[:, cols])
     rows = A.feature_groups(*full_tables, load_config(CI), groups=("geom", "full"))
     assert [(r["group"], r["d"]) for r in rows] == [("geom", 22), ("full", 36)]
+    h, g = load_config(CI).hidden, load_config(CI).stages[0].grid  # each group trains a [d, h, 2] KAN of its own
+    assert [r["params"] for r in rows] == [(d * h + 2 * h) * (g + 5) for d in (22, 36)]
+    assert all(set(METRIC_KEYS) <= set(r) and "note" not in r for r in rows)
 
 
 def test_ablations_missing_channel_is_a_note_not_a_crash():

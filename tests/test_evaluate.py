@@ -11,7 +11,7 @@ from _synthetic import synthetic_table
 from travkan_codegen.cli import main
 from travkan_codegen.data.features import feature_names
 from travkan_codegen.data.table import save_table
-from travkan_codegen.evaluation.metrics import METRIC_KEYS, compute_metrics
+from travkan_codegen.evaluation.metrics import METRIC_KEYS, as_percent, compute_metrics
 from travkan_codegen.model import baselines as B
 from travkan_codegen.model.training import Stage, TrainConfig
 
@@ -41,13 +41,12 @@ def test_evaluate_writes_table_json_and_plots(files, tmp_path, capsys):
     assert out.splitlines()[0].startswith("| Model | Bal. Acc. | mIoU | F1 | ROC AUC | PR AUC |")
     data = json.loads((tmp_path / "r.json").read_text())
     assert list(data) == ["models"] and list(data["models"]) == ["MLP", "XGBoost", "P-SVM"]
-    for row in data["models"].values():
-        assert list(row) == list(METRIC_KEYS)
-        assert all(0.0 <= v <= 100.0 and round(v, 1) == v for v in row.values())
-    # The JSON equals the metrics computed directly on the saved model's scores.
+    # Each row equals the metrics computed directly on that saved model's scores, in percent.
     test = files["test_table"]
-    direct = compute_metrics(test.y, B.model_scores(B.load_model(files["xgboost"]), test))
-    assert data["models"]["XGBoost"]["roc_auc"] == round(100 * direct["roc_auc"], 1)
+    for key, label in (("mlp", "MLP"), ("xgboost", "XGBoost"), ("psvm", "P-SVM")):
+        row = data["models"][label]
+        assert list(row) == list(METRIC_KEYS)
+        assert row == as_percent(compute_metrics(test.y, B.model_scores(B.load_model(files[key]), test))), label
     assert (tmp_path / "r.md").read_text() == out
     for png in ("roc.png", "pr.png"):
         assert (tmp_path / "plots" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -10,8 +10,7 @@ import torch
 from irfixtures import lite_ir
 
 from travkan_codegen.cli import main
-from travkan_codegen.emit import render
-from travkan_codegen.emit.inputs import default_model_dir, resolve
+from travkan_codegen.emit import inputs, render
 from travkan_codegen.model.checkpoint import model_sha256, save_checkpoint
 from travkan_codegen.model.kan import TravKAN
 
@@ -95,11 +94,18 @@ def test_corrupt_manifest_refused(tmp_path, model_files, capsys):
     assert rc == 2 and str(bad) in err
 
 
-def test_missing_default_model_is_a_clear_error(tmp_path, capsys):
-    if (default_model_dir() / "model.pt").is_file():
-        pytest.skip("a default model is packaged; the absent-default path cannot be exercised here")
+def test_missing_default_model_is_a_clear_error(tmp_path, model_files, capsys, monkeypatch):
+    """An install without the packaged model (or manifest) says so in one line and writes nothing."""
+    empty = tmp_path / "no_default"
+    empty.mkdir()
+    monkeypatch.setattr(inputs, "default_model_dir", lambda: empty)
     rc, _, err = run(["export", "--target", "c", "--form", "spline", "--out", tmp_path / "o"], capsys)
-    assert rc == 2 and "default model" in err and len(err.strip().splitlines()) == 1
+    assert rc == 2 and "no default model is packaged" in err and len(err.strip().splitlines()) == 1
+    rc, _, err = run(["export", "--target", "numpy", "--form", "lite", "--model", model_files / "model.pt",
+                      "--out", tmp_path / "o"], capsys)
+    assert rc == 2 and "--lite: not given and no default manifest is packaged" in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
 
 
 def test_verify_passes_on_a_trained_shape_model(model_files, capsys):
@@ -112,10 +118,10 @@ def test_verify_passes_on_a_trained_shape_model(model_files, capsys):
 
 def test_generated_dir_equals_a_fresh_export():
     """generated/ is committed; it must be exactly what the packaged default model exports now."""
-    defaults = default_model_dir()
+    defaults = inputs.default_model_dir()
     if not (defaults / "model.pt").is_file():
         pytest.skip("no default model packaged yet (train/default/model.pt)")
-    src = resolve(None, None, "both")
+    src = inputs.resolve(None, None, "both")
     expected = {**render(src.spline_ir(), "c", "travkan_spline")}
     if src.lite is not None:
         expected.update(render(src.lite, "c", "travkan_lite"))

@@ -1,9 +1,9 @@
 """Firmware checks (scripts/firmware_check.sh, scripts/firmware/fwcheck.py) on the C artifacts.
 
-Artifacts: the hand-written stand-in tests/firmware_fixtures/fwstub.{c,h}, every generated/*.c with a
-header, and, while generated/ is still empty, two small artifacts emitted from the IR fixtures. Checks
-that need only gcc/g++/clang run always; cross-compilers, sanitizers and qemu are marked `firmware`
-and skip (with the tool named) where the tool is absent. Each artifact's checks run once per session.
+Artifacts: the hand-written stand-ins tests/firmware_fixtures/fwstub.{c,h} and library/fwlib.{c,h},
+and every generated/*.c with a header. Checks that need only gcc/g++/clang run always;
+cross-compilers, sanitizers and qemu are marked `firmware` and skip (with the tool named) where the
+tool is absent. Each artifact's checks run once per session.
 """
 
 from __future__ import annotations
@@ -39,35 +39,25 @@ DEVICE = ("sanitizers", "m4", "aarch64")
 
 
 def _artifact_ids() -> list[str]:
-    gen = REPO / "generated"
-    names = sorted(c.stem for c in gen.glob("*.c") if c.with_suffix(".h").is_file())
-    fixtures = ["fixture:fwstub", "fixture:fwlib"]
-    return fixtures + ([f"generated:{n}" for n in names] or ["emitted:lite", "emitted:spline"])
+    names = sorted(c.stem for c in (REPO / "generated").glob("*.c") if c.with_suffix(".h").is_file())
+    return ["fixture:fwstub", "fixture:fwlib"] + [f"generated:{n}" for n in names]
+
+
+def test_every_generated_c_artifact_is_checked():
+    assert [a for a in ARTS if a.startswith("generated:")] == [
+        "generated:travkan_features", "generated:travkan_lite", "generated:travkan_spline"]
 
 
 @pytest.fixture(scope="session")
-def artifacts(tmp_path_factory) -> dict:
-    """id -> Artifact, emitting the IR-fixture artifacts only when generated/ has none."""
+def artifacts() -> dict:
+    """id -> Artifact."""
     cache: dict = {}
 
     def get(aid: str):
         if aid not in cache:
             kind, name = aid.split(":")
-            if kind == "fixture":
-                c = STUB_C if name == "fwstub" else LIB_C
-                cache[aid] = fw.Artifact(c, c.with_suffix(".h"))
-            elif kind == "generated":
-                c = REPO / "generated" / f"{name}.c"
-                cache[aid] = fw.Artifact(c, c.with_suffix(".h"))
-            else:
-                sys.path.insert(0, str(REPO / "tests"))
-                irfixtures = pytest.importorskip("irfixtures")
-                emit_c = pytest.importorskip("travkan_codegen.emit.c").emit_c
-                ir = irfixtures.lite_ir() if name == "lite" else irfixtures.spline_ir()
-                out = tmp_path_factory.mktemp(f"emitted_{name}")
-                for fname, text in emit_c(ir, f"emitted_{name}").items():
-                    (out / fname).write_text(text)
-                cache[aid] = fw.Artifact(out / f"emitted_{name}.c", out / f"emitted_{name}.h")
+            c = (STUB_C if name == "fwstub" else LIB_C) if kind == "fixture" else REPO / "generated" / f"{name}.c"
+            cache[aid] = fw.Artifact(c, c.with_suffix(".h"))
         return cache[aid]
 
     return get
@@ -170,12 +160,16 @@ def test_cortex_m4f_build_sizes_stack(reports, aid):
     single = result(rep, "M4F f32 path single precision")
     if a.kind == "model":
         assert single.status == fw.PASS, single.detail
-    else:  # a float64 library (the feature extractor) is flagged, by design
-        assert single.status in (fw.PASS, fw.FLAG)
-    # size and stack targets are reported (FLAG when missed), never a failure without --strict-size
-    for check in ("M4F flash target", "M4F stack target"):
-        assert result(rep, check).status in (fw.PASS, fw.FLAG)
+    else:  # a float64 library (the feature extractor) links soft-double code: flagged, by design
+        assert single.status == fw.FLAG and "soft-double code linked" in single.detail, single.detail
+    # size and stack targets: the verdict follows the figures (FLAG when missed, no FAIL without --strict-size)
     f = rep.figures
+    flash_target, stack_target = f["targets"]["flash"], f["targets"]["stack"]
+    flash_ok = a.kind != "model" or f["model_linked"]["flash"] <= flash_target
+    stack_ok = f["stack"]["total"] <= stack_target and not f["stack"]["dynamic"]
+    for check, ok in (("M4F flash target", flash_ok), ("M4F stack target", stack_ok)):
+        res = result(rep, check)
+        assert res.status == (fw.PASS if ok else fw.FLAG), f"{check}: {res.status} {res.detail}"
     own = f["model_linked"]["by_origin"]["model"]
     assert 0 < own <= f["model_linked"]["flash"] <= f["linked"]["flash"]
     assert f["object"]["ram"] == 0, "the artifact's own object has writable data"

@@ -3,7 +3,7 @@
 The reference is the artifact's own self-test main in `--eval` mode (f64 logits for the same float32
 inputs), so the test checks the example's file decoding, chunking, flag attribution and decision
 against the model rather than a copy of its formula. Runs against the stand-in fixture always and
-against generated/travkan_lite.c (the Makefile default) once it exists.
+against the committed generated/travkan_lite.c (the Makefile default).
 """
 
 from __future__ import annotations
@@ -47,8 +47,7 @@ def _need_tools():
 
 def _target(tid: str) -> tuple[str, Path]:
     name, model_dir = TARGETS[tid]
-    if not (model_dir / f"{name}.c").is_file():
-        pytest.skip(f"{model_dir / name}.c not generated yet (travkan-codegen export --target c)")
+    assert (model_dir / f"{name}.c").is_file(), f"{model_dir / name}.c is committed; re-export it (train/make_default.sh)"
     return name, model_dir
 
 

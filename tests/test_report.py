@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 
 from travkan_codegen.cli import main
@@ -18,6 +19,12 @@ def _fake_bench(path):
                                                  "python_version": "3.11"}, "benchmarks": benches}))
 
 
+def _table(section: str) -> dict[str, list[str]]:
+    """The body rows of the first Markdown table in ``section``: first cell -> the other cells."""
+    lines = [ln for ln in section.splitlines() if ln.startswith("|")]
+    return {cells[0]: cells[1:] for cells in ([c.strip() for c in ln.strip("|").split("|")] for ln in lines[2:])}
+
+
 def test_report_quick_writes_every_section(tmp_path, capsys):
     bench = tmp_path / "bench.json"
     _fake_bench(bench)
@@ -29,13 +36,23 @@ def test_report_quick_writes_every_section(tmp_path, capsys):
                     "## 5. Benchmark suite"):
         assert heading in text
     assert "do not edit by hand" in text
-    sim = text.split("## 1.")[1].split("## 2.")[0]
-    for row in ("| TravKAN |", "| TravKAN-Lite (C) |", "| MLP |", "| MLP++ |", "| Transformer |", "| P-SVM |", "| XGBoost |"):
-        assert row in sim
+    sim = _table(text.split("## 1.")[1].split("## 2.")[0])
+    assert list(sim) == ["TravKAN", "TravKAN-Lite (C)", "MLP", "MLP++", "Transformer", "P-SVM", "XGBoost"]
+    for label, cells in sim.items():  # five metrics, each a percentage that was computed
+        assert len(cells) == 5 and all(0.0 <= float(c) <= 100.0 for c in cells), (label, cells)
     complexity = text.split("## 3.")[1].split("## 4.")[0]
-    for label in LABELS.values():
-        assert f"| {label} |" in complexity  # measured, or skipped with its reason
+    rows = _table(complexity)
+    assert list(rows) == list(LABELS.values())
+    # every row is measured here; only the optional pykan peer may be skipped, and then it says why
+    skippable = set() if importlib.util.find_spec("kan") else {LABELS["pykan"]}
+    for label, (params, _size, median, _iqr, note) in rows.items():
+        if label in skippable:
+            assert median == "—" and note.startswith("skipped: "), (label, note)
+        else:
+            assert median != "—", f"{label}: not measured ({note})"
+            assert int(params.replace(",", "")) > 0 and float(median) > 0.0, (label, params, median)
     assert "TravKAN-Lite C is " in complexity and "TravKAN exact-spline C is " in complexity  # both timed here
+    assert "not measured in this run" not in complexity or skippable
     bench_section = text.split("## 5.")[1]
     assert "Test CPU" in bench_section and "test_per_frame[lite_c]" in bench_section
     assert "TravKAN-Lite C is 2,500x faster than XGBoost per frame (target >= 1000x: met)" in bench_section

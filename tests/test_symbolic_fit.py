@@ -71,12 +71,16 @@ def test_unfittable_edge_stays_spline_never_zero():
     assert fit.status == "spline" and fit.reason
 
 
-def test_every_edge_of_a_unit_gets_a_decision():
-    ys = [TARGETS[n](X) for n in sorted(TARGETS)] + [np.zeros_like(X)]
+def test_every_edge_of_a_unit_gets_its_own_decision():
+    """The edges of one node are fitted together (shared columns); each keeps its own target."""
+    names = sorted(TARGETS)
+    ys = [TARGETS[n](X) for n in names] + [np.zeros_like(X)]
     fits = fit_unit(_unit(ys), tol=1e-6)
     assert [f.j for f in fits] == list(range(len(ys)))
-    assert all(f.status in ("symbolic", "pruned", "spline") for f in fits)
-    assert fits[-1].status == "pruned"
+    assert [(f.status, f.family) for f in fits] == [("symbolic", n) for n in names] + [("pruned", "constant")]
+    for f, y in zip(fits[:-1], ys):
+        assert _nrmse(FAMILIES[f.family], f.params, f.const, X, y) <= 1e-6, f.family
+    assert fits[-1].const == 0.0 and fits[-1].contribution == 0.0
 
 
 def test_pole_inside_domain_is_never_emitted():
