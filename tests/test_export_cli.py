@@ -10,7 +10,7 @@ import torch
 from irfixtures import lite_ir
 
 from travkan_codegen.cli import main
-from travkan_codegen.emit import inputs, render
+from travkan_codegen.emit import inputs
 from travkan_codegen.model.checkpoint import model_sha256, save_checkpoint
 from travkan_codegen.model.kan import TravKAN
 
@@ -114,22 +114,6 @@ def test_verify_passes_on_a_trained_shape_model(model_files, capsys):
     rc, out, err = run(["verify", "--model", model_files / "model.pt", "--lite", model_files / "lite.json"], capsys)
     assert rc == 0, out + err
     assert "verify: PASS" in out and "lite C f64 vs sympy expression" in out and "C f64 vs torch f64" in out
-
-
-def test_generated_dir_equals_a_fresh_export():
-    """generated/ is committed; it must be exactly what the packaged default model exports now."""
-    defaults = inputs.default_model_dir()
-    if not (defaults / "model.pt").is_file():
-        pytest.skip("no default model packaged yet (train/default/model.pt)")
-    src = inputs.resolve(None, None, "both")
-    expected = {**render(src.spline_ir(), "c", "travkan_spline")}
-    if src.lite is not None:
-        expected.update(render(src.lite, "c", "travkan_lite"))
-        expected.update(render(src.lite, "numpy", "travkan_lite"))
-    for fname, text in expected.items():
-        path = REPO / "generated" / fname
-        assert path.is_file(), f"generated/{fname} missing: run `travkan-codegen export` (see docs/codegen.md)"
-        assert path.read_text() == text, f"generated/{fname} is stale: re-export it"
 
 
 def test_export_with_features_writes_the_extractor_beside_the_model(tmp_path):

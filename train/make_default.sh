@@ -16,3 +16,4 @@ mkdir -p "$WORK"
 "$BIN/travkan-codegen" export --target c --form lite --with-features --quiet
 "$BIN/travkan-codegen" export --target c --form spline --quiet
 "$BIN/travkan-codegen" export --target numpy --form lite --quiet
+"$BIN/travkan-codegen" export --target numpy --form spline --quiet
