@@ -12,7 +12,7 @@ from ..data.dataset import SPLITS, BuildSettings, build_tables, split_tables
 from ..data.features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, EIGEN_CONVENTIONS, FEATURE_SETS
 from ..data.grid import PolarGrid
 from ..data.labels import TERRAIN_POLICIES
-from ..data.readers import DATASETS, list_scan_files
+from ..data.readers import DATASETS, NAMED_CHANNELS, ReaderOptions, ScanFile, list_scan_files
 from ..data.table import save_table
 from ..errors import InputError
 
@@ -23,9 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Bin every scan into the polar grid, compute the per-cell features (docs/features.md) and "
         "the cell labels, and write one .npz feature table (or OUT_train/_val/_test.npz with --split).",
     )  # fmt: skip
-    p.add_argument("--dataset", required=True, choices=DATASETS, help="on-disk layout of --root")
-    p.add_argument("--root", required=True, help="dataset root folder")
-    p.add_argument("--sequences", help="comma-separated sequence folders, e.g. 00,01 (default: all)")
+    add_source_arguments(p)
     p.add_argument("--features", default=DEFAULT_FEATURE_SET, choices=tuple(FEATURE_SETS),
                    help=f"feature set: geom (22), geom+remission (29), full (36, needs reflectivity); default {DEFAULT_FEATURE_SET}")
     p.add_argument("--eigen", default=DEFAULT_EIGEN, choices=EIGEN_CONVENTIONS,
@@ -33,19 +31,46 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--terrain", default="reference", choices=TERRAIN_POLICIES,
                    help="terrain class policy (default reference: SemanticKITTI 72 obstacle, nuScenes 27 traversable)")
     p.add_argument("--unlabelled", action="store_true",
-                   help="allow scans without labels (Ouster): every row gets y = 0 and no cell is dropped")
+                   help="allow scans without labels (Ouster, ROS bags, PCD): every row gets y = 0 and no cell is dropped")
     p.add_argument("--split", default="none", choices=SPLITS,
                    help="none: one table; kitti: 08 test, other scans 80/20 train/val; eastpark: 00,03 / 01,04 / 02,05")
     p.add_argument("--seed", type=int, default=0, help="seed of the kitti train/val split (default 0)")
+    add_grid_arguments(p)
+    p.add_argument("--out", required=True, help="output table T.npz (with --split: T_train.npz, T_val.npz, T_test.npz)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes across scan files (default 1)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.set_defaults(func=run)
+
+
+def add_source_arguments(p: argparse.ArgumentParser) -> None:
+    """Where the scans come from (shared with the map verb)."""
+    p.add_argument("--dataset", required=True, choices=DATASETS, help="on-disk layout of --root")
+    p.add_argument("--root", required=True, help="dataset root folder (rosbag, pcd: also one bag or file)")
+    p.add_argument("--sequences", help="comma-separated sequence folders, e.g. 00,01 (rosbag: bag names; default: all)")
+    p.add_argument("--topic", help="rosbag: the sensor_msgs/PointCloud2 topic (default: the bag's only one)")
+    p.add_argument("--intensity-field", help="rosbag, pcd: the point field used as intensity "
+                   "(default: the first of intensity, reflectivity, remission)")
+    p.add_argument("--skip-bad", action="store_true", help="rosbag: skip (and report) unreadable messages instead of stopping")
+
+
+def add_grid_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rings", type=int, default=PolarGrid.rings, help="grid rings (default 64)")
     p.add_argument("--sectors", type=int, default=PolarGrid.sectors, help="grid sectors (default 128)")
     p.add_argument("--r-min", type=float, default=PolarGrid.r_min, help="inner planar range, m (default 3)")
     p.add_argument("--r-max", type=float, default=PolarGrid.r_max, help="outer planar range, m (default 40)")
     p.add_argument("--min-points", type=int, default=PolarGrid.min_points, help="points for a valid cell (default 4)")
-    p.add_argument("--out", required=True, help="output table T.npz (with --split: T_train.npz, T_val.npz, T_test.npz)")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes across scan files (default 1)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
-    p.set_defaults(func=run)
+
+
+def source_files(args: argparse.Namespace) -> list[ScanFile]:
+    """The scan files named by --dataset/--root/--sequences and the reader options."""
+    if not Path(args.root).exists():
+        raise InputError(f"--root {args.root}: no such folder or file")
+    for flag, value, datasets in (("--topic", args.topic, ("rosbag",)), ("--skip-bad", args.skip_bad, ("rosbag",)),
+                                  ("--intensity-field", args.intensity_field, NAMED_CHANNELS)):
+        if value and args.dataset not in datasets:
+            raise InputError(f"{flag}: only for --dataset {' or '.join(datasets)}")
+    options = ReaderOptions(topic=args.topic, intensity_field=args.intensity_field, skip_bad=args.skip_bad)
+    return list_scan_files(args.dataset, args.root, _sequences(args.sequences), options)
 
 
 def _sequences(text: str | None) -> list[str] | None:
@@ -57,7 +82,7 @@ def _sequences(text: str | None) -> list[str] | None:
     return seqs
 
 
-def _grid(args: argparse.Namespace) -> PolarGrid:
+def grid_of(args: argparse.Namespace) -> PolarGrid:
     try:
         return PolarGrid(args.rings, args.sectors, args.r_min, args.r_max, args.min_points)
     except ValueError as exc:
@@ -74,7 +99,7 @@ def output_paths(out: str, split: str) -> dict[str, Path]:
     return {part: path.with_name(f"{path.stem}_{part}.npz") for part in ("train", "val", "test")}
 
 
-def _warn(message: str) -> None:
+def warn(message: str) -> None:
     tqdm.write(f"travkan-codegen: warning: {message}", file=sys.stderr)
 
 
@@ -85,16 +110,14 @@ def run(args: argparse.Namespace) -> int:
     for path in outputs.values():
         if path.is_dir():
             raise InputError(f"--out {path}: is a folder")
-    if not Path(args.root).is_dir():
-        raise InputError(f"--root {args.root}: no such folder")
-    settings = BuildSettings(_grid(args), args.features, args.eigen, args.terrain, args.unlabelled)
-    files = list_scan_files(args.dataset, args.root, _sequences(args.sequences))
+    settings = BuildSettings(grid_of(args), args.features, args.eigen, args.terrain, args.unlabelled)
+    files = source_files(args)
     with tqdm(total=len(files), desc="features", unit="file", disable=args.quiet) as bar:
-        tables = build_tables(files, settings, args.jobs, progress=bar.update, warn=_warn)
-    parts = split_tables(tables, args.split, settings.names, seed=args.seed, warn=_warn)
+        tables = build_tables(files, settings, args.jobs, progress=bar.update, warn=warn)
+    parts = split_tables(tables, args.split, settings.names, seed=args.seed, warn=warn)
     for part, table in parts.items():
         if not len(table):
-            _warn(f"{outputs[part]}: empty table (no valid cell)")
+            warn(f"{outputs[part]}: empty table (no valid cell)")
     for part, table in parts.items():
         save_table(table, outputs[part])
     if not args.quiet:

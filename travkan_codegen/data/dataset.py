@@ -21,7 +21,7 @@ from ..errors import InputError
 from .features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, compute_features, feature_names
 from .grid import PolarGrid
 from .labels import cell_labels
-from .readers import ScanFile, read_scan_file
+from .readers import ScanFile, iter_scan_file
 from .scan import Scan
 from .table import FeatureTable
 
@@ -83,8 +83,9 @@ def scan_table(scan: Scan, settings: BuildSettings) -> FeatureTable:
 
 def file_tables(item: ScanFile, settings: BuildSettings) -> tuple[list[FeatureTable], list[str]]:
     """Tables of every scan in one file, and the warnings to show (runs in a pool worker)."""
-    tables, warnings = [], []
-    for scan in read_scan_file(item):
+    tables: list[FeatureTable] = []
+    warnings: list[str] = []
+    for scan in iter_scan_file(item, warn=warnings.append):
         if scan.dropped_nonfinite:
             warnings.append(f"{scan.source}: dropped {scan.dropped_nonfinite} points with NaN/Inf values")
         table = scan_table(scan, settings)

@@ -1,4 +1,5 @@
-"""``ScanFile``: one file of a dataset root, small and picklable so a process pool can read it."""
+"""``ScanFile``: one file of a dataset root, small and picklable so a process pool can read it;
+``ReaderOptions``: the choices a recording leaves open (which topic, which intensity field)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,25 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ...errors import InputError
+
+
+INTENSITY_FIELDS = ("intensity", "reflectivity", "remission")
+
+
+@dataclass(frozen=True)
+class ReaderOptions:
+    """How to read formats that name their channels (ROS bags, PCD files).
+
+    topic: the PointCloud2 topic (None: the bag's only one); intensity_field: the point field that
+    becomes ``Scan.remission`` (None: the first of INTENSITY_FIELDS the cloud has);
+    intensity_scale: the field's full-scale value as stored, recorded in ``Scan.meta`` (the values
+    are not rescaled here); skip_bad: skip (and report) a bad message instead of stopping.
+    """
+
+    topic: str | None = None
+    intensity_field: str | None = None
+    intensity_scale: float = 1.0
+    skip_bad: bool = False
 
 
 @dataclass(frozen=True)
@@ -17,6 +37,7 @@ class ScanFile:
     frame_id: str
     label_path: Path | None = None
     meta_path: Path | None = None
+    options: ReaderOptions = ReaderOptions()
 
 
 def sequence_dirs(base: Path, sequences: list[str] | None) -> list[Path]:

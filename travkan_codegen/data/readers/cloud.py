@@ -1,0 +1,77 @@
+"""Named point columns (a PointCloud2 message, a PCD file) -> ``Scan``.
+
+Such clouds name their channels, so the intensity is chosen by name: ``--intensity-field`` or
+else the first of intensity, reflectivity, remission the cloud has; it becomes ``Scan.remission``,
+and a separate ``reflectivity`` field, where there is one, becomes ``Scan.reflectivity`` (the
+Ouster driver publishes both). The field and its declared scale are recorded in ``Scan.meta``.
+
+In an organised cloud (height > 1) a point whose x, y and z are all NaN is a pixel without a return:
+it is dropped and counted in ``meta["no_return"]``; any other non-finite point is dropped and
+counted in ``dropped_nonfinite``, as by every reader. Labels (a sidecar, one per point of the
+cloud, in its point order) are dropped with their points.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ..scan import Scan
+from .binary import finite_scan, read_labels
+from .pointcloud2 import CloudError
+from .scanfile import INTENSITY_FIELDS, ReaderOptions
+
+
+def channel_fields(names: Sequence[str], options: ReaderOptions) -> tuple[str, str | None]:
+    """(intensity field, reflectivity field or None) of a cloud with these field names."""
+    available = ", ".join(names) or "none"
+    if options.intensity_field is not None:
+        if options.intensity_field not in names:
+            raise CloudError(f"--intensity-field {options.intensity_field}: the cloud has no such field "
+                             f"(fields: {available})")
+        intensity = options.intensity_field
+    else:
+        intensity = next((n for n in INTENSITY_FIELDS if n in names), None)
+        if intensity is None:
+            raise CloudError(f"no intensity field (looked for {', '.join(INTENSITY_FIELDS)}; fields: {available}); "
+                             "name one with --intensity-field")
+    reflectivity = "reflectivity" if "reflectivity" in names and intensity != "reflectivity" else None
+    return intensity, reflectivity
+
+
+def sidecar_labels(path: Path | None, n_points: int, cloud: str) -> np.ndarray | None:
+    """SemanticKITTI-style labels (uint32 per point, semantic id = low 16 bits), or None."""
+    if path is None:
+        return None
+    return read_labels(path, "<u4", n_points, Path(cloud)) & 0xFFFF
+
+
+def cloud_scan(
+    columns: dict[str, np.ndarray],
+    shape: tuple[int, int],
+    fields: tuple[str, str | None],
+    options: ReaderOptions,
+    source: str,
+    frame_id: str,
+    labels: np.ndarray | None = None,
+    meta: dict | None = None,
+) -> Scan:
+    """A Scan from decoded columns (float64 [height * width] each, x/y/z and the chosen ``fields``)."""
+    intensity, reflectivity = fields
+    x, y, z = columns["x"], columns["y"], columns["z"]
+    keep = ~(np.isnan(x) & np.isnan(y) & np.isnan(z)) if shape[0] > 1 else np.ones(x.shape, dtype=bool)
+    n_returns = int(np.count_nonzero(keep))
+    if n_returns == 0:
+        raise CloudError(f"no point has a return (all {x.size} are NaN)")
+    names = ["x", "y", "z", intensity] + ([reflectivity] if reflectivity else [])
+    points = np.stack([columns[n] for n in names], axis=1)
+    if n_returns < x.size:
+        points = points[keep]
+        labels = labels[keep] if labels is not None else None
+    info = {"intensity_field": intensity, "intensity_scale": float(options.intensity_scale),
+            "reflectivity_field": reflectivity, "height": shape[0], "width": shape[1],
+            "no_return": int(x.size - n_returns), **(meta or {})}
+    return finite_scan(points, source, frame_id, reflectivity_column=4 if reflectivity else None,
+                       labels=labels, meta=info)
