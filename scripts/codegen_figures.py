@@ -22,7 +22,8 @@ sys.path.insert(0, str(REPO / "tests"))
 from irfixtures import lite_ir  # noqa: E402
 
 from travkan_codegen.cli import main  # noqa: E402
-from travkan_codegen.emit import reference, render  # noqa: E402
+from travkan_codegen.emit import render  # noqa: E402
+from travkan_codegen.ir import reference  # noqa: E402
 from travkan_codegen.ir.manifest import ir_from_model  # noqa: E402
 from travkan_codegen.model.checkpoint import model_sha256, save_checkpoint  # noqa: E402
 from travkan_codegen.model.kan import TravKAN  # noqa: E402
@@ -56,7 +57,7 @@ def ulp_spread() -> None:
         X = (mean + std * np.random.default_rng(seed).normal(0, 1.5, (3000, d))).astype(np.float32)
         t32, t64 = parity.torch_logits(m, X, "f32"), parity.torch_logits(m, X.astype(np.float64), "f64")
         c32 = cm(X)
-        z0, _ = reference.normalize(ir, X[:1].astype(np.float64))
+        z0, _ = reference.normalize(ir.normalization, X[:1].astype(np.float64))
         Z = parity.knot_probe_rows(ir, z0[0]).astype(np.float32)
         u = parity.ulp_err(c32, t32)
         uk = parity.ulp_err(cm.f32_prenormalized(Z)[0], parity.torch_logits(m, Z, "f32", normalized=True))

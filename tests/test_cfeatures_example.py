@@ -49,7 +49,7 @@ def run(exe: Path, *args: str) -> subprocess.CompletedProcess:
 
 @pytest.mark.parametrize("frame", [1])
 def test_cfeatures_example_scan_map(scan_map, kitti_root, tmp_path, frame):
-    from travkan_codegen.emit.reference import forward
+    from travkan_codegen.ir.reference import forward
 
     exe, ir = scan_map
     path = kitti_root / "sequences" / "00" / "velodyne" / f"{frame:06d}.bin"

@@ -156,7 +156,7 @@ def kan_path(kitti_root, tmp_path_factory):
 
 @pytest.mark.parametrize("frame", [1, 2])
 def test_cfeatures_classify_scan_matches_numpy_model(kan_path, kitti_root, frame):
-    from travkan_codegen.emit.reference import forward
+    from travkan_codegen.ir.reference import forward
 
     c, ir = kan_path
     scan, raw = kitti_scan(kitti_root, frame)
@@ -249,14 +249,14 @@ def test_cfeatures_baked_normalisation_matches_model_reference(kan_path, kitti_r
     """NAME_features_normalize_f64 is the model's own normalisation; -DNAME_CLASSIFY_NORMALIZE
     hands a prenormalised model the same z, so the probabilities agree with the raw path."""
     from travkan_codegen.emit.c import emit_c
-    from travkan_codegen.emit.reference import normalize
+    from travkan_codegen.ir.reference import normalize
 
     c, ir = kan_path
     scan, raw = kitti_scan(kitti_root, 2)
     _, X = F.compute_features(scan)
     z = np.ascontiguousarray(X.copy())
     c.lib.tkcls_features_normalize_f64(c.ffi.from_buffer("double[]", z, require_writable=True), z.shape[0])
-    np.testing.assert_array_equal(z, normalize(ir, X)[0])
+    np.testing.assert_array_equal(z, normalize(ir.normalization, X)[0])
 
     wrapper = (
         '#include <stddef.h>\n#include "tkm.h"\n'

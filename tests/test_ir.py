@@ -9,8 +9,8 @@ import pytest
 import torch
 from irfixtures import lite_ir, spline_ir
 
-from travkan_codegen.emit import reference
 from travkan_codegen.errors import InputError
+from travkan_codegen.ir import reference
 from travkan_codegen.ir.bspline import bspline_basis
 from travkan_codegen.ir.manifest import IR, SplineEdge, check_model_hash, ir_from_model
 from travkan_codegen.model.checkpoint import model_sha256
@@ -122,6 +122,22 @@ def test_reference_matches_torch_float64():
     g = m.layers[0].grid.double()
     x = torch.cat([g[:1], g[:1] - 1e-9, g[-1:] + 0.0, g[-1:] - 1e-9], dim=1).T.repeat(1, 4)
     assert np.allclose(bspline_basis(x.numpy(), g.numpy(), 3), b_spline_basis(x, g, 3).numpy(), atol=1e-15)
+
+
+def test_torch_normalization_agrees_with_the_ir_policy():
+    """TravKAN divides by std, the IR (generated code, reference, symbolic stage) multiplies by the
+    stored 1/std: the same z to an ulp or two, the same clipping, and +-Inf clips to +-clip in both."""
+    m = small_kan(2).double()
+    ir = ir_from_model(m)
+    X = np.random.default_rng(1).normal(1, 8, (4000, 4))
+    X[:2, 1] = np.inf, -np.inf
+    with torch.no_grad():
+        want = m.normalize(torch.from_numpy(X)).numpy()
+    got, flags = reference.normalize(ir.normalization, X)
+    assert np.all(np.abs(got - want) <= 2 * np.spacing(np.abs(want)))
+    clip = ir.normalization.clip
+    assert got[0, 1] == want[0, 1] == clip and got[1, 1] == want[1, 1] == -clip
+    assert np.array_equal((flags & reference.FLAG_CLIPPED) != 0, (np.abs(want) >= clip).any(axis=1))
 
 
 def test_manifest_from_another_model_is_refused():

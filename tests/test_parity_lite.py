@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from irfixtures import lite_ir
 
-from travkan_codegen.emit import reference, render
+from travkan_codegen.emit import render
+from travkan_codegen.ir import reference
 from travkan_codegen.verify import model_parity as parity
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")

@@ -10,7 +10,8 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from travkan_codegen.emit import reference, render
+from travkan_codegen.emit import render
+from travkan_codegen.ir import reference
 from travkan_codegen.ir.manifest import ir_from_model
 from travkan_codegen.model.kan import TravKAN
 from travkan_codegen.verify import model_parity as parity
@@ -65,7 +66,7 @@ def test_spline_parity_matrix(spline_case):
 
 def test_f64_is_bit_faithful_to_torch_at_knots(spline_case):
     m, ir, cm, _ = spline_case
-    z0, _ = reference.normalize(ir, cells(m, 1))
+    z0, _ = reference.normalize(ir.normalization, cells(m, 1))
     Z = parity.knot_probe_rows(ir, z0[0])
     got, flags = cm.f64_prenormalized(Z)
     want = parity.torch_logits(m, Z, "f64", normalized=True)
@@ -121,7 +122,7 @@ def test_repeated_knots_binary_feature(tmp_path):
     assert parity.rel_err(cm.f64(X)[0], want) <= 1e-12
     assert parity.rel_err(reference.forward(ir, X)[0], want) <= 1e-12
     assert parity.rel_err(parity.load_numpy_module(tmp_path / "tk_rep.py").predict_logits(X), want) <= 1e-12
-    z0, _ = reference.normalize(ir, X[:1])
+    z0, _ = reference.normalize(ir.normalization, X[:1])
     Z = parity.knot_probe_rows(ir, z0[0])
     assert parity.rel_err(cm.f64_prenormalized(Z)[0], parity.torch_logits(m, Z, "f64", normalized=True)) <= 1e-12
 
@@ -164,7 +165,7 @@ def test_hypothesis_random_kans(tmp_path, d, hidden, G, k, adaptive, binary, spl
     c, h = build(out, ir, name, spline_eval)
     cm = parity.load_c_abi(c, h, name)
     X = cells(m, 300, seed)
-    z0, _ = reference.normalize(ir, X[:1])
+    z0, _ = reference.normalize(ir.normalization, X[:1])
     Z = parity.knot_probe_rows(ir, z0[0])
     assert parity.rel_err(cm.f64(X)[0], parity.torch_logits(m, X, "f64")) <= 1e-12
     assert parity.rel_err(cm.f64_prenormalized(Z)[0], parity.torch_logits(m, Z, "f64", normalized=True)) <= 1e-12

@@ -12,6 +12,7 @@ from _symbolic_model import synthetic_table, trained
 
 from travkan_codegen.cli import main
 from travkan_codegen.data.table import FeatureTable, save_table
+from travkan_codegen.ir import reference
 from travkan_codegen.ir.manifest import IR
 from travkan_codegen.model.checkpoint import save_checkpoint
 from travkan_codegen.symbolic import assemble
@@ -33,7 +34,7 @@ def lite_ir(kan):
 
 def _probe(ir: IR, test: FeatureTable) -> np.ndarray:
     """Test cells plus inputs far outside every edge domain (clip and spline zero regions)."""
-    z = assemble.normalize(ir, test.X[:400])
+    z, _ = reference.normalize(ir.normalization, test.X[:400])
     rng = np.random.default_rng(3)
     far = rng.uniform(-ir.normalization.clip, ir.normalization.clip, (100, z.shape[1]))
     return np.concatenate([z, far])
@@ -43,7 +44,7 @@ def test_formula_casadi_and_manifest_agree(kan, lite_ir):
     _, _, test = kan
     ir = IR.from_dict(json.loads(lite_ir.to_json()))  # through the JSON round trip
     z = _probe(ir, test)
-    ref = assemble.manifest_logits_normalized(ir, z)
+    ref, _ = reference.forward_normalized(ir, z)
     exprs, syms = assemble.logit_exprs(ir)
     sym = np.array(assemble.lambdify(syms, exprs)(*z.T)).T
     fn = assemble.casadi_function(ir)
@@ -56,7 +57,7 @@ def test_formula_casadi_and_manifest_agree(kan, lite_ir):
 
 def test_agreement_target_on_held_out_split(kan, lite_ir):
     model, _, test = kan
-    lite = assemble.manifest_logits(lite_ir, test.X)
+    lite, _ = reference.forward(lite_ir, test.X)
     full = full_logits(model, test.X)
     agreement = np.mean(lite.argmax(1) == full.argmax(1))
     assert agreement >= 0.995
@@ -85,7 +86,7 @@ def test_all_spline_lite_equals_the_torch_model(kan):
     ir = run_pipeline(model, train, "--data", 1e-9)
     assert set(ir.report["families"]) <= {"spline", "pruned"}
     full = full_logits(model, test.X)
-    assert np.abs(assemble.manifest_logits(ir, test.X) - full).max() <= 1e-10
+    assert np.abs(reference.forward(ir, test.X)[0] - full).max() <= 1e-10
 
 
 def test_same_inputs_give_identical_bytes(kan, lite_ir):

@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--lite {args.lite}: manifest was made from another model than --model {args.model}")
     data = load_table(args.data, "--data")
     check_table(model, data, f"--data {args.data}")
-    layers, *_ = model_arrays(model)
+    layers, _ = model_arrays(model)
     path = explain(ir, layers, data.X, args.out)
     print(f"wrote {path} and {sum(1 for layer in ir.layers for e in layer.edges if e.kind != 'pruned')} edge plots")
     return 0

@@ -15,7 +15,8 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..ir.manifest import IR
-from . import literals, reference
+from ..ir import reference
+from . import literals
 from .env import check_c_identifier, render
 from .plan import LayerPlan, input_symbol, plan
 from .printers import KanCPrinter

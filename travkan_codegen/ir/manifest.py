@@ -400,6 +400,12 @@ def layer_arrays(layer) -> dict[str, np.ndarray]:
     return {name: _np(getattr(layer, name)) for name in ("grid", "coef", "scale_base", "scale_sp", "mask")}
 
 
+def model_normalization(model) -> Normalization:
+    """The normalisation a TravKAN stores, as float64 numbers."""
+    return Normalization(tuple(float(v) for v in _np(model.norm_mean)), tuple(float(v) for v in _np(model.norm_std)),
+                         float(_np(model.norm_clip).reshape(())))
+
+
 def ir_from_model(model, report: dict[str, Any] | None = None) -> IR:
     """Lower a TravKAN to the spline-form IR: every unmasked edge a spline edge, mask folded."""
     from ..model.checkpoint import model_sha256
@@ -426,8 +432,7 @@ def ir_from_model(model, report: dict[str, Any] | None = None) -> IR:
                                         float(a["scale_sp"][i, j] * mask[i, j])))
         layers.append(Layer(n_in, n_out, tuple(tuple(float(t) for t in g) for g in a["grid"]),
                             tuple(0.0 for _ in range(n_out)), tuple(edges)))
-    norm = Normalization(tuple(float(v) for v in _np(model.norm_mean)), tuple(float(v) for v in _np(model.norm_std)),
-                         float(_np(model.norm_clip).reshape(())))
+    norm = model_normalization(model)
     info = ModelInfo(model_sha256(model), tuple(str(s) for s in model.feature_names), tuple(widths), int(k))
     ir = IR("spline", {"name": "travkan-codegen", "version": __version__}, info, norm, tuple(layers), report or {})
     problem = validate(ir)

@@ -6,8 +6,8 @@ in Horner form (the only per-edge rewrite that helps; the other families are emi
 and sympy.simplify is never called on the network. Whole-model CSE runs twice -- sympy.cse and a
 CasADi SX function with {"cse": True} -- and the report keeps both operation counts.
 
-Everything here reads the manifest only (edge ``expr`` strings and numbers), so it also checks
-that the manifest alone reproduces the model.
+Everything here reads the manifest only (edge ``expr`` strings and numbers); the tests check the
+formula against the IR's own evaluator (``ir.reference``).
 """
 
 from __future__ import annotations
@@ -18,8 +18,9 @@ import numpy as np
 import sympy
 from sympy.printing.numpy import NumPyPrinter
 
-from ..ir.bspline import bspline_basis, spline_pieces
+from ..ir.bspline import bspline_basis, silu, spline_pieces
 from ..ir.manifest import IR, SplineEdge, SymbolicEdge, parse_expr
+from ..ir.reference import spline_edge
 
 X = sympy.Symbol("x")
 
@@ -77,15 +78,12 @@ def spline_function(e: SplineEdge, grid: tuple[float, ...], k: int, name: str):
     """
     from sympy.utilities.lambdify import implemented_function
 
-    g = np.asarray(grid, dtype=np.float64)
-    coef = np.asarray(e.coef, dtype=np.float64)
+    g = np.asarray(grid, dtype=np.float64)[None]
 
     def value(x):
         x = np.asarray(x, dtype=np.float64)
         flat = x.reshape(-1)
-        s = bspline_basis(flat[:, None], g[None], k)[:, 0] @ coef
-        with np.errstate(over="ignore"):
-            return (e.scale_base * flat / (1.0 + np.exp(-flat)) + e.scale_sp * s).reshape(x.shape)
+        return spline_edge(e, bspline_basis(flat[:, None], g, k)[:, 0], silu(flat)).reshape(x.shape)
 
     return implemented_function(sympy.Function(name), value)
 
@@ -210,32 +208,3 @@ def count_ops(ir: IR) -> Cse:
     f = casadi_function(ir)
     c_ops, c_all = casadi_ops(f)
     return Cse(s_ops, c_ops, c_all, int(sum(sympy.count_ops(e) for e in exprs)) + spline_ops(ir))
-
-
-# -- independent NumPy evaluation of a manifest -------------------------------------------------------
-def normalize(ir: IR, X_raw: np.ndarray) -> np.ndarray:
-    n = ir.normalization
-    return np.clip((np.asarray(X_raw, dtype=np.float64) - np.asarray(n.mean)) / np.asarray(n.std), -n.clip, n.clip)
-
-
-def manifest_logits_normalized(ir: IR, z: np.ndarray) -> np.ndarray:
-    """Evaluate the manifest edge by edge in float64 (expr strings lambdified, splines by de Boor)."""
-    values = np.asarray(z, dtype=np.float64)
-    for layer in ir.layers:
-        out = np.tile(np.asarray(layer.bias, dtype=np.float64), (values.shape[0], 1))
-        for e in layer.edges:
-            x = values[:, e.i]
-            if isinstance(e, SymbolicEdge):
-                names = sorted(e.params)
-                f = lambdify([X, *[sympy.Symbol(n) for n in names]], parse_expr(e.expr, e.params))
-                out[:, e.j] += f(x, *[e.params[n] for n in names])
-            elif isinstance(e, SplineEdge):
-                s = bspline_basis(x[:, None], np.asarray(layer.grids[e.i])[None], ir.model.k)[:, 0] @ np.asarray(e.coef)
-                with np.errstate(over="ignore"):
-                    out[:, e.j] += e.scale_base * x / (1.0 + np.exp(-x)) + e.scale_sp * s
-        values = out
-    return values
-
-
-def manifest_logits(ir: IR, X_raw: np.ndarray) -> np.ndarray:
-    return manifest_logits_normalized(ir, normalize(ir, X_raw))

@@ -9,13 +9,15 @@ how much the Lite margin moves when a feature's edges are held at their mean.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from ..ir.bspline import bspline_basis
+from ..ir.bspline import bspline_basis, silu
 from ..ir.manifest import IR, SplineEdge, SymbolicEdge
-from .assemble import edge_expr, manifest_logits_normalized, normalize
+from ..ir.reference import forward_normalized, normalize, spline_edge
+from .assemble import edge_expr
 from .edge_eval import LayerArrays
 from .families import FAMILIES
 
@@ -30,22 +32,19 @@ def _edge_values(ir: IR, li: int, e, x: np.ndarray) -> np.ndarray:
         fam = FAMILIES[e.family]
         return fam.evaluate(x, [e.params[f"p{n}"] for n in range(len(e.params))])
     if isinstance(e, SplineEdge):
-        s = bspline_basis(x[:, None], np.asarray(layer.grids[e.i])[None], ir.model.k)[:, 0] @ np.asarray(e.coef)
-        return e.scale_base * x / (1.0 + np.exp(-x)) + e.scale_sp * s
+        return spline_edge(e, bspline_basis(x[:, None], np.asarray(layer.grids[e.i])[None], ir.model.k)[:, 0], silu(x))
     return np.zeros_like(x)
 
 
 def layer_inputs(ir: IR, X: np.ndarray) -> list[np.ndarray]:
-    z = normalize(ir, X)
+    z, _ = normalize(ir.normalization, X)
     acts = [z]
     for li in range(len(ir.layers) - 1):
-        acts.append(manifest_logits_normalized(_prefix(ir, li + 1), acts[0]))
+        acts.append(forward_normalized(_prefix(ir, li + 1), acts[0])[0])
     return acts
 
 
 def _prefix(ir: IR, n_layers: int) -> IR:
-    from dataclasses import replace
-
     return replace(ir, layers=ir.layers[:n_layers])
 
 
@@ -54,7 +53,7 @@ def feature_ranking(ir: IR, X: np.ndarray) -> list[tuple[str, float]]:
     acts = layer_inputs(ir, X)
     z, h = acts[0], acts[1]
     rest = _tail(ir)
-    base = manifest_logits_normalized(rest, h)
+    base, _ = forward_normalized(rest, h)
     m0 = base[:, 1] - base[:, 0]
     scores = []
     for i, name in enumerate(ir.model.feature_names):
@@ -63,14 +62,12 @@ def feature_ranking(ir: IR, X: np.ndarray) -> list[tuple[str, float]]:
             if e.i == i and not e.kind == "pruned":
                 v = _edge_values(ir, 0, e, z[:, i])
                 dh[:, e.j] += v - v.mean()
-        out = manifest_logits_normalized(rest, h - dh)
+        out, _ = forward_normalized(rest, h - dh)
         scores.append((name, float(np.sqrt(np.mean((out[:, 1] - out[:, 0] - m0) ** 2)))))
     return sorted(scores, key=lambda t: (-t[1], t[0]))
 
 
 def _tail(ir: IR) -> IR:
-    from dataclasses import replace
-
     return replace(ir, layers=ir.layers[1:])
 
 

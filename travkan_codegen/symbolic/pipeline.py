@@ -19,7 +19,9 @@ import numpy as np
 from .. import __version__
 from ..data.table import FeatureTable, check_feature_names
 from ..errors import InputError
-from ..ir.manifest import IR, Layer, ModelInfo, Normalization, PrunedEdge, SplineEdge, SymbolicEdge, layer_arrays
+from ..ir.manifest import (IR, Layer, ModelInfo, Normalization, PrunedEdge, SplineEdge, SymbolicEdge, layer_arrays,
+                           model_normalization)
+from ..ir.reference import normalize
 from .edge_eval import LayerArrays
 from .families import FAMILIES
 from .fit import EdgeFit, Unit, fit_unit
@@ -49,15 +51,13 @@ class LiteLayer:
 @dataclass
 class Lite:
     layers: list[LiteLayer]
-    mean: np.ndarray
-    std: np.ndarray
-    clip: float
+    normalization: Normalization
     tol: float = 0.0
     units: dict[tuple[int, int], Unit] = field(default_factory=dict)  # (layer, input) -> its samples
     refit_info: dict = field(default_factory=dict)
 
     def normalize(self, X: np.ndarray) -> np.ndarray:
-        return np.clip((np.asarray(X, dtype=np.float64) - self.mean) / self.std, -self.clip, self.clip)
+        return normalize(self.normalization, X)[0]
 
     def forward_normalized(self, z: np.ndarray) -> np.ndarray:
         for layer in self.layers:
@@ -93,11 +93,8 @@ def symbolic_groups(layer: LiteLayer) -> dict[str, tuple[np.ndarray, np.ndarray,
 
 
 # -- inputs ------------------------------------------------------------------------------------
-def model_arrays(model) -> tuple[list[LayerArrays], np.ndarray, np.ndarray, float]:
-    layers = [LayerArrays(**layer_arrays(layer)) for layer in model.layers]
-    mean = model.norm_mean.detach().double().numpy().copy()
-    std = model.norm_std.detach().double().numpy().copy()
-    return layers, mean, std, float(model.norm_clip)
+def model_arrays(model) -> tuple[list[LayerArrays], Normalization]:
+    return [LayerArrays(**layer_arrays(layer)) for layer in model.layers], model_normalization(model)
 
 
 def check_table(model, table: FeatureTable, where: str) -> None:
@@ -156,16 +153,16 @@ def extract(model, table: FeatureTable, where: str = "--data", budget: float = D
     check_table(model, table, where)
     if len(table) < MIN_ROWS:
         raise InputError(f"{where}: {len(table)} rows are too few to cover the edge domains (need >= {MIN_ROWS})")
-    layers, mean, std, clip = model_arrays(model)
+    layers, norm = model_arrays(model)
     if len(layers) != 2 or layers[1].coef.shape[1] != 2:
         raise InputError(f"{where}: symbolic extraction needs a [d, hidden, 2] TravKAN")
-    lite = Lite([LiteLayer(a, np.zeros(a.coef.shape[1])) for a in layers], mean, std, clip)
+    lite = Lite([LiteLayer(a, np.zeros(a.coef.shape[1])) for a in layers], norm)
     z = lite.normalize(table.X)
     h = _hidden(layers[0], z)
     if not np.isfinite(h).all():
         raise InputError(f"{where}: the model produces non-finite hidden values on this table")
     rows = _sample_rows(len(table))
-    units = build_units(layers, z[rows], h[rows], (z.min(0), z.max(0)), (h.min(0), h.max(0)), clip)
+    units = build_units(layers, z[rows], h[rows], (z.min(0), z.max(0)), (h.min(0), h.max(0)), norm.clip)
     for u in units:
         if not (np.isfinite(u.y).all() and np.isfinite(u.sens2).all()):
             raise InputError(f"{where}: non-finite edge samples on layer {u.layer} input {u.i}")
@@ -216,7 +213,7 @@ def to_ir(lite: Lite, model, report: dict) -> IR:
     widths = tuple([layers[0].in_dim] + [la.out_dim for la in layers])
     return IR("lite", {"name": "travkan-codegen", "version": __version__},
               ModelInfo(model_sha256(model), names, widths, lite.layers[0].arrays.k),
-              Normalization(tuple(float(v) for v in lite.mean), tuple(float(v) for v in lite.std), float(lite.clip)),
+              lite.normalization,
               tuple(layers), report)
 
 

@@ -24,7 +24,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..emit.c import FLAGS_PARITY as _FLAGS
-from ..emit.reference import FLAG_CLIPPED, FLAG_NONFINITE, FLAG_OUT_OF_GRID
+from ..ir.reference import FLAG_CLIPPED, FLAG_NONFINITE, FLAG_OUT_OF_GRID
 from ..errors import InputError
 
 FLAGS_PARITY = list(_FLAGS)
@@ -316,9 +316,9 @@ def spline_parity(model, cm: CModel, ir, X: np.ndarray) -> list[ParityRow]:
     c_err = float(np.max(np.abs(c32 - t64))) if len(X) else 0.0
     out.append(ParityRow("|C f32 - torch f64| / |torch f32 - torch f64|", len(X), c_err / max(torch_err, 1e-30),
                          NO_WORSE_THAN_TORCH, "ratio"))
-    from ..emit.reference import normalize
+    from ..ir.reference import normalize
 
-    z, _ = normalize(ir, X[:1])
+    z, _ = normalize(ir.normalization, X[:1])
     Z = knot_probe_rows(ir, z[0])
     k64, _ = cm.f64_prenormalized(Z)
     out.append(ParityRow("C f64 vs torch f64 (knots +-1ulp, grid ends)", len(Z),
@@ -342,8 +342,8 @@ def spline_parity(model, cm: CModel, ir, X: np.ndarray) -> list[ParityRow]:
 
 
 def lite_parity(cm: CModel, ir, numpy_module, X: np.ndarray) -> list[ParityRow]:
-    """Lite C f64 vs generated NumPy vs the IR evaluated by sympy lambdify (emit.reference)."""
-    from ..emit import reference
+    """Lite C f64 vs generated NumPy vs the IR evaluated by sympy lambdify (ir.reference)."""
+    from ..ir import reference
 
     X = np.asarray(X, dtype=np.float64)
     ref, rflags = reference.forward(ir, X)

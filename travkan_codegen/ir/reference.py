@@ -1,8 +1,9 @@
-"""A float64 NumPy evaluator of an IR, independent of the generated code.
+"""The IR's semantics in float64 NumPy: the one evaluator of a manifest, independent of the generated code.
 
-It follows the KAN's semantics (full Cox-de Boor over every basis, pykan's half-open order-0
-support, a 0/0 term is 0) and evaluates symbolic edges through sympy's own lambdify, so the emitters
-can embed golden vectors and the parity tests have a second reference besides torch.
+It follows the KAN's semantics (full Cox-de Boor over every basis, ``bspline``), evaluates symbolic
+edges through sympy's own lambdify and normalises as the generated code does. The emitters embed
+its golden vectors, the parity tests use it as the second reference besides torch, and the
+symbolic stage checks and explains its manifests with it.
 """
 
 from __future__ import annotations
@@ -10,9 +11,10 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+import sympy
 
-from ..ir.bspline import bspline_basis, silu
-from ..ir.manifest import IR, Layer, SplineEdge, SymbolicEdge, parse_expr
+from .bspline import bspline_basis, silu
+from .manifest import IR, Layer, Normalization, SplineEdge, SymbolicEdge, parse_expr
 
 FLAG_NONFINITE = 1
 FLAG_OUT_OF_GRID = 2
@@ -21,17 +23,21 @@ FLAG_CLIPPED = 4
 
 @lru_cache(maxsize=4096)
 def _edge_function(expr: str, names: tuple[str, ...]):
-    import sympy
-
     parsed = parse_expr(expr, dict.fromkeys(names, 0.0))
     return sympy.lambdify([sympy.Symbol("x"), *map(sympy.Symbol, names)], parsed, modules="numpy")
 
 
 def symbolic_edge(e: SymbolicEdge, x: np.ndarray) -> np.ndarray:
+    """phi(x) = expr(x; params) for x [B] -> [B]."""
     names = tuple(sorted(e.params))
     fn = _edge_function(e.expr, names)
     out = fn(x, *(e.params[n] for n in names))
     return np.broadcast_to(np.asarray(out, dtype=np.float64), x.shape)
+
+
+def spline_edge(e: SplineEdge, basis: np.ndarray, base: np.ndarray) -> np.ndarray:
+    """phi(x) = scale_base*silu(x) + scale_sp*sum_m coef[m]*B_m(x) from the input's bases [B, G+k] and silu [B]."""
+    return e.scale_base * base + e.scale_sp * (basis @ np.asarray(e.coef))
 
 
 def layer_forward(layer: Layer, k: int, v: np.ndarray, magnitude: np.ndarray | None = None
@@ -51,7 +57,7 @@ def layer_forward(layer: Layer, k: int, v: np.ndarray, magnitude: np.ndarray | N
         off |= ((v[:, used] < grids[used, 0]) | (v[:, used] >= grids[used, -1])).any(axis=1)
         for e in splines:
             assert isinstance(e, SplineEdge)
-            term = e.scale_base * base[:, e.i] + e.scale_sp * (basis[:, e.i] @ np.asarray(e.coef))
+            term = spline_edge(e, basis[:, e.i], base[:, e.i])
             out[:, e.j] += term
             if magnitude is not None:
                 terms.append(np.abs(term))
@@ -68,10 +74,10 @@ def layer_forward(layer: Layer, k: int, v: np.ndarray, magnitude: np.ndarray | N
     return out, off
 
 
-def normalize(ir: IR, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The generated code's normalisation: ((x - mean) * (1/std)) clipped; returns (z, flags)."""
+def normalize(nrm: Normalization, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The generated code's normalisation, z = clip((x - mean) * (1/std), -clip, clip): a product by
+    the reciprocal the code stores, not a division (they differ by an ulp). X [B, d] -> (z, flags)."""
     X = np.asarray(X, dtype=np.float64)
-    nrm = ir.normalization
     inv_std = 1.0 / np.asarray(nrm.std)
     with np.errstate(invalid="ignore"):
         z = (X - np.asarray(nrm.mean)) * inv_std
@@ -99,7 +105,7 @@ def forward_normalized(ir: IR, Z: np.ndarray, magnitude: np.ndarray | None = Non
 def forward(ir: IR, X: np.ndarray, magnitude: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Raw features [B, d] -> (logits [B, n_out], flags [B]) under the generated code's policy:
     NaN anywhere in a row gives logits 0 and only the non-finite flag; +-Inf clips to +-clip."""
-    z, flags = normalize(ir, X)
+    z, flags = normalize(ir.normalization, X)
     y, f2 = forward_normalized(ir, z, magnitude)
     nan_rows = np.isnan(np.asarray(X, dtype=np.float64)).any(axis=1)
     return y, np.where(nan_rows, FLAG_NONFINITE, flags | f2)
