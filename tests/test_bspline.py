@@ -11,7 +11,7 @@ from test_kan import cox_de_boor
 
 from travkan_codegen.ir.bspline import bspline_basis, pad_knots, spline_pieces
 from travkan_codegen.model.kan import b_spline_basis, extend_grid
-from travkan_codegen.symbolic.edge_eval import LayerArrays
+from travkan_codegen.symbolic.model_arrays import LayerArrays
 
 K = 3
 

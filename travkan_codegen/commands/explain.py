@@ -24,7 +24,8 @@ def run(args: argparse.Namespace) -> int:
     from ..model.checkpoint import load_checkpoint, model_sha256
     from ..model.kan import TravKAN
     from ..symbolic.explain import explain
-    from ..symbolic.pipeline import check_table, model_arrays
+    from ..symbolic.model_arrays import model_arrays
+    from ..symbolic.pipeline import check_table
 
     model = load_checkpoint(args.model, "--model")
     if not isinstance(model, TravKAN):

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from ..atomic import write_text_atomic
 from ..errors import InputError
+from .env import check_c_identifier
 
 TARGETS = ("c", "numpy")
 DEFAULT_NAMES = {"lite": "travkan_lite", "spline": "travkan_spline"}
@@ -21,9 +22,8 @@ def render(ir, target: str, name: str, selftest_vectors: int = 8, spline_eval: s
     """All files of one target, as {file name: text}; byte-deterministic for a given IR.
 
     ``spline_eval`` (C only): "auto", "basis" or "ppoly", see emit.plan.SPLINE_EVALS."""
-    from .env import check_c_identifier
-
     check_c_identifier(name)
+    # the emitters import sympy (~0.25 s), and the CLI imports this package at every start
     if target == "c":
         from .c import emit_c
 

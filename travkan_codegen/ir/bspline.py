@@ -11,6 +11,7 @@ after the sum zeroes the whole basis next to a repeated knot instead.
 from __future__ import annotations
 
 import numpy as np
+from scipy.interpolate import BSpline, PPoly
 
 
 def silu(x: np.ndarray) -> np.ndarray:
@@ -56,8 +57,6 @@ def spline_pieces(grid: np.ndarray, coef: np.ndarray, k: int) -> np.ndarray:
     its base interval is then the original [t_0, t_last], where pykan's outer bases are partial.
     A zero-length interval holds the next interval's polynomial at t_m; it is never selected.
     """
-    from scipy.interpolate import BSpline, PPoly  # scipy.interpolate costs ~0.5 s; only emission and fitting need it
-
     coef = np.asarray(coef, dtype=np.float64)
     cols = coef.reshape(coef.shape[0], -1)  # [n_coef, n_splines]: PPoly.from_spline takes one spline at a time
     knots = pad_knots(np.asarray(grid, dtype=np.float64), k)

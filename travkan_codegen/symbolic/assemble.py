@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy
 from sympy.printing.numpy import NumPyPrinter
+from sympy.utilities.lambdify import implemented_function
 
 from ..ir.bspline import bspline_basis, silu, spline_pieces
 from ..ir.manifest import IR, SplineEdge, SymbolicEdge, parse_expr
@@ -76,8 +77,6 @@ def spline_function(e: SplineEdge, grid: tuple[float, ...], k: int, name: str):
     calls simplify on them), so the network formula refers to each kept spline by name; its
     exact piecewise form is ``spline_expr`` and its operations are counted separately.
     """
-    from sympy.utilities.lambdify import implemented_function
-
     g = np.asarray(grid, dtype=np.float64)[None]
 
     def value(x):
@@ -157,7 +156,7 @@ def sympy_cse(exprs: list[sympy.Expr]) -> tuple[list, list, int]:
 
 def casadi_function(ir: IR):
     """The manifest as a CasADi SX function z [d] -> logits [n_out], built with CSE."""
-    import casadi as ca
+    import casadi as ca  # ~0.2 s, for the operation count only (explain and the tests use the rest)
 
     z = ca.SX.sym("z", ir.n_in)
     values = [z[i] for i in range(ir.n_in)]
@@ -194,7 +193,7 @@ def _casadi_spline(ca, e: SplineEdge, grid, k: int, x):
 
 def casadi_ops(f) -> tuple[int, int]:
     """(arithmetic instructions, all instructions) of a CasADi function."""
-    import casadi as ca
+    import casadi as ca  # see casadi_function
 
     skip = {ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_PARAMETER}
     n = f.n_instructions()

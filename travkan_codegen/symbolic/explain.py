@@ -13,12 +13,14 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import sympy
 
+from ..atomic import write_text_atomic
 from ..ir.bspline import bspline_basis, silu
 from ..ir.manifest import IR, SplineEdge, SymbolicEdge
 from ..ir.reference import forward_normalized, normalize, spline_edge
 from .assemble import edge_expr
-from .edge_eval import LayerArrays
+from .model_arrays import LayerArrays
 from .families import FAMILIES
 
 GROUPS = (("linear", "Linear terms"), ("polynomial", "Quadratic and cubic terms"), ("exponential", "Exponential terms"),
@@ -75,8 +77,6 @@ def _term(e, ir: IR, li: int) -> str:
     name = ir.model.feature_names[e.i] if li == 0 else f"h{e.i}"
     arg = f"z[{name}]" if li == 0 else name
     if isinstance(e, SymbolicEdge):
-        import sympy
-
         expr = edge_expr(e)
         expr = expr.xreplace({f: sympy.Float(f, 4) for f in expr.atoms(sympy.Float)})
         text = sympy.sstr(expr)
@@ -104,7 +104,7 @@ def node_markdown(ir: IR, li: int, j: int) -> list[str]:
 
 
 def plot_edges(ir: IR, model_layers: list[LayerArrays], acts: list[np.ndarray], out: Path) -> list[str]:
-    import matplotlib
+    import matplotlib  # ~1.3 s: only the plots need it, not the report's ranking and formula
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -177,8 +177,6 @@ def report_markdown(ir: IR, ranking: list[tuple[str, float]], plots: list[str]) 
 
 def explain(ir: IR, model_layers: list[LayerArrays], X: np.ndarray, out_dir: str | Path) -> Path:
     """Write every plot and ``report.md`` into out_dir (created); returns the report path."""
-    from ..atomic import write_text_atomic
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     acts = layer_inputs(ir, X)

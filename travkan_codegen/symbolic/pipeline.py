@@ -9,22 +9,26 @@ the report holds no timings.
 
 from __future__ import annotations
 
+import copy
+import multiprocessing as mp
 import os
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+import torch
 
 from .. import __version__
 from ..data.table import FeatureTable, check_feature_names
 from ..errors import InputError
-from ..ir.manifest import (IR, Layer, ModelInfo, Normalization, PrunedEdge, SplineEdge, SymbolicEdge, layer_arrays,
-                           model_normalization)
-from ..ir.reference import normalize
-from .edge_eval import LayerArrays
-from .families import FAMILIES
+from ..evaluation.metrics import MetricError, average_precision, roc_auc
+from ..ir.manifest import IR, Layer, ModelInfo, PrunedEdge, SplineEdge, SymbolicEdge
+from ..model.checkpoint import model_sha256
+from .assemble import count_ops
 from .fit import EdgeFit, Unit, fit_unit
+from .lite_model import Lite, LiteLayer, n_params
+from .model_arrays import LayerArrays, model_arrays
+from .refit import refit
 from .sensitivity import build_units
 
 MIN_ROWS = 50
@@ -33,70 +37,7 @@ DEFAULT_BUDGET = 0.3
 SEED = 0
 
 
-@dataclass
-class LiteLayer:
-    arrays: LayerArrays
-    bias: np.ndarray
-    fits: list[EdgeFit] = field(default_factory=list)  # sorted by (j, i), every edge once
-
-    @property
-    def in_dim(self) -> int:
-        return self.arrays.coef.shape[0]
-
-    @property
-    def out_dim(self) -> int:
-        return self.arrays.coef.shape[1]
-
-
-@dataclass
-class Lite:
-    layers: list[LiteLayer]
-    normalization: Normalization
-    tol: float = 0.0
-    units: dict[tuple[int, int], Unit] = field(default_factory=dict)  # (layer, input) -> its samples
-    refit_info: dict = field(default_factory=dict)
-
-    def normalize(self, X: np.ndarray) -> np.ndarray:
-        return normalize(self.normalization, X)[0]
-
-    def forward_normalized(self, z: np.ndarray) -> np.ndarray:
-        for layer in self.layers:
-            z = layer_forward(layer, z)
-        return z
-
-    def logits(self, X: np.ndarray) -> np.ndarray:
-        return self.forward_normalized(self.normalize(X))
-
-
-def layer_forward(layer: LiteLayer, z: np.ndarray) -> np.ndarray:
-    """Lite layer in float64 NumPy: bias + symbolic groups (one vectorised call per family) + splines."""
-    out = np.tile(layer.bias, (z.shape[0], 1))
-    for name, (ii, jj, P) in symbolic_groups(layer).items():
-        vals = FAMILIES[name].evaluate(z[:, ii], list(P.T))
-        np.add.at(out.T, jj, vals.T)
-    for f in layer.fits:
-        if f.status == "spline":
-            out[:, f.j] += layer.arrays.edges_from(f.i, z[:, f.i])[:, f.j]
-    return out
-
-
-def symbolic_groups(layer: LiteLayer) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """family -> (input indices, output indices, params [n_edges, n_params]), sorted by family."""
-    groups: dict[str, list[EdgeFit]] = {}
-    for f in layer.fits:
-        if f.status == "symbolic":
-            groups.setdefault(f.family, []).append(f)
-    return {
-        name: (np.array([f.i for f in fs]), np.array([f.j for f in fs]), np.array([f.params for f in fs], dtype=np.float64))
-        for name, fs in sorted(groups.items())
-    }
-
-
 # -- inputs ------------------------------------------------------------------------------------
-def model_arrays(model) -> tuple[list[LayerArrays], Normalization]:
-    return [LayerArrays(**layer_arrays(layer)) for layer in model.layers], model_normalization(model)
-
-
 def check_table(model, table: FeatureTable, where: str) -> None:
     """The model's feature set, and finite values (an in-memory table skips load_table's check)."""
     check_feature_names(model.feature_names, table.feature_names, where)
@@ -122,8 +63,6 @@ def fit_units(units: list[Unit], tol: float, jobs: int = 1, progress: Callable[[
             if progress:
                 progress(len(unit.js))
         return fits
-    import multiprocessing as mp
-
     with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_single_thread) as pool:
         for unit, res in zip(units, pool.map(_fit_one, [(u, tol) for u in units])):
             fits.extend(res)
@@ -176,8 +115,6 @@ def extract(model, table: FeatureTable, where: str = "--data", budget: float = D
     lite.tol = tol
     lite.units = {(u.layer, u.i): u for u in units}
     if refit_global:
-        from .refit import refit
-
         lite.refit_info = refit(lite, z, h)
     return lite
 
@@ -190,8 +127,6 @@ def _sample_rows(n: int) -> np.ndarray:
 
 # -- the IR ------------------------------------------------------------------------------------
 def to_ir(lite: Lite, model, report: dict) -> IR:
-    from ..model.checkpoint import model_sha256
-
     layers = []
     for layer in lite.layers:
         edges = []
@@ -223,19 +158,8 @@ def _domain(lite: Lite, f: EdgeFit) -> tuple[float, float]:
 
 
 # -- report --------------------------------------------------------------------------------------
-def n_params(lite: Lite) -> dict[str, int]:
-    """Numbers the Lite formula carries (normalisation excluded: it is shared with the full model)."""
-    edges = sum(len(f.params) for layer in lite.layers for f in layer.fits if f.status == "symbolic")
-    spline = sum(layer.arrays.coef.shape[2] + 2 for layer in lite.layers for f in layer.fits if f.status == "spline")
-    bias = sum(layer.out_dim for layer in lite.layers)
-    return {"total": edges + spline + bias, "symbolic_edges": edges, "spline_edges": spline, "bias": bias,
-            "normalization_not_counted": 2 * lite.layers[0].in_dim}
-
-
 def compare(lite_logits: np.ndarray, full_logits: np.ndarray, y: np.ndarray) -> dict:
     """Lite vs full on the same cells: argmax agreement, ROC/PR AUC of both and the drops (points)."""
-    from ..evaluation.metrics import MetricError, average_precision, roc_auc
-
     ml = lite_logits[:, 1] - lite_logits[:, 0]
     mf = full_logits[:, 1] - full_logits[:, 0]
     out: dict = {"rows": int(y.size), "agreement": float(np.mean(np.argmax(lite_logits, 1) == np.argmax(full_logits, 1))),
@@ -251,10 +175,7 @@ def compare(lite_logits: np.ndarray, full_logits: np.ndarray, y: np.ndarray) -> 
 
 
 def full_logits(model, X: np.ndarray) -> np.ndarray:
-    import copy
-
-    import torch
-
+    """The trained model's float64 logits (a copy: the caller's model keeps its dtype)."""
     ref = copy.deepcopy(model).double().eval()
     with torch.no_grad():
         return ref(torch.as_tensor(np.asarray(X, dtype=np.float64))).numpy()
@@ -285,8 +206,6 @@ def build_report(lite: Lite, budget: float, comparison: dict, ops: dict) -> dict
 def run_pipeline(model, table: FeatureTable, where: str, budget: float, jobs: int = 1, test: FeatureTable | None = None,
                  progress: Callable[[int], None] | None = None) -> IR:
     """extract -> IR with the full report (ops counted on the manifest itself)."""
-    from .assemble import count_ops
-
     lite = extract(model, table, where, budget, jobs, progress)
     evaluation = test if test is not None else table
     comparison = compare(lite.logits(evaluation.X), full_logits(model, evaluation.X), evaluation.y)

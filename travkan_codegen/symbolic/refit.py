@@ -17,6 +17,7 @@ import torch
 from ..model.kan import b_spline_basis
 from .families import FAMILIES
 from .fit import remeasure
+from .lite_model import Lite, symbolic_groups
 
 FIT_ROWS = 8192
 VAL_ROWS = 4096
@@ -34,9 +35,7 @@ def _onehot(jj: np.ndarray, n_out: int) -> torch.Tensor:
 class _TorchLite:
     """The Lite forward in torch float64 with the symbolic parameters and biases as leaves."""
 
-    def __init__(self, lite, z0: np.ndarray) -> None:
-        from .pipeline import symbolic_groups
-
+    def __init__(self, lite: Lite, z0: np.ndarray) -> None:
         self.lite = lite
         self.groups = []  # per layer: list of (name, ii, onehot, P leaf, fits)
         self.biases = []
@@ -97,7 +96,7 @@ def _scores(logits: np.ndarray, target: np.ndarray) -> dict[str, float]:
     return {"margin_rms": float(np.sqrt(np.mean(dm * dm))), "agreement": float(agree)}
 
 
-def refit(lite, z: np.ndarray, h: np.ndarray) -> dict:
+def refit(lite: Lite, z: np.ndarray, h: np.ndarray) -> dict:
     """Refit in place if it helps; returns what happened (for the report)."""
     full = lite.layers[1].arrays.forward(h)
     order = np.random.default_rng(SEED).permutation(z.shape[0])
@@ -148,7 +147,7 @@ def refit(lite, z: np.ndarray, h: np.ndarray) -> dict:
             "before": before, "after": after, "rejected_because": problem or ("" if accepted else "no improvement")}
 
 
-def _remeasure_all(lite) -> str | None:
+def _remeasure_all(lite: Lite) -> str | None:
     """Refresh every symbolic edge's fit_error; the first guard failure, or None."""
     problem = None
     for layer in lite.layers:

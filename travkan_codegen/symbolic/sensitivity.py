@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .edge_eval import LayerArrays
+from .model_arrays import LayerArrays
 from .fit import Unit
 
 N_QUANTILE = 768

@@ -1,4 +1,4 @@
-"""A trained KAN layer as float64 NumPy arrays, evaluated edge by edge with pykan semantics.
+"""The trained TravKAN as float64 NumPy arrays, evaluated edge by edge with pykan semantics.
 
 The symbolic stage samples edges here (no torch in the worker processes). The spline part is
 evaluated from its per-interval polynomials (``ir.bspline.spline_pieces``), 0 outside [t_0, t_last).
@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..ir.bspline import silu, spline_pieces
+from ..ir.manifest import Normalization, layer_arrays, model_normalization
 
 
 @dataclass(frozen=True)
@@ -59,3 +60,8 @@ class LayerArrays:
         for i in range(z.shape[1]):
             out += self.edges_from(i, z[:, i])
         return out
+
+
+def model_arrays(model) -> tuple[list[LayerArrays], Normalization]:
+    """Every layer of a TravKAN, and its input normalisation."""
+    return [LayerArrays(**layer_arrays(layer)) for layer in model.layers], model_normalization(model)
