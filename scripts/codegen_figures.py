@@ -24,7 +24,7 @@ from irfixtures import lite_ir  # noqa: E402
 from travkan_codegen.cli import main  # noqa: E402
 from travkan_codegen.emit import render  # noqa: E402
 from travkan_codegen.ir import reference  # noqa: E402
-from travkan_codegen.ir.manifest import ir_from_model  # noqa: E402
+from travkan_codegen.ir.lowering import ir_from_model  # noqa: E402
 from travkan_codegen.model.checkpoint import model_sha256, save_checkpoint  # noqa: E402
 from travkan_codegen.model.kan import TravKAN  # noqa: E402
 from travkan_codegen.verify import model_parity as parity  # noqa: E402

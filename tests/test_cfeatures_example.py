@@ -26,7 +26,7 @@ def scan_map(kitti_root, tmp_path_factory):
 
     from travkan_codegen.emit.c import emit_c
     from travkan_codegen.emit.features import emit_features
-    from travkan_codegen.ir.manifest import ir_from_model
+    from travkan_codegen.ir.lowering import ir_from_model
     from travkan_codegen.model.kan import TravKAN
 
     out = tmp_path_factory.mktemp("scanmap")

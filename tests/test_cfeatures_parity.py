@@ -138,7 +138,7 @@ def kan_path(kitti_root, tmp_path_factory):
     import torch
 
     from travkan_codegen.emit.c import emit_c
-    from travkan_codegen.ir.manifest import ir_from_model
+    from travkan_codegen.ir.lowering import ir_from_model
     from travkan_codegen.model.kan import TravKAN
 
     names = F.feature_names()

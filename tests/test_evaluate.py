@@ -104,7 +104,7 @@ def test_evaluate_ir_manifest_runs_through_generated_c(files, tmp_path, capsys):
     """--lite takes an IR manifest; a spline-form one must reproduce the torch model's metrics."""
     import torch
 
-    from travkan_codegen.ir.manifest import ir_from_model
+    from travkan_codegen.ir.lowering import ir_from_model
     from travkan_codegen.model.checkpoint import save_checkpoint
     from travkan_codegen.model.kan import TravKAN
 
@@ -122,7 +122,7 @@ def test_evaluate_ir_manifest_runs_through_generated_c(files, tmp_path, capsys):
 
 
 def test_evaluate_lite_with_other_features_is_refused(files, tmp_path, capsys):
-    from travkan_codegen.ir.manifest import ir_from_model
+    from travkan_codegen.ir.lowering import ir_from_model
     from travkan_codegen.model.kan import TravKAN
 
     ir_from_model(TravKAN(feature_names("geom"), hidden=2, grid_size=3)).save(tmp_path / "g.json")

@@ -12,7 +12,8 @@ from irfixtures import lite_ir, spline_ir
 from travkan_codegen.errors import InputError
 from travkan_codegen.ir import reference
 from travkan_codegen.ir.bspline import bspline_basis
-from travkan_codegen.ir.manifest import IR, SplineEdge, check_model_hash, ir_from_model
+from travkan_codegen.ir.lowering import check_model_hash, ir_from_model
+from travkan_codegen.ir.manifest import IR, SplineEdge
 from travkan_codegen.model.checkpoint import model_sha256
 from travkan_codegen.model.kan import TravKAN, b_spline_basis
 

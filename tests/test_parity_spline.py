@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from travkan_codegen.emit import render
 from travkan_codegen.ir import reference
-from travkan_codegen.ir.manifest import ir_from_model
+from travkan_codegen.ir.lowering import ir_from_model
 from travkan_codegen.model.kan import TravKAN
 from travkan_codegen.verify import model_parity as parity
 

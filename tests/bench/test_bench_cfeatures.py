@@ -52,7 +52,7 @@ def cpath(frame0, tmp_path_factory):
     import torch
 
     from travkan_codegen.emit.c import emit_c
-    from travkan_codegen.ir.manifest import ir_from_model
+    from travkan_codegen.ir.lowering import ir_from_model
 
     model, source = _model()
     if source.startswith("seeded"):

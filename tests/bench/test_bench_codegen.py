@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from irfixtures import lite_ir  # noqa: E402
 
 from travkan_codegen.emit import render  # noqa: E402
-from travkan_codegen.ir.manifest import ir_from_model  # noqa: E402
+from travkan_codegen.ir.lowering import ir_from_model  # noqa: E402
 from travkan_codegen.model.kan import TravKAN  # noqa: E402
 from travkan_codegen.verify import model_parity as parity  # noqa: E402
 

@@ -46,7 +46,8 @@ def _stage(title: str, argv: list[str]) -> float:
 def _frame_timings(model: torch.nn.Module, lite_path: Path, test: FeatureTable) -> dict[str, float]:
     """Median ms per 1,100-cell frame, single thread (indicative; tests/bench is the reference)."""
     from ..evaluation.runners import c_runner, frame_of, measure, single_thread, torch_runner
-    from ..ir.manifest import IR, ir_from_model
+    from ..ir.lowering import ir_from_model
+    from ..ir.manifest import IR
 
     single_thread()
     frame = frame_of(test)

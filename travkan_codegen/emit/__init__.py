@@ -2,7 +2,7 @@
 
 Library entry points: ``render(ir, target, name)`` (text per file name, nothing written) and
 ``export(ir, target, name, out_dir)`` (atomic writes); model resolution for the CLI lives in
-``emit.sources``.
+``emit.inputs``.
 """
 
 from __future__ import annotations

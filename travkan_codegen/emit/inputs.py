@@ -11,7 +11,9 @@ from importlib import resources
 from pathlib import Path
 
 from ..errors import InputError
-from ..ir.manifest import IR, check_model_hash, ir_from_model
+from ..ir.lowering import check_model_hash, ir_from_model
+from ..ir.manifest import IR
+from ..model.checkpoint import load_checkpoint
 
 
 def default_model_dir() -> Path:
@@ -42,8 +44,6 @@ def resolve(model_path: str | None, lite_path: str | None, need: str) -> Sources
     Without --model (and, for lite, without --lite) the packaged default model is used; the hash
     check runs whenever both a model and a manifest are known.
     """
-    from ..model.checkpoint import load_checkpoint
-
     defaults = default_model_dir()
     model = lite = None
     model_arg = f"--model {model_path}" if model_path else f"default model {defaults / 'model.pt'}"

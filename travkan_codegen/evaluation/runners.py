@@ -23,7 +23,7 @@ from torch import nn
 from ..data.table import FeatureTable
 from ..emit.c import FLAGS_PARITY, emit_c
 from ..emit.numpy import emit_numpy
-from ..ir.manifest import ir_from_model
+from ..ir.lowering import ir_from_model
 from ..symbolic import pipeline
 from ..verify.model_parity import build_c_model, load_numpy_module
 

@@ -1,1 +1,3 @@
-"""ir stage."""
+"""The IR between the symbolic stage and emission: ``manifest`` (dataclasses, JSON, validation),
+``lowering`` (a trained TravKAN -> the spline form), ``bspline`` (the spline edge's B-splines in
+NumPy) and ``reference`` (the one float64 evaluator of a manifest)."""

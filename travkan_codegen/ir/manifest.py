@@ -1,24 +1,24 @@
 """The IR: the one model description every emitter reads (docs/architecture.md, "IR").
 
-A manifest is JSON, byte-deterministic (sorted keys, indent 1, floats as repr so float64
-round-trips). ``ir_from_model`` lowers a trained ``TravKAN`` to the "spline" form (mask,
-scale_base and scale_sp folded per edge, masked edges dropped); the symbolic stage writes
-the "lite" form in the same schema.
+The dataclasses, their JSON manifest and its validation. A manifest is JSON, byte-deterministic
+(sorted keys, indent 1, floats as repr so float64 round-trips). ``lowering.ir_from_model`` writes
+the "spline" form from a trained TravKAN; the symbolic stage writes the "lite" form in the same
+schema; ``reference`` evaluates either.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import math
 import os
+import tokenize
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Union
 
-import numpy as np
-
-from .. import __version__
+from ..atomic import write_text_atomic
 from ..errors import InputError
 
 FORMAT = "travkan-ir/1"
@@ -143,8 +143,6 @@ class IR:
         return hashlib.sha256(self.to_json().encode()).hexdigest()
 
     def save(self, path: str | os.PathLike) -> None:
-        from ..atomic import write_text_atomic
-
         write_text_atomic(path, self.to_json())
 
     @classmethod
@@ -345,7 +343,7 @@ def _validate_expr(e: SymbolicEdge) -> str | None:
     except Exception as exc:  # sympy raises many kinds; all mean "not parsable"
         why = str(exc) if isinstance(exc, ValueError) and str(exc) else exc.__class__.__name__
         return f"expr {e.expr!r} is not sympy-parsable ({why})"
-    import sympy
+    import sympy  # see parse_expr
 
     if not isinstance(parsed, sympy.Expr):
         return f"expr {e.expr!r} is not an expression"
@@ -358,9 +356,6 @@ _EXPR_OPS = frozenset({"+", "-", "*", "/", "**", "(", ")", ","})
 def _check_tokens(expr: str, names: set[str]) -> None:
     """Only numbers, the allowed names and arithmetic: the manifest is untrusted and sympy's
     parser evaluates Python, so nothing else (attributes, subscripts, strings) may reach it."""
-    import io
-    import tokenize
-
     try:
         tokens = list(tokenize.generate_tokens(io.StringIO(expr).readline))
     except (tokenize.TokenError, IndentationError, SyntaxError) as exc:
@@ -378,74 +373,14 @@ def _check_tokens(expr: str, names: set[str]) -> None:
 
 def parse_expr(expr: str, params: dict[str, float]):
     """Parse an edge expression with ``x`` and the parameter names as plain real symbols."""
+    # sympy costs ~0.25 s and the CLI imports this module at every start (spline-form exports never parse)
     import sympy
+    from sympy.parsing.sympy_parser import parse_expr as _sympy_parse
 
     _check_tokens(expr, {"x", *params, *ALLOWED_FUNCTIONS})
-    from sympy.parsing.sympy_parser import parse_expr as _sympy_parse
 
     names = {"x": sympy.Symbol("x"), **{p: sympy.Symbol(p) for p in params}}
     names.update({f: getattr(sympy, f) for f in ALLOWED_FUNCTIONS})
     return _sympy_parse(expr, local_dict=names, global_dict={"__builtins__": {}, "Integer": sympy.Integer,
                                                              "Float": sympy.Float, "Rational": sympy.Rational,
                                                              "Symbol": sympy.Symbol})
-
-
-# -- lowering a trained TravKAN ------------------------------------------------------------------
-def _np(t) -> np.ndarray:
-    return t.detach().to("cpu").double().numpy()
-
-
-def layer_arrays(layer) -> dict[str, np.ndarray]:
-    """grid [in, n_knots], coef [in, out, G+k], scale_base/scale_sp/mask [in, out] as float64."""
-    return {name: _np(getattr(layer, name)) for name in ("grid", "coef", "scale_base", "scale_sp", "mask")}
-
-
-def model_normalization(model) -> Normalization:
-    """The normalisation a TravKAN stores, as float64 numbers."""
-    return Normalization(tuple(float(v) for v in _np(model.norm_mean)), tuple(float(v) for v in _np(model.norm_std)),
-                         float(_np(model.norm_clip).reshape(())))
-
-
-def ir_from_model(model, report: dict[str, Any] | None = None) -> IR:
-    """Lower a TravKAN to the spline-form IR: every unmasked edge a spline edge, mask folded."""
-    from ..model.checkpoint import model_sha256
-
-    layers = []
-    widths = [int(model.layers[0].grid.shape[0])]
-    k = None
-    for layer in model.layers:
-        a = layer_arrays(layer)
-        n_in, n_out, n_coef = a["coef"].shape
-        layer_k = a["grid"].shape[1] - n_coef - 1
-        k = layer_k if k is None else k
-        if layer_k != k:
-            raise ValueError("all layers must share the spline order k")
-        widths.append(n_out)
-        mask = a["mask"]
-        edges = []
-        for j in range(n_out):
-            for i in range(n_in):
-                if mask[i, j] == 0.0:
-                    continue
-                edges.append(SplineEdge(i, j, tuple(float(c) for c in a["coef"][i, j]),
-                                        float(a["scale_base"][i, j] * mask[i, j]),
-                                        float(a["scale_sp"][i, j] * mask[i, j])))
-        layers.append(Layer(n_in, n_out, tuple(tuple(float(t) for t in g) for g in a["grid"]),
-                            tuple(0.0 for _ in range(n_out)), tuple(edges)))
-    norm = model_normalization(model)
-    info = ModelInfo(model_sha256(model), tuple(str(s) for s in model.feature_names), tuple(widths), int(k))
-    ir = IR("spline", {"name": "travkan-codegen", "version": __version__}, info, norm, tuple(layers), report or {})
-    problem = validate(ir)
-    if problem:
-        raise ValueError(f"model lowers to an invalid IR: {problem}")
-    return ir
-
-
-def check_model_hash(ir: IR, model, arg: str = "--lite") -> None:
-    """Refuse a manifest produced from a different model than the one given."""
-    from ..model.checkpoint import model_sha256
-
-    actual = model_sha256(model)
-    if ir.model.sha256 != actual:
-        raise InputError(f"{arg}: manifest is from another model (model sha256 {ir.model.sha256[:12]}..., "
-                         f"the given model is {actual[:12]}...)")

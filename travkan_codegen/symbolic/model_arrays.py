@@ -11,7 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..ir.bspline import silu, spline_pieces
-from ..ir.manifest import Normalization, layer_arrays, model_normalization
+from ..ir.lowering import layer_arrays, model_normalization
+from ..ir.manifest import Normalization
 
 
 @dataclass(frozen=True)

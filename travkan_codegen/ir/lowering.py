@@ -1,0 +1,72 @@
+"""Lowering a trained TravKAN to the spline-form IR, and the checks that tie a manifest to its model.
+
+Every unmasked edge becomes a spline edge with the mask, scale_base and scale_sp folded in;
+masked edges are dropped; the normalisation is copied as float64 numbers.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from ..errors import InputError
+from ..model.checkpoint import model_sha256
+from .manifest import IR, Layer, ModelInfo, Normalization, SplineEdge, validate
+
+
+def _np(t) -> np.ndarray:
+    return t.detach().to("cpu").double().numpy()
+
+
+def layer_arrays(layer) -> dict[str, np.ndarray]:
+    """grid [in, n_knots], coef [in, out, G+k], scale_base/scale_sp/mask [in, out] as float64."""
+    return {name: _np(getattr(layer, name)) for name in ("grid", "coef", "scale_base", "scale_sp", "mask")}
+
+
+def model_normalization(model) -> Normalization:
+    """The normalisation a TravKAN stores, as float64 numbers."""
+    return Normalization(tuple(float(v) for v in _np(model.norm_mean)), tuple(float(v) for v in _np(model.norm_std)),
+                         float(_np(model.norm_clip).reshape(())))
+
+
+def ir_from_model(model, report: dict[str, Any] | None = None) -> IR:
+    """Lower a TravKAN to the spline-form IR: every unmasked edge a spline edge, mask folded."""
+    layers = []
+    widths = [int(model.layers[0].grid.shape[0])]
+    k = None
+    for layer in model.layers:
+        a = layer_arrays(layer)
+        n_in, n_out, n_coef = a["coef"].shape
+        layer_k = a["grid"].shape[1] - n_coef - 1
+        k = layer_k if k is None else k
+        if layer_k != k:
+            raise ValueError("all layers must share the spline order k")
+        widths.append(n_out)
+        mask = a["mask"]
+        edges = []
+        for j in range(n_out):
+            for i in range(n_in):
+                if mask[i, j] == 0.0:
+                    continue
+                edges.append(SplineEdge(i, j, tuple(float(c) for c in a["coef"][i, j]),
+                                        float(a["scale_base"][i, j] * mask[i, j]),
+                                        float(a["scale_sp"][i, j] * mask[i, j])))
+        layers.append(Layer(n_in, n_out, tuple(tuple(float(t) for t in g) for g in a["grid"]),
+                            tuple(0.0 for _ in range(n_out)), tuple(edges)))
+    norm = model_normalization(model)
+    info = ModelInfo(model_sha256(model), tuple(str(s) for s in model.feature_names), tuple(widths), int(k))
+    ir = IR("spline", {"name": "travkan-codegen", "version": __version__}, info, norm, tuple(layers), report or {})
+    problem = validate(ir)
+    if problem:
+        raise ValueError(f"model lowers to an invalid IR: {problem}")
+    return ir
+
+
+def check_model_hash(ir: IR, model, arg: str = "--lite") -> None:
+    """Refuse a manifest produced from a different model than the one given."""
+    actual = model_sha256(model)
+    if ir.model.sha256 != actual:
+        raise InputError(f"{arg}: manifest is from another model (model sha256 {ir.model.sha256[:12]}..., "
+                         f"the given model is {actual[:12]}...)")
