@@ -17,11 +17,10 @@ from ..errors import InputError
 from ..ir.manifest import IR
 from ..ir import reference
 from . import literals
-from .env import check_c_identifier, render
+from .env import FLAGS_PARITY, PRECISION, check_c_identifier, render
 from .plan import LayerPlan, input_symbol, plan
 from .printers import KanCPrinter
 
-FLAGS_PARITY = ("-std=c99", "-O2", "-ffp-contract=off")
 OUTPUT_NAMES = ("logit_not_traversable", "logit_traversable")
 
 
@@ -40,6 +39,12 @@ class Precision:
 
     def lits(self, values) -> list[str]:
         return literals.c_floats(values, self.name)
+
+    def tokens(self, clip: float) -> dict[str, str]:
+        """Values of the fixed runtime's precision placeholders (templates/runtime/contract.h)."""
+        return {PRECISION: self.name, "fp_real": self.ctype, "fp_bits": self.uint, "fp_exp": "exp" + self.fn_suffix,
+                "REAL_ZERO": self.lit(0.0), "REAL_ONE": self.lit(1.0), "REAL_CLIP": self.lit(clip),
+                "REAL_EXP_MASK": self.exp_mask, "REAL_MANT_MASK": self.mant_mask, "REAL_SIGN_SHIFT": str(self.sign_shift)}
 
 
 F32 = Precision("f32", "float", "uint32_t", "0x7f800000u", "0x007fffffu", 31, "f")
@@ -168,9 +173,8 @@ def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "aut
         "n_pruned_edges": sum(lp.n_pruned for lp in plans),
         "selftest": _selftest_context(ir, selftest_vectors),
         "precisions": [
-            {"name": p.name, "T": p.ctype, "uint": p.uint, "exp_mask": p.exp_mask, "mant_mask": p.mant_mask,
-             "sign_shift": p.sign_shift, "sfx": p.fn_suffix, "zero": p.lit(0.0), "one": p.lit(1.0),
-             "clip": p.lit(ir.normalization.clip), "mean": p.lits(ir.normalization.mean),
+            {"name": p.name, "T": p.ctype, "zero": p.lit(0.0), "one": p.lit(1.0),
+             "tokens": p.tokens(ir.normalization.clip), "mean": p.lits(ir.normalization.mean),
              "inv_std": p.lits(inv_std), "layers": [_layer_context(lp, p) for lp in plans]}
             for p in PRECISIONS
         ],

@@ -1,8 +1,10 @@
-"""The jinja2 environment every emitter renders through, and C identifier rules.
+"""The jinja2 environment every emitter renders through, fixed C fragments, and C identifier rules.
 
 Shared with the feature-extractor emitter (emit/features.py): render with
 ``render(template_name, **context)``; validate user-chosen names with
-``check_c_identifier(name, arg)``.
+``check_c_identifier(name, arg)``. Templates copy the fixed C (templates/runtime/, templates/features/)
+into the generated file with ``fixed_c(path, name, tokens...)``; the placeholder rules are at the top
+of templates/runtime/contract.h.
 """
 
 from __future__ import annotations
@@ -10,6 +12,8 @@ from __future__ import annotations
 import re
 from functools import lru_cache
 from importlib import resources
+from pathlib import Path
+from typing import Mapping
 
 import jinja2
 
@@ -29,6 +33,14 @@ RESERVED_EXTRA = frozenset(
     true try typeid typename using virtual xor main errno math assert""".split()
 )
 _IDENT = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+# How generated C is built for parity (and what its comments say): C99, no FP contraction, never
+# -ffast-math (codegen.md 1.4). The cffi builders and every template take it from here.
+FLAGS_PARITY = ("-std=c99", "-O2", "-ffp-contract=off")
+# A fragment's lint prelude (its contract and stand-in declarations) ends at this line.
+FIXED_BODY_MARK = "/* ---- copied into the generated file from here on ---- */\n"
+_C_WORD = re.compile(r"(?<![0-9A-Za-z_])[A-Za-z_][0-9A-Za-z_]*")
+PRECISION = "@fp"  # token-table key of the precision name (not an identifier, so never looked up as one)
+_PRECISION_PART = re.compile(r"(?<=_)fp(?=_|\Z)")
 
 
 def check_c_identifier(name: str, arg: str = "--name") -> str:
@@ -46,11 +58,56 @@ def check_c_identifier(name: str, arg: str = "--name") -> str:
     return name
 
 
+def templates_dir() -> Path:
+    return Path(str(resources.files("travkan_codegen.templates")))
+
+
+@lru_cache(maxsize=None)
+def fixed_body(path: str) -> str:
+    """The part of a fixed C fragment that generated files get (after FIXED_BODY_MARK)."""
+    text = (templates_dir() / path).read_text()
+    if text.count(FIXED_BODY_MARK) != 1:
+        raise ValueError(f"templates/{path}: needs exactly one line {FIXED_BODY_MARK.strip()!r}")
+    return text.split(FIXED_BODY_MARK)[1].strip("\n")
+
+
+def fixed_c(path: str, name: str, *tokens: Mapping[str, str]) -> str:
+    """The fixed fragment templates/``path`` as it goes into a generated file (see ``expand``)."""
+    return expand(fixed_body(path), f"templates/{path}", name, *tokens)
+
+
+def expand(text: str, where: str, name: str, *tokens: Mapping[str, str]) -> str:
+    """Fixed C with its placeholders replaced, identifier by identifier (templates/runtime/contract.h):
+    a token-table entry wins; tk_/TK_ become the ``name`` prefix and a _fp part the precision
+    (table key PRECISION: "f32" / "f64"); an fp_/REAL_/GEN_ identifier missing from the tables is an error."""
+    table: dict[str, str] = {"tk": name, "TK": name.upper()}
+    for t in tokens:
+        table.update(t)
+
+    def word(m: re.Match) -> str:
+        w = m.group(0)
+        if w in table:
+            return table[w]
+        if w.startswith(("fp_", "REAL_", "GEN_")):
+            raise KeyError(f"{where}: no value for the placeholder {w}")
+        if _PRECISION_PART.search(w):  # before the prefix: a --name may contain "_fp" itself
+            if PRECISION not in table:
+                raise KeyError(f"{where}: {w} needs a precision")
+            w = _PRECISION_PART.sub(table[PRECISION], w)
+        if w.startswith("tk_"):
+            return name + w[2:]
+        if w.startswith("TK_"):
+            return name.upper() + w[2:]
+        return w
+
+    return _C_WORD.sub(word, text)
+
+
 @lru_cache(maxsize=1)
 def environment() -> jinja2.Environment:
     """StrictUndefined: a missing context key is an error, never an empty string."""
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(resources.files("travkan_codegen.templates"))),
+        loader=jinja2.FileSystemLoader(str(templates_dir())),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         trim_blocks=True,
@@ -60,6 +117,7 @@ def environment() -> jinja2.Environment:
     env.filters["c_float"] = literals.c_float
     env.filters["py_float"] = literals.py_float
     env.filters["c_string"] = literals.c_string
+    env.globals["fixed_c"] = fixed_c
     env.filters["c_comment"] = lambda text: str(text).replace("*/", "* /").replace("/*", "/ *")
     return env
 

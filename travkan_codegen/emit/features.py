@@ -1,14 +1,17 @@
 """Emit the C99 feature extractor ``NAME_features.{c,h}`` from templates/features.*.j2.
 
 The grid, the feature list (order and eigenvalue convention) and, when a model is given, its
-normalisation are baked in as constants; the formulas mirror travkan_codegen/features.py,
-which is the parity reference (docs/c-features.md).
+normalisation are baked in as constants around the fixed C of templates/features/; the
+formulas (templates/features/formulas.h) mirror travkan_codegen/data/features.py, which is the
+parity reference (docs/c-features.md).
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
+import re
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -19,7 +22,8 @@ from ..atomic import write_text_atomic
 from ..data import features as F
 from ..data.grid import PolarGrid
 from ..errors import InputError
-from .env import check_c_identifier, render
+from .env import FLAGS_PARITY, PRECISION, check_c_identifier, expand, render, templates_dir
+from .literals import c_float
 
 MAX_POINTS = 0xFFFFFFFE  # point indices and counts are uint32 in the workspace
 # atan(t) ~ t * sum_k ATAN_POLY[k] t^(2k) on [0, 1]: a least-squares fit on 40001 Chebyshev
@@ -32,11 +36,26 @@ ATAN_POLY = (
 ATAN_POLY_ERR = 2.5e-11  # max |t*P(t^2) - atan(t)| on [0, 1], checked by tests/test_cfeatures_build.py
 _EPS = 2.0**-52
 _CHANNEL_COLUMN = {"rem": 3, "refl": 4}
-_STAT_NAMES = set(F.CHANNEL_STATS)
-_KNOWN = (
-    set(F.GEOMETRIC) | set(F.HEIGHT) | {n for n in F.feature_names("geom", "reference") if n.endswith("_ref")}
-    | {f"{p}_{s}" for p in _CHANNEL_COLUMN for s in F.CHANNEL_STATS}
-)  # fmt: skip
+_FORMULA = re.compile(r"#define TK_(FEATURE|CHANNEL)_(\w+?)(\(K\))? (.+)")
+
+
+@lru_cache(maxsize=1)
+def formulas() -> tuple[dict[str, str], dict[str, str]]:
+    """({column: C expression}, {channel statistic: C expression in the slot K}) from
+    templates/features/formulas.h, placeholders unexpanded."""
+    columns: dict[str, str] = {}
+    stats: dict[str, str] = {}
+    for line in (templates_dir() / "features" / "formulas.h").read_text().splitlines():
+        m = _FORMULA.fullmatch(line)
+        if m:
+            (stats if m.group(1) == "CHANNEL" else columns)[m.group(2)] = m.group(4)
+    return columns, stats
+
+
+def known_features() -> set[str]:
+    """Every column the C extractor has a formula for."""
+    columns, stats = formulas()
+    return set(columns) | {f"{p}_{s}" for p in _CHANNEL_COLUMN for s in stats}
 
 
 def _model_parts(model_ir: Any) -> tuple[list[str], dict | None, str]:
@@ -67,7 +86,8 @@ def resolve_features(feature_set: str | Sequence[str] | None, model_names: list[
         names = model_names
     if not names:
         raise InputError("--features: no feature set given and no model to take it from")
-    unknown = [n for n in names if n not in _KNOWN]
+    known = known_features()
+    unknown = [n for n in names if n not in known]
     if unknown:
         raise InputError(f"--features: the C extractor has no formula for {', '.join(unknown)}")
     if len(set(names)) != len(names):
@@ -183,8 +203,10 @@ def features_context(
         f"{name}_features travkan-codegen {__version__}; grid {grid.rings}x{grid.sectors} "
         f"{grid.r_min!r}..{grid.r_max!r} m min_points {grid.min_points}; points x,y,z,rem"
         f"{',refl' if stride == 5 else ''}; features {','.join(feats)}; model-sha256 {sha or 'none'}; "
-        "flags -std=c99 -O2 -ffp-contract=off"
+        f"flags {' '.join(FLAGS_PARITY)}"
     )
+    selftest = selftest_context(grid, feats, stride)
+    tokens = _generation_tokens(grid, len(feats), stride, selftest)
     return {
         "name": name,
         "NAME": name.upper(),
@@ -200,12 +222,6 @@ def features_context(
             "min_points": grid.min_points,
         },
         "two_pi": 2.0 * math.pi,
-        "pi": math.pi,
-        "half_pi": 0.5 * math.pi,
-        "inv_dr": 1.0 / grid.dr,
-        "inv_dtheta": 1.0 / grid.dtheta,
-        "ring_margin": _margins(grid)[0],
-        "sector_margin": _margins(grid)[1],
         "atan_poly": list(ATAN_POLY),
         "atan_err": ATAN_POLY_ERR,
         "ring_area": [float(a) for a in grid.ring_area(range(grid.rings))],
@@ -213,7 +229,6 @@ def features_context(
         "log_features": log_features,
         "needs_clip1": any(f == "angle" or f.endswith("_rad_corr") for f in feats),
         "channels": channels,
-        "channel_slot": {p: i for i, p in enumerate(prefixes)},
         "channels_doc": "x, y, z, remission" + (", reflectivity" if stride == 5 else ""),
         "stride": stride,
         "cell_type": "uint16_t" if small else "uint32_t",
@@ -222,17 +237,59 @@ def features_context(
         "max_points": MAX_POINTS,
         "eig_floor": F.EIG_FLOOR,
         "log_eps": F.LOG_EPS,
-        "disp_eps": F.DISP_EPS,
         "rho_var_eps": F.RHO_VAR_EPS,
-        "channel_var_eps": F.CHANNEL_VAR_EPS,
         "has_norm": norm is not None,
         "norm_mean": [float(v) for v in norm["mean"]] if norm is not None else [],
         "norm_inv_std": [float(v) for v in 1.0 / np.asarray(norm["std"], dtype=np.float64)] if norm is not None else [],
         "norm_clip": float(norm["clip"]) if norm is not None else 0.0,
         "model_sha256": sha,
         "info": info,
-        "selftest": selftest_context(grid, feats, stride),
+        "flags": " ".join(FLAGS_PARITY),
+        "selftest": selftest,
+        "c_tokens": tokens,
+        "formulas": _expand_formulas(name, feats, {p: i for i, p in enumerate(prefixes)}, tokens),
+        "precisions": [{"name": p, "T": T, "tokens": {
+            PRECISION: p, "fp_real": T, "REAL_ZERO": "0.0f" if p == "f32" else "0.0",
+            "tk_features_classify_scan_fp": f"{name}_features_classify_scan{'' if p == 'f32' else '_f64'}"}}
+            for p, T in (("f32", "float"), ("f64", "double"))],
     }
+
+
+def _generation_tokens(grid: PolarGrid, dim: int, stride: int, selftest: dict[str, Any]) -> dict[str, str]:
+    """Values of the GEN_ placeholders of templates/features/*.c (see features/contract.h)."""
+    ring_margin, sector_margin = _margins(grid)
+    n_points, n_cells = selftest["n_points"], len(selftest["cells"])
+
+    def f64(v: float) -> str:
+        return c_float(v, "f64")
+
+    return {
+        "GEN_RINGS_U": f"{grid.rings}u", "GEN_LAST_RING_U": f"{grid.rings - 1}u", "GEN_SECTORS_U": f"{grid.sectors}u",
+        "GEN_CELLS_U": f"{grid.n_cells}u", "GEN_STARTS_U": f"{grid.n_cells + 1}u",
+        "GEN_DIM": str(dim), "GEN_DIM_U": f"{dim}u", "GEN_DIM_AND_LOGITS_U": f"{dim + 2}u",
+        "GEN_STRIDE": str(stride), "GEN_STRIDE_U": f"{stride}u",
+        "GEN_R_MIN": str(grid.r_min), "GEN_R_MAX": str(grid.r_max), "GEN_MIN_POINTS": str(grid.min_points),
+        "GEN_INV_DR": f64(1.0 / grid.dr), "GEN_INV_DTHETA": f64(1.0 / grid.dtheta),
+        "GEN_RING_MARGIN_LO": f64(ring_margin), "GEN_RING_MARGIN_HI": f64(1.0 - ring_margin),
+        "GEN_SECTOR_MARGIN_LO": f64(sector_margin), "GEN_SECTOR_MARGIN_HI": f64(1.0 - sector_margin),
+        "GEN_PI": f64(math.pi), "GEN_HALF_PI": f64(0.5 * math.pi),
+        "GEN_DISP_EPS": f64(F.DISP_EPS), "GEN_CHANNEL_VAR_EPS": f64(F.CHANNEL_VAR_EPS),
+        "GEN_ST_POINTS": str(n_points), "GEN_ST_POINTS_U": f"{n_points}u", "GEN_ST_POINTS_F64": f"{n_points}.0",
+        "GEN_ST_CELLS": str(n_cells), "GEN_ST_CELLS_U": f"{n_cells}u",
+    }
+
+
+def _expand_formulas(name: str, feats: list[str], slots: dict[str, int], tokens: dict[str, str]) -> list[str]:
+    """Each column's C expression (formulas.h) with K (the channel's slot) and the placeholders expanded."""
+    columns, stats = formulas()
+    out = []
+    for feat in feats:
+        if feat in columns:
+            out.append(expand(columns[feat], "templates/features/formulas.h", name, tokens))
+        else:
+            prefix, stat = feat.split("_", 1)
+            out.append(expand(stats[stat], "templates/features/formulas.h", name, tokens, {"K": str(slots[prefix])}))
+    return out
 
 
 def render_features(

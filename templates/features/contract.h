@@ -1,0 +1,79 @@
+/* Lint stand-in for a generated NAME_features.c around the fixed fragments in templates/features/.
+ * Never copied into generated code: each fragment includes it so that it compiles on its own,
+ *   cc -std=c99 -pedantic -Wall -Wextra -Werror -Wconversion -Wdouble-promotion -c FRAGMENT.c
+ * (add -DLINT_F64 for the double flavour; tests/test_fixed_c.py does both with gcc and clang).
+ *
+ * The placeholders are those of templates/runtime/contract.h, replaced identifier by identifier
+ * when templates/features.{c,h}.j2 include a fragment (emit/env.py fixed_c):
+ *   tk_x, TK_X     the extractor's --features-name prefix (tk alone: the name)
+ *   a _fp part     the points' precision, f32 or f64 (the fragment is emitted once per precision)
+ *   fp_real        float / double;  REAL_ZERO  0.0f / 0.0
+ *   GEN_X          the grid's and the feature set's values (emit/features.py _generation_tokens):
+ *                  GEN_X a C integer, GEN_X_U the same with the u suffix, GEN_X_F64 a double
+ * Here they stand for a 64 x 128 grid, 29 features, 4 fields a point and a 256-point self-test.
+ */
+#ifndef TK_FEATURES_CONTRACT_H
+#define TK_FEATURES_CONTRACT_H
+
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+
+/* a fragment's static functions are called by the generated code around it, absent here */
+#pragma GCC diagnostic ignored "-Wunused-function"
+
+#ifdef LINT_F64
+typedef double fp_real;
+#define REAL_ZERO 0.0
+#else
+typedef float fp_real;
+#define REAL_ZERO 0.0f
+#endif
+
+#define GEN_RINGS_U 64u
+#define GEN_LAST_RING_U 63u
+#define GEN_SECTORS_U 128u
+#define GEN_CELLS_U 8192u
+#define GEN_STARTS_U 8193u
+#define GEN_DIM 29
+#define GEN_DIM_U 29u
+#define GEN_DIM_AND_LOGITS_U 31u
+#define GEN_STRIDE 4
+#define GEN_STRIDE_U 4u
+#define GEN_INV_DR 1.7297297297297298
+#define GEN_INV_DTHETA 20.371832715762604
+#define GEN_RING_MARGIN_LO 4.547473508864641e-13
+#define GEN_RING_MARGIN_HI 0.9999999999995453
+#define GEN_SECTOR_MARGIN_LO 4.076185532556067e-09
+#define GEN_SECTOR_MARGIN_HI 0.9999999959238145
+#define GEN_PI 3.141592653589793
+#define GEN_HALF_PI 1.5707963267948966
+#define GEN_ST_POINTS 256
+#define GEN_ST_POINTS_U 256u
+#define GEN_ST_POINTS_F64 256.0
+#define GEN_ST_CELLS 6
+#define GEN_ST_CELLS_U 6u
+
+/* from the generated NAME_features.h */
+#define TK_FEATURES_RESTRICT restrict
+#define TK_FEATURES_MIN_POINTS 4u
+#define TK_FEATURES_MAX_POINTS 4294967294u
+#define TK_FEATURES_CHUNK 64u
+#define TK_FEATURES_WORKSPACE_BYTES(n_points) \
+    ((((size_t)GEN_STARTS_U * 4u) + (size_t)(n_points) * 6u + 7u) & ~(size_t)7u)
+#define TK_FEATURES_CLASSIFY_WORKSPACE_BYTES(n_points) \
+    (TK_FEATURES_WORKSPACE_BYTES(n_points) + (size_t)TK_FEATURES_CHUNK * 256u)
+#include "codes.h"
+#include "scan_stats.h"
+typedef int (*tk_features_model_f32_fn)(const float *x, float *logits, size_t n);
+typedef int (*tk_features_model_f64_fn)(const double *x, double *logits, size_t n);
+void tk_features_normalize_f64(double *x, size_t n);
+void tk_features_normalize_f32(float *x, size_t n);
+
+/* from the top of the generated NAME_features.c */
+#define TK_FEATURES_NONFINITE 65535u
+#define TK_FEATURES_OUTSIDE   65534u
+#define TK_FEATURES_JACOBI_SWEEPS 16
+typedef uint16_t tk_feat_cell_t;
+
+#endif

@@ -1,0 +1,13 @@
+/* Fixed part of every generated NAME_features.h: the per-scan statistics every entry point fills.
+ * Placeholders: see contract.h (tk_ becomes the --name prefix, GEN_ the grid's values).
+ */
+#include <stddef.h>
+/* ---- copied into the generated file from here on ---- */
+typedef struct {
+    size_t n_points;       /* points given */
+    size_t n_nonfinite;    /* skipped: NaN or Inf in any of the GEN_STRIDE fields */
+    size_t n_outside;      /* finite but outside GEN_R_MIN < rho < GEN_R_MAX m */
+    size_t n_binned;       /* in some cell (valid or not) */
+    size_t n_valid_cells;  /* cells with >= GEN_MIN_POINTS points */
+    double scene_normal[3]; /* smallest-eigenvalue eigenvector of all finite points' covariance */
+} tk_features_scan_stats;
