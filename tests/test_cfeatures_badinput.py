@@ -15,8 +15,8 @@ ERR_NULL, ERR_WORKSPACE, ERR_ALIGN, ERR_TOO_MANY = -1, -2, -3, -4
 
 
 @pytest.fixture(scope="module")
-def c(tmp_path_factory):
-    return build("tkbad", PolarGrid(), F.DEFAULT_FEATURE_SET, tmpdir=tmp_path_factory.mktemp("cbad"))
+def c():
+    return build("tkbad", PolarGrid(), F.DEFAULT_FEATURE_SET)
 
 
 def ground_patch(n: int = 4000, seed: int = 0) -> np.ndarray:

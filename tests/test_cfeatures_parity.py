@@ -24,8 +24,8 @@ ATOL = 1e-12  # for values that are 0 in exact arithmetic (slopes, correlations 
 
 
 @pytest.fixture(scope="module")
-def cdefault(tmp_path_factory):
-    return build("tkpar", PolarGrid(), F.DEFAULT_FEATURE_SET, tmpdir=tmp_path_factory.mktemp("cfeat"))
+def cdefault():
+    return build("tkpar", PolarGrid(), F.DEFAULT_FEATURE_SET)
 
 
 def kitti_scan(root: Path, frame: int) -> tuple[Scan, np.ndarray]:
@@ -101,21 +101,21 @@ def test_cfeatures_simulated_hdl64_parity(cdefault, seed, index):
     assert_parity(cdefault, simulate_scan(seed, index, "hdl64"), points, F.DEFAULT_FEATURE_SET)
 
 
-def test_cfeatures_simulated_full_reference_convention(tmp_path):
+def test_cfeatures_simulated_full_reference_convention():
     """36 features (reflectivity, 5 fields a point) under the reference eigenvalue convention."""
     from travkan_codegen.sim.lidar import simulate_points, simulate_scan
 
-    c = build("tkfull", PolarGrid(), F.feature_names("full", "reference"), tmpdir=tmp_path)
+    c = build("tkfull", PolarGrid(), F.feature_names("full", "reference"))
     assert c.stride == 5 and c.dim == 36
     points, _ = simulate_points(5, 1, "os128")
     assert points.shape[1] == 5
     assert_parity(c, simulate_scan(5, 1, "os128"), points, "full", "reference")
 
 
-def test_cfeatures_other_grid_and_geom_set(tmp_path):
+def test_cfeatures_other_grid_and_geom_set():
     """A different grid (baked constants) and the 22-feature set, on a synthetic cloud."""
     grid = PolarGrid(rings=16, sectors=32, r_min=2.0, r_max=30.0, min_points=6)
-    c = build("tkgrid", grid, "geom", tmpdir=tmp_path)
+    c = build("tkgrid", grid, "geom")
     rng = np.random.default_rng(7)
     n = 20000
     r = rng.uniform(0.5, 35.0, n)
@@ -132,7 +132,7 @@ def test_cfeatures_other_grid_and_geom_set(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def kan_path(kitti_root, tmp_path_factory):
+def kan_path(kitti_root):
     """A TravKAN (seeded, normalised on frame 0's cells) lowered to the IR, emitted as C by the
     model emitter, and compiled with the features; classify_scan reaches it as a pointer."""
     import torch
@@ -150,7 +150,7 @@ def kan_path(kitti_root, tmp_path_factory):
     ir = ir_from_model(model)
     model_c = emit_c(ir, "tkm")
     c = build("tkcls", PolarGrid(), None, ir, model_sources=model_c,
-              model_functions=("tkm_f32_batch", "tkm_f64_batch"), tmpdir=tmp_path_factory.mktemp("ckan"))
+              model_functions=("tkm_f32_batch", "tkm_f64_batch"))
     return c, ir
 
 
@@ -266,7 +266,7 @@ def test_cfeatures_baked_normalisation_matches_model_reference(kan_path, kitti_r
         "    return rc;\n}\n"
     )
     c2 = build("tkcls", PolarGrid(), None, ir, model_sources={**emit_c(ir, "tkm"), "tkw.c": wrapper},
-               model_functions=("tkw_f64_batch",), defines=("TKCLS_FEATURES_CLASSIFY_NORMALIZE",), tmpdir=tmp_path)
+               model_functions=("tkw_f64_batch",), defines=("TKCLS_FEATURES_CLASSIFY_NORMALIZE",))
     rc, prob, valid, _ = c2.classify(raw.astype(np.float64), "tkw_f64_batch")
     rc_raw, prob_raw, valid_raw, _ = c.classify(raw.astype(np.float64), "tkm_f64_batch")
     assert rc >= 0 and rc_raw >= 0

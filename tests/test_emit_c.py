@@ -11,7 +11,7 @@ import pytest
 from irfixtures import lite_ir, spline_ir
 
 from travkan_codegen.emit import render
-from travkan_codegen.verify.model_parity import FLAGS_PARITY, WARN_FLAGS
+from travkan_codegen.verify.cffi_build import FLAGS_PARITY, WARN_FLAGS
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
 

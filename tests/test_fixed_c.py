@@ -17,7 +17,7 @@ from travkan_codegen.data.grid import PolarGrid
 from travkan_codegen.emit import render
 from travkan_codegen.emit.env import FIXED_BODY_MARK, expand, fixed_c
 from travkan_codegen.emit.features import known_features, render_features
-from travkan_codegen.verify.model_parity import WARN_FLAGS
+from travkan_codegen.verify.cffi_build import WARN_FLAGS
 
 TEMPLATES = Path(__file__).resolve().parents[1] / "templates"
 FIXED = sorted(p for d in ("runtime", "features") for p in (TEMPLATES / d).iterdir() if p.suffix in (".c", ".h"))

@@ -14,6 +14,7 @@ from travkan_codegen.emit import render
 from travkan_codegen.ir import reference
 from travkan_codegen.ir.lowering import ir_from_model
 from travkan_codegen.model.kan import TravKAN
+from travkan_codegen.verify import cffi_build
 from travkan_codegen.verify import model_parity as parity
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
@@ -100,7 +101,7 @@ def test_abi_build_of_shipped_file_matches_api_build(spline_case):
     X = cells(m, 300).astype(np.float32)
     assert np.array_equal(abi(X), cm(X))
     assert np.array_equal(abi.f64(X)[0], cm.f64(X)[0])
-    syms = parity.exported_symbols(abi.path)
+    syms = cffi_build.exported_symbols(abi.path)
     assert syms and all(s.startswith("tk_par_") for s in syms), syms
     assert "tk_par" in abi.info() and ir.sha256() in abi.info()
 

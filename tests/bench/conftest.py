@@ -12,7 +12,6 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ[_var] = "1"
 
 import platform  # noqa: E402
-import subprocess  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -31,15 +30,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the synt
 from _synthetic import synthetic_table  # noqa: E402
 
 from travkan_codegen.evaluation import runners as cx  # noqa: E402
+from travkan_codegen.verify.cffi_build import FLAGS_PARITY, compiler_version  # noqa: E402
 
 DEFAULT_DIR = Path(__file__).resolve().parents[2] / "train" / "default"  # the packaged model.pt + lite.json
-
-
-def _compiler() -> str:
-    try:
-        return subprocess.run(["cc", "--version"], capture_output=True, text=True, check=True).stdout.splitlines()[0]
-    except (OSError, subprocess.CalledProcessError, IndexError):
-        return "unknown"
 
 
 @pytest.fixture(scope="session")
@@ -47,15 +40,9 @@ def provenance() -> dict:
     """Thread counts (asserted to be 1), compiler and flags, for every benchmark's extra_info."""
     threads = cx.single_thread()
     assert threads["torch_threads"] == 1 and threads["blas_threads"] == [1], threads
-    try:
-        from travkan_codegen.emit.c import FLAGS_PARITY
-
-        flags = " ".join(FLAGS_PARITY)
-    except ImportError:
-        flags = "n/a"
     affinity = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     return {**threads, "omp_num_threads": os.environ["OMP_NUM_THREADS"], "cpu_affinity": affinity,
-            "compiler": _compiler(), "c_flags": flags, "python": platform.python_version(),
+            "compiler": compiler_version(), "c_flags": " ".join(FLAGS_PARITY), "python": platform.python_version(),
             "torch": torch.__version__, "frame_cells": cx.FRAME_CELLS}
 
 

@@ -18,7 +18,8 @@ import pytest
 from travkan_codegen.data import features as F
 from travkan_codegen.data.grid import PolarGrid
 from travkan_codegen.data.readers import semantickitti
-from travkan_codegen.verify.feature_parity import FLAGS_PARITY, build
+from travkan_codegen.verify.cffi_build import FLAGS_PARITY
+from travkan_codegen.verify.feature_parity import build
 
 DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "train" / "default" / "travkan.pt"
 
@@ -48,7 +49,7 @@ def _model():
 
 
 @pytest.fixture(scope="module")
-def cpath(frame0, tmp_path_factory):
+def cpath(frame0):
     import torch
 
     from travkan_codegen.emit.c import emit_c
@@ -60,7 +61,7 @@ def cpath(frame0, tmp_path_factory):
         model.set_normalization(torch.from_numpy(X.astype(np.float32)))
     ir = ir_from_model(model)
     c = build("tkbench", PolarGrid(), None, ir, model_sources=emit_c(ir, "tkbm"),
-              model_functions=("tkbm_f32_batch",), tmpdir=tmp_path_factory.mktemp("cbench"))
+              model_functions=("tkbm_f32_batch",))
     return c, source
 
 

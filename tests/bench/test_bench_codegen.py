@@ -8,7 +8,6 @@ polynomial), i.e. a pessimistic lite. Run: taskset -c 0 pytest tests/bench/test_
 from __future__ import annotations
 
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from irfixtures import lite_ir  # noqa: E402
 from travkan_codegen.emit import render  # noqa: E402
 from travkan_codegen.ir.lowering import ir_from_model  # noqa: E402
 from travkan_codegen.model.kan import TravKAN  # noqa: E402
+from travkan_codegen.verify import cffi_build  # noqa: E402
 from travkan_codegen.verify import model_parity as parity  # noqa: E402
 
 pytestmark = [pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed"),
@@ -54,8 +54,8 @@ def setup(tmp_path_factory):
 
 
 def _info(benchmark, what: str) -> None:
-    cc = subprocess.run(["gcc", "--version"], capture_output=True, text=True).stdout.splitlines()[0]
-    benchmark.extra_info.update({"what": what, "cells": N_CELLS, "flags": " ".join(parity.FLAGS_PARITY), "cc": cc,
+    benchmark.extra_info.update({"what": what, "cells": N_CELLS, "flags": " ".join(cffi_build.FLAGS_PARITY),
+                                 "cc": cffi_build.compiler_version("gcc"),
                                  "torch_threads": torch.get_num_threads()})
 
 

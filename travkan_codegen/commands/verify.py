@@ -38,9 +38,10 @@ def _cells(model, data: str | None, max_cells: int) -> np.ndarray:
 def run(args: argparse.Namespace) -> int:
     from ..emit import render
     from ..emit.inputs import resolve
+    from ..verify import cffi_build
     from ..verify import model_parity as parity
 
-    parity.require_compiler()
+    cffi_build.require_compiler()
     if args.max_cells < 1:
         raise InputError(f"--max-cells {args.max_cells}: must be >= 1")
     src = resolve(args.model, args.lite, "both")
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         abi = parity.load_c_abi(out / "travkan_spline.c", out / "travkan_spline.h", "travkan_spline")
         same = float(np.max(np.abs(abi(X.astype(np.float32)) - cm(X.astype(np.float32))))) if len(X) else 0.0
         rows.append(parity.ParityRow("ABI dlopen of the shipped .c vs API build (f32)", len(X), same, 0.0, "abs"))
-        foreign = [s for s in parity.exported_symbols(abi.path) if not s.startswith("travkan_spline_")]
+        foreign = [s for s in cffi_build.exported_symbols(abi.path) if not s.startswith("travkan_spline_")]
         rows.append(parity.ParityRow("exported symbols without the NAME_ prefix", 1, len(foreign), 0, "symbols"))
         if src.lite is not None:
             for fname, text in {**render(src.lite, "c", "travkan_lite"), **render(src.lite, "numpy", "travkan_lite")}.items():

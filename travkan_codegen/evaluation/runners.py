@@ -21,10 +21,11 @@ import torch
 from torch import nn
 
 from ..data.table import FeatureTable
-from ..emit.c import FLAGS_PARITY, emit_c
+from ..emit.c import emit_c
 from ..emit.numpy import emit_numpy
 from ..ir.lowering import ir_from_model
 from ..symbolic import pipeline
+from ..verify.cffi_build import compile_object
 from ..verify.model_parity import build_c_model, load_numpy_module
 
 FRAME_CELLS = 1100
@@ -244,11 +245,11 @@ def object_size(c_path: Path) -> int | None:
 
     obj = c_path.with_suffix(".o")
     try:
-        subprocess.run(["cc", *FLAGS_PARITY, "-c", "-o", str(obj), str(c_path)], check=True, capture_output=True)
+        compile_object(c_path, obj)
         fields_ = subprocess.run(["size", str(obj)], check=True, capture_output=True, text=True).stdout.split("\n")[1]
         text, data = fields_.split()[:2]
         return int(text) + int(data)
-    except (OSError, subprocess.CalledProcessError, IndexError, ValueError):
+    except (OSError, RuntimeError, subprocess.CalledProcessError, IndexError, ValueError):
         return None
 
 

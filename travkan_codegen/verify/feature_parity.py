@@ -1,18 +1,13 @@
-"""Build the emitted C feature extractor through cffi and compare it with features.py.
+"""The emitted C feature extractor through verify/cffi_build.py, compared with data/features.py.
 
-API out-of-line mode, compiled into a fresh directory under a module name derived from the
-hash of the sources and flags (a compiled extension cannot be reloaded under the same name).
-``CFeatures`` wraps the entry points with checked NumPy buffers.
+``build`` emits NAME_features.{c,h} (with any model sources beside them) and loads them in cffi
+API mode; ``CFeatures`` wraps the entry points with checked NumPy buffers. ``compare`` and
+``precise_reference`` are the comparisons the parity tests and scripts/feature_parity_report.py use.
 """
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
-import sys
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -20,8 +15,8 @@ import numpy as np
 from ..data.grid import PolarGrid
 from ..emit.env import render
 from ..emit.features import features_context, render_features
+from .cffi_build import FLAGS_PARITY, build_cffi, stage_sources
 
-FLAGS_PARITY = ("-std=c99", "-O2", "-ffp-contract=off")
 ERROR_CODES = {-1: "null", -2: "workspace", -3: "align", -4: "too_many"}
 
 
@@ -41,8 +36,8 @@ class CResult:
 class CFeatures:
     """A compiled NAME_features.c with NumPy-friendly wrappers (test and benchmark harness)."""
 
-    def __init__(self, module: Any, ctx: dict[str, Any], models: Sequence[str]):
-        self.ffi, self.lib, self.ctx = module.ffi, module.lib, ctx
+    def __init__(self, ffi: Any, lib: Any, ctx: dict[str, Any], models: Sequence[str]):
+        self.ffi, self.lib, self.ctx = ffi, lib, ctx
         self.name = ctx["name"]
         self.n_cells = ctx["grid"]["n_cells"]
         self.dim = len(ctx["features"])
@@ -128,48 +123,23 @@ def build(
     model_functions: Sequence[str] = (),
     extra_cflags: Sequence[str] = (),
     defines: Sequence[str] = (),
-    tmpdir: str | Path | None = None,
 ) -> CFeatures:
-    """Emit, compile (FLAGS_PARITY + extra) and import NAME_features.c under a hash-unique name.
+    """Emit NAME_features.{c,h}, compile them (FLAGS_PARITY + extra) through the cffi builder and load them.
 
-    model_sources: extra {file name: C text} compiled alongside (a generated model, or a test
+    model_sources: extra {file name: text} compiled alongside (a generated model, or a test
     model); model_functions: their batch functions as C names, reachable as fn pointers.
     """
-    import cffi
-
     grid = grid or PolarGrid()
     ctx = features_context(name, grid, feature_set, model_ir)
-    texts = dict(render_features(name, grid, feature_set, model_ir))
-    texts.update(model_sources or {})
-    flags = list(FLAGS_PARITY) + list(extra_cflags) + [f"-D{d}" for d in defines]
-    digest = hashlib.sha256(repr((sorted(texts.items()), flags, tuple(model_functions))).encode()).hexdigest()[:12]
-    modname = f"_tkfeat_{digest}"
-    out = Path(tmpdir or tempfile.mkdtemp(prefix="tkfeat-")) / modname
-    out.mkdir(parents=True, exist_ok=True)
-    for fname, text in texts.items():
-        (out / fname).write_text(text)
-    ffi = cffi.FFI()
-    ffi.cdef(render("features_cdef.h.j2", **ctx, models=list(model_functions)))
-    upper = name.upper()
-    wrappers = (
-        f'#include "{name}_features.h"\n'
-        f"size_t {name}_features_ws_bytes(size_t n) {{ return {upper}_FEATURES_WORKSPACE_BYTES(n); }}\n"
-        f"size_t {name}_features_classify_ws_bytes(size_t n) {{ return {upper}_FEATURES_CLASSIFY_WORKSPACE_BYTES(n); }}\n"
-        + "".join(
-            f"int {m}(const {'float' if 'f32' in m else 'double'} *x, {'float' if 'f32' in m else 'double'} *y, size_t n);\n"
-            for m in model_functions
-        )
+    texts = {**render_features(name, grid, feature_set, model_ir), **(model_sources or {})}
+    src = stage_sources(texts)
+    ffi, lib, _ = build_cffi(
+        sorted(src / f for f in texts if f.endswith(".c")), sorted(src / f for f in texts if f.endswith(".h")),
+        render("verify/features_cdef.h.j2", **ctx, models=list(model_functions)),
+        flags=[*FLAGS_PARITY, *extra_cflags, *(f"-D{d}" for d in defines)], tag="feat", features=name,
+        models=model_functions,
     )
-    ffi.set_source(
-        modname, wrappers, sources=[str(out / f) for f in texts if f.endswith(".c")], include_dirs=[str(out)],
-        extra_compile_args=flags, libraries=["m"],
-    )
-    so = ffi.compile(tmpdir=str(out), verbose=False)
-    spec = importlib.util.spec_from_file_location(modname, so)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[modname] = module
-    spec.loader.exec_module(module)
-    return CFeatures(module, ctx, model_functions)
+    return CFeatures(ffi, lib, ctx, model_functions)
 
 
 def compare(c_feats: np.ndarray, ref: np.ndarray, rtol: float | np.ndarray, atol: float) -> dict[str, Any]:
@@ -232,42 +202,3 @@ def precise_reference(compute, *args, rows: np.ndarray | None = None, rel_gap: f
     finally:
         np.linalg.eigh = original
     return ids, X, info
-
-
-def parity_report(kitti_root: Path | None, sim: Sequence[tuple[int, int]] = ((3, 0), (11, 4))) -> str:
-    """Measured C-vs-NumPy figures for docs/c-features.md (python -m travkan_codegen.verify.feature_parity)."""
-    from ..data import features as F
-    from ..data.readers import semantickitti
-    from ..sim.lidar import simulate_points, simulate_scan
-
-    c = build("tkreport", PolarGrid(), F.DEFAULT_FEATURE_SET)
-    names = F.feature_names()
-    jobs = []
-    if kitti_root is not None:
-        for frame in range(3):
-            path = Path(kitti_root) / "sequences" / "00" / "velodyne" / f"{frame:06d}.bin"
-            jobs.append((f"kitti 00/{frame:06d}", semantickitti.read(path), np.fromfile(path, dtype="<f4").reshape(-1, 4)))
-    for seed, index in sim:
-        jobs.append((f"sim hdl64 {seed}/{index}", simulate_scan(seed, index, "hdl64"), simulate_points(seed, index, "hdl64")[0]))
-    lines = ["scan | points | valid cells | same cells | worst rel. vs NumPy (feature) | cells > 1e-6 vs NumPy "
-             "| worst rel. vs 40-digit eigh (feature) | worst rel. float32-rounded vs 40-digit",
-             "---|---|---|---|---|---|---|---"]
-    for label, scan, pts in jobs:
-        ids, X = F.compute_features(scan)
-        r = c.features(pts)
-        same = bool(np.array_equal(r.cell_ids(), ids))
-        a = compare(r.features[ids], X, 1e-6, 1e-12)
-        _, Xp, _ = precise_reference(F.compute_features, scan)
-        b = compare(r.features[ids], Xp, 1e-6, 1e-12)
-        f32 = np.abs(r.features[ids].astype(np.float32).astype(np.float64) - Xp) / np.maximum(np.abs(Xp), 1e-12)
-        ja, jb = int(np.argmax(a["max_rel"])), int(np.argmax(b["max_rel"]))
-        lines.append(f"{label} | {pts.shape[0]} | {ids.size} | {same} | {a['max_rel'][ja]:.1e} ({names[ja]}) | "
-                     f"{a['fail_rows'].size} | {b['max_rel'][jb]:.1e} ({names[jb]}) | {f32.max():.1e}")
-    return "\n".join(lines)
-
-
-if __name__ == "__main__":
-    import os
-
-    root = Path(os.environ.get("TRAVKAN_SHARED_DATA", Path(__file__).resolve().parents[3] / "shared" / "data")) / "semantickitti"
-    print(parity_report(root if (root / "sequences" / "00" / "velodyne").is_dir() else None))

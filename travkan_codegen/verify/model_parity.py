@@ -1,46 +1,26 @@
-"""Compile generated C through cffi, evaluate it on binary buffers, and compare with torch.
+"""Generated model C (through verify/cffi_build.py) and NumPy against torch: loaders and comparisons.
 
-Two loaders (codegen.md §3.1): API out-of-line mode (``build_c_model``: the compiler checks the
-cdef against the real prototypes; fastest calls) and ABI mode on the shipped .c alone
-(``load_c_abi``: what firmware links). Module and library names carry a hash of the source and
-flags, built in a fresh temporary directory, because a loaded extension cannot be replaced.
+``build_c_model`` loads NAME.c/NAME.h in cffi API mode, ``load_c_abi`` dlopens the shipped .c
+built alone (what firmware links); both return a ``CModel``. The rest are the references (torch
+float64/float32, the IR through ir.reference), error measures and the parity matrices that
+tests and ``travkan-codegen verify`` print.
 """
 
 from __future__ import annotations
 
-import hashlib
-import importlib.machinery
+import copy
 import importlib.util
-import os
-import re
-import shutil
-import subprocess
-import sys
-import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..emit.c import FLAGS_PARITY as _FLAGS
-from ..ir.reference import FLAG_CLIPPED, FLAG_NONFINITE, FLAG_OUT_OF_GRID
-from ..errors import InputError
+from ..ir.reference import FLAG_CLIPPED, FLAG_NONFINITE, FLAG_OUT_OF_GRID, forward, normalize
+from .cffi_build import FLAGS_PARITY, build_cffi, cdef_of, compile_shared, digest, dlopen
 
-FLAGS_PARITY = list(_FLAGS)
-WARN_FLAGS = ["-pedantic", "-Wall", "-Wextra", "-Werror", "-Wconversion", "-Wdouble-promotion", "-Wshadow",
-              "-Wstrict-prototypes", "-Wmissing-prototypes", "-Wvla"]
 TIE_MARGIN = 1e-4
 _LOADED: dict[str, Any] = {}
-
-
-def cdef_of(header: str, name: str) -> str:
-    """The cffi-parsable block the header carries between its CDEF markers."""
-    P = name.upper()
-    m = re.search(rf"/\* {P}_CDEF_BEGIN[^\n]*\*/\n(.*?)/\* {P}_CDEF_END \*/", header, re.S)
-    if not m:
-        raise ValueError(f"{name}.h has no {P}_CDEF_BEGIN/END block")
-    return m.group(1)
 
 
 @dataclass
@@ -53,7 +33,6 @@ class CModel:
     n_in: int
     n_out: int
     path: Path
-    _keep: list = field(default_factory=list, repr=False)
 
     def _batch(self, X: np.ndarray, dtype, fn: Callable) -> tuple[np.ndarray, int]:
         X = np.ascontiguousarray(X, dtype=dtype)
@@ -105,111 +84,28 @@ class CModel:
         return self.f32(X)[0]
 
 
-def _digest(*parts: bytes | str) -> str:
-    h = hashlib.sha256()
-    for p in parts:
-        h.update(p.encode() if isinstance(p, str) else p)
-        h.update(b"\0")
-    return h.hexdigest()[:16]
-
-
-def _build_cache() -> Path:
-    """Where content-hashed builds live ($TRAVKAN_BUILD_CACHE, else <tmp>/travkan-codegen-builds)."""
-    root = Path(os.environ.get("TRAVKAN_BUILD_CACHE", Path(tempfile.gettempdir()) / "travkan-codegen-builds"))
-    root.mkdir(parents=True, exist_ok=True)
-    return root
-
-
-def build_cffi(c_path: str | Path, h_path: str | Path, cdef: str, *, flags: Sequence[str] = tuple(FLAGS_PARITY),
-               tag: str = "m"):
-    """cffi API (out-of-line) build of one generated .c/.h with the given cdef -> (ffi, lib, so path).
-
-    Cached per content hash of source, header, cdef, flags and cffi version, in-process and on disk,
-    so fixtures can call it freely; any template set (models, feature extractors) can use it."""
-    import cffi
-
-    c_path, h_path = Path(c_path).resolve(), Path(h_path).resolve()  # cffi compiles in its own tmpdir
-    header = h_path.read_text()
-    modname = f"_tk_{tag}_{_digest(c_path.read_bytes(), header, cdef, ' '.join(flags), cffi.__version__)}"
-    if modname not in _LOADED:
-        so = _build_cache() / f"{modname}{importlib.machinery.EXTENSION_SUFFIXES[0]}"
-        if not so.is_file():  # the name is a content hash: a finished build is always the right one
-            ffi = cffi.FFI()
-            ffi.cdef(cdef)
-            ffi.set_source(modname, f'#include "{h_path.name}"', sources=[str(c_path)],
-                           include_dirs=[str(h_path.parent)], extra_compile_args=list(flags), libraries=["m"])
-            tmp = Path(tempfile.mkdtemp(prefix=modname + "_"))
-            try:
-                built = ffi.compile(tmpdir=str(tmp), verbose=False)
-                os.replace(built, so)  # atomic: a concurrent build of the same hash yields the same file
-            finally:
-                shutil.rmtree(tmp, ignore_errors=True)
-        spec = importlib.util.spec_from_file_location(modname, so)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        sys.modules[modname] = module
-        _LOADED[modname] = (module, so)
-    module, so = _LOADED[modname]
-    return module.ffi, module.lib, so
-
-
 def build_c_model(c_path: str | Path, h_path: str | Path, name: str, *, extra_flags: Sequence[str] = (),
                   selftest: bool = False) -> CModel:
     """The generated model NAME.c/NAME.h through cffi API mode; calling the result runs ONE
     ``NAME_f32_batch`` call (float32 [n, d] -> logits), which is what benchmarks should time."""
-    flags = FLAGS_PARITY + list(extra_flags) + ([f"-D{name.upper()}_WITH_SELFTEST"] if selftest else [])
-    cdef = cdef_of(Path(h_path).read_text(), name)
-    if selftest:
-        cdef += f"int {name}_selftest(double *max_abs_err);\n"
-    ffi, lib, so = build_cffi(c_path, h_path, cdef, flags=flags, tag=name)
+    flags = [*FLAGS_PARITY, *extra_flags, *([f"-D{name.upper()}_WITH_SELFTEST"] if selftest else [])]
+    cdef = cdef_of(Path(h_path).read_text(), name, selftest=selftest)
+    ffi, lib, so = build_cffi([c_path], [h_path], cdef, flags=flags, tag=name)
     return CModel(name, ffi, lib, int(getattr(lib, f"{name.upper()}_N_IN")), int(getattr(lib, f"{name.upper()}_N_OUT")),
                   so)
 
 
-def compile_shared(c_path: str | Path, name: str, flags: Sequence[str] = tuple(FLAGS_PARITY),
-                   cc: str = "gcc") -> Path:
-    """Build the shipped .c alone into a hash-named shared library (never overwrite a loaded one)."""
-    c_path = Path(c_path)
-    tag = _digest(c_path.read_bytes(), " ".join(flags), cc)
-    out = _build_cache() / f"lib{name}-{tag}.so"
-    if out.is_file():
-        return out
-    tmp = Path(tempfile.mkdtemp(prefix=f"tk_abi_{name}_"))
-    try:
-        built = tmp / out.name
-        cmd = [cc, *flags, "-fPIC", "-shared", "-I", str(c_path.parent), "-o", str(built), str(c_path), "-lm"]
-        res = subprocess.run(cmd, capture_output=True, text=True)
-        if res.returncode != 0:
-            raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr}")
-        os.replace(built, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return out
-
-
-def load_c_abi(c_path: str | Path, h_path: str | Path, name: str, flags: Sequence[str] = tuple(FLAGS_PARITY)) -> CModel:
+def load_c_abi(c_path: str | Path, h_path: str | Path, name: str, flags: Sequence[str] = FLAGS_PARITY) -> CModel:
     """ABI mode: dlopen the artifact built standalone, with the header's cdef block."""
-    import cffi
-
     so = compile_shared(c_path, name, flags)
-    ffi = cffi.FFI()
-    ffi.cdef(cdef_of(Path(h_path).read_text(), name))
-    lib = ffi.dlopen(str(so))
+    ffi, lib = dlopen(so, cdef_of(Path(h_path).read_text(), name))
     return CModel(name, ffi, lib, int(getattr(lib, f"{name.upper()}_N_IN")), int(getattr(lib, f"{name.upper()}_N_OUT")), so)
-
-
-def exported_symbols(so_path: str | Path) -> list[str]:
-    """Defined dynamic symbols of a shared library (nm -D --defined-only)."""
-    res = subprocess.run(["nm", "-D", "--defined-only", str(so_path)], capture_output=True, text=True, check=True)
-    return sorted(line.split()[-1] for line in res.stdout.splitlines() if line.strip())
 
 
 # -- references and comparisons ------------------------------------------------------------------
 def torch_logits(model, X: np.ndarray, dtype: str = "f64", normalized: bool = False) -> np.ndarray:
     """The torch model's logits in float64 (``model.double()``) or float32."""
-    import copy
-
-    import torch
+    import torch  # only the torch references need it: loading and comparing C/NumPy never imports torch
 
     m = copy.deepcopy(model).double() if dtype == "f64" else copy.deepcopy(model).float()
     tdtype = torch.float64 if dtype == "f64" else torch.float32
@@ -316,8 +212,6 @@ def spline_parity(model, cm: CModel, ir, X: np.ndarray) -> list[ParityRow]:
     c_err = float(np.max(np.abs(c32 - t64))) if len(X) else 0.0
     out.append(ParityRow("|C f32 - torch f64| / |torch f32 - torch f64|", len(X), c_err / max(torch_err, 1e-30),
                          NO_WORSE_THAN_TORCH, "ratio"))
-    from ..ir.reference import normalize
-
     z, _ = normalize(ir.normalization, X[:1])
     Z = knot_probe_rows(ir, z[0])
     k64, _ = cm.f64_prenormalized(Z)
@@ -343,10 +237,8 @@ def spline_parity(model, cm: CModel, ir, X: np.ndarray) -> list[ParityRow]:
 
 def lite_parity(cm: CModel, ir, numpy_module, X: np.ndarray) -> list[ParityRow]:
     """Lite C f64 vs generated NumPy vs the IR evaluated by sympy lambdify (ir.reference)."""
-    from ..ir import reference
-
     X = np.asarray(X, dtype=np.float64)
-    ref, rflags = reference.forward(ir, X)
+    ref, rflags = forward(ir, X)
     c64, _ = cm.f64(X)
     _, cflags = cm.f64_rows(X[:256])
     npy = numpy_module.predict_logits(X)
@@ -363,7 +255,7 @@ def lite_parity(cm: CModel, ir, numpy_module, X: np.ndarray) -> list[ParityRow]:
 def load_numpy_module(path: str | Path):
     """Import a generated NumPy module from its file under a content-hashed name."""
     path = Path(path)
-    modname = f"_tk_np_{path.stem}_{_digest(path.read_bytes())}"
+    modname = f"_tk_np_{path.stem}_{digest(path.read_bytes())}"
     if modname not in _LOADED:
         spec = importlib.util.spec_from_file_location(modname, path)
         module = importlib.util.module_from_spec(spec)
@@ -372,13 +264,6 @@ def load_numpy_module(path: str | Path):
     return _LOADED[modname]
 
 
-def require_compiler() -> None:
-    try:
-        subprocess.run(["gcc", "--version"], capture_output=True, check=True)
-    except (OSError, subprocess.CalledProcessError):
-        raise InputError("gcc: not found; parity checks need a C compiler") from None
-
-
-__all__ = ["FLAGS_PARITY", "WARN_FLAGS", "CModel", "build_cffi", "build_c_model", "cdef_of", "load_c_abi", "compile_shared", "exported_symbols",
-           "torch_logits", "rel_err", "ulp_err", "argmax_mismatches", "spline_parity", "lite_parity", "ParityRow",
-           "format_table", "load_numpy_module", "FLAG_NONFINITE", "FLAG_OUT_OF_GRID", "FLAG_CLIPPED"]
+__all__ = ["CModel", "build_c_model", "load_c_abi", "torch_logits", "rel_err", "ulp_err", "argmax_mismatches",
+           "spline_parity", "lite_parity", "ParityRow", "format_table", "load_numpy_module", "FLAG_NONFINITE",
+           "FLAG_OUT_OF_GRID", "FLAG_CLIPPED"]
