@@ -30,9 +30,7 @@ def _padded_basis(x: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
     sit at k..G+2k-1). Only the k+1 nonzero values per input are computed, by de Boor's triangle
     after a span search, then scattered; the padding keeps every index in range at the ends."""
     n_in, n_knots = grid.shape
-    h = (grid[:, -1:] - grid[:, :1]) / (n_knots - 1)
-    steps = torch.arange(1, k + 1, dtype=grid.dtype, device=grid.device)
-    tp = torch.cat([grid[:, :1] - h * steps.flip(0), grid, grid[:, -1:] + h * steps], dim=1)
+    tp = extend_grid(grid, k)  # [in, n_knots + 2k]
     xt = x.T.contiguous()  # [in, B]
     valid = (xt >= grid[:, :1]) & (xt < grid[:, -1:])  # half-open support; NaN is never valid
     xs = torch.where(valid, xt, grid[:, :1].expand_as(xt))
