@@ -158,7 +158,6 @@ def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "aut
     ir_sha = ir.sha256()
     widths = list(ir.model.widths)
     out_names = list(OUTPUT_NAMES) if ir.n_out == 2 else [f"logit_{j}" for j in range(ir.n_out)]
-    inv_std = 1.0 / np.asarray(ir.normalization.std)
     ctx = {
         "name": name, "NAME": name.upper(), "version": __version__, "form": ir.form,
         "model_sha256": ir.model.sha256, "ir_sha256": ir_sha, "flags": " ".join(FLAGS_PARITY),
@@ -175,7 +174,7 @@ def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "aut
         "precisions": [
             {"name": p.name, "T": p.ctype, "zero": p.lit(0.0), "one": p.lit(1.0),
              "tokens": p.tokens(ir.normalization.clip), "mean": p.lits(ir.normalization.mean),
-             "inv_std": p.lits(inv_std), "layers": [_layer_context(lp, p) for lp in plans]}
+             "inv_std": p.lits(ir.normalization.inv_std), "layers": [_layer_context(lp, p) for lp in plans]}
             for p in PRECISIONS
         ],
     }

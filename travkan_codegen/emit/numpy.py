@@ -45,6 +45,6 @@ def emit_numpy(ir: IR, name: str) -> dict[str, str]:
     text = render("model.py.j2", name=name, version=__version__, form=ir.form, model_sha256=ir.model.sha256,
                   ir_sha256=ir.sha256(), n_in=ir.n_in, n_out=ir.n_out, k=ir.model.k, widths=list(ir.model.widths),
                   feature_names=list(ir.model.feature_names), mean=_lits(ir.normalization.mean),
-                  inv_std=_lits(1.0 / np.asarray(ir.normalization.std)),
+                  inv_std=_lits(ir.normalization.inv_std),
                   clip=literals.py_float(ir.normalization.clip), layers=layers)
     return {f"{name}.py": text}

@@ -84,9 +84,15 @@ class Layer:
 
 @dataclass(frozen=True)
 class Normalization:
+    """z = clip((x - mean) * inv_std, -clip, clip): generated code multiplies by the reciprocal."""
+
     mean: tuple[float, ...]
     std: tuple[float, ...]
     clip: float
+
+    @property
+    def inv_std(self) -> tuple[float, ...]:
+        return tuple(1.0 / s for s in self.std)
 
 
 @dataclass(frozen=True)

@@ -78,9 +78,8 @@ def normalize(nrm: Normalization, X: np.ndarray) -> tuple[np.ndarray, np.ndarray
     """The generated code's normalisation, z = clip((x - mean) * (1/std), -clip, clip): a product by
     the reciprocal the code stores, not a division (they differ by an ulp). X [B, d] -> (z, flags)."""
     X = np.asarray(X, dtype=np.float64)
-    inv_std = 1.0 / np.asarray(nrm.std)
     with np.errstate(invalid="ignore"):
-        z = (X - np.asarray(nrm.mean)) * inv_std
+        z = (X - np.asarray(nrm.mean)) * np.asarray(nrm.inv_std)
         clipped = (np.abs(z) > nrm.clip).any(axis=1)
     z = np.clip(z, -nrm.clip, nrm.clip)
     flags = np.where(~np.isfinite(X).all(axis=1), FLAG_NONFINITE, 0) | np.where(clipped, FLAG_CLIPPED, 0)
