@@ -16,7 +16,7 @@ from travkan_codegen.ir import reference
 from travkan_codegen.ir.manifest import IR
 from travkan_codegen.model.checkpoint import save_checkpoint
 from travkan_codegen.symbolic import assemble
-from travkan_codegen.symbolic.pipeline import full_logits, run_pipeline
+from travkan_codegen.symbolic.pipeline import extract, full_logits, run_pipeline, to_ir
 
 BUDGET = 0.2
 
@@ -64,6 +64,25 @@ def test_agreement_target_on_held_out_split(kan, lite_ir):
     cmp_ = lite_ir.report["lite_vs_full"]
     assert cmp_["split"] == "--test" and cmp_["agreement"] == pytest.approx(agreement)
     assert cmp_["roc_auc"]["drop_points"] <= 0.5 and cmp_["pr_auc"]["drop_points"] <= 0.5
+
+
+def test_lite_forward_equals_its_manifest(kan):
+    """The in-memory Lite's NumPy forward (families evaluated in groups) and the IR evaluator on the
+    manifest written from it (expr strings parsed by sympy) are two evaluations of one model."""
+    model, train, test = kan
+    lite = extract(model, train, "--data", BUDGET)
+    ir = to_ir(lite, model, {})
+    probe = np.concatenate([test.X[:500], _far_raw(ir)])
+    want = lite.logits(probe)
+    got, _ = reference.forward(ir, probe)
+    assert np.abs(got - want).max() <= 1e-10 * max(1.0, np.abs(want).max())
+
+
+def _far_raw(ir: IR) -> np.ndarray:
+    """Raw rows whose normalised values cover [-clip, clip] (the clip and spline-zero regions)."""
+    n = ir.normalization
+    z = np.random.default_rng(4).uniform(-n.clip - 1, n.clip + 1, (100, ir.n_in))
+    return np.asarray(n.mean) + z * np.asarray(n.std)
 
 
 def test_every_edge_accounted_for(kan, lite_ir):
