@@ -1,12 +1,13 @@
 """Lowering a trained TravKAN to the spline-form IR, and the checks that tie a manifest to its model.
 
 Every unmasked edge becomes a spline edge with the mask, scale_base and scale_sp folded in;
-masked edges are dropped; the normalisation is copied as float64 numbers.
+masked edges are dropped; the normalisation is copied as float64 numbers. The symbolic stage
+writes its kept spline edges, grids and model block with the same helpers.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -31,6 +32,28 @@ def model_normalization(model) -> Normalization:
                          float(_np(model.norm_clip).reshape(())))
 
 
+def generator() -> dict[str, str]:
+    return {"name": "travkan-codegen", "version": __version__}
+
+
+def model_info(model, widths: Sequence[int], k: int) -> ModelInfo:
+    """The manifest's model block: content hash, feature names, layer widths, spline order."""
+    return ModelInfo(model_sha256(model), tuple(str(s) for s in model.feature_names), tuple(widths), int(k))
+
+
+def lowered_grids(grid: np.ndarray) -> tuple[tuple[float, ...], ...]:
+    """A layer's knot vectors [in, n_knots] as the manifest stores them."""
+    return tuple(tuple(float(t) for t in g) for g in grid)
+
+
+def lowered_edge(i: int, j: int, coef: np.ndarray, scale_base: np.ndarray, scale_sp: np.ndarray,
+                 mask: np.ndarray) -> SplineEdge:
+    """Edge i -> j of a layer's float64 arrays (coef [in, out, G+k], the rest [in, out]) as a spline
+    edge: the mask folded into both scales."""
+    return SplineEdge(i, j, tuple(float(c) for c in coef[i, j]), float(scale_base[i, j] * mask[i, j]),
+                      float(scale_sp[i, j] * mask[i, j]))
+
+
 def ir_from_model(model, report: dict[str, Any] | None = None) -> IR:
     """Lower a TravKAN to the spline-form IR: every unmasked edge a spline edge, mask folded."""
     layers = []
@@ -50,14 +73,9 @@ def ir_from_model(model, report: dict[str, Any] | None = None) -> IR:
             for i in range(n_in):
                 if mask[i, j] == 0.0:
                     continue
-                edges.append(SplineEdge(i, j, tuple(float(c) for c in a["coef"][i, j]),
-                                        float(a["scale_base"][i, j] * mask[i, j]),
-                                        float(a["scale_sp"][i, j] * mask[i, j])))
-        layers.append(Layer(n_in, n_out, tuple(tuple(float(t) for t in g) for g in a["grid"]),
-                            tuple(0.0 for _ in range(n_out)), tuple(edges)))
-    norm = model_normalization(model)
-    info = ModelInfo(model_sha256(model), tuple(str(s) for s in model.feature_names), tuple(widths), int(k))
-    ir = IR("spline", {"name": "travkan-codegen", "version": __version__}, info, norm, tuple(layers), report or {})
+                edges.append(lowered_edge(i, j, a["coef"], a["scale_base"], a["scale_sp"], mask))
+        layers.append(Layer(n_in, n_out, lowered_grids(a["grid"]), tuple(0.0 for _ in range(n_out)), tuple(edges)))
+    ir = IR("spline", generator(), model_info(model, widths, k), model_normalization(model), tuple(layers), report or {})
     problem = validate(ir)
     if problem:
         raise ValueError(f"model lowers to an invalid IR: {problem}")

@@ -18,12 +18,11 @@ from typing import Callable
 import numpy as np
 import torch
 
-from .. import __version__
 from ..data.table import FeatureTable, check_feature_names
 from ..errors import InputError
 from ..evaluation.metrics import MetricError, average_precision, roc_auc
-from ..ir.manifest import IR, Layer, ModelInfo, PrunedEdge, SplineEdge, SymbolicEdge
-from ..model.checkpoint import model_sha256
+from ..ir.lowering import generator, lowered_edge, lowered_grids, model_info
+from ..ir.manifest import IR, Layer, PrunedEdge, SymbolicEdge
 from .assemble import count_ops
 from .fit import EdgeFit, Unit, fit_unit
 from .lite_model import Lite, LiteLayer, n_params
@@ -139,16 +138,11 @@ def to_ir(lite: Lite, model, report: dict) -> IR:
                 edges.append(PrunedEdge(f.i, f.j, f.reason, float(f.contribution)))
             else:
                 a = layer.arrays
-                edges.append(SplineEdge(f.i, f.j, tuple(float(c) for c in a.coef[f.i, f.j]),
-                                        float(a.scale_base[f.i, f.j] * a.mask[f.i, f.j]),
-                                        float(a.scale_sp[f.i, f.j] * a.mask[f.i, f.j])))
-        layers.append(Layer(layer.in_dim, layer.out_dim, tuple(tuple(float(t) for t in g) for g in layer.arrays.grid),
+                edges.append(lowered_edge(f.i, f.j, a.coef, a.scale_base, a.scale_sp, a.mask))
+        layers.append(Layer(layer.in_dim, layer.out_dim, lowered_grids(layer.arrays.grid),
                             tuple(float(b) for b in layer.bias), tuple(edges)))
-    names = tuple(model.feature_names)
-    widths = tuple([layers[0].in_dim] + [la.out_dim for la in layers])
-    return IR("lite", {"name": "travkan-codegen", "version": __version__},
-              ModelInfo(model_sha256(model), names, widths, lite.layers[0].arrays.k),
-              lite.normalization,
+    widths = [layers[0].in_dim] + [la.out_dim for la in layers]
+    return IR("lite", generator(), model_info(model, widths, lite.layers[0].arrays.k), lite.normalization,
               tuple(layers), report)
 
 
