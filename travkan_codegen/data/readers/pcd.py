@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator
 
+import lzf
 import numpy as np
 
 from ...errors import InputError
@@ -138,8 +139,6 @@ def _binary(blob: bytes, h: Header) -> dict[str, np.ndarray]:
 
 def _compressed(blob: bytes, h: Header) -> dict[str, np.ndarray]:
     """LZF-compressed columns, one field after the other (DATA binary_compressed)."""
-    import lzf
-
     if len(blob) < h.data_offset + 8:
         raise CloudError("binary_compressed data lacks its 8-byte size header; truncated file")
     packed, unpacked = np.frombuffer(blob, dtype="<u4", count=2, offset=h.data_offset).tolist()

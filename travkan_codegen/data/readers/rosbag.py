@@ -53,6 +53,7 @@ def bag_name(bag: Path) -> str:
 @contextlib.contextmanager
 def open_bag(bag: Path) -> Iterator[Any]:
     """An open ``rosbags`` AnyReader; any failure to open is an InputError naming the bag."""
+    # imported here: rosbags builds its type stores on import (~0.3 s), which only bag users should pay
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 

@@ -1,0 +1,81 @@
+"""``travkan-codegen map``: a recording -> bird's-eye traversability pictures, one per scan."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ..data.labels import TERRAIN_POLICIES
+from ..data.readers import count_scans
+from ..errors import InputError
+from ..maps.predict import ModelSpec
+from ..maps.run import MapSettings, check_out, run_map
+from .features import add_grid_arguments, add_source_arguments, grid_of, source_files, warn
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "map", help="traversability maps of a recording: a PNG and an .npz per scan, and an overview",
+        description="Bin every scan into the polar grid, classify each cell with the model and draw the grid "
+        "from above (sensor at the centre, forward up): P(traversable) per cell, unknown cells grey, and beside "
+        "it the ground truth and the wrong cells where labels exist. Writes OUT/<frame>.png, OUT/<frame>.npz "
+        "(cell ids, probabilities, decisions at the model's threshold), OUT/overview.png and OUT/summary.json. "
+        "--backend c runs the generated C feature extractor and model over the points and reports every cell "
+        "where it differs from the Python path.",
+    )  # fmt: skip
+    p.add_argument("--model", help="trained checkpoint (.pt); default: the packaged default model")
+    p.add_argument("--lite", help="TravKAN-Lite manifest (.json) instead of a checkpoint")
+    add_source_arguments(p)
+    p.add_argument("--out", required=True, help="output folder (replaced as a whole when the map is complete)")
+    p.add_argument("--every", type=int, default=1, help="map every N-th scan (default 1: all)")
+    p.add_argument("--backend", choices=("torch", "c"), default="torch",
+                   help="torch: features.py and the model in Python (a Lite manifest: its NumPy reference); "
+                   "c: the generated C extractor and model through cffi, compared with the Python path")
+    p.add_argument("--terrain", default="reference", choices=TERRAIN_POLICIES, help="terrain class policy of the ground truth")
+    add_grid_arguments(p)
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.set_defaults(func=run)
+
+
+def _report(summary: dict, out: Path, seconds: float) -> None:
+    rows = summary["scans"]
+    print(f"{out}: {len(rows)} scans mapped ({seconds / len(rows):.2f} s a scan), overview {out / 'overview.png'}")
+    if any("wrong_cells" in r for r in rows):
+        wrong = sum(r.get("wrong_cells", 0) for r in rows)
+        known = sum(r.get("labelled_cells", 0) for r in rows)
+        print(f"  wrong cells: {wrong} of {known} labelled ({100.0 * wrong / max(known, 1):.2f} %)")
+    if summary["backend"] == "c":
+        differing = [r for r in rows if r["c_differing_cells"]]
+        total = sum(r["c_differing_cells"] for r in rows)
+        worst = max(r["c_max_abs_prob_diff"] for r in rows)
+        print(f"  generated C vs Python: {total} differing cells over {sum(r['valid_cells'] for r in rows)} "
+              f"(validity or decision), max |dP| {worst:.2e}")
+        for r in differing:
+            ids = ", ".join(str(c) for c in r["c_differing_cell_ids"])
+            print(f"  {r['frame_id']}: {r['c_differing_cells']} cells differ (cell ids {ids}"
+                  f"{', ...' if r['c_differing_cells'] > len(r['c_differing_cell_ids']) else ''})")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.every < 1:
+        raise InputError(f"--every {args.every}: must be at least 1")
+    if args.jobs < 1:
+        raise InputError(f"--jobs {args.jobs}: must be at least 1")
+    if args.model is not None and args.lite is not None:
+        raise InputError("--model/--lite: give one of them, not both")
+    out = Path(args.out)
+    check_out(out)
+    settings = MapSettings(ModelSpec(args.model, args.lite), grid_of(args), args.backend, args.terrain)
+    files = source_files(args)
+    counts = [count_scans(f) for f in files]
+    total = None if None in counts else -(-sum(counts) // args.every)
+    t0 = time.perf_counter()
+    with tqdm(total=total, desc="map", unit="scan", disable=args.quiet) as bar:
+        summary = run_map(files, settings, out, args.every, args.jobs, progress=bar.update, warn=warn)
+    if not args.quiet:
+        _report(summary, out, time.perf_counter() - t0)
+    return 0

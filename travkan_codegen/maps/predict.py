@@ -1,0 +1,141 @@
+"""P(traversable) per valid cell of a scan: by the Python path (features.py, then the torch model or
+the Lite manifest's NumPy reference) or by the generated C (feature extractor + model, built
+through cffi) over the points, as the robot will compute it; and the decision at the model's
+operating threshold on the margin logit1 - logit0 (0 where the model carries none)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from ..data.features import EIGEN_CONVENTIONS, FEATURE_SETS, compute_features, feature_names
+from ..data.grid import Binning, PolarGrid
+from ..data.scan import Scan
+from ..emit.c import emit_c
+from ..emit.inputs import default_model_dir
+from ..errors import InputError
+from ..ir.lowering import ir_from_model
+from ..ir.manifest import IR
+from ..ir.reference import forward
+from ..model.checkpoint import load_checkpoint
+from ..verify.feature_parity import build
+from ..verify.cffi_build import require_compiler
+
+C_MODEL = "tkmap_model"  # symbol prefix of the model compiled beside the extractor
+C_FEATURES = "tkmap"
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """Which model to map with (picklable, so pool workers can load it themselves)."""
+
+    model: str | None = None  # a checkpoint (.pt)
+    lite: str | None = None  # a Lite manifest (.json)
+
+    def label(self) -> str:
+        return Path(self.lite).name + " (Lite)" if self.lite else Path(self.model or "default model").name
+
+
+def feature_spec(names: list[str], arg: str) -> tuple[str, str]:
+    """(feature set, eigenvalue convention) whose columns are ``names``."""
+    for feature_set in FEATURE_SETS:
+        for eigen in EIGEN_CONVENTIONS:
+            if feature_names(feature_set, eigen) == names:
+                return feature_set, eigen
+    raise InputError(f"{arg}: its {len(names)} features ({', '.join(names[:3])}, ...) are not a feature set "
+                     f"this tool computes ({', '.join(FEATURE_SETS)})")
+
+
+def operating_threshold(obj: Any, arg: str) -> float:
+    """The margin threshold a model or manifest carries as ``threshold``, else 0 (argmax)."""
+    value = getattr(obj, "threshold", None)
+    if value is None:
+        return 0.0
+    try:
+        t = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{arg}: its threshold {value!r} is not a number") from None
+    if not math.isfinite(t):
+        raise InputError(f"{arg}: its threshold {t} is not finite")
+    return t
+
+
+class Predictor:
+    """The Python path: margins of a checkpoint (torch, float32 as the tables) or a Lite manifest."""
+
+    def __init__(self, spec: ModelSpec):
+        if spec.model is not None and spec.lite is not None:
+            raise InputError("--model/--lite: give one of them, not both")
+        self.spec = spec
+        self.model = self.ir = None
+        if spec.lite is not None:
+            self.arg = f"--lite {spec.lite}"
+            self.ir = IR.from_json(spec.lite, arg="--lite")
+            names, source = list(self.ir.model.feature_names), self.ir
+        else:
+            path = spec.model if spec.model is not None else default_model_dir() / "model.pt"
+            self.arg = f"--model {path}" if spec.model is not None else f"default model {path}"
+            if spec.model is None and not Path(path).is_file():
+                raise InputError(f"--model: not given and no default model is packaged ({path} is absent)")
+            self.model = load_checkpoint(path, arg="--model")
+            names, source = list(self.model.feature_names), self.model
+        self.feature_set, self.eigen = feature_spec(names, self.arg)
+        self.threshold = operating_threshold(source, self.arg)
+
+    def margins(self, X: np.ndarray) -> np.ndarray:
+        """logit1 - logit0 (float64 [m]) of float32 feature rows [m, d]."""
+        if X.shape[0] == 0:
+            return np.empty(0)
+        if self.ir is not None:
+            logits, _ = forward(self.ir, X.astype(np.float64))
+        else:
+            with torch.no_grad():
+                logits = self.model(torch.from_numpy(np.ascontiguousarray(X, dtype=np.float32))).double().numpy()
+        return logits[:, 1] - logits[:, 0]
+
+    def cells(self, scan: Scan, grid: PolarGrid) -> tuple[np.ndarray, np.ndarray, Binning]:
+        """(valid cell ids, margins, the binning) of one scan by the Python path."""
+        binning = grid.bin(scan.xyz)
+        ids, X = compute_features(scan, grid, self.feature_set, eigen=self.eigen, binning=binning)
+        return ids, self.margins(X.astype(np.float32)), binning
+
+    def model_ir(self):
+        """The IR the C backend emits: the Lite manifest, or the checkpoint's exact spline form."""
+        if self.ir is not None:
+            return self.ir
+        if not hasattr(self.model, "layers"):
+            raise InputError(f"--backend c: {self.arg} is not a TravKAN (no C emitter for model_type "
+                             f"{self.model.meta().get('model_type')!r}); use --backend torch")
+        return ir_from_model(self.model)
+
+
+class CBackend:
+    """The generated C feature extractor and model in one cffi module, fed float32 points
+    (x, y, z, remission[, reflectivity]) as a robot's driver hands them over."""
+
+    def __init__(self, predictor: Predictor, grid: PolarGrid):
+        require_compiler()
+        ir = predictor.model_ir()
+        self.fn = f"{C_MODEL}_f32_batch"
+        self.lib = build(C_FEATURES, grid, None, ir, model_sources=emit_c(ir, C_MODEL), model_functions=(self.fn,))
+
+    def cells(self, scan: Scan) -> tuple[np.ndarray, np.ndarray]:
+        """(valid cell ids, P(traversable) float32) of one scan as the C computes them."""
+        channels = [scan.remission] + ([scan.reflectivity] if self.lib.stride == 5 else [])
+        if self.lib.stride == 5 and scan.reflectivity is None:
+            raise InputError(f"{scan.source}: the model needs a reflectivity channel, which this scan lacks")
+        points = self.lib.points(scan.xyz, *channels, dtype=np.float32)
+        rc, prob, valid, _ = self.lib.classify(points, self.fn)
+        if rc < 0:
+            raise InputError(f"{scan.source}: the C extractor refused the scan (error {rc})")
+        ids = np.flatnonzero(valid)
+        return ids, prob[ids].astype(np.float32)
+
+
+def sigmoid(margin: np.ndarray | float) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-np.asarray(margin, dtype=np.float64)))

@@ -1,0 +1,225 @@
+"""Map a recording: per scan a PNG and an .npz, one overview, a summary.json; all into a fresh
+folder that replaces ``--out`` only once every scan is done (a failure leaves ``--out`` as it was).
+
+The main process reads the scans in order (one in memory at a time per worker in flight) and, with
+the C backend, runs the compiled extractor and model on each; the Python path, the comparison and
+the pictures run in a process pool (``jobs``) whose workers load the model once.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import re
+import shutil
+import tempfile
+from collections import deque
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable, Iterator, Sequence
+
+import numpy as np
+
+from ..data.grid import PolarGrid
+from ..data.labels import cell_labels
+from ..data.readers import ScanFile, iter_scan_file
+from ..data.scan import Scan
+from ..errors import InputError
+from . import render
+from .predict import CBackend, ModelSpec, Predictor, sigmoid
+
+SUMMARY = "summary.json"
+OVERVIEW = "overview.png"
+MAX_THUMBS = 36
+FORMAT = "travkan-codegen/map/1"
+
+
+@dataclass(frozen=True)
+class MapSettings:
+    spec: ModelSpec
+    grid: PolarGrid
+    backend: str  # "torch" (the Python path) or "c"
+    terrain: str = "reference"
+
+
+def stem_of(frame_id: str) -> str:
+    """A file name from a frame id (``00/000000`` -> ``00_000000``), safe on any file system."""
+    stem = re.sub(r"[^A-Za-z0-9._-]", "-", frame_id.replace("/", "_"))
+    return "_" + stem[1:] if stem.startswith(".") else stem or "scan"
+
+
+def iter_selected(files: Sequence[ScanFile], every: int, warn: Callable[[str], None]) -> Iterator[Scan]:
+    """Every ``every``-th scan of the files, in order."""
+    index = 0
+    for item in files:
+        for scan in iter_scan_file(item, warn):
+            if index % every == 0:
+                yield scan
+            index += 1
+
+
+def _cell_array(n_cells: int, ids: np.ndarray, values: np.ndarray, fill) -> np.ndarray:
+    out = np.full(n_cells, fill, dtype=np.asarray(values).dtype)
+    out[ids] = values
+    return out
+
+
+def map_scan(scan: Scan, settings: MapSettings, predictor: Predictor, out: Path,
+             c_cells: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
+    """Write ``<stem>.npz`` and ``<stem>.png`` for one scan; return its summary row."""
+    grid = settings.grid
+    ids, margin, binning = predictor.cells(scan, grid)
+    threshold = predictor.threshold
+    p_threshold = float(sigmoid(threshold))
+    prob = sigmoid(margin).astype(np.float32)
+    decision = (margin > threshold).astype(np.uint8)
+    arrays: dict[str, np.ndarray] = {}
+    row: dict = {"frame_id": scan.frame_id, "source": scan.source, "points": scan.n_points}
+    if c_cells is not None:  # what the robot computes is what the map shows; the Python path is kept beside it
+        c_ids, c_prob = c_cells
+        c_decision = (c_prob.astype(np.float64) > p_threshold).astype(np.uint8)
+        py_dec = _cell_array(grid.n_cells, ids, decision.astype(np.int8), -1)
+        c_dec = _cell_array(grid.n_cells, c_ids, c_decision.astype(np.int8), -1)
+        differing = np.flatnonzero(py_dec != c_dec)
+        common = np.intersect1d(ids, c_ids)
+        dp = np.abs(_cell_array(grid.n_cells, c_ids, c_prob, np.nan)[common]
+                    - _cell_array(grid.n_cells, ids, prob, np.nan)[common])
+        arrays.update(python_cell_id=ids.astype(np.int32), python_prob=prob, python_decision=decision,
+                      differing_cell_id=differing.astype(np.int32))
+        row.update(c_differing_cells=int(differing.size), c_differing_cell_ids=differing[:20].tolist(),
+                   c_max_abs_prob_diff=float(dp.max()) if dp.size else 0.0)
+        ids, prob, decision = c_ids, c_prob, c_decision
+    arrays.update(cell_id=ids.astype(np.int32), prob=prob, decision=decision)
+    cell_prob = _cell_array(grid.n_cells, ids, prob.astype(np.float64), np.nan)
+    panels = [(f"P(traversable), {'generated C' if c_cells is not None else 'Python'}", render.prob_colours(cell_prob))]
+    row.update(valid_cells=int(ids.size), traversable_cells=int(decision.sum()))
+    if scan.labels is not None:
+        y, keep = cell_labels(scan.labels, binning, scan.label_scheme, settings.terrain)
+        truth_all = _cell_array(grid.n_cells, binning.cell_ids[keep], y[keep], np.int8(-1))
+        truth = truth_all[ids]
+        known = truth >= 0
+        wrong = known & (decision != truth)
+        arrays["truth"] = truth
+        cell_dec = _cell_array(grid.n_cells, ids, decision.astype(np.int8), np.int8(-1))
+        panels += [("ground truth", render.truth_colours(truth_all)),
+                   (f"wrong cells: {int(wrong.sum())} of {int(known.sum())}", render.error_colours(cell_dec, truth_all))]
+        row.update(labelled_cells=int(known.sum()), wrong_cells=int(wrong.sum()),
+                   false_traversable=int((wrong & (decision == 1)).sum()))
+    stem = stem_of(scan.frame_id)
+    np.savez(out / f"{stem}.npz", frame_id=np.array(scan.frame_id), source=np.array(scan.source),
+             threshold=np.float64(threshold), grid=np.array(json.dumps(grid.to_dict())), **arrays)
+    share = 100.0 * row["traversable_cells"] / max(ids.size, 1)
+    title = (f"{scan.frame_id}   {scan.n_points} points, {ids.size} valid cells, {share:.1f} % traversable "
+             f"(margin > {threshold:g})")
+    render.scan_figure(out / f"{stem}.png", grid, title, panels, p_threshold, legend=scan.labels is not None)
+    row["files"] = [f"{stem}.png", f"{stem}.npz"]
+    return row
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(settings: MapSettings, out: Path) -> None:
+    _WORKER.update(settings=settings, predictor=Predictor(settings.spec), out=out)
+
+
+def _worker_map(scan: Scan, c_cells) -> dict:
+    return map_scan(scan, _WORKER["settings"], _WORKER["predictor"], _WORKER["out"], c_cells)
+
+
+def map_scans(scans: Iterator[Scan], settings: MapSettings, out: Path, jobs: int = 1,
+              progress: Callable[[int], None] | None = None) -> list[dict]:
+    """Summary rows of every scan in order; ``jobs`` > 1 maps them in a process pool."""
+    predictor = Predictor(settings.spec)
+    rows: list[dict] = []
+    stems: set[str] = set()
+    c = CBackend(predictor, settings.grid) if settings.backend == "c" else None
+
+    def jobs_of() -> Iterator[tuple[Scan, tuple | None]]:
+        for scan in scans:
+            stem = stem_of(scan.frame_id)
+            if stem in stems:
+                raise InputError(f"{scan.source}: frame id {scan.frame_id!r} gives the file name {stem} twice")
+            stems.add(stem)
+            yield scan, c.cells(scan) if c is not None else None
+
+    if jobs <= 1:
+        for scan, c_cells in jobs_of():
+            rows.append(map_scan(scan, settings, predictor, out, c_cells))
+            if progress:
+                progress(1)
+        return rows
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_init_worker, initargs=(settings, out))
+    pending: deque[Future] = deque()
+    try:
+        for scan, c_cells in jobs_of():
+            pending.append(pool.submit(_worker_map, scan, c_cells))
+            while len(pending) >= 2 * jobs or (pending and pending[0].done()):
+                rows.append(pending.popleft().result())
+                if progress:
+                    progress(1)
+        while pending:
+            rows.append(pending.popleft().result())
+            if progress:
+                progress(1)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    return rows
+
+
+def write_overview(out: Path, rows: list[dict], grid: PolarGrid, label: str) -> None:
+    """overview.png from the scans' .npz files (at most MAX_THUMBS thumbnails, evenly spread)."""
+    picks = np.unique(np.linspace(0, len(rows) - 1, min(len(rows), MAX_THUMBS)).round().astype(int))
+    thumbs = []
+    for i in picks:
+        with np.load(out / rows[i]["files"][1]) as z:
+            cell_prob = _cell_array(grid.n_cells, z["cell_id"], z["prob"].astype(np.float64), np.nan)
+        thumbs.append((rows[i]["frame_id"], render.prob_colours(cell_prob)))
+    share = np.array([r["traversable_cells"] / max(r["valid_cells"], 1) for r in rows])
+    wrong = None
+    if all("wrong_cells" in r for r in rows):
+        wrong = np.array([r["wrong_cells"] / max(r["labelled_cells"], 1) for r in rows])
+    title = f"{len(rows)} scans, {label}" + (f" ({len(picks)} shown)" if len(picks) < len(rows) else "")
+    render.overview_figure(out / OVERVIEW, grid, title, thumbs, share, wrong)
+
+
+def check_out(out: Path) -> None:
+    """Refuse an --out that is a file, or a non-empty folder this verb did not write."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / SUMMARY).is_file():
+        raise InputError(f"--out {out}: a non-empty folder without {SUMMARY} (not a map folder); choose a new one")
+
+
+def run_map(files: Sequence[ScanFile], settings: MapSettings, out: Path, every: int = 1, jobs: int = 1,
+            progress: Callable[[int], None] | None = None, warn: Callable[[str], None] | None = None) -> dict:
+    """Map the files into ``out`` (replaced as a whole at the end); return the summary."""
+    check_out(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        rows = map_scans(iter_selected(files, every, warn or (lambda m: None)), settings, tmp, jobs, progress)
+        write_overview(tmp, rows, settings.grid, settings.spec.label())
+        summary = {"format": FORMAT, "model": settings.spec.label(), "model_files": asdict(settings.spec),
+                   "backend": settings.backend, "grid": settings.grid.to_dict(), "every": every, "scans": rows}
+        (tmp / SUMMARY).write_text(json.dumps(summary, indent=1, sort_keys=True))
+        _replace(tmp, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return summary
+
+
+def _replace(tmp: Path, out: Path) -> None:
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp made it private; the map is an ordinary folder
+    if not out.exists():
+        os.replace(tmp, out)
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+    os.replace(out, old / "map")
+    os.replace(tmp, out)
+    shutil.rmtree(old, ignore_errors=True)
