@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Firmware checks for the generated C artifacts (issue 5, part 6).
+# Firmware checks for the generated C artifacts.
 #
 #   scripts/firmware_check.sh [--install] [--json OUT] [--strict-size] [--allow-missing]
 #                             [--only strict,cxx,symbols,selftest,sanitizers,m4,aarch64] [DIR_OR_C_FILES...]

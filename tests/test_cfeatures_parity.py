@@ -19,7 +19,7 @@ from travkan_codegen.data.readers import semantickitti
 from travkan_codegen.data.scan import Scan
 from travkan_codegen.verify.feature_parity import build, compare, precise_reference
 
-RTOL = 1e-6  # the contract (issue 7)
+RTOL = 1e-6  # the C extractor's contract with features.py (docs/c-features.md)
 ATOL = 1e-12  # for values that are 0 in exact arithmetic (slopes, correlations of flat cells)
 
 

@@ -95,7 +95,7 @@ def test_bad_config_is_refused(tmp_path):
 
 @pytest.mark.slow
 def test_nested_vs_paper_schedule_on_same_data(capsys):
-    """Measures both schedules of the issue on one table (run with -m slow)."""
+    """Measures the paper's schedule and the nested one on one table (run with -m slow)."""
     train, val, test = synthetic_table(20000, 7), synthetic_table(5000, 8), synthetic_table(10000, 9)
     scores = {}
     for name in ("travkan.toml", "travkan-nested.toml"):

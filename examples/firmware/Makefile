@@ -34,7 +34,7 @@ run: $(BIN)
 clean:
 	rm -rf $(BUILD)
 
-# Raw scan -> traversability map (issue 7): the generated feature extractor plus the model.
+# Raw scan -> traversability map: the generated feature extractor plus the model.
 #   make scan                                 build $(BUILD)/scan_map (FEAT_DIR defaults to MODEL_DIR)
 #   make run-scan SCAN=path/000000.bin PGM=map.pgm
 FEAT_NAME  ?= travkan

@@ -1,6 +1,6 @@
 """Per-cell handcrafted features: the one source of truth for their names, order and formulas.
 
-Layout (docs/features.md; design note /work/shared/design/features.md §2.4):
+Layout (docs/features.md §2):
   0-16  the 17 geometric features of the P-SVM reference, stored as ln(|f| + 1e-4)
   17-21 height statistics z_ave, z_var, z_std, z_min, z_max (raw, signed)
   22-28 remission statistics (raw)          -> "geom+remission", d = 29 (default)
