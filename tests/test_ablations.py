@@ -15,7 +15,7 @@ from travkan_codegen.data.table import save_table
 from travkan_codegen.errors import InputError
 from travkan_codegen.evaluation import ablations as A
 from travkan_codegen.evaluation.metrics import METRIC_KEYS, as_percent, compute_metrics
-from travkan_codegen.model.baselines import model_scores
+from travkan_codegen.model.scores import model_scores
 from travkan_codegen.model.training import build_travkan, fit, load_config
 
 REPO = Path(__file__).resolve().parents[1]

@@ -11,8 +11,14 @@ from _synthetic import synthetic_table
 
 from travkan_codegen.errors import InputError
 from travkan_codegen.evaluation.metrics import roc_auc
-from travkan_codegen.model import baselines as B
+from travkan_codegen.evaluation.sizes import n_parameters
+from travkan_codegen.model.baselines.mlp import MLP
 from travkan_codegen.model.baselines.psvm import PSVM, PSVMConfig, _rbf_decision
+from travkan_codegen.model.baselines.training import BASELINES
+from travkan_codegen.model.baselines.transformer import FeatureTokenTransformer
+from travkan_codegen.model.files import load_model, save_model
+from travkan_codegen.model.registry import SUFFIX, model_type
+from travkan_codegen.model.scores import model_scores
 from travkan_codegen.model.training import Stage, TrainConfig
 
 CFG = TrainConfig(stages=(Stage(8, 12),), batch_size=512, seed=0)
@@ -33,22 +39,22 @@ def tables():
 @pytest.fixture(scope="module")
 def trained(tables):
     train, val, _ = tables
-    return {name: B.BASELINES[name](train, val, CFG, True, OPTIONS[name]) for name in B.BASELINES}
+    return {name: BASELINES[name](train, val, CFG, True, OPTIONS[name]) for name in BASELINES}
 
 
-@pytest.mark.parametrize("name", list(B.BASELINES))
+@pytest.mark.parametrize("name", list(BASELINES))
 def test_baselines_train_beat_chance_and_round_trip(name, tables, trained, tmp_path):
     test = tables[2]
     model = trained[name]
-    scores = B.model_scores(model, test)
+    scores = model_scores(model, test)
     assert scores.shape == (len(test),) and np.isfinite(scores).all()
     assert roc_auc(test.y, scores) > 0.75
-    path = tmp_path / f"m{B.SUFFIX[name]}"
-    B.save_model(model, path)
-    again = B.load_model(path)
-    assert B.model_type(again) == name and again.feature_names == test.feature_names
-    np.testing.assert_array_equal(B.model_scores(again, test), scores)
-    assert B.n_parameters(again) == B.n_parameters(model) > 0
+    path = tmp_path / f"m{SUFFIX[name]}"
+    save_model(model, path)
+    again = load_model(path)
+    assert model_type(again) == name and again.feature_names == test.feature_names
+    np.testing.assert_array_equal(model_scores(again, test), scores)
+    assert n_parameters(again) == n_parameters(model) > 0
 
 
 def test_baselines_mlp_is_literally_a_linear_stack(tables):
@@ -58,19 +64,19 @@ def test_baselines_mlp_is_literally_a_linear_stack(tables):
     mid = 0.3 * x1 + 0.7 * x2
     with torch.no_grad():
         for plus, affine in ((False, True), (True, False)):
-            m = B.MLP(names, plus=plus).eval()
+            m = MLP(names, plus=plus).eval()
             got, want = m(mid), 0.3 * m(x1) + 0.7 * m(x2)
             assert torch.allclose(got, want, atol=1e-5) == affine
-    widths = [layer.out_features for layer in B.MLP(names).net if isinstance(layer, torch.nn.Linear)]
+    widths = [layer.out_features for layer in MLP(names).net if isinstance(layer, torch.nn.Linear)]
     assert widths == [32, 64, 128, 256, 64, 2]
-    assert sum(isinstance(layer, torch.nn.BatchNorm1d) for layer in B.MLP(names, plus=True).net) == 5
+    assert sum(isinstance(layer, torch.nn.BatchNorm1d) for layer in MLP(names, plus=True).net) == 5
 
 
 def test_baselines_transformer_default_size_matches_paper(tables):
-    model = B.FeatureTokenTransformer(tables[0].feature_names)
+    model = FeatureTokenTransformer(tables[0].feature_names)
     assert len(model.encoder.layers) == 6 and model.encoder.layers[0].self_attn.num_heads == 4
     assert model.encoder.layers[0].linear1.out_features == 1024
-    assert 1.9e6 < B.n_parameters(model) < 2.1e6  # the paper's "2M"
+    assert 1.9e6 < n_parameters(model) < 2.1e6  # the paper's "2M"
 
 
 def test_baselines_psvm_numpy_decision_equals_sklearn():
@@ -114,7 +120,7 @@ def test_baselines_psvm_rejects_cells_outside_grid(trained, tables):
 
 def test_baselines_xgboost_without_early_stopping_keeps_all_trees(tables):
     train, val, _ = tables
-    m = B.BASELINES["xgboost"](train, val, None, True, {"n_estimators": 25, "early_stopping_rounds": None})
+    m = BASELINES["xgboost"](train, val, None, True, {"n_estimators": 25, "early_stopping_rounds": None})
     assert m.n_trees == 25 == m.booster.num_boosted_rounds()
 
 
@@ -132,25 +138,25 @@ def test_baselines_bad_model_files_are_input_errors(tmp_path, suffix, content, m
     p = tmp_path / f"model{suffix}"
     p.write_text(content)
     with pytest.raises(InputError, match=match):
-        B.load_model(p)
+        load_model(p)
 
 
 def test_baselines_psvm_file_with_wrong_shapes_is_refused(trained, tmp_path):
     p = tmp_path / "psvm.npz"
-    B.save_model(trained["psvm"], p)
+    save_model(trained["psvm"], p)
     with np.load(p) as z:
         arrays = dict(z)
     arrays["l1_sv"] = arrays["l1_sv"][:, :-1]
     np.savez(p, **arrays)
     with pytest.raises(InputError, match="inconsistent shapes"):
-        B.load_model(p)
+        load_model(p)
 
 
 def test_baselines_save_needs_matching_suffix(trained, tmp_path):
     with pytest.raises(InputError, match="saved as a .json"):
-        B.save_model(trained["xgboost"], tmp_path / "x.pt")
+        save_model(trained["xgboost"], tmp_path / "x.pt")
 
 
 def test_baselines_unknown_option_is_input_error(tables):
     with pytest.raises(InputError, match="unknown option"):
-        B.BASELINES["psvm"](tables[0], tables[1], None, True, {"bogus": 1})
+        BASELINES["psvm"](tables[0], tables[1], None, True, {"bogus": 1})

@@ -88,6 +88,37 @@ def test_foreign_and_mismatched_checkpoints_are_refused(model, tmp_path):
         load_checkpoint(path)
 
 
+@pytest.mark.parametrize("meta_json, match", [
+    ("[1, 2]", "metadata is not a JSON object"),
+    ('{"model_type": "psvm"}', "unknown model_type 'psvm'"),  # not a torch family: no checkpoint builder
+    ('{"model_type": ["travkan"]}', r"unknown model_type \['travkan'\]"),
+])
+def test_checkpoint_metadata_must_name_a_torch_family(model, tmp_path, meta_json, match):
+    path = tmp_path / "m.pt"
+    save_checkpoint(model, path)
+    obj = torch.load(path, weights_only=True)
+    obj["meta_json"] = meta_json
+    torch.save(obj, path)
+    with pytest.raises(InputError, match=match):
+        load_checkpoint(path)
+
+
+@pytest.mark.parametrize("family", ["mlp", "mlp++", "transformer"])
+def test_baseline_checkpoints_load_through_the_registry_alone(family, tmp_path):
+    """The registry rebuilds every torch family; loading one imports no other family (xgboost)."""
+    from travkan_codegen.model.registry import MODEL_TYPES
+
+    names = ["a", "b", "c", "d"]
+    built = MODEL_TYPES[family].from_meta({"model_type": family, "feature_names": names, "hidden": [3],
+                                            "d_model": 8, "n_layers": 1, "n_heads": 2, "ff": 16, "dropout": 0.1})
+    save_checkpoint(built, tmp_path / "m.pt")
+    code = ("import sys; from travkan_codegen.model.checkpoint import load_checkpoint; "
+            f"m = load_checkpoint({str(tmp_path / 'm.pt')!r}); "
+            "assert 'xgboost' not in sys.modules; print(m.meta()['model_type'])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == family
+
+
 def test_feature_mismatch_is_named(model):
     with pytest.raises(InputError, match="expects 4 features, table has 3"):
         check_feature_names(model.feature_names, ["a", "b", "c"], "--data t.npz")

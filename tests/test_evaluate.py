@@ -12,7 +12,10 @@ from travkan_codegen.cli import main
 from travkan_codegen.data.features import feature_names
 from travkan_codegen.data.table import save_table
 from travkan_codegen.evaluation.metrics import METRIC_KEYS, as_percent, compute_metrics
-from travkan_codegen.model import baselines as B
+from travkan_codegen.model.baselines.training import BASELINES
+from travkan_codegen.model.files import load_model, save_model
+from travkan_codegen.model.registry import SUFFIX
+from travkan_codegen.model.scores import model_scores
 from travkan_codegen.model.training import Stage, TrainConfig
 
 
@@ -23,9 +26,9 @@ def files(tmp_path_factory):
     cfg = TrainConfig(stages=(Stage(8, 5),), batch_size=512)
     paths = {}
     for name, opts in (("mlp", None), ("xgboost", {"n_estimators": 30}), ("psvm", {"max_samples": 300})):
-        model = B.BASELINES[name](train, val, cfg, True, opts)
-        paths[name] = d / f"{name.replace('+', 'p')}{B.SUFFIX[name]}"
-        B.save_model(model, paths[name])
+        model = BASELINES[name](train, val, cfg, True, opts)
+        paths[name] = d / f"{name.replace('+', 'p')}{SUFFIX[name]}"
+        save_model(model, paths[name])
     paths["test"] = d / "test.npz"
     save_table(test, paths["test"])
     paths["test_table"] = test
@@ -46,7 +49,7 @@ def test_evaluate_writes_table_json_and_plots(files, tmp_path, capsys):
     for key, label in (("mlp", "MLP"), ("xgboost", "XGBoost"), ("psvm", "P-SVM")):
         row = data["models"][label]
         assert list(row) == list(METRIC_KEYS)
-        assert row == as_percent(compute_metrics(test.y, B.model_scores(B.load_model(files[key]), test))), label
+        assert row == as_percent(compute_metrics(test.y, model_scores(load_model(files[key]), test))), label
     assert (tmp_path / "r.md").read_text() == out
     for png in ("roc.png", "pr.png"):
         assert (tmp_path / "plots" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

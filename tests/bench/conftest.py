@@ -98,7 +98,7 @@ class Runners:
         return self.cache[name]
 
     def _build(self, name: str) -> cx.Runner:
-        from travkan_codegen.model import baselines as B
+        from travkan_codegen.model.baselines.training import BASELINES
         from travkan_codegen.model.training import Stage, TrainConfig
 
         if name == "torch_kan":
@@ -123,7 +123,7 @@ class Runners:
         }.get(family)
         # the neural models' speed does not depend on their training: one epoch on 1,000 cells
         train = self.train if family in ("psvm", "xgboost") else self.train.subset(np.arange(1000))
-        model = B.BASELINES[family](train, self.val, cfg, True, options)
+        model = BASELINES[family](train, self.val, cfg, True, options)
         return cx.model_runner(model, self.frame)
 
 

@@ -24,7 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..evaluation.compare import lite_entry, markdown_table, metric_rows, plot_curves, score_models, write_outputs
-    from ..model.baselines import DISPLAY_NAMES, load_model, model_type
+    from ..model.files import load_model
+    from ..model.registry import DISPLAY_NAMES, model_type
 
     paths = [s.strip() for s in args.models.split(",") if s.strip()]
     if not paths and not args.lite:

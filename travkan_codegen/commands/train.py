@@ -1,18 +1,22 @@
-"""``travkan-codegen train``: fit TravKAN (or a baseline) on feature tables with the paper's protocol."""
+"""``travkan-codegen train``: fit TravKAN (or a baseline) on feature tables with the paper's protocol.
+
+What only a baseline needs (its trainers, file formats and size count) is imported when one is
+trained: it pulls in xgboost, scikit-learn and sympy (about two seconds) that ``--help`` and
+TravKAN training do without.
+"""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-import numpy as np
-import torch
-
-from ..data.table import load_table
+from ..data.table import FeatureTable, load_table
 from ..errors import InputError
+from ..evaluation.metrics import MetricError, as_percent, compute_metrics
 from ..model.checkpoint import save_checkpoint
+from ..model.registry import DISPLAY_NAMES, MODEL_TYPES, SUFFIX, Model
+from ..model.scores import model_scores
 from ..model.training import build_travkan, fit, load_config
-
-MODELS = ("travkan", "mlp", "mlp++", "transformer", "psvm", "xgboost")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,18 +26,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--val", required=True, help="validation feature table (.npz): LR plateau and early stopping")
     p.add_argument("--out", required=True, help="output model: .pt (travkan, mlp, mlp++, transformer), .npz (psvm), .json (xgboost)")
     p.add_argument("--config", help="training recipe TOML (default: train/configs/travkan.toml)")
-    p.add_argument("--model", default="travkan", choices=MODELS, help="model family (default: travkan)")
+    p.add_argument("--model", default="travkan", choices=tuple(MODEL_TYPES), help="model family (default: travkan)")
     p.add_argument("--hidden", type=int, help="override the hidden width")
     p.add_argument("--seed", type=int, help="override the seed")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
 
-def _summary(model: torch.nn.Module, X: np.ndarray, y: np.ndarray) -> str:
-    with torch.no_grad():
-        pred = model(torch.from_numpy(X).float()).argmax(1).numpy()
-    recalls = [float((pred[y == c] == c).mean()) for c in (0, 1) if (y == c).any()]
-    return f"val acc {100 * float((pred == y).mean()):.1f} %  bal.acc {100 * float(np.mean(recalls)):.1f} %"
+def validation_summary(model: Model, val: FeatureTable) -> str:
+    """Balanced accuracy and ROC AUC on the validation table (``evaluation.metrics``)."""
+    try:
+        m = as_percent(compute_metrics(val.y, model_scores(model, val)))
+    except MetricError as exc:
+        return f"validation metrics undefined ({exc})"
+    return f"val bal.acc {m['bal_acc']:.1f} %  ROC AUC {m['roc_auc']:.1f} %"
+
+
+def train_baseline(args: argparse.Namespace, cfg, train: FeatureTable, val: FeatureTable) -> int:
+    from ..evaluation.sizes import n_parameters
+    from ..model.baselines.training import BASELINES
+    from ..model.files import save_model
+
+    if Path(args.out).suffix != SUFFIX[args.model]:  # before minutes of training
+        raise InputError(f"--out {args.out}: a {args.model} model is saved as a {SUFFIX[args.model]} file")
+    model = BASELINES[args.model](train, val, cfg, args.quiet, None)
+    save_model(model, args.out, cfg.to_dict())
+    print(f"trained {DISPLAY_NAMES[args.model]} ({n_parameters(model)} parameters): "
+          f"{validation_summary(model, val)} -> {args.out}")
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -43,12 +63,10 @@ def run(args: argparse.Namespace) -> int:
     if val.feature_names != train.feature_names:
         raise InputError(f"--val {args.val}: feature set differs from --train {args.train}")
     if args.model != "travkan":
-        from ..model.baselines import train_baseline
-
-        return train_baseline(args.model, train, val, cfg, args.out, quiet=args.quiet)
+        return train_baseline(args, cfg, train, val)
     model = build_travkan(train.feature_names, cfg)
     result = fit(model, train, val, cfg, quiet=args.quiet)
     save_checkpoint(model, args.out, cfg.to_dict())
     print(f"trained TravKAN {model.widths} G={model.grid_size}: best val loss {result.best_val_loss:.4f}, "
-          f"{_summary(model, val.X, val.y)} -> {args.out}")
+          f"{validation_summary(model, val)} -> {args.out}")
     return 0

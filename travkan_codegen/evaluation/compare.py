@@ -40,8 +40,8 @@ def unique_name(name: str, taken: set[str], hint: str) -> str:
 
 
 def score_models(table: FeatureTable, models: list[tuple[str, object, str]], arg: str = "--models") -> list[Entry]:
-    """Score (row name, model, file path) triples from ``baselines.load_model`` on ``table``."""
-    from ..model.baselines import model_scores
+    """Score (row name, model, file path) triples from ``model.files.load_model`` on ``table``."""
+    from ..model.scores import model_scores
 
     entries, taken = [], set()
     for name, model, path in models:

@@ -25,7 +25,9 @@ from .. import __version__
 from ..data.dataset import BuildSettings, concat_tables, scan_table
 from ..data.table import FeatureTable
 from ..errors import InputError
-from ..model.baselines import BASELINES, DISPLAY_NAMES, model_scores
+from ..model.baselines.training import BASELINES
+from ..model.registry import DISPLAY_NAMES
+from ..model.scores import model_scores
 from ..model.training import Stage, TrainConfig, build_travkan, fit, load_config
 from .ablations import feature_groups, feature_groups_markdown, hidden_grid, hidden_grid_markdown
 from .compare import Entry, markdown_table, metric_rows

@@ -79,7 +79,8 @@ def _file_size(save: Callable[[Path], None], suffix: str) -> int:
 
 
 def torch_runner(name: str, model: nn.Module, frame: FeatureTable) -> Runner:
-    from ..model.baselines import n_parameters, save_model
+    from ..model.files import save_model
+    from .sizes import n_parameters
 
     x = torch.from_numpy(np.ascontiguousarray(frame.X, dtype=np.float32))
     model = model.eval()
@@ -113,7 +114,7 @@ def pykan_runner(model: nn.Module, frame: FeatureTable) -> Runner:
         with torch.inference_mode():
             return peer(model.normalize(x))
 
-    from ..model.baselines import n_parameters
+    from .sizes import n_parameters
 
     return Runner("pykan", fn, n_parameters(model), None, {"peer": "pykan 0.2.8 MultKAN.speed(), same weights"})
 
@@ -136,8 +137,8 @@ def psvm_runner(model, frame: FeatureTable) -> Runner:
 
 
 def model_runner(model, frame: FeatureTable) -> Runner:
-    """The runner of any model ``baselines.load_model`` returns (TravKAN included)."""
-    from ..model.baselines import model_type
+    """The runner of any model ``model.files.load_model`` returns (TravKAN included)."""
+    from ..model.registry import model_type
 
     kind = model_type(model)
     if kind == "xgboost":

@@ -11,7 +11,6 @@ import json
 import os
 import pickle
 from pathlib import Path
-from typing import Callable
 
 import torch
 from torch import nn
@@ -19,16 +18,9 @@ from torch import nn
 from .. import __version__
 from ..atomic import atomic_path
 from ..errors import InputError
-from .kan import TravKAN
+from .registry import MODEL_TYPES
 
 FORMAT = "travkan-codegen/checkpoint/1"
-
-MODEL_TYPES: dict[str, Callable[[dict], nn.Module]] = {"travkan": TravKAN.from_meta}
-
-
-def register_model_type(name: str, builder: Callable[[dict], nn.Module]) -> None:
-    """Let a baseline family be saved and loaded; ``builder(meta)`` rebuilds an empty model."""
-    MODEL_TYPES[name] = builder
 
 
 def model_meta(model: nn.Module, train_config: dict | None = None) -> dict:
@@ -49,13 +41,13 @@ def save_checkpoint(model: nn.Module, path: str | os.PathLike, train_config: dic
         torch.save(payload, tmp)
 
 
-def _builder(meta: dict, where: str) -> Callable[[dict], nn.Module]:
+def _empty_model(meta: dict, where: str) -> nn.Module:
+    """The registry's torch family named by the metadata, built empty (no weights yet)."""
     kind = meta.get("model_type")
-    if kind not in MODEL_TYPES:
-        from . import baselines  # noqa: F401  (registers the baseline families)
-    if kind not in MODEL_TYPES:
+    family = MODEL_TYPES.get(kind) if isinstance(kind, str) else None
+    if family is None or family.from_meta is None:
         raise InputError(f"{where}: unknown model_type {kind!r} in checkpoint")
-    return MODEL_TYPES[kind]
+    return family.from_meta(meta)
 
 
 def load_checkpoint(path: str | os.PathLike, arg: str = "--model") -> nn.Module:
@@ -76,8 +68,10 @@ def load_checkpoint(path: str | os.PathLike, arg: str = "--model") -> nn.Module:
         meta = json.loads(obj["meta_json"])
     except (KeyError, TypeError, json.JSONDecodeError):
         raise InputError(f"{where}: checkpoint metadata is missing or not JSON") from None
+    if not isinstance(meta, dict):
+        raise InputError(f"{where}: checkpoint metadata is not a JSON object")
     try:
-        model = _builder(meta, where)(meta)
+        model = _empty_model(meta, where)
         model.load_state_dict(obj["state_dict"], strict=True)
     except (KeyError, TypeError, ValueError, RuntimeError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__

@@ -6,7 +6,6 @@ clipped to +-clip), so the comparison is about the classifier, not the preproces
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 from torch import nn
 
@@ -32,19 +31,3 @@ class Standardize(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.clamp((x - self.mean) / self.std, -self.clip, self.clip)
 
-
-@torch.no_grad()
-def torch_scores(model: nn.Module, X: np.ndarray, batch_size: int = 65536) -> np.ndarray:
-    """logit(traversable) - logit(not): > 0 predicts traversable; float64 [n]."""
-    model.eval()
-    out = []
-    x = torch.from_numpy(np.ascontiguousarray(X, dtype=np.float32))
-    for start in range(0, x.shape[0], batch_size):
-        logits = model(x[start : start + batch_size])
-        out.append((logits[:, 1] - logits[:, 0]).double().numpy())
-    return np.concatenate(out) if out else np.zeros(0)
-
-
-def n_parameters(model: nn.Module) -> int:
-    """Learned numbers (trainable parameters); buffers such as the normaliser are not counted."""
-    return int(sum(p.numel() for p in model.parameters()))

@@ -113,7 +113,7 @@ class PSVM:
     # --- public API --------------------------------------------------------------------------
     @classmethod
     def fit(cls, train: FeatureTable, cfg: PSVMConfig = PSVMConfig()) -> "PSVM":
-        from sklearn.svm import NuSVR
+        from sklearn.svm import NuSVR  # fitting only: loading and scoring a P-SVM need NumPy alone (~1 s saved)
 
         if len(train) == 0:
             raise InputError("--train: P-SVM needs a non-empty training table")

@@ -1,0 +1,36 @@
+"""Every model's score on a feature table: one float64 per row, > 0 predicts traversable.
+
+Torch models score as logit(traversable) - logit(not); P-SVM and XGBoost return their decision
+value and margin, so every metric and table treats all families alike.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..data.table import FeatureTable
+from .baselines.psvm import PSVM
+from .registry import Model
+
+
+@torch.no_grad()
+def torch_scores(model: nn.Module, X: np.ndarray, batch_size: int = 65536) -> np.ndarray:
+    """logit(traversable) - logit(not): > 0 predicts traversable; float64 [n]."""
+    model.eval()
+    out = []
+    x = torch.from_numpy(np.ascontiguousarray(X, dtype=np.float32))
+    for start in range(0, x.shape[0], batch_size):
+        logits = model(x[start : start + batch_size])
+        out.append((logits[:, 1] - logits[:, 0]).double().numpy())
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def model_scores(model: Model, table: FeatureTable) -> np.ndarray:
+    """Score per row, float64; > 0 predicts traversable."""
+    if isinstance(model, nn.Module):
+        return torch_scores(model, table.X)
+    if isinstance(model, PSVM):
+        return model.scores(table)  # the pyramid pools cells per frame: it needs the whole table
+    return model.scores(table.X)
