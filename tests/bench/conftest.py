@@ -107,12 +107,9 @@ class Runners:
             pytest.importorskip("kan", reason="pykan not installed (optional peer: pip install pykan==0.2.8)")
             return cx.pykan_runner(self.travkan, self.frame)
         if name in ("spline_c", "spline_numpy", "lite_c", "lite_numpy"):
-            try:
-                if name.startswith("lite") and self.lite is None:
-                    self.lite = cx.lite_ir(self.travkan, self.train)
-                return cx.codegen_runner(name, self.travkan, self.frame, lite=self.lite)
-            except cx.CodegenMissing as exc:
-                pytest.skip(f"{name}: {exc}")
+            if name.startswith("lite") and self.lite is None:
+                self.lite = cx.lite_ir(self.travkan, self.train)
+            return cx.codegen_runner(name, self.travkan, self.frame, lite=self.lite)
         cfg = TrainConfig(stages=(Stage(8, 1),), batch_size=2048)
         family = {"mlp_pp": "mlp++"}.get(name, name)
         options = {

@@ -30,15 +30,15 @@ def default_data_dir() -> Path:
 def run(args: argparse.Namespace) -> int:
     from ..atomic import write_text_atomic
     from ..errors import InputError
-    from ..evaluation.results import Plan, build_report, quick_plan, read_bench, stderr_progress
+    from ..evaluation.results import ResultsPlan, quick_plan, read_bench, results_document, stderr_progress
 
     if args.bench_json:
         read_bench(args.bench_json)  # a bad file fails before minutes of training
     data = Path(args.data) if args.data else default_data_dir()
     if args.data and not data.is_dir():
         raise InputError(f"--data {data}: no such folder")
-    plan = quick_plan(args.seed) if args.quick else Plan(quick=False, seed=args.seed)
-    text = build_report(plan, data if data.is_dir() else None, args.bench_json, stderr_progress(args.quiet))
+    plan = quick_plan(args.seed) if args.quick else ResultsPlan(quick=False, seed=args.seed)
+    text = results_document(plan, data if data.is_dir() else None, args.bench_json, stderr_progress(args.quiet))
     write_text_atomic(args.out, text)
     if not args.quiet:
         print(f"wrote {args.out}")

@@ -17,6 +17,10 @@ import numpy as np
 from ..atomic import atomic_path, write_text_atomic
 from ..data.table import FeatureTable, check_feature_names
 from ..errors import InputError
+from ..ir.manifest import IR
+from ..model.scores import model_scores
+from ..verify.cffi_build import require_compiler
+from .generated_code import c_model
 from .metrics import (
     METRIC_KEYS,
     METRIC_LABELS,
@@ -41,8 +45,6 @@ def unique_name(name: str, taken: set[str], hint: str) -> str:
 
 def score_models(table: FeatureTable, models: list[tuple[str, object, str]], arg: str = "--models") -> list[Entry]:
     """Score (row name, model, file path) triples from ``model.files.load_model`` on ``table``."""
-    from ..model.scores import model_scores
-
     entries, taken = [], set()
     for name, model, path in models:
         check_feature_names(model.feature_names, table.feature_names, f"{arg} {path}")
@@ -73,7 +75,7 @@ def markdown_table(rows: dict[str, dict[str, float]], first: str = "Model") -> s
 
 def plot_curves(y: np.ndarray, entries: list[Entry], out_dir: str | os.PathLike, title: str = "") -> list[Path]:
     """roc.png and pr.png in ``out_dir`` (matplotlib Agg, each written atomically)."""
-    import matplotlib
+    import matplotlib  # only --plots needs it: importing it costs most of a second
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -116,17 +118,16 @@ def write_outputs(rows: dict[str, dict[str, float]], json_path: str | None, md_p
         write_text_atomic(md_path, markdown_table(rows))
 
 
-def lite_entry(path: str, table: FeatureTable, taken: set[str]) -> Entry:
-    """Score a Lite (or spline) IR manifest through its generated C, built on the spot."""
-    from ..ir.manifest import IR
-    from .runners import CodegenMissing, c_batch
+def lite_c_entry(ir: IR, table: FeatureTable, taken: set[str], hint: str = "") -> Entry:
+    """Score an IR through its generated C, built on the spot (the verify package's cffi build)."""
+    logits = np.asarray(c_model(ir)(table.X), dtype=np.float64)
+    name = "TravKAN-Lite (C)" if ir.form == "lite" else "TravKAN spline (C)"
+    return Entry(unique_name(name, taken, hint), logits[:, 1] - logits[:, 0])
 
+
+def lite_entry(path: str, table: FeatureTable, taken: set[str]) -> Entry:
+    """Score a Lite (or spline) IR manifest file through its generated C."""
     ir = IR.from_json(path, "--lite")
     check_feature_names(ir.model.feature_names, table.feature_names, f"--lite {path}")
-    try:
-        run = c_batch(ir)
-    except CodegenMissing as exc:
-        raise InputError(f"--lite {path}: cannot build the C model: {exc}") from None
-    logits = np.asarray(run(table.X), dtype=np.float64)
-    name = "TravKAN-Lite (C)" if ir.form == "lite" else "TravKAN spline (C)"
-    return Entry(unique_name(name, taken, Path(path).stem), logits[:, 1] - logits[:, 0])
+    require_compiler()
+    return lite_c_entry(ir, table, taken, Path(path).stem)

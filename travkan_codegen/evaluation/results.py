@@ -3,7 +3,8 @@
 Sections: metric tables on simulated scans and on the real SemanticKITTI frames (when
 ../shared/data is present), the complexity table (parameters, size, CPU time per 1,100-cell
 frame), the ablations, and the per-frame benchmark figures of a pytest-benchmark JSON.
-``Plan`` holds every size and recipe; ``--quick`` shrinks all of them to a smoke test.
+``ResultsPlan`` holds every size and recipe; ``--quick`` shrinks all of them to a smoke test;
+``results_document`` returns the Markdown.
 """
 
 from __future__ import annotations
@@ -20,24 +21,26 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+import torch
 
 from .. import __version__
 from ..data.dataset import BuildSettings, concat_tables, scan_table
+from ..data.readers import iter_scans
 from ..data.table import FeatureTable
 from ..errors import InputError
 from ..model.baselines.training import BASELINES
 from ..model.registry import DISPLAY_NAMES
 from ..model.scores import model_scores
 from ..model.training import Stage, TrainConfig, build_travkan, fit, load_config
+from ..sim.lidar import simulate_scan
 from .ablations import feature_groups, feature_groups_markdown, hidden_grid, hidden_grid_markdown
-from .compare import Entry, markdown_table, metric_rows
+from .compare import Entry, lite_c_entry, markdown_table, metric_rows
 from .runners import (
     FRAME_CELLS,
     LABELS,
-    CodegenMissing,
+    NotMeasured,
     Runner,
     codegen_runner,
-    complexity_markdown,
     frame_of,
     lite_ir,
     measure,
@@ -45,13 +48,14 @@ from .runners import (
     pykan_runner,
     single_thread,
 )
+from .sizes import human_bytes
 
 Progress = Callable[[str], None]
 
 
 @dataclass(frozen=True)
-class Plan:
-    """Sizes and recipes of one report run."""
+class ResultsPlan:
+    """Sizes and recipes of one RESULTS.md run."""
 
     quick: bool
     seed: int = 0
@@ -74,10 +78,10 @@ class Plan:
     grids: tuple[int, ...] = (8, 16, 24, 30)
 
 
-def quick_plan(seed: int = 0) -> Plan:
+def quick_plan(seed: int = 0) -> ResultsPlan:
     tiny = replace(load_config(), hidden=4, batch_size=1024, early_stop_patience=3, grid_update_epochs=1,
                    stages=(Stage(5, 3), Stage(10, 1)))
-    return Plan(quick=True, seed=seed, sim_scans=(2, 1, 1), group_scans=(1, 1, 1), travkan=tiny,
+    return ResultsPlan(quick=True, seed=seed, sim_scans=(2, 1, 1), group_scans=(1, 1, 1), travkan=tiny,
                 neural=replace(tiny, stages=(Stage(5, 3),)), transformer=replace(tiny, stages=(Stage(5, 1),)),
                 transformer_rows=500, transformer_val_rows=500, transformer_options={"d_model": 16, "n_layers": 1, "ff": 32},
                 psvm_samples=400, xgb_trees=40, lite=True, lite_kitti=False, ablation=replace(tiny, stages=(Stage(5, 2),)),
@@ -85,10 +89,9 @@ def quick_plan(seed: int = 0) -> Plan:
 
 
 # --- data ----------------------------------------------------------------------------------------
-def simulated_tables(plan: Plan, sensor: str, counts: tuple[int, int, int], feature_set: str) -> list[FeatureTable]:
+def simulated_tables(plan: ResultsPlan, sensor: str, counts: tuple[int, int, int], feature_set: str
+                     ) -> list[FeatureTable]:
     """Train/val/test tables from distinct simulated scans (indices 0.., so no scan is shared)."""
-    from ..sim.lidar import simulate_scan
-
     settings = BuildSettings(feature_set=feature_set)
     out, start = [], 0
     for n in counts:
@@ -100,8 +103,6 @@ def simulated_tables(plan: Plan, sensor: str, counts: tuple[int, int, int], feat
 
 def kitti_tables(root: Path, seed: int) -> list[FeatureTable] | None:
     """Frames 0-1 (train; 20 % of their cells held out for validation) and frame 2 (test)."""
-    from ..data.readers import iter_scans
-
     if not (root / "sequences" / "00" / "velodyne").is_dir():
         return None
     settings = BuildSettings()
@@ -121,7 +122,7 @@ def _rows(table: FeatureTable, n: int, seed: int) -> FeatureTable:
 
 
 # --- models --------------------------------------------------------------------------------------
-def train_models(train: FeatureTable, val: FeatureTable, plan: Plan, say: Progress) -> dict[str, object]:
+def train_models(train: FeatureTable, val: FeatureTable, plan: ResultsPlan, say: Progress) -> dict[str, object]:
     """TravKAN and every baseline, each with its recipe from ``plan``."""
     models: dict[str, object] = {}
     say(f"TravKAN on {len(train)} cells")
@@ -146,11 +147,8 @@ def train_models(train: FeatureTable, val: FeatureTable, plan: Plan, say: Progre
 def metric_section(test: FeatureTable, models: dict[str, object], lite, say: Progress) -> tuple[str, dict]:
     entries = [Entry(DISPLAY_NAMES[k], model_scores(m, test)) for k, m in models.items()]
     if lite is not None:
-        from .runners import c_batch
-
         say("TravKAN-Lite C build")
-        logits = np.asarray(c_batch(lite)(test.X), dtype=np.float64)
-        entries.insert(1, Entry("TravKAN-Lite (C)", logits[:, 1] - logits[:, 0]))
+        entries.insert(1, lite_c_entry(lite, test, set()))
     rows = metric_rows(test.y, entries, "test table")
     return markdown_table(rows), rows
 
@@ -168,7 +166,7 @@ def complexity_rows(models: dict[str, object], frame: FeatureTable, lite, say: P
         name = key_of.get(key, key)
         try:
             runner = build()
-        except (CodegenMissing, ImportError) as exc:
+        except NotMeasured as exc:
             rows.append({"name": name, "params": None, "size_bytes": None, "median_ms": None, "note": f"skipped: {exc}"})
             continue
         say(f"timing {name}")
@@ -179,7 +177,7 @@ def complexity_rows(models: dict[str, object], frame: FeatureTable, lite, say: P
 
 def _codegen(name: str, model, frame: FeatureTable, lite) -> Runner:
     if name.startswith("lite") and lite is None:
-        raise CodegenMissing("no Lite IR in this run (the symbolic fit was skipped)")
+        raise NotMeasured("no Lite IR in this run (the symbolic fit was skipped)")
     return codegen_runner(name, model, frame, lite=lite)
 
 
@@ -192,6 +190,24 @@ def _note(runner: Runner) -> str:
     if "size" in runner.extra:
         bits.append(f"size = {runner.extra['size']}")
     return "; ".join(bits)
+
+
+def format_ms(ms: float | None) -> str:
+    if ms is None:
+        return "—"
+    return f"{ms:.3f}" if ms < 1 else f"{ms:.2f}" if ms < 100 else f"{ms:.0f}"
+
+
+def complexity_markdown(rows: list[dict], cells: int = FRAME_CELLS) -> str:
+    """rows: {"name", "params", "size_bytes", "median_ms", "iqr_ms", "note"}; ordered as LABELS."""
+    order = {k: i for i, k in enumerate(LABELS)}
+    lines = [f"| Model | #Params | Size on disk | CPU ms / {cells}-cell frame (median) | IQR ms | Note |",
+             "|---|---:|---:|---:|---:|---|"]
+    for r in sorted(rows, key=lambda r: order.get(r["name"], len(order))):
+        params = f"{r['params']:,}" if r.get("params") is not None else "—"
+        lines.append(f"| {LABELS.get(r['name'], r['name'])} | {params} | {human_bytes(r.get('size_bytes'))} | "
+                     f"{format_ms(r.get('median_ms'))} | {format_ms(r.get('iqr_ms'))} | {r.get('note', '')} |")
+    return "\n".join(lines) + "\n"
 
 
 def ratio_lines(rows: list[dict]) -> list[str]:
@@ -266,14 +282,12 @@ def _machine() -> str:
                                 cwd=Path(__file__).parent, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         commit = "unknown"
-    import torch
-
     return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs, {platform.system()} "
             f"{platform.release()}; Python {platform.python_version()}, torch {torch.__version__}, numpy "
             f"{np.__version__}; travkan-codegen {__version__} at commit {commit}")
 
 
-def build_report(plan: Plan, data_dir: Path | None, bench_json: str | None, say: Progress) -> str:
+def results_document(plan: ResultsPlan, data_dir: Path | None, bench_json: str | None, say: Progress) -> str:
     t0 = time.time()
     threads = single_thread()
     bench, machine = read_bench(bench_json) if bench_json else ({}, {})
@@ -290,10 +304,7 @@ def build_report(plan: Plan, data_dir: Path | None, bench_json: str | None, say:
     lite = None
     if plan.lite:
         say("symbolic fit (TravKAN-Lite)")
-        try:
-            lite = lite_ir(models["travkan"], train)
-        except CodegenMissing as exc:
-            doc += [f"TravKAN-Lite skipped: {exc}.", ""]
+        lite = lite_ir(models["travkan"], train)
     md, sim_rows = metric_section(test, models, lite, say)
     doc += ["## 1. Metrics on simulated scans", "",
             f"Simulator `hdl64`, seed {plan.seed}: {plan.sim_scans[0]} training, {plan.sim_scans[1]} validation and "
@@ -322,7 +333,7 @@ def build_report(plan: Plan, data_dir: Path | None, bench_json: str | None, say:
     say("complexity table")
     frame = frame_of(test, FRAME_CELLS, plan.seed)
     crow = complexity_rows(models, frame, lite, say)
-    source = "`complexity.measure` in this run, side by side (median of >= 5 calls and >= 0.3 s per model)"
+    source = "`evaluation.runners.measure` in this run, side by side (median of >= 5 calls and >= 0.3 s per model)"
     doc += ["## 3. Complexity", "",
             f"The same {FRAME_CELLS} cells of one simulated test frame for every model, one thread "
             f"(torch.set_num_threads(1), BLAS 1 thread, xgboost nthread=1). Times: {source}. #Params counts learned "
@@ -357,7 +368,7 @@ def build_report(plan: Plan, data_dir: Path | None, bench_json: str | None, say:
     return "\n".join(doc)
 
 
-def recipe_lines(plan: Plan, models: dict, lite) -> list[str]:
+def recipe_lines(plan: ResultsPlan, models: dict, lite) -> list[str]:
     """What each row was trained with, read back from the plan and the fitted models."""
     kan, tf = plan.travkan, plan.transformer
     stages = " -> ".join(f"G={s.grid} ({s.epochs} ep.)" for s in kan.stages)

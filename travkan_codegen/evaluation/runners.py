@@ -1,32 +1,31 @@
-"""The complexity table: parameters, size on disk and single-thread CPU time per frame.
+"""Single-thread CPU time per frame: one *runner* per model of the complexity table.
 
-A *runner* is one model made ready to classify one fixed frame (default 1,100 cells): its
-inputs are converted once, so a call times the model and nothing else. The benchmark suite
-(tests/bench/test_per_frame.py) times runners with pytest-benchmark; ``measure`` is a plain
-min/median timer for ``report`` when no benchmark JSON is given. Single-threaded throughout:
-torch.set_num_threads(1), xgboost nthread=1, BLAS limited to one thread.
+A runner is one model made ready to classify one fixed frame (default 1,100 cells): its inputs
+are converted once, so a call times the model and nothing else; it carries the model's sizes
+(``sizes``) for the table. The benchmark suite (tests/bench/test_per_frame.py) times runners with
+pytest-benchmark; ``measure`` is a plain min/median timer for ``report`` when no benchmark JSON is
+given. Single-threaded throughout: torch.set_num_threads(1), xgboost nthread=1, BLAS one thread.
 """
 
 from __future__ import annotations
 
 import statistics
-import tempfile
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 import torch
+from threadpoolctl import threadpool_info, threadpool_limits
 from torch import nn
 
 from ..data.table import FeatureTable
-from ..emit.c import emit_c
-from ..emit.numpy import emit_numpy
 from ..ir.lowering import ir_from_model
+from ..model.files import save_model
+from ..model.registry import model_type
 from ..symbolic import pipeline
-from ..verify.cffi_build import compile_object
-from ..verify.model_parity import build_c_model, load_numpy_module
+from .generated_code import generated, load_c, load_numpy
+from .sizes import file_size, ir_parameters, n_parameters, object_size
 
 FRAME_CELLS = 1100
 
@@ -71,17 +70,12 @@ def frame_of(table: FeatureTable, n: int = FRAME_CELLS, seed: int = 0) -> Featur
     return table.subset(pick)
 
 
-def _file_size(save: Callable[[Path], None], suffix: str) -> int:
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / f"model{suffix}"
-        save(path)
-        return path.stat().st_size
+class NotMeasured(Exception):
+    """A row that cannot be measured in this run (an optional peer or the Lite IR is absent); the
+    message is the reason the table prints."""
 
 
 def torch_runner(name: str, model: nn.Module, frame: FeatureTable) -> Runner:
-    from ..model.files import save_model
-    from .sizes import n_parameters
-
     x = torch.from_numpy(np.ascontiguousarray(frame.X, dtype=np.float32))
     model = model.eval()
 
@@ -89,12 +83,15 @@ def torch_runner(name: str, model: nn.Module, frame: FeatureTable) -> Runner:
         with torch.inference_mode():
             return model(x)
 
-    return Runner(name, fn, n_parameters(model), _file_size(lambda p: save_model(model, p), ".pt"))
+    return Runner(name, fn, n_parameters(model), file_size(lambda p: save_model(model, p), ".pt"))
 
 
 def pykan_from_travkan(model: nn.Module):
     """A pykan MultKAN with the very same grids, coefficients, scales and masks, in speed() mode."""
-    from kan import MultKAN
+    try:
+        from kan import MultKAN  # an optional peer (pip install travkan-codegen[peers]), imported only here
+    except ImportError:
+        raise NotMeasured("pykan not installed (optional peer: pip install pykan==0.2.8)") from None
 
     peer = MultKAN(width=list(model.widths), grid=model.grid_size, k=model.k, seed=0, auto_save=False,
                    save_act=False, symbolic_enabled=False, device="cpu")
@@ -114,8 +111,6 @@ def pykan_runner(model: nn.Module, frame: FeatureTable) -> Runner:
         with torch.inference_mode():
             return peer(model.normalize(x))
 
-    from .sizes import n_parameters
-
     return Runner("pykan", fn, n_parameters(model), None, {"peer": "pykan 0.2.8 MultKAN.speed(), same weights"})
 
 
@@ -127,19 +122,17 @@ def xgb_runner(model, frame: FeatureTable) -> Runner:
     def fn():
         return model.booster.inplace_predict(X, iteration_range=rng, predict_type="margin")
 
-    return Runner("xgboost", fn, model.n_parameters(), _file_size(model.save, ".json"),
+    return Runner("xgboost", fn, model.n_parameters(), file_size(model.save, ".json"),
                   {"trees": model.n_trees, "nthread": 1})
 
 
 def psvm_runner(model, frame: FeatureTable) -> Runner:
-    return Runner("psvm", lambda: model.scores(frame), model.n_parameters(), _file_size(model.save, ".npz"),
+    return Runner("psvm", lambda: model.scores(frame), model.n_parameters(), file_size(model.save, ".npz"),
                   {"support_vectors": model.n_support_vectors()})
 
 
 def model_runner(model, frame: FeatureTable) -> Runner:
     """The runner of any model ``model.files.load_model`` returns (TravKAN included)."""
-    from ..model.registry import model_type
-
     kind = model_type(model)
     if kind == "xgboost":
         return xgb_runner(model, frame)
@@ -162,45 +155,12 @@ def measure(runner: Runner, min_time: float = 0.3, min_rounds: int = 5, max_roun
             "iqr_ms": 1e3 * float(q[1] - q[0]), "rounds": len(times)}
 
 
-def human_bytes(n: int | None) -> str:
-    if n is None:
-        return "—"
-    for unit, scale in (("MB", 1 << 20), ("kB", 1 << 10)):
-        if n >= scale:
-            return f"{n / scale:.1f} {unit}"
-    return f"{n} B"
-
-
-def format_ms(ms: float | None) -> str:
-    if ms is None:
-        return "—"
-    return f"{ms:.3f}" if ms < 1 else f"{ms:.2f}" if ms < 100 else f"{ms:.0f}"
-
-
-def complexity_markdown(rows: list[dict], cells: int = FRAME_CELLS) -> str:
-    """rows: {"name", "params", "size_bytes", "median_ms", "iqr_ms", "note"}; ordered as LABELS."""
-    order = {k: i for i, k in enumerate(LABELS)}
-    lines = [f"| Model | #Params | Size on disk | CPU ms / {cells}-cell frame (median) | IQR ms | Note |",
-             "|---|---:|---:|---:|---:|---|"]
-    for r in sorted(rows, key=lambda r: order.get(r["name"], len(order))):
-        params = f"{r['params']:,}" if r.get("params") is not None else "—"
-        lines.append(f"| {LABELS.get(r['name'], r['name'])} | {params} | {human_bytes(r.get('size_bytes'))} | "
-                     f"{format_ms(r.get('median_ms'))} | {format_ms(r.get('iqr_ms'))} | {r.get('note', '')} |")
-    return "\n".join(lines) + "\n"
-
-
 def single_thread() -> dict:
     """Pin every numeric library to one thread and report the effective counts."""
-    from threadpoolctl import threadpool_info, threadpool_limits
-
     torch.set_num_threads(1)
     threadpool_limits(1)
     return {"torch_threads": torch.get_num_threads(),
             "blas_threads": sorted({int(i["num_threads"]) for i in threadpool_info()}) or [1]}
-
-
-class CodegenMissing(RuntimeError):
-    """A codegen stage this row needs is not in the checkout (the row is skipped with this reason)."""
 
 
 def lite_ir(model: nn.Module, table: FeatureTable):
@@ -208,62 +168,10 @@ def lite_ir(model: nn.Module, table: FeatureTable):
     return pipeline.to_ir(pipeline.extract(model, table, "--data"), model, {})
 
 
-def spline_ir(model: nn.Module):
-    return ir_from_model(model)
-
-
-def ir_parameters(ir) -> int:
-    """Learned numbers in a manifest: spline coefficients and scales, symbolic parameters, non-zero biases."""
-    n = 0
-    for layer in ir.layers:
-        n += sum(1 for b in layer.bias if b != 0.0)
-        for e in layer.edges:
-            n += len(e.coef) + 2 if hasattr(e, "coef") else len(getattr(e, "params", {}))
-    return n
-
-
-def emit_to_dir(ir, name: str, target: str) -> Path:
-    """Write the generated files of ``ir`` into a fresh temporary folder; returns it."""
-    out = Path(tempfile.mkdtemp(prefix=f"tk_{name}_"))
-    if target == "c":
-        files = emit_c(ir, name)
-    else:
-        files = emit_numpy(ir, name)
-    for fname, text in files.items():
-        (out / fname).write_text(text)
-    return out
-
-
-def build_c(ir, name: str):
-    """cffi build (parity.build_c_model, FLAGS_PARITY) of the generated C of ``ir``."""
-    out = emit_to_dir(ir, name, "c")
-    return build_c_model(out / f"{name}.c", out / f"{name}.h", name), out
-
-
-def object_size(c_path: Path) -> int | None:
-    """text + data bytes of the .c compiled alone with the parity flags (what firmware links)."""
-    import subprocess
-
-    obj = c_path.with_suffix(".o")
-    try:
-        compile_object(c_path, obj)
-        fields_ = subprocess.run(["size", str(obj)], check=True, capture_output=True, text=True).stdout.split("\n")[1]
-        text, data = fields_.split()[:2]
-        return int(text) + int(data)
-    except (OSError, RuntimeError, subprocess.CalledProcessError, IndexError, ValueError):
-        return None
-
-
-def c_batch(ir) -> Callable[[np.ndarray], np.ndarray]:
-    """logits = f(X float32 [n, d]) through the generated C, one ``NAME_f32_batch`` call."""
-    cm, _ = build_c(ir, "travkan_lite" if ir.form == "lite" else "travkan_spline")
-    return cm
-
-
 def c_runner(bench: str, ir, frame: FeatureTable) -> Runner:
     """Times ONE ``NAME_f32_batch`` call over the frame; buffers are made once, outside the timing."""
-    name = "travkan_lite" if ir.form == "lite" else "travkan_spline"
-    cm, out = build_c(ir, name)
+    name, files = generated(ir, "c")
+    cm = load_c(name, files)
     X = np.ascontiguousarray(frame.X, dtype=np.float32)
     Y = np.empty((X.shape[0], cm.n_out), dtype=np.float32)
     xp, yp = cm.ffi.from_buffer("float[]", X), cm.ffi.from_buffer("float[]", Y, require_writable=True)
@@ -273,16 +181,15 @@ def c_runner(bench: str, ir, frame: FeatureTable) -> Runner:
         batch(xp, yp, n)
         return Y
 
-    return Runner(bench, fn, ir_parameters(ir), object_size(out / f"{name}.c"),
+    return Runner(bench, fn, ir_parameters(ir), object_size(files, f"{name}.c"),
                   {"size": "object code text+data", "form": ir.form, "call": f"{name}_f32_batch once per frame"})
 
 
 def numpy_runner(bench: str, ir, frame: FeatureTable) -> Runner:
-    name = "travkan_lite" if ir.form == "lite" else "travkan_spline"
-    out = emit_to_dir(ir, name, "numpy")
-    module = load_numpy_module(out / f"{name}.py")
+    name, files = generated(ir, "numpy")
+    module = load_numpy(name, files)
     X = np.ascontiguousarray(frame.X, dtype=np.float32)
-    return Runner(bench, lambda: module.predict_logits(X), ir_parameters(ir), (out / f"{name}.py").stat().st_size,
+    return Runner(bench, lambda: module.predict_logits(X), ir_parameters(ir), len(files[f"{name}.py"].encode()),
                   {"size": "generated .py", "form": ir.form})
 
 
@@ -292,5 +199,5 @@ def codegen_runner(bench: str, model: nn.Module, frame: FeatureTable, lite=None,
     if bench.startswith("lite"):
         ir = lite if lite is not None else lite_ir(model, lite_table if lite_table is not None else frame)
     else:
-        ir = spline_ir(model)
+        ir = ir_from_model(model)
     return (c_runner if bench.endswith("_c") else numpy_runner)(bench, ir, frame)
