@@ -3,6 +3,8 @@
 simulate -> features -> train -> symbolic -> export C and NumPy (both forms) -> verify parity ->
 per-frame timing, then a summary. Each stage runs through its own CLI verb, so the demo
 exercises exactly what a user types; the figures in the summary are recomputed from the files.
+The timing and parity modules are imported after the stages ran: they pull in sympy, scipy,
+xgboost and scikit-learn, seconds of start-up that ``--help`` does without.
 """
 
 from __future__ import annotations
@@ -16,7 +18,11 @@ import torch
 
 from ..data.table import FeatureTable, load_table
 from ..errors import InputError
+from ..evaluation.metrics import as_percent, compute_metrics
+from ..ir.lowering import ir_from_model
+from ..ir.manifest import IR
 from ..model.checkpoint import load_checkpoint
+from . import export, features, simulate, symbolic, train, verify
 
 DEMO_CONFIG = Path(__file__).resolve().parents[2] / "train" / "configs" / "demo.toml"
 
@@ -32,12 +38,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _stage(title: str, argv: list[str]) -> float:
-    from ..cli import main
+def _stage_verbs() -> argparse.ArgumentParser:
+    """The stage verbs, registered exactly as the CLI registers them."""
+    parser = argparse.ArgumentParser(prog="travkan-codegen")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for verb in (simulate, features, train, symbolic, export, verify):
+        verb.register(sub)
+    return parser
 
+
+def _stage(title: str, argv: list[str]) -> float:
     print(f"\n== {title}: travkan-codegen {' '.join(argv)}", flush=True)
+    args = _stage_verbs().parse_args(argv)
     t0 = time.perf_counter()
-    rc = main(argv)
+    try:
+        rc = int(args.func(args) or 0)
+    except InputError as exc:
+        raise InputError(f"demo stage '{title}': {exc}") from None
     if rc != 0:
         raise InputError(f"demo stage '{title}' failed with exit code {rc}")
     return time.perf_counter() - t0
@@ -46,8 +63,6 @@ def _stage(title: str, argv: list[str]) -> float:
 def _frame_timings(model: torch.nn.Module, lite_path: Path, test: FeatureTable) -> dict[str, float]:
     """Median ms per 1,100-cell frame, single thread (indicative; tests/bench is the reference)."""
     from ..evaluation.runners import c_runner, frame_of, measure, single_thread, torch_runner
-    from ..ir.lowering import ir_from_model
-    from ..ir.manifest import IR
 
     single_thread()
     frame = frame_of(test)
@@ -61,7 +76,6 @@ def _frame_timings(model: torch.nn.Module, lite_path: Path, test: FeatureTable) 
 
 def _lite_metrics(model: torch.nn.Module, lite_numpy: Path, test: FeatureTable) -> dict[str, dict[str, float]]:
     """Full (float64: converts ``model`` in place) and Lite metrics on the same test cells."""
-    from ..evaluation.metrics import as_percent, compute_metrics
     from ..verify.model_parity import load_numpy_module
 
     with torch.no_grad():

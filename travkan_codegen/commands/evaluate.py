@@ -1,4 +1,8 @@
-"""``travkan-codegen evaluate``: the paper's metric table for several models on one test table."""
+"""``travkan-codegen evaluate``: the paper's metric table for several models on one test table.
+
+The model readers and the comparison are imported when the verb runs: they pull in xgboost,
+scikit-learn, scipy and sympy, seconds of start-up that ``--help`` and the other verbs do without.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +10,7 @@ import argparse
 
 from ..data.table import load_table
 from ..errors import InputError
+from ..model.registry import DISPLAY_NAMES, model_type
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,7 +30,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..evaluation.compare import lite_entry, markdown_table, metric_rows, plot_curves, score_models, write_outputs
     from ..model.files import load_model
-    from ..model.registry import DISPLAY_NAMES, model_type
 
     paths = [s.strip() for s in args.models.split(",") if s.strip()]
     if not paths and not args.lite:

@@ -1,10 +1,18 @@
-"""``travkan-codegen explain``: plots of every kept edge and a markdown report of a Lite manifest."""
+"""``travkan-codegen explain``: plots of every kept edge and a markdown report of a Lite manifest.
+
+The symbolic stage is imported when the verb runs: it pulls in sympy and scipy, a second or
+more of start-up that ``--help`` does without.
+"""
 
 from __future__ import annotations
 
 import argparse
 
+from ..data.table import load_table
 from ..errors import InputError
+from ..ir.manifest import IR
+from ..model.checkpoint import load_checkpoint, model_sha256
+from ..model.kan import TravKAN
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,10 +27,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..data.table import load_table
-    from ..ir.manifest import IR
-    from ..model.checkpoint import load_checkpoint, model_sha256
-    from ..model.kan import TravKAN
     from ..symbolic.explain import explain
     from ..symbolic.model_arrays import model_arrays
     from ..symbolic.pipeline import check_table

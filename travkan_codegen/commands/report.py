@@ -1,9 +1,17 @@
-"""``travkan-codegen report``: write RESULTS.md from fresh runs of every stage (never by hand)."""
+"""``travkan-codegen report``: write RESULTS.md from fresh runs of every stage (never by hand).
+
+The RESULTS.md builder is imported when the verb runs: it pulls in every stage (sympy, scipy,
+xgboost, scikit-learn), seconds of start-up that ``--help`` does without.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
+
+from ..atomic import write_text_atomic
+from ..errors import InputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,15 +29,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def default_data_dir() -> Path:
-    import os
-
     repo = Path(__file__).resolve().parents[2]
     return Path(os.environ.get("TRAVKAN_SHARED_DATA", repo.parent / "shared" / "data"))
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..atomic import write_text_atomic
-    from ..errors import InputError
     from ..evaluation.results import ResultsPlan, quick_plan, read_bench, results_document, stderr_progress
 
     if args.bench_json:

@@ -1,12 +1,21 @@
-"""``travkan-codegen symbolic``: fit every KAN edge with a symbolic primitive -> lite IR manifest."""
+"""``travkan-codegen symbolic``: fit every KAN edge with a symbolic primitive -> lite IR manifest.
+
+The symbolic pipeline is imported when the verb runs: it pulls in sympy and scipy, a second or
+more of start-up that ``--help`` does without.
+"""
 
 from __future__ import annotations
 
 import argparse
 import time
 
+from tqdm import tqdm
+
+from ..atomic import write_text_atomic
 from ..data.table import load_table
 from ..errors import InputError
+from ..model.checkpoint import load_checkpoint
+from ..model.kan import TravKAN
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,11 +35,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from ..atomic import write_text_atomic
-    from ..model.checkpoint import load_checkpoint
-    from ..model.kan import TravKAN
     from ..symbolic.pipeline import DEFAULT_BUDGET, check_table, run_pipeline
 
     budget = DEFAULT_BUDGET if args.budget is None else args.budget

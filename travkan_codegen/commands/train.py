@@ -1,7 +1,7 @@
 """``travkan-codegen train``: fit TravKAN (or a baseline) on feature tables with the paper's protocol.
 
 What only a baseline needs (its trainers, file formats and size count) is imported when one is
-trained: it pulls in xgboost, scikit-learn and sympy (about two seconds) that ``--help`` and
+trained: it pulls in xgboost, scikit-learn and scipy, seconds of start-up that ``--help`` and
 TravKAN training do without.
 """
 

@@ -1,4 +1,8 @@
-"""``travkan-codegen verify``: compile the generated C through cffi and prove parity with torch."""
+"""``travkan-codegen verify``: compile the generated C through cffi and prove parity with torch.
+
+The parity module is imported when the verb runs: it pulls in the IR reference's scipy and the
+C emitter's sympy, a second or more of start-up that ``--help`` does without.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..data.table import check_feature_names, load_table
+from ..emit import render
+from ..emit.inputs import resolve
 from ..errors import InputError
+from ..verify import cffi_build
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,17 +36,12 @@ def _cells(model, data: str | None, max_cells: int) -> np.ndarray:
         mean = model.norm_mean.detach().double().numpy()
         std = model.norm_std.detach().double().numpy()
         return mean + std * np.random.default_rng(0).normal(0.0, 1.5, (2000, mean.size))
-    from ..data.table import check_feature_names, load_table
-
     table = load_table(data, arg="--data")
     check_feature_names(model.feature_names, table.feature_names, f"--data {data}")
     return table.X[:max_cells].astype(np.float64)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..emit import render
-    from ..emit.inputs import resolve
-    from ..verify import cffi_build
     from ..verify import model_parity as parity
 
     cffi_build.require_compiler()
