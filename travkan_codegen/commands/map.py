@@ -1,4 +1,8 @@
-"""``travkan-codegen map``: a recording -> bird's-eye traversability pictures, one per scan."""
+"""``travkan-codegen map``: a recording -> bird's-eye traversability pictures, one per scan.
+
+The map stage is imported when the verb runs: its C backend pulls in the emitter's sympy and the
+IR reference's scipy, a second or more of start-up that ``--help`` and the other verbs do without.
+"""
 
 from __future__ import annotations
 
@@ -11,8 +15,6 @@ from tqdm import tqdm
 from ..data.labels import TERRAIN_POLICIES
 from ..data.readers import count_scans
 from ..errors import InputError
-from ..maps.predict import ModelSpec
-from ..maps.run import MapSettings, check_out, run_map
 from .features import add_grid_arguments, add_source_arguments, grid_of, source_files, warn
 
 
@@ -61,6 +63,9 @@ def _report(summary: dict, out: Path, seconds: float) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..maps.predict import ModelSpec
+    from ..maps.run import MapSettings, check_out, run_map
+
     if args.every < 1:
         raise InputError(f"--every {args.every}: must be at least 1")
     if args.jobs < 1:
