@@ -15,6 +15,7 @@ from travkan_codegen.data import features as F
 from travkan_codegen.data.grid import PolarGrid
 from travkan_codegen.emit.features import emit_features, render_features
 from travkan_codegen.errors import InputError
+from travkan_codegen.verify.cffi_build import FLAGS_PARITY
 
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wconversion", "-Wdouble-promotion",
           "-Wfloat-conversion", "-Wshadow", "-Wstrict-prototypes", "-Wmissing-prototypes", "-Wvla", "-Wcast-qual"]
@@ -23,102 +24,12 @@ VARIANTS = {
     "tkgeom": "geom",
     "tkfullref": F.feature_names("full", "reference"),
 }
-
-# A driver exercising every entry point on deterministic data (no libc randomness): a tilted
-# ground ring with posts, zero points, all outside, NaN/Inf, a short workspace, classify_scan.
-DRIVER = r"""
-#include "NAME_features.h"
-#include <math.h>
-#include <stdio.h>
-#include <string.h>
-#define N_PTS 20000u
-#define STRIDE NAME_U_FEATURES_POINT_STRIDE
-static float pts[N_PTS * STRIDE];
-static uint64_t ws[NAME_U_FEATURES_CLASSIFY_WORKSPACE_BYTES(N_PTS) / 8u + 1u];
-static double feats[NAME_U_FEATURES_CELLS * NAME_U_FEATURES_DIM];
-static unsigned char valid[NAME_U_FEATURES_CELLS];
-static float prob[NAME_U_FEATURES_CELLS];
-static uint32_t lcg(uint32_t *s) { *s = *s * 1664525u + 1013904223u; return *s >> 8; }
-static float unif(uint32_t *s) { return (float)lcg(s) / 16777216.0f; }
-static int toy_model(const float *x, float *logits, size_t n)
-{
-    size_t i;
-    for (i = 0; i < n; ++i) {
-        logits[2 * i] = 0.0f;
-        logits[2 * i + 1] = -x[i * NAME_U_FEATURES_DIM + 8u];  /* steep cells (large angle) not traversable */
-    }
-    return 0;
-}
-int main(void)
-{
-    uint32_t s = 12345u, i, k;
-    NAME_features_scan_stats st;
-    double sum = 0.0;
-    int rc;
-    for (i = 0; i < N_PTS; ++i) {
-        float r = 3.5f + 30.0f * unif(&s), a = 6.2831853f * unif(&s);
-        float *p = pts + (size_t)i * STRIDE;
-        p[0] = r * cosf(a);
-        p[1] = r * sinf(a);
-        p[2] = (i % 7u == 0u) ? 2.0f * unif(&s) - 1.7f : -1.73f + 0.02f * p[0] + 0.01f * unif(&s);
-        for (k = 3; k < STRIDE; ++k) {
-            p[k] = unif(&s);
-        }
-    }
-    rc = NAME_features_f32(pts, N_PTS, ws, sizeof ws, feats, valid, &st);
-    for (i = 0; i < NAME_U_FEATURES_CELLS * NAME_U_FEATURES_DIM; ++i) {
-        sum += feats[i];
-    }
-    printf("full rc=%d valid=%lu checksum=%.17g\n", rc, (unsigned long)st.n_valid_cells, sum);
-    for (i = 0; i < NAME_U_FEATURES_CELLS; ++i) {
-        if (valid[i]) {
-            printf("cell %lu", (unsigned long)i);
-            for (k = 0; k < NAME_U_FEATURES_DIM; ++k) {
-                printf(" %.17g", feats[(size_t)i * NAME_U_FEATURES_DIM + k]);
-            }
-            printf("\n");
-            break;
-        }
-    }
-    rc = NAME_features_f32(pts, 0, ws, sizeof ws, feats, valid, &st);
-    printf("zero rc=%d\n", rc);
-    pts[0] = NAN; pts[STRIDE + 2u] = INFINITY;
-    rc = NAME_features_f32(pts, N_PTS, ws, sizeof ws, feats, valid, &st);
-    printf("nonfinite rc=%d skipped=%lu\n", rc, (unsigned long)st.n_nonfinite);
-    rc = NAME_features_f32(pts, N_PTS, ws, NAME_U_FEATURES_WORKSPACE_BYTES(N_PTS) - 1u, feats, valid, &st);
-    printf("small rc=%d\n", rc);
-    for (i = 0; i < N_PTS; ++i) {
-        pts[(size_t)i * STRIDE] = 100.0f;
-        pts[(size_t)i * STRIDE + 2u] = -1.7f;
-    }
-    rc = NAME_features_f32(pts, N_PTS, ws, sizeof ws, feats, valid, &st);
-    printf("outside rc=%d outside=%lu\n", rc, (unsigned long)st.n_outside);
-    s = 12345u;
-    for (i = 0; i < N_PTS; ++i) {
-        float r = 3.5f + 30.0f * unif(&s), a = 6.2831853f * unif(&s);
-        pts[(size_t)i * STRIDE] = r * cosf(a);
-        pts[(size_t)i * STRIDE + 1u] = r * sinf(a);
-    }
-    rc = NAME_features_classify_scan(pts, N_PTS, ws, sizeof ws, toy_model, prob, valid, &st);
-    sum = 0.0;
-    for (i = 0; i < NAME_U_FEATURES_CELLS; ++i) {
-        sum += (double)prob[i];
-    }
-    printf("classify rc=%d valid=%lu psum=%.9g\n", rc, (unsigned long)st.n_valid_cells, sum);
-    return 0;
-}
-"""
+DRIVER = Path(__file__).parent / "c" / "features_driver.c"  # for an extractor named tkdrv
 
 
 def emit(tmp_path: Path, name: str, feature_set) -> Path:
     emit_features(tmp_path, name, PolarGrid(), feature_set)
     return tmp_path / f"{name}_features.c"
-
-
-def driver(tmp_path: Path, name: str) -> Path:
-    path = tmp_path / f"{name}_driver.c"
-    path.write_text(DRIVER.replace("NAME_U_", name.upper() + "_").replace("NAME_", name + "_"))
-    return path
 
 
 def run(cmd: list[str], **kw) -> subprocess.CompletedProcess:
@@ -149,7 +60,7 @@ def test_cfeatures_symbols_no_heap_no_mutable_data(tmp_path):
         pytest.skip("nm/gcc not installed")
     src = emit(tmp_path, "tkdef", F.DEFAULT_FEATURE_SET)
     obj = tmp_path / "tkdef.o"
-    assert run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-c", str(src), "-o", str(obj)]).returncode == 0
+    assert run(["gcc", *FLAGS_PARITY, "-c", str(src), "-o", str(obj)]).returncode == 0
     lines = [ln.split() for ln in run(["nm", str(obj)]).stdout.splitlines()]
     defined = {ln[-1]: ln[-2] for ln in lines if len(ln) == 3}
     undefined = {ln[-1] for ln in lines if len(ln) == 2 and ln[0] == "U"}
@@ -185,17 +96,16 @@ def test_cfeatures_emission_is_deterministic_and_checked(tmp_path):
 
 
 def _sanitizer_supported(tmp_path: Path) -> bool:
-    probe = tmp_path / "probe.c"
-    probe.write_text("int main(void) { return 0; }\n")
+    probe = Path(__file__).parent / "c" / "empty_main.c"
     r = run(["gcc", "-fsanitize=address,undefined", str(probe), "-o", str(tmp_path / "probe")])
     return r.returncode == 0 and run([str(tmp_path / "probe")]).returncode == 0
 
 
-def _driver_output(tmp_path: Path, cc: list[str], runner: list[str], name: str, extra: list[str]) -> str:
-    src = emit(tmp_path, name, F.DEFAULT_FEATURE_SET)
-    exe = tmp_path / f"{name}_{Path(cc[0]).name}"
+def _driver_output(tmp_path: Path, cc: list[str], runner: list[str], extra: list[str]) -> str:
+    src = emit(tmp_path, "tkdrv", F.DEFAULT_FEATURE_SET)
+    exe = tmp_path / f"tkdrv_{Path(cc[0]).name}"
     r = run([*cc, "-std=c99", "-O1", "-g", "-ffp-contract=off", *extra, "-I", str(tmp_path), str(src),
-             str(driver(tmp_path, name)), "-o", str(exe), "-lm"])
+             str(DRIVER), "-o", str(exe), "-lm"])
     assert r.returncode == 0, r.stderr
     r = run([*runner, str(exe)])
     assert r.returncode == 0, r.stdout + r.stderr
@@ -205,7 +115,7 @@ def _driver_output(tmp_path: Path, cc: list[str], runner: list[str], name: str, 
 def test_cfeatures_asan_ubsan_driver(tmp_path):
     if shutil.which("gcc") is None or not _sanitizer_supported(tmp_path):
         pytest.skip("gcc with -fsanitize=address,undefined not available")
-    out = _driver_output(tmp_path, ["gcc"], [], "tksan",
+    out = _driver_output(tmp_path, ["gcc"], [],
                          ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"])
     assert re.search(r"full rc=0 valid=[1-9]", out), out
     assert "zero rc=2" in out and "nonfinite rc=1 skipped=2" in out
@@ -218,8 +128,8 @@ def test_cfeatures_aarch64_qemu_matches_native(tmp_path):
     """Cross-compiled (static, aarch64) under qemu: the same features to the last printed digit."""
     if not (shutil.which("aarch64-linux-gnu-gcc") and shutil.which("qemu-aarch64")):
         pytest.skip("aarch64-linux-gnu-gcc / qemu-aarch64 not installed")
-    native = _driver_output(tmp_path, ["gcc"], [], "tkx", [])
-    cross = _driver_output(tmp_path, ["aarch64-linux-gnu-gcc", "-static"], ["qemu-aarch64"], "tkx", [])
+    native = _driver_output(tmp_path, ["gcc"], [], [])
+    cross = _driver_output(tmp_path, ["aarch64-linux-gnu-gcc", "-static"], ["qemu-aarch64"], [])
     assert native.splitlines()[:2] == cross.splitlines()[:2]
 
 
@@ -249,7 +159,7 @@ def test_cfeatures_embedded_selftest_passes(tmp_path, name):
     src = emit(tmp_path, name, VARIANTS[name])
     up = name.upper()
     exe = tmp_path / f"{name}_selftest"
-    r = run(["gcc", *STRICT, "-O2", "-ffp-contract=off", f"-D{up}_FEATURES_WITH_SELFTEST", f"-D{up}_FEATURES_SELFTEST_MAIN",
+    r = run(["gcc", *FLAGS_PARITY, *STRICT, f"-D{up}_FEATURES_WITH_SELFTEST", f"-D{up}_FEATURES_SELFTEST_MAIN",
              str(src), "-lm", "-o", str(exe)])
     assert r.returncode == 0, r.stderr
     r = run([str(exe)])

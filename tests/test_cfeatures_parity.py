@@ -245,7 +245,7 @@ def test_cfeatures_atan_polynomial_error_bound():
     np.testing.assert_allclose(fit_atan_poly()[:3], [1.0, -1.0 / 3.0, 0.2], atol=1e-4)
 
 
-def test_cfeatures_baked_normalisation_matches_model_reference(kan_path, kitti_root, tmp_path):
+def test_cfeatures_baked_normalisation_matches_model_reference(kan_path, kitti_root):
     """NAME_features_normalize_f64 is the model's own normalisation; -DNAME_CLASSIFY_NORMALIZE
     hands a prenormalised model the same z, so the probabilities agree with the raw path."""
     from travkan_codegen.emit.c import emit_c
@@ -258,13 +258,7 @@ def test_cfeatures_baked_normalisation_matches_model_reference(kan_path, kitti_r
     c.lib.tkcls_features_normalize_f64(c.ffi.from_buffer("double[]", z, require_writable=True), z.shape[0])
     np.testing.assert_array_equal(z, normalize(ir.normalization, X)[0])
 
-    wrapper = (
-        '#include <stddef.h>\n#include "tkm.h"\n'
-        "int tkw_f64_batch(const double *z, double *y, size_t n);\n"
-        "int tkw_f64_batch(const double *z, double *y, size_t n)\n{\n    size_t i;\n    int rc = 0;\n"
-        "    for (i = 0; i < n; ++i) {\n        rc |= tkm_f64_prenormalized(z + i * TKM_N_IN, y + 2 * i);\n    }\n"
-        "    return rc;\n}\n"
-    )
+    wrapper = (Path(__file__).parent / "c" / "prenormalized_batch.c").read_text()
     c2 = build("tkcls", PolarGrid(), None, ir, model_sources={**emit_c(ir, "tkm"), "tkw.c": wrapper},
                model_functions=("tkw_f64_batch",), defines=("TKCLS_FEATURES_CLASSIFY_NORMALIZE",))
     rc, prob, valid, _ = c2.classify(raw.astype(np.float64), "tkw_f64_batch")

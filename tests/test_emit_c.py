@@ -111,8 +111,8 @@ def test_header_is_valid_cpp(tmp_path):
     if shutil.which("g++") is None:
         pytest.skip("g++ not installed")
     write(tmp_path, "tk_cpp", render(spline_ir(), "c", "tk_cpp"))
-    (tmp_path / "use.cpp").write_text('#include "tk_cpp.h"\nint main() { float x[5] = {0}, y[2]; return tk_cpp_f32(x, y); }\n')
-    res = subprocess.run(["g++", "-std=c++11", "-Wall", "-Wextra", "-Werror", "-fsyntax-only", "use.cpp"], cwd=tmp_path,
+    use = Path(__file__).parent / "c" / "use_model.cpp"
+    res = subprocess.run(["g++", "-std=c++11", "-Wall", "-Wextra", "-Werror", "-fsyntax-only", "-I", str(tmp_path), str(use)],
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
 

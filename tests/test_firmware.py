@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -21,6 +22,7 @@ REPO = Path(__file__).resolve().parents[1]
 FIXTURES = REPO / "tests" / "firmware_fixtures"
 STUB_C, STUB_H = FIXTURES / "fwstub.c", FIXTURES / "fwstub.h"
 LIB_C = FIXTURES / "library" / "fwlib.c"
+MUTATIONS = FIXTURES / "mutations"
 SCRIPT = REPO / "scripts" / "firmware_check.sh"
 
 
@@ -188,19 +190,35 @@ def test_aarch64_selftest_under_qemu(reports, aid):
 
 # ---------------------------------------------------------------- the checks catch what they claim to
 
-def variant(tmp_path: Path, c_edits=(), h_edits=(), append_c: str = "") -> "fw.Artifact":
-    """A copy of the stand-in with exact text replacements (each must apply) and appended code."""
-    c, h = STUB_C.read_text(), STUB_H.read_text()
-    for old, new in c_edits:
-        assert old in c, old
-        c = c.replace(old, new)
-    for old, new in h_edits:
-        assert old in h, old
-        h = h.replace(old, new)
+def patched(files: dict[str, str], patch: str) -> dict[str, str]:
+    """{name: text} with a unified diff applied; each hunk's old lines must stand where its header says."""
+    lines = {name: text.splitlines(keepends=True) for name, text in files.items()}
+    hunks = []  # (file, first line index, old lines, new lines)
+    for line in patch.splitlines(keepends=True):
+        if line.startswith("+++ b/"):
+            target = line[len("+++ b/"):].strip()
+        elif line.startswith("@@"):
+            hunks.append((target, int(re.match(r"@@ -(\d+)", line).group(1)) - 1, [], []))
+        elif hunks and not line.startswith("--- ") and line[:1] in (" ", "-", "+"):
+            if line[0] in " -":
+                hunks[-1][2].append(line[1:])
+            if line[0] in " +":
+                hunks[-1][3].append(line[1:])
+    for target, start, old, new in sorted(hunks, key=lambda h: (h[0], -h[1])):
+        assert lines[target][start:start + len(old)] == old, (target, start, old)
+        lines[target][start:start + len(old)] = new
+    return {name: "".join(text) for name, text in lines.items()}
+
+
+def variant(tmp_path: Path, mutation: str) -> "fw.Artifact":
+    """A copy of the stand-in with tests/firmware_fixtures/mutations/<mutation>.patch applied: a defect
+    the checks must catch."""
+    files = patched({"fwstub.c": STUB_C.read_text(), "fwstub.h": STUB_H.read_text()},
+                    (MUTATIONS / f"{mutation}.patch").read_text())
     d = tmp_path / "variant"
     d.mkdir(parents=True)
-    (d / "fwstub.c").write_text(c + append_c)
-    (d / "fwstub.h").write_text(h)
+    for fname, text in files.items():
+        (d / fname).write_text(text)
     return fw.Artifact(d / "fwstub.c", d / "fwstub.h")
 
 
@@ -209,45 +227,42 @@ def by_check(results) -> dict:
 
 
 def test_nm_catches_heap_use(tmp_path):
-    a = variant(tmp_path, c_edits=[("#include <stdint.h>", "#include <stdint.h>\n#include <stdlib.h>")],
-                append_c="void *fwstub_scratch(size_t n);\nvoid *fwstub_scratch(size_t n) { return malloc(n); }\n")
+    a = variant(tmp_path, "heap_malloc")
     res = by_check(fw.check_symbols(a, tmp_path))
     assert res["no heap (nm)"].status == fw.FAIL and "malloc" in res["no heap (nm)"].detail
     assert res["symbols prefixed by NAME_"].status == fw.PASS
 
 
 def test_nm_catches_mutable_globals(tmp_path):
-    a = variant(tmp_path, append_c="int fwstub_calls;\nfloat fwstub_last(void);\n"
-                "float fwstub_last(void) { static float memo[4]; memo[fwstub_calls & 3] += 1.0f; return memo[0]; }\n")
+    a = variant(tmp_path, "mutable_globals")
     res = by_check(fw.check_symbols(a, tmp_path))
     assert res["no mutable globals (nm)"].status == fw.FAIL
     assert "fwstub_calls" in res["no mutable globals (nm)"].detail and "memo" in res["no mutable globals (nm)"].detail
 
 
 def test_nm_catches_unprefixed_symbols_and_macros(tmp_path):
-    a = variant(tmp_path, h_edits=[("#define FWSTUB_OK", "#define N_CELLS 4\n#define FWSTUB_OK")],
-                append_c="int helper_count(void);\nint helper_count(void) { return 3; }\n")
+    a = variant(tmp_path, "unprefixed_names")
     res = by_check(fw.check_symbols(a, tmp_path))["symbols prefixed by NAME_"]
     assert res.status == fw.FAIL and "helper_count" in res.detail and "N_CELLS" in res.detail
 
 
 def test_strict_catches_conversion_warning(tmp_path):
-    a = variant(tmp_path, append_c="float fwstub_half(double v);\nfloat fwstub_half(double v) { return v * 0.5; }\n")
+    a = variant(tmp_path, "conversion_warning")
     res = fw.check_strict(a, tmp_path, "gcc", "-O2")
     assert res.status == fw.FAIL and "conversion" in res.detail.lower()
 
 
 def test_cxx_check_catches_missing_extern_c(tmp_path):
     need("g++")
-    a = variant(tmp_path, h_edits=[('extern "C" {', ""), ("#ifdef __cplusplus\n}\n#endif", "")])
+    a = variant(tmp_path, "no_extern_c")
     res = fw.check_cxx_header(a, tmp_path)
     assert res.status == fw.FAIL and "link" in res.detail
 
 
 def test_selftest_catches_wrong_golden(tmp_path):
-    a = variant(tmp_path, c_edits=[("{0.34584629345598267,", "{0.34584629345598,")])
+    a = variant(tmp_path, "golden_1e-14_off")
     assert fw.check_selftest_native(a, tmp_path).status == fw.PASS  # 1e-14 off: inside the f64 bound
-    b = variant(tmp_path / "b", c_edits=[("{0.34584629345598267,", "{0.3458,")])
+    b = variant(tmp_path / "b", "golden_wrong")
     res = fw.check_selftest_native(b, tmp_path / "b")
     assert res.status == fw.FAIL and "exit 1" in res.detail
 
@@ -255,9 +270,7 @@ def test_selftest_catches_wrong_golden(tmp_path):
 @pytest.mark.firmware
 def test_sanitizers_catch_stack_overflow_read(tmp_path):
     need("gcc")
-    a = variant(tmp_path, c_edits=[("if (max_abs_err != NULL)",
-                                    "for (k = 0; k <= FWSTUB_N_GOLD; ++k) { worst += 0.0 * fwstub_gold_x[0][k + c]; }\n"
-                                    "    if (max_abs_err != NULL)")])
+    a = variant(tmp_path, "stack_overread")
     assert fw.check_selftest_native(a, tmp_path).status == fw.PASS  # undetected without sanitizers
     res = fw.check_sanitizers(a, tmp_path)
     assert res.status == fw.FAIL and "fwstub.c:" in res.detail
@@ -267,12 +280,7 @@ def test_sanitizers_catch_stack_overflow_read(tmp_path):
 @pytest.mark.firmware
 def test_m4_flags_big_stack_and_soft_double(tmp_path):
     need("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-objdump")
-    a = variant(tmp_path, c_edits=[
-        ("    float h[FWSTUB_HID];\n    int flags = FWSTUB_OK;",
-         "    float h[FWSTUB_HID];\n    volatile float pad[1024];\n    int flags = FWSTUB_OK;\n"
-         "    pad[1023] = x[0];\n    z[0] = pad[1023];"),
-        ("p[2] * tanhf(z[i])", "p[2] * (float)tanh((double)z[i])"),
-    ])
+    a = variant(tmp_path, "big_stack_soft_double")
     results, figures = fw.measure_m4(a, tmp_path)
     res = by_check(results)
     assert res["Cortex-M4F build + link"].status == fw.PASS
@@ -359,7 +367,7 @@ def test_artifact_kind_and_declared_functions():
 
 def test_find_artifacts(tmp_path):
     assert [a.name for a in fw.find_artifacts([str(FIXTURES)])] == ["fwstub"]
-    (tmp_path / "lonely.c").write_text("int lonely_x(void);\n")
+    (tmp_path / "lonely.c").write_text("")
     with pytest.raises(fw.CheckError, match="no matching header"):
         fw.find_artifacts([str(tmp_path / "lonely.c")])
     with pytest.raises(fw.CheckError, match="no NAME.c"):
@@ -383,8 +391,7 @@ def test_script_bad_path_exits_2(tmp_path):
 
 
 def test_script_host_checks_fail_on_heap(tmp_path):
-    a = variant(tmp_path, c_edits=[("#include <stdint.h>", "#include <stdint.h>\n#include <stdlib.h>")],
-                append_c="void fwstub_drop(void *p);\nvoid fwstub_drop(void *p) { free(p); }\n")
+    a = variant(tmp_path, "heap_free")
     proc = run_script("--only", "symbols", "--allow-missing", str(a.c))
     assert proc.returncode == 1 and "free" in proc.stdout and "FAILED" in proc.stdout
 

@@ -171,8 +171,7 @@ def test_cells_roundtrip_and_cli(tmp_path):
                            "--header", str(FIXTURES / "fwstub.h")], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     np.testing.assert_array_equal(cells_to_bin.decode_cells(out.read_bytes()), Xf[4:7])
-    bad_h = tmp_path / "wide.h"
-    bad_h.write_text("#define WIDE_N_IN 29\n")
+    bad_h = REPO / "tests" / "c" / "wide.h"
     bad = tmp_path / "never.bin"
     proc = subprocess.run([sys.executable, script, str(tmp_path / "t.npz"), str(bad), "--header", str(bad_h)],
                           capture_output=True, text=True)

@@ -1,11 +1,14 @@
 """The fixed C under templates/ (runtime/, features/): each file compiles on its own, strict, with gcc
-and clang in both precisions; every fragment is used; placeholders expand as contract.h says."""
+and clang in both precisions; every fragment is used; placeholders expand as contract.h says; and no
+Python source holds C in a string."""
 
 from __future__ import annotations
 
+import io
 import re
 import shutil
 import subprocess
+import tokenize
 from pathlib import Path
 
 import pytest
@@ -19,7 +22,8 @@ from travkan_codegen.emit.env import FIXED_BODY_MARK, expand, fixed_c
 from travkan_codegen.emit.features import known_features, render_features
 from travkan_codegen.verify.cffi_build import WARN_FLAGS
 
-TEMPLATES = Path(__file__).resolve().parents[1] / "templates"
+REPO = Path(__file__).resolve().parents[1]
+TEMPLATES = REPO / "templates"
 FIXED = sorted(p for d in ("runtime", "features") for p in (TEMPLATES / d).iterdir() if p.suffix in (".c", ".h"))
 LINT_ONLY = {"runtime/contract.h", "features/contract.h", "features/formulas.h"}  # never copied verbatim
 
@@ -71,3 +75,40 @@ def test_formulas_cover_every_feature_column():
     columns = {n for fs in F.FEATURE_SETS for eigen in F.EIGEN_CONVENTIONS for n in F.feature_names(fs, eigen)}
     assert columns <= known_features()
     assert known_features() - columns == set(), "a formula no feature set uses"
+
+
+# A preprocessor line, a main, a C prototype or definition, or a return statement.
+C_CODE = re.compile(r"(^|\n)\s*#\s*(include|define|if|ifdef|ifndef|endif|error|pragma)\b|\bint\s+main\s*\("
+                    r"|\b(void|int|float|double|size_t|char|uint32_t|uint64_t)\s*\**\s*\w+\s*\([^()]*\)\s*[;{]"
+                    r"|\breturn\s[^;\n]*;")
+REGEX_ESCAPE = re.compile(r"\\[sdwSDW(]")  # a raw string with these is a pattern that reads C, not C
+
+
+def c_in_strings(source: str) -> list[tuple[int, str]]:
+    """(line, text) of the string literals in Python source that hold C."""
+    kinds = {tokenize.STRING, getattr(tokenize, "FSTRING_MIDDLE", tokenize.STRING)}
+    found = []
+    for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+        if tok.type not in kinds:
+            continue
+        m = re.match(r"([A-Za-z]*)(\"\"\"|\'\'\'|\"|\')", tok.string)
+        prefix, body = (m.group(1), tok.string[m.end():]) if m else ("", tok.string)
+        if "r" in prefix.lower() and REGEX_ESCAPE.search(body):
+            continue
+        if C_CODE.search(body.replace("\\n", "\n")):
+            found.append((tok.start[0], body[:60]))
+    return found
+
+
+def test_the_detector_finds_c_in_strings():
+    c_files = REPO / "tests" / "c"
+    assert c_in_strings("DRIVER = r\"\"\"\n" + (c_files / "empty_main.c").read_text() + "\"\"\"\n")
+    assert c_in_strings("wrapper = " + repr((c_files / "prenormalized_batch.c").read_text()) + "\n")
+    assert c_in_strings("line = " + repr((c_files / "wide.h").read_text().splitlines()[1]) + "\n")
+    assert not c_in_strings('pat = r"#define\\s+(\\w+)_N_IN\\s+(\\d+)"\nmsg = f"edge ({i}->{j}) {why}"\n')
+
+
+def test_no_python_source_holds_c_in_a_string():
+    sources = [p for d in ("travkan_codegen", "tests", "scripts", "train", "examples") for p in (REPO / d).rglob("*.py")]
+    hits = [f"{p.relative_to(REPO)}:{line}: {text!r}" for p in sources for line, text in c_in_strings(p.read_text())]
+    assert not hits, "C belongs in .c/.h files (templates/, tests/c/, scripts/firmware/probes/):\n" + "\n".join(hits)

@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
+PROBES = Path(__file__).resolve().parent / "probes"  # the C programs the checks build around an artifact
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from toolparse import (  # noqa: E402
     deepest_chain,
@@ -195,6 +196,17 @@ def selftest_defines(a: Artifact, main: bool = True) -> list[str]:
     return flags + [f"-D{a.upper}_SELFTEST_MAIN"] if main else flags
 
 
+def probe_defines(a: Artifact, functions: list[str]) -> list[str] | str:
+    """-D flags pointing a probe (probes/probe.h) at the artifact; an error text when a model has no N_IN."""
+    flags = [f'-DPROBE_HEADER="{a.h.name}"', f"-DPROBE_NAME={a.name}"]
+    if a.kind != "model":
+        return flags + ["-DPROBE_FUNCTIONS=" + " ".join(f"PROBE_REF({f})" for f in functions)]
+    n_in, n_out = a.header_int("N_IN"), a.header_int("N_OUT") or 2
+    if n_in is None:
+        return f"{a.h.name}: no #define {a.upper}_N_IN"
+    return flags + [f"-DPROBE_N_IN={n_in}", f"-DPROBE_N_OUT={n_out}"]
+
+
 def compile_obj(cc: str, a: Artifact, out: Path, flags: list[str] | tuple[str, ...]) -> subprocess.CompletedProcess:
     return run([cc, *flags, "-I", str(a.h.parent), "-c", str(a.c), "-o", str(out)], cwd=out.parent)
 
@@ -235,20 +247,12 @@ def check_cxx_header(a: Artifact, work: Path, cxx: str = "g++", cc: str = "gcc")
     proc = compile_obj(cc, a, obj, ["-std=c99", "-O2", *PARITY_FLAGS, *selftest_defines(a, main=False)])
     if proc.returncode != 0:
         return Result(name, FAIL, f"C object: {tail(proc)}")
-    cpp = work / "cxx_link.cpp"
-    if a.kind == "model":
-        n_in, n_out = a.header_int("N_IN"), a.header_int("N_OUT") or 2
-        if n_in is None:
-            return Result(name, FAIL, f"{a.h.name}: no #define {a.upper}_N_IN")
-        body = (f"float x[{n_in}] = {{0}}; float y[{n_out}]; int rc = {a.name}_f32_batch(x, y, 1); (void)rc; "
-                f"return {a.name}_info() == 0;")
-    else:  # take every declared function's address: each must resolve to a C-linkage definition
-        refs = ", ".join(f"reinterpret_cast<fn>(&{f})" for f in a.functions)
-        body = f"typedef void (*fn)(void); fn volatile all[] = {{{refs}}}; return all[0] == 0;"
-    cpp.write_text(f'#define {a.upper}_WITH_SELFTEST\n#include "{a.h.name}"\n#include "{a.h.name}"\n'  # twice: guards
-                   f"int main() {{ {body} }}\n")
+    defines = probe_defines(a, a.functions)
+    if isinstance(defines, str):
+        return Result(name, FAIL, defines)
     exe = work / "cxx_link"
-    proc = run([cxx, *CXX_WARNINGS, "-I", str(a.h.parent), str(cpp), str(obj), "-lm", "-o", str(exe)], cwd=work)
+    proc = run([cxx, *CXX_WARNINGS, *selftest_defines(a, main=False), *defines, "-I", str(a.h.parent),
+                str(PROBES / "cxx_caller.cpp"), str(obj), "-lm", "-o", str(exe)], cwd=work)
     if proc.returncode != 0:
         return Result(name, FAIL, f"C++ caller does not link (extern \"C\" guards?): {tail(proc)}")
     proc = run([str(exe)], cwd=work)
@@ -422,47 +426,6 @@ def check_stack_declared(a: Artifact, work: Path, cc: str = "gcc") -> Result:
     return Result(name, PASS if ok else FLAG, f"{text} {'<=' if ok else '>'} {a.upper}_STACK_BYTES={declared}")
 
 
-FW_MAIN = """\
-/* Firmware-link probe: calls only {name}_f32_batch so --gc-sections drops the rest. */
-#include <stddef.h>
-#include "{header}"
-volatile float {name}_probe_in[{n_in}];
-volatile float {name}_probe_out[{n_out}];
-volatile int {name}_probe_rc;
-int main(void)
-{{
-    float x[{n_in}];
-    float y[{n_out}];
-    size_t i;
-    for (i = 0; i < {n_in}; ++i) {{ x[i] = {name}_probe_in[i]; }}
-#ifdef PROBE_CALL
-    {name}_probe_rc = {name}_f32_batch(x, y, 1);
-#else
-    for (i = 0; i < {n_out}; ++i) {{ y[i] = x[i % {n_in}]; }}
-    {name}_probe_rc = 0;
-#endif
-    for (i = 0; i < {n_out}; ++i) {{ {name}_probe_out[i] = y[i]; }}
-    return 0;
-}}
-"""
-
-
-FW_MAIN_LIBRARY = """\
-/* Firmware-link probe for a library artifact: keeps every declared function. */
-#include "{header}"
-typedef void (*{name}_probe_fn)(void);
-int main(void)
-{{
-#ifdef PROBE_CALL
-    {name}_probe_fn volatile all[] = {{{refs}}};
-    return all[0] == 0;
-#else
-    return 0;
-#endif
-}}
-"""
-
-
 M4_CHECKS = ("Cortex-M4F build + link", "M4F flash target", "M4F stack target", "M4F f32 path single precision")
 ARM = {"cc": "arm-none-eabi-gcc", "size": "arm-none-eabi-size", "nm": "arm-none-eabi-nm", "objdump": "arm-none-eabi-objdump"}
 
@@ -474,19 +437,14 @@ def m4_build(a: Artifact, m4: Path) -> tuple[Path, dict[str, Path]] | str:
     proc = compile_obj(ARM["cc"], a, obj, [*STRICT_WARNINGS, *PARITY_FLAGS, *M4_FLAGS, "-fstack-usage", *callgraph])
     if proc.returncode != 0:
         return f"cross-compile: {tail(proc)}"
-    main_c = m4 / "probe_main.c"
-    if a.kind == "model":
-        n_in, n_out = a.header_int("N_IN"), a.header_int("N_OUT") or 2
-        if n_in is None:
-            return f"{a.h.name}: no #define {a.upper}_N_IN"
-        main_c.write_text(FW_MAIN.format(name=a.name, header=a.h.name, n_in=n_in, n_out=n_out))
-    else:
-        refs = ", ".join(f"({a.name}_probe_fn)&{f}" for f in a.declared(selftest=False))
-        main_c.write_text(FW_MAIN_LIBRARY.format(name=a.name, header=a.h.name, refs=refs))
+    defines = probe_defines(a, a.declared(selftest=False))
+    if isinstance(defines, str):
+        return defines
+    main_c = PROBES / ("link_model.c" if a.kind == "model" else "link_library.c")
     elves = {}
     for label, extra in (("baseline", []), ("model", ["-DPROBE_CALL"])):
         elf = m4 / f"{label}.elf"
-        proc = run([ARM["cc"], *M4_FLAGS, *M4_LINK, f"-Wl,-Map={label}.map", *extra, "-I", str(a.h.parent),
+        proc = run([ARM["cc"], *M4_FLAGS, *M4_LINK, f"-Wl,-Map={label}.map", *extra, *defines, "-I", str(a.h.parent),
                     str(main_c), str(obj), "-lm", "-o", str(elf)], cwd=m4)
         if proc.returncode != 0:
             return f"link ({label}): {tail(proc)}"
@@ -593,9 +551,7 @@ def _m4_stack_result(a: Artifact, stack: dict, flag: str) -> Result:
 
 
 def _supports(cc: str, flag: str, work: Path) -> bool:
-    src = work / "probe_flag.c"
-    src.write_text("int probe_flag(void);\nint probe_flag(void) { return 0; }\n")
-    return run([cc, flag, "-c", str(src), "-o", str(work / "probe_flag.o")], cwd=work).returncode == 0
+    return run([cc, flag, "-c", str(PROBES / "flag.c"), "-o", str(work / "probe_flag.o")], cwd=work).returncode == 0
 
 
 # ---------------------------------------------------------------- driver
