@@ -22,7 +22,7 @@ from ..verify import cffi_build
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("verify", help="compile the generated C (cffi) and check parity with the torch model",
                        description="Export the spline form (and the lite form when a manifest is known) into a "
-                       "temporary directory, build it with -std=c99 -O2 -ffp-contract=off, and compare with torch "
+                       f"temporary directory, build it with {' '.join(cffi_build.FLAGS_PARITY)}, and compare with torch "
                        "float64/float32, the generated NumPy module and the IR's sympy expressions. Exit 1 on failure.")
     p.add_argument("--model", help="trained checkpoint (.pt); default: the packaged default model")
     p.add_argument("--lite", help="symbolic IR manifest; default: the packaged one (if present)")
