@@ -1,3 +1,5 @@
+"""``python -m travkan_codegen``: the same CLI as the ``travkan-codegen`` console script."""
+
 import sys
 
 from .cli import main

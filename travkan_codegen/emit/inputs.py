@@ -54,7 +54,7 @@ def resolve(model_path: str | None, lite_path: str | None, need: str) -> Sources
     elif use_default_model:
         if not (defaults / "model.pt").is_file():
             raise InputError(f"--model: not given and no default model is packaged ({defaults / 'model.pt'} is "
-                             "absent); train one (see train/README) or pass --model")
+                             "absent); train one (train/make_default.sh) or pass --model")
         model = load_checkpoint(defaults / "model.pt", arg="default model")
     if need in ("lite", "both"):
         if lite_path is not None:

@@ -1,1 +1,1 @@
-"""evaluation stage."""
+"""Evaluation: metrics, metric tables, per-frame timing and sizes, ablations, and RESULTS.md."""

@@ -1,1 +1,1 @@
-"""model stage."""
+"""The models: the KAN layer and TravKAN, training, checkpoints, the model-type registry and the baselines."""

@@ -1,6 +1,6 @@
 """A LiDAR simulator: ray-cast a real beam pattern against procedural street scenes.
 
-Rays from a spinning sensor are intersected, vectorised, with the scene of ``simscene``: the
+Rays from a spinning sensor are intersected, vectorised, with the scene of ``sim.scene``: the
 heightfield ground by a horizon search along each azimuth column (the first crossing, so curb
 faces and occluding bumps are found) refined by bisection, and each obstacle analytically on
 the block of rays its bounding cylinder can reach. Remission follows material reflectance,
