@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
-"""Print the module table of docs/architecture.md from the package tree.
+"""The module table of docs/architecture.md, from the package tree.
 
 One row per module of travkan_codegen/, in pipeline order of its stage (its subpackage), with the
-first line of its docstring. Paste the output between the markers in docs/architecture.md;
-tests/test_layout.py checks that every module is listed there under its stage.
+first sentence of its docstring. tests/test_layout.py checks that every module is listed there
+under its stage.
 
-    python scripts/module_table.py
+    python scripts/module_table.py            # print it
+    python scripts/module_table.py --write    # replace the table between the markers in the doc
 """
 
 from __future__ import annotations
@@ -14,7 +15,9 @@ import ast
 import sys
 from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parents[1] / "travkan_codegen"
+REPO = Path(__file__).resolve().parents[1]
+PACKAGE = REPO / "travkan_codegen"
+DOC = REPO / "docs" / "architecture.md"
 # pipeline order; "(top)" is the package's own folder: entry points and shared plumbing
 STAGES = ("data", "sim", "model", "symbolic", "ir", "emit", "verify", "evaluation", "maps", "commands", "(top)")
 BEGIN, END = "<!-- module table: begin -->", "<!-- module table: end -->"
@@ -50,5 +53,14 @@ def table() -> str:
     return "\n".join(lines + [END]) + "\n"
 
 
+def write_doc() -> None:
+    text = DOC.read_text()
+    start, end = text.index(BEGIN), text.index(END) + len(END) + 1
+    DOC.write_text(text[:start] + table() + text[end:])
+
+
 if __name__ == "__main__":
-    sys.stdout.write(table())
+    if sys.argv[1:] == ["--write"]:
+        write_doc()
+    else:
+        sys.stdout.write(table())

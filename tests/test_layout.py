@@ -49,7 +49,7 @@ def test_architecture_doc_lists_every_module_under_its_stage():
     """docs/architecture.md's module table names every module of the tree, each under its stage."""
     mt = _module_table_script()
     text = (REPO / "docs" / "architecture.md").read_text()
-    assert mt.BEGIN in text and mt.END in text, "docs/architecture.md: no module table (scripts/module_table.py)"
+    assert mt.BEGIN in text and mt.END in text, "docs/architecture.md: no module table (python scripts/module_table.py --write)"
     rows = [ln for ln in text.split(mt.BEGIN)[1].split(mt.END)[0].splitlines() if ln.startswith("|")][2:]
     listed = {}
     for row in rows:
@@ -57,7 +57,8 @@ def test_architecture_doc_lists_every_module_under_its_stage():
         listed[module.strip("`")] = stage
     want = {path: stage for stage, path, _ in mt.modules()}
     missing, extra = sorted(set(want) - set(listed)), sorted(set(listed) - set(want))
-    assert not missing and not extra, f"not in the table: {missing}; in the table, not in the tree: {extra}"
+    assert not missing and not extra, (f"not in the table: {missing}; in the table, not in the tree: {extra} "
+                                       "(python scripts/module_table.py --write)")
     wrong = {m: (listed[m], want[m]) for m in want if listed[m] != want[m]}
     assert not wrong, f"listed under the wrong stage (listed, actual): {wrong}"
     unordered = set(want.values()) - set(mt.STAGES)
