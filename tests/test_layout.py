@@ -49,7 +49,7 @@ def test_architecture_doc_lists_every_module_under_its_stage():
     """docs/architecture.md's module table names every module of the tree, each under its stage."""
     mt = _module_table_script()
     text = (REPO / "docs" / "architecture.md").read_text()
-    assert mt.BEGIN in text and mt.END in text, "docs/architecture.md: no module table (python scripts/module_table.py --write)"
+    assert mt.BEGIN in text and mt.END in text, "docs/architecture.md has no module table (module_table.py --write)"
     rows = [ln for ln in text.split(mt.BEGIN)[1].split(mt.END)[0].splitlines() if ln.startswith("|")][2:]
     listed = {}
     for row in rows:
