@@ -8,7 +8,8 @@ import torch
 
 from travkan_codegen.data.table import FeatureTable
 from travkan_codegen.errors import InputError
-from travkan_codegen.model.training import DEFAULT_CONFIG, Stage, TrainConfig, build_travkan, fit, load_config
+from travkan_codegen.model.training import (DEFAULT_CONFIG, PruneConfig, Stage, TrainConfig, build_travkan,
+                                           config_from_dict, fit, load_config)
 
 
 def synthetic_table(n: int, seed: int) -> FeatureTable:
@@ -106,3 +107,55 @@ def test_nested_vs_paper_schedule_on_same_data(capsys):
     with capsys.disabled():
         print(f"\n[schedules] balanced accuracy: {scores}")
     assert all(v > 0.95 for v in scores.values())
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("sparsity = -0.1", "sparsity = -0.1 must be >= 0"),
+    ("sparsity = nan", "sparsity = nan must be a finite number"),
+    ("sparsity_entropy = inf", "sparsity_entropy = inf must be a finite number"),
+    ("sparsity_l1 = true", "sparsity_l1 = True must be a finite number"),
+    ('sparsity = "0.1"', "sparsity = '0.1' must be a finite number"),
+    ("hidden = 2.5", "hidden = 2.5 must be an integer"),
+    ("plateau_factor = 1.0", "plateau_factor = 1.0 must be < 1"),
+    ("[prune]\nedge_threshold = -1e-3", "edge_threshold = -0.001 must be >= 0"),
+    ("[prune]\ndistill = nan", "distill = nan must be a finite number"),
+    ("[prune]\nlr_scale = 0", "lr_scale = 0.0 must be > 0"),
+    ("[prune]\ngrid = -1", "grid = -1 must be >= 0"),
+    ("[prune]\ntemperature = 2", "unknown [prune] option(s) temperature"),
+    ("prune = 3", "prune must be a [prune] table"),
+    ("[[stages]]\ngrid = 0\nepochs = 3", "grid = 0 must be >= 1"),
+    ("[[stages]]\ngrid = 8\nepochs = 3\nlr = 1", "each [[stages]] needs integer 'grid' and 'epochs'"),
+])
+def test_bad_recipe_value_is_named_with_key_and_file(tmp_path, text, needle):
+    path = tmp_path / "recipe.toml"
+    path.write_text(text + "\n")
+    with pytest.raises(InputError) as exc:
+        load_config(path)
+    message = str(exc.value)
+    assert needle in message and str(path) in message and "\n" not in message
+
+
+def test_bad_sparsity_weight_exits_2_and_writes_nothing(tmp_path, capsys):
+    from travkan_codegen.cli import main
+    from travkan_codegen.data.table import save_table
+
+    save_table(synthetic_table(300, 0), tmp_path / "tr.npz")
+    save_table(synthetic_table(100, 1), tmp_path / "va.npz")
+    recipe = tmp_path / "r.toml"
+    recipe.write_text("sparsity = -1e-3\n")
+    out = tmp_path / "m.pt"
+    code = main(["train", "--train", str(tmp_path / "tr.npz"), "--val", str(tmp_path / "va.npz"), "--out", str(out),
+                 "--config", str(recipe), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.count("\n") == 0 and "sparsity" in err and str(recipe) in err
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["r.toml", "tr.npz", "va.npz"]
+
+
+def test_recipe_with_prune_table_round_trips_through_the_checkpoint_meta(tmp_path):
+    path = tmp_path / "r.toml"
+    path.write_text("sparsity = 0.002\n[prune]\nepochs = 4\ndistill = 0.5\n[[stages]]\ngrid = 6\nepochs = 3\n")
+    cfg = load_config(path)
+    assert cfg.sparsity == 0.002 and cfg.prune == PruneConfig(epochs=4, distill=0.5)
+    assert cfg.stages == (Stage(6, 3),)
+    assert config_from_dict(cfg.to_dict(), "meta") == cfg
+    assert cfg.with_overrides(hidden=3).prune == cfg.prune

@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--train", required=True, help="training feature table (.npz)")
     p.add_argument("--val", required=True, help="validation feature table (.npz): LR plateau and early stopping")
     p.add_argument("--out", required=True, help="output model: .pt (travkan, mlp, mlp++, transformer), .npz (psvm), .json (xgboost)")
-    p.add_argument("--config", help="training recipe TOML (default: train/configs/travkan.toml)")
+    p.add_argument("--config", help="training recipe TOML (default: train/configs/travkan.toml, the paper's protocol)")
     p.add_argument("--model", default="travkan", choices=tuple(MODEL_TYPES), help="model family (default: travkan)")
     p.add_argument("--hidden", type=int, help="override the hidden width")
     p.add_argument("--seed", type=int, help="override the seed")
@@ -57,7 +57,8 @@ def train_baseline(args: argparse.Namespace, cfg, train: FeatureTable, val: Feat
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config).with_overrides(hidden=args.hidden, seed=args.seed, model=args.model)
+    cfg = load_config(args.config).with_overrides("--hidden/--seed", hidden=args.hidden, seed=args.seed,
+                                                  model=args.model)
     train = load_table(args.train, "--train")
     val = load_table(args.val, "--val")
     if val.feature_names != train.feature_names:
@@ -67,6 +68,11 @@ def run(args: argparse.Namespace) -> int:
     model = build_travkan(train.feature_names, cfg)
     result = fit(model, train, val, cfg, quiet=args.quiet)
     save_checkpoint(model, args.out, cfg.to_dict())
-    print(f"trained TravKAN {model.widths} G={model.grid_size}: best val loss {result.best_val_loss:.4f}, "
+    pruned = ""
+    if result.pruned is not None:
+        p = result.pruned
+        pruned = (f", pruned to {p['inputs_kept']} inputs, {p['hidden_kept']} hidden nodes, "
+                  f"{p['edges_kept'][0]} + {p['edges_kept'][1]} edges")
+    print(f"trained TravKAN {model.widths} G={model.grid_size}{pruned}: best val loss {result.best_val_loss:.4f}, "
           f"{validation_summary(model, val)} -> {args.out}")
     return 0

@@ -1,15 +1,21 @@
 """The TravKAN training protocol: AdamW, plateau LR, early stopping, grid stages.
 
 Works for any module mapping raw features to 2 logits; the grid machinery (knot updates from
-samples, refinement G -> G' with the learning rate scaled) runs only for a ``TravKAN``.
+samples, refinement G -> G' with the learning rate scaled), the sparsity regulariser and
+pruning run only for a ``TravKAN``. A recipe may add pykan's sparsity regulariser to every grid
+stage (``sparsity`` > 0) and a ``[prune]`` table: after the last stage, inputs, hidden nodes and
+edges are pruned by attribution (``pruning.py``), optionally refitted on a coarser grid, and the
+smaller model is fine-tuned, optionally distilled from the dense model's margin. With
+``sparsity = 0`` and no ``[prune]`` the protocol is exactly the paper's.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import tomllib
@@ -21,14 +27,31 @@ from tqdm import tqdm
 from ..data.table import FeatureTable
 from ..errors import InputError
 from .kan import TravKAN
+from .pruning import prune
+from .sparsity import regularized_logits
 
-DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "train" / "configs" / "travkan.toml"
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "train" / "configs"
+PAPER_CONFIG = CONFIG_DIR / "travkan.toml"
+DEFAULT_CONFIG = PAPER_CONFIG
 
 
 @dataclass(frozen=True)
 class Stage:
     grid: int
     epochs: int
+
+
+@dataclass(frozen=True)
+class PruneConfig:
+    """Prune after the last grid stage, then fine-tune (thresholds: pykan's defaults)."""
+
+    input_threshold: float = 1e-2
+    node_threshold: float = 1e-2
+    edge_threshold: float = 3e-2
+    grid: int = 0  # > 0: refit the pruned model on this many grid intervals before the fine-tune
+    epochs: int = 30
+    lr_scale: float = 1.0  # fine-tune learning rate = the last stage's x lr_scale
+    distill: float = 0.0  # weight of mean((m - m_dense)^2) beside the cross-entropy; m = logit1 - logit0
 
 
 @dataclass(frozen=True)
@@ -48,37 +71,100 @@ class TrainConfig:
     seed: int = 0
     grid_update_epochs: int = 5
     grid_sample_size: int = 20000
+    sparsity: float = 0.0  # pykan's lamb: loss = CE + sparsity * regulariser (0 = the paper's protocol)
+    sparsity_l1: float = 1.0  # pykan's lamb_l1
+    sparsity_entropy: float = 2.0  # pykan's lamb_entropy
     stages: tuple[Stage, ...] = field(default=(Stage(8, 50), Stage(40, 30), Stage(48, 20)))
+    prune: PruneConfig | None = None
 
     def to_dict(self) -> dict:
-        d = asdict(self)
-        d["stages"] = [asdict(s) for s in self.stages]
-        return d
+        return asdict(self)
 
-    def with_overrides(self, **kw) -> "TrainConfig":
+    def with_overrides(self, where: str = "overrides", **kw) -> "TrainConfig":
         d = self.to_dict()
         d.update({k: v for k, v in kw.items() if v is not None})
-        return config_from_dict(d, "overrides")
+        return config_from_dict(d, where)
+
+
+# key -> (type, lower bound, lower bound inclusive, upper bound or None); floats must be finite
+_RANGES: dict[str, tuple[type, float | None, bool, float | None]] = {
+    "hidden": (int, 1, True, None), "k": (int, 1, True, None), "norm_clip": (float, 0, False, None),
+    "grid_eps": (float, 0, True, 1), "lr": (float, 0, True, None), "weight_decay": (float, 0, True, None),
+    "batch_size": (int, 1, True, None), "plateau_factor": (float, 0, False, 1 - 1e-12),
+    "plateau_patience": (int, 0, True, None), "early_stop_patience": (int, 1, True, None),
+    "refine_lr_scale": (float, 0, False, None), "seed": (int, 0, True, None),
+    "grid_update_epochs": (int, 0, True, None), "grid_sample_size": (int, 1, True, None),
+    "sparsity": (float, 0, True, None), "sparsity_l1": (float, 0, True, None),
+    "sparsity_entropy": (float, 0, True, None),
+    "grid": (int, 1, True, None), "epochs": (int, 0, True, None),
+    "input_threshold": (float, 0, True, None), "node_threshold": (float, 0, True, None),
+    "edge_threshold": (float, 0, True, None), "lr_scale": (float, 0, False, None), "distill": (float, 0, True, None),
+}
+_PRUNE_RANGES = {**_RANGES, "grid": (int, 0, True, None)}  # 0 keeps the last stage's grid
+
+
+def _checked(where: str, key: str, value, ranges=_RANGES):
+    """The value of one recipe key, typed and in range, or an InputError naming key and file."""
+    kind, low, inclusive, high = ranges[key]
+    is_int = isinstance(value, int) and not isinstance(value, bool)
+    if kind is int and not is_int:
+        raise InputError(f"{where}: {key} = {value!r} must be an integer")
+    if kind is float:
+        if not (is_int or isinstance(value, float)) or not math.isfinite(value):
+            raise InputError(f"{where}: {key} = {value!r} must be a finite number")
+        value = float(value)
+    if low is not None and (value < low or (value == low and not inclusive)):
+        raise InputError(f"{where}: {key} = {value!r} must be {'>=' if inclusive else '>'} {low}")
+    if high is not None and value > high:
+        raise InputError(f"{where}: {key} = {value!r} must be {'<=' if kind is int else '<'} {high:g}")
+    return value
+
+
+def _unknown(d: dict, cls, where: str, what: str) -> None:
+    unknown = sorted(set(d) - {f.name for f in fields(cls)})
+    if unknown:
+        raise InputError(f"{where}: unknown {what} {', '.join(unknown)}")
+
+
+def _stages(raw, where: str) -> tuple[Stage, ...]:
+    if not isinstance(raw, (list, tuple)) or not raw:
+        raise InputError(f"{where}: stages must be a non-empty list of [[stages]] tables")
+    out = []
+    for s in raw:
+        if not isinstance(s, dict) or set(s) != {"grid", "epochs"}:
+            raise InputError(f"{where}: each [[stages]] needs integer 'grid' and 'epochs' (and nothing else)")
+        out.append(Stage(_checked(where, "grid", s["grid"]), _checked(where, "epochs", s["epochs"])))
+    return tuple(out)
+
+
+def _prune(raw, where: str) -> PruneConfig | None:
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        raise InputError(f"{where}: prune must be a [prune] table")
+    _unknown(raw, PruneConfig, where, "[prune] option(s)")
+    return PruneConfig(**{k: _checked(where, k, v, _PRUNE_RANGES) for k, v in raw.items()})
 
 
 def config_from_dict(d: dict, where: str) -> "TrainConfig":
-    known = {f for f in TrainConfig.__dataclass_fields__}
-    unknown = sorted(set(d) - known)
-    if unknown:
-        raise InputError(f"{where}: unknown training option(s) {', '.join(unknown)}")
-    d = dict(d)
-    if "stages" in d:
-        try:
-            d["stages"] = tuple(Stage(int(s["grid"]), int(s["epochs"])) for s in d["stages"])
-        except (KeyError, TypeError, ValueError):
-            raise InputError(f"{where}: each [[stages]] needs integer 'grid' and 'epochs'") from None
-        if not d["stages"] or any(s.grid < 1 or s.epochs < 0 for s in d["stages"]):
-            raise InputError(f"{where}: stages must be non-empty with grid >= 1 and epochs >= 0")
-    return TrainConfig(**d)
+    _unknown(d, TrainConfig, where, "training option(s)")
+    out = {}
+    for key, value in d.items():
+        if key == "stages":
+            out[key] = _stages(value, where)
+        elif key == "prune":
+            out[key] = _prune(value, where)
+        elif key == "model":
+            if not isinstance(value, str):
+                raise InputError(f"{where}: model = {value!r} must be a string")
+            out[key] = value
+        else:
+            out[key] = _checked(where, key, value)
+    return TrainConfig(**out)
 
 
 def load_config(path: str | Path | None = None) -> TrainConfig:
-    """Read a TOML recipe: top-level keys are TrainConfig fields, plus [[stages]] tables."""
+    """Read a TOML recipe: top-level keys are TrainConfig fields, plus [[stages]] and [prune] tables."""
     p = Path(path) if path is not None else DEFAULT_CONFIG
     try:
         raw = tomllib.loads(p.read_text())
@@ -94,12 +180,19 @@ class TrainResult:
     history: list[dict]
     best_val_loss: float
     stopped_early: list[bool]
+    pruned: dict | None = None  # what the [prune] step kept (PruneReport.to_dict)
 
 
 def _batches(n: int, batch_size: int, gen: torch.Generator):
     order = torch.randperm(n, generator=gen)
     for start in range(0, n, batch_size):
         yield order[start : start + batch_size]
+
+
+@torch.no_grad()
+def _logits(model: nn.Module, X: torch.Tensor, batch_size: int) -> torch.Tensor:
+    model.eval()
+    return torch.cat([model(X[start : start + batch_size]) for start in range(0, X.shape[0], batch_size)])
 
 
 @torch.no_grad()
@@ -118,6 +211,85 @@ def _grid_sample(X: torch.Tensor, size: int, gen: torch.Generator) -> torch.Tens
     return X[torch.randperm(X.shape[0], generator=gen)[:size]]
 
 
+@dataclass
+class _Run:
+    """What every stage shares: the tables, the recipe, the batch-order generator, the log."""
+
+    Xtr: torch.Tensor
+    ytr: torch.Tensor
+    Xva: torch.Tensor
+    yva: torch.Tensor
+    cfg: TrainConfig
+    gen: torch.Generator
+    quiet: bool
+    history: list[dict] = field(default_factory=list)
+    stopped: list[bool] = field(default_factory=list)
+
+
+BatchLoss = Callable[[nn.Module, torch.Tensor], torch.Tensor]  # (model, row indices) -> loss
+
+
+def _stage(model: nn.Module, run: _Run, lr: float, epochs: int, batch_loss: BatchLoss, log: dict,
+           desc: str, grid_updates: int = 0) -> float:
+    """One stage: AdamW + plateau LR on the validation loss, early stopping, best state kept."""
+    cfg = run.cfg
+    best, best_state, waited, early = math.inf, copy.deepcopy(model.state_dict()), 0, False
+    opt, sched = _optimizer(model, lr, cfg)
+    bar = tqdm(range(epochs), desc=desc, disable=run.quiet)
+    for epoch in bar:
+        if epoch < grid_updates:
+            model.update_grids(_grid_sample(run.Xtr, cfg.grid_sample_size, run.gen))
+            opt, sched = _optimizer(model, opt.param_groups[0]["lr"], cfg)  # moments refer to the old basis
+        model.train()
+        tr_total = 0.0
+        for idx in _batches(run.Xtr.shape[0], cfg.batch_size, run.gen):
+            loss = batch_loss(model, idx)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            tr_total += loss.item() * idx.numel()
+        vl = _val_loss(model, run.Xva, run.yva, cfg.batch_size)
+        sched.step(vl)
+        run.history.append({**log, "epoch": epoch, "train_loss": tr_total / run.Xtr.shape[0], "val_loss": vl,
+                            "lr": opt.param_groups[0]["lr"]})
+        bar.set_postfix(train=f"{tr_total / run.Xtr.shape[0]:.4f}", val=f"{vl:.4f}")
+        if vl < best - 1e-7:
+            best, best_state, waited = vl, copy.deepcopy(model.state_dict()), 0
+        else:
+            waited += 1
+            if waited >= cfg.early_stop_patience:
+                early = True
+                break
+    model.load_state_dict(best_state)
+    run.stopped.append(early)
+    return best
+
+
+def _protocol_loss(run: _Run) -> BatchLoss:
+    """Cross-entropy, plus the sparsity regulariser when the recipe asks for it."""
+    cfg = run.cfg
+
+    def loss(model: nn.Module, idx: torch.Tensor) -> torch.Tensor:
+        logits, reg = regularized_logits(model, run.Xtr[idx], cfg.sparsity, cfg.sparsity_l1, cfg.sparsity_entropy)
+        ce = F.cross_entropy(logits, run.ytr[idx])
+        return ce if reg is None else ce + reg
+
+    return loss
+
+
+def _distill_loss(run: _Run, teacher_margin: torch.Tensor, weight: float) -> BatchLoss:
+    """Cross-entropy (= BCE on the margin) + weight * mean squared error to the dense model's margin."""
+
+    def loss(model: nn.Module, idx: torch.Tensor) -> torch.Tensor:
+        logits = model(run.Xtr[idx])
+        ce = F.cross_entropy(logits, run.ytr[idx])
+        if weight == 0:
+            return ce
+        return ce + weight * torch.mean((logits[:, 1] - logits[:, 0] - teacher_margin[idx]) ** 2)
+
+    return loss
+
+
 def fit(
     model: nn.Module,
     train: FeatureTable,
@@ -129,56 +301,45 @@ def fit(
     if len(train) == 0 or len(val) == 0:
         raise InputError("training needs non-empty --train and --val tables")
     torch.manual_seed(cfg.seed)
-    gen = torch.Generator().manual_seed(cfg.seed)
-    Xtr, ytr = torch.from_numpy(train.X).float(), torch.from_numpy(train.y.astype(np.int64))
-    Xva, yva = torch.from_numpy(val.X).float(), torch.from_numpy(val.y.astype(np.int64))
+    run = _Run(torch.from_numpy(train.X).float(), torch.from_numpy(train.y.astype(np.int64)),
+               torch.from_numpy(val.X).float(), torch.from_numpy(val.y.astype(np.int64)), cfg,
+               torch.Generator().manual_seed(cfg.seed), quiet)
     is_kan = isinstance(model, TravKAN)
     if hasattr(model, "set_normalization"):
-        model.set_normalization(Xtr)
+        model.set_normalization(run.Xtr)
     stages = cfg.stages if is_kan else (Stage(0, sum(s.epochs for s in cfg.stages)),)
-    history: list[dict] = []
-    stopped: list[bool] = []
     lr = cfg.lr
-    final_best = math.inf
+    best = math.inf
+    loss = _protocol_loss(run)
     for si, stage in enumerate(stages):
         if is_kan and si > 0:
-            model.refine(stage.grid, _grid_sample(Xtr, cfg.grid_sample_size, gen))
+            model.refine(stage.grid, _grid_sample(run.Xtr, cfg.grid_sample_size, run.gen))
             lr *= cfg.refine_lr_scale
         elif is_kan and model.grid_size != stage.grid:
             raise InputError(f"first stage grid {stage.grid} differs from the model's grid {model.grid_size}")
-        best, best_state, waited, early = math.inf, copy.deepcopy(model.state_dict()), 0, False
-        opt, sched = _optimizer(model, lr, cfg)
-        bar = tqdm(range(stage.epochs), desc=f"stage {si + 1}/{len(stages)}" + (f" G={stage.grid}" if is_kan else ""),
-                   disable=quiet)
-        for epoch in bar:
-            if is_kan and si == 0 and epoch < cfg.grid_update_epochs:
-                model.update_grids(_grid_sample(Xtr, cfg.grid_sample_size, gen))
-                opt, sched = _optimizer(model, opt.param_groups[0]["lr"], cfg)  # moments refer to the old basis
-            model.train()
-            tr_total = 0.0
-            for idx in _batches(Xtr.shape[0], cfg.batch_size, gen):
-                loss = F.cross_entropy(model(Xtr[idx]), ytr[idx])
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-                tr_total += loss.item() * idx.numel()
-            vl = _val_loss(model, Xva, yva, cfg.batch_size)
-            sched.step(vl)
-            history.append({"stage": si, "grid": stage.grid, "epoch": epoch, "train_loss": tr_total / Xtr.shape[0],
-                            "val_loss": vl, "lr": opt.param_groups[0]["lr"]})
-            bar.set_postfix(train=f"{tr_total / Xtr.shape[0]:.4f}", val=f"{vl:.4f}")
-            if vl < best - 1e-7:
-                best, best_state, waited = vl, copy.deepcopy(model.state_dict()), 0
-            else:
-                waited += 1
-                if waited >= cfg.early_stop_patience:
-                    early = True
-                    break
-        model.load_state_dict(best_state)
-        stopped.append(early)
-        final_best = best
+        desc = f"stage {si + 1}/{len(stages)}" + (f" G={stage.grid}" if is_kan else "")
+        updates = cfg.grid_update_epochs if is_kan and si == 0 else 0
+        best = _stage(model, run, lr, stage.epochs, loss, {"stage": si, "grid": stage.grid}, desc, updates)
+    pruned = None
+    if is_kan and cfg.prune is not None:
+        best, pruned = _prune_and_fine_tune(model, run, lr, len(stages))
     model.eval()
-    return TrainResult(history, final_best, stopped)
+    return TrainResult(run.history, best, run.stopped, pruned)
+
+
+def _prune_and_fine_tune(model: TravKAN, run: _Run, lr: float, si: int) -> tuple[float, dict]:
+    """Prune by attribution on a training sample, optionally refit on a coarser grid, fine-tune."""
+    p = run.cfg.prune
+    teacher = _logits(model, run.Xtr, run.cfg.batch_size)
+    teacher_margin = teacher[:, 1] - teacher[:, 0]
+    sample = _grid_sample(run.Xtr, run.cfg.grid_sample_size, run.gen)
+    report = prune(model, sample, p.input_threshold, p.node_threshold, p.edge_threshold)
+    if p.grid and p.grid != model.grid_size:
+        model.refine(p.grid, sample)
+    desc = f"fine-tune G={model.grid_size} ({report.edges_kept[0]}+{report.edges_kept[1]} edges)"
+    best = _stage(model, run, lr * p.lr_scale, p.epochs, _distill_loss(run, teacher_margin, p.distill),
+                  {"stage": si, "grid": model.grid_size, "pruned": True}, desc)
+    return best, report.to_dict()
 
 
 def _optimizer(model: nn.Module, lr: float, cfg: TrainConfig):
