@@ -21,6 +21,7 @@ from .. import __version__
 from ..atomic import write_text_atomic
 from ..data import features as F
 from ..data.grid import PolarGrid
+from ..data.scan import Scan
 from ..errors import InputError
 from .env import FLAGS_PARITY, PRECISION, check_c_identifier, expand, render, templates_dir
 from .literals import c_float
@@ -158,8 +159,6 @@ def selftest_context(grid: PolarGrid, feats: list[str], stride: int) -> dict[str
     """Golden vectors for NAME_features_selftest: the cloud, its valid cells and their features
     by features.py (rounded to 12 significant digits so the literals do not depend on the
     machine's LAPACK/libm last bits; the self-test tolerance is 1e-6 relative)."""
-    from ..data.scan import Scan
-
     pts = _selftest_cloud(grid, stride)
     wide = pts.astype(np.float64)
     scan = Scan(xyz=np.ascontiguousarray(wide[:, :3]), remission=np.ascontiguousarray(wide[:, 3]),
