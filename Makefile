@@ -12,7 +12,8 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q torch==2.13.0
 	$(BIN)/pip install -q -e ".[dev]"
-	-$(BIN)/pip install -q -e ".[peers,ouster]" || echo "optional peers (pykan, ouster-sdk) not installed; their tests skip"
+	-$(BIN)/pip install -q -e ".[peers]" || echo "optional peers (pykan, tl2cgen, treelite, emlearn) not installed; their tests and benchmarks skip"
+	-$(BIN)/pip install -q -e ".[ouster]" || echo "optional ouster-sdk not installed; its tests skip"
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -29,7 +29,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the synt
 
 from _synthetic import synthetic_table  # noqa: E402
 
+from travkan_codegen.evaluation import peers  # noqa: E402
 from travkan_codegen.evaluation import runners as cx  # noqa: E402
+from travkan_codegen.model.baselines.training import BASELINES  # noqa: E402
+from travkan_codegen.model.training import Stage, TrainConfig  # noqa: E402
 from travkan_codegen.verify.cffi_build import FLAGS_PARITY, compiler_version  # noqa: E402
 
 DEFAULT_DIR = Path(__file__).resolve().parents[2] / "train" / "default"  # the packaged model.pt + lite.json
@@ -59,7 +62,7 @@ def bench_data():
 def travkan_model(bench_data):
     """The packaged default model when present, else [29, 24, 2] trained briefly through G 8 -> 40 -> 48."""
     from travkan_codegen.model.checkpoint import load_checkpoint
-    from travkan_codegen.model.training import Stage, TrainConfig, build_travkan, fit
+    from travkan_codegen.model.training import build_travkan, fit
 
     train, val, frame = bench_data
     if (DEFAULT_DIR / "model.pt").is_file():
@@ -98,9 +101,6 @@ class Runners:
         return self.cache[name]
 
     def _build(self, name: str) -> cx.Runner:
-        from travkan_codegen.model.baselines.training import BASELINES
-        from travkan_codegen.model.training import Stage, TrainConfig
-
         if name == "torch_kan":
             return cx.torch_runner(name, self.travkan, self.frame)
         if name == "pykan":
@@ -111,6 +111,11 @@ class Runners:
                 self.lite = cx.lite_ir(self.travkan, self.train)
             return cx.codegen_runner(name, self.travkan, self.frame, lite=self.lite)
         cfg = TrainConfig(stages=(Stage(8, 1),), batch_size=2048)
+        if name in ("tl2cgen_xgboost", "emlearn_mlp"):
+            try:
+                return cx.peer_runner(self._peer(name, cfg), self.frame)
+            except cx.NotMeasured as exc:
+                pytest.skip(str(exc))
         family = {"mlp_pp": "mlp++"}.get(name, name)
         options = {
             # timing is proportional to the number of support vectors: fit on 4,000 cells (about 1-2k SVs)
@@ -122,6 +127,16 @@ class Runners:
         train = self.train if family in ("psvm", "xgboost") else self.train.subset(np.arange(1000))
         model = BASELINES[family](train, self.val, cfg, True, options)
         return cx.model_runner(model, self.frame)
+
+    def _peer(self, name: str, cfg) -> peers.CompiledPeer:
+        """The peers as shipped: the XGBoost recipe (up to 3000 trees of depth 6, early stopping on
+        validation) through tl2cgen; the MLP peer's recipe through emlearn."""
+        if name == "tl2cgen_xgboost":
+            for package in ("tl2cgen", "treelite"):  # skip before boosting
+                peers.require(package)
+            return peers.tl2cgen_xgboost(BASELINES["xgboost"](self.train, self.val, cfg, True, {"n_jobs": 1}))
+        peers.require("emlearn")
+        return peers.emlearn_mlp(peers.train_mlp_peer(self.train, self.val))
 
 
 @pytest.fixture(scope="session")

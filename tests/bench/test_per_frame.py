@@ -2,7 +2,8 @@
 
 ``taskset -c 0 pytest --benchmark-only tests/bench -k per_frame --benchmark-json=bench.json``;
 ``travkan-codegen report --bench-json bench.json`` turns the JSON into the complexity table.
-The C models are timed inside one batch call over the frame, never per-cell FFI calls.
+The C models (ours and the embedded peers, tl2cgen_xgboost and emlearn_mlp, which skip without the
+optional ``peers`` extra) are timed inside one batch call over the frame, never per-cell FFI calls.
 """
 
 from __future__ import annotations
@@ -12,7 +13,9 @@ import pytest
 
 from travkan_codegen.evaluation.runners import FRAME_CELLS, LABELS
 
-MODELS = list(LABELS)  # torch_kan, pykan, spline_c, spline_numpy, lite_c, lite_numpy, mlp, mlp_pp, ...
+# every row of the complexity table but the report's own (the paper-protocol Lite, the early-stopped
+# XGBoost's predict): the suite benchmarks the packaged model and 3000 x 6 XGBoost beside the C peers
+MODELS = [m for m in LABELS if m not in ("lite_paper_c", "xgboost_es")]
 
 
 @pytest.mark.benchmark(group="per-frame", disable_gc=True, warmup=True)

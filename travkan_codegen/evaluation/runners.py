@@ -37,11 +37,15 @@ LABELS = {
     "spline_numpy": "TravKAN exact-spline NumPy",
     "lite_c": "TravKAN-Lite C",
     "lite_numpy": "TravKAN-Lite NumPy",
+    "lite_paper_c": "TravKAN-Lite C (paper protocol)",
     "mlp": "MLP",
     "mlp_pp": "MLP++",
     "transformer": "Transformer",
     "psvm": "P-SVM",
-    "xgboost": "XGBoost",
+    "xgboost": "XGBoost 3000x6 (xgboost predict)",
+    "xgboost_es": "XGBoost, early-stopped (xgboost predict)",
+    "tl2cgen_xgboost": "XGBoost as tl2cgen C",
+    "emlearn_mlp": "MLP as emlearn C",
 }
 BENCH_ID = {"mlp": "mlp", "mlp++": "mlp_pp", "transformer": "transformer", "psvm": "psvm", "xgboost": "xgboost",
             "travkan": "torch_kan"}
@@ -57,7 +61,7 @@ class Runner:
 
     @property
     def label(self) -> str:
-        return LABELS.get(self.name, self.name)
+        return self.extra.get("label") or LABELS.get(self.name, self.name)
 
 
 def frame_of(table: FeatureTable, n: int = FRAME_CELLS, seed: int = 0) -> FeatureTable:
@@ -114,7 +118,14 @@ def pykan_runner(model: nn.Module, frame: FeatureTable) -> Runner:
     return Runner("pykan", fn, n_parameters(model), None, {"peer": "pykan 0.2.8 MultKAN.speed(), same weights"})
 
 
-def xgb_runner(model, frame: FeatureTable) -> Runner:
+def tree_depths(model) -> np.ndarray:
+    """Depth (edges from the root to the deepest leaf) of each used tree of an XGBoost model."""
+    dumps = model.booster.get_dump()[: model.n_trees]
+    return np.array([max(len(line) - len(line.lstrip("\t")) for line in d.splitlines()) for d in dumps])
+
+
+def xgb_runner(model, frame: FeatureTable, name: str = "xgboost") -> Runner:
+    """xgboost's own predict (margin) of the used trees; the label says how many and how deep."""
     X = np.ascontiguousarray(frame.X, dtype=np.float32)
     model.booster.set_param({"nthread": 1})
     rng = (0, model.n_trees)
@@ -122,8 +133,25 @@ def xgb_runner(model, frame: FeatureTable) -> Runner:
     def fn():
         return model.booster.inplace_predict(X, iteration_range=rng, predict_type="margin")
 
-    return Runner("xgboost", fn, model.n_parameters(), file_size(model.save, ".json"),
-                  {"trees": model.n_trees, "nthread": 1})
+    depths, max_depth = tree_depths(model), int(model.params.get("max_depth", 6))
+    extra = {"trees": model.n_trees, "max_depth": max_depth, "trees_at_max_depth": int((depths >= max_depth).sum()),
+             "early_stopping": model.params.get("early_stopping_rounds") is not None, "nthread": 1}
+    if name == "xgboost":
+        extra["label"] = f"XGBoost {model.n_trees}x{max_depth} (xgboost predict)"
+    return Runner(name, fn, model.n_parameters(), file_size(model.save, ".json"), extra)
+
+
+def peer_runner(peer, frame: FeatureTable) -> Runner:
+    """Times ONE batch call of an embedded peer's C (``peers.CompiledPeer``) over the frame."""
+    call, out = peer.bind(frame.X)
+    if call() != 0:
+        raise RuntimeError(f"{peer.entry} rejected the frame")
+
+    def fn():
+        call()
+        return out
+
+    return Runner(peer.name, fn, peer.n_params, peer.size_bytes, dict(peer.extra))
 
 
 def psvm_runner(model, frame: FeatureTable) -> Runner:

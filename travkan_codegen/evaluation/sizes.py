@@ -10,7 +10,7 @@ from __future__ import annotations
 import subprocess
 import tempfile
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 from torch import nn
 
@@ -42,14 +42,15 @@ def file_size(save: Callable[[Path], None], suffix: str) -> int:
         return path.stat().st_size
 
 
-def object_size(files: dict[str, str], c_name: str) -> int | None:
-    """text + data bytes of the generated ``c_name`` compiled alone with the parity flags (what
-    firmware links); None where no compiler or ``size`` tool runs."""
+def object_size(files: dict[str, str], c_name: str, extra: Sequence[str] = ()) -> int | None:
+    """text + data bytes of the generated ``c_name`` compiled alone with the parity flags (and
+    ``extra``: a peer runtime's include folder), what firmware links; None where no compiler or
+    ``size`` tool runs."""
     c_path = stage_sources(files) / c_name
     with tempfile.TemporaryDirectory() as tmp:
         obj = Path(tmp) / c_path.with_suffix(".o").name
         try:
-            compile_object(c_path, obj)
+            compile_object(c_path, obj, extra=extra)
             fields_ = subprocess.run(["size", str(obj)], check=True, capture_output=True, text=True).stdout.split("\n")[1]
             text, data = fields_.split()[:2]
             return int(text) + int(data)

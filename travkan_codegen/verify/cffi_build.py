@@ -79,29 +79,33 @@ def cdef_of(header: str, name: str, selftest: bool = False) -> str:
 
 def build_cffi(c_files: Sequence[str | Path], headers: Sequence[str | Path], cdef: str, *,
                flags: Sequence[str] = FLAGS_PARITY, tag: str = "m", features: str | None = None,
-               models: Sequence[str] = ()) -> tuple[Any, Any, Path]:
+               models: Sequence[str] = (), include_dirs: Sequence[str | Path] = ()) -> tuple[Any, Any, Path]:
     """cffi API (out-of-line) build of generated sources -> (ffi, lib, .so path).
 
     ``headers`` are included by the wrapper cffi compiles (templates/verify/cffi_source.c.j2),
-    ``features`` names a feature extractor whose workspace macros get callable functions, and
-    ``models`` are batch functions compiled among the sources that cdef declares. Cached per
-    content hash of sources, headers, cdef, flags and cffi version, in-process and on disk, so
-    fixtures can call it freely."""
+    ``features`` names a feature extractor whose workspace macros get callable functions,
+    ``models`` are batch functions compiled among the sources that cdef declares, and
+    ``include_dirs`` are further folders of headers the sources include (a peer's runtime). Cached
+    per content hash of sources, headers (those of ``include_dirs`` too), cdef, flags and cffi
+    version, in-process and on disk, so fixtures can call it freely."""
     import cffi
 
     c_files = [Path(c).resolve() for c in c_files]  # cffi compiles in its own tmpdir
     headers = [Path(h).resolve() for h in headers]
+    extra_dirs = [Path(d).resolve() for d in include_dirs]
+    included = [h.read_bytes() for d in extra_dirs for h in sorted(d.glob("*.h"))]
     source = render("verify/cffi_source.c.j2", headers=[h.name for h in headers], features=features,
                     models=list(models))
     modname = f"_tk_{tag}_" + digest(*(c.read_bytes() for c in c_files), *(h.read_bytes() for h in headers),
-                                     source, cdef, " ".join(flags), cffi.__version__)
+                                     *included, source, cdef, " ".join(flags), cffi.__version__)
     if modname not in _LOADED:
         so = build_cache() / f"{modname}{importlib.machinery.EXTENSION_SUFFIXES[0]}"
         if not so.is_file():
             ffi = cffi.FFI()
             ffi.cdef(cdef)
             ffi.set_source(modname, source, sources=[str(c) for c in c_files],
-                           include_dirs=sorted({str(h.parent) for h in headers}), extra_compile_args=list(flags),
+                           include_dirs=[*sorted({str(h.parent) for h in headers}), *map(str, extra_dirs)],
+                           extra_compile_args=list(flags),
                            libraries=["m"])
             tmp = Path(tempfile.mkdtemp(prefix=modname + "_"))
             try:
