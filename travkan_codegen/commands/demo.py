@@ -19,6 +19,7 @@ import torch
 from ..data.table import FeatureTable, load_table
 from ..errors import InputError
 from ..evaluation.metrics import as_percent, compute_metrics
+from ..evaluation.sizes import human_bytes
 from ..ir.lowering import ir_from_model
 from ..ir.manifest import IR
 from ..model.checkpoint import load_checkpoint
@@ -60,18 +61,33 @@ def _stage(title: str, argv: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-def _frame_timings(model: torch.nn.Module, lite_path: Path, test: FeatureTable) -> dict[str, float]:
-    """Median ms per 1,100-cell frame, single thread (indicative; tests/bench is the reference)."""
+def _frame_rows(model: torch.nn.Module, lite_path: Path, test: FeatureTable) -> dict[str, dict]:
+    """Parameters, flash (object text+data) and median ms per 1,100-cell frame, one thread, side by
+    side (indicative; tests/bench is the reference)."""
     from ..evaluation.runners import c_runner, frame_of, measure, single_thread, torch_runner
 
     single_thread()
     frame = frame_of(test)
     runners = {
-        "torch KAN": torch_runner("torch_kan", model, frame),
         "spline C": c_runner("spline_c", ir_from_model(model), frame),
         "lite C": c_runner("lite_c", IR.from_json(lite_path), frame),
+        "torch KAN": torch_runner("torch_kan", model, frame),
     }
-    return {name: measure(r)["median_ms"] for name, r in runners.items()}
+    return {name: {"params": r.n_params, "flash": r.size_bytes, "ms": measure(r)["median_ms"]}
+            for name, r in runners.items()}
+
+
+def _frame_summary(rows: dict[str, dict]) -> list[str]:
+    """The Lite next to the spline (and torch): parameters, flash, time; the Lite's speed-up."""
+    lines = [f"{'':10s} {'params':>8s} {'flash':>10s} {'ms/frame':>9s}   (one core, 1,100 cells, median; flash = "
+             "object text+data at -O2, `make firmware` links the Cortex-M4F figure)"]
+    for name, r in rows.items():
+        flash = human_bytes(r["flash"]) if name.endswith(" C") else "—"
+        lines.append(f"{name:10s} {r['params']:>8,d} {flash:>10s} {r['ms']:>9.3f}")
+    speedup = rows["spline C"]["ms"] / rows["lite C"]["ms"]
+    lines.append(f"lite C is {speedup:.1f}x the speed of spline C (target >= 8x: {'met' if speedup >= 8 else 'NOT met'});"
+                 f" spline C is {rows['torch KAN']['ms'] / rows['spline C']['ms']:.0f}x torch")
+    return lines
 
 
 def _lite_metrics(model: torch.nn.Module, lite_numpy: Path, test: FeatureTable) -> dict[str, dict[str, float]]:
@@ -109,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
                                                               "--quiet"])
     t["verify"] = _stage("verify", ["verify", "--model", str(model_path), "--lite", str(lite_path), "--data", str(test)])
     model, test_table = load_checkpoint(model_path), load_table(test, "--test")
-    frame_ms = _frame_timings(model, lite_path, test_table)
+    frame_rows = _frame_rows(model, lite_path, test_table)
     metrics = _lite_metrics(model, gen / "travkan_lite.py", test_table)
     print("\n== summary")
     print(f"test cells: {len(test_table)} from simulated sequence 08")
@@ -117,9 +133,7 @@ def run(args: argparse.Namespace) -> int:
         extra = f"  argmax agreement with TravKAN {m['agreement']:.2f} %" if "agreement" in m else ""
         print(f"{name:13s} bal.acc {m['bal_acc']:.1f}  mIoU {m['miou']:.1f}  F1 {m['f1']:.1f}  "
               f"ROC AUC {m['roc_auc']:.1f}  PR AUC {m['pr_auc']:.1f}{extra}")
-    print("per 1,100-cell frame, one core (median): "
-          + ", ".join(f"{k} {v:.3f} ms" for k, v in frame_ms.items())
-          + f"  (spline C is {frame_ms['torch KAN'] / frame_ms['spline C']:.0f}x torch)")
+    print("\n".join(_frame_summary(frame_rows)))
     print("stage seconds: " + ", ".join(f"{k} {v:.1f}" for k, v in t.items()))
     print(f"artifacts: {gen}/travkan_lite.c|.h, travkan_spline.c|.h, travkan_lite.py, travkan_spline.py")
     return 0
