@@ -111,9 +111,15 @@ def test_emlearn_c_equals_sklearn_probability(tables, mlp, emlearn_peer):
     assert emlearn_peer.n_params == mlp.n_parameters() and emlearn_peer.size_bytes > 0
 
 
-def test_emlearn_rejects_a_row_of_the_wrong_width(tables, emlearn_peer):
+def test_a_frame_of_another_width_is_refused_before_the_c_reads_it(tables, tl2cgen_peer, emlearn_peer):
+    for peer in (tl2cgen_peer, emlearn_peer):
+        with pytest.raises(ValueError, match=f"expects rows of {peer.n_in} features"):
+            peer.bind(tables[2].X[:, :-1])
+
+
+def test_emlearn_c_rejects_a_row_emlearns_network_does_not_take(tables, emlearn_peer):
     mean, inv_std, d = emlearn_peer.leading
-    narrow = dataclasses.replace(emlearn_peer, leading=(mean, inv_std, d - 1))
+    narrow = dataclasses.replace(emlearn_peer, leading=(mean, inv_std, d - 1), n_in=d - 1)
     with pytest.raises(RuntimeError, match="peer_emlearn_f32_batch rejected"):
         narrow.outputs(np.ascontiguousarray(tables[2].X[:, : d - 1]))
 

@@ -63,17 +63,20 @@ class CompiledPeer:
     lib: Any
     ffi: Any
     entry: str  # the batch function (templates/verify/peer_*.h)
+    n_in: int  # features per row
     leading: tuple  # arguments before (x, out, n): emlearn's normaliser and feature count
     probability: bool  # the C returns P(traversable), not a margin
     n_params: int
     size_bytes: int | None
     sources: Path  # the staged folder: the peer's generated C and the glue
     extra: dict = field(default_factory=dict)
-    keep: tuple = ()  # arrays the leading pointers point into
 
     def bind(self, X: np.ndarray) -> tuple[Callable[[], int], np.ndarray]:
-        """(call, out): ``call()`` runs ONE batch over ``X`` into ``out``; buffers are made here, once."""
+        """(call, out): ``call()`` runs ONE batch over ``X`` into ``out``; buffers are made here, once.
+        The C reads ``n_in`` floats per row, so any other width is refused before it runs."""
         X = np.ascontiguousarray(X, dtype=np.float32)
+        if X.ndim != 2 or X.shape[1] != self.n_in:
+            raise ValueError(f"{self.name}: expects rows of {self.n_in} features, got an array of shape {X.shape}")
         out = np.empty(X.shape[0], dtype=np.float32)
         xp, op = self.ffi.from_buffer("float[]", X), self.ffi.from_buffer("float[]", out, require_writable=True)
         fn, lead, n = getattr(self.lib, self.entry), self.leading, X.shape[0]
@@ -136,9 +139,9 @@ def tl2cgen_xgboost(model: XGBModel) -> CompiledPeer:
         tl2cgen.generate_c_code(forest, dirpath=tmp, params={})
         files = {name: (Path(tmp) / name).read_text() for name in ("main.c", "header.h")}
     lib, ffi, size, folder = _build("peer_tl2cgen", "main.c", files)
-    return CompiledPeer("tl2cgen_xgboost", lib, ffi, "peer_tl2cgen_f32_batch", (), False, model.n_parameters(), size,
-                        folder, {"trees": model.n_trees, "size": "object code text+data",
-                         "peer": f"tl2cgen {tl2cgen.__version__}, treelite {treelite.__version__}"})
+    return CompiledPeer("tl2cgen_xgboost", lib, ffi, "peer_tl2cgen_f32_batch", len(model.feature_names), (), False,
+                        model.n_parameters(), size, folder, {"trees": model.n_trees, "size": "object code text+data",
+                                                             "peer": f"tl2cgen {tl2cgen.__version__}, treelite {treelite.__version__}"})
 
 
 # --- emlearn: an MLP as C ---------------------------------------------------------------------
@@ -149,7 +152,6 @@ class MLPPeer:
     clf: Any  # sklearn.neural_network.MLPClassifier
     mean: np.ndarray
     inv_std: np.ndarray
-    feature_names: list[str]
     epochs: int
 
     def z(self, X: np.ndarray) -> np.ndarray:
@@ -172,7 +174,7 @@ def train_mlp_peer(train: FeatureTable, val: FeatureTable, hidden: tuple[int, ..
 
     mean, std = (t.numpy().astype(np.float32) for t in normalization_stats(torch.from_numpy(train.X.astype(np.float64))))
     peer = MLPPeer(MLPClassifier(hidden_layer_sizes=hidden, random_state=seed), mean,
-                   (1.0 / std).astype(np.float32), list(train.feature_names), 0)
+                   (1.0 / std).astype(np.float32), 0)
     Z, Zv = peer.z(train.X), peer.z(val.X)
     best, best_state, stale = np.inf, None, 0
     for epoch in range(1, max_epochs + 1):
@@ -197,9 +199,8 @@ def emlearn_mlp(peer: MLPPeer) -> CompiledPeer:
         c = emlearn.convert(peer.clf, method="inline")
         files = {"emlearn_mlp.c": c.save(name="emlearn_mlp")}
     lib, ffi, size, folder = _build("peer_emlearn", "emlearn_mlp.c", files, (str(emlearn.includedir),))
-    mean, inv_std = np.ascontiguousarray(peer.mean), np.ascontiguousarray(peer.inv_std)
-    lead = (ffi.from_buffer("float[]", mean), ffi.from_buffer("float[]", inv_std), len(mean))
-    return CompiledPeer("emlearn_mlp", lib, ffi, "peer_emlearn_f32_batch", lead, True, peer.n_parameters(), size,
+    d = len(peer.mean)  # from_buffer keeps the arrays alive as long as the pointers
+    lead = tuple(ffi.from_buffer("float[]", np.ascontiguousarray(a)) for a in (peer.mean, peer.inv_std)) + (d,)
+    return CompiledPeer("emlearn_mlp", lib, ffi, "peer_emlearn_f32_batch", d, lead, True, peer.n_parameters(), size,
                         folder, {"hidden": list(peer.clf.hidden_layer_sizes), "epochs": peer.epochs,
-                         "size": "object code text+data", "peer": f"emlearn {emlearn.__version__}"},
-                        keep=(mean, inv_std))
+                                 "size": "object code text+data", "peer": f"emlearn {emlearn.__version__}"})

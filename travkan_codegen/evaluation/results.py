@@ -54,7 +54,6 @@ from .runners import (
     peer_runner,
     pykan_runner,
     single_thread,
-    tree_depths,
     xgb_runner,
 )
 from .sizes import human_bytes, ir_parameters
@@ -480,7 +479,10 @@ def results_document(plan: ResultsPlan, data_dir: Path | None, bench_json: str |
             "numbers (torch parameters; XGBoost tree nodes; P-SVM support vectors, duals, normaliser and PCA; MLP "
             "weights and biases). Size: the saved model file; for generated code as noted. Accuracy: on section 1's "
             "test cells, the row of the model each line runs (the generated spline code and pykan run TravKAN's "
-            "weights; `verify` proves the parity); the XGBoost forest's own.", "",
+            f"weights; `verify` proves the parity); the XGBoost forest's own. XGBoost {plan.xgb_timing_trees}x6: the "
+            f"XGBoost recipe with early stopping off, all {plan.xgb_timing_trees} trees of depth at most 6 grown (the "
+            "paper's configuration is 3000x6; the note says how many trees reach depth 6); the early-stopped forest "
+            "of section 1 follows it, run by xgboost and as tl2cgen C.", "",
             complexity_markdown(crow, accuracy=accuracy_rows(sim, plan, forest, test)), *ratio_lines(crow), ""]
 
     say("ablations")
