@@ -15,5 +15,7 @@ def test_summary_shows_lite_beside_spline_with_the_speed_target():
     assert lite.split()[2:] == ["385", "5.0", "kB", "0.290"]
     assert torch.split()[2:] == ["39,432", "—", "14.500"]
     assert lines[-1] == "lite C is 2.9x the speed of spline C (target >= 8x: NOT met); spline C is 17x torch"
-    rows["lite C"]["ms"] = 0.1
-    assert "(target >= 8x: met)" in _frame_summary(rows)[-1]
+    rows["lite C"]["ms"] = 7.4
+    assert _frame_summary(rows)[-1].startswith("lite C is 0.11x the speed of spline C (target >= 8x: NOT met)")
+    rows["lite C"]["ms"] = 0.005
+    assert _frame_summary(rows)[-1].startswith("lite C is 170x the speed of spline C (target >= 8x: met)")

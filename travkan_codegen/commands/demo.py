@@ -85,7 +85,8 @@ def _frame_summary(rows: dict[str, dict]) -> list[str]:
         flash = human_bytes(r["flash"]) if name.endswith(" C") else "—"
         lines.append(f"{name:10s} {r['params']:>8,d} {flash:>10s} {r['ms']:>9.3f}")
     speedup = rows["spline C"]["ms"] / rows["lite C"]["ms"]
-    lines.append(f"lite C is {speedup:.1f}x the speed of spline C (target >= 8x: {'met' if speedup >= 8 else 'NOT met'});"
+    shown = f"{speedup:.2g}" if speedup < 10 else f"{speedup:.0f}"
+    lines.append(f"lite C is {shown}x the speed of spline C (target >= 8x: {'met' if speedup >= 8 else 'NOT met'});"
                  f" spline C is {rows['torch KAN']['ms'] / rows['spline C']['ms']:.0f}x torch")
     return lines
 
