@@ -546,7 +546,8 @@ static void travkan_feat_bin_f32(const float *pts, size_t n, travkan_feat_ws w, 
 
 /* Features of one valid cell from its points (scan indices idx[0..cnt-1], scan order):
  * pass A sums and extrema, pass B centred second moments, the eigen-solve, pass C the
- * point-to-plane distances.  Same formulas and float64 operation order as features.py. */
+ * point-to-plane distances.  Same formulas and float64 operation order as features.py; an
+ * intensity channel is read times the reciprocal of its full scale (TRAVKAN_FEATURES_*_SCALE). */
 static void travkan_feat_cell_f32(const float *pts, const uint32_t *idx, uint32_t cnt, uint32_t ring,
                                  const double s[3], double f[29])
 {
@@ -572,7 +573,7 @@ static void travkan_feat_cell_f32(const float *pts, const uint32_t *idx, uint32_
         zmax = zmin;
         hmin = (((double)p[0] * s[0] + (double)p[1] * s[1]) + (double)p[2] * s[2]) * s[2];
         hmax = hmin;
-        cmin[0] = (double)p[3];
+        cmin[0] = (double)p[3] * 1.0;
         cmax[0] = cmin[0];
     }
     for (i = 0; i < cnt; ++i) {
@@ -588,7 +589,7 @@ static void travkan_feat_cell_f32(const float *pts, const uint32_t *idx, uint32_
         hmax = h > hmax ? h : hmax;
         srho += sqrt(x * x + y * y);
         {
-            const double I = (double)p[3];
+            const double I = (double)p[3] * 1.0;
             csum[0] += I;
             cmin[0] = I < cmin[0] ? I : cmin[0];
             cmax[0] = I > cmax[0] ? I : cmax[0];
@@ -615,7 +616,7 @@ static void travkan_feat_cell_f32(const float *pts, const uint32_t *idx, uint32_
             const double dr = sqrt(x * x + y * y) - crho;
             var_rho += dr * dr;
             {
-                const double dI = (double)p[3] - cmean[0];
+                const double dI = (double)p[3] * 1.0 - cmean[0];
                 cvar[0] += dI * dI;
                 ccov[0] += dI * dr;
             }
@@ -792,7 +793,8 @@ static void travkan_feat_bin_f64(const double *pts, size_t n, travkan_feat_ws w,
 
 /* Features of one valid cell from its points (scan indices idx[0..cnt-1], scan order):
  * pass A sums and extrema, pass B centred second moments, the eigen-solve, pass C the
- * point-to-plane distances.  Same formulas and float64 operation order as features.py. */
+ * point-to-plane distances.  Same formulas and float64 operation order as features.py; an
+ * intensity channel is read times the reciprocal of its full scale (TRAVKAN_FEATURES_*_SCALE). */
 static void travkan_feat_cell_f64(const double *pts, const uint32_t *idx, uint32_t cnt, uint32_t ring,
                                  const double s[3], double f[29])
 {
@@ -818,7 +820,7 @@ static void travkan_feat_cell_f64(const double *pts, const uint32_t *idx, uint32
         zmax = zmin;
         hmin = (((double)p[0] * s[0] + (double)p[1] * s[1]) + (double)p[2] * s[2]) * s[2];
         hmax = hmin;
-        cmin[0] = (double)p[3];
+        cmin[0] = (double)p[3] * 1.0;
         cmax[0] = cmin[0];
     }
     for (i = 0; i < cnt; ++i) {
@@ -834,7 +836,7 @@ static void travkan_feat_cell_f64(const double *pts, const uint32_t *idx, uint32
         hmax = h > hmax ? h : hmax;
         srho += sqrt(x * x + y * y);
         {
-            const double I = (double)p[3];
+            const double I = (double)p[3] * 1.0;
             csum[0] += I;
             cmin[0] = I < cmin[0] ? I : cmin[0];
             cmax[0] = I > cmax[0] ? I : cmax[0];
@@ -861,7 +863,7 @@ static void travkan_feat_cell_f64(const double *pts, const uint32_t *idx, uint32
             const double dr = sqrt(x * x + y * y) - crho;
             var_rho += dr * dr;
             {
-                const double dI = (double)p[3] - cmean[0];
+                const double dI = (double)p[3] * 1.0 - cmean[0];
                 cvar[0] += dI * dI;
                 ccov[0] += dI * dr;
             }
@@ -1473,5 +1475,5 @@ int main(void)
 
 const char *travkan_features_info(void)
 {
-    return "travkan_features travkan-codegen 0.1.0; grid 64x128 3.0..40.0 m min_points 4; points x,y,z,rem; features linearity,planarity,sphericity,omnivariance,anisotropy,eigenentropy,sum_of_eigenvalues,curvature,angle,goodness_of_fit,roughness,nvx,nvy,nvz,unevenness,surface_density,z_diff,z_ave,z_var,z_std,z_min,z_max,rem_min,rem_max,rem_mean,rem_var,rem_disp,rem_rad_slope,rem_rad_corr; model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d; flags -std=c99 -O2 -ffp-contract=off";
+    return "travkan_features travkan-codegen 0.1.0; grid 64x128 3.0..40.0 m min_points 4; points x,y,z,rem; intensity remission / 1; features linearity,planarity,sphericity,omnivariance,anisotropy,eigenentropy,sum_of_eigenvalues,curvature,angle,goodness_of_fit,roughness,nvx,nvy,nvz,unevenness,surface_density,z_diff,z_ave,z_var,z_std,z_min,z_max,rem_min,rem_max,rem_mean,rem_var,rem_disp,rem_rad_slope,rem_rad_corr; model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d; flags -std=c99 -O2 -ffp-contract=off";
 }

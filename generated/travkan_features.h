@@ -27,6 +27,8 @@ extern "C" {
 #define TRAVKAN_FEATURES_R_MAX        40.0  /* m, exclusive */
 #define TRAVKAN_FEATURES_DIM          29u
 #define TRAVKAN_FEATURES_POINT_STRIDE 4u
+/* full scale of the remission channel as the points carry it: the features use remission / this */
+#define TRAVKAN_FEATURES_REMISSION_SCALE 1.0
 #define TRAVKAN_FEATURES_MAX_POINTS   4294967294u
 /* Upper bound of the deepest call's stack (classify_scan -> extractor -> eigen-solver, libm
  * excluded), checked by scripts/firmware_check.sh against -fstack-usage: about 1.5 KiB measured

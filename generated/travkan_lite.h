@@ -3,7 +3,7 @@
  * TravKAN traversability classifier, form "lite", widths 29x24x2, spline order k=3
  * (497 spline, 241 symbolic, 6 pruned edges).
  * model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d
- * ir-sha256    ceaa4fb94666ec8b9bdc747eb8aa0761829daf1889d7f0f23142728ea77b98a5
+ * ir-sha256    ec58952430e4b4e9512a58cb281c3eb99bd8a2561cce68ae3cd2d9e67646c076
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -64,14 +64,17 @@ extern "C" {
 
 #define TRAVKAN_LITE_GENERATOR_VERSION "0.1.0"
 #define TRAVKAN_LITE_MODEL_SHA256 "7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d"
-#define TRAVKAN_LITE_IR_SHA256 "ceaa4fb94666ec8b9bdc747eb8aa0761829daf1889d7f0f23142728ea77b98a5"
+#define TRAVKAN_LITE_IR_SHA256 "ec58952430e4b4e9512a58cb281c3eb99bd8a2561cce68ae3cd2d9e67646c076"
 #define TRAVKAN_LITE_FORM "lite"
+/* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
+ * `train` (0: the argmax): travkan_lite_classify_f32_batch calls a cell traversable where margin > it. */
+#define TRAVKAN_LITE_THRESHOLD 0.0f
 
 /* TRAVKAN_LITE_CDEF_BEGIN (cffi-parsable: integer macros and prototypes only) */
 #define TRAVKAN_LITE_N_IN 29
 #define TRAVKAN_LITE_N_OUT 2
 #define TRAVKAN_LITE_MAX_WIDTH 29
-#define TRAVKAN_LITE_STACK_BYTES 2584
+#define TRAVKAN_LITE_STACK_BYTES 2712
 #define TRAVKAN_LITE_OK 0
 #define TRAVKAN_LITE_NONFINITE_INPUT 1
 #define TRAVKAN_LITE_OUT_OF_GRID 2
@@ -83,6 +86,7 @@ int travkan_lite_f64(const double *x, double *logits);
 int travkan_lite_f64_batch(const double *x, double *logits, size_t n);
 int travkan_lite_f64_prenormalized(const double *z, double *logits);
 const char *travkan_lite_info(void);
+int travkan_lite_classify_f32_batch(const float *x, unsigned char *traversable, size_t n);
 /* TRAVKAN_LITE_CDEF_END */
 
 #ifdef TRAVKAN_LITE_WITH_SELFTEST

@@ -2,11 +2,13 @@
 
 TravKAN traversability classifier, form "lite", widths 29x24x2, k=3.
 model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d
-ir-sha256    ceaa4fb94666ec8b9bdc747eb8aa0761829daf1889d7f0f23142728ea77b98a5
+ir-sha256    ec58952430e4b4e9512a58cb281c3eb99bd8a2561cce68ae3cd2d9e67646c076
 
 predict_logits(X) / predict_proba(X): X [n, 29] raw features (normalisation inside), in order:
 linearity, planarity, sphericity, omnivariance, anisotropy, eigenentropy, sum_of_eigenvalues, curvature, angle, goodness_of_fit, roughness, nvx, nvy, nvz, unevenness, surface_density, z_diff, z_ave, z_var, z_std, z_min, z_max, rem_min, rem_max, rem_mean, rem_var, rem_disp, rem_rad_slope, rem_rad_corr.
 Same policy as the C target: a row with a NaN gets logits 0 (flag NONFINITE_INPUT); +-Inf clips.
+predict(X): the decision at the operating threshold THRESHOLD on the margin logit1 - logit0
+(NAME_classify_f32_batch of the C target); a row with a non-finite value is never traversable.
 Imports only numpy.
 """
 
@@ -15,10 +17,11 @@ import numpy as np
 N_IN = 29
 N_OUT = 2
 MODEL_SHA256 = "7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d"
-IR_SHA256 = "ceaa4fb94666ec8b9bdc747eb8aa0761829daf1889d7f0f23142728ea77b98a5"
+IR_SHA256 = "ec58952430e4b4e9512a58cb281c3eb99bd8a2561cce68ae3cd2d9e67646c076"
 NONFINITE_INPUT = 1
 OUT_OF_GRID = 2
 INPUT_CLIPPED = 4
+THRESHOLD = 0.0
 FEATURE_NAMES = (
     "linearity",
     "planarity",
@@ -7137,3 +7140,10 @@ def predict_proba(X):
     y = predict_logits(X)
     e = np.exp(y - y.max(axis=1, keepdims=True))
     return e / e.sum(axis=1, keepdims=True)
+
+
+def predict(X):
+    """X [n, 29] raw features -> traversable (bool [n]): margin logit1 - logit0 > THRESHOLD, and
+    False for a row with a NaN or Inf."""
+    logits, flags = predict_logits_and_flags(X)
+    return ((flags & NONFINITE_INPUT) == 0) & (logits[:, 1] - logits[:, 0] > THRESHOLD)

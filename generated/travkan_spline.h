@@ -3,7 +3,7 @@
  * TravKAN traversability classifier, form "spline", widths 29x24x2, spline order k=3
  * (744 spline, 0 symbolic, 0 pruned edges).
  * model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d
- * ir-sha256    06a030fb4a1b18e1ade09001975852daadf1241d954a389aeadc5346ddee9db2
+ * ir-sha256    0a81174fa7647f49b1becef7a0b586a9547418cea5b17c2d33777a1b5b1287c7
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -64,14 +64,17 @@ extern "C" {
 
 #define TRAVKAN_SPLINE_GENERATOR_VERSION "0.1.0"
 #define TRAVKAN_SPLINE_MODEL_SHA256 "7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d"
-#define TRAVKAN_SPLINE_IR_SHA256 "06a030fb4a1b18e1ade09001975852daadf1241d954a389aeadc5346ddee9db2"
+#define TRAVKAN_SPLINE_IR_SHA256 "0a81174fa7647f49b1becef7a0b586a9547418cea5b17c2d33777a1b5b1287c7"
 #define TRAVKAN_SPLINE_FORM "spline"
+/* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
+ * `train` (0: the argmax): travkan_spline_classify_f32_batch calls a cell traversable where margin > it. */
+#define TRAVKAN_SPLINE_THRESHOLD 0.0f
 
 /* TRAVKAN_SPLINE_CDEF_BEGIN (cffi-parsable: integer macros and prototypes only) */
 #define TRAVKAN_SPLINE_N_IN 29
 #define TRAVKAN_SPLINE_N_OUT 2
 #define TRAVKAN_SPLINE_MAX_WIDTH 29
-#define TRAVKAN_SPLINE_STACK_BYTES 2584
+#define TRAVKAN_SPLINE_STACK_BYTES 2712
 #define TRAVKAN_SPLINE_OK 0
 #define TRAVKAN_SPLINE_NONFINITE_INPUT 1
 #define TRAVKAN_SPLINE_OUT_OF_GRID 2
@@ -83,6 +86,7 @@ int travkan_spline_f64(const double *x, double *logits);
 int travkan_spline_f64_batch(const double *x, double *logits, size_t n);
 int travkan_spline_f64_prenormalized(const double *z, double *logits);
 const char *travkan_spline_info(void);
+int travkan_spline_classify_f32_batch(const float *x, unsigned char *traversable, size_t n);
 /* TRAVKAN_SPLINE_CDEF_END */
 
 #ifdef TRAVKAN_SPLINE_WITH_SELFTEST

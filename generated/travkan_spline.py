@@ -2,11 +2,13 @@
 
 TravKAN traversability classifier, form "spline", widths 29x24x2, k=3.
 model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d
-ir-sha256    06a030fb4a1b18e1ade09001975852daadf1241d954a389aeadc5346ddee9db2
+ir-sha256    0a81174fa7647f49b1becef7a0b586a9547418cea5b17c2d33777a1b5b1287c7
 
 predict_logits(X) / predict_proba(X): X [n, 29] raw features (normalisation inside), in order:
 linearity, planarity, sphericity, omnivariance, anisotropy, eigenentropy, sum_of_eigenvalues, curvature, angle, goodness_of_fit, roughness, nvx, nvy, nvz, unevenness, surface_density, z_diff, z_ave, z_var, z_std, z_min, z_max, rem_min, rem_max, rem_mean, rem_var, rem_disp, rem_rad_slope, rem_rad_corr.
 Same policy as the C target: a row with a NaN gets logits 0 (flag NONFINITE_INPUT); +-Inf clips.
+predict(X): the decision at the operating threshold THRESHOLD on the margin logit1 - logit0
+(NAME_classify_f32_batch of the C target); a row with a non-finite value is never traversable.
 Imports only numpy.
 """
 
@@ -15,10 +17,11 @@ import numpy as np
 N_IN = 29
 N_OUT = 2
 MODEL_SHA256 = "7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d"
-IR_SHA256 = "06a030fb4a1b18e1ade09001975852daadf1241d954a389aeadc5346ddee9db2"
+IR_SHA256 = "0a81174fa7647f49b1becef7a0b586a9547418cea5b17c2d33777a1b5b1287c7"
 NONFINITE_INPUT = 1
 OUT_OF_GRID = 2
 INPUT_CLIPPED = 4
+THRESHOLD = 0.0
 FEATURE_NAMES = (
     "linearity",
     "planarity",
@@ -7089,3 +7092,10 @@ def predict_proba(X):
     y = predict_logits(X)
     e = np.exp(y - y.max(axis=1, keepdims=True))
     return e / e.sum(axis=1, keepdims=True)
+
+
+def predict(X):
+    """X [n, 29] raw features -> traversable (bool [n]): margin logit1 - logit0 > THRESHOLD, and
+    False for a row with a NaN or Inf."""
+    logits, flags = predict_logits_and_flags(X)
+    return ((flags & NONFINITE_INPUT) == 0) & (logits[:, 1] - logits[:, 0] > THRESHOLD)

@@ -94,7 +94,9 @@ def test_eastpark_split_with_reflectivity(tmp_path, capsys):
         "train": ["00", "03"], "val": ["01", "04"], "test": ["02", "05"]}  # fmt: skip
     train = parts["train"]
     assert train.n_features == 36 and train.feature_names[29] == "refl_min"
-    assert train.X[:, 31].mean() > 10 * train.X[:, 24].mean()  # reflectivity ~100x remission in this scene
+    assert train.scales == {"rem": 1.0, "refl": 255.0}  # kitti5: KITTI remission, Ouster-like 0..255 reflectivity
+    refl_min, refl_max = train.X[:, 29], train.X[:, 30]
+    assert 0.0 <= refl_min.min() and refl_max.max() <= 1.0 and refl_max.max() > 0.1  # 0..255 / 255
     assert "06/000000" in capsys.readouterr().err
 
 

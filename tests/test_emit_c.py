@@ -130,7 +130,7 @@ def test_stack_bytes_bounds_gcc_stack_usage(tmp_path, opt):
         fn, size = line.split("\t")[:2]
         frames[fn.rsplit(":", 1)[-1]] = int(size)
     # the chain below sums these frames; a function it does not know would escape the bound
-    known = {f"{name}_{fn}" for fn in ("info", "silu_f32", "silu_f64")} | {
+    known = {f"{name}_{fn}" for fn in ("info", "silu_f32", "silu_f64", "classify_f32_batch")} | {
         f"{name}_{part}_{p}" for p in ("f32", "f64") for part in ("cell", "forward", "nan_row", "l0", "l1")} | {
         f"{name}_{p}{s}" for p in ("f32", "f64") for s in ("", "_batch", "_prenormalized")}
     assert set(frames) <= known, sorted(set(frames) - known)
@@ -138,6 +138,8 @@ def test_stack_bytes_bounds_gcc_stack_usage(tmp_path, opt):
     chains = []
     for p in ("f32", "f64"):  # entry -> cell -> (forward -> one layer at a time -> silu | nan_row)
         entry = max(frames.get(f"{name}_{p}{s}", 0) for s in ("", "_batch", "_prenormalized"))
+        if p == "f32":  # classify_f32_batch -> f32 -> cell (or f32 inlined into it)
+            entry = max(entry, frames.get(f"{name}_classify_f32_batch", 0) + frames.get(f"{name}_f32", 0))
         layer = max(frames.get(f"{name}_l{li}_{p}", 0) for li in range(2)) + frames.get(f"{name}_silu_{p}", 0)
         below = max(frames.get(f"{name}_forward_{p}", 0) + layer, frames.get(f"{name}_nan_row_{p}", 0))
         chains.append(entry + frames.get(f"{name}_cell_{p}", 0) + below)

@@ -55,7 +55,7 @@ def labelled_bag(kitti, tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def mapped(labelled_bag, tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
     out = tmp_path_factory.mktemp("map") / "maps"
-    proc = cli("map", "--dataset", "rosbag", "--root", str(labelled_bag), "--out", str(out))
+    proc = cli("map", "--intensity-scale", "1", "--dataset", "rosbag", "--root", str(labelled_bag), "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     return out, proc
 
@@ -198,7 +198,7 @@ def test_map_c_backend(tmp_path, frame1_pcd, small_model):
     """A PCD of frame 1 (no labels: one panel) through the generated C extractor and model: its
     differences from the Python path are counted, listed and few."""
     out = tmp_path / "m"
-    proc = cli("map", "--model", str(small_model), "--backend", "c", "--dataset", "pcd", "--root", str(frame1_pcd),
+    proc = cli("map", "--model", str(small_model), "--backend", "c", "--intensity-scale", "1", "--dataset", "pcd", "--root", str(frame1_pcd),
                "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     (row,) = json.loads((out / "summary.json").read_text())["scans"]
@@ -223,7 +223,7 @@ def test_map_lite_python_path(tmp_path, frame1_pcd, kitti):
     from travkan_codegen.ir.manifest import IR
 
     lite = default_model_dir() / "lite.json"
-    assert main(["map", "--quiet", "--lite", str(lite), "--dataset", "pcd", "--root", str(frame1_pcd),
+    assert main(["map", "--quiet", "--lite", str(lite), "--intensity-scale", "1", "--dataset", "pcd", "--root", str(frame1_pcd),
                  "--out", str(tmp_path / "m")]) == 0
     z = np.load(tmp_path / "m" / "f1.npz")
     ids, X = compute_features(kitti[1])
@@ -247,7 +247,7 @@ def test_map_reports_a_differing_cell(tmp_path, kitti):
 
 def test_map_bad_input(tmp_path, labelled_bag, kitti):
     """One line naming the argument or message, exit 2, and no output folder."""
-    base = ["map", "--dataset", "rosbag", "--root", str(labelled_bag)]
+    base = ["map", "--intensity-scale", "1", "--dataset", "rosbag", "--root", str(labelled_bag)]
     out = tmp_path / "m"
     cases = [
         (["--every", "0", "--out", str(out)], "--every 0: must be at least 1"),
@@ -281,24 +281,24 @@ def test_map_bad_message_then_skip_bad(tmp_path, kitti):
     bad = cloud_message(ts2, good[:2] + good[3:], stamp_ns=T0 + DT)  # no z
     write_rosbag2(tmp_path / "b", [("/points", T0, cloud_message(ts2, good, stamp_ns=T0), PC2), ("/points", T0 + DT, bad, PC2)])
     out = tmp_path / "m"
-    err = _main_error(["map", "--dataset", "rosbag", "--root", str(tmp_path / "b"), "--out", str(out)])
+    err = _main_error(["map", "--intensity-scale", "1", "--dataset", "rosbag", "--root", str(tmp_path / "b"), "--out", str(out)])
     assert "message 1 at bag time 1700000000.100000000" in err and "no 'z' field" in err
     assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".m.")]
-    assert main(["map", "--quiet", "--skip-bad", "--dataset", "rosbag", "--root", str(tmp_path / "b"), "--out", str(out)]) == 0
+    assert main(["map", "--quiet", "--skip-bad", "--intensity-scale", "1", "--dataset", "rosbag", "--root", str(tmp_path / "b"), "--out", str(out)]) == 0
     assert [r["frame_id"] for r in json.loads((out / "summary.json").read_text())["scans"]] == ["b/1700000000.000000000"]
 
 
 def test_map_jobs_and_every_and_rerun(labelled_bag, mapped, tmp_path):
     """--jobs 2 --every 2 maps scans 0 and 2 exactly as one process does; re-running replaces the folder."""
     out = tmp_path / "m"
-    assert main(["map", "--quiet", "--jobs", "2", "--every", "2", "--dataset", "rosbag", "--root", str(labelled_bag),
+    assert main(["map", "--quiet", "--jobs", "2", "--every", "2", "--intensity-scale", "1", "--dataset", "rosbag", "--root", str(labelled_bag),
                  "--out", str(out)]) == 0
     assert sorted(p.name for p in out.glob("*.npz")) == [f"drive_1700000000.{i * DT:09d}.npz" for i in (0, 2)]
     for p in out.glob("*.npz"):
         a, b = np.load(p), np.load(mapped[0] / p.name)
         for key in a.files:
             np.testing.assert_array_equal(a[key], b[key])
-    assert main(["map", "--quiet", "--every", "3", "--dataset", "rosbag", "--root", str(labelled_bag),
+    assert main(["map", "--quiet", "--every", "3", "--intensity-scale", "1", "--dataset", "rosbag", "--root", str(labelled_bag),
                  "--out", str(out)]) == 0
     assert sorted(p.name for p in out.glob("*.npz")) == [f"drive_1700000000.{0:09d}.npz"]
 

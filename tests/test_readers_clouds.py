@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib.util
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +42,9 @@ def read_all(dataset: str, root: Path, **options) -> list:
 
 
 def assert_same_scan(got, ref, full: bool = False) -> None:
-    """Same points in the same order, and so exactly the same cells and features."""
+    """Same points in the same order, and so exactly the same cells and features (compared at the
+    reference's intensity scales: a cloud declares its fields' scales by name, see test_field_scales)."""
+    got = replace(got, remission_scale=ref.remission_scale, reflectivity_scale=ref.reflectivity_scale)
     np.testing.assert_array_equal(got.xyz, ref.xyz)
     np.testing.assert_array_equal(got.remission, ref.remission)
     feature_set = "full" if full else "geom+remission"
@@ -108,17 +111,19 @@ def kitti_bag(path: Path, scans, stores, labels: bool) -> Path:
 
 def test_features_cli_bag_equals_kitti(tmp_path, kitti_root, kitti, stores):
     """features over a bag of the three KITTI frames: the same table as over the KITTI folder,
-    unlabelled and, with a label sidecar, labelled."""
+    unlabelled and, with a label sidecar, labelled. The bag carries KITTI's 0..1 remission in its
+    "intensity" field, whose declared scale is the drivers' 255: --intensity-scale 1 says so."""
     kitti_bag(tmp_path / "bags" / "run", kitti, stores, labels=True)
     for extra, suffix in (([], "lab"), (["--unlabelled"], "unl")):
         assert main(["features", "--quiet", "--dataset", "rosbag", "--root", str(tmp_path / "bags"),
-                     "--out", str(tmp_path / f"bag_{suffix}.npz"), *extra]) == 0
+                     "--intensity-scale", "1", "--out", str(tmp_path / f"bag_{suffix}.npz"), *extra]) == 0
         assert main(["features", "--quiet", "--dataset", "semantickitti", "--root", str(kitti_root),
                      "--out", str(tmp_path / f"kitti_{suffix}.npz"), *extra]) == 0
         a, b = load_table(tmp_path / f"bag_{suffix}.npz"), load_table(tmp_path / f"kitti_{suffix}.npz")
         np.testing.assert_array_equal(a.X, b.X)
         np.testing.assert_array_equal(a.y, b.y)
         np.testing.assert_array_equal(a.cell_id, b.cell_id)
+        assert a.scales == b.scales == {"rem": 1.0}
         assert sorted(set(a.frame_id.tolist())) == ["run/1700000000.000000000", "run/1700000000.100000000",
                                                      "run/1700000000.200000000"]
     assert load_table(tmp_path / "bag_lab.npz").y.mean() > 0.2  # real labels, not the unlabelled zeros

@@ -3,7 +3,7 @@
  * TravKAN traversability classifier, form "lite", widths 2x3x2, spline order k=2
  * (1 spline, 9 symbolic, 2 pruned edges).
  * model-sha256 0000000000000000000000000000000000000000000000000000000000000000
- * ir-sha256    9ca4a534a9ecd94fcdf0217c60f7023255b1ee801b968ccff05d213c0b19186a
+ * ir-sha256    8ee20e4de56deab6dc5c9813d155201d42fcc2e715fefdaa332578cef11685a0
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -37,14 +37,17 @@ extern "C" {
 
 #define TK_GOLD_LITE_GENERATOR_VERSION "0.1.0"
 #define TK_GOLD_LITE_MODEL_SHA256 "0000000000000000000000000000000000000000000000000000000000000000"
-#define TK_GOLD_LITE_IR_SHA256 "9ca4a534a9ecd94fcdf0217c60f7023255b1ee801b968ccff05d213c0b19186a"
+#define TK_GOLD_LITE_IR_SHA256 "8ee20e4de56deab6dc5c9813d155201d42fcc2e715fefdaa332578cef11685a0"
 #define TK_GOLD_LITE_FORM "lite"
+/* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
+ * `train` (0: the argmax): tk_gold_lite_classify_f32_batch calls a cell traversable where margin > it. */
+#define TK_GOLD_LITE_THRESHOLD 0.0f
 
 /* TK_GOLD_LITE_CDEF_BEGIN (cffi-parsable: integer macros and prototypes only) */
 #define TK_GOLD_LITE_N_IN 2
 #define TK_GOLD_LITE_N_OUT 2
 #define TK_GOLD_LITE_MAX_WIDTH 3
-#define TK_GOLD_LITE_STACK_BYTES 848
+#define TK_GOLD_LITE_STACK_BYTES 976
 #define TK_GOLD_LITE_OK 0
 #define TK_GOLD_LITE_NONFINITE_INPUT 1
 #define TK_GOLD_LITE_OUT_OF_GRID 2
@@ -56,6 +59,7 @@ int tk_gold_lite_f64(const double *x, double *logits);
 int tk_gold_lite_f64_batch(const double *x, double *logits, size_t n);
 int tk_gold_lite_f64_prenormalized(const double *z, double *logits);
 const char *tk_gold_lite_info(void);
+int tk_gold_lite_classify_f32_batch(const float *x, unsigned char *traversable, size_t n);
 /* TK_GOLD_LITE_CDEF_END */
 
 #ifdef TK_GOLD_LITE_WITH_SELFTEST

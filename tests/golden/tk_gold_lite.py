@@ -2,11 +2,13 @@
 
 TravKAN traversability classifier, form "lite", widths 2x3x2, k=2.
 model-sha256 0000000000000000000000000000000000000000000000000000000000000000
-ir-sha256    9ca4a534a9ecd94fcdf0217c60f7023255b1ee801b968ccff05d213c0b19186a
+ir-sha256    8ee20e4de56deab6dc5c9813d155201d42fcc2e715fefdaa332578cef11685a0
 
 predict_logits(X) / predict_proba(X): X [n, 2] raw features (normalisation inside), in order:
 f0, f1.
 Same policy as the C target: a row with a NaN gets logits 0 (flag NONFINITE_INPUT); +-Inf clips.
+predict(X): the decision at the operating threshold THRESHOLD on the margin logit1 - logit0
+(NAME_classify_f32_batch of the C target); a row with a non-finite value is never traversable.
 Imports only numpy.
 """
 
@@ -15,10 +17,11 @@ import numpy as np
 N_IN = 2
 N_OUT = 2
 MODEL_SHA256 = "0000000000000000000000000000000000000000000000000000000000000000"
-IR_SHA256 = "9ca4a534a9ecd94fcdf0217c60f7023255b1ee801b968ccff05d213c0b19186a"
+IR_SHA256 = "8ee20e4de56deab6dc5c9813d155201d42fcc2e715fefdaa332578cef11685a0"
 NONFINITE_INPUT = 1
 OUT_OF_GRID = 2
 INPUT_CLIPPED = 4
+THRESHOLD = 0.0
 FEATURE_NAMES = (
     "f0",
     "f1",
@@ -135,3 +138,10 @@ def predict_proba(X):
     y = predict_logits(X)
     e = np.exp(y - y.max(axis=1, keepdims=True))
     return e / e.sum(axis=1, keepdims=True)
+
+
+def predict(X):
+    """X [n, 2] raw features -> traversable (bool [n]): margin logit1 - logit0 > THRESHOLD, and
+    False for a row with a NaN or Inf."""
+    logits, flags = predict_logits_and_flags(X)
+    return ((flags & NONFINITE_INPUT) == 0) & (logits[:, 1] - logits[:, 0] > THRESHOLD)

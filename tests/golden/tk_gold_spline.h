@@ -3,7 +3,7 @@
  * TravKAN traversability classifier, form "spline", widths 2x3x2, spline order k=2
  * (11 spline, 0 symbolic, 0 pruned edges).
  * model-sha256 0000000000000000000000000000000000000000000000000000000000000000
- * ir-sha256    852205fb395378c38ff7b05d0e6a920fa2ba8246a1d813819927d6dd66f6ce1f
+ * ir-sha256    31af56df38b0f36858acfb9202f280a0fc30e32f96d9c3f566be63ef398ba482
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -37,14 +37,17 @@ extern "C" {
 
 #define TK_GOLD_SPLINE_GENERATOR_VERSION "0.1.0"
 #define TK_GOLD_SPLINE_MODEL_SHA256 "0000000000000000000000000000000000000000000000000000000000000000"
-#define TK_GOLD_SPLINE_IR_SHA256 "852205fb395378c38ff7b05d0e6a920fa2ba8246a1d813819927d6dd66f6ce1f"
+#define TK_GOLD_SPLINE_IR_SHA256 "31af56df38b0f36858acfb9202f280a0fc30e32f96d9c3f566be63ef398ba482"
 #define TK_GOLD_SPLINE_FORM "spline"
+/* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
+ * `train` (0: the argmax): tk_gold_spline_classify_f32_batch calls a cell traversable where margin > it. */
+#define TK_GOLD_SPLINE_THRESHOLD 0.0f
 
 /* TK_GOLD_SPLINE_CDEF_BEGIN (cffi-parsable: integer macros and prototypes only) */
 #define TK_GOLD_SPLINE_N_IN 2
 #define TK_GOLD_SPLINE_N_OUT 2
 #define TK_GOLD_SPLINE_MAX_WIDTH 3
-#define TK_GOLD_SPLINE_STACK_BYTES 928
+#define TK_GOLD_SPLINE_STACK_BYTES 1056
 #define TK_GOLD_SPLINE_OK 0
 #define TK_GOLD_SPLINE_NONFINITE_INPUT 1
 #define TK_GOLD_SPLINE_OUT_OF_GRID 2
@@ -56,6 +59,7 @@ int tk_gold_spline_f64(const double *x, double *logits);
 int tk_gold_spline_f64_batch(const double *x, double *logits, size_t n);
 int tk_gold_spline_f64_prenormalized(const double *z, double *logits);
 const char *tk_gold_spline_info(void);
+int tk_gold_spline_classify_f32_batch(const float *x, unsigned char *traversable, size_t n);
 /* TK_GOLD_SPLINE_CDEF_END */
 
 #ifdef TK_GOLD_SPLINE_WITH_SELFTEST

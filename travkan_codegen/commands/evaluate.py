@@ -16,13 +16,17 @@ from ..model.registry import DISPLAY_NAMES, model_type
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="Bal. Acc., mIoU, F1, ROC AUC, PR AUC of models on a test table",
                        description="Score trained models (.pt checkpoints, XGBoost .json, P-SVM .npz) and "
-                       "optionally a TravKAN-Lite manifest (built as C) on the same test cells.")
+                       "optionally a TravKAN-Lite manifest (built as C) on the same test cells, at logit 0 and, "
+                       "as a second row 'NAME @ t', at each model's own operating threshold t.")
     p.add_argument("--test", required=True, help="test feature table (.npz)")
     p.add_argument("--models", default="", help="comma-separated model files (.pt, .json, .npz)")
     p.add_argument("--lite", help="TravKAN-Lite IR manifest (.json): compiled to C and scored")
     p.add_argument("--json", help="write {'models': {NAME: metrics}} here")
     p.add_argument("--md", help="write the Markdown table here")
     p.add_argument("--plots", help="folder for roc.png and pr.png")
+    p.add_argument("--cross-sensor", action="store_true",
+                   help="score models on a table at another intensity scale than they were trained at (both "
+                   "scales right: the features are channel / scale in [0, 1] for both sensors)")
     p.add_argument("--quiet", action="store_true", help="do not print the table")
     p.set_defaults(func=run)
 
@@ -41,9 +45,10 @@ def run(args: argparse.Namespace) -> int:
     for path in paths:
         model = load_model(path, "--models")
         loaded.append((DISPLAY_NAMES.get(model_type(model), model_type(model)), model, path))
-    entries = score_models(table, loaded)
+    where = f"--test {args.test}"
+    entries = score_models(table, loaded, table_arg=where, cross_sensor=args.cross_sensor)
     if args.lite:
-        entries.append(lite_entry(args.lite, table, {e.name for e in entries}))
+        entries.append(lite_entry(args.lite, table, {e.name for e in entries}, where, args.cross_sensor))
     rows = metric_rows(table.y, entries, f"--test {args.test}")
     write_outputs(rows, args.json, args.md)
     if args.plots:

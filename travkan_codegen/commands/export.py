@@ -7,6 +7,7 @@ from pathlib import Path
 
 from ..atomic import write_text_atomic
 from ..data.grid import PolarGrid
+from ..data.intensity import FLAGS, check_scale
 from ..emit import DEFAULT_NAMES, TARGETS, export
 from ..emit.env import check_c_identifier
 from ..emit.features import render_features
@@ -31,6 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--with-features", action="store_true",
                    help="also emit the C feature extractor FEATURES_NAME_features.c/.h (grid and normalisation baked in)")
     p.add_argument("--features-name", default="travkan", help="symbol prefix of the feature extractor (default travkan)")
+    p.add_argument("--intensity-scale", type=float, help="--with-features: full scale of the robot's intensity "
+                   "channel, baked into the extractor (default: the scale the model was trained at; another sensor "
+                   "than the training one: README, a new sensor)")
+    p.add_argument("--reflectivity-scale", type=float, help="--with-features: the same for the reflectivity channel")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run)
 
@@ -44,7 +49,11 @@ def run(args: argparse.Namespace) -> int:
     features_name = check_c_identifier(args.features_name, "--features-name")
     src = resolve(args.model, args.lite, args.form)
     ir = src.spline_ir() if args.form == "spline" else src.lite_ir()
-    features = render_features(features_name, PolarGrid(), None, ir) if args.with_features else {}
+    overrides = {p: check_scale(v, FLAGS[p]) for p, v in (("rem", args.intensity_scale), ("refl", args.reflectivity_scale))
+                 if v is not None}
+    if overrides and not args.with_features:
+        raise InputError(f"{FLAGS[next(iter(overrides))]}: only with --with-features (the model itself has no scale)")
+    features = render_features(features_name, PolarGrid(), None, ir, overrides) if args.with_features else {}
     paths = export(ir, args.target, name, args.out, args.selftest_vectors, args.spline_eval)
     for fname, text in sorted(features.items()):
         write_text_atomic(Path(args.out) / fname, text)

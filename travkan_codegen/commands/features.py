@@ -11,6 +11,7 @@ from tqdm import tqdm
 from ..data.dataset import SPLITS, BuildSettings, build_tables, split_tables
 from ..data.features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, EIGEN_CONVENTIONS, FEATURE_SETS
 from ..data.grid import PolarGrid
+from ..data.intensity import check_scale, describe
 from ..data.labels import TERRAIN_POLICIES
 from ..data.readers import DATASETS, NAMED_CHANNELS, ReaderOptions, ScanFile, list_scan_files
 from ..data.table import save_table
@@ -51,6 +52,11 @@ def add_source_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--intensity-field", help="rosbag, pcd: the point field used as intensity "
                    "(default: the first of intensity, reflectivity, remission)")
     p.add_argument("--skip-bad", action="store_true", help="rosbag: skip (and report) unreadable messages instead of stopping")
+    p.add_argument("--intensity-scale", type=float, help="full-scale value of the intensity (remission) channel as "
+                   "stored: the features use channel / S in [0, 1] (default: the format's, e.g. semantickitti 1, "
+                   "nuscenes 255; README: a new sensor)")
+    p.add_argument("--reflectivity-scale", type=float,
+                   help="full-scale value of the reflectivity channel (--features full; default: the format's, 255)")
 
 
 def add_grid_arguments(p: argparse.ArgumentParser) -> None:
@@ -69,8 +75,14 @@ def source_files(args: argparse.Namespace) -> list[ScanFile]:
                                   ("--intensity-field", args.intensity_field, NAMED_CHANNELS)):
         if value and args.dataset not in datasets:
             raise InputError(f"{flag}: only for --dataset {' or '.join(datasets)}")
-    options = ReaderOptions(topic=args.topic, intensity_field=args.intensity_field, skip_bad=args.skip_bad)
+    options = ReaderOptions(topic=args.topic, intensity_field=args.intensity_field, skip_bad=args.skip_bad,
+                            intensity_scale=_scale(args.intensity_scale, "--intensity-scale"),
+                            reflectivity_scale=_scale(args.reflectivity_scale, "--reflectivity-scale"))
     return list_scan_files(args.dataset, args.root, _sequences(args.sequences), options)
+
+
+def _scale(value: float | None, arg: str) -> float | None:
+    return None if value is None else check_scale(value, arg)
 
 
 def _sequences(text: str | None) -> list[str] | None:
@@ -124,5 +136,5 @@ def run(args: argparse.Namespace) -> int:
         for part, table in parts.items():
             share = 100.0 * float(table.y.mean()) if len(table) else 0.0
             print(f"{outputs[part]}: {len(table)} cells x {table.n_features} features from "
-                  f"{len(set(table.frame_id.tolist()))} scans, {share:.1f} % traversable")
+                  f"{len(set(table.frame_id.tolist()))} scans, {share:.1f} % traversable, intensity {describe(table.scales)}")
     return 0

@@ -37,6 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="torch: features.py and the model in Python (a Lite manifest: its NumPy reference); "
                    "c: the generated C extractor and model through cffi, compared with the Python path")
     p.add_argument("--terrain", default="reference", choices=TERRAIN_POLICIES, help="terrain class policy of the ground truth")
+    p.add_argument("--cross-sensor", action="store_true",
+                   help="map scans at another intensity scale than the model was trained at (both scales right: "
+                   "the features are channel / scale in [0, 1] for both sensors)")
     add_grid_arguments(p)
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
@@ -74,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--model/--lite: give one of them, not both")
     out = Path(args.out)
     check_out(out)
-    settings = MapSettings(ModelSpec(args.model, args.lite), grid_of(args), args.backend, args.terrain)
+    settings = MapSettings(ModelSpec(args.model, args.lite), grid_of(args), args.backend, args.terrain,
+                           args.cross_sensor)
     files = source_files(args)
     counts = [count_scans(f) for f in files]
     total = None if None in counts else -(-sum(counts) // args.every)

@@ -14,7 +14,9 @@ from tqdm import tqdm
 from ..atomic import write_text_atomic
 from ..data.table import load_table
 from ..errors import InputError
+from ..ir.lowering import with_deployment
 from ..model.checkpoint import load_checkpoint
+from ..model.deployment import check_table_scales
 from ..model.kan import TravKAN
 
 
@@ -47,14 +49,17 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--model {args.model}: not a TravKAN checkpoint")
     data = load_table(args.data, "--data")
     check_table(model, data, f"--data {args.data}")
+    check_table_scales(model, data.scales, f"--data {args.data}", f"--model {args.model}")
     test = None
     if args.test:
         test = load_table(args.test, "--test")
         check_table(model, test, f"--test {args.test}")
+        check_table_scales(model, test.scales, f"--test {args.test}", f"--model {args.model}")
     n_edges = sum(int(layer.coef.shape[0] * layer.coef.shape[1]) for layer in model.layers)
     start = time.perf_counter()
     with tqdm(total=n_edges, desc="edges", unit="edge", disable=args.quiet) as bar:
-        ir = run_pipeline(model, data, f"--data {args.data}", budget, args.jobs, test, progress=bar.update)
+        ir = with_deployment(run_pipeline(model, data, f"--data {args.data}", budget, args.jobs, test,
+                                          progress=bar.update), model)
     elapsed = time.perf_counter() - start
     write_text_atomic(args.out, ir.to_json())
     print(summary(ir.report, elapsed))

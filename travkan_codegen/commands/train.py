@@ -1,5 +1,8 @@
 """``travkan-codegen train``: fit TravKAN (or a baseline) on feature tables with the paper's protocol.
 
+After the fit the operating threshold is chosen on the validation table (evaluation/threshold.py)
+and stored with the model, beside the intensity scales of the training table.
+
 What only a baseline needs (its trainers, file formats and size count) is imported when one is
 trained: it pulls in xgboost, scikit-learn and scipy, seconds of start-up that ``--help`` and
 TravKAN training do without.
@@ -10,10 +13,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..data.intensity import check_same, describe
 from ..data.table import FeatureTable, load_table
 from ..errors import InputError
 from ..evaluation.metrics import MetricError, as_percent, compute_metrics
+from ..evaluation.threshold import Choice, check_operating_point, choose_threshold
 from ..model.checkpoint import save_checkpoint
+from ..model.deployment import model_threshold
 from ..model.registry import DISPLAY_NAMES, MODEL_TYPES, SUFFIX, Model
 from ..model.scores import model_scores
 from ..model.training import build_travkan, fit, load_config
@@ -21,58 +27,81 @@ from ..model.training import build_travkan, fit, load_config
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train TravKAN or a baseline on feature tables",
-                       description="Train a model on a feature table (.npz) and keep the best checkpoint.")
+                       description="Train a model on a feature table (.npz) and keep the best checkpoint, with the "
+                       "operating threshold chosen on the validation table.")
     p.add_argument("--train", required=True, help="training feature table (.npz)")
-    p.add_argument("--val", required=True, help="validation feature table (.npz): LR plateau and early stopping")
+    p.add_argument("--val", required=True, help="validation feature table (.npz): LR plateau, early stopping and "
+                   "the operating threshold")
     p.add_argument("--out", required=True, help="output model: .pt (travkan, mlp, mlp++, transformer), .npz (psvm), .json (xgboost)")
     p.add_argument("--config", help="training recipe TOML (default: train/configs/travkan.toml, the paper's protocol)")
     p.add_argument("--model", default="travkan", choices=tuple(MODEL_TYPES), help="model family (default: travkan)")
     p.add_argument("--hidden", type=int, help="override the hidden width")
     p.add_argument("--seed", type=int, help="override the seed")
+    p.add_argument("--operating-point", type=float, metavar="R",
+                   help="choose the threshold that keeps at least R (0..1, e.g. 0.99) of the untraversable validation "
+                   "cells (default: the threshold of the best validation balanced accuracy)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
 
 def validation_summary(model: Model, val: FeatureTable) -> str:
-    """Balanced accuracy and ROC AUC on the validation table (``evaluation.metrics``)."""
+    """Balanced accuracy at logit 0 and at the model's threshold, and ROC AUC, on the validation table."""
     try:
-        m = as_percent(compute_metrics(val.y, model_scores(model, val)))
+        scores = model_scores(model, val)
+        m = as_percent(compute_metrics(val.y, scores))
+        t = model_threshold(model)
+        at_t = as_percent(compute_metrics(val.y, scores, t))
     except MetricError as exc:
         return f"validation metrics undefined ({exc})"
-    return f"val bal.acc {m['bal_acc']:.1f} %  ROC AUC {m['roc_auc']:.1f} %"
+    return (f"val bal.acc {m['bal_acc']:.1f} % at 0, {at_t['bal_acc']:.1f} % at threshold {t:+.4g}; "
+            f"ROC AUC {m['roc_auc']:.1f} %")
 
 
-def train_baseline(args: argparse.Namespace, cfg, train: FeatureTable, val: FeatureTable) -> int:
-    from ..evaluation.sizes import n_parameters
+def set_operating_threshold(model: Model, val: FeatureTable, operating_point: float | None, where: str) -> Choice:
+    """Choose the threshold on the validation table and attach it to the model."""
+    choice = choose_threshold(val.y, model_scores(model, val), operating_point, where)
+    model.threshold = choice.threshold
+    return choice
+
+
+def train_baseline(args: argparse.Namespace, cfg, train: FeatureTable, val: FeatureTable):
     from ..model.baselines.training import BASELINES
-    from ..model.files import save_model
 
     if Path(args.out).suffix != SUFFIX[args.model]:  # before minutes of training
         raise InputError(f"--out {args.out}: a {args.model} model is saved as a {SUFFIX[args.model]} file")
-    model = BASELINES[args.model](train, val, cfg, args.quiet, None)
-    save_model(model, args.out, cfg.to_dict())
-    print(f"trained {DISPLAY_NAMES[args.model]} ({n_parameters(model)} parameters): "
-          f"{validation_summary(model, val)} -> {args.out}")
-    return 0
+    return BASELINES[args.model](train, val, cfg, args.quiet, None)
 
 
 def run(args: argparse.Namespace) -> int:
+    operating_point = check_operating_point(args.operating_point)
     cfg = load_config(args.config).with_overrides("--hidden/--seed", hidden=args.hidden, seed=args.seed,
                                                   model=args.model)
     train = load_table(args.train, "--train")
     val = load_table(args.val, "--val")
     if val.feature_names != train.feature_names:
         raise InputError(f"--val {args.val}: feature set differs from --train {args.train}")
+    check_same(train.scales, val.scales, f"--val {args.val}", f"--train {args.train}")
     if args.model != "travkan":
-        return train_baseline(args, cfg, train, val)
-    model = build_travkan(train.feature_names, cfg)
-    result = fit(model, train, val, cfg, quiet=args.quiet)
-    save_checkpoint(model, args.out, cfg.to_dict())
-    pruned = ""
-    if result.pruned is not None:
-        p = result.pruned
-        pruned = (f", pruned to {p['inputs_kept']} inputs, {p['hidden_kept']} hidden nodes, "
-                  f"{p['edges_kept'][0]} + {p['edges_kept'][1]} edges")
-    print(f"trained TravKAN {model.widths} G={model.grid_size}{pruned}: best val loss {result.best_val_loss:.4f}, "
-          f"{validation_summary(model, val)} -> {args.out}")
+        model = train_baseline(args, cfg, train, val)
+    else:
+        model = build_travkan(train.feature_names, cfg)
+        result = fit(model, train, val, cfg, quiet=args.quiet)
+    model.intensity_scales = dict(train.scales)
+    choice = set_operating_threshold(model, val, operating_point, f"--val {args.val}")
+    if args.model != "travkan":
+        from ..evaluation.sizes import n_parameters
+        from ..model.files import save_model
+
+        save_model(model, args.out, cfg.to_dict())
+        what = f"{DISPLAY_NAMES[args.model]} ({n_parameters(model)} parameters):"
+    else:
+        save_checkpoint(model, args.out, cfg.to_dict())
+        pruned = ""
+        if result.pruned is not None:
+            p = result.pruned
+            pruned = (f", pruned to {p['inputs_kept']} inputs, {p['hidden_kept']} hidden nodes, "
+                      f"{p['edges_kept'][0]} + {p['edges_kept'][1]} edges")
+        what = f"TravKAN {model.widths} G={model.grid_size}{pruned}: best val loss {result.best_val_loss:.4f},"
+    print(f"trained {what} {validation_summary(model, val)} ({choice.rule}; intensity {describe(train.scales)}) "
+          f"-> {args.out}")
     return 0

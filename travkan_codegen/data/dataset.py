@@ -18,8 +18,9 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 
 from ..errors import InputError
-from .features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, compute_features, feature_names
+from .features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, compute_features, feature_names, scan_scales
 from .grid import PolarGrid
+from .intensity import CHANNELS, FLAGS, Scales, describe
 from .labels import cell_labels
 from .readers import ScanFile, iter_scan_file
 from .scan import Scan
@@ -46,17 +47,18 @@ class BuildSettings:
         return feature_names(self.feature_set, self.eigen)
 
 
-def empty_table(names: Sequence[str]) -> FeatureTable:
+def empty_table(names: Sequence[str], scales: Scales | None = None) -> FeatureTable:
     return FeatureTable(
         np.empty((0, len(names)), dtype=np.float32), np.empty(0, dtype=np.int8), list(names),
-        np.empty(0, dtype=str), np.empty(0, dtype=np.int32),
+        np.empty(0, dtype=str), np.empty(0, dtype=np.int32), dict(scales or {}),
     )  # fmt: skip
 
 
 def concat_tables(tables: Sequence[FeatureTable], names: Sequence[str]) -> FeatureTable:
-    """Concatenate in order; no table (or only empty ones) gives an empty table with ``names``."""
+    """Concatenate in order; no table (or only empty ones) gives an empty table with ``names``
+    (and the scales of the first table)."""
     rows = [t for t in tables if len(t)]
-    return FeatureTable.concat(rows) if rows else empty_table(names)
+    return FeatureTable.concat(rows) if rows else empty_table(names, tables[0].scales if tables else None)
 
 
 def scan_table(scan: Scan, settings: BuildSettings) -> FeatureTable:
@@ -78,6 +80,7 @@ def scan_table(scan: Scan, settings: BuildSettings) -> FeatureTable:
     return FeatureTable(
         X[keep].astype(np.float32), y[keep], settings.names,
         np.full(n, scan.frame_id, dtype=f"<U{max(len(scan.frame_id), 1)}"), cells[keep].astype(np.int32),
+        scan_scales(scan, settings.feature_set),
     )  # fmt: skip
 
 
@@ -85,14 +88,34 @@ def file_tables(item: ScanFile, settings: BuildSettings) -> tuple[list[FeatureTa
     """Tables of every scan in one file, and the warnings to show (runs in a pool worker)."""
     tables: list[FeatureTable] = []
     warnings: list[str] = []
+    over_scale: str | None = None
     for scan in iter_scan_file(item, warn=warnings.append):
         if scan.dropped_nonfinite:
             warnings.append(f"{scan.source}: dropped {scan.dropped_nonfinite} points with NaN/Inf values")
+        over_scale = over_scale or scale_warning(scan, settings.feature_set)
         table = scan_table(scan, settings)
         if not len(table):
             warnings.append(f"{scan.source}: no valid cell (no cell of the grid holds {settings.grid.min_points} points)")
         tables.append(table)
+    if over_scale:
+        warnings.append(over_scale)
     return tables, warnings
+
+
+def scale_warning(scan: Scan, feature_set: str) -> str | None:
+    """A warning where a channel the features use exceeds its declared full scale, or never reaches
+    1 % of it over a scan of 1000+ points (a 0..1 channel read at 255): a wrong scale puts every
+    intensity feature outside the range a model saw. None where the scale looks right."""
+    for prefix, scale in scan_scales(scan, feature_set).items():
+        values = scan.remission if prefix == "rem" else scan.reflectivity
+        if values is None or values.size == 0:
+            continue
+        top = float(values.max())
+        if top > scale * (1.0 + 1e-6) or (values.size >= 1000 and top < 0.01 * scale):
+            where = "above" if top > scale else "below 1 % of"
+            return (f"{scan.source}: {CHANNELS[prefix]} reaches {top:g}, {where} its full scale {scale:g}; "
+                    f"is {FLAGS[prefix]} right for this sensor? (README: a new sensor)")
+    return None
 
 
 def iter_file_tables(
@@ -130,6 +153,8 @@ def build_tables(
     """One table per scan of ``files`` (file order); ``progress(1)`` after each file."""
     tables: list[FeatureTable] = []
     for file_result, warnings in iter_file_tables(files, settings, jobs):
+        for table in file_result:
+            check_build_scales(tables[0] if tables else table, table)
         tables.extend(file_result)
         for message in warnings:
             (warn or _stderr)(message)
@@ -140,6 +165,15 @@ def build_tables(
 
 def _stderr(message: str) -> None:
     print(f"travkan-codegen: warning: {message}", file=sys.stderr)
+
+
+def check_build_scales(first: FeatureTable, table: FeatureTable) -> None:
+    """One table holds one intensity scale: refuse a scan whose reader declared another than the first's."""
+    if table.scales != first.scales:
+        flags = " / ".join(FLAGS[p] for p in table.scales)
+        frame = str(table.frame_id[0]) if len(table) else "a scan"
+        raise InputError(f"{flags}: scan {frame} has intensity scale {describe(table.scales)}, earlier scans "
+                         f"{describe(first.scales)}; give the scale to use for all")
 
 
 def sequence_of(frame_id: str) -> str:

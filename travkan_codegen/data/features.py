@@ -3,8 +3,10 @@
 Layout (docs/features.md §2):
   0-16  the 17 geometric features of the P-SVM reference, stored as ln(|f| + 1e-4)
   17-21 height statistics z_ave, z_var, z_std, z_min, z_max (raw, signed)
-  22-28 remission statistics (raw)          -> "geom+remission", d = 29 (default)
-  29-35 the same 7 on reflectivity (raw)    -> "full", d = 36
+  22-28 remission statistics               -> "geom+remission", d = 29 (default)
+  29-35 the same 7 on reflectivity          -> "full", d = 36
+Each intensity channel is first divided by its full scale (the scan's ``remission_scale`` /
+``reflectivity_scale``, data/intensity.py), multiplying by the float64 reciprocal as the C does.
   "geom" = 0-21, d = 22 (ablation without the intensity channel).
 
 All maths is float64: per-cell population covariance from two centred passes (never the
@@ -19,6 +21,7 @@ import numpy as np
 
 from ..errors import InputError
 from .grid import Binning, PolarGrid
+from .intensity import channels_of
 from .scan import Scan
 
 GEOMETRIC = (
@@ -208,15 +211,22 @@ def _channel(seg: _Segments, values: np.ndarray, d_rho: np.ndarray, var_rho: np.
 
 
 def _channels_needed(scan: Scan, feature_set: str) -> dict[str, np.ndarray]:
-    """The intensity channels a feature set reads, by prefix; InputError if the scan lacks one."""
+    """The intensity channels a feature set reads, by prefix, in [0, 1] units (channel * (1 / its
+    full scale)); InputError if the scan lacks one."""
     channels: dict[str, np.ndarray] = {}
     if feature_set in ("geom+remission", "full"):
-        channels["rem"] = scan.remission
+        channels["rem"] = scan.remission * (1.0 / scan.remission_scale)
     if feature_set == "full":
         if scan.reflectivity is None:
             raise InputError(f"{scan.source or 'scan'}: --features full needs a reflectivity channel, which this scan lacks")
-        channels["refl"] = scan.reflectivity
+        channels["refl"] = scan.reflectivity * (1.0 / scan.reflectivity_scale)
     return channels
+
+
+def scan_scales(scan: Scan, feature_set: str) -> dict[str, float]:
+    """The full scales by which the features of ``feature_set`` divide this scan's channels."""
+    scales = {"rem": scan.remission_scale, "refl": scan.reflectivity_scale}
+    return {p: float(scales[p]) for p in channels_of(FEATURE_SETS[feature_set])}
 
 
 def compute_features(

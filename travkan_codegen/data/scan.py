@@ -11,11 +11,14 @@ import numpy as np
 class Scan:
     """One LiDAR sweep in the sensor frame.
 
-    xyz: float64 [n, 3]; remission: float64 [n] (SemanticKITTI 0..1, nuScenes 0..255,
+    xyz: float64 [n, 3]; remission: float64 [n] as stored (SemanticKITTI 0..1, nuScenes 0..255,
     Ouster SIGNAL/NEAR_IR); reflectivity: optional float64 [n] (calibrated,
     range-independent); labels: optional semantic ids [n] (uint32, already ``& 0xFFFF``
     for SemanticKITTI, lidarseg ids for nuScenes); label_scheme names which rule maps them
     to cell labels ("semantickitti" or "nuscenes"). ``source`` names the file for messages.
+    remission_scale / reflectivity_scale: each channel's full-scale value as stored (the reader's
+    declaration, or the user's --intensity-scale / --reflectivity-scale); the features divide by it
+    (data/intensity.py).
     """
 
     xyz: np.ndarray
@@ -27,6 +30,8 @@ class Scan:
     frame_id: str = ""
     dropped_nonfinite: int = 0
     meta: dict = field(default_factory=dict)
+    remission_scale: float = 1.0
+    reflectivity_scale: float = 1.0
 
     def __post_init__(self) -> None:
         n = self.xyz.shape[0]

@@ -141,12 +141,21 @@ def stack_bytes(ir: IR, plans: tuple[LayerPlan, ...]) -> int:
 
     cell: z[d]; forward: every inter-layer buffer; the largest layer: span (size_t), k+1 bases and
     silu per spline input; plus 128 bytes per function for saved registers, spills and scalars
-    (tests compare it with gcc -fstack-usage).
+    (tests compare it with gcc -fstack-usage), one more function for classify_f32_batch above an entry.
     """
     k = ir.model.k
     layer = max((8 * lp.spline.n_sp * (k + 2) + 8 * lp.spline.n_sp if lp.spline else 0) for lp in plans)  # >= ppoly's
     doubles = ir.n_in + sum(ir.model.widths[1:-1])
-    return int(8 * doubles + layer + 128 * (4 + len(plans)))
+    return int(8 * doubles + layer + 128 * (5 + len(plans)))
+
+
+def threshold_context(ir: IR) -> dict:
+    """NAME_THRESHOLD as a float32 literal: train stores float32-representable thresholds, and another
+    is refused, since a float and a double comparison of a float margin could then disagree."""
+    t = float(ir.threshold)
+    if float(np.float32(t)) != t:
+        raise InputError(f"manifest: threshold {t!r} is not a float32 value (train writes float32 thresholds)")
+    return {"threshold_f32": literals.c_float(t, "f32")}
 
 
 def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "auto") -> dict[str, str]:
@@ -171,6 +180,7 @@ def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "aut
         "n_symbolic_edges": sum(len(lay.edges_of("symbolic")) for lay in ir.layers),
         "n_pruned_edges": sum(lp.n_pruned for lp in plans),
         "selftest": _selftest_context(ir, selftest_vectors),
+        **threshold_context(ir),
         "precisions": [
             {"name": p.name, "T": p.ctype, "zero": p.lit(0.0), "one": p.lit(1.0),
              "tokens": p.tokens(ir.normalization.clip), "mean": p.lits(ir.normalization.mean),

@@ -1,7 +1,9 @@
 """Emit the C99 feature extractor ``NAME_features.{c,h}`` from templates/features.*.j2.
 
-The grid, the feature list (order and eigenvalue convention) and, when a model is given, its
-normalisation are baked in as constants around the fixed C of templates/features/; the
+The grid, the feature list (order and eigenvalue convention), the intensity channels' full
+scales (the model's, or the export's --intensity-scale for another sensor; data/intensity.py) and,
+when a model is given, its normalisation are baked in as constants around the fixed C of
+templates/features/; the
 formulas (templates/features/formulas.h) mirror travkan_codegen/data/features.py, which is the
 parity reference (docs/c-features.md).
 """
@@ -13,7 +15,7 @@ import math
 import re
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -22,6 +24,7 @@ from ..atomic import write_text_atomic
 from ..data import features as F
 from ..data.grid import PolarGrid
 from ..data.scan import Scan
+from ..data.intensity import CHANNELS, describe, inverse, scales_for
 from ..errors import InputError
 from .env import FLAGS_PARITY, PRECISION, check_c_identifier, expand, render, templates_dir
 from .literals import c_float
@@ -59,12 +62,13 @@ def known_features() -> set[str]:
     return set(columns) | {f"{p}_{s}" for p in _CHANNEL_COLUMN for s in stats}
 
 
-def _model_parts(model_ir: Any) -> tuple[list[str], dict | None, str]:
-    """(feature names, normalisation dict, model sha256) from an ir.IR or its to_dict()."""
+def _model_parts(model_ir: Any) -> tuple[list[str], dict | None, str, dict]:
+    """(feature names, normalisation dict, model sha256, intensity scales) from an ir.IR or its to_dict()."""
     d = model_ir.to_dict() if hasattr(model_ir, "to_dict") else dict(model_ir)
     names = [str(n) for n in d["model"]["feature_names"]]
     norm = d.get("normalization")
-    return names, norm, str(d["model"].get("sha256", ""))
+    scales = dict(d.get("deployment", {}).get("intensity_scales", {}))
+    return names, norm, str(d["model"].get("sha256", "")), scales
 
 
 def resolve_features(feature_set: str | Sequence[str] | None, model_names: list[str] | None) -> list[str]:
@@ -123,6 +127,11 @@ def _margins(grid: PolarGrid) -> tuple[float, float]:
     return 8.0 * ring_err, 8.0 * sector_err
 
 
+def resolve_scales(feats: list[str], model_scales: Mapping[str, float], override: Mapping[str, float] | None) -> dict:
+    """The full scale of each channel the features use: the override's, else the model's, else 1."""
+    return scales_for(feats, {**model_scales, **(override or {})}, "--intensity-scale")
+
+
 def _selftest_cloud(grid: PolarGrid, stride: int) -> np.ndarray:
     """A fixed 256-point float32 cloud: six cells of 32 points (flat, sloped and stepped ground, a
     wall, a pole, a bush) and 64 points scattered over the annulus (they move the scene normal)."""
@@ -155,14 +164,15 @@ def _selftest_cloud(grid: PolarGrid, stride: int) -> np.ndarray:
     return np.concatenate([xyz, channels], axis=1).astype(np.float32)
 
 
-def selftest_context(grid: PolarGrid, feats: list[str], stride: int) -> dict[str, Any]:
+def selftest_context(grid: PolarGrid, feats: list[str], stride: int, scales: Mapping[str, float]) -> dict[str, Any]:
     """Golden vectors for NAME_features_selftest: the cloud, its valid cells and their features
-    by features.py (rounded to 12 significant digits so the literals do not depend on the
-    machine's LAPACK/libm last bits; the self-test tolerance is 1e-6 relative)."""
+    by features.py at the baked intensity scales (rounded to 12 significant digits so the literals
+    do not depend on the machine's LAPACK/libm last bits; the self-test tolerance is 1e-6 relative)."""
     pts = _selftest_cloud(grid, stride)
     wide = pts.astype(np.float64)
     scan = Scan(xyz=np.ascontiguousarray(wide[:, :3]), remission=np.ascontiguousarray(wide[:, 3]),
-                reflectivity=np.ascontiguousarray(wide[:, 4]) if stride == 5 else None)
+                reflectivity=np.ascontiguousarray(wide[:, 4]) if stride == 5 else None,
+                remission_scale=scales.get("rem", 1.0), reflectivity_scale=scales.get("refl", 1.0))
     base = "full" if stride == 5 else "geom+remission"
     columns: dict[str, np.ndarray] = {}
     ids = None
@@ -181,12 +191,15 @@ def selftest_context(grid: PolarGrid, feats: list[str], stride: int) -> dict[str
 
 
 def features_context(
-    name: str, grid: PolarGrid, feature_set: str | Sequence[str] | None, model_ir: Any | None = None
+    name: str, grid: PolarGrid, feature_set: str | Sequence[str] | None, model_ir: Any | None = None,
+    intensity_scales: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
-    """The typed template context (everything the templates print)."""
+    """The typed template context (everything the templates print). ``intensity_scales`` overrides
+    the model's full scales (a sensor other than the training one)."""
     check_c_identifier(name, "--name")
-    model_names, norm, sha = _model_parts(model_ir) if model_ir is not None else (None, None, "")
+    model_names, norm, sha, model_scales = _model_parts(model_ir) if model_ir is not None else (None, None, "", {})
     feats = resolve_features(feature_set, model_names)
+    scales = resolve_scales(feats, model_scales, intensity_scales)
     prefixes = [p for p in _CHANNEL_COLUMN if any(f.startswith(p + "_") for f in feats)]
     channels = [_CHANNEL_COLUMN[p] for p in prefixes]
     stride = 5 if "refl" in prefixes else 4
@@ -201,10 +214,11 @@ def features_context(
     info = (
         f"{name}_features travkan-codegen {__version__}; grid {grid.rings}x{grid.sectors} "
         f"{grid.r_min!r}..{grid.r_max!r} m min_points {grid.min_points}; points x,y,z,rem"
-        f"{',refl' if stride == 5 else ''}; features {','.join(feats)}; model-sha256 {sha or 'none'}; "
+        f"{',refl' if stride == 5 else ''}; intensity {describe(scales)}; features {','.join(feats)}; "
+        f"model-sha256 {sha or 'none'}; "
         f"flags {' '.join(FLAGS_PARITY)}"
     )
-    selftest = selftest_context(grid, feats, stride)
+    selftest = selftest_context(grid, feats, stride, scales)
     tokens = _generation_tokens(grid, len(feats), stride, selftest)
     return {
         "name": name,
@@ -228,6 +242,8 @@ def features_context(
         "log_features": log_features,
         "needs_clip1": any(f == "angle" or f.endswith("_rad_corr") for f in feats),
         "channels": channels,
+        "channel_scales": [{"name": CHANNELS[p], "macro": CHANNELS[p].upper(), "scale": scales[p],
+                            "inv": inverse(scales)[p]} for p in prefixes],
         "channels_doc": "x, y, z, remission" + (", reflectivity" if stride == 5 else ""),
         "stride": stride,
         "cell_type": "uint16_t" if small else "uint32_t",
@@ -292,10 +308,11 @@ def _expand_formulas(name: str, feats: list[str], slots: dict[str, int], tokens:
 
 
 def render_features(
-    name: str, grid: PolarGrid, feature_set: str | Sequence[str] | None, model_ir: Any | None = None
+    name: str, grid: PolarGrid, feature_set: str | Sequence[str] | None, model_ir: Any | None = None,
+    intensity_scales: Mapping[str, float] | None = None,
 ) -> dict[str, str]:
     """{file name: text} for NAME_features.h and NAME_features.c (byte-deterministic)."""
-    ctx = features_context(name, grid, feature_set, model_ir)
+    ctx = features_context(name, grid, feature_set, model_ir, intensity_scales)
     return {
         f"{name}_features.h": render("features.h.j2", **ctx),
         f"{name}_features.c": render("features.c.j2", **ctx),
@@ -308,14 +325,16 @@ def emit_features(
     grid: PolarGrid | None = None,
     feature_set: str | Sequence[str] | None = F.DEFAULT_FEATURE_SET,
     model_ir: Any | None = None,
+    intensity_scales: Mapping[str, float] | None = None,
 ) -> list[Path]:
     """Write NAME_features.{h,c} into ``out_dir`` (atomically) and return their paths.
 
     ``feature_set``: a features.FEATURE_SETS key, an explicit list of column names, or None to
     take the columns from ``model_ir`` (an ir.IR or its dict), whose normalisation is then baked
-    in for NAME_features_normalize_* and -DNAME_CLASSIFY_NORMALIZE.
+    in for NAME_features_normalize_* and -DNAME_CLASSIFY_NORMALIZE. ``intensity_scales`` overrides
+    the model's channel scales.
     """
-    texts = render_features(name, grid or PolarGrid(), feature_set, model_ir)
+    texts = render_features(name, grid or PolarGrid(), feature_set, model_ir, intensity_scales)
     out = Path(out_dir)
     paths = []
     for fname, text in texts.items():

@@ -46,5 +46,6 @@ def emit_numpy(ir: IR, name: str) -> dict[str, str]:
                   ir_sha256=ir.sha256(), n_in=ir.n_in, n_out=ir.n_out, k=ir.model.k, widths=list(ir.model.widths),
                   feature_names=list(ir.model.feature_names), mean=_lits(ir.normalization.mean),
                   inv_std=_lits(ir.normalization.inv_std),
-                  clip=literals.py_float(ir.normalization.clip), layers=layers)
+                  clip=literals.py_float(ir.normalization.clip), threshold=literals.py_float(ir.threshold),
+                  layers=layers)
     return {f"{name}.py": text}

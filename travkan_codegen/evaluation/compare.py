@@ -1,7 +1,9 @@
 """The paper's metric table for several models on one test table, plus ROC and PR curves.
 
-Each model becomes an ``Entry``: a row name and its scores on the test cells (> 0 predicts
-traversable). Every entry sees the very same cells, so the rows are comparable.
+Each model becomes an ``Entry``: a row name, its scores on the test cells (> 0 predicts
+traversable) and its own operating threshold; a model whose threshold is not 0 gets a second row
+at it. Every entry sees the very same cells, so the rows are comparable. A model meets only a
+table at the intensity scale it was trained at, unless the comparison is ``cross_sensor``.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from ..atomic import atomic_path, write_text_atomic
 from ..data.table import FeatureTable, check_feature_names
 from ..errors import InputError
 from ..ir.manifest import IR
+from ..model.deployment import check_table_scales, model_threshold
 from ..model.scores import model_scores
 from ..verify.cffi_build import require_compiler
 from .generated_code import c_model
@@ -36,6 +39,11 @@ from .metrics import (
 class Entry:
     name: str
     scores: np.ndarray
+    threshold: float = 0.0  # the model's operating threshold on the score
+
+    @property
+    def threshold_name(self) -> str:
+        return f"{self.name} @ {self.threshold:+.4g}"
 
 
 def unique_name(name: str, taken: set[str], hint: str) -> str:
@@ -43,21 +51,29 @@ def unique_name(name: str, taken: set[str], hint: str) -> str:
     return name if name not in taken else f"{name} ({hint})"
 
 
-def score_models(table: FeatureTable, models: list[tuple[str, object, str]], arg: str = "--models") -> list[Entry]:
+def score_models(table: FeatureTable, models: list[tuple[str, object, str]], arg: str = "--models",
+                 table_arg: str = "--test", cross_sensor: bool = False) -> list[Entry]:
     """Score (row name, model, file path) triples from ``model.files.load_model`` on ``table``."""
     entries, taken = [], set()
     for name, model, path in models:
         check_feature_names(model.feature_names, table.feature_names, f"{arg} {path}")
-        entry = Entry(unique_name(name, taken, Path(path).stem), model_scores(model, table))
+        check_table_scales(model, table.scales, table_arg, f"{arg} {path}", cross_sensor)
+        entry = Entry(unique_name(name, taken, Path(path).stem), model_scores(model, table), model_threshold(model))
         taken.add(entry.name)
         entries.append(entry)
     return entries
 
 
 def metric_rows(y: np.ndarray, entries: list[Entry], where: str = "--test") -> dict[str, dict[str, float]]:
-    """{name: metrics in percent (one decimal)}; a single-class test table is an InputError."""
+    """{name: metrics in percent (one decimal)}, at logit 0 and, for an entry with a threshold, at it
+    (row ``Entry.threshold_name``); a single-class test table is an InputError."""
     try:
-        return {e.name: as_percent(compute_metrics(y, e.scores)) for e in entries}
+        rows = {}
+        for e in entries:
+            rows[e.name] = as_percent(compute_metrics(y, e.scores))
+            if e.threshold != 0.0:
+                rows[e.threshold_name] = as_percent(compute_metrics(y, e.scores, e.threshold))
+        return rows
     except MetricError as exc:
         raise InputError(f"{where}: {exc}") from None
 
@@ -122,12 +138,14 @@ def lite_c_entry(ir: IR, table: FeatureTable, taken: set[str], hint: str = "") -
     """Score an IR through its generated C, built on the spot (the verify package's cffi build)."""
     logits = np.asarray(c_model(ir)(table.X), dtype=np.float64)
     name = "TravKAN-Lite (C)" if ir.form == "lite" else "TravKAN spline (C)"
-    return Entry(unique_name(name, taken, hint), logits[:, 1] - logits[:, 0])
+    return Entry(unique_name(name, taken, hint), logits[:, 1] - logits[:, 0], ir.threshold)
 
 
-def lite_entry(path: str, table: FeatureTable, taken: set[str]) -> Entry:
+def lite_entry(path: str, table: FeatureTable, taken: set[str], table_arg: str = "--test",
+               cross_sensor: bool = False) -> Entry:
     """Score a Lite (or spline) IR manifest file through its generated C."""
     ir = IR.from_json(path, "--lite")
     check_feature_names(ir.model.feature_names, table.feature_names, f"--lite {path}")
+    check_table_scales(ir, table.scales, table_arg, f"--lite {path}", cross_sensor)
     require_compiler()
     return lite_c_entry(ir, table, taken, Path(path).stem)

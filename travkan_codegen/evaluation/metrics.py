@@ -111,10 +111,11 @@ def average_precision(y_true: np.ndarray, score: np.ndarray) -> float:
     return float(np.sum(np.diff(np.r_[0.0, recall]) * precision))
 
 
-def compute_metrics(y_true: np.ndarray, score: np.ndarray) -> dict[str, float]:
-    """All five table metrics as fractions in [0, 1]; the label is ``score > 0``."""
+def compute_metrics(y_true: np.ndarray, score: np.ndarray, threshold: float = 0.0) -> dict[str, float]:
+    """All five table metrics as fractions in [0, 1]; the label is ``score > threshold`` (the ranking
+    metrics do not depend on it)."""
     s = np.asarray(score, dtype=np.float64).reshape(-1)
-    pred = s > 0
+    pred = s > threshold
     return {
         "bal_acc": balanced_accuracy(y_true, pred),
         "miou": mean_iou(y_true, pred),

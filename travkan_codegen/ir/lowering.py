@@ -7,6 +7,7 @@ writes its kept spline edges, grids and model block with the same helpers.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any, Sequence
 
 import numpy as np
@@ -14,6 +15,7 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..model.checkpoint import model_sha256
+from ..model.deployment import model_scales, model_threshold
 from .manifest import IR, Layer, ModelInfo, Normalization, SplineEdge, validate
 
 
@@ -75,11 +77,17 @@ def ir_from_model(model, report: dict[str, Any] | None = None) -> IR:
                     continue
                 edges.append(lowered_edge(i, j, a["coef"], a["scale_base"], a["scale_sp"], mask))
         layers.append(Layer(n_in, n_out, lowered_grids(a["grid"]), tuple(0.0 for _ in range(n_out)), tuple(edges)))
-    ir = IR("spline", generator(), model_info(model, widths, k), model_normalization(model), tuple(layers), report or {})
+    ir = with_deployment(IR("spline", generator(), model_info(model, widths, k), model_normalization(model),
+                            tuple(layers), report or {}), model)
     problem = validate(ir)
     if problem:
         raise ValueError(f"model lowers to an invalid IR: {problem}")
     return ir
+
+
+def with_deployment(ir: IR, model) -> IR:
+    """The IR carrying the model's operating threshold and intensity scales (model/deployment.py)."""
+    return replace(ir, threshold=model_threshold(model), intensity_scales=model_scales(model))
 
 
 def check_model_hash(ir: IR, model, arg: str = "--lite") -> None:

@@ -4,6 +4,10 @@ The dataclasses, their JSON manifest and its validation. A manifest is JSON, byt
 (sorted keys, indent 1, floats as repr so float64 round-trips). ``lowering.ir_from_model`` writes
 the "spline" form from a trained TravKAN; the symbolic stage writes the "lite" form in the same
 schema; ``reference`` evaluates either.
+
+The "deployment" block carries what the model was trained for (model/deployment.py): the
+intensity scales of its features and its operating threshold on the margin logit1 - logit0; a
+manifest without it reads as scale 1 and threshold 0.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from pathlib import Path
 from typing import Any, Union
 
 from ..atomic import write_text_atomic
+from ..data.intensity import channels_of
 from ..errors import InputError
 
 FORMAT = "travkan-ir/1"
@@ -111,6 +116,8 @@ class IR:
     normalization: Normalization
     layers: tuple[Layer, ...]
     report: dict[str, Any]
+    threshold: float = 0.0  # operating threshold on the margin
+    intensity_scales: dict[str, float] = field(default_factory=dict)  # channel prefix -> full scale
 
     # -- serialisation -------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -140,6 +147,7 @@ class IR:
                 for layer in self.layers
             ],
             "report": self.report,
+            "deployment": {"threshold": self.threshold, "intensity_scales": dict(self.intensity_scales)},
         }
 
     def to_json(self) -> str:
@@ -264,7 +272,18 @@ def _parse(data: Any) -> IR:
     report = data.get("report", {})
     if not isinstance(report, dict):
         raise TypeError("report must be an object")
-    return IR(str(data["form"]), gen, model, norm, tuple(layers), report)
+    threshold, scales = _deployment(data.get("deployment", {}))
+    return IR(str(data["form"]), gen, model, norm, tuple(layers), report, threshold, scales)
+
+
+def _deployment(d: Any) -> tuple[float, dict[str, float]]:
+    if not isinstance(d, dict):
+        raise TypeError("deployment must be an object")
+    scales = d.get("intensity_scales", {})
+    if not isinstance(scales, dict):
+        raise TypeError("deployment.intensity_scales must be an object")
+    return (_float(d.get("threshold", 0.0), "deployment.threshold"),
+            {str(k): _float(v, f"deployment.intensity_scales.{k}") for k, v in scales.items()})
 
 
 def validate(ir: IR) -> str | None:
@@ -287,6 +306,13 @@ def validate(ir: IR) -> str | None:
         return "normalization holds NaN/Inf"
     if any(s <= 0 for s in nrm.std) or nrm.clip <= 0:
         return "normalization std and clip must be > 0"
+    if not math.isfinite(ir.threshold):
+        return "deployment.threshold must be finite"
+    used = channels_of(ir.model.feature_names)
+    if sorted(ir.intensity_scales) != sorted(used) and ir.intensity_scales:
+        return f"deployment.intensity_scales must name the channels {used} the features use"
+    if not all(math.isfinite(v) and v > 0 for v in ir.intensity_scales.values()):
+        return "deployment.intensity_scales must be finite and > 0"
     if len(ir.layers) != len(w) - 1:
         return f"{len(ir.layers)} layers for widths {list(w)}"
     for li, layer in enumerate(ir.layers):

@@ -1,19 +1,18 @@
 """P(traversable) per valid cell of a scan: by the Python path (features.py, then the torch model or
 the Lite manifest's NumPy reference) or by the generated C (feature extractor + model, built
 through cffi) over the points, as the robot will compute it; and the decision at the model's
-operating threshold on the margin logit1 - logit0 (0 where the model carries none)."""
+operating threshold on the margin logit1 - logit0 (model/deployment.py; 0 where it carries none).
+A scan must be at the intensity scale the model was trained at, unless the map is --cross-sensor."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
 
-from ..data.features import EIGEN_CONVENTIONS, FEATURE_SETS, compute_features, feature_names
+from ..data.features import EIGEN_CONVENTIONS, FEATURE_SETS, compute_features, feature_names, scan_scales
 from ..data.grid import Binning, PolarGrid
 from ..data.scan import Scan
 from ..emit.c import emit_c
@@ -23,6 +22,7 @@ from ..ir.lowering import ir_from_model
 from ..ir.manifest import IR
 from ..ir.reference import forward
 from ..model.checkpoint import load_checkpoint
+from ..model.deployment import check_table_scales, model_scales, model_threshold
 from ..verify.feature_parity import build
 from ..verify.cffi_build import require_compiler
 
@@ -51,20 +51,6 @@ def feature_spec(names: list[str], arg: str) -> tuple[str, str]:
                      f"this tool computes ({', '.join(FEATURE_SETS)})")
 
 
-def operating_threshold(obj: Any, arg: str) -> float:
-    """The margin threshold a model or manifest carries as ``threshold``, else 0 (argmax)."""
-    value = getattr(obj, "threshold", None)
-    if value is None:
-        return 0.0
-    try:
-        t = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{arg}: its threshold {value!r} is not a number") from None
-    if not math.isfinite(t):
-        raise InputError(f"{arg}: its threshold {t} is not finite")
-    return t
-
-
 class Predictor:
     """The Python path: margins of a checkpoint (torch, float32 as the tables) or a Lite manifest."""
 
@@ -85,7 +71,14 @@ class Predictor:
             self.model = load_checkpoint(path, arg="--model")
             names, source = list(self.model.feature_names), self.model
         self.feature_set, self.eigen = feature_spec(names, self.arg)
-        self.threshold = operating_threshold(source, self.arg)
+        self.threshold = model_threshold(source)
+        self.source = source
+
+    def check_scan(self, scan: Scan, cross_sensor: bool) -> dict[str, float]:
+        """The scan's intensity scales, refused where they differ from the model's (unless ``cross_sensor``)."""
+        scales = scan_scales(scan, self.feature_set)
+        check_table_scales(self.source, scales, f"{scan.source}", self.arg, cross_sensor)
+        return scales
 
     def margins(self, X: np.ndarray) -> np.ndarray:
         """logit1 - logit0 (float64 [m]) of float32 feature rows [m, d]."""
@@ -118,11 +111,14 @@ class CBackend:
     """The generated C feature extractor and model in one cffi module, fed float32 points
     (x, y, z, remission[, reflectivity]) as a robot's driver hands them over."""
 
-    def __init__(self, predictor: Predictor, grid: PolarGrid):
+    def __init__(self, predictor: Predictor, grid: PolarGrid, intensity_scales: dict[str, float] | None = None):
+        """``intensity_scales``: the full scales baked into the extractor (default: the model's)."""
         require_compiler()
         ir = predictor.model_ir()
         self.fn = f"{C_MODEL}_f32_batch"
-        self.lib = build(C_FEATURES, grid, None, ir, model_sources=emit_c(ir, C_MODEL), model_functions=(self.fn,))
+        self.scales = intensity_scales if intensity_scales is not None else model_scales(ir)
+        self.lib = build(C_FEATURES, grid, None, ir, model_sources=emit_c(ir, C_MODEL), model_functions=(self.fn,),
+                         intensity_scales=self.scales)
 
     def cells(self, scan: Scan) -> tuple[np.ndarray, np.ndarray]:
         """(valid cell ids, P(traversable) float32) of one scan as the C computes them."""

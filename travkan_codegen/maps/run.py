@@ -42,6 +42,7 @@ class MapSettings:
     grid: PolarGrid
     backend: str  # "torch" (the Python path) or "c"
     terrain: str = "reference"
+    cross_sensor: bool = False  # accept scans at another intensity scale than the model's
 
 
 def stem_of(frame_id: str) -> str:
@@ -135,14 +136,21 @@ def map_scans(scans: Iterator[Scan], settings: MapSettings, out: Path, jobs: int
     predictor = Predictor(settings.spec)
     rows: list[dict] = []
     stems: set[str] = set()
-    c = CBackend(predictor, settings.grid) if settings.backend == "c" else None
+    c: CBackend | None = None
 
     def jobs_of() -> Iterator[tuple[Scan, tuple | None]]:
+        nonlocal c
         for scan in scans:
             stem = stem_of(scan.frame_id)
             if stem in stems:
                 raise InputError(f"{scan.source}: frame id {scan.frame_id!r} gives the file name {stem} twice")
             stems.add(stem)
+            scales = predictor.check_scan(scan, settings.cross_sensor)
+            if settings.backend == "c" and c is None:  # the extractor bakes the scans' scales in
+                c = CBackend(predictor, settings.grid, scales)
+            if c is not None and scales != c.scales:
+                raise InputError(f"{scan.source}: intensity scale differs from the earlier scans' (the C extractor "
+                                 "bakes one in); give --intensity-scale")
             yield scan, c.cells(scan) if c is not None else None
 
     if jobs <= 1:

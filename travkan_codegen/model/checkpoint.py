@@ -18,6 +18,7 @@ from torch import nn
 from .. import __version__
 from ..atomic import atomic_path
 from ..errors import InputError
+from .deployment import deployment_meta, set_deployment
 from .registry import MODEL_TYPES
 
 FORMAT = "travkan-codegen/checkpoint/1"
@@ -26,6 +27,7 @@ FORMAT = "travkan-codegen/checkpoint/1"
 def model_meta(model: nn.Module, train_config: dict | None = None) -> dict:
     meta = dict(model.meta())
     meta["package_version"] = __version__
+    meta["deployment"] = deployment_meta(model)  # intensity scales and threshold: not part of model_sha256
     if train_config is not None:
         meta["train_config"] = train_config
     return meta
@@ -77,6 +79,7 @@ def load_checkpoint(path: str | os.PathLike, arg: str = "--model") -> nn.Module:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__
         raise InputError(f"{where}: checkpoint does not match its metadata ({first})") from None
     model.train_config = meta.get("train_config")
+    set_deployment(model, meta.get("deployment"), where)
     return model.eval()
 
 

@@ -123,15 +123,17 @@ def build(
     model_functions: Sequence[str] = (),
     extra_cflags: Sequence[str] = (),
     defines: Sequence[str] = (),
+    intensity_scales: dict[str, float] | None = None,
 ) -> CFeatures:
     """Emit NAME_features.{c,h}, compile them (FLAGS_PARITY + extra) through the cffi builder and load them.
 
     model_sources: extra {file name: text} compiled alongside (a generated model, or a test
-    model); model_functions: their batch functions as C names, reachable as fn pointers.
+    model); model_functions: their batch functions as C names, reachable as fn pointers;
+    intensity_scales: the channels' full scales baked in (default: the model's, else 1).
     """
     grid = grid or PolarGrid()
-    ctx = features_context(name, grid, feature_set, model_ir)
-    texts = {**render_features(name, grid, feature_set, model_ir), **(model_sources or {})}
+    ctx = features_context(name, grid, feature_set, model_ir, intensity_scales)
+    texts = {**render_features(name, grid, feature_set, model_ir, intensity_scales), **(model_sources or {})}
     src = stage_sources(texts)
     ffi, lib, _ = build_cffi(
         sorted(src / f for f in texts if f.endswith(".c")), sorted(src / f for f in texts if f.endswith(".h")),

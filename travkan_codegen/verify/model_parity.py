@@ -49,6 +49,15 @@ class CModel:
     def f64(self, X: np.ndarray) -> tuple[np.ndarray, int]:
         return self._batch(X, np.float64, getattr(self.lib, f"{self.name}_f64_batch"))
 
+    def classify(self, X: np.ndarray) -> tuple[np.ndarray, int]:
+        """``NAME_classify_f32_batch``: X float32 [n, d] -> (decisions uint8 [n], flags OR-ed)."""
+        X = np.ascontiguousarray(X, dtype=np.float32)
+        out = np.full(X.shape[0], 7, dtype=np.uint8)
+        flags = getattr(self.lib, f"{self.name}_classify_f32_batch")(
+            self.ffi.from_buffer("float[]", X), self.ffi.from_buffer("unsigned char[]", out, require_writable=True),
+            X.shape[0])
+        return out, int(flags)
+
     def _rows(self, X: np.ndarray, dtype, suffix: str) -> tuple[np.ndarray, np.ndarray]:
         """Per-row flags (one single-cell call per row: test-sized inputs only)."""
         X = np.ascontiguousarray(X, dtype=dtype)

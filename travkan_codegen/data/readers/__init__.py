@@ -4,11 +4,13 @@
 (picklable ``ScanFile`` items a process pool can share out); ``iter_scan_file(item)`` reads one
 into Scans, lazily (an Ouster pcap or a ROS bag holds several), ``read_scan_file`` into a list;
 ``iter_scans`` chains listing and reading; ``read_scan`` reads one file. ``options`` (a
-``ReaderOptions``: topic, intensity field) is for the formats that name their channels (rosbag, pcd).
+``ReaderOptions``) picks topic and intensity field for the formats that name their channels (rosbag,
+pcd), and may override any format's declared intensity scales (applied to every scan read).
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
 
@@ -37,19 +39,35 @@ def list_scan_files(
     """The dataset's scan files under ``root`` in sorted order; InputError for missing folders."""
     seqs = list(sequences) if sequences is not None else None
     reader = _reader(dataset)
+    options = options or ReaderOptions()
     if dataset in NAMED_CHANNELS:
-        return reader.list_files(Path(root), seqs, options or ReaderOptions())
-    return reader.list_files(Path(root), seqs)
+        return reader.list_files(Path(root), seqs, options)
+    return [replace(item, options=options) for item in reader.list_files(Path(root), seqs)]
 
 
 def iter_scan_file(item: ScanFile, warn: Callable[[str], None] | None = None) -> Iterator[Scan]:
     """Every scan in one listed file, one at a time; ``warn`` hears of skipped messages (--skip-bad)."""
+    for scan in _read_file(item, warn):
+        yield _with_scales(scan, item.options)
+
+
+def _read_file(item: ScanFile, warn: Callable[[str], None] | None) -> Iterator[Scan]:
     if item.dataset in NAMED_CHANNELS:
         yield from _reader(item.dataset).iter_file(item, warn)
     elif item.dataset == ouster.DATASET:
         yield from ouster.iter_read(item.path, item.meta_path, item.frame_id)
     else:
         yield _reader(item.dataset).read(item.path, item.label_path, item.frame_id)
+
+
+def _with_scales(scan: Scan, options: ReaderOptions) -> Scan:
+    """The scan with the user's intensity scales in place of the reader's declared ones."""
+    changes = {}
+    if options.intensity_scale is not None:
+        changes["remission_scale"] = float(options.intensity_scale)
+    if options.reflectivity_scale is not None:
+        changes["reflectivity_scale"] = float(options.reflectivity_scale)
+    return replace(scan, **changes) if changes else scan
 
 
 def read_scan_file(item: ScanFile, warn: Callable[[str], None] | None = None) -> list[Scan]:

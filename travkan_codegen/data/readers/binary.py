@@ -55,8 +55,10 @@ def finite_scan(
     labels: np.ndarray | None = None,
     label_scheme: str = "semantickitti",
     meta: dict | None = None,
+    scales: tuple[float, float] = (1.0, 1.0),
 ) -> Scan:
-    """Build a ``Scan`` from [n, >=4] records (x, y, z, remission[, ...]); drop and count non-finite points."""
+    """Build a ``Scan`` from [n, >=4] records (x, y, z, remission[, ...]); drop and count non-finite points.
+    ``scales``: the declared full scale of the remission and reflectivity columns (data/intensity.py)."""
     columns = [0, 1, 2, 3] + ([reflectivity_column] if reflectivity_column is not None else [])
     keep = np.isfinite(points[:, columns]).all(axis=1)
     n_bad = int(points.shape[0] - np.count_nonzero(keep))
@@ -76,4 +78,6 @@ def finite_scan(
         frame_id=frame_id,
         dropped_nonfinite=n_bad,
         meta=dict(meta or {}),
+        remission_scale=scales[0],
+        reflectivity_scale=scales[1],
     )

@@ -3,7 +3,10 @@
 Such clouds name their channels, so the intensity is chosen by name: ``--intensity-field`` or
 else the first of intensity, reflectivity, remission the cloud has; it becomes ``Scan.remission``,
 and a separate ``reflectivity`` field, where there is one, becomes ``Scan.reflectivity`` (the
-Ouster driver publishes both). The field and its declared scale are recorded in ``Scan.meta``.
+Ouster driver publishes both). Each field's full scale is declared by its name (``FIELD_SCALES``:
+the ROS drivers of Velodyne, Ouster, Hesai and Livox publish 8-bit intensity and reflectivity;
+a "remission" field is KITTI's 0..1) unless ``--intensity-scale`` / ``--reflectivity-scale`` set it;
+a field of another name needs the flag. The fields and scales are recorded in ``Scan.meta``.
 
 In an organised cloud (height > 1) a point whose x, y and z are all NaN is a pixel without a return:
 it is dropped and counted in ``meta["no_return"]``; any other non-finite point is dropped and
@@ -18,10 +21,14 @@ from typing import Sequence
 
 import numpy as np
 
+from ...errors import InputError
+from ..intensity import FLAGS
 from ..scan import Scan
 from .binary import finite_scan, read_labels
 from .pointcloud2 import CloudError
 from .scanfile import INTENSITY_FIELDS, ReaderOptions
+
+FIELD_SCALES = {"intensity": 255.0, "reflectivity": 255.0, "remission": 1.0}
 
 
 def channel_fields(names: Sequence[str], options: ReaderOptions) -> tuple[str, str | None]:
@@ -39,6 +46,18 @@ def channel_fields(names: Sequence[str], options: ReaderOptions) -> tuple[str, s
                              "name one with --intensity-field")
     reflectivity = "reflectivity" if "reflectivity" in names and intensity != "reflectivity" else None
     return intensity, reflectivity
+
+
+def field_scale(field: str | None, override: float | None, prefix: str) -> float:
+    """The full scale of a cloud's channel field: the user's, else the field name's declared one."""
+    if override is not None:
+        return float(override)
+    if field is None:
+        return 1.0  # no such channel in the cloud: nothing is divided
+    if field not in FIELD_SCALES:
+        raise InputError(f"{FLAGS[prefix]}: the field {field!r} has no declared full scale; give its full-scale "
+                         "value (255 for 8-bit, 65535 for 16-bit counts, 1 for 0..1 floats)")
+    return FIELD_SCALES[field]
 
 
 def sidecar_labels(path: Path | None, n_points: int, cloud: str) -> np.ndarray | None:
@@ -70,8 +89,10 @@ def cloud_scan(
     if n_returns < x.size:
         points = points[keep]
         labels = labels[keep] if labels is not None else None
-    info = {"intensity_field": intensity, "intensity_scale": float(options.intensity_scale),
-            "reflectivity_field": reflectivity, "height": shape[0], "width": shape[1],
-            "no_return": int(x.size - n_returns), **(meta or {})}
+    scales = (field_scale(intensity, options.intensity_scale, "rem"),
+              field_scale(reflectivity, options.reflectivity_scale, "refl"))
+    info = {"intensity_field": intensity, "intensity_scale": scales[0],
+            "reflectivity_field": reflectivity, "reflectivity_scale": scales[1] if reflectivity else None,
+            "height": shape[0], "width": shape[1], "no_return": int(x.size - n_returns), **(meta or {})}
     return finite_scan(points, source, frame_id, reflectivity_column=4 if reflectivity else None,
-                       labels=labels, meta=info)
+                       labels=labels, meta=info, scales=scales)

@@ -20,6 +20,7 @@ DATASET = "nuscenes"
 N_FIELDS = 5
 LAYOUT = "float32 x, y, z, intensity, ring"
 SUFFIX = ".pcd.bin"
+SCALES = (255.0, 1.0)  # intensity 0..255; no reflectivity channel
 
 
 def read(path: Path, label_path: Path | None = None, frame_id: str = "") -> Scan:
@@ -28,7 +29,7 @@ def read(path: Path, label_path: Path | None = None, frame_id: str = "") -> Scan
     points = read_records(path, N_FIELDS, LAYOUT)
     labels = read_labels(Path(label_path), "u1", points.shape[0], path) if label_path is not None else None
     name = path.name[: -len(SUFFIX)] if path.name.endswith(SUFFIX) else path.stem
-    return finite_scan(points, path, frame_id or name, labels=labels, label_scheme=DATASET)
+    return finite_scan(points, path, frame_id or name, labels=labels, label_scheme=DATASET, scales=SCALES)
 
 
 def _table_pairs(root: Path) -> dict[str, Path]:

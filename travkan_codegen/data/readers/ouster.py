@@ -18,6 +18,9 @@ from ..scan import Scan
 from .scanfile import ScanFile, sequence_dirs
 
 DATASET = "ouster"
+# SIGNAL / NEAR_IR are 16-bit photon counts (uncalibrated: set --intensity-scale for your sensor and
+# range of use); REFLECTIVITY is the calibrated 0..255 channel
+SCALES = (65535.0, 255.0)
 
 
 def find_metadata(pcap: Path) -> Path:
@@ -93,6 +96,8 @@ def _frame_scan(frame, lut, path: Path, frame_id: str) -> Scan:
         frame_id=frame_id,
         dropped_nonfinite=n_bad,
         meta={"remission_field": remission_field, "sensor_frame_id": int(frame.frame_id)},
+        remission_scale=SCALES[0],
+        reflectivity_scale=SCALES[1],
     )
 
 

@@ -1,5 +1,6 @@
 """``ScanFile``: one file of a dataset root, small and picklable so a process pool can read it;
-``ReaderOptions``: the choices a recording leaves open (which topic, which intensity field)."""
+``ReaderOptions``: the choices a recording leaves open (which topic, which intensity field, the
+channels' full scales)."""
 
 from __future__ import annotations
 
@@ -14,17 +15,20 @@ INTENSITY_FIELDS = ("intensity", "reflectivity", "remission")
 
 @dataclass(frozen=True)
 class ReaderOptions:
-    """How to read formats that name their channels (ROS bags, PCD files).
+    """How to read a recording.
 
     topic: the PointCloud2 topic (None: the bag's only one); intensity_field: the point field that
-    becomes ``Scan.remission`` (None: the first of INTENSITY_FIELDS the cloud has);
-    intensity_scale: the field's full-scale value as stored, recorded in ``Scan.meta`` (the values
-    are not rescaled here); skip_bad: skip (and report) a bad message instead of stopping.
+    becomes ``Scan.remission`` (None: the first of INTENSITY_FIELDS the cloud has); skip_bad: skip
+    (and report) a bad message instead of stopping (those three: ROS bags and PCD files only).
+    intensity_scale / reflectivity_scale: the full-scale value of the remission / reflectivity
+    channel as stored, overriding the reader's declaration for every format (None: the reader's;
+    data/intensity.py); the values are not rescaled here, the features divide by the scale.
     """
 
     topic: str | None = None
     intensity_field: str | None = None
-    intensity_scale: float = 1.0
+    intensity_scale: float | None = None
+    reflectivity_scale: float | None = None
     skip_bad: bool = False
 
 

@@ -13,15 +13,17 @@ from .scanfile import ScanFile, sequence_dirs
 DATASET = "semantickitti"
 N_FIELDS = 4
 LAYOUT = "float32 x, y, z, remission"
+SCALES = (1.0, 1.0)  # full scale of remission (0..1); no reflectivity channel
 
 
 def read(path: Path, label_path: Path | None = None, frame_id: str = "") -> Scan:
     """One scan; labels (if given) are masked to the semantic id."""
-    return read_kitti_layout(path, label_path, frame_id, N_FIELDS, LAYOUT, reflectivity_column=None)
+    return read_kitti_layout(path, label_path, frame_id, N_FIELDS, LAYOUT, reflectivity_column=None, scales=SCALES)
 
 
 def read_kitti_layout(
-    path: Path, label_path: Path | None, frame_id: str, n_fields: int, layout: str, reflectivity_column: int | None
+    path: Path, label_path: Path | None, frame_id: str, n_fields: int, layout: str, reflectivity_column: int | None,
+    scales: tuple[float, float],
 ) -> Scan:
     """The KITTI record layout with ``n_fields`` float32 columns (shared with the 5-channel reader)."""
     path = Path(path)
@@ -30,7 +32,7 @@ def read_kitti_layout(
     if label_path is not None:
         labels = read_labels(Path(label_path), "<u4", points.shape[0], path) & 0xFFFF
     return finite_scan(
-        points, path, frame_id or path.stem, reflectivity_column=reflectivity_column, labels=labels
+        points, path, frame_id or path.stem, reflectivity_column=reflectivity_column, labels=labels, scales=scales
     )
 
 

@@ -15,7 +15,8 @@ Deviations (the table holds only fine cells, not the points):
 * Inherited labels are in-sample predictions of the coarser SVM on the training data, as in
   the reference (not out-of-fold).
 
-Saved as an ``.npz`` of plain arrays (support vectors, dual coefficients, normaliser, PCA);
+Saved as an ``.npz`` of plain arrays (support vectors, dual coefficients, normaliser, PCA; the
+deployment metadata of model/deployment.py as JSON);
 loading never unpickles and prediction needs NumPy only.
 """
 
@@ -32,6 +33,7 @@ import numpy as np
 from ...atomic import atomic_path
 from ...data.table import FeatureTable
 from ...errors import InputError
+from ..deployment import deployment_meta, set_deployment
 
 FORMAT = "travkan-codegen/psvm/1"
 LEVEL_KEYS = ("mean", "std", "pca_mean", "components", "sv", "dual", "intercept")
@@ -156,7 +158,8 @@ class PSVM:
         with atomic_path(path) as tmp:
             with open(tmp, "wb") as fh:
                 np.savez(fh, format=np.asarray(FORMAT), feature_names=np.asarray(self.feature_names, dtype=str),
-                         config_json=np.asarray(json.dumps(asdict(self.cfg), sort_keys=True)), **arrays)
+                         config_json=np.asarray(json.dumps(asdict(self.cfg), sort_keys=True)),
+                         deployment_json=np.asarray(json.dumps(deployment_meta(self), sort_keys=True)), **arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike, arg: str = "--model") -> "PSVM":
@@ -173,6 +176,7 @@ class PSVM:
                 raw["levels"] = tuple(tuple(int(v) for v in lvl) for lvl in raw["levels"])
                 cfg = PSVMConfig(**raw)
                 levels = [{k: z[f"l{l}_{k}"] for k in LEVEL_KEYS} for l in range(len(cfg.levels))]
+                deployment = json.loads(str(z["deployment_json"])) if "deployment_json" in z.files else None
         except InputError:
             raise
         except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError, json.JSONDecodeError):
@@ -185,4 +189,6 @@ class PSVM:
                   and lv["dual"].shape == (lv["sv"].shape[0],) and lv["intercept"].shape == ())
             if not ok or not all(np.isfinite(lv[k]).all() for k in LEVEL_KEYS):
                 raise InputError(f"{where}: P-SVM level {l} arrays have inconsistent shapes or non-finite values")
-        return cls(names, cfg, levels)
+        model = cls(names, cfg, levels)
+        set_deployment(model, deployment, where)
+        return model

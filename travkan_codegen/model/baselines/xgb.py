@@ -2,7 +2,8 @@
 
 Saved as one JSON container (no pickle): our metadata plus xgboost's own JSON model,
 {"format": "travkan-codegen/xgboost/1", "model_type": "xgboost", "feature_names": [...],
- "n_trees": used trees, "params": {...}, "booster": <xgboost JSON model>}.
+ "n_trees": used trees, "params": {...}, "deployment": {...} (model/deployment.py),
+ "booster": <xgboost JSON model>}.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import xgboost as xgb
 from ...atomic import write_text_atomic
 from ...data.table import FeatureTable
 from ...errors import InputError
+from ..deployment import deployment_meta, set_deployment
 
 FORMAT = "travkan-codegen/xgboost/1"
 
@@ -66,7 +68,8 @@ class XGBModel:
     def to_json(self) -> str:
         booster = json.loads(bytes(self.booster.save_raw(raw_format="json")))
         return json.dumps({"format": FORMAT, "model_type": self.model_type, "feature_names": self.feature_names,
-                           "n_trees": self.n_trees, "params": self.params, "booster": booster}, sort_keys=True)
+                           "n_trees": self.n_trees, "params": self.params, "deployment": deployment_meta(self),
+                           "booster": booster}, sort_keys=True)
 
     def save(self, path: str | os.PathLike) -> None:
         write_text_atomic(path, self.to_json())
@@ -94,4 +97,6 @@ class XGBModel:
             raise InputError(f"{where}: XGBoost model is incomplete or corrupt") from None
         if not 0 < n_trees <= booster.num_boosted_rounds() or booster.num_features() != len(names):
             raise InputError(f"{where}: XGBoost model does not match its metadata")
-        return cls(booster, names, n_trees, dict(obj.get("params", {})))
+        model = cls(booster, names, n_trees, dict(obj.get("params", {})))
+        set_deployment(model, obj.get("deployment"), where)
+        return model
