@@ -217,3 +217,19 @@ def test_coarse_fine_tune_grid_and_lr():
     assert model.grid_size == 5 and model.layers[0].coef.shape[2] == 5 + 3
     tuned = [h for h in result.history if h.get("pruned")]
     assert tuned and tuned[0]["grid"] == 5 and tuned[0]["lr"] == pytest.approx(FAST.lr * 0.5)
+
+
+def test_sparsity_concentrates_the_model_on_fewer_edges():
+    """The point of the regulariser: the same recipe with it has a smaller penalty on held-out
+    rows and fewer first-layer edges that attribution keeps, at no loss of accuracy."""
+    plain, _ = _train(FAST)
+    sparse, _ = _train(TrainConfig(**{**FAST.__dict__, "sparsity": 1e-2}))
+    x = torch.from_numpy(synthetic_table(3000, 5).X)
+    test = synthetic_table(3000, 2)
+    with torch.no_grad():
+        reg = {name: penalty(forward_with_scales(m, x)[1], 1.0, 2.0).item()
+               for name, m in (("plain", plain), ("sparse", sparse))}
+    live = {name: int((attribute(m, x).edges > 0.03).sum()) for name, m in (("plain", plain), ("sparse", sparse))}
+    assert reg["sparse"] < 0.8 * reg["plain"], reg
+    assert live["sparse"] < live["plain"], live
+    assert balanced_accuracy(sparse, test) >= balanced_accuracy(plain, test) - 0.01
