@@ -16,7 +16,7 @@ from travkan_codegen.errors import InputError
 from travkan_codegen.evaluation import ablations as A
 from travkan_codegen.evaluation.metrics import METRIC_KEYS, as_percent, compute_metrics
 from travkan_codegen.model.scores import model_scores
-from travkan_codegen.model.training import build_travkan, fit, load_config
+from travkan_codegen.model.training import PAPER_CONFIG, build_travkan, fit, load_config
 
 REPO = Path(__file__).resolve().parents[1]
 CI = REPO / "train" / "ablations" / "ci.toml"
@@ -29,7 +29,7 @@ def full_tables():
 
 
 def test_ablations_stages_replace_initial_grid():
-    cfg = load_config()  # 8 -> 40 -> 48
+    cfg = load_config(PAPER_CONFIG)  # 8 -> 40 -> 48
     assert [s.grid for s in A.stages_from(cfg, 30)] == [30, 40, 48]
     assert [s.grid for s in A.stages_from(cfg, 40)] == [40, 48]
 

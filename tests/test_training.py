@@ -8,7 +8,7 @@ import torch
 
 from travkan_codegen.data.table import FeatureTable
 from travkan_codegen.errors import InputError
-from travkan_codegen.model.training import (DEFAULT_CONFIG, PruneConfig, Stage, TrainConfig, build_travkan,
+from travkan_codegen.model.training import (DEFAULT_CONFIG, PAPER_CONFIG, PruneConfig, Stage, TrainConfig, build_travkan,
                                            config_from_dict, fit, load_config)
 
 
@@ -75,13 +75,28 @@ def test_baseline_module_trains_without_grid_machinery():
     assert len(result.history) == 3 and all(h["grid"] == 0 for h in result.history)
 
 
-def test_default_config_is_the_paper_protocol():
-    cfg = load_config(DEFAULT_CONFIG)
+def test_paper_config_is_the_paper_protocol():
+    cfg = load_config(PAPER_CONFIG)
     assert (cfg.lr, cfg.weight_decay, cfg.batch_size) == (0.005, 1e-5, 30000)
     assert (cfg.plateau_factor, cfg.plateau_patience, cfg.early_stop_patience) == (0.5, 5, 10)
     assert cfg.stages == (Stage(8, 50), Stage(40, 30), Stage(48, 20)) and cfg.refine_lr_scale == 0.125
-    nested = load_config(DEFAULT_CONFIG.with_name("travkan-nested.toml"))
+    assert cfg.sparsity == 0.0 and cfg.prune is None
+    nested = load_config(PAPER_CONFIG.with_name("travkan-nested.toml"))
     assert [s.grid for s in nested.stages] == [8, 24, 48]
+
+
+def test_default_recipe_is_the_paper_protocol_plus_sparsity_on_a_coarse_grid():
+    cfg, paper = load_config(), load_config(PAPER_CONFIG)
+    assert DEFAULT_CONFIG.name == "travkan-sparse.toml" and cfg.sparsity > 0 and cfg.stages == (Stage(8, 100),)
+    differ = {k for k, v in cfg.to_dict().items() if paper.to_dict()[k] != v}
+    assert differ == {"sparsity", "stages"}
+
+
+def test_every_committed_recipe_loads():
+    recipes = sorted(PAPER_CONFIG.parent.glob("*.toml")) + sorted(PAPER_CONFIG.parents[1].glob("ablations/recipes/*.toml"))
+    assert len(recipes) >= 5
+    for path in recipes:
+        assert load_config(path).model == "travkan", path
 
 
 def test_bad_config_is_refused(tmp_path):
@@ -100,7 +115,7 @@ def test_nested_vs_paper_schedule_on_same_data(capsys):
     train, val, test = synthetic_table(20000, 7), synthetic_table(5000, 8), synthetic_table(10000, 9)
     scores = {}
     for name in ("travkan.toml", "travkan-nested.toml"):
-        cfg = load_config(DEFAULT_CONFIG.with_name(name)).with_overrides(hidden=8, batch_size=2048)
+        cfg = load_config(PAPER_CONFIG.with_name(name)).with_overrides(hidden=8, batch_size=2048)
         model = build_travkan(train.feature_names, cfg)
         fit(model, train, val, cfg, quiet=True)
         scores[name] = balanced_accuracy(model, test)

@@ -15,7 +15,7 @@ import sys
 from travkan_codegen.data.table import load_table
 from travkan_codegen.errors import InputError
 from travkan_codegen.evaluation.ablations import GROUPS, feature_groups, feature_groups_markdown, write_rows
-from travkan_codegen.model.training import load_config
+from travkan_codegen.model.training import PAPER_CONFIG, load_config
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,7 +34,8 @@ def main(argv: list[str] | None = None) -> int:
         if unknown:
             raise InputError(f"--groups: unknown group {unknown[0]!r} (choose {', '.join(GROUPS)})")
         tables = [load_table(getattr(args, a), f"--{a}") for a in ("train", "val", "test")]
-        rows = feature_groups(*tables, load_config(args.config), groups, progress=lambda m: print(m, file=sys.stderr))
+        rows = feature_groups(*tables, load_config(args.config or PAPER_CONFIG), groups,
+                              progress=lambda m: print(m, file=sys.stderr))
     except InputError as exc:
         print(f"feature_groups: error: {exc}", file=sys.stderr)
         return 2

@@ -15,7 +15,7 @@ import sys
 from travkan_codegen.data.table import load_table
 from travkan_codegen.errors import InputError
 from travkan_codegen.evaluation.ablations import GRIDS, HIDDEN, hidden_grid, hidden_grid_markdown, write_rows
-from travkan_codegen.model.training import load_config
+from travkan_codegen.model.training import PAPER_CONFIG, load_config
 
 
 def _ints(text: str, arg: str) -> list[int]:
@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         tables = [load_table(getattr(args, a), f"--{a}") for a in ("train", "val", "test")]
-        rows = hidden_grid(*tables, load_config(args.config), _ints(args.hidden, "--hidden"),
+        rows = hidden_grid(*tables, load_config(args.config or PAPER_CONFIG), _ints(args.hidden, "--hidden"),
                            _ints(args.grids, "--grids"), progress=lambda m: print(m, file=sys.stderr))
     except InputError as exc:
         print(f"hidden_grid: error: {exc}", file=sys.stderr)

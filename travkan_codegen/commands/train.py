@@ -1,4 +1,4 @@
-"""``travkan-codegen train``: fit TravKAN (or a baseline) on feature tables with the paper's protocol.
+"""``travkan-codegen train``: fit TravKAN (or a baseline) on feature tables with a TOML recipe.
 
 After the fit the operating threshold is chosen on the validation table (evaluation/threshold.py)
 and stored with the model, beside the intensity scales of the training table.
@@ -33,7 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--val", required=True, help="validation feature table (.npz): LR plateau, early stopping and "
                    "the operating threshold")
     p.add_argument("--out", required=True, help="output model: .pt (travkan, mlp, mlp++, transformer), .npz (psvm), .json (xgboost)")
-    p.add_argument("--config", help="training recipe TOML (default: train/configs/travkan.toml, the paper's protocol)")
+    p.add_argument("--config", help="training recipe TOML (default: train/configs/travkan-sparse.toml; the paper's "
+                   "protocol is train/configs/travkan.toml)")
     p.add_argument("--model", default="travkan", choices=tuple(MODEL_TYPES), help="model family (default: travkan)")
     p.add_argument("--hidden", type=int, help="override the hidden width")
     p.add_argument("--seed", type=int, help="override the seed")

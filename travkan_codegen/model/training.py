@@ -32,7 +32,7 @@ from .sparsity import regularized_logits
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "train" / "configs"
 PAPER_CONFIG = CONFIG_DIR / "travkan.toml"
-DEFAULT_CONFIG = PAPER_CONFIG
+DEFAULT_CONFIG = CONFIG_DIR / "travkan-sparse.toml"  # what `train` uses without --config
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,7 @@ class PruneConfig:
     edge_threshold: float = 3e-2
     grid: int = 0  # > 0: refit the pruned model on this many grid intervals before the fine-tune
     epochs: int = 30
-    lr_scale: float = 1.0  # fine-tune learning rate = the last stage's x lr_scale
+    lr_scale: float = 1.0  # fine-tune learning rate = the last stage's initial one x lr_scale
     distill: float = 0.0  # weight of mean((m - m_dense)^2) beside the cross-entropy; m = logit1 - logit0
 
 
@@ -164,7 +164,8 @@ def config_from_dict(d: dict, where: str) -> "TrainConfig":
 
 
 def load_config(path: str | Path | None = None) -> TrainConfig:
-    """Read a TOML recipe: top-level keys are TrainConfig fields, plus [[stages]] and [prune] tables."""
+    """Read a TOML recipe (default: travkan-sparse.toml): top-level keys are TrainConfig fields, plus
+    [[stages]] and [prune] tables. ``PAPER_CONFIG`` is the paper's protocol."""
     p = Path(path) if path is not None else DEFAULT_CONFIG
     try:
         raw = tomllib.loads(p.read_text())
