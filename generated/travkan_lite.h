@@ -3,7 +3,7 @@
  * TravKAN traversability classifier, form "lite", widths 29x24x2, spline order k=3
  * (497 spline, 241 symbolic, 6 pruned edges).
  * model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d
- * ir-sha256    ec58952430e4b4e9512a58cb281c3eb99bd8a2561cce68ae3cd2d9e67646c076
+ * ir-sha256    1fe24b3d1c184d56526bfc17e7b770f64fab75c32e9a05d94d1fa43400747c1d
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -64,7 +64,7 @@ extern "C" {
 
 #define TRAVKAN_LITE_GENERATOR_VERSION "0.1.0"
 #define TRAVKAN_LITE_MODEL_SHA256 "7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d"
-#define TRAVKAN_LITE_IR_SHA256 "ec58952430e4b4e9512a58cb281c3eb99bd8a2561cce68ae3cd2d9e67646c076"
+#define TRAVKAN_LITE_IR_SHA256 "1fe24b3d1c184d56526bfc17e7b770f64fab75c32e9a05d94d1fa43400747c1d"
 #define TRAVKAN_LITE_FORM "lite"
 /* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
  * `train` (0: the argmax): travkan_lite_classify_f32_batch calls a cell traversable where margin > it. */

@@ -2,7 +2,7 @@
 
 TravKAN traversability classifier, form "lite", widths 29x24x2, k=3.
 model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d
-ir-sha256    ec58952430e4b4e9512a58cb281c3eb99bd8a2561cce68ae3cd2d9e67646c076
+ir-sha256    1fe24b3d1c184d56526bfc17e7b770f64fab75c32e9a05d94d1fa43400747c1d
 
 predict_logits(X) / predict_proba(X): X [n, 29] raw features (normalisation inside), in order:
 linearity, planarity, sphericity, omnivariance, anisotropy, eigenentropy, sum_of_eigenvalues, curvature, angle, goodness_of_fit, roughness, nvx, nvy, nvz, unevenness, surface_density, z_diff, z_ave, z_var, z_std, z_min, z_max, rem_min, rem_max, rem_mean, rem_var, rem_disp, rem_rad_slope, rem_rad_corr.
@@ -17,7 +17,7 @@ import numpy as np
 N_IN = 29
 N_OUT = 2
 MODEL_SHA256 = "7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d"
-IR_SHA256 = "ec58952430e4b4e9512a58cb281c3eb99bd8a2561cce68ae3cd2d9e67646c076"
+IR_SHA256 = "1fe24b3d1c184d56526bfc17e7b770f64fab75c32e9a05d94d1fa43400747c1d"
 NONFINITE_INPUT = 1
 OUT_OF_GRID = 2
 INPUT_CLIPPED = 4

@@ -3,7 +3,7 @@
  * TravKAN traversability classifier, form "spline", widths 29x24x2, spline order k=3
  * (744 spline, 0 symbolic, 0 pruned edges).
  * model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d
- * ir-sha256    0a81174fa7647f49b1becef7a0b586a9547418cea5b17c2d33777a1b5b1287c7
+ * ir-sha256    d55d243893cf2d67fce34d2e17c2154979c60599fb45397f02a607db73903332
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -64,7 +64,7 @@ extern "C" {
 
 #define TRAVKAN_SPLINE_GENERATOR_VERSION "0.1.0"
 #define TRAVKAN_SPLINE_MODEL_SHA256 "7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d"
-#define TRAVKAN_SPLINE_IR_SHA256 "0a81174fa7647f49b1becef7a0b586a9547418cea5b17c2d33777a1b5b1287c7"
+#define TRAVKAN_SPLINE_IR_SHA256 "d55d243893cf2d67fce34d2e17c2154979c60599fb45397f02a607db73903332"
 #define TRAVKAN_SPLINE_FORM "spline"
 /* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
  * `train` (0: the argmax): travkan_spline_classify_f32_batch calls a cell traversable where margin > it. */

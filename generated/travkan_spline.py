@@ -2,7 +2,7 @@
 
 TravKAN traversability classifier, form "spline", widths 29x24x2, k=3.
 model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d
-ir-sha256    0a81174fa7647f49b1becef7a0b586a9547418cea5b17c2d33777a1b5b1287c7
+ir-sha256    d55d243893cf2d67fce34d2e17c2154979c60599fb45397f02a607db73903332
 
 predict_logits(X) / predict_proba(X): X [n, 29] raw features (normalisation inside), in order:
 linearity, planarity, sphericity, omnivariance, anisotropy, eigenentropy, sum_of_eigenvalues, curvature, angle, goodness_of_fit, roughness, nvx, nvy, nvz, unevenness, surface_density, z_diff, z_ave, z_var, z_std, z_min, z_max, rem_min, rem_max, rem_mean, rem_var, rem_disp, rem_rad_slope, rem_rad_corr.
@@ -17,7 +17,7 @@ import numpy as np
 N_IN = 29
 N_OUT = 2
 MODEL_SHA256 = "7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d"
-IR_SHA256 = "0a81174fa7647f49b1becef7a0b586a9547418cea5b17c2d33777a1b5b1287c7"
+IR_SHA256 = "d55d243893cf2d67fce34d2e17c2154979c60599fb45397f02a607db73903332"
 NONFINITE_INPUT = 1
 OUT_OF_GRID = 2
 INPUT_CLIPPED = 4

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from travkan_codegen import __version__
-from travkan_codegen.ir.manifest import IR, Layer, ModelInfo, Normalization, PrunedEdge, SplineEdge, SymbolicEdge
+from travkan_codegen.ir.manifest import (IR, Layer, ModelInfo, Normalization, PPolyEdge, PrunedEdge, SplineEdge,
+                                         SymbolicEdge)
 
 
 def random_grid(rng: np.random.Generator, G: int, k: int, lo: float, hi: float, uniform: bool) -> np.ndarray:
@@ -50,9 +51,19 @@ SYMBOLIC = (
 )
 
 
-def lite_ir(widths=(5, 4, 2), G=6, k=3, seed=1, n_spline=2, sha="0" * 64) -> IR:
-    """A lite manifest: mostly symbolic edges, a few spline fallbacks, a few pruned edges."""
-    base = spline_ir(widths, G, k, seed, mask_frac=0.0, sha=sha)
+def random_ppoly(rng: np.random.Generator, i: int, j: int, lo: float = -2.5, hi: float = 2.5) -> PPolyEdge:
+    """1-5 cubic pieces on sorted random breakpoints over [lo, hi] (not continuous: parity only)."""
+    n = int(rng.integers(1, 6))
+    inner = np.sort(rng.uniform(lo, hi, n - 1))
+    breaks = np.concatenate([[lo], inner, [hi]])
+    coef = rng.normal(0, 0.6, (n, 4)) * np.array([1.0, 1.0, 0.5, 0.2])
+    return PPolyEdge(i, j, tuple(float(b) for b in breaks), tuple(tuple(float(c) for c in row) for row in coef))
+
+
+def lite_ir(widths=(5, 4, 2), G=6, k=3, seed=1, n_spline=2, sha="0" * 64, margin=False, ppoly=0.0) -> IR:
+    """A lite manifest: mostly symbolic edges, a few spline fallbacks, a few pruned edges; with
+    ``ppoly`` that share of the edges piecewise cubic; ``margin``: one margin node last."""
+    base = spline_ir(widths[:-1] + (1,) if margin else widths, G, k, seed, mask_frac=0.0, sha=sha)
     rng = np.random.default_rng(seed + 100)
     layers = []
     for li, layer in enumerate(base.layers):
@@ -66,6 +77,8 @@ def lite_ir(widths=(5, 4, 2), G=6, k=3, seed=1, n_spline=2, sha="0" * 64) -> IR:
             elif spline_left and r < 0.3:
                 edges.append(e)
                 spline_left -= 1
+            elif rng.random() < ppoly:
+                edges.append(random_ppoly(rng, e.i, e.j, *((-3.0, 3.0) if li == 0 else (-2.0, 2.0))))
             else:
                 fam, expr, names = families[int(rng.integers(len(families)))]
                 params = {n: float(rng.uniform(-1.5, 1.5)) for n in names}
@@ -74,5 +87,8 @@ def lite_ir(widths=(5, 4, 2), G=6, k=3, seed=1, n_spline=2, sha="0" * 64) -> IR:
                 edges.append(SymbolicEdge(e.i, e.j, fam, expr, params, (-3.0, 3.0),
                                           {"rms": 0.01, "linf": 0.05, "logit_rms": 0.001}))
         bias = tuple(float(b) for b in rng.normal(0, 0.3, layer.out_dim))
-        layers.append(Layer(layer.in_dim, layer.out_dim, layer.grids, bias, tuple(edges)))
-    return IR("lite", base.generator, base.model, base.normalization, tuple(layers), {"note": "fixture"})
+        grids = layer.grids if any(e.kind == "spline" for e in edges) else ()
+        layers.append(Layer(layer.in_dim, layer.out_dim, grids, bias, tuple(edges)))
+    info = ModelInfo(base.model.sha256, base.model.feature_names, tuple(widths), k)
+    return IR("lite", base.generator, info, base.normalization, tuple(layers), {"note": "fixture"},
+              output="margin" if margin else "logits")

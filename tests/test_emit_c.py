@@ -21,6 +21,7 @@ FIXTURES = {
     "tk_k1": lambda: spline_ir(seed=5, k=1, G=4),
     "tk_k2deep": lambda: spline_ir(seed=6, k=2, widths=(3, 4, 3, 2)),
     "tk_lite": lambda: lite_ir(seed=1),
+    "tk_margin": lambda: lite_ir(seed=4, margin=True, ppoly=0.4, n_spline=1),
 }
 
 

@@ -15,8 +15,12 @@ from travkan_codegen.emit import render
 from travkan_codegen.ir.manifest import IR
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
+# tiny_lite.json is a format-1 manifest (it must keep loading); tiny_margin.json is format 2 (margin
+# output, piecewise cubics, no grids), written by irfixtures.lite_ir(widths=(3, 3, 2), G=4, seed=2,
+# margin=True, ppoly=0.5, n_spline=0).save(...)
 CASES = [("tiny_spline.json", "tk_gold_spline", "c"), ("tiny_lite.json", "tk_gold_lite", "c"),
-         ("tiny_lite.json", "tk_gold_lite", "numpy")]
+         ("tiny_lite.json", "tk_gold_lite", "numpy"), ("tiny_margin.json", "tk_gold_margin", "c"),
+         ("tiny_margin.json", "tk_gold_margin", "numpy")]
 
 
 @pytest.mark.parametrize("ir_file, name, target", CASES)

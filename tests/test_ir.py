@@ -1,4 +1,5 @@
-"""IR: byte-deterministic JSON round trip, validation errors, lowering from a TravKAN, model hash."""
+"""IR: byte-deterministic JSON round trip, validation errors, format-1 manifests, margin output and
+piecewise-cubic edges, lowering from a TravKAN, model hash."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from travkan_codegen.errors import InputError
 from travkan_codegen.ir import reference
 from travkan_codegen.ir.bspline import bspline_basis
 from travkan_codegen.ir.lowering import check_model_hash, ir_from_model
-from travkan_codegen.ir.manifest import IR, SplineEdge
+from travkan_codegen.ir.manifest import IR, PPolyEdge, SplineEdge
 from travkan_codegen.model.checkpoint import model_sha256
 from travkan_codegen.model.kan import TravKAN, b_spline_basis
 
@@ -33,7 +34,11 @@ def small_kan(seed: int = 0, d: int = 4, hidden: int = 3, G: int = 6, k: int = 3
     return m.eval()
 
 
-@pytest.mark.parametrize("make", [spline_ir, lite_ir])
+def margin_ppoly_ir() -> IR:
+    return lite_ir(margin=True, ppoly=0.4, n_spline=0, seed=3)
+
+
+@pytest.mark.parametrize("make", [spline_ir, lite_ir, margin_ppoly_ir])
 def test_ir_json_round_trip_is_byte_identical(tmp_path, make):
     ir = make()
     path = tmp_path / "m.json"
@@ -42,7 +47,61 @@ def test_ir_json_round_trip_is_byte_identical(tmp_path, make):
     assert back == ir
     assert back.to_json() == ir.to_json() == path.read_text()
     assert back.sha256() == ir.sha256()
-    assert json.loads(ir.to_json())["format"] == "travkan-ir/1"
+    assert json.loads(ir.to_json())["format"] == "travkan-ir/2"
+
+
+def test_format_1_manifest_loads_as_logits_and_other_formats_are_refused(tmp_path):
+    data = json.loads(lite_ir().to_json())
+    del data["output"]
+    data["format"] = "travkan-ir/1"
+    ir = IR.from_json(_write(tmp_path, data))
+    assert ir.output == "logits" and ir == lite_ir()
+    data["format"] = "travkan-ir/3"
+    with pytest.raises(InputError, match="format must be one of"):
+        IR.from_json(_write(tmp_path, data))
+    data = json.loads(lite_ir().to_json())
+    del data["output"]
+    with pytest.raises(InputError, match="missing key 'output'"):
+        IR.from_json(_write(tmp_path, data))
+
+
+def test_margin_form_and_ppoly_edges():
+    """One margin node gives the logits (-m/2, m/2); a ppoly edge clamps into its breakpoints and
+    evaluates the piece of the clamped value; a layer without spline edges needs no grids."""
+    ir = margin_ppoly_ir()
+    assert ir.layer_widths() == (5, 4, 1) and ir.n_out == 2 and ir.layers[1].grids == ()
+    X = np.random.default_rng(2).normal(0, 3, (300, 5))
+    y, _ = reference.forward(ir, X)
+    assert np.array_equal(y[:, 0], -y[:, 1])
+    e = next(e for layer in ir.layers for e in layer.edges if isinstance(e, PPolyEdge) and len(e.coef) >= 2)
+    b, c = e.breaks, e.coef
+    x = np.array([b[0] - 5.0, b[0], b[1], 0.5 * (b[0] + b[1]), b[-1], b[-1] + 7.0])
+    def piece(m, t):
+        return sum(c[m][q] * (t - b[m]) ** q for q in range(4))
+    want = [piece(0, b[0]), piece(0, b[0]), piece(1, b[1]), piece(0, x[3]), piece(len(c) - 1, b[-1]),
+            piece(len(c) - 1, b[-1])]
+    assert np.allclose(reference.ppoly_edge(e, x), want, rtol=1e-14, atol=1e-14)
+
+
+@pytest.mark.parametrize("mutate, needle", [
+    (lambda d: d.update(output="probability"), "output"),
+    (lambda d: d["layers"][1].update(out_dim=2), "do not match"),
+    (lambda d: d["model"]["widths"].__setitem__(2, 3), "needs 2 logits"),
+    (lambda d: _ppoly(d)["breaks"].reverse(), "strictly increasing"),
+    (lambda d: _ppoly(d)["coef"].pop(), "one piece per interval"),
+    (lambda d: _ppoly(d)["coef"][0].pop(), "4 coefficients"),
+    (lambda d: _ppoly(d).update(coef="1, 2"), "list of pieces"),
+    (lambda d: d["layers"][0].update(grids=[[0.0, 1.0]]), "grids"),
+])
+def test_margin_and_ppoly_validation(tmp_path, mutate, needle):
+    data = json.loads(margin_ppoly_ir().to_json())
+    mutate(data)
+    with pytest.raises(InputError, match=needle):
+        IR.from_json(_write(tmp_path, data))
+
+
+def _ppoly(data) -> dict:
+    return next(e for layer in data["layers"] for e in layer["edges"] if e["kind"] == "ppoly" and len(e["coef"]) > 1)
 
 
 def _write(tmp_path, data) -> str:

@@ -1,4 +1,5 @@
-"""Lite form: generated C f64 vs generated NumPy vs the IR's sympy expressions (<= 1e-10), flags, NaN."""
+"""Lite form: generated C f64 vs generated NumPy vs the IR's sympy expressions (<= 1e-10), flags, NaN;
+also in margin form and with piecewise-cubic edges."""
 
 from __future__ import annotations
 
@@ -18,6 +19,8 @@ CASES = {
     "tk_lite_a": dict(seed=1),
     "tk_lite_b": dict(seed=5, widths=(7, 5, 3, 2), k=2),
     "tk_lite_c": dict(seed=9, widths=(4, 6, 2), n_spline=0),
+    "tk_lite_d": dict(seed=4, margin=True, ppoly=0.4, n_spline=0),
+    "tk_lite_e": dict(seed=6, widths=(6, 5, 2), margin=True, ppoly=0.3),
 }
 
 

@@ -3,7 +3,7 @@
  * TravKAN traversability classifier, form "lite", widths 2x3x2, spline order k=2
  * (1 spline, 9 symbolic, 2 pruned edges).
  * model-sha256 0000000000000000000000000000000000000000000000000000000000000000
- * ir-sha256    8ee20e4de56deab6dc5c9813d155201d42fcc2e715fefdaa332578cef11685a0
+ * ir-sha256    6762a7d77851324f2fb8bb1950325b0f5e97b4c4adb3de5238ddcebf8bd751aa
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -37,7 +37,7 @@ extern "C" {
 
 #define TK_GOLD_LITE_GENERATOR_VERSION "0.1.0"
 #define TK_GOLD_LITE_MODEL_SHA256 "0000000000000000000000000000000000000000000000000000000000000000"
-#define TK_GOLD_LITE_IR_SHA256 "8ee20e4de56deab6dc5c9813d155201d42fcc2e715fefdaa332578cef11685a0"
+#define TK_GOLD_LITE_IR_SHA256 "6762a7d77851324f2fb8bb1950325b0f5e97b4c4adb3de5238ddcebf8bd751aa"
 #define TK_GOLD_LITE_FORM "lite"
 /* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
  * `train` (0: the argmax): tk_gold_lite_classify_f32_batch calls a cell traversable where margin > it. */

@@ -2,7 +2,7 @@
 
 TravKAN traversability classifier, form "lite", widths 2x3x2, k=2.
 model-sha256 0000000000000000000000000000000000000000000000000000000000000000
-ir-sha256    8ee20e4de56deab6dc5c9813d155201d42fcc2e715fefdaa332578cef11685a0
+ir-sha256    6762a7d77851324f2fb8bb1950325b0f5e97b4c4adb3de5238ddcebf8bd751aa
 
 predict_logits(X) / predict_proba(X): X [n, 2] raw features (normalisation inside), in order:
 f0, f1.
@@ -17,7 +17,7 @@ import numpy as np
 N_IN = 2
 N_OUT = 2
 MODEL_SHA256 = "0000000000000000000000000000000000000000000000000000000000000000"
-IR_SHA256 = "8ee20e4de56deab6dc5c9813d155201d42fcc2e715fefdaa332578cef11685a0"
+IR_SHA256 = "6762a7d77851324f2fb8bb1950325b0f5e97b4c4adb3de5238ddcebf8bd751aa"
 NONFINITE_INPUT = 1
 OUT_OF_GRID = 2
 INPUT_CLIPPED = 4

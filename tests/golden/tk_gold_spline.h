@@ -3,7 +3,7 @@
  * TravKAN traversability classifier, form "spline", widths 2x3x2, spline order k=2
  * (11 spline, 0 symbolic, 0 pruned edges).
  * model-sha256 0000000000000000000000000000000000000000000000000000000000000000
- * ir-sha256    31af56df38b0f36858acfb9202f280a0fc30e32f96d9c3f566be63ef398ba482
+ * ir-sha256    21279d04bf6849d227b1df4b690123b6191fc5cd5fd6c7036e751c3f815dd3ea
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -37,7 +37,7 @@ extern "C" {
 
 #define TK_GOLD_SPLINE_GENERATOR_VERSION "0.1.0"
 #define TK_GOLD_SPLINE_MODEL_SHA256 "0000000000000000000000000000000000000000000000000000000000000000"
-#define TK_GOLD_SPLINE_IR_SHA256 "31af56df38b0f36858acfb9202f280a0fc30e32f96d9c3f566be63ef398ba482"
+#define TK_GOLD_SPLINE_IR_SHA256 "21279d04bf6849d227b1df4b690123b6191fc5cd5fd6c7036e751c3f815dd3ea"
 #define TK_GOLD_SPLINE_FORM "spline"
 /* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
  * `train` (0: the argmax): tk_gold_spline_classify_f32_batch calls a cell traversable where margin > it. */

@@ -54,7 +54,15 @@ PRECISIONS = (F32, F64)
 
 def _layer_context(lp: LayerPlan, p: Precision) -> dict:
     ctx: dict = {"index": lp.index, "in_dim": lp.in_dim, "out_dim": lp.out_dim, "has_bias": lp.has_bias,
-                 "bias": p.lits(lp.bias), "spline": None, "symbolic": None}
+                 "bias": p.lits(lp.bias), "spline": None, "symbolic": None, "ppoly": None}
+    q = lp.ppoly
+    if q is not None:
+        ctx["ppoly"] = {
+            "n_edges": q.n_edges, "n_breaks": int(q.breaks.size), "n_coef": int(q.coef.size),
+            "degree": q.coef.shape[1] - 1, "breaks": p.lits(q.breaks), "coef": p.lits(q.coef),
+            "index": [v for e in range(q.n_edges) for v in (q.inputs[e], q.outputs[e], q.first[e], q.pieces[e])],
+            "itype": "unsigned short" if q.max_index < 65536 else "unsigned long",
+        }
     s = lp.spline
     if s is not None:
         ctx["spline"] = {
@@ -145,7 +153,7 @@ def stack_bytes(ir: IR, plans: tuple[LayerPlan, ...]) -> int:
     """
     k = ir.model.k
     layer = max((8 * lp.spline.n_sp * (k + 2) + 8 * lp.spline.n_sp if lp.spline else 0) for lp in plans)  # >= ppoly's
-    doubles = ir.n_in + sum(ir.model.widths[1:-1])
+    doubles = ir.n_in + sum(ir.model.widths[1:-1]) + (1 if ir.margin else 0)
     return int(8 * doubles + layer + 128 * (5 + len(plans)))
 
 
@@ -172,17 +180,18 @@ def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "aut
         "model_sha256": ir.model.sha256, "ir_sha256": ir_sha, "flags": " ".join(FLAGS_PARITY),
         "n_in": ir.n_in, "n_out": ir.n_out, "widths": widths, "max_width": max(widths),
         "hidden": [(li, w) for li, w in enumerate(widths[1:-1], start=1)],
-        "n_layers": len(plans), "k": ir.model.k,
+        "n_layers": len(plans), "k": ir.model.k, "margin": ir.margin,
         "feature_names": list(ir.model.feature_names), "output_names": out_names,
         "stack_bytes": stack_bytes(ir, plans),
         "uses_silu": any(lp.spline is not None for lp in plans),
         "n_spline_edges": sum(len(lay.edges_of("spline")) for lay in ir.layers),
         "n_symbolic_edges": sum(len(lay.edges_of("symbolic")) for lay in ir.layers),
+        "n_ppoly_edges": sum(len(lay.edges_of("ppoly")) for lay in ir.layers),
         "n_pruned_edges": sum(lp.n_pruned for lp in plans),
         "selftest": _selftest_context(ir, selftest_vectors),
         **threshold_context(ir),
         "precisions": [
-            {"name": p.name, "T": p.ctype, "zero": p.lit(0.0), "one": p.lit(1.0),
+            {"name": p.name, "T": p.ctype, "zero": p.lit(0.0), "one": p.lit(1.0), "half": p.lit(0.5),
              "tokens": p.tokens(ir.normalization.clip), "mean": p.lits(ir.normalization.mean),
              "inv_std": p.lits(ir.normalization.inv_std), "layers": [_layer_context(lp, p) for lp in plans]}
             for p in PRECISIONS

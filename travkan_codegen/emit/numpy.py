@@ -1,7 +1,9 @@
 """Context builder for the NumPy target: templates/model.py.j2 -> NAME.py (imports only numpy).
 
 Spline layers use the efficient-kan layout: basis [B, n_sp*(G+k)] @ W [n_sp*(G+k), out];
-symbolic edges are the same cse'd sympy expressions as the C target, printed for NumPy.
+piecewise-cubic edges are evaluated together on padded tables (breakpoints padded with +inf, so a
+shorter edge never passes them); symbolic edges are the same cse'd sympy expressions as the C
+target, printed for NumPy. The basis and silu helpers are emitted only when a spline edge exists.
 """
 
 from __future__ import annotations
@@ -10,9 +12,10 @@ import numpy as np
 
 from .. import __version__
 from ..ir.manifest import IR
+from ..ir.reference import ppoly_tables
 from . import literals
 from .env import check_c_identifier, render
-from .plan import input_symbol, plan
+from .plan import PPolyBlock, input_symbol, plan
 from .printers import KanNumPyPrinter
 
 
@@ -20,12 +23,24 @@ def _lits(values) -> list[str]:
     return [literals.py_float(v) for v in np.asarray(values, dtype=np.float64).ravel()]
 
 
+def _ppoly_context(q: PPolyBlock) -> dict:
+    """The padded tables of ``ir.reference.ppoly_tables`` as literals."""
+    edges = [(q.breaks[q.first[e]:q.first[e] + q.pieces[e] + 1], q.coef[q.first[e] - e:q.first[e] - e + q.pieces[e]])
+             for e in range(q.n_edges)]
+    t = ppoly_tables(edges)
+    return {"n_edges": q.n_edges, "width": t.start.shape[1], "n_inner": t.inner.shape[1], "degree": q.coef.shape[1] - 1,
+            "inputs": list(q.inputs), "outputs": list(q.outputs), "lo": _lits(t.lo), "hi": _lits(t.hi),
+            "inner": [literals.py_float(v) if np.isfinite(v) else "np.inf" for v in t.inner.ravel()],
+            "start": _lits(t.start), "coef": _lits(t.coef)}
+
+
 def emit_numpy(ir: IR, name: str) -> dict[str, str]:
     check_c_identifier(name)
     layers = []
     for lp in plan(ir):
         ctx = {"index": lp.index, "in_dim": lp.in_dim, "out_dim": lp.out_dim, "has_bias": lp.has_bias,
-               "bias": _lits(lp.bias), "spline": None, "symbolic": None}
+               "bias": _lits(lp.bias), "spline": None, "symbolic": None,
+               "ppoly": None if lp.ppoly is None else _ppoly_context(lp.ppoly)}
         s = lp.spline
         if s is not None:
             k, n_coef = s.k, s.n_knots - s.k - 1
@@ -47,5 +62,5 @@ def emit_numpy(ir: IR, name: str) -> dict[str, str]:
                   feature_names=list(ir.model.feature_names), mean=_lits(ir.normalization.mean),
                   inv_std=_lits(ir.normalization.inv_std),
                   clip=literals.py_float(ir.normalization.clip), threshold=literals.py_float(ir.threshold),
-                  layers=layers)
+                  layers=layers, margin=ir.margin, uses_spline=any(L["spline"] for L in layers))
     return {f"{name}.py": text}

@@ -2,8 +2,10 @@
 
 Per layer: the spline block (inputs that own spline edges; knots padded by k on each side and
 coefficients padded by k zeros, so the k+1 nonzero bases of any span index one contiguous
-[k+1][out] slab; scale_sp folded into the coefficients) and the symbolic block (one sympy
-expression per output node, common subexpressions eliminated over the layer).
+[k+1][out] slab; scale_sp folded into the coefficients), the piecewise-cubic block (each ppoly
+edge's own breakpoints and pieces, concatenated) and the symbolic block (one sympy expression per
+output node, common subexpressions eliminated over the layer). A layer without spline edges has
+no spline block at all: no knots, no span search, no coefficient slabs.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import numpy as np
 import sympy
 
 from ..ir.bspline import pad_knots, spline_pieces
-from ..ir.manifest import IR, Layer, SplineEdge, SymbolicEdge, parse_expr
+from ..ir.manifest import IR, Layer, PPolyEdge, SplineEdge, SymbolicEdge, parse_expr
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,28 @@ class SymbolicBlock:
 
 
 @dataclass(frozen=True)
+class PPolyBlock:
+    """The layer's ppoly edges in manifest order. Edge e: input inputs[e] -> node outputs[e], its
+    breakpoints breaks[first[e] : first[e] + pieces[e] + 1], its piece m in coef row first[e] - e + m
+    (every edge has one more breakpoint than pieces)."""
+
+    inputs: tuple[int, ...]
+    outputs: tuple[int, ...]
+    first: tuple[int, ...]
+    pieces: tuple[int, ...]
+    breaks: np.ndarray           # [sum(pieces) + n_edges]
+    coef: np.ndarray             # [sum(pieces), degree + 1], lowest power first
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.inputs)
+
+    @property
+    def max_index(self) -> int:
+        return max(max(self.inputs), max(self.outputs), self.breaks.size)
+
+
+@dataclass(frozen=True)
 class LayerPlan:
     index: int
     in_dim: int
@@ -65,6 +89,7 @@ class LayerPlan:
     spline: SplineBlock | None
     symbolic: SymbolicBlock | None
     n_pruned: int
+    ppoly: PPolyBlock | None = None
 
     @property
     def has_bias(self) -> bool:
@@ -164,6 +189,17 @@ def _inverse_differences(knots: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
+def ppoly_block(layer: Layer) -> PPolyBlock | None:
+    edges = [e for e in layer.edges if isinstance(e, PPolyEdge)]
+    if not edges:
+        return None
+    pieces = tuple(len(e.coef) for e in edges)
+    first = tuple(int(v) for v in np.cumsum([0] + [p + 1 for p in pieces[:-1]]))
+    return PPolyBlock(tuple(e.i for e in edges), tuple(e.j for e in edges), first, pieces,
+                      np.concatenate([np.asarray(e.breaks, dtype=np.float64) for e in edges]),
+                      np.concatenate([np.asarray(e.coef, dtype=np.float64) for e in edges]))
+
+
 def symbolic_block(layer: Layer) -> SymbolicBlock | None:
     edges = [e for e in layer.edges if isinstance(e, SymbolicEdge)]
     if not edges:
@@ -193,5 +229,5 @@ def plan(ir: IR, spline_eval: str = "auto") -> tuple[LayerPlan, ...]:
     out = []
     for index, layer in enumerate(ir.layers):
         out.append(LayerPlan(index, layer.in_dim, layer.out_dim, layer.bias, spline_block(layer, ir.model.k, spline_eval),
-                             symbolic_block(layer), len(layer.edges_of("pruned"))))
+                             symbolic_block(layer), len(layer.edges_of("pruned")), ppoly_block(layer)))
     return tuple(out)

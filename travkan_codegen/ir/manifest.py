@@ -8,6 +8,11 @@ schema; ``reference`` evaluates either.
 The "deployment" block carries what the model was trained for (model/deployment.py): the
 intensity scales of its features and its operating threshold on the margin logit1 - logit0; a
 manifest without it reads as scale 1 and threshold 0.
+
+Format 2 adds the margin output (the last layer has one node, m = logit1 - logit0, and the
+logits are (-m/2, m/2)) and the per-edge piecewise cubic ("ppoly" edges, own breakpoints); a
+layer without spline edges may omit its grids. Format 1 manifests load as format 2 with logit
+outputs (they are a subset); anything else is refused.
 """
 
 from __future__ import annotations
@@ -26,8 +31,11 @@ from ..atomic import write_text_atomic
 from ..data.intensity import channels_of
 from ..errors import InputError
 
-FORMAT = "travkan-ir/1"
+FORMAT = "travkan-ir/2"
+READABLE_FORMATS = ("travkan-ir/1", FORMAT)
 FORMS = ("spline", "lite")
+OUTPUTS = ("logits", "margin")
+PPOLY_DEGREE = 3
 ALLOWED_FUNCTIONS = ("exp", "sin", "cos", "tanh", "sqrt", "log", "Abs")
 
 
@@ -58,6 +66,23 @@ class SymbolicEdge:
 
 
 @dataclass(frozen=True)
+class PPolyEdge:
+    """phi(x) = sum_q coef[m][q] * (c - breaks[m])**q, c = x clamped into [breaks[0], breaks[-1]],
+    m the piece with breaks[m] <= c < breaks[m+1] (the last piece includes breaks[-1]). Cubic pieces;
+    outside the breakpoints the edge holds its end value (no extrapolation)."""
+
+    i: int
+    j: int
+    breaks: tuple[float, ...]
+    coef: tuple[tuple[float, ...], ...]  # [pieces][degree + 1], lowest power first
+    kind: str = field(default="ppoly", init=False)
+
+    @property
+    def domain(self) -> tuple[float, float]:
+        return self.breaks[0], self.breaks[-1]
+
+
+@dataclass(frozen=True)
 class PrunedEdge:
     """An edge the symbolic stage removed (phi == 0 apart from a constant folded into bias)."""
 
@@ -68,7 +93,7 @@ class PrunedEdge:
     kind: str = field(default="pruned", init=False)
 
 
-Edge = Union[SplineEdge, SymbolicEdge, PrunedEdge]
+Edge = Union[SplineEdge, SymbolicEdge, PPolyEdge, PrunedEdge]
 
 
 @dataclass(frozen=True)
@@ -82,6 +107,10 @@ class Layer:
     @property
     def n_knots(self) -> int:
         return len(self.grids[0]) if self.grids else 0
+
+    @property
+    def has_grids(self) -> bool:
+        return bool(self.grids)
 
     def edges_of(self, kind: str) -> tuple[Edge, ...]:
         return tuple(e for e in self.edges if e.kind == kind)
@@ -118,12 +147,14 @@ class IR:
     report: dict[str, Any]
     threshold: float = 0.0  # operating threshold on the margin
     intensity_scales: dict[str, float] = field(default_factory=dict)  # channel prefix -> full scale
+    output: str = "logits"  # "margin": the last layer computes m = logit1 - logit0 alone
 
     # -- serialisation -------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         return {
             "format": FORMAT,
             "form": self.form,
+            "output": self.output,
             "generator": dict(self.generator),
             "model": {
                 "sha256": self.model.sha256,
@@ -190,7 +221,17 @@ class IR:
 
     @property
     def n_out(self) -> int:
+        """Logits the generated code writes (2 in margin form, from one margin node)."""
         return self.model.widths[-1]
+
+    @property
+    def margin(self) -> bool:
+        return self.output == "margin"
+
+    def layer_widths(self) -> tuple[int, ...]:
+        """Node counts per layer boundary: the model's widths, with one margin node last in margin form."""
+        w = tuple(self.model.widths)
+        return w[:-1] + (1,) if self.margin else w
 
 
 def _reject_constant(name: str) -> float:
@@ -204,6 +245,8 @@ def _edge_to_dict(e: Edge) -> dict[str, Any]:
     if isinstance(e, SymbolicEdge):
         return {"i": e.i, "j": e.j, "kind": "symbolic", "family": e.family, "expr": e.expr,
                 "params": dict(e.params), "domain": list(e.domain), "fit_error": dict(e.fit_error)}
+    if isinstance(e, PPolyEdge):
+        return {"i": e.i, "j": e.j, "kind": "ppoly", "breaks": list(e.breaks), "coef": [list(c) for c in e.coef]}
     return {"i": e.i, "j": e.j, "kind": "pruned", "reason": e.reason, "contribution": e.contribution}
 
 
@@ -244,16 +287,25 @@ def _parse_edge(d: dict[str, Any], where: str) -> Edge:
         if not isinstance(d["expr"], str) or not isinstance(d["family"], str):
             raise TypeError(f"{where}: expr and family must be strings")
         return SymbolicEdge(i, j, d["family"], d["expr"], params, (dom[0], dom[1]), fit)
+    if kind == "ppoly":
+        pieces = d["coef"]
+        if isinstance(pieces, (str, bytes, dict)) or not hasattr(pieces, "__iter__"):
+            raise TypeError(f"{where}.coef must be a list of pieces")
+        return PPolyEdge(i, j, _floats(d["breaks"], f"{where}.breaks"),
+                         tuple(_floats(c, f"{where}.coef[{n}]") for n, c in enumerate(pieces)))
     if kind == "pruned":
         return PrunedEdge(i, j, str(d.get("reason", "")), _float(d.get("contribution", 0.0), f"{where}.contribution"))
-    raise ValueError(f"{where}.kind {kind!r} is not spline, symbolic or pruned")
+    raise ValueError(f"{where}.kind {kind!r} is not spline, symbolic, ppoly or pruned")
 
 
 def _parse(data: Any) -> IR:
     if not isinstance(data, dict):
         raise TypeError("top level must be an object")
-    if data.get("format") != FORMAT:
-        raise ValueError(f"format must be {FORMAT!r}, got {data.get('format')!r}")
+    if data.get("format") not in READABLE_FORMATS:
+        raise ValueError(f"format must be one of {READABLE_FORMATS}, got {data.get('format')!r}")
+    output = data["output"] if data["format"] == FORMAT else "logits"
+    if not isinstance(output, str):
+        raise TypeError("output must be a string")
     m, nrm = data["model"], data["normalization"]
     model = ModelInfo(str(m["sha256"]), tuple(str(s) for s in m["feature_names"]),
                       tuple(_int(w, "model.widths") for w in m["widths"]), _int(m["k"], "model.k"))
@@ -273,7 +325,7 @@ def _parse(data: Any) -> IR:
     if not isinstance(report, dict):
         raise TypeError("report must be an object")
     threshold, scales = _deployment(data.get("deployment", {}))
-    return IR(str(data["form"]), gen, model, norm, tuple(layers), report, threshold, scales)
+    return IR(str(data["form"]), gen, model, norm, tuple(layers), report, threshold, scales, output)
 
 
 def _deployment(d: Any) -> tuple[float, dict[str, float]]:
@@ -290,9 +342,13 @@ def validate(ir: IR) -> str | None:
     """Return the first problem found, or None. Emitters may rely on everything checked here."""
     if ir.form not in FORMS:
         return f"form {ir.form!r} is not one of {FORMS}"
+    if ir.output not in OUTPUTS:
+        return f"output {ir.output!r} is not one of {OUTPUTS}"
     w, k = ir.model.widths, ir.model.k
     if len(w) < 2 or any(x < 1 for x in w):
         return f"model.widths {list(w)} must have >= 2 positive entries"
+    if ir.margin and w[-1] != 2:
+        return f"output 'margin' needs 2 logits, model.widths ends in {w[-1]}"
     if not 1 <= k <= 5:
         return f"model.k={k} must be in 1..5"
     d = w[0]
@@ -315,8 +371,9 @@ def validate(ir: IR) -> str | None:
         return "deployment.intensity_scales must be finite and > 0"
     if len(ir.layers) != len(w) - 1:
         return f"{len(ir.layers)} layers for widths {list(w)}"
+    lw = ir.layer_widths()
     for li, layer in enumerate(ir.layers):
-        problem = _validate_layer(layer, w[li], w[li + 1], k, ir.form)
+        problem = _validate_layer(layer, lw[li], lw[li + 1], k, ir.form)
         if problem:
             return f"layers[{li}]: {problem}"
     return None
@@ -327,17 +384,10 @@ def _validate_layer(layer: Layer, n_in: int, n_out: int, k: int, form: str) -> s
         return f"in_dim/out_dim {layer.in_dim}/{layer.out_dim} do not match widths {n_in}/{n_out}"
     if len(layer.bias) != n_out or not all(math.isfinite(b) for b in layer.bias):
         return f"bias must hold {n_out} finite numbers"
-    if len(layer.grids) != n_in:
-        return f"{len(layer.grids)} grids for {n_in} inputs"
-    n_knots = layer.n_knots
-    if n_knots < 2 * k + 2:
-        return f"grids need at least 2k+2={2 * k + 2} knots"
-    for gi, g in enumerate(layer.grids):
-        if len(g) != n_knots:
-            return f"grids[{gi}] has {len(g)} knots, grids[0] has {n_knots}"
-        if not all(math.isfinite(t) for t in g) or any(b < a for a, b in zip(g, g[1:])):
-            return f"grids[{gi}] must be finite and non-decreasing"
-    n_coef = n_knots - k - 1
+    problem = _validate_grids(layer, n_in, k, form)
+    if problem:
+        return problem
+    n_coef = layer.n_knots - k - 1
     seen = set()
     for e in layer.edges:
         if not (0 <= e.i < n_in and 0 <= e.j < n_out):
@@ -350,17 +400,49 @@ def _validate_layer(layer: Layer, n_in: int, n_out: int, k: int, form: str) -> s
                 return f"edge ({e.i}, {e.j}) has {len(e.coef)} coefficients, expected G+k={n_coef}"
             if not all(math.isfinite(v) for v in (*e.coef, e.scale_base, e.scale_sp)):
                 return f"edge ({e.i}, {e.j}) holds NaN/Inf"
+        elif form == "spline":
+            return f"edge ({e.i}, {e.j}) is {e.kind} in a spline-form IR"
         elif isinstance(e, SymbolicEdge):
-            if form == "spline":
-                return f"edge ({e.i}, {e.j}) is symbolic in a spline-form IR"
             problem = _validate_expr(e)
             if problem:
                 return f"edge ({e.i}, {e.j}): {problem}"
-        elif form == "spline":
-            return f"edge ({e.i}, {e.j}) is pruned in a spline-form IR"
+        elif isinstance(e, PPolyEdge):
+            problem = _validate_ppoly(e)
+            if problem:
+                return f"edge ({e.i}, {e.j}): {problem}"
     keys = [(e.j, e.i) for e in layer.edges]
     if keys != sorted(keys):
         return "edges must be sorted by (j, i)"
+    return None
+
+
+def _validate_grids(layer: Layer, n_in: int, k: int, form: str) -> str | None:
+    """Every input's knots, or none at all in a lite layer without spline edges."""
+    if not layer.grids and form == "lite" and not layer.edges_of("spline"):
+        return None
+    if len(layer.grids) != n_in:
+        return f"{len(layer.grids)} grids for {n_in} inputs"
+    n_knots = layer.n_knots
+    if n_knots < 2 * k + 2:
+        return f"grids need at least 2k+2={2 * k + 2} knots"
+    for gi, g in enumerate(layer.grids):
+        if len(g) != n_knots:
+            return f"grids[{gi}] has {len(g)} knots, grids[0] has {n_knots}"
+        if not all(math.isfinite(t) for t in g) or any(b < a for a, b in zip(g, g[1:])):
+            return f"grids[{gi}] must be finite and non-decreasing"
+    return None
+
+
+def _validate_ppoly(e: PPolyEdge) -> str | None:
+    b = e.breaks
+    if len(b) < 2 or len(e.coef) != len(b) - 1:
+        return f"ppoly needs >= 2 breaks and one piece per interval ({len(b)} breaks, {len(e.coef)} pieces)"
+    if not all(math.isfinite(t) for t in b) or any(y <= x for x, y in zip(b, b[1:])):
+        return "ppoly breaks must be finite and strictly increasing"
+    if any(len(c) != PPOLY_DEGREE + 1 for c in e.coef):
+        return f"every ppoly piece must hold {PPOLY_DEGREE + 1} coefficients (cubic)"
+    if not all(math.isfinite(v) for c in e.coef for v in c):
+        return "ppoly coefficients hold NaN/Inf"
     return None
 
 

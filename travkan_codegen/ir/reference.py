@@ -8,13 +8,14 @@ symbolic stage checks and explains its manifests with it.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 import sympy
 
 from .bspline import bspline_basis, silu
-from .manifest import IR, Layer, Normalization, SplineEdge, SymbolicEdge, parse_expr
+from .manifest import IR, Layer, Normalization, PPolyEdge, SplineEdge, SymbolicEdge, parse_expr
 
 FLAG_NONFINITE = 1
 FLAG_OUT_OF_GRID = 2
@@ -40,6 +41,71 @@ def spline_edge(e: SplineEdge, basis: np.ndarray, base: np.ndarray) -> np.ndarra
     return e.scale_base * base + e.scale_sp * (basis @ np.asarray(e.coef))
 
 
+def ppoly_edge(e: PPolyEdge, x: np.ndarray) -> np.ndarray:
+    """phi(x) for x [B] -> [B]: x clamped into [breaks[0], breaks[-1]], Horner on its piece."""
+    return ppoly_values(np.asarray(e.breaks), np.asarray(e.coef), x)
+
+
+def ppoly_values(b: np.ndarray, c: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Breakpoints b [P+1], pieces c [P, degree+1] (lowest power first), x [B] -> [B]."""
+    xc = np.clip(x, b[0], b[-1])
+    m = np.searchsorted(b[1:-1], xc, side="right")
+    u = xc - b[m]
+    acc = c[m, -1]
+    for q in range(c.shape[1] - 2, -1, -1):
+        acc = acc * u + c[m, q]
+    return acc
+
+
+@dataclass(frozen=True)
+class PPolyTables:
+    """Many piecewise cubics padded to one shape, for one vectorised evaluation: interior breakpoints
+    [n, max(P_max - 1, 1)] padded with +inf (never passed), piece starts [n, P_max], pieces
+    [n, P_max, degree + 1] (0 beyond an edge's own), domain ends lo, hi [n]."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    inner: np.ndarray
+    start: np.ndarray
+    coef: np.ndarray
+
+
+def ppoly_tables(edges: list[tuple[np.ndarray, np.ndarray]]) -> PPolyTables:
+    """From (breaks [P+1], pieces [P, degree+1]) per edge."""
+    n, width = len(edges), max(len(c) for _, c in edges)
+    inner = np.full((n, max(width - 1, 1)), np.inf)
+    start = np.zeros((n, width))
+    coef = np.zeros((n, width, np.asarray(edges[0][1]).shape[1]))
+    lo, hi = np.empty(n), np.empty(n)
+    for e, (b, c) in enumerate(edges):
+        b = np.asarray(b, dtype=np.float64)
+        inner[e, :b.size - 2] = b[1:-1]
+        start[e, :b.size - 1] = b[:-1]
+        coef[e, :b.size - 1] = c
+        lo[e], hi[e] = b[0], b[-1]
+    return PPolyTables(lo, hi, inner, start, coef)
+
+
+def ppoly_batch(t: PPolyTables, X: np.ndarray) -> np.ndarray:
+    """Every edge at once: X [B, n] (column e is edge e's input) -> [B, n]; the same operations as
+    ``ppoly_values``, so the same bits."""
+    xc = np.clip(X, t.lo, t.hi)
+    m = (xc[:, :, None] >= t.inner[None, :, :]).sum(axis=2)
+    rows = np.arange(X.shape[1])[None, :]
+    u = xc - t.start[rows, m]
+    c = t.coef[rows, m]
+    acc = c[:, :, -1]
+    for q in range(c.shape[2] - 2, -1, -1):
+        acc = acc * u + c[:, :, q]
+    return acc
+
+
+def margin_logits(m: np.ndarray) -> np.ndarray:
+    """The margin node [B, 1] as the two logits (-m/2, m/2): same softmax, argmax and m."""
+    half = 0.5 * m[:, 0]
+    return np.stack([-half, half], axis=1)
+
+
 def layer_forward(layer: Layer, k: int, v: np.ndarray, magnitude: np.ndarray | None = None
                   ) -> tuple[np.ndarray, np.ndarray]:
     """v [B, in] -> (node values [B, out], out-of-grid flag per row). If ``magnitude`` [B] is
@@ -61,10 +127,11 @@ def layer_forward(layer: Layer, k: int, v: np.ndarray, magnitude: np.ndarray | N
             out[:, e.j] += term
             if magnitude is not None:
                 terms.append(np.abs(term))
-    for e in layer.edges_of("symbolic"):
-        assert isinstance(e, SymbolicEdge)
+    for e in layer.edges:
+        if not isinstance(e, (SymbolicEdge, PPolyEdge)):
+            continue
         x = v[:, e.i]
-        term = symbolic_edge(e, x)
+        term = symbolic_edge(e, x) if isinstance(e, SymbolicEdge) else ppoly_edge(e, x)
         out[:, e.j] += term
         if magnitude is not None:
             terms.append(np.abs(term))
@@ -96,6 +163,8 @@ def forward_normalized(ir: IR, Z: np.ndarray, magnitude: np.ndarray | None = Non
     for layer in ir.layers:
         v, off = layer_forward(layer, ir.model.k, v, magnitude)
         flags |= np.where(off, FLAG_OUT_OF_GRID, 0)
+    if ir.margin:
+        v = margin_logits(v)
     v[nan_rows] = 0.0
     flags[nan_rows] = FLAG_NONFINITE
     return v, flags
