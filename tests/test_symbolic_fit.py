@@ -1,4 +1,5 @@
-"""The per-edge fitter on plain NumPy functions: exact recovery, selection, guards, no silent zeros."""
+"""The per-edge fitter and its ladder on plain NumPy functions: exact recovery, priced selection
+(attribution, cheaper C on ties, lazy refinement), guards, no silent zeros."""
 
 from __future__ import annotations
 
@@ -6,7 +7,8 @@ import numpy as np
 import pytest
 
 from travkan_codegen.symbolic.families import FAMILIES, Exponential, Rational, library
-from travkan_codegen.symbolic.fit import Unit, fit_family, fit_unit
+from travkan_codegen.symbolic.fit import Unit, fit_family
+from travkan_codegen.symbolic.ladder import build_ladders
 
 X = np.linspace(-1.0, 1.0, 1024)
 
@@ -38,49 +40,73 @@ def test_family_recovers_primitive(name):
     assert _nrmse(best.family, best.params, best.const, X, y) <= 1e-6
 
 
+def _choose(ys: list[np.ndarray], lam: float, nu: float = 0.0, x: np.ndarray = X):
+    return [lad.choose(lam, nu) for lad in build_ladders(_unit(ys, x))]
+
+
 @pytest.mark.parametrize("name", sorted(TARGETS))
 def test_selection_picks_the_generating_family(name):
     y = TARGETS[name](X)
-    fit = fit_unit(_unit([y]), tol=1e-9 * np.std(y))[0]
-    assert fit.status == "symbolic"
-    assert fit.family == name
-    assert fit.logit_rms / np.std(y) <= 1e-6
-    # the emitted form reproduces the target from the manifest's numbers alone
-    assert _nrmse(FAMILIES[fit.family], fit.params, fit.const, X, y) <= 1e-6
+    rung = _choose([y], lam=1e16 / np.var(y))[0]
+    assert rung.kind == "symbolic" and rung.family.name == name
+    assert rung.err / np.std(y) <= 1e-6
+    # the emitted form reproduces the target from the numbers alone
+    assert _nrmse(rung.family, rung.params, rung.const, X, y) <= 1e-6
 
 
-def test_simplest_family_within_budget_wins():
-    y = 0.7 * X + 0.01 * X**2  # a loose budget accepts the line, a tight one needs the quadratic
-    loose = fit_unit(_unit([y]), tol=0.01)[0]
-    tight = fit_unit(_unit([y]), tol=1e-8)[0]
-    assert (loose.family, tight.family) == ("linear", "quadratic")
+def test_a_higher_price_of_error_buys_more_parameters():
+    y = 0.7 * X + 0.01 * X**2  # a cheap error accepts the line, an expensive one needs the quadratic
+    assert [_choose([y], lam)[0].key for lam in (1e2, 1e12)] == ["linear", "quadratic"]
 
 
-def test_negligible_edge_is_pruned_with_reason_and_constant_kept():
-    y = 3.0 + 1e-6 * np.sin(5 * X)
-    fit = fit_unit(_unit([y]), tol=1e-3)[0]
-    assert fit.status == "pruned"
-    assert "budget" in fit.reason and fit.contribution <= 1e-3
-    assert fit.const == pytest.approx(3.0, abs=1e-5)  # folded into the bias, not dropped
+def test_tolerance_follows_attribution():
+    """The same shape at two strengths and one price: the weak edge is pruned (its mean kept), the
+    strong one must be fitted -- the error an edge may keep grows as its attribution shrinks."""
+    shape = np.tanh(3 * X - 0.5)
+    weak, strong = _choose([0.01 * shape + 2.0, 3.0 * shape], lam=1e3)
+    assert weak.kind == "pruned" and weak.const == pytest.approx(2.0 + 0.01 * np.mean(shape), abs=1e-6)
+    assert strong.kind == "symbolic" and strong.err <= 0.03
 
 
-def test_unfittable_edge_stays_spline_never_zero():
+def test_cheaper_c_wins_when_errors_tie():
+    """tanh(1.5x): tanh is exact, a cubic is 1 % off. Where that 1 % costs less than the C cost
+    between them (lam 1e3 and 1e4), the cubic wins; priced on error alone, tanh does."""
+    y = np.tanh(1.5 * X)
+    assert [_choose([y], lam, nu)[0].key for lam in (1e3, 1e4) for nu in (0.0, 0.05)] == ["tanh", "cubic"] * 2
+    lad = build_ladders(_unit([y]))[0]
+    cubic, tanh = (next(r for r in lad.rungs if r.key == k) for k in ("cubic", "tanh"))
+    lad._resolve(tanh)
+    assert tanh.err < 1e-12 < 0.005 < cubic.err < 0.02 and cubic.n_params == tanh.n_params and cubic.cost < tanh.cost
+
+
+def test_unfittable_edge_becomes_a_piecewise_cubic_never_zero():
     rng = np.random.default_rng(0)
-    y = np.cumsum(rng.normal(size=X.size))  # a random walk: no primitive within a tight budget
-    fit = fit_unit(_unit([y]), tol=1e-4)[0]
-    assert fit.status == "spline" and fit.reason
+    y = np.cumsum(rng.normal(size=X.size)) * 0.05  # a random walk: no primitive is close
+    grid = np.linspace(-1.0, 1.0, 12)  # the trained knots: the near-exact rung
+    lad = build_ladders(_unit([y]), grid)[0]
+    rung = lad.choose(1e6)
+    assert rung.kind == "ppoly" and rung.err < 0.25 * lad.contribution
+    assert rung.fit.breaks[0] == -1.0 and rung.fit.breaks[-1] == 1.0
+    assert rung.n_params == rung.fit.breaks.size + 4 * rung.fit.n_pieces
+
+
+def test_only_competitive_candidates_are_refined():
+    """At a low price of error the edge is pruned and no nonlinear family is refined at all."""
+    lad = build_ladders(_unit([TARGETS["sin"](X) * 1e-3]))[0]
+    assert lad.choose(1.0).kind == "pruned"
+    assert not any(r.resolved for r in lad.rungs if r.family is not None and r.family.n_theta)
 
 
 def test_every_edge_of_a_unit_gets_its_own_decision():
     """The edges of one node are fitted together (shared columns); each keeps its own target."""
     names = sorted(TARGETS)
     ys = [TARGETS[n](X) for n in names] + [np.zeros_like(X)]
-    fits = fit_unit(_unit(ys), tol=1e-6)
-    assert [f.j for f in fits] == list(range(len(ys)))
-    assert [(f.status, f.family) for f in fits] == [("symbolic", n) for n in names] + [("pruned", "constant")]
-    for f, y in zip(fits[:-1], ys):
-        assert _nrmse(FAMILIES[f.family], f.params, f.const, X, y) <= 1e-6, f.family
-    assert fits[-1].const == 0.0 and fits[-1].contribution == 0.0
+    rungs = _choose(ys, lam=1e16)
+    assert [(r.kind, r.family.name if r.family else r.key) for r in rungs] == [("symbolic", n) for n in names] + [
+        ("pruned", "pruned")]
+    for r, y in zip(rungs[:-1], ys):
+        assert _nrmse(r.family, r.params, r.const, X, y) <= 1e-6, r.key
+    assert rungs[-1].const == 0.0 and rungs[-1].err == 0.0
 
 
 def test_pole_inside_domain_is_never_emitted():

@@ -1,4 +1,4 @@
-"""``travkan-codegen symbolic``: fit every KAN edge with a symbolic primitive -> lite IR manifest.
+"""``travkan-codegen symbolic``: the smallest TravKAN-Lite within a validation constraint -> lite IR manifest.
 
 The symbolic pipeline is imported when the verb runs: it pulls in sympy and scipy, a second or
 more of start-up that ``--help`` does without.
@@ -7,6 +7,7 @@ more of start-up that ``--help`` does without.
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
 from tqdm import tqdm
@@ -21,67 +22,127 @@ from ..model.kan import TravKAN
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("symbolic", help="fit symbolic primitives to a trained TravKAN (TravKAN-Lite IR)",
-                       description="Replace every edge of a trained TravKAN by the simplest primitive within an error "
-                       "budget (logit-margin units), refit globally, write the lite IR manifest.")
+    p = sub.add_parser("symbolic", help="find the smallest TravKAN-Lite within an accuracy constraint (lite IR)",
+                       description="Replace the edges of a trained TravKAN by primitives, piecewise cubics or "
+                       "nothing, refit jointly, and return the smallest Lite (parameters, then C cost) whose ROC AUC "
+                       "and balanced-accuracy drops against the full model on the validation rows stay within the "
+                       "limits. Without --val, every 5th frame of --data is held out for validation.")
     p.add_argument("--model", required=True, help="trained TravKAN checkpoint (.pt)")
-    p.add_argument("--data", required=True, help="training feature table (.npz): edge domains and sample density")
+    p.add_argument("--data", required=True, help="training feature table (.npz): edge domains, sample density, refit rows")
+    p.add_argument("--val", help="validation feature table (.npz) the constraint is checked on "
+                   "(default: whole frames of --data held out)")
     p.add_argument("--out", required=True, help="output lite IR manifest (.json)")
+    p.add_argument("--max-auc-drop", type=float, default=0.5,
+                   help="largest ROC AUC drop against the full model, points (default %(default)s)")
+    p.add_argument("--max-balacc-drop", type=float, default=1.0,
+                   help="largest balanced-accuracy drop against the full model, points (default %(default)s)")
+    p.add_argument("--max-params", type=int, help="largest number of parameters the Lite may carry")
+    p.add_argument("--best-effort", action="store_true",
+                   help="when nothing meets the constraint, write the closest Lite instead of failing")
     p.add_argument("--budget", type=float, default=None,
-                   help="target RMS error of the logit margin for the whole model (default: %(default)s -> "
-                   "the package default, see docs/symbolic.md)")
-    p.add_argument("--test", help="held-out feature table (.npz) for the Lite-vs-full metrics (default: --data)")
+                   help="expert knob instead of the search: target RMS error of the logit margin for the whole "
+                   "model (one Lite at that error scale; the constraint is reported, not enforced)")
+    p.add_argument("--test", help="held-out feature table (.npz) for the Lite-vs-full figures in the report")
     p.add_argument("--jobs", type=int, default=1, help="worker processes for the per-edge fits (default 1)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from ..symbolic.pipeline import DEFAULT_BUDGET, check_table, run_pipeline
+def _limit(value: float, arg: str) -> float:
+    if not (math.isfinite(value) and value >= 0):
+        raise InputError(f"{arg} {value}: must be a finite number >= 0 (points)")
+    return value
 
-    budget = DEFAULT_BUDGET if args.budget is None else args.budget
-    if not budget > 0:
+
+def check_args(args: argparse.Namespace):
+    """The constraint from the arguments; every bad value is one line naming its argument."""
+    from ..symbolic.search import Constraint
+
+    if args.budget is not None and not (math.isfinite(args.budget) and args.budget > 0):
         raise InputError(f"--budget {args.budget}: must be a positive number")
     if args.jobs < 1:
         raise InputError(f"--jobs {args.jobs}: must be >= 1")
+    if args.max_params is not None and args.max_params < 1:
+        raise InputError(f"--max-params {args.max_params}: must be >= 1")
+    return Constraint(_limit(args.max_auc_drop, "--max-auc-drop"), _limit(args.max_balacc_drop, "--max-balacc-drop"),
+                      args.max_params)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..symbolic.pipeline import check_table, run_pipeline
+
+    constraint = check_args(args)
     model = load_checkpoint(args.model, "--model")
     if not isinstance(model, TravKAN):
         raise InputError(f"--model {args.model}: not a TravKAN checkpoint")
     data = load_table(args.data, "--data")
     check_table(model, data, f"--data {args.data}")
     check_table_scales(model, data.scales, f"--data {args.data}", f"--model {args.model}")
-    test = None
-    if args.test:
-        test = load_table(args.test, "--test")
-        check_table(model, test, f"--test {args.test}")
-        check_table_scales(model, test.scales, f"--test {args.test}", f"--model {args.model}")
-    n_edges = sum(int(layer.coef.shape[0] * layer.coef.shape[1]) for layer in model.layers)
+    tables = {}
+    for arg in ("val", "test"):
+        path = getattr(args, arg)
+        if path:
+            tables[arg] = load_table(path, f"--{arg}")
+            check_table(model, tables[arg], f"--{arg} {path}")
+            check_table_scales(model, tables[arg].scales, f"--{arg} {path}", f"--model {args.model}")
+    n_edges = int(model.layers[0].coef.shape[0] * model.layers[0].coef.shape[1] + model.layers[1].coef.shape[0])
     start = time.perf_counter()
-    with tqdm(total=n_edges, desc="edges", unit="edge", disable=args.quiet) as bar:
-        ir = with_deployment(run_pipeline(model, data, f"--data {args.data}", budget, args.jobs, test,
-                                          progress=bar.update), model)
+
+    def point(p) -> None:
+        if not args.quiet:
+            print(point_line(p.row()), flush=True)
+
+    with tqdm(total=n_edges, desc="edges", unit="edge", disable=args.quiet, leave=False) as bar:
+        ir, outcome = run_pipeline(model, data, f"--data {args.data}", tables.get("val"), tables.get("test"),
+                                   constraint, args.budget, args.jobs, bar.update, point, args.best_effort,
+                                   f"--val {args.val}")
+    ir = with_deployment(ir, model)
     elapsed = time.perf_counter() - start
+    if args.budget is None and not outcome.met and not args.best_effort:
+        raise InputError(f"no Lite meets the constraint on {outcome.validation}; closest: {short(outcome.point.row())}; "
+                         f"nothing written to --out {args.out} (--best-effort writes it)")
     write_text_atomic(args.out, ir.to_json())
     print(summary(ir.report, elapsed))
+    if args.budget is None and not outcome.met:
+        print(f"best effort: no Lite meets the constraint; wrote the closest ({short(outcome.point.row())})")
     print(f"wrote {args.out}")
     return 0
 
 
+def short(row: dict) -> str:
+    return (f"{row['params']} parameters, validation ROC AUC drop {row['val_roc_auc_drop']:.2f} pt, "
+            f"balanced-accuracy drop {row['val_balanced_accuracy_drop']:.2f} pt")
+
+
+def point_line(row: dict) -> str:
+    return (f"tau {row['tau']:.4g}: {row['params']} parameters, {row['c_ops']} C ops, {row['symbolic_edges']} symbolic "
+            f"/ {row['spline_edges']} piecewise / {row['pruned_edges']} pruned edges, validation drop ROC AUC "
+            f"{row['val_roc_auc_drop']:.2f} pt, bal-acc {row['val_balanced_accuracy_drop']:.2f} pt"
+            f"{'  meets' if row['meets'] else ''}")
+
+
 def summary(report: dict, elapsed: float | None = None) -> str:
     fam = ", ".join(f"{k} {v}" for k, v in report["families"].items())
-    p, ops, cmp_ = report["n_params"], report["ops"], report["lite_vs_full"]
-    lines = [f"families: {fam}",
-             f"parameters: {p['total']} (symbolic {p['symbolic_edges']}, spline {p['spline_edges']}, bias {p['bias']})",
-             f"operations: sympy cse {ops['sympy_cse']}, casadi cse {ops['casadi_cse']} -> {ops['kept']}",
-             f"Lite vs full on {cmp_['split']} ({cmp_['rows']} cells): agreement {100 * cmp_['agreement']:.2f} %, "
-             f"margin RMS error {cmp_['margin_rms_error']:.4g}"]
-    for key, label in (("roc_auc", "ROC AUC"), ("pr_auc", "PR AUC")):
-        if key in cmp_:
-            m = cmp_[key]
-            lines.append(f"{label}: full {100 * m['full']:.2f}, lite {100 * m['lite']:.2f} (drop {m['drop_points']:.2f} points)")
-    refit = report["refit"]
-    lines.append(f"global refit: {'accepted' if refit.get('accepted') else 'rejected'}"
-                 f" ({refit.get('iterations', 0)} L-BFGS iterations)")
+    p, ops, c = report["n_params"], report["ops"], report["constraint"]
+    lines = [f"chosen: {point_line(report['chosen'])}",
+             f"constraint: ROC AUC drop <= {c['max_roc_auc_drop_points']:g} pt, balanced-accuracy drop <= "
+             f"{c['max_balanced_accuracy_drop_points']:g} pt" + (f", <= {c['max_params']} parameters"
+                                                                  if c["max_params"] else "")
+             + f" on {report['validation']['source']} ({report['validation']['rows']} rows): "
+             + ("met" if c["met"] else "NOT met"),
+             f"families: {fam}",
+             f"parameters: {p['total']} (symbolic {p['symbolic_edges']}, piecewise cubic {p['ppoly_edges']}, "
+             f"bias {p['bias']})",
+             f"operations: sympy cse {ops['sympy_cse']}, casadi cse {ops['casadi_cse']} -> {ops['kept']}"]
+    cmp_ = report.get("lite_vs_full")
+    if cmp_:
+        lines.append(f"Lite vs full on {cmp_['split']} ({cmp_['rows']} cells): agreement {100 * cmp_['agreement']:.2f} %, "
+                     f"margin RMS error {cmp_['margin_rms_error']:.4g}")
+        for key, label in (("roc_auc", "ROC AUC"), ("pr_auc", "PR AUC"), ("balanced_accuracy", "balanced accuracy")):
+            if key in cmp_:
+                m = cmp_[key]
+                lines.append(f"{label}: full {100 * m['full']:.2f}, lite {100 * m['lite']:.2f} "
+                             f"(drop {m['drop_points']:.2f} points)")
     if elapsed is not None:
         lines.append(f"time: {elapsed:.1f} s")
     return "\n".join(lines)

@@ -20,8 +20,8 @@ from sympy.printing.numpy import NumPyPrinter
 from sympy.utilities.lambdify import implemented_function
 
 from ..ir.bspline import bspline_basis, silu, spline_pieces
-from ..ir.manifest import IR, SplineEdge, SymbolicEdge, parse_expr
-from ..ir.reference import spline_edge
+from ..ir.manifest import IR, PPolyEdge, SplineEdge, SymbolicEdge, parse_expr
+from ..ir.reference import ppoly_edge, spline_edge
 
 X = sympy.Symbol("x")
 
@@ -87,6 +87,31 @@ def spline_function(e: SplineEdge, grid: tuple[float, ...], k: int, name: str):
     return implemented_function(sympy.Function(name), value)
 
 
+def ppoly_expr(e: PPolyEdge, x: sympy.Expr = X) -> sympy.Expr:
+    """The clamped piecewise cubic as a Piecewise of Horner cubics (operation counts)."""
+    b = [sympy.Float(t, 17) for t in e.breaks]
+    xc = sympy.Min(sympy.Max(x, b[0], evaluate=False), b[-1], evaluate=False)
+    branches = []
+    for m, piece in enumerate(e.coef):
+        loc = xc - b[m]
+        poly = sympy.Integer(0)
+        for c in reversed(piece):
+            poly = poly * loc + sympy.Float(c, 17)
+        cond = sympy.StrictLessThan(xc, b[m + 1], evaluate=False) if m < len(e.coef) - 1 else sympy.true
+        branches.append((poly, cond))
+    return sympy.Piecewise(*branches, evaluate=False)
+
+
+def ppoly_function(e: PPolyEdge, name: str):
+    """A ppoly edge as an opaque sympy function with its float64 NumPy implementation (see spline_function)."""
+
+    def value(x):
+        x = np.asarray(x, dtype=np.float64)
+        return ppoly_edge(e, x.reshape(-1)).reshape(x.shape)
+
+    return implemented_function(sympy.Function(name), value)
+
+
 def layer_exprs(ir: IR, li: int, inputs: list[sympy.Expr]) -> list[sympy.Expr]:
     layer = ir.layers[li]
     out = [sympy.Float(b, 17) for b in layer.bias]
@@ -97,16 +122,20 @@ def layer_exprs(ir: IR, li: int, inputs: list[sympy.Expr]) -> list[sympy.Expr]:
         elif isinstance(e, SplineEdge):
             fn = spline_function(e, layer.grids[e.i], ir.model.k, f"spline{li}_{e.i}_{e.j}")
             terms[e.j].append(fn(inputs[e.i]))
+        elif isinstance(e, PPolyEdge):
+            terms[e.j].append(ppoly_function(e, f"ppoly{li}_{e.i}_{e.j}")(inputs[e.i]))
     return [sympy.Add(b, *t) for b, t in zip(out, terms)]
 
 
 def spline_ops(ir: IR) -> int:
-    """Operations of every kept spline edge in its exact piecewise form (one evaluation each)."""
+    """Operations of every kept spline or piecewise-cubic edge in its piecewise form (one evaluation each)."""
     total = 0
     for layer in ir.layers:
         for e in layer.edges:
             if isinstance(e, SplineEdge):
                 total += int(sympy.count_ops(spline_expr(e, layer.grids[e.i], ir.model.k)))
+            elif isinstance(e, PPolyEdge):
+                total += int(sympy.count_ops(ppoly_expr(e)))
     return total
 
 
@@ -132,6 +161,9 @@ def logit_exprs(ir: IR) -> tuple[list[sympy.Expr], list[sympy.Symbol]]:
         for li in range(1, len(exprs)):
             sub = dict(zip(syms[li], values))
             values = [e.xreplace(sub) for e in exprs[li]]
+        if ir.margin:
+            half = sympy.Float(0.5) * values[0]
+            values = [-half, half]
     return values, syms[0]
 
 
@@ -171,8 +203,24 @@ def casadi_function(ir: IR):
                 out[e.j] = out[e.j] + f(x, *[e.params[n] for n in names])
             elif isinstance(e, SplineEdge):
                 out[e.j] = out[e.j] + _casadi_spline(ca, e, layer.grids[e.i], ir.model.k, x)
+            elif isinstance(e, PPolyEdge):
+                out[e.j] = out[e.j] + _casadi_ppoly(ca, e, x)
         values = out
+    if ir.margin:
+        values = [-0.5 * values[0], 0.5 * values[0]]
     return ca.Function("travkan_lite", [z], [ca.vertcat(*values)], ["z"], ["logits"], {"cse": True})
+
+
+def _casadi_ppoly(ca, e: PPolyEdge, x):
+    xc = ca.fmin(ca.fmax(x, e.breaks[0]), e.breaks[-1])
+    acc = None
+    for m in range(len(e.coef) - 1, -1, -1):
+        loc = xc - e.breaks[m]
+        poly = ca.SX(e.coef[m][-1])
+        for c in reversed(e.coef[m][:-1]):
+            poly = poly * loc + c
+        acc = poly if acc is None else ca.if_else(xc < e.breaks[m + 1], poly, acc)
+    return acc
 
 
 def _casadi_spline(ca, e: SplineEdge, grid, k: int, x):

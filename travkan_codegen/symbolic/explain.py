@@ -1,10 +1,14 @@
-"""Human-readable view of a Lite manifest: one plot per kept edge and a markdown report.
+"""Human-readable view of a Lite manifest: the whole model as one grouped formula, one plot per kept
+edge and a markdown report.
 
-Each plot overlays the learned edge (full model, float64), the symbolic term (shifted by its
-best constant, which the manifest folded into the bias) and the histogram of the edge's input
-on the table. The report writes each node as the paper's equation does -- linear, polynomial,
-exponential, trigonometric, rational and composite terms, then the bias -- and ranks features by
-how much the Lite margin moves when a feature's edges are held at their mean.
+The formula writes the margin m = logit1 - logit0 the way the seed paper writes its Lite: a sum
+of groups -- linear, quadratic (and cubic), exponential (exp, tanh, gaussian), sinusoidal,
+rational, composite terms, piecewise cubics, then the bias. A hidden node whose output edge is
+linear is substituted into m (its terms scaled), and every input's polynomial terms are summed
+into one polynomial, so most of a sparse Lite reads as one flat sum; a hidden node behind a
+nonlinear output edge is written once, below, in the same groups. Each plot overlays the learned
+edge (full model, float64), the Lite's term (shifted by its best constant, which the manifest
+folded into the bias) and the histogram of the edge's input on the table.
 """
 
 from __future__ import annotations
@@ -17,15 +21,17 @@ import sympy
 
 from ..atomic import write_text_atomic
 from ..ir.bspline import bspline_basis, silu
-from ..ir.manifest import IR, SplineEdge, SymbolicEdge
-from ..ir.reference import forward_normalized, normalize, spline_edge
+from ..ir.manifest import IR, PPolyEdge, SplineEdge, SymbolicEdge
+from ..ir.reference import forward_normalized, normalize, ppoly_edge, spline_edge
 from .assemble import edge_expr
-from .model_arrays import LayerArrays
 from .families import FAMILIES
+from .model_arrays import LayerArrays, margin_layer
 
-GROUPS = (("linear", "Linear terms"), ("polynomial", "Quadratic and cubic terms"), ("exponential", "Exponential terms"),
-          ("trigonometric", "Trigonometric terms"), ("rational", "Rational terms"), ("composite", "Composite terms"),
-          ("spline", "Exact spline terms (no primitive within budget)"))
+GROUPS = (("linear", "L", "linear"), ("quadratic", "Q", "quadratic and cubic"), ("exponential", "E", "exponential"),
+          ("sinusoidal", "S", "sinusoidal"), ("rational", "R", "rational"), ("composite", "C", "composite"),
+          ("piecewise", "P", "piecewise cubic"), ("spline", "B", "exact B-spline"))
+DIGITS = 3
+X = sympy.Symbol("x")
 
 
 def _edge_values(ir: IR, li: int, e, x: np.ndarray) -> np.ndarray:
@@ -33,6 +39,8 @@ def _edge_values(ir: IR, li: int, e, x: np.ndarray) -> np.ndarray:
     if isinstance(e, SymbolicEdge):
         fam = FAMILIES[e.family]
         return fam.evaluate(x, [e.params[f"p{n}"] for n in range(len(e.params))])
+    if isinstance(e, PPolyEdge):
+        return ppoly_edge(e, x)
     if isinstance(e, SplineEdge):
         return spline_edge(e, bspline_basis(x[:, None], np.asarray(layer.grids[e.i])[None], ir.model.k)[:, 0], silu(x))
     return np.zeros_like(x)
@@ -42,19 +50,15 @@ def layer_inputs(ir: IR, X: np.ndarray) -> list[np.ndarray]:
     z, _ = normalize(ir.normalization, X)
     acts = [z]
     for li in range(len(ir.layers) - 1):
-        acts.append(forward_normalized(_prefix(ir, li + 1), acts[0])[0])
+        acts.append(forward_normalized(replace(ir, layers=ir.layers[:li + 1], output="logits"), acts[0])[0])
     return acts
-
-
-def _prefix(ir: IR, n_layers: int) -> IR:
-    return replace(ir, layers=ir.layers[:n_layers])
 
 
 def feature_ranking(ir: IR, X: np.ndarray) -> list[tuple[str, float]]:
     """RMS change of the Lite margin when feature i's first-layer edges are held at their mean."""
     acts = layer_inputs(ir, X)
     z, h = acts[0], acts[1]
-    rest = _tail(ir)
+    rest = replace(ir, layers=ir.layers[1:])
     base, _ = forward_normalized(rest, h)
     m0 = base[:, 1] - base[:, 0]
     scores = []
@@ -69,38 +73,104 @@ def feature_ranking(ir: IR, X: np.ndarray) -> list[tuple[str, float]]:
     return sorted(scores, key=lambda t: (-t[1], t[0]))
 
 
-def _tail(ir: IR) -> IR:
-    return replace(ir, layers=ir.layers[1:])
+# -- the grouped formula ---------------------------------------------------------------------------
+def _rounded(expr: sympy.Expr, digits: int) -> sympy.Expr:
+    return expr.xreplace({f: sympy.Float(f, digits) for f in expr.atoms(sympy.Float)})
 
 
-def _term(e, ir: IR, li: int) -> str:
-    name = ir.model.feature_names[e.i] if li == 0 else f"h{e.i}"
-    arg = f"z[{name}]" if li == 0 else name
+def _group(e) -> str:
     if isinstance(e, SymbolicEdge):
-        expr = edge_expr(e)
-        expr = expr.xreplace({f: sympy.Float(f, 4) for f in expr.atoms(sympy.Float)})
-        text = sympy.sstr(expr)
-        return text.replace("x", arg)
-    return f"spline_{li}_{e.i}_{e.j}({arg})"
+        return FAMILIES[e.family].group if e.family in FAMILIES else "composite"
+    return "piecewise" if isinstance(e, PPolyEdge) else "spline"
 
 
-def node_markdown(ir: IR, li: int, j: int) -> list[str]:
-    layer = ir.layers[li]
-    out_name = f"h{j}" if li < len(ir.layers) - 1 else f"logit{j}"
-    lines = [f"#### {out_name}", ""]
-    for group, title in GROUPS:
-        terms = []
-        for e in layer.edges:
-            if e.j != j or e.kind == "pruned":
-                continue
-            g = "spline" if isinstance(e, SplineEdge) else FAMILIES[e.family].group
-            if g == group:
-                terms.append(_term(e, ir, li))
-        if terms:
-            lines.append(f"- {title}: " + " + ".join(f"`{t}`" for t in terms))
-    lines.append(f"- Bias: `{layer.bias[j]:.6g}`")
-    lines.append("")
-    return lines
+class _Node:
+    """One node's terms in the groups: polynomials summed per argument, the rest listed."""
+
+    def __init__(self, digits: int) -> None:
+        self.digits = digits
+        self.poly: dict[str, sympy.Expr] = {}
+        self.terms: dict[str, list[str]] = {g: [] for g, _, _ in GROUPS}
+        self.bias = 0.0
+
+    def add(self, e, arg: str, scale: float, li: int) -> None:
+        if isinstance(e, SymbolicEdge) and _group(e) in ("linear", "quadratic"):
+            expr = sympy.expand(edge_expr(e) * scale)
+            self.poly[arg] = self.poly.get(arg, sympy.Integer(0)) + expr
+        elif isinstance(e, SymbolicEdge):
+            expr = _rounded(edge_expr(e) * scale, self.digits).xreplace({X: sympy.Symbol(arg)})
+            self.terms[_group(e)].append(sympy.sstr(expr))
+        else:
+            kind = "p" if isinstance(e, PPolyEdge) else "s"
+            size = f"{len(e.coef)} pieces on [{e.breaks[0]:.3g}, {e.breaks[-1]:.3g}]" if isinstance(e, PPolyEdge) else "B-spline"
+            factor = "" if scale == 1.0 else f"{scale:.{self.digits}g}*"
+            self.terms[_group(e)].append(f"{factor}{kind}{li}_{e.i}_{e.j}({arg}; {size})")
+
+    def absorb(self, other: "_Node", scale: float) -> None:
+        for arg, poly in other.poly.items():
+            self.poly[arg] = self.poly.get(arg, sympy.Integer(0)) + sympy.expand(poly * scale)
+        for g, ts in other.terms.items():
+            self.terms[g].extend(f"{scale:.{self.digits}g}*({t})" for t in ts)
+        self.bias += scale * other.bias
+
+    def lines(self, name: str) -> list[str]:
+        groups = {g: list(ts) for g, ts in self.terms.items()}
+        bias = self.bias
+        for arg, poly in sorted(self.poly.items()):
+            p = sympy.Poly(poly, X)
+            for (deg,), c in sorted(p.terms()):
+                if deg == 0:
+                    bias += float(c)
+                elif float(c) != 0.0:
+                    mono = arg if deg == 1 else f"{arg}**{deg}"
+                    groups["linear" if deg == 1 else "quadratic"].append(f"{float(c):.{self.digits}g}*{mono}")
+        out = [f"{name} ="]
+        for g, letter, title in GROUPS:
+            if groups[g]:
+                out.append(f"  {letter} ({title}, {len(groups[g])}): " + " + ".join(groups[g]).replace("+ -", "- "))
+        out.append(f"  b (bias): {bias:.{self.digits}g}")
+        return out
+
+
+def _arg(ir: IR, li: int, i: int) -> str:
+    return f"z[{ir.model.feature_names[i]}]" if li == 0 else f"h{i}"
+
+
+def grouped_formula(ir: IR, digits: int = DIGITS) -> str:
+    """The whole Lite as m = (grouped terms), plus the hidden nodes that must stay named (see module
+    doc); numbers to ``digits`` significant digits."""
+    if len(ir.layers) != 2:
+        raise ValueError("the grouped formula is written for [d, hidden, out] Lites")
+    hidden = [_Node(digits) for _ in range(ir.layers[0].out_dim)]
+    for j, node in enumerate(hidden):
+        node.bias = ir.layers[0].bias[j]
+    for e in ir.layers[0].edges:
+        if e.kind != "pruned":
+            hidden[e.j].add(e, _arg(ir, 0, e.i), 1.0, 0)
+    out = ir.layers[1]
+    signs = [1.0] if ir.margin else [-1.0, 1.0] if out.out_dim == 2 else [0.0] * (out.out_dim - 1) + [1.0]
+    m = _Node(digits)
+    m.bias = sum(s * b for s, b in zip(signs, out.bias))
+    linear = [0.0] * len(hidden)
+    named = set()
+    for e in out.edges:
+        if e.kind == "pruned" or signs[e.j] == 0.0:
+            continue
+        if isinstance(e, SymbolicEdge) and e.family == "linear":
+            linear[e.i] += signs[e.j] * e.params["p0"]
+        else:
+            m.add(e, f"h{e.i}", signs[e.j], 1)
+            named.add(e.i)
+    for i, scale in enumerate(linear):
+        if scale != 0.0:
+            m.absorb(hidden[i], scale)
+    what = "m = logit_traversable - logit_not_traversable (traversable where m > 0)"
+    lines = [f"TravKAN-Lite: {what}; z[f] = clamp((f - mean_f)/std_f, -{ir.normalization.clip:g}, "
+             f"{ir.normalization.clip:g})", ""]
+    lines += m.lines("m")
+    for i in sorted(named):
+        lines += [""] + hidden[i].lines(f"h{i}")
+    return "\n".join(lines) + "\n"
 
 
 def plot_edges(ir: IR, model_layers: list[LayerArrays], acts: list[np.ndarray], out: Path) -> list[str]:
@@ -118,7 +188,7 @@ def plot_edges(ir: IR, model_layers: list[LayerArrays], acts: list[np.ndarray], 
             lo, hi = float(v.min()), float(v.max())
             pad = 0.1 * max(hi - lo, 1e-6)
             x = np.linspace(lo - pad, hi + pad, 400)
-            learned = model_layers[li].edges_from(e.i, x)[:, e.j]
+            learned = model_layers[li].edges_from(e.i, x)[:, e.j]  # the caller passes margin-form arrays
             fitted = _edge_values(ir, li, e, x)
             inside = (x >= lo) & (x <= hi)
             fitted = fitted + np.mean(learned[inside] - fitted[inside])
@@ -129,7 +199,8 @@ def plot_edges(ir: IR, model_layers: list[LayerArrays], acts: list[np.ndarray], 
             ax.set_zorder(ax2.get_zorder() + 1)
             ax.patch.set_visible(False)
             ax.plot(x, learned, color="C0", lw=2, label="learned spline")
-            label = "exact spline (kept)" if isinstance(e, SplineEdge) else f"{e.family} fit"
+            label = ("exact spline (kept)" if isinstance(e, SplineEdge) else
+                     f"piecewise cubic, {len(e.coef)} pieces" if isinstance(e, PPolyEdge) else f"{e.family} fit")
             ax.plot(x, fitted, color="C3", lw=1.2, ls="--", label=label)
             src = ir.model.feature_names[e.i] if li == 0 else f"h{e.i}"
             dst = f"h{e.j}" if li < len(ir.layers) - 1 else f"logit{e.j}"
@@ -145,9 +216,7 @@ def plot_edges(ir: IR, model_layers: list[LayerArrays], acts: list[np.ndarray], 
 
 def report_markdown(ir: IR, ranking: list[tuple[str, float]], plots: list[str]) -> str:
     rep = ir.report
-    lines = ["# TravKAN-Lite explained", "",
-             "Inputs are the normalised features `z[name] = clamp((x - mean)/std, -clip, clip)`; "
-             f"clip = {ir.normalization.clip:g}. Constants of every edge are folded into the bias.", ""]
+    lines = ["# TravKAN-Lite explained", ""]
     if rep:
         fam = ", ".join(f"{k}: {v}" for k, v in rep.get("families", {}).items())
         lines += [f"- Families: {fam}", f"- Parameters: {rep.get('n_params', {}).get('total', '?')}",
@@ -158,14 +227,11 @@ def report_markdown(ir: IR, ranking: list[tuple[str, float]], plots: list[str]) 
             lines.append(f"- Lite vs full ({cmp_.get('split', '?')}, {cmp_.get('rows', '?')} cells): agreement "
                          f"{100 * cmp_.get('agreement', float('nan')):.2f} %")
         lines.append("")
+    lines += ["## Formula", "", "```", grouped_formula(ir).rstrip(), "```", ""]
     lines += ["## Feature ranking", "", "RMS change of the logit margin when the feature's edges are held at their mean.",
               "", "| rank | feature | margin RMS change |", "|---:|---|---:|"]
     lines += [f"| {n + 1} | {name} | {score:.4g} |" for n, (name, score) in enumerate(ranking)]
-    lines += ["", "## Formula", ""]
-    for li, layer in enumerate(ir.layers):
-        lines += [f"### Layer {li}", ""]
-        for j in range(layer.out_dim):
-            lines += node_markdown(ir, li, j)
+    lines.append("")
     pruned = rep.get("pruned", []) if rep else []
     if pruned:
         lines += ["## Pruned edges", "", "| layer | i | j | contribution | reason |", "|---|---|---|---:|---|"]
@@ -175,12 +241,17 @@ def report_markdown(ir: IR, ranking: list[tuple[str, float]], plots: list[str]) 
     return "\n".join(lines)
 
 
+def plot_layers(ir: IR, model_layers: list[LayerArrays]) -> list[LayerArrays]:
+    """The model's layers in the manifest's output form (margin edges last in margin form)."""
+    return model_layers[:-1] + [margin_layer(model_layers[-1])] if ir.margin else model_layers
+
+
 def explain(ir: IR, model_layers: list[LayerArrays], X: np.ndarray, out_dir: str | Path) -> Path:
     """Write every plot and ``report.md`` into out_dir (created); returns the report path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     acts = layer_inputs(ir, X)
-    plots = plot_edges(ir, model_layers, acts, out)
+    plots = plot_edges(ir, plot_layers(ir, model_layers), acts, out)
     path = out / "report.md"
     write_text_atomic(path, report_markdown(ir, feature_ranking(ir, X), plots))
     return path

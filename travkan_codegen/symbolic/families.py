@@ -21,6 +21,19 @@ import numpy as np
 
 EXP_ARG_MAX = 80.0  # float32 exp overflows at 88.7: no emitted exp argument may exceed this
 POLE_MARGIN = 0.05  # extra distance (u units) between a pole and the guard interval
+# C cost of a call or a division in multiply-adds (one core, f32 libm): the selection prefers the
+# cheaper C when errors tie -- polynomial before rational before exp/tanh before sin, whose argument
+# reduction also costs ~4 KB of Cortex-M flash (docs/firmware.md).
+CALL_COST = {"exp": 20.0, "tanh": 40.0, "sin": 100.0}
+DIV_COST = 6.0
+
+
+def expr_ops(expr: str) -> tuple[int, float]:
+    """(operations, weighted C cost) of an edge expression, counting the add into its node."""
+    ops = len(re.findall(r"(?<!\*)\*(?!\*)|\*\*|[-+/]", expr)) + 1
+    calls = re.findall(r"\b(exp|tanh|sin)\(", expr)
+    cost = ops + len(calls) + sum(CALL_COST[c] for c in calls) + (DIV_COST - 1) * expr.count("/")
+    return ops + len(calls), float(cost)
 
 
 @dataclass(frozen=True)
@@ -41,7 +54,7 @@ class Family:
 
     name: str = ""
     key: str = ""  # unique within the library (a family may have sign variants)
-    group: str = ""  # how explain.py groups terms: linear, quadratic, exponential, ...
+    group: str = ""  # the paper's term groups (explain.py): linear, quadratic, exponential, sinusoidal, ...
     expr: str = ""  # sympy-parsable in x and p0..p{n-1}
     n_theta: int = 0
 
@@ -51,8 +64,16 @@ class Family:
 
     @property
     def tier(self) -> int:
-        """Complexity rank: the number of emitted parameters (fewest wins within the budget)."""
+        """Complexity rank: the number of emitted parameters."""
         return self.n_params
+
+    @property
+    def ops(self) -> int:
+        return expr_ops(self.expr)[0]
+
+    @property
+    def cost(self) -> float:
+        return expr_ops(self.expr)[1]
 
     def theta_grid(self, ctx: Context) -> np.ndarray:
         return np.zeros((1, 0))
@@ -127,7 +148,7 @@ class Polynomial(Family):
     def __init__(self, degree: int) -> None:
         self.degree = degree
         self.name = self.key = self.NAMES[degree]
-        self.group = "linear" if degree == 1 else "polynomial"
+        self.group = "linear" if degree == 1 else "quadratic"
         self.expr = self.EXPRS[degree]
 
     def columns_u(self, u, theta, ctx):
@@ -221,7 +242,7 @@ class Sine(Family):
     def __init__(self, with_linear: bool = False) -> None:
         self.with_linear = with_linear
         self.name = self.key = "linear_sin" if with_linear else "sin"
-        self.group = "composite" if with_linear else "trigonometric"
+        self.group = "composite" if with_linear else "sinusoidal"
         self.expr = "p0*x + p1*sin(p2*x + p3)" if with_linear else "p0*sin(p1*x + p2)"
         self.n_theta = 1
 

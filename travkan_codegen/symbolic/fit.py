@@ -1,26 +1,22 @@
-"""Per-edge fitting by variable projection, chosen by an error budget in logit units.
+"""Per-edge fitting by variable projection, errors in logit-margin units.
 
 The unit of work is one input node with all its outgoing edges: they share the sample points,
 so every candidate's columns are built once and the coarse theta search is one batched normal-
-equation solve for all edges. Only the candidates whose grid estimate is near the budget are
-refined (box-bounded Levenberg-Marquardt on theta, linear parameters solved inside).
-
-Selection: an edge whose whole variation costs at most ``tol`` in logit RMS is pruned (its
-weighted mean goes to the bias); otherwise the lowest tier (fewest emitted parameters) with a
-guarded candidate within ``tol`` wins, the smallest error breaking ties; if none, the edge stays
-an exact spline. Nothing is zeroed silently.
+equation solve for all edges (``grid_residuals``). A candidate worth refining is refined by
+box-bounded Levenberg-Marquardt on theta, linear parameters solved inside (``refine``), then its
+linear parameters are re-solved on all points and its emitted numbers guarded (``finish``).
+Which candidate an edge takes is ladder.py's business.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from .families import Context, Family, library
 
-GATE = 4.0  # refine a nonlinear candidate when its grid estimate is within GATE x the budget,
-TOP_REFINE = 2  # and always the best TOP_REFINE grid estimates of a tier (the grid is coarse)
 RIDGE = 1e-12
 REFINE_POINTS = 256
 CANCEL_MAX = 1e3  # reject members whose terms exceed the edge's magnitude this much (float32 cancellation)
@@ -46,6 +42,7 @@ class Unit:
     hi: float
     glo: float
     ghi: float
+    bins: Any = None  # sensitivity.Bins: how sens2 is averaged from rows (recomputed in context)
 
 
 @dataclass
@@ -61,7 +58,7 @@ class Candidate:
 
 @dataclass
 class EdgeFit:
-    """The decision for one edge. status: symbolic | pruned | spline."""
+    """The decision for one edge. status: symbolic | ppoly | pruned."""
 
     layer: int
     i: int
@@ -77,9 +74,10 @@ class EdgeFit:
     contribution: float = 0.0
     reason: str = ""
     rejected: dict[str, str] = field(default_factory=dict)
+    ppoly: Any = None  # ppoly.PPolyFit of a piecewise-cubic edge
 
 
-def _context(unit: Unit) -> Context:
+def context(unit: Unit) -> Context:
     m, s = 0.5 * (unit.lo + unit.hi), 0.5 * (unit.hi - unit.lo)
     return Context(m, s, (unit.glo - m) / s, (unit.ghi - m) / s)
 
@@ -205,7 +203,7 @@ def fit_family(fam: Family, x: np.ndarray, y: np.ndarray, w: np.ndarray | None =
     lo, hi = float(x.min()), float(x.max())
     glo, ghi = guard if guard is not None else (lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
     unit = Unit(0, 0, x, w, y[:, None], (omega / w)[:, None], [0], lo, hi, glo, ghi)
-    ctx = _context(unit)
+    ctx = context(unit)
     u = ctx.u(x)
     if fam.n_theta == 0:
         return finish(fam, fam.theta_to_x(np.zeros(0), ctx), x, y, w, omega, glo, ghi)
@@ -214,78 +212,6 @@ def fit_family(fam: Family, x: np.ndarray, y: np.ndarray, w: np.ndarray | None =
     best = theta[int(np.argmin(res[:, 0]))]
     t = refine(fam, best, u, y, omega, ctx)
     return finish(fam, fam.theta_to_x(t, ctx), x, y, w, omega, glo, ghi)
-
-
-def fit_unit(unit: Unit, tol: float, families: list[Family] | None = None) -> list[EdgeFit]:
-    """Decide every edge of one input node (see the module docstring)."""
-    fams = families if families is not None else library()
-    x, w = unit.x, unit.w
-    n_edges = unit.y.shape[1]
-    omegas = w[:, None] * unit.sens2  # [N, E]
-    mass = omegas.sum(axis=0)
-    safe = np.where(mass > 0, mass, 1.0)
-    means = np.where(mass > 0, (omegas * unit.y).sum(axis=0) / safe, (w[:, None] * unit.y).sum(axis=0))
-    contrib = np.sqrt((omegas * (unit.y - means) ** 2).sum(axis=0))
-    out: list[EdgeFit | None] = [None] * n_edges
-    live = []
-    degenerate = not unit.hi - unit.lo > 1e-12 * max(1.0, abs(unit.lo), abs(unit.hi))
-    for e, j in enumerate(unit.js):
-        if degenerate or contrib[e] <= tol:
-            why = ("input constant on the training data" if degenerate else
-                   f"constant within budget: logit-RMS variation {contrib[e]:.3g} <= {tol:.3g}")
-            out[e] = EdgeFit(unit.layer, unit.i, j, "pruned", "constant", "0", (), float(means[e]),
-                             contribution=float(contrib[e]), reason=why, logit_rms=float(contrib[e]))
-        else:
-            live.append(e)
-    if live:
-        ctx = _context(unit)
-        u = ctx.u(x)
-        yc = unit.y[:, live] - (w[:, None] * unit.y[:, live]).sum(axis=0)
-        sens_rms = np.sqrt(mass[live])
-        grids = {}
-        for fam in fams:
-            if fam.n_theta:
-                theta, res = grid_residuals(fam, u, w, yc, ctx)
-                best = np.argmin(res, axis=0)
-                grids[fam.key] = (theta[best], np.sqrt(res[best, np.arange(len(live))]) * sens_rms)
-        for col, e in enumerate(live):
-            out[e] = _select(unit, e, col, fams, grids, omegas[:, e], ctx, u, tol, float(contrib[e]))
-    return out  # type: ignore[return-value]
-
-
-def _select(unit: Unit, e: int, col: int, fams: list[Family], grids: dict, omega: np.ndarray, ctx: Context,
-            u: np.ndarray, tol: float, contribution: float) -> EdgeFit:
-    y = unit.y[:, e]
-    j = unit.js[e]
-    rejected: dict[str, str] = {}
-    for tier in sorted({f.tier for f in fams if f.tier > 0}):
-        passing = []
-        members = [f for f in fams if f.tier == tier]
-        best_of_name: dict[str, tuple[float, int]] = {}  # sign variants of one family count once
-        for n, f in enumerate(members):
-            if f.n_theta:
-                best_of_name[f.name] = min(best_of_name.get(f.name, (np.inf, -1)), (grids[f.key][1][col], n))
-        ranked = sorted(best_of_name.values())
-        keep = {n for rank, (est, n) in enumerate(ranked) if rank < TOP_REFINE or est <= GATE * tol}
-        for n, fam in enumerate(members):
-            if fam.n_theta:
-                if n not in keep:
-                    continue
-                theta, _ = grids[fam.key]
-                t = refine(fam, theta[col], u, y, omega, ctx)
-                cand = finish(fam, fam.theta_to_x(t, ctx), unit.x, y, unit.w, omega, unit.glo, unit.ghi)
-            else:
-                cand = finish(fam, fam.theta_to_x(np.zeros(0), ctx), unit.x, y, unit.w, omega, unit.glo, unit.ghi)
-            if cand.rejected:
-                rejected[fam.key] = cand.rejected
-            elif cand.logit_rms <= tol:
-                passing.append(cand)
-        if passing:
-            best = min(passing, key=lambda c: c.logit_rms)
-            return EdgeFit(unit.layer, unit.i, j, "symbolic", best.family.name, best.family.expr, best.params,
-                           best.const, best.rms, best.linf, best.logit_rms, contribution, rejected=rejected)
-    return EdgeFit(unit.layer, unit.i, j, "spline", contribution=contribution,
-                   reason=f"no family within budget {tol:.3g}", rejected=rejected)
 
 
 def remeasure(fit: EdgeFit, unit: Unit, e: int, fam: Family) -> tuple[float, float, float, str | None]:

@@ -63,6 +63,18 @@ class LayerArrays:
         return out
 
 
+def margin_layer(layer: LayerArrays) -> LayerArrays:
+    """A [hidden, 2] output layer as its margin edges g_j = phi_j1 - phi_j0, [hidden, 1]: the two
+    edges of a hidden node share its grid, so the difference is one spline (coefficients and base
+    scales subtracted, masks folded in), exact up to rounding."""
+    sp = layer.scale_sp * layer.mask
+    sb = layer.scale_base * layer.mask
+    coef = sp[:, 1, None] * layer.coef[:, 1] - sp[:, 0, None] * layer.coef[:, 0]
+    live = ((layer.mask[:, 0] != 0) | (layer.mask[:, 1] != 0)).astype(np.float64)
+    return LayerArrays(layer.grid, coef[:, None, :], (sb[:, 1] - sb[:, 0])[:, None], np.ones((coef.shape[0], 1)),
+                       live[:, None])
+
+
 def model_arrays(model) -> tuple[list[LayerArrays], Normalization]:
     """Every layer of a TravKAN, and its input normalisation."""
     return [LayerArrays(**layer_arrays(layer)) for layer in model.layers], model_normalization(model)

@@ -1,10 +1,12 @@
-"""The TravKAN-Lite pipeline: trained model + training table -> "lite" IR manifest.
+"""The TravKAN-Lite pipeline: trained model + training table (+ validation table) -> "lite" IR manifest.
 
-Steps: float64 layer inputs of the table; per-input sample sets with margin sensitivities;
-per-edge fits (process pool over input nodes); constants folded into the biases; global
-float64 refit; report (family counts, parameters, operation counts, Lite-vs-full metrics).
-Same model + table + options -> identical manifest bytes: every choice is deterministic and
-the report holds no timings.
+Steps: the output layer in margin form (one edge g_j = phi_j1 - phi_j0 per hidden node); float64
+layer inputs of the table; per-input sample sets with margin sensitivities and row weights; every
+edge's ladder of rungs (ladder.py); the constraint search (search.py) on validation rows -- the
+--val table, or whole frames of --data held out, never rows the Lite is fitted on; the chosen Lite
+written in margin form with its report (the front walked, the chosen point, the --test figures).
+Same model + tables + options -> identical manifest bytes: every choice is deterministic and the
+report holds no timings.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import copy
 import multiprocessing as mp
 import os
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -20,19 +23,21 @@ import torch
 
 from ..data.table import FeatureTable, check_feature_names
 from ..errors import InputError
-from ..evaluation.metrics import MetricError, average_precision, roc_auc
-from ..ir.lowering import generator, lowered_edge, lowered_grids, model_info
-from ..ir.manifest import IR, Layer, PrunedEdge, SymbolicEdge
+from ..evaluation.metrics import MetricError, average_precision, balanced_accuracy, roc_auc
+from ..ir.lowering import generator, model_info
+from ..ir.manifest import IR, Layer, PPolyEdge, PrunedEdge, SymbolicEdge
 from .assemble import count_ops
-from .fit import EdgeFit, Unit, fit_unit
+from .fit import EdgeFit, Unit
+from .ladder import EdgeLadder, build_ladders
 from .lite_model import Lite, LiteLayer, n_params
-from .model_arrays import LayerArrays, model_arrays
-from .refit import refit
-from .sensitivity import build_units
+from .model_arrays import LayerArrays, margin_layer, model_arrays
+from .search import Constraint, Point, Rows, Search
+from .sensitivity import build_units, row_weights
 
 MIN_ROWS = 50
 MAX_SAMPLE_ROWS = 20000
-DEFAULT_BUDGET = 0.3
+FIT_ROWS = 8192
+VAL_SHARE = 0.2  # without --val: every 5th frame of --data validates
 SEED = 0
 
 
@@ -44,30 +49,60 @@ def check_table(model, table: FeatureTable, where: str) -> None:
         raise InputError(f"{where}: X contains NaN or Inf")
 
 
+def check_validation(table: FeatureTable, where: str) -> None:
+    """Rows of both classes: without them neither ROC AUC nor balanced accuracy exists."""
+    if len(table) == 0:
+        raise InputError(f"{where}: no rows")
+    classes = np.unique(table.y)
+    if classes.size < 2:
+        raise InputError(f"{where}: every row has class {int(classes[0])}; validation needs both classes")
+
+
+def hold_out_frames(table: FeatureTable, where: str) -> tuple[FeatureTable, FeatureTable, list[str]]:
+    """(fit rows, validation rows, validation frames): every 5th frame (sorted ids) held out whole."""
+    frames = sorted(set(str(f) for f in table.frame_id))
+    if len(frames) < 2:
+        raise InputError(f"{where}: all rows come from one frame; pass --val with held-out frames")
+    step = max(2, int(round(1 / VAL_SHARE)))
+    held = frames[step - 1::step] or frames[-1:]
+    mask = np.isin(table.frame_id.astype(str), held)
+    val = table.subset(np.flatnonzero(mask))
+    check_validation(val, f"{where} (held-out frames {', '.join(held[:3])}{'...' if len(held) > 3 else ''})")
+    return table.subset(np.flatnonzero(~mask)), val, held
+
+
 def _hidden(l0: LayerArrays, z: np.ndarray, chunk: int = 8192) -> np.ndarray:
     return np.concatenate([l0.forward(z[s : s + chunk]) for s in range(0, z.shape[0], chunk)])
 
 
-# -- fitting -----------------------------------------------------------------------------------
-def _fit_one(args: tuple[Unit, float]) -> list[EdgeFit]:
-    return fit_unit(*args)
+def _sample(n: int, size: int, seed: int) -> np.ndarray:
+    if n <= size:
+        return np.arange(n)
+    return np.sort(np.random.default_rng(seed).choice(n, size, replace=False))
 
 
-def fit_units(units: list[Unit], tol: float, jobs: int = 1, progress: Callable[[int], None] | None = None) -> list[EdgeFit]:
-    """Fit every unit; results come back in unit order whatever the number of workers."""
-    fits: list[EdgeFit] = []
+# -- the ladders ----------------------------------------------------------------------------------
+def _ladders_of(args: tuple[Unit, np.ndarray]) -> list[EdgeLadder]:
+    return build_ladders(*args)
+
+
+def all_ladders(units: list[Unit], grids: list[np.ndarray], jobs: int = 1,
+                progress: Callable[[int], None] | None = None) -> list[EdgeLadder]:
+    """Ladders of every unit, in unit order whatever the number of workers."""
+    out: list[EdgeLadder] = []
     if jobs <= 1:
-        for unit in units:
-            fits.extend(fit_unit(unit, tol))
+        results = map(_ladders_of, zip(units, grids))
+        for res in results:
+            out.extend(res)
             if progress:
-                progress(len(unit.js))
-        return fits
+                progress(len(res))
+        return out
     with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_single_thread) as pool:
-        for unit, res in zip(units, pool.map(_fit_one, [(u, tol) for u in units])):
-            fits.extend(res)
+        for res in pool.map(_ladders_of, list(zip(units, grids))):
+            out.extend(res)
             if progress:
-                progress(len(unit.js))
-    return fits
+                progress(len(res))
+    return out
 
 
 def _single_thread() -> None:
@@ -75,53 +110,86 @@ def _single_thread() -> None:
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 
-def _masked(fits: list[EdgeFit], layers: list[LayerArrays]) -> list[EdgeFit]:
-    """An edge masked in the model is exactly 0: listed as pruned, never silently absent."""
-    out = []
-    for f in fits:
-        if layers[f.layer].mask[f.i, f.j] == 0.0:
-            f = EdgeFit(f.layer, f.i, f.j, "pruned", "constant", "0", (), 0.0, reason="masked in the model")
-        out.append(f)
-    return out
+# -- the search -------------------------------------------------------------------------------------
+@dataclass
+class Outcome:
+    lite: Lite
+    point: Point
+    met: bool
+    search: Search
+    validation: str
+    budget: float | None = None
 
 
-def extract(model, table: FeatureTable, where: str = "--data", budget: float = DEFAULT_BUDGET, jobs: int = 1,
-            progress: Callable[[int], None] | None = None, refit_global: bool = True) -> Lite:
-    """Fit every edge of a [d, hidden, 2] TravKAN on the table's real input ranges."""
-    check_table(model, table, where)
-    if len(table) < MIN_ROWS:
-        raise InputError(f"{where}: {len(table)} rows are too few to cover the edge domains (need >= {MIN_ROWS})")
+def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = None, val_where: str = "--val",
+            jobs: int = 1, progress: Callable[[int], None] | None = None,
+            on_point: Callable[[Point], None] | None = None) -> tuple[Search, str]:
+    """Everything the search needs: units, ladders, fit/sample/validation rows; and where the
+    validation rows come from."""
+    check_table(model, data, where)
     layers, norm = model_arrays(model)
     if len(layers) != 2 or layers[1].coef.shape[1] != 2:
         raise InputError(f"{where}: symbolic extraction needs a [d, hidden, 2] TravKAN")
-    lite = Lite([LiteLayer(a, np.zeros(a.coef.shape[1])) for a in layers], norm)
-    z = lite.normalize(table.X)
-    h = _hidden(layers[0], z)
+    if val is None:
+        fit_table, val, held = hold_out_frames(data, where)
+        source = f"{where}: {len(held)} of {len(set(data.frame_id.astype(str)))} frames held out"
+    else:
+        check_table(model, val, val_where)
+        check_validation(val, val_where)
+        fit_table, source = data, val_where
+    if len(fit_table) < MIN_ROWS:
+        raise InputError(f"{where}: {len(fit_table)} rows to fit on are too few to cover the edge domains "
+                         f"(need >= {MIN_ROWS})")
+    l0, l1 = layers[0], margin_layer(layers[1])
+    template = Lite([LiteLayer(l0.coef.shape[0], l0.coef.shape[1], np.zeros(l0.coef.shape[1])),
+                     LiteLayer(l1.coef.shape[0], 1, np.zeros(1))], norm)
+    z = template.normalize(fit_table.X)
+    h = _hidden(l0, z)
     if not np.isfinite(h).all():
         raise InputError(f"{where}: the model produces non-finite hidden values on this table")
-    rows = _sample_rows(len(table))
-    units = build_units(layers, z[rows], h[rows], (z.min(0), z.max(0)), (h.min(0), h.max(0)), norm.clip)
+    margin = l1.forward(h)[:, 0]
+    rho = row_weights(margin)
+    rows = _sample(len(fit_table), MAX_SAMPLE_ROWS, SEED)
+    units = build_units(l0, l1, z[rows], h[rows], rho[rows], (z.min(0), z.max(0)), (h.min(0), h.max(0)), norm.clip)
     for u in units:
         if not (np.isfinite(u.y).all() and np.isfinite(u.sens2).all()):
             raise InputError(f"{where}: non-finite edge samples on layer {u.layer} input {u.i}")
-    n_edges = sum(len(u.js) for u in units)
-    tol = budget / np.sqrt(n_edges)
-    fits = _masked(fit_units(units, tol, jobs, progress), layers)
-    for f in fits:
-        lite.layers[f.layer].bias[f.j] += f.const
-    for li, layer in enumerate(lite.layers):
-        layer.fits = sorted((f for f in fits if f.layer == li), key=lambda f: (f.j, f.i))
-    lite.tol = tol
-    lite.units = {(u.layer, u.i): u for u in units}
-    if refit_global:
-        lite.refit_info = refit(lite, z, h)
-    return lite
+    grids = [(l0 if u.layer == 0 else l1).grid[u.i] for u in units]
+    ladders = all_ladders(units, grids, jobs, progress)
+    units = list({id(lad.unit): lad.unit for lad in ladders}.values()) if jobs > 1 else units
+    template.units = {(u.layer, u.i): u for u in units}
+    masks = (l0.mask, l1.mask)
+    live = [lad for lad in ladders if masks[lad.layer][lad.i, lad.j] != 0.0]
+    masked = [EdgeFit(lad.layer, lad.i, lad.j, "pruned", "constant", "0", (), 0.0, reason="masked in the model")
+              for lad in ladders if masks[lad.layer][lad.i, lad.j] == 0.0]
+    fit_rows = _sample(len(fit_table), FIT_ROWS, SEED + 1)
+    zv = template.normalize(val.X)
+    mv = l1.forward(_hidden(l0, zv))[:, 0]
+    search = Search(template, live, masked, Rows(z[fit_rows], margin[fit_rows], rho[fit_rows]),
+                    Rows(z[rows], margin[rows], rho[rows]), h[rows], Rows(zv, mv, row_weights(mv), val.y),
+                    progress=on_point)
+    return search, source
 
 
-def _sample_rows(n: int) -> np.ndarray:
-    if n <= MAX_SAMPLE_ROWS:
-        return np.arange(n)
-    return np.sort(np.random.default_rng(SEED).choice(n, MAX_SAMPLE_ROWS, replace=False))
+def run_search(model, data: FeatureTable, where: str = "--data", val: FeatureTable | None = None,
+               constraint: Constraint = Constraint(), budget: float | None = None, jobs: int = 1,
+               progress: Callable[[int], None] | None = None, on_point: Callable[[Point], None] | None = None,
+               val_where: str = "--val") -> Outcome:
+    """The smallest Lite meeting the constraint on validation (or the closest); with ``budget``
+    (the expert knob: target RMS margin error of the whole model) one point at tau = budget/sqrt(E)."""
+    search, source = prepare(model, data, where, val, val_where, jobs, progress, on_point)
+    if budget is not None:
+        tau = budget / np.sqrt(max(len(search.ladders), 1))
+        p = search.point(tau, constraint)
+        return Outcome(p.lite, p, p.meets, search, source, budget)
+    p, met = search.run(constraint)
+    return Outcome(p.lite, p, met, search, source)
+
+
+def extract(model, table: FeatureTable, where: str = "--data", val: FeatureTable | None = None,
+            constraint: Constraint = Constraint(), budget: float | None = None) -> Lite:
+    """The Lite the search picks (the closest one when nothing meets the constraint)."""
+    return run_search(model, table, where, val, constraint, budget).lite
 
 
 # -- the IR ------------------------------------------------------------------------------------
@@ -134,16 +202,15 @@ def to_ir(lite: Lite, model, report: dict) -> IR:
                 params = {f"p{n}": float(v) for n, v in enumerate(f.params)}
                 edges.append(SymbolicEdge(f.i, f.j, f.family, f.expr, params, _domain(lite, f),
                                           {"rms": f.rms, "linf": f.linf, "logit_rms": f.logit_rms}))
-            elif f.status == "pruned":
-                edges.append(PrunedEdge(f.i, f.j, f.reason, float(f.contribution)))
+            elif f.status == "ppoly":
+                edges.append(PPolyEdge(f.i, f.j, tuple(float(b) for b in f.ppoly.breaks),
+                                       tuple(tuple(float(c) for c in row) for row in f.ppoly.pieces)))
             else:
-                a = layer.arrays
-                edges.append(lowered_edge(f.i, f.j, a.coef, a.scale_base, a.scale_sp, a.mask))
-        layers.append(Layer(layer.in_dim, layer.out_dim, lowered_grids(layer.arrays.grid),
-                            tuple(float(b) for b in layer.bias), tuple(edges)))
-    widths = [layers[0].in_dim] + [la.out_dim for la in layers]
-    return IR("lite", generator(), model_info(model, widths, lite.layers[0].arrays.k), lite.normalization,
-              tuple(layers), report)
+                edges.append(PrunedEdge(f.i, f.j, f.reason, float(f.contribution)))
+        layers.append(Layer(layer.in_dim, layer.out_dim, (), tuple(float(b) for b in layer.bias), tuple(edges)))
+    widths = [layers[0].in_dim, layers[0].out_dim, 2]
+    return IR("lite", generator(), model_info(model, widths, model.layers[0].k), lite.normalization,
+              tuple(layers), report, "margin")
 
 
 def _domain(lite: Lite, f: EdgeFit) -> tuple[float, float]:
@@ -152,16 +219,16 @@ def _domain(lite: Lite, f: EdgeFit) -> tuple[float, float]:
 
 
 # -- report --------------------------------------------------------------------------------------
-def compare(lite_logits: np.ndarray, full_logits: np.ndarray, y: np.ndarray) -> dict:
-    """Lite vs full on the same cells: argmax agreement, ROC/PR AUC of both and the drops (points)."""
-    ml = lite_logits[:, 1] - lite_logits[:, 0]
-    mf = full_logits[:, 1] - full_logits[:, 0]
-    out: dict = {"rows": int(y.size), "agreement": float(np.mean(np.argmax(lite_logits, 1) == np.argmax(full_logits, 1))),
-                 "margin_rms_error": float(np.sqrt(np.mean((ml - mf) ** 2))),
-                 "margin_max_error": float(np.max(np.abs(ml - mf)))}
+def compare(lite_margin: np.ndarray, full_margin: np.ndarray, y: np.ndarray) -> dict:
+    """Lite vs full on the same cells: decision agreement, margin errors, ROC/PR AUC and balanced
+    accuracy of both and the drops (points)."""
+    out: dict = {"rows": int(y.size), "agreement": float(np.mean((lite_margin > 0) == (full_margin > 0))),
+                 "margin_rms_error": float(np.sqrt(np.mean((lite_margin - full_margin) ** 2))),
+                 "margin_max_error": float(np.max(np.abs(lite_margin - full_margin)))}
     try:
-        for key, fn in (("roc_auc", roc_auc), ("pr_auc", average_precision)):
-            full, lt = fn(y, mf), fn(y, ml)
+        for key, fn in (("roc_auc", roc_auc), ("pr_auc", average_precision),
+                        ("balanced_accuracy", lambda t, m: balanced_accuracy(t, m > 0))):
+            full, lt = fn(y, full_margin), fn(y, lite_margin)
             out[key] = {"full": float(full), "lite": float(lt), "drop_points": float(100 * (full - lt))}
     except MetricError as exc:
         out["auc_undefined"] = str(exc)
@@ -175,38 +242,60 @@ def full_logits(model, X: np.ndarray) -> np.ndarray:
         return ref(torch.as_tensor(np.asarray(X, dtype=np.float64))).numpy()
 
 
-def build_report(lite: Lite, budget: float, comparison: dict, ops: dict) -> dict:
+def full_margin(model, X: np.ndarray) -> np.ndarray:
+    logits = full_logits(model, X)
+    return logits[:, 1] - logits[:, 0]
+
+
+def build_report(outcome: Outcome, constraint: Constraint, ops: dict, test: dict | None, best_effort: bool) -> dict:
+    lite, search = outcome.lite, outcome.search
     fits = [f for layer in lite.layers for f in layer.fits]
     families: dict[str, int] = {}
     for f in fits:
         key = f.family if f.status == "symbolic" else f.status
         families[key] = families.get(key, 0) + 1
-    return {
-        "budget": {"margin_rms": float(budget), "per_edge_logit_rms": float(lite.tol), "n_edges": len(fits),
-                   "error_unit": "logit margin (logit1 - logit0), sensitivity-weighted"},
+    report = {
+        "output": "margin: the last layer is m = logit1 - logit0, one edge per hidden node",
         "formula_inputs": "normalised features z_i = clamp((x_i - mean_i)/std_i, -clip, clip)",
+        "constraint": {"max_roc_auc_drop_points": constraint.max_auc_drop,
+                       "max_balanced_accuracy_drop_points": constraint.max_balacc_drop,
+                       "max_params": constraint.max_params, "met": bool(outcome.met),
+                       "best_effort": bool(best_effort and not outcome.met)},
+        "validation": {"rows": int(search.val.z.shape[0]), "source": outcome.validation,
+                       "full_roc_auc_points": search.full_auc, "full_balanced_accuracy_points": search.full_balacc},
+        "front": [p.row() for p in search.points],
+        "chosen": outcome.point.row(),
         "families": dict(sorted(families.items())),
         "n_params": n_params(lite),
         "ops": ops,
         "pruned": [{"layer": f.layer, "i": f.i, "j": f.j, "reason": f.reason, "contribution": float(f.contribution)}
                    for f in fits if f.status == "pruned"],
-        "spline_kept": [{"layer": f.layer, "i": f.i, "j": f.j, "reason": f.reason, "contribution": float(f.contribution)}
-                        for f in fits if f.status == "spline"],
+        "spline_kept": [{"layer": f.layer, "i": f.i, "j": f.j, "pieces": f.ppoly.n_pieces, "rung": f.family,
+                         "contribution": float(f.contribution)} for f in fits if f.status == "ppoly"],
         "refit": lite.refit_info,
-        "lite_vs_full": comparison,
     }
+    if outcome.budget is not None:
+        report["budget"] = {"margin_rms": outcome.budget, "tau": outcome.point.tau,
+                            "note": "expert knob: one point at tau = budget / sqrt(edges), no search"}
+    if test is not None:
+        report["lite_vs_full"] = test
+    return report
 
 
-def run_pipeline(model, table: FeatureTable, where: str, budget: float, jobs: int = 1, test: FeatureTable | None = None,
-                 progress: Callable[[int], None] | None = None) -> IR:
-    """extract -> IR with the full report (ops counted on the manifest itself)."""
-    lite = extract(model, table, where, budget, jobs, progress)
-    evaluation = test if test is not None else table
-    comparison = compare(lite.logits(evaluation.X), full_logits(model, evaluation.X), evaluation.y)
-    comparison["split"] = "--test" if test is not None else "--data"
-    bare = to_ir(lite, model, {})
-    cse = count_ops(bare)
+def run_pipeline(model, data: FeatureTable, where: str = "--data", val: FeatureTable | None = None,
+                 test: FeatureTable | None = None, constraint: Constraint = Constraint(), budget: float | None = None,
+                 jobs: int = 1, progress: Callable[[int], None] | None = None,
+                 on_point: Callable[[Point], None] | None = None, best_effort: bool = False,
+                 val_where: str = "--val") -> tuple[IR, Outcome]:
+    """search -> IR with the full report (ops counted on the manifest itself)."""
+    outcome = run_search(model, data, where, val, constraint, budget, jobs, progress, on_point, val_where)
+    lite = outcome.lite
+    test_cmp = None
+    if test is not None:
+        test_cmp = compare(lite.margin(test.X), full_margin(model, test.X), test.y)
+        test_cmp["split"] = "--test"
+    cse = count_ops(to_ir(lite, model, {}))
     ops = {"sympy_cse": cse.sympy_ops, "casadi_cse": cse.casadi_ops, "casadi_instructions": cse.casadi_instructions,
            "sympy_no_cse": cse.sympy_ops_no_cse, "kept": cse.best,
-           "note": "kept spline edges counted in their piecewise-cubic form; normalisation not counted"}
-    return to_ir(lite, model, build_report(lite, budget, comparison, ops))
+           "note": "piecewise cubics counted in their if-else form; normalisation not counted"}
+    return to_ir(lite, model, build_report(outcome, constraint, ops, test_cmp, best_effort)), outcome

@@ -1,10 +1,10 @@
-"""Global refit: every continuous parameter of the Lite model jointly, in float64, to the full
-model's logits (L-BFGS on the squared logit-margin error plus a light common-mode term),
-accepted only when it helps.
+"""Joint refit: every continuous parameter of the Lite at once, in float64 torch, to the full
+model's margin (L-BFGS on the row-weighted squared margin error, sensitivity.row_weights).
 
-Edge families stay fixed; spline-kept edges stay exact; pruned edges stay constants. The
-result is kept only if, on held-out rows of the table, the margin RMS error drops, argmax
-agreement does not fall, and every edge still passes its domain guards.
+Families and breakpoints stay fixed; piecewise cubics move through their B-spline coefficients
+(so they stay C2); pruned edges stay constants in the bias. If the new numbers break a domain guard
+(an exp argument over 80, a pole inside its guard interval), the step is shortened towards the old
+numbers until every guard holds (or undone).
 """
 
 from __future__ import annotations
@@ -14,30 +14,68 @@ import copy
 import numpy as np
 import torch
 
-from ..model.kan import b_spline_basis
 from .families import FAMILIES
 from .fit import remeasure
 from .lite_model import Lite, symbolic_groups
+from .ppoly import conversion
 
-FIT_ROWS = 8192
-VAL_ROWS = 4096
-MAX_ITER = 100
-SEED = 1
-COMMON_MODE = 0.01
+MAX_ITER = 50
+BACKTRACK = (1.0, 0.5, 0.25, 0.125, 0.0)
 
 
-def _onehot(jj: np.ndarray, n_out: int) -> torch.Tensor:
+def _onehot(jj, n_out: int) -> torch.Tensor:
     m = torch.zeros(len(jj), n_out, dtype=torch.float64)
-    m[torch.arange(len(jj)), torch.as_tensor(jj)] = 1.0
+    m[torch.arange(len(jj)), torch.as_tensor(np.asarray(jj, dtype=np.int64))] = 1.0
     return m
 
 
-class _TorchLite:
-    """The Lite forward in torch float64 with the symbolic parameters and biases as leaves."""
+class _PPolyGroup:
+    """A layer's piecewise cubics padded to [n, P_max]: pieces = M @ spline coefficients."""
 
-    def __init__(self, lite: Lite, z0: np.ndarray) -> None:
+    def __init__(self, fits, n_out: int) -> None:
+        self.fits = fits
+        width = max(f.ppoly.n_pieces for f in fits)
+        n_coef = width + 3
+        self.ii = torch.as_tensor([f.i for f in fits])
+        self.onehot = _onehot([f.j for f in fits], n_out)
+        conv = np.zeros((len(fits), width, 4, n_coef))
+        coef = np.zeros((len(fits), n_coef))
+        inner = np.full((len(fits), max(width - 1, 1)), np.inf)
+        start = np.zeros((len(fits), width))
+        for e, f in enumerate(fits):
+            b, p = f.ppoly.breaks, f.ppoly.n_pieces
+            conv[e, :p, :, :p + 3] = conversion(b)
+            coef[e, :p + 3] = f.ppoly.spline
+            inner[e, :p - 1] = b[1:-1]
+            start[e, :p] = b[:-1]
+        self.conv, self.inner, self.start = torch.as_tensor(conv), torch.as_tensor(inner), torch.as_tensor(start)
+        self.lo = torch.as_tensor([f.ppoly.breaks[0] for f in fits])
+        self.hi = torch.as_tensor([f.ppoly.breaks[-1] for f in fits])
+        self.coef = torch.tensor(coef, requires_grad=True)
+
+    def __call__(self, v: torch.Tensor) -> torch.Tensor:
+        x = torch.clamp(v[:, self.ii], self.lo, self.hi)
+        m = (x[:, :, None] >= self.inner[None]).sum(dim=2)
+        rows = torch.arange(len(self.fits))[None, :]
+        u = x - self.start[rows, m]
+        pieces = torch.einsum("nwqk,nk->nwq", self.conv, self.coef)[rows, m]  # [B, n, 4]
+        acc = pieces[:, :, 3]
+        for q in (2, 1, 0):
+            acc = acc * u + pieces[:, :, q]
+        return acc @ self.onehot
+
+    def numbers(self) -> list[np.ndarray]:
+        c = self.coef.detach().numpy()
+        return [c[e, :f.ppoly.n_pieces + 3].copy() for e, f in enumerate(self.fits)]
+
+
+class _TorchLite:
+    """The Lite forward in torch float64 with every parameter a leaf."""
+
+    def __init__(self, lite: Lite) -> None:
         self.lite = lite
         self.groups = []  # per layer: list of (name, ii, onehot, P leaf, fits)
+        self.ppoly = []
         self.biases = []
         for layer in lite.layers:
             gs = []
@@ -46,109 +84,114 @@ class _TorchLite:
                 gs.append((name, torch.as_tensor(ii), _onehot(jj, layer.out_dim),
                            torch.tensor(P, dtype=torch.float64, requires_grad=True), fits))
             self.groups.append(gs)
+            pp = [f for f in layer.fits if f.status == "ppoly"]
+            self.ppoly.append(_PPolyGroup(pp, layer.out_dim) if pp else None)
             self.biases.append(torch.tensor(layer.bias, dtype=torch.float64, requires_grad=True))
-        l0 = lite.layers[0]
-        self.const0 = np.zeros((z0.shape[0], l0.out_dim))
-        for f in l0.fits:
-            if f.status == "spline":
-                self.const0[:, f.j] += l0.arrays.edges_from(f.i, z0[:, f.i])[:, f.j]
-        l1 = lite.layers[1]
-        sp = [f for f in l1.fits if f.status == "spline"]
-        a = l1.arrays
-        self.sp_i = torch.as_tensor([f.i for f in sp], dtype=torch.long)
-        self.sp_grid = torch.as_tensor(a.grid[[f.i for f in sp]]) if sp else None
-        self.sp_coef = torch.as_tensor(np.array([a.coef[f.i, f.j] for f in sp])) if sp else None
-        self.sp_sb = torch.as_tensor(np.array([a.scale_base[f.i, f.j] * a.mask[f.i, f.j] for f in sp]))
-        self.sp_ss = torch.as_tensor(np.array([a.scale_sp[f.i, f.j] * a.mask[f.i, f.j] for f in sp]))
-        self.sp_onehot = _onehot(np.array([f.j for f in sp], dtype=int), l1.out_dim)
-        self.k = a.k
 
     def leaves(self) -> list[torch.Tensor]:
-        return [g[3] for gs in self.groups for g in gs] + self.biases
+        return ([g[3] for gs in self.groups for g in gs] + [p.coef for p in self.ppoly if p is not None]
+                + self.biases)
 
-    def forward(self, z: torch.Tensor, const0: torch.Tensor) -> torch.Tensor:
-        h = self._layer(0, z) + const0
-        out = self._layer(1, h)
-        if len(self.sp_i):
-            hs = h[:, self.sp_i]
-            spline = (b_spline_basis(hs, self.sp_grid, self.k) * self.sp_coef).sum(-1)
-            out = out + (self.sp_sb * torch.nn.functional.silu(hs) + self.sp_ss * spline) @ self.sp_onehot
-        return out
-
-    def _layer(self, li: int, z: torch.Tensor) -> torch.Tensor:
-        out = self.biases[li].expand(z.shape[0], -1)
-        for name, ii, onehot, P, _ in self.groups[li]:
-            vals = FAMILIES[name].evaluate(z[:, ii], [P[:, q] for q in range(P.shape[1])], xp=torch)
-            out = out + vals @ onehot
-        return out
-
-    def write_back(self) -> None:
-        for li, layer in enumerate(self.lite.layers):
-            layer.bias = self.biases[li].detach().numpy().copy()
-            for _, _, _, P, fits in self.groups[li]:
-                for f, row in zip(fits, P.detach().numpy()):
-                    f.params = tuple(float(v) for v in row)
+    def margin(self, z: torch.Tensor) -> torch.Tensor:
+        v = z
+        for li in range(len(self.biases)):
+            out = self.biases[li].expand(v.shape[0], -1)
+            for name, ii, onehot, P, _ in self.groups[li]:
+                vals = FAMILIES[name].evaluate(v[:, ii], [P[:, q] for q in range(P.shape[1])], xp=torch)
+                out = out + vals @ onehot
+            if self.ppoly[li] is not None:
+                out = out + self.ppoly[li](v)
+            v = out
+        return v[:, 0]
 
 
-def _scores(logits: np.ndarray, target: np.ndarray) -> dict[str, float]:
-    dm = (logits[:, 1] - logits[:, 0]) - (target[:, 1] - target[:, 0])
-    agree = np.mean(np.argmax(logits, 1) == np.argmax(target, 1))
-    return {"margin_rms": float(np.sqrt(np.mean(dm * dm))), "agreement": float(agree)}
+def _numbers(lite: Lite) -> list:
+    return copy.deepcopy([(layer.bias, [(f.params, f.ppoly) for f in layer.fits]) for layer in lite.layers])
 
 
-def refit(lite: Lite, z: np.ndarray, h: np.ndarray) -> dict:
-    """Refit in place if it helps; returns what happened (for the report)."""
-    full = lite.layers[1].arrays.forward(h)
-    order = np.random.default_rng(SEED).permutation(z.shape[0])
-    n_fit = min(FIT_ROWS, max(z.shape[0] // 2, 1))
-    fit_rows, val_rows = np.sort(order[:n_fit]), np.sort(order[n_fit : n_fit + VAL_ROWS])
-    if val_rows.size == 0:
-        val_rows = fit_rows
-    before = _scores(lite.forward_normalized(z[val_rows]), full[val_rows])
-    saved = copy.deepcopy([(layer.bias, [f.params for f in layer.fits]) for layer in lite.layers])
-    old_threads = torch.get_num_threads()
+def _restore(lite: Lite, saved: list) -> None:
+    for layer, (bias, numbers) in zip(lite.layers, saved):
+        layer.bias = bias
+        for f, (params, pp) in zip(layer.fits, numbers):
+            f.params, f.ppoly = params, pp
+
+
+def _blend(lite: Lite, old: list, new: list, t: float) -> None:
+    """Numbers old + t (new - old), for every leaf."""
+    for layer, (b0, n0), (b1, n1) in zip(lite.layers, old, new):
+        layer.bias = b0 + t * (b1 - b0)
+        for f, (p0, q0), (p1, q1) in zip(layer.fits, n0, n1):
+            if f.status == "symbolic":
+                f.params = tuple(float(a + t * (b - a)) for a, b in zip(p0, p1))
+            elif f.status == "ppoly":
+                f.ppoly = q0.with_spline(q0.spline + t * (q1.spline - q0.spline))
+
+
+def refit(lite: Lite, z: np.ndarray, target: np.ndarray, rho: np.ndarray) -> dict:
+    """Refit in place on normalised rows z [n, d] to the full margin target [n] with row weights rho."""
+    w = rho / rho.sum()
+    before = float(np.sum(w * (lite.margin_normalized(z) - target) ** 2))
+    old = _numbers(lite)
+    threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        model = _TorchLite(lite, z[fit_rows])
-        zt = torch.as_tensor(z[fit_rows])
-        c0 = torch.as_tensor(model.const0)
-        target = torch.as_tensor(full[fit_rows])
+        model = _TorchLite(lite)
         leaves = model.leaves()
+        zt, tt, wt = torch.as_tensor(z), torch.as_tensor(target), torch.as_tensor(w)
         opt = torch.optim.LBFGS(leaves, lr=1.0, max_iter=MAX_ITER, history_size=20, line_search_fn="strong_wolfe",
-                                tolerance_grad=1e-12, tolerance_change=1e-16)
+                                tolerance_grad=1e-12, tolerance_change=1e-14)
 
         def closure() -> torch.Tensor:
             opt.zero_grad()
-            d = model.forward(zt, c0) - target
-            # the margin decides argmax and both AUCs; a light common-mode term pins the biases
-            loss = torch.mean((d[:, 1] - d[:, 0]) ** 2) + COMMON_MODE * torch.mean((d[:, 1] + d[:, 0]) ** 2)
+            loss = torch.sum(wt * (model.margin(zt) - tt) ** 2)
             loss.backward()
             return loss
 
         opt.step(closure)
         iters = int(opt.state[opt._params[0]].get("n_iter", 0))
-        ok = all(torch.isfinite(p).all() for p in leaves)
-        if ok:
-            model.write_back()
+        finite = all(bool(torch.isfinite(p).all()) for p in leaves)
+        if finite:
+            _write_back(model)
     finally:
-        torch.set_num_threads(old_threads)
-    problem = None if ok else "non-finite parameters"
-    if ok:
-        problem = _remeasure_all(lite)
-    after = _scores(lite.forward_normalized(z[val_rows]), full[val_rows]) if problem is None else before
-    accepted = problem is None and after["margin_rms"] < before["margin_rms"] and after["agreement"] >= before["agreement"]
-    if not accepted:
-        for layer, (bias, params) in zip(lite.layers, saved):
-            layer.bias = bias
-            for f, p in zip(layer.fits, params):
-                f.params = p
+        torch.set_num_threads(threads)
+    new = _numbers(lite)
+    step, problem = 0.0, "non-finite parameters"
+    if finite:
+        for t in BACKTRACK:
+            if t == 1.0:
+                _restore(lite, new)
+            else:
+                _blend(lite, old, new, t)
+            problem = _remeasure_all(lite)
+            if problem is None:
+                step = t
+                break
+    if step == 0.0:
+        _restore(lite, old)
         _remeasure_all(lite)
-    return {"accepted": bool(accepted), "iterations": iters, "rows_fit": int(fit_rows.size), "rows_val": int(val_rows.size),
-            "before": before, "after": after, "rejected_because": problem or ("" if accepted else "no improvement")}
+    after = float(np.sum(w * (lite.margin_normalized(z) - target) ** 2))
+    if after > before:  # a shortened step may not help
+        _restore(lite, old)
+        _remeasure_all(lite)
+        after, step = before, 0.0
+    return {"iterations": iters, "rows": int(z.shape[0]), "step": step, "loss_before": before, "loss_after": after,
+            "guard": problem or ""}
+
+
+def _write_back(model: _TorchLite) -> None:
+    for li, layer in enumerate(model.lite.layers):
+        layer.bias = model.biases[li].detach().numpy().copy()
+        for _, _, _, P, fits in model.groups[li]:
+            for f, row in zip(fits, P.detach().numpy()):
+                f.params = tuple(float(v) for v in row)
+        group = model.ppoly[li]
+        if group is not None:
+            for f, c in zip(group.fits, group.numbers()):
+                f.ppoly = f.ppoly.with_spline(c)
 
 
 def _remeasure_all(lite: Lite) -> str | None:
-    """Refresh every symbolic edge's fit_error; the first guard failure, or None."""
+    """Refresh every symbolic edge's fit errors; the first guard failure, or None."""
     problem = None
     for layer in lite.layers:
         for f in layer.fits:
