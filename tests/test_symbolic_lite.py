@@ -135,9 +135,9 @@ def test_every_edge_accounted_for(lite_ir):
     assert report["ops"]["sympy_cse"] > 0 and report["ops"]["casadi_cse"] > 0
 
 
-def test_same_inputs_give_identical_bytes(kan, lite_ir):
+def test_same_inputs_give_identical_bytes_for_any_number_of_workers(kan, lite_ir):
     model, train, val, test = kan
-    again = run_pipeline(model, train, "--data", val, test)[0]
+    again = run_pipeline(model, train, "--data", val, test, jobs=2)[0]
     assert again.to_json() == lite_ir.to_json()
 
 

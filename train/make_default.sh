@@ -11,8 +11,8 @@ mkdir -p "$WORK"
 "$BIN/travkan-codegen" features --dataset semantickitti --root "$WORK/scans" --split kitti --out "$WORK/sim.npz" --jobs 2
 "$BIN/travkan-codegen" train --train "$WORK/sim_train.npz" --val "$WORK/sim_val.npz" --out train/default/model.pt \
     --config train/configs/travkan.toml --quiet
-"$BIN/travkan-codegen" symbolic --model train/default/model.pt --data "$WORK/sim_train.npz" --test "$WORK/sim_test.npz" \
-    --out train/default/lite.json --jobs 2
+"$BIN/travkan-codegen" symbolic --model train/default/model.pt --data "$WORK/sim_train.npz" --val "$WORK/sim_val.npz" \
+    --test "$WORK/sim_test.npz" --out train/default/lite.json --jobs 2
 "$BIN/travkan-codegen" export --target c --form lite --with-features --quiet
 "$BIN/travkan-codegen" export --target c --form spline --quiet
 "$BIN/travkan-codegen" export --target numpy --form lite --quiet

@@ -116,8 +116,11 @@ def run(args: argparse.Namespace) -> int:
     train, val, test = (tables / f"sim_{p}.npz" for p in ("train", "val", "test"))
     t["train"] = _stage("train", ["train", "--train", str(train), "--val", str(val), "--out", str(model_path),
                                   "--config", args.config, "--quiet"])
-    t["symbolic"] = _stage("symbolic", ["symbolic", "--model", str(model_path), "--data", str(train), "--test", str(test),
-                                        "--out", str(lite_path), "--jobs", str(args.jobs), "--quiet"])
+    # --best-effort: a demo-length training may leave no Lite within the default constraint; the
+    # closest one is written and the summary says so
+    t["symbolic"] = _stage("symbolic", ["symbolic", "--model", str(model_path), "--data", str(train), "--val", str(val),
+                                        "--test", str(test), "--out", str(lite_path), "--jobs", str(args.jobs),
+                                        "--best-effort", "--quiet"])
     t["export"] = 0.0
     for target in ("c", "numpy"):
         for form in ("lite", "spline"):
@@ -134,6 +137,11 @@ def run(args: argparse.Namespace) -> int:
         extra = f"  argmax agreement with TravKAN {m['agreement']:.2f} %" if "agreement" in m else ""
         print(f"{name:13s} bal.acc {m['bal_acc']:.1f}  mIoU {m['miou']:.1f}  F1 {m['f1']:.1f}  "
               f"ROC AUC {m['roc_auc']:.1f}  PR AUC {m['pr_auc']:.1f}{extra}")
+    rep = IR.from_json(lite_path).report
+    c = rep["constraint"]
+    print(f"TravKAN-Lite: validation ROC AUC / balanced-accuracy drop {rep['chosen']['val_roc_auc_drop']:.2f} / "
+          f"{rep['chosen']['val_balanced_accuracy_drop']:.2f} pt: constraint (<= {c['max_roc_auc_drop_points']:g} / "
+          f"{c['max_balanced_accuracy_drop_points']:g} pt) " + ("met" if c["met"] else "not met, the closest Lite (best effort)"))
     print("\n".join(_frame_summary(frame_rows)))
     print("stage seconds: " + ", ".join(f"{k} {v:.1f}" for k, v in t.items()))
     print(f"artifacts: {gen}/travkan_lite.c|.h, travkan_spline.c|.h, travkan_lite.py, travkan_spline.py")

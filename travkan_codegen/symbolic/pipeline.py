@@ -235,11 +235,13 @@ def compare(lite_margin: np.ndarray, full_margin: np.ndarray, y: np.ndarray) -> 
     return out
 
 
-def full_logits(model, X: np.ndarray) -> np.ndarray:
-    """The trained model's float64 logits (a copy: the caller's model keeps its dtype)."""
+def full_logits(model, X: np.ndarray, chunk: int = 8192) -> np.ndarray:
+    """The trained model's float64 logits (a copy: the caller's model keeps its dtype), in chunks:
+    the torch basis of a G = 48 model is ~12 KB a row."""
     ref = copy.deepcopy(model).double().eval()
+    X = np.asarray(X, dtype=np.float64)
     with torch.no_grad():
-        return ref(torch.as_tensor(np.asarray(X, dtype=np.float64))).numpy()
+        return np.concatenate([ref(torch.as_tensor(X[s:s + chunk])).numpy() for s in range(0, max(len(X), 1), chunk)])
 
 
 def full_margin(model, X: np.ndarray) -> np.ndarray:
