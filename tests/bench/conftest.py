@@ -108,7 +108,7 @@ class Runners:
             return cx.pykan_runner(self.travkan, self.frame)
         if name in ("spline_c", "spline_numpy", "lite_c", "lite_numpy"):
             if name.startswith("lite") and self.lite is None:
-                self.lite = cx.lite_ir(self.travkan, self.train)
+                self.lite = cx.lite_ir(self.travkan, self.train, self.val)
             return cx.codegen_runner(name, self.travkan, self.frame, lite=self.lite)
         cfg = TrainConfig(stages=(Stage(8, 1),), batch_size=2048)
         if name in ("tl2cgen_xgboost", "emlearn_mlp"):

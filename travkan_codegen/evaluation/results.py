@@ -220,7 +220,7 @@ def evaluate_split(train: FeatureTable, val: FeatureTable, test: FeatureTable, p
         entries.append(Entry(row, model_scores(models[key], test)))
         if lite:
             say(f"symbolic fit ({lite_row})")
-            lites[key] = lite_ir(models[key], train)
+            lites[key] = lite_ir(models[key], train, val)
             entries.append(Entry(lite_row, lite_c_entry(lites[key], test, set()).scores))
     entries += [Entry(DISPLAY_NAMES[k], model_scores(models[k], test)) for k in BASELINE_KEYS]
     built, skipped = train_peers(train, val, models["xgboost"], plan, say)

@@ -191,9 +191,10 @@ def single_thread() -> dict:
             "blas_threads": sorted({int(i["num_threads"]) for i in threadpool_info()}) or [1]}
 
 
-def lite_ir(model: nn.Module, table: FeatureTable):
-    """The TravKAN-Lite IR of ``model``, fitted on ``table`` (the symbolic stage's default budget)."""
-    return pipeline.to_ir(pipeline.extract(model, table, "--data"), model, {})
+def lite_ir(model: nn.Module, table: FeatureTable, val: FeatureTable | None = None):
+    """The TravKAN-Lite IR of ``model``: the symbolic stage's search at its default constraint, on
+    ``val`` (else whole frames of ``table`` held out); the closest Lite when none meets it."""
+    return pipeline.to_ir(pipeline.extract(model, table, "--data", val), model, {})
 
 
 def c_runner(bench: str, ir, frame: FeatureTable) -> Runner:
