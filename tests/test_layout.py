@@ -8,6 +8,8 @@ import importlib.util
 import re
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "travkan_codegen"
 TOP_LEVEL = {"__init__", "__main__", "cli", "errors", "atomic"}  # the entry points and shared plumbing
@@ -77,3 +79,19 @@ def test_no_issue_numbers_in_code_or_docs():
     found = [f"{p.relative_to(REPO)}: {m.group(0)}" for p in texts
              for m in ISSUE_REF.finditer(p.read_text(errors="ignore"))]
     assert not found, "\n".join(found)
+
+
+def test_readme_formula_block_is_explain_of_the_manifest_it_names():
+    """The README's formula block is what scripts/readme_formula.py writes for the manifest its first
+    line names (make default-model rewrites it from train/default/lite.json)."""
+    spec = importlib.util.spec_from_file_location("readme_formula", REPO / "scripts" / "readme_formula.py")
+    rf = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rf)
+    text = (REPO / "README.md").read_text()
+    assert text.count(rf.BEGIN) == 1 and text.count(rf.END) == 1, "README.md needs one formula block"
+    shown = text[text.index(rf.BEGIN):text.index(rf.END) + len(rf.END) + 1]
+    lite = re.search(r"explain --lite (\S+)`", shown).group(1)
+    if not (REPO / lite).is_file():
+        pytest.skip(f"the README's formula block shows {lite}, not in this checkout (make default-model rewrites it)")
+    assert shown == rf.block(lite), "README formula block is stale (python scripts/readme_formula.py --write)"
+    assert rf.replaced(text, shown) == text

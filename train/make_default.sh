@@ -2,6 +2,7 @@
 # Rebuilds the default model (train/default/model.pt + lite.json) and generated/ from simulated
 # scans: 30 HDL-64E scans in sequence 00 (train/val 80/20) and 30 in 08 (test), seed 1, the
 # paper's protocol (train/configs/travkan.toml). Takes about 10 CPU-minutes on one core.
+# The README's formula block is rewritten from the new lite.json (scripts/readme_formula.py).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${BIN:-.venv/bin}
@@ -17,3 +18,4 @@ mkdir -p "$WORK"
 "$BIN/travkan-codegen" export --target c --form spline --quiet
 "$BIN/travkan-codegen" export --target numpy --form lite --quiet
 "$BIN/travkan-codegen" export --target numpy --form spline --quiet
+"$BIN/python" scripts/readme_formula.py --write
