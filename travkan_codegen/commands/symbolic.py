@@ -15,7 +15,6 @@ from tqdm import tqdm
 from ..atomic import write_text_atomic
 from ..data.table import load_table
 from ..errors import InputError
-from ..ir.lowering import with_deployment
 from ..model.checkpoint import load_checkpoint
 from ..model.deployment import check_table_scales
 from ..model.kan import TravKAN
@@ -96,7 +95,6 @@ def run(args: argparse.Namespace) -> int:
         ir, outcome = run_pipeline(model, data, f"--data {args.data}", tables.get("val"), tables.get("test"),
                                    constraint, args.budget, args.jobs, bar.update, point, args.best_effort,
                                    f"--val {args.val}")
-    ir = with_deployment(ir, model)
     elapsed = time.perf_counter() - start
     if args.budget is None and not outcome.met and not args.best_effort:
         raise InputError(f"no Lite meets the constraint on {outcome.validation}; closest: {short(outcome.point.row())}; "

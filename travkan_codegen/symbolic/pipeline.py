@@ -24,7 +24,7 @@ import torch
 from ..data.table import FeatureTable, check_feature_names
 from ..errors import InputError
 from ..evaluation.metrics import MetricError, average_precision, balanced_accuracy, roc_auc
-from ..ir.lowering import generator, model_info
+from ..ir.lowering import generator, model_info, with_deployment
 from ..ir.manifest import IR, Layer, PPolyEdge, PrunedEdge, SymbolicEdge
 from .assemble import count_ops
 from .fit import EdgeFit, Unit
@@ -209,8 +209,8 @@ def to_ir(lite: Lite, model, report: dict) -> IR:
                 edges.append(PrunedEdge(f.i, f.j, f.reason, float(f.contribution)))
         layers.append(Layer(layer.in_dim, layer.out_dim, (), tuple(float(b) for b in layer.bias), tuple(edges)))
     widths = [layers[0].in_dim, layers[0].out_dim, 2]
-    return IR("lite", generator(), model_info(model, widths, model.layers[0].k), lite.normalization,
-              tuple(layers), report, "margin")
+    return with_deployment(IR("lite", generator(), model_info(model, widths, model.layers[0].k), lite.normalization,
+                              tuple(layers), report, output="margin"), model)
 
 
 def _domain(lite: Lite, f: EdgeFit) -> tuple[float, float]:
