@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..data.table import load_table
+from ..data.shards import labels, open_table
 from ..errors import InputError
 from ..model.registry import DISPLAY_NAMES, model_type
 
@@ -18,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Score trained models (.pt checkpoints, XGBoost .json, P-SVM .npz) and "
                        "optionally a TravKAN-Lite manifest (built as C) on the same test cells, at logit 0 and, "
                        "as a second row 'NAME @ t', at each model's own operating threshold t.")
-    p.add_argument("--test", required=True, help="test feature table (.npz)")
+    p.add_argument("--test", required=True, help="test feature table (.npz, or a folder of shards: scored shard by shard)")
     p.add_argument("--models", default="", help="comma-separated model files (.pt, .json, .npz)")
     p.add_argument("--lite", help="TravKAN-Lite IR manifest (.json): compiled to C and scored")
     p.add_argument("--json", help="write {'models': {NAME: metrics}} here")
@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     paths = [s.strip() for s in args.models.split(",") if s.strip()]
     if not paths and not args.lite:
         raise InputError("--models: give at least one model file (or --lite)")
-    table = load_table(args.test, "--test")
+    table = open_table(args.test, "--test")
     if len(table) == 0:
         raise InputError(f"--test {args.test}: the test table is empty")
     loaded = []
@@ -49,10 +49,11 @@ def run(args: argparse.Namespace) -> int:
     entries = score_models(table, loaded, table_arg=where, cross_sensor=args.cross_sensor)
     if args.lite:
         entries.append(lite_entry(args.lite, table, {e.name for e in entries}, where, args.cross_sensor))
-    rows = metric_rows(table.y, entries, f"--test {args.test}")
+    y = labels(table)
+    rows = metric_rows(y, entries, f"--test {args.test}")
     write_outputs(rows, args.json, args.md)
     if args.plots:
-        plot_curves(table.y, entries, args.plots, title=f"({len(table)} test cells)")
+        plot_curves(y, entries, args.plots, title=f"({len(table)} test cells)")
     if not args.quiet:
         print(markdown_table(rows), end="")
     return 0

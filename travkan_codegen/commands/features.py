@@ -1,4 +1,6 @@
-"""``travkan-codegen features``: scan folders -> feature table(s) (.npz, see table.py)."""
+"""``travkan-codegen features``: scan folders -> feature table(s) (.npz, see table.py), or with
+``--out DIR/`` a table folder of one shard per sequence (data/shards.py), written as the scans are
+read and resumable."""
 
 from __future__ import annotations
 
@@ -8,13 +10,15 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..data.dataset import SPLITS, BuildSettings, build_tables, split_tables
+from ..data.dataset import (SPLITS, BuildSettings, build_tables, check_build_scales, file_sequence, iter_file_tables,
+                            split_parts, split_tables)
 from ..data.features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, EIGEN_CONVENTIONS, FEATURE_SETS
 from ..data.grid import PolarGrid
 from ..data.intensity import check_scale, describe
 from ..data.labels import TERRAIN_POLICIES
 from ..data.readers import DATASETS, NAMED_CHANNELS, ReaderOptions, ScanFile, list_scan_files
-from ..data.table import save_table
+from ..data.shards import DEFAULT_MAX_ROWS, ShardWriter
+from ..data.table import FeatureTable, save_table
 from ..errors import InputError
 
 
@@ -22,7 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "features", help="extract polar-grid cell features and labels from scans into a feature table",
         description="Bin every scan into the polar grid, compute the per-cell features (docs/features.md) and "
-        "the cell labels, and write one .npz feature table (or OUT_train/_val/_test.npz with --split).",
+        "the cell labels, and write one .npz feature table (or OUT_train/_val/_test.npz with --split), or, with "
+        "--out DIR/, a folder of one .npz shard per sequence (DIR/train/, DIR/val/, DIR/test/ with --split) that a "
+        "rerun completes.",
     )  # fmt: skip
     add_source_arguments(p)
     p.add_argument("--features", default=DEFAULT_FEATURE_SET, choices=tuple(FEATURE_SETS),
@@ -37,7 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="none: one table; kitti: 08 test, other scans 80/20 train/val; eastpark: 00,03 / 01,04 / 02,05")
     p.add_argument("--seed", type=int, default=0, help="seed of the kitti train/val split (default 0)")
     add_grid_arguments(p)
-    p.add_argument("--out", required=True, help="output table T.npz (with --split: T_train.npz, T_val.npz, T_test.npz)")
+    p.add_argument("--out", required=True, help="output table T.npz (with --split: T_train.npz, T_val.npz, T_test.npz), "
+                   "or a folder DIR/ of shards (tables larger than memory; resumable)")
+    p.add_argument("--shard-rows", type=int, default=DEFAULT_MAX_ROWS,
+                   help=f"--out DIR/: cut a sequence into shards of at most this many cells (default {DEFAULT_MAX_ROWS})")
     p.add_argument("--jobs", type=int, default=1, help="worker processes across scan files (default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=run)
@@ -115,9 +124,15 @@ def warn(message: str) -> None:
     tqdm.write(f"travkan-codegen: warning: {message}", file=sys.stderr)
 
 
+def is_folder_out(out: str) -> bool:
+    return out.endswith(("/", "\\")) or Path(out).is_dir()
+
+
 def run(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise InputError(f"--jobs {args.jobs}: must be at least 1")
+    if is_folder_out(args.out):
+        return run_sharded(args)
     outputs = output_paths(args.out, args.split)
     for path in outputs.values():
         if path.is_dir():
@@ -138,3 +153,56 @@ def run(args: argparse.Namespace) -> int:
             print(f"{outputs[part]}: {len(table)} cells x {table.n_features} features from "
                   f"{len(set(table.frame_id.tolist()))} scans, {share:.1f} % traversable, intensity {describe(table.scales)}")
     return 0
+
+
+def run_sharded(args: argparse.Namespace) -> int:
+    """--out DIR/: each sequence's scans -> its shards, one sequence at a time (memory: one shard), into
+    DIR/ (DIR/train/, val/, test/ with --split); sequences a previous run completed are kept."""
+    if args.shard_rows < 1:
+        raise InputError(f"--shard-rows {args.shard_rows}: must be at least 1")
+    settings = BuildSettings(grid_of(args), args.features, args.eigen, args.terrain, args.unlabelled)
+    files = source_files(args)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: is a file, not a folder")
+    key = {"dataset": args.dataset, "features": args.features, "eigen": args.eigen, "terrain": args.terrain,
+           "unlabelled": args.unlabelled, "grid": settings.grid.to_dict(), "split": args.split, "seed": args.seed,
+           "intensity_scale": args.intensity_scale, "reflectivity_scale": args.reflectivity_scale,
+           "topic": args.topic, "intensity_field": args.intensity_field, "shard_rows": args.shard_rows}
+    if args.split == "none":
+        parts = {"": list(range(len(files)))}
+    else:
+        parts = split_parts([f"{file_sequence(f)}/{f.frame_id}" for f in files], args.split, args.seed, warn)
+    writers = {part: ShardWriter(out / part, {**key, "part": part}, args.shard_rows) for part in parts}
+    first: list[FeatureTable] = []
+    with tqdm(total=len(files), desc="features", unit="file", disable=args.quiet) as bar:
+        for part, idx in parts.items():
+            groups: dict[str, list[ScanFile]] = {}
+            for i in idx:
+                groups.setdefault(file_sequence(files[i]), []).append(files[i])
+            for seq, group in groups.items():
+                if writers[part].complete(seq):
+                    bar.update(len(group))
+                    continue
+                rows = writers[part].write(seq, _scan_tables(group, settings, args.jobs, first, bar))
+                if not args.quiet:
+                    tqdm.write(f"{out / part}: sequence {seq}: {rows} cells")
+    if not args.quiet:
+        for part, writer in writers.items():
+            kept = len(writer.manifest["sequences"])
+            rows = sum(i["rows"] for i in writer.manifest["shards"].values())
+            print(f"{out / part}: {rows} cells in {len(writer.manifest['shards'])} shards of {kept} sequences")
+    return 0
+
+
+def _scan_tables(files: list[ScanFile], settings: BuildSettings, jobs: int, first: list[FeatureTable], bar):
+    """The per-scan tables of ``files`` in order, each at the intensity scale of the run's first scan."""
+    for tables, warnings in iter_file_tables(files, settings, jobs):
+        for message in warnings:
+            warn(message)
+        for table in tables:
+            if not first:
+                first.append(table)
+            check_build_scales(first[0], table)
+            yield table
+        bar.update(1)

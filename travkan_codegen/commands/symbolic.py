@@ -1,7 +1,8 @@
 """``travkan-codegen symbolic``: the smallest TravKAN-Lite within a validation constraint -> lite IR manifest.
 
 The symbolic pipeline is imported when the verb runs: it pulls in sympy and scipy, a second or
-more of start-up that ``--help`` does without.
+more of start-up that ``--help`` does without. A table folder (data/shards.py) is read once for a
+uniform sample of ``FOLDER_SAMPLE_ROWS`` rows, which the stage then uses as it would a file.
 """
 
 from __future__ import annotations
@@ -10,10 +11,12 @@ import argparse
 import math
 import time
 
+import numpy as np
 from tqdm import tqdm
 
 from ..atomic import write_text_atomic
-from ..data.table import load_table
+from ..data.shards import open_table, sample
+from ..data.table import FeatureTable
 from ..errors import InputError
 from ..model.checkpoint import load_checkpoint
 from ..model.deployment import check_table_scales
@@ -27,8 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "and balanced-accuracy drops against the full model on the validation rows stay within the "
                        "limits. Without --val, every 5th frame of --data is held out for validation.")
     p.add_argument("--model", required=True, help="trained TravKAN checkpoint (.pt)")
-    p.add_argument("--data", required=True, help="training feature table (.npz): edge domains, sample density, refit rows")
-    p.add_argument("--val", help="validation feature table (.npz) the constraint is checked on "
+    p.add_argument("--data", required=True, help="training feature table (.npz, or a folder of shards: a sample of it): "
+                   "edge domains, sample density, refit rows")
+    p.add_argument("--val", help="validation feature table (.npz or folder) the constraint is checked on "
                    "(default: whole frames of --data held out)")
     p.add_argument("--out", required=True, help="output lite IR manifest (.json)")
     p.add_argument("--max-auc-drop", type=float, default=0.5,
@@ -41,10 +45,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--budget", type=float, default=None,
                    help="expert knob instead of the search: target RMS error of the logit margin for the whole "
                    "model (one Lite at that error scale; the constraint is reported, not enforced)")
-    p.add_argument("--test", help="held-out feature table (.npz) for the Lite-vs-full figures in the report")
+    p.add_argument("--test", help="held-out feature table (.npz or folder) for the Lite-vs-full figures in the report")
     p.add_argument("--jobs", type=int, default=1, help="worker processes for the per-edge fits (default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
+
+
+FOLDER_SAMPLE_ROWS = 100_000  # the edge fits use 20,000 of them; the stage's memory grows with rows x edges
+
+
+def table_or_sample(path: str, arg: str) -> FeatureTable:
+    """The table of a file, or a uniform row sample of a table folder (read shard by shard)."""
+    table = open_table(path, arg)
+    if isinstance(table, FeatureTable):
+        return table
+    return sample(table, FOLDER_SAMPLE_ROWS, np.random.default_rng(0))
 
 
 def _limit(value: float, arg: str) -> float:
@@ -74,14 +89,14 @@ def run(args: argparse.Namespace) -> int:
     model = load_checkpoint(args.model, "--model")
     if not isinstance(model, TravKAN):
         raise InputError(f"--model {args.model}: not a TravKAN checkpoint")
-    data = load_table(args.data, "--data")
+    data = table_or_sample(args.data, "--data")
     check_table(model, data, f"--data {args.data}")
     check_table_scales(model, data.scales, f"--data {args.data}", f"--model {args.model}")
     tables = {}
     for arg in ("val", "test"):
         path = getattr(args, arg)
         if path:
-            tables[arg] = load_table(path, f"--{arg}")
+            tables[arg] = table_or_sample(path, f"--{arg}")
             check_table(model, tables[arg], f"--{arg} {path}")
             check_table_scales(model, tables[arg].scales, f"--{arg} {path}", f"--model {args.model}")
     n_edges = int(model.layers[0].coef.shape[0] * model.layers[0].coef.shape[1] + model.layers[1].coef.shape[0])

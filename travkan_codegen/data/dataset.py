@@ -186,7 +186,17 @@ def sequence_of(frame_id: str) -> str:
 def split_tables(
     tables: Sequence[FeatureTable], split: str, names: Sequence[str], seed: int = 0, warn: Callable[[str], None] | None = None
 ) -> dict[str, FeatureTable]:
-    """Per-scan tables -> {"": all} (split "none") or {"train", "val", "test"}.
+    """Per-scan tables -> {"": all} (split "none") or {"train", "val", "test"} (``split_parts``)."""
+    if split == "none":
+        return {"": concat_tables(tables, names)}
+    frames = [str(t.frame_id[0]) if len(t) else None for t in tables]
+    parts = split_parts(frames, split, seed, warn)
+    return {part: concat_tables([tables[i] for i in idx], names) for part, idx in parts.items()}
+
+
+def split_parts(frames: Sequence[str | None], split: str, seed: int = 0,
+                warn: Callable[[str], None] | None = None) -> dict[str, list[int]]:
+    """Which scans (by frame id; None: a scan without cells, in no part) go to train, val and test.
 
     kitti: sequence 08 is the test set; the scans of every other sequence are shuffled with
     ``seed`` and 20 % of them (rounded, at least one when there are two or more) become the
@@ -194,9 +204,6 @@ def split_tables(
     sit on both sides.  eastpark: 00,03 train / 01,04 val / 02,05 test; scans of other
     sequences are left out (with a warning).
     """
-    if split == "none":
-        return {"": concat_tables(tables, names)}
-    frames = [str(t.frame_id[0]) if len(t) else None for t in tables]
     seqs = [sequence_of(f) if f is not None else None for f in frames]
     parts: dict[str, list[int]] = {"train": [], "val": [], "test": []}
     if split == "kitti":
@@ -219,4 +226,12 @@ def split_tables(
                 (warn or _stderr)(f"frame {frames[i]}: sequence {s} is in no part of the eastpark split; left out")
     else:
         raise InputError(f"--split: unknown split {split!r} (choose {', '.join(SPLITS)})")
-    return {part: concat_tables([tables[i] for i in idx], names) for part, idx in parts.items()}
+    return parts
+
+
+def file_sequence(item: ScanFile) -> str:
+    """The sequence a listed file belongs to, which names its shards: the part before "/" of its frame
+    id (a KITTI sequence folder), a bag or pcap itself, or "all" for a flat folder of files."""
+    if "/" in item.frame_id:
+        return item.frame_id.split("/", 1)[0]
+    return item.frame_id if item.dataset in ("rosbag", "ouster") else "all"

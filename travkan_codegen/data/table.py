@@ -112,7 +112,7 @@ def load_table(path: str | os.PathLike, arg: str = "table") -> FeatureTable:
             X, y = z["X"], z["y"]
             names = [str(s) for s in z["feature_names"]]
             frame_id, cell_id = z["frame_id"], z["cell_id"]
-            recorded = _recorded_scales(z, f"{arg} {p}")
+            recorded = recorded_scales(z, f"{arg} {p}")
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise InputError(f"{arg} {p}: not a readable .npz feature table ({exc.__class__.__name__})") from None
     if X.ndim != 2 or X.shape[1] != len(names):
@@ -128,7 +128,7 @@ def load_table(path: str | os.PathLike, arg: str = "table") -> FeatureTable:
                         scales_for(names, recorded, f"{arg} {p}"))
 
 
-def _recorded_scales(z, where: str) -> dict[str, float]:
+def recorded_scales(z, where: str) -> dict[str, float]:
     """{channel: scale} from the archive's intensity_channels / intensity_scales ({} where absent)."""
     if "intensity_channels" not in z.files and "intensity_scales" not in z.files:
         return {}

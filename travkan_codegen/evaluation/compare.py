@@ -17,11 +17,12 @@ from typing import Callable
 import numpy as np
 
 from ..atomic import atomic_path, write_text_atomic
-from ..data.table import FeatureTable, check_feature_names
+from ..data.shards import AnyTable, chunks
+from ..data.table import check_feature_names
 from ..errors import InputError
 from ..ir.manifest import IR
 from ..model.deployment import check_table_scales, model_threshold
-from ..model.scores import model_scores
+from ..model.scores import table_scores
 from ..verify.cffi_build import require_compiler
 from .generated_code import c_model
 from .metrics import (
@@ -51,14 +52,15 @@ def unique_name(name: str, taken: set[str], hint: str) -> str:
     return name if name not in taken else f"{name} ({hint})"
 
 
-def score_models(table: FeatureTable, models: list[tuple[str, object, str]], arg: str = "--models",
+def score_models(table: AnyTable, models: list[tuple[str, object, str]], arg: str = "--models",
                  table_arg: str = "--test", cross_sensor: bool = False) -> list[Entry]:
-    """Score (row name, model, file path) triples from ``model.files.load_model`` on ``table``."""
+    """Score (row name, model, file path) triples from ``model.files.load_model`` on ``table`` (a
+    folder shard by shard)."""
     entries, taken = [], set()
     for name, model, path in models:
         check_feature_names(model.feature_names, table.feature_names, f"{arg} {path}")
         check_table_scales(model, table.scales, table_arg, f"{arg} {path}", cross_sensor)
-        entry = Entry(unique_name(name, taken, Path(path).stem), model_scores(model, table), model_threshold(model))
+        entry = Entry(unique_name(name, taken, Path(path).stem), table_scores(model, table)[0], model_threshold(model))
         taken.add(entry.name)
         entries.append(entry)
     return entries
@@ -134,14 +136,15 @@ def write_outputs(rows: dict[str, dict[str, float]], json_path: str | None, md_p
         write_text_atomic(md_path, markdown_table(rows))
 
 
-def lite_c_entry(ir: IR, table: FeatureTable, taken: set[str], hint: str = "") -> Entry:
+def lite_c_entry(ir: IR, table: AnyTable, taken: set[str], hint: str = "") -> Entry:
     """Score an IR through its generated C, built on the spot (the verify package's cffi build)."""
-    logits = np.asarray(c_model(ir)(table.X), dtype=np.float64)
+    model = c_model(ir)
+    logits = np.concatenate([np.asarray(model(part.X), dtype=np.float64) for part in chunks(table)])
     name = "TravKAN-Lite (C)" if ir.form == "lite" else "TravKAN spline (C)"
     return Entry(unique_name(name, taken, hint), logits[:, 1] - logits[:, 0], ir.threshold)
 
 
-def lite_entry(path: str, table: FeatureTable, taken: set[str], table_arg: str = "--test",
+def lite_entry(path: str, table: AnyTable, taken: set[str], table_arg: str = "--test",
                cross_sensor: bool = False) -> Entry:
     """Score a Lite (or spline) IR manifest file through its generated C."""
     ir = IR.from_json(path, "--lite")

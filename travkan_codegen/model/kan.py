@@ -70,12 +70,13 @@ def fit_coefficients(x: torch.Tensor, y: torch.Tensor, grid: torch.Tensor, k: in
 
     x [B, in], y [B, in, out] -> coef [in, out, G+k]. Solved per input with one SVD-based
     factorisation for all outputs (gelsd, minimum norm), in float64: repeated quantile knots make
-    the basis rank-deficient, which gelsd handles and float32/gels do not (pykan #233, #300).
+    the basis rank-deficient, which gelsd handles and float32/gels do not (pykan #233, #300). The
+    basis is built on the inputs' device; the solve runs on the CPU (CUDA has only gels).
     """
     basis = b_spline_basis(x.double(), grid.double(), k).permute(1, 0, 2)  # [in, B, nb]
     target = y.double().permute(1, 0, 2)  # [in, B, out]
-    sol = torch.linalg.lstsq(basis, target, driver="gelsd").solution  # [in, nb, out]
-    return sol.permute(0, 2, 1).to(y.dtype)
+    sol = torch.linalg.lstsq(basis.cpu(), target.cpu(), driver="gelsd").solution  # [in, nb, out]
+    return sol.permute(0, 2, 1).to(device=y.device, dtype=y.dtype)
 
 
 def normalization_stats(X: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -141,7 +142,7 @@ class KANLayer(nn.Module):
         ids = [int(n / self.grid_size * i) for i in range(self.grid_size)] + [n - 1]
         adaptive = x_sorted[ids, :].permute(1, 0)
         h = (adaptive[:, -1:] - adaptive[:, :1]) / self.grid_size
-        uniform = adaptive[:, :1] + h * torch.arange(self.grid_size + 1, dtype=x.dtype)
+        uniform = adaptive[:, :1] + h * torch.arange(self.grid_size + 1, dtype=x.dtype, device=x.device)
         grid = self.grid_eps * uniform + (1 - self.grid_eps) * adaptive
         self.grid.copy_(extend_grid(grid, self.k))
         self.coef.data.copy_(fit_coefficients(x_sorted, y_old, self.grid, self.k))
@@ -152,15 +153,16 @@ class KANLayer(nn.Module):
         knots (so 8 -> 24 keeps every old knot), coefficients by least squares on dense points of
         the old interior range plus the given samples that fall inside it."""
         k = self.k
+        device = self.coef.device
         old_inner = self.grid[:, k:-k].double()  # [in, G+1]
-        pos = torch.linspace(0, 1, new_grid_size + 1, dtype=torch.float64) * self.grid_size
+        pos = torch.linspace(0, 1, new_grid_size + 1, dtype=torch.float64, device=device) * self.grid_size
         lo = pos.floor().clamp(max=self.grid_size - 1).long()
         w = (pos - lo.double()).unsqueeze(0)
         new_inner = old_inner[:, lo] * (1 - w) + old_inner[:, lo + 1] * w
         child = KANLayer(self.in_dim, self.out_dim, new_grid_size, k, grid_eps=self.grid_eps)
-        child = child.to(self.coef.dtype)
+        child = child.to(device=device, dtype=self.coef.dtype)
         child.grid.copy_(extend_grid(new_inner, k).to(self.grid.dtype))
-        t = torch.linspace(0, 1, n_dense, dtype=torch.float64).unsqueeze(1)
+        t = torch.linspace(0, 1, n_dense, dtype=torch.float64, device=device).unsqueeze(1)
         pts = old_inner[:, :1].T + t * (old_inner[:, -1:] - old_inner[:, :1]).T  # [n_dense, in]
         if x is not None:
             pts = torch.cat([pts, torch.minimum(torch.maximum(x.double(), old_inner[:, 0]), old_inner[:, -1])])

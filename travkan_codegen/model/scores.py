@@ -10,6 +10,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..data.shards import AnyTable, chunks
 from ..data.table import FeatureTable
 from .baselines.psvm import PSVM
 from .registry import Model
@@ -34,3 +35,13 @@ def model_scores(model: Model, table: FeatureTable) -> np.ndarray:
     if isinstance(model, PSVM):
         return model.scores(table)  # the pyramid pools cells per frame: it needs the whole table
     return model.scores(table.X)
+
+
+def table_scores(model: Model, table: AnyTable) -> tuple[np.ndarray, np.ndarray]:
+    """(score per row, label per row) of a table or, shard by shard, a table folder (a shard holds
+    whole scans, so P-SVM's per-frame pyramid sees every frame whole)."""
+    scores, labels = [], []
+    for part in chunks(table):
+        scores.append(model_scores(model, part))
+        labels.append(part.y)
+    return np.concatenate(scores), np.concatenate(labels)

@@ -17,18 +17,18 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
 import tomllib
 import torch
 from torch import nn
 from torch.nn import functional as F
 from tqdm import tqdm
 
-from ..data.table import FeatureTable
+from ..data.shards import AnyTable
 from ..errors import InputError
 from .kan import TravKAN
 from .pruning import prune
 from .sparsity import regularized_logits
+from .streaming import MemoryData, ShardData, training_data
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "train" / "configs"
 PAPER_CONFIG = CONFIG_DIR / "travkan.toml"
@@ -184,42 +184,22 @@ class TrainResult:
     pruned: dict | None = None  # what the [prune] step kept (PruneReport.to_dict)
 
 
-def _batches(n: int, batch_size: int, gen: torch.Generator):
-    order = torch.randperm(n, generator=gen)
-    for start in range(0, n, batch_size):
-        yield order[start : start + batch_size]
-
-
 @torch.no_grad()
-def _logits(model: nn.Module, X: torch.Tensor, batch_size: int) -> torch.Tensor:
-    model.eval()
-    return torch.cat([model(X[start : start + batch_size]) for start in range(0, X.shape[0], batch_size)])
-
-
-@torch.no_grad()
-def _val_loss(model: nn.Module, X: torch.Tensor, y: torch.Tensor, batch_size: int) -> float:
+def _val_loss(model: nn.Module, data: MemoryData | ShardData, batch_size: int) -> float:
     model.eval()
     total = 0.0
-    for start in range(0, X.shape[0], batch_size):
-        logits = model(X[start : start + batch_size])
-        total += F.cross_entropy(logits, y[start : start + batch_size], reduction="sum").item()
-    return total / max(X.shape[0], 1)
-
-
-def _grid_sample(X: torch.Tensor, size: int, gen: torch.Generator) -> torch.Tensor:
-    if X.shape[0] <= size:
-        return X
-    return X[torch.randperm(X.shape[0], generator=gen)[:size]]
+    for xb, yb in data.ordered(batch_size):
+        total += F.cross_entropy(model(xb), yb, reduction="sum").item()
+    return total / max(data.n, 1)
 
 
 @dataclass
 class _Run:
-    """What every stage shares: the tables, the recipe, the batch-order generator, the log."""
+    """What every stage shares: the data (in memory or streamed, on the device), the recipe, the
+    batch-order generator, the log."""
 
-    Xtr: torch.Tensor
-    ytr: torch.Tensor
-    Xva: torch.Tensor
-    yva: torch.Tensor
+    train: MemoryData | ShardData
+    val: MemoryData | ShardData
     cfg: TrainConfig
     gen: torch.Generator
     quiet: bool
@@ -227,7 +207,7 @@ class _Run:
     stopped: list[bool] = field(default_factory=list)
 
 
-BatchLoss = Callable[[nn.Module, torch.Tensor], torch.Tensor]  # (model, row indices) -> loss
+BatchLoss = Callable[[nn.Module, torch.Tensor, torch.Tensor], torch.Tensor]  # (model, features, labels) -> loss
 
 
 def _stage(model: nn.Module, run: _Run, lr: float, epochs: int, batch_loss: BatchLoss, log: dict,
@@ -239,21 +219,21 @@ def _stage(model: nn.Module, run: _Run, lr: float, epochs: int, batch_loss: Batc
     bar = tqdm(range(epochs), desc=desc, disable=run.quiet)
     for epoch in bar:
         if epoch < grid_updates:
-            model.update_grids(_grid_sample(run.Xtr, cfg.grid_sample_size, run.gen))
+            model.update_grids(run.train.sample(cfg.grid_sample_size, run.gen))
             opt, sched = _optimizer(model, opt.param_groups[0]["lr"], cfg)  # moments refer to the old basis
         model.train()
         tr_total = 0.0
-        for idx in _batches(run.Xtr.shape[0], cfg.batch_size, run.gen):
-            loss = batch_loss(model, idx)
+        for xb, yb in run.train.batches(cfg.batch_size, run.gen):
+            loss = batch_loss(model, xb, yb)
             opt.zero_grad()
             loss.backward()
             opt.step()
-            tr_total += loss.item() * idx.numel()
-        vl = _val_loss(model, run.Xva, run.yva, cfg.batch_size)
+            tr_total += loss.item() * yb.numel()
+        vl = _val_loss(model, run.val, cfg.batch_size)
         sched.step(vl)
-        run.history.append({**log, "epoch": epoch, "train_loss": tr_total / run.Xtr.shape[0], "val_loss": vl,
+        run.history.append({**log, "epoch": epoch, "train_loss": tr_total / run.train.n, "val_loss": vl,
                             "lr": opt.param_groups[0]["lr"]})
-        bar.set_postfix(train=f"{tr_total / run.Xtr.shape[0]:.4f}", val=f"{vl:.4f}")
+        bar.set_postfix(train=f"{tr_total / run.train.n:.4f}", val=f"{vl:.4f}")
         if vl < best - 1e-7:
             best, best_state, waited = vl, copy.deepcopy(model.state_dict()), 0
         else:
@@ -270,51 +250,58 @@ def _protocol_loss(run: _Run) -> BatchLoss:
     """Cross-entropy, plus the sparsity regulariser when the recipe asks for it."""
     cfg = run.cfg
 
-    def loss(model: nn.Module, idx: torch.Tensor) -> torch.Tensor:
-        logits, reg = regularized_logits(model, run.Xtr[idx], cfg.sparsity, cfg.sparsity_l1, cfg.sparsity_entropy)
-        ce = F.cross_entropy(logits, run.ytr[idx])
+    def loss(model: nn.Module, xb: torch.Tensor, yb: torch.Tensor) -> torch.Tensor:
+        logits, reg = regularized_logits(model, xb, cfg.sparsity, cfg.sparsity_l1, cfg.sparsity_entropy)
+        ce = F.cross_entropy(logits, yb)
         return ce if reg is None else ce + reg
 
     return loss
 
 
-def _distill_loss(run: _Run, teacher_margin: torch.Tensor, weight: float) -> BatchLoss:
-    """Cross-entropy (= BCE on the margin) + weight * mean squared error to the dense model's margin."""
+def _distill_loss(teacher: nn.Module, weight: float) -> BatchLoss:
+    """Cross-entropy (= BCE on the margin) + weight * mean squared error to the dense model's margin
+    (the frozen ``teacher``'s, computed batch by batch so a streamed table needs no per-row store)."""
 
-    def loss(model: nn.Module, idx: torch.Tensor) -> torch.Tensor:
-        logits = model(run.Xtr[idx])
-        ce = F.cross_entropy(logits, run.ytr[idx])
+    def loss(model: nn.Module, xb: torch.Tensor, yb: torch.Tensor) -> torch.Tensor:
+        logits = model(xb)
+        ce = F.cross_entropy(logits, yb)
         if weight == 0:
             return ce
-        return ce + weight * torch.mean((logits[:, 1] - logits[:, 0] - teacher_margin[idx]) ** 2)
+        with torch.no_grad():
+            t = teacher(xb)
+        return ce + weight * torch.mean((logits[:, 1] - logits[:, 0] - (t[:, 1] - t[:, 0])) ** 2)
 
     return loss
 
 
 def fit(
     model: nn.Module,
-    train: FeatureTable,
-    val: FeatureTable,
+    train: AnyTable,
+    val: AnyTable,
     cfg: TrainConfig,
     quiet: bool = False,
+    device: torch.device | None = None,
 ) -> TrainResult:
-    """Train in place; each stage keeps its best-validation state, the last stage's best is final."""
+    """Train in place on ``device`` (default CPU; the model comes back on the CPU); a table may be a folder
+    of shards, streamed (model/streaming.py). Each stage keeps its best-validation state, the last
+    stage's best is final."""
     if len(train) == 0 or len(val) == 0:
         raise InputError("training needs non-empty --train and --val tables")
+    device = device or torch.device("cpu")
     torch.manual_seed(cfg.seed)
-    run = _Run(torch.from_numpy(train.X).float(), torch.from_numpy(train.y.astype(np.int64)),
-               torch.from_numpy(val.X).float(), torch.from_numpy(val.y.astype(np.int64)), cfg,
+    model.to(device)
+    run = _Run(training_data(train, device, cfg.seed), training_data(val, device, cfg.seed + 1), cfg,
                torch.Generator().manual_seed(cfg.seed), quiet)
     is_kan = isinstance(model, TravKAN)
     if hasattr(model, "set_normalization"):
-        model.set_normalization(run.Xtr)
+        model.set_normalization(run.train.norm_rows())
     stages = cfg.stages if is_kan else (Stage(0, sum(s.epochs for s in cfg.stages)),)
     lr = cfg.lr
     best = math.inf
     loss = _protocol_loss(run)
     for si, stage in enumerate(stages):
         if is_kan and si > 0:
-            model.refine(stage.grid, _grid_sample(run.Xtr, cfg.grid_sample_size, run.gen))
+            model.refine(stage.grid, run.train.sample(cfg.grid_sample_size, run.gen))
             lr *= cfg.refine_lr_scale
         elif is_kan and model.grid_size != stage.grid:
             raise InputError(f"first stage grid {stage.grid} differs from the model's grid {model.grid_size}")
@@ -324,21 +311,20 @@ def fit(
     pruned = None
     if is_kan and cfg.prune is not None:
         best, pruned = _prune_and_fine_tune(model, run, lr, len(stages))
-    model.eval()
+    model.cpu().eval()  # scoring, saving and emission read the model on the CPU
     return TrainResult(run.history, best, run.stopped, pruned)
 
 
 def _prune_and_fine_tune(model: TravKAN, run: _Run, lr: float, si: int) -> tuple[float, dict]:
     """Prune by attribution on a training sample, optionally refit on a coarser grid, fine-tune."""
     p = run.cfg.prune
-    teacher = _logits(model, run.Xtr, run.cfg.batch_size)
-    teacher_margin = teacher[:, 1] - teacher[:, 0]
-    sample = _grid_sample(run.Xtr, run.cfg.grid_sample_size, run.gen)
+    teacher = copy.deepcopy(model).eval()
+    sample = run.train.sample(run.cfg.grid_sample_size, run.gen)
     report = prune(model, sample, p.input_threshold, p.node_threshold, p.edge_threshold)
     if p.grid and p.grid != model.grid_size:
         model.refine(p.grid, sample)
     desc = f"fine-tune G={model.grid_size} ({report.edges_kept[0]}+{report.edges_kept[1]} edges)"
-    best = _stage(model, run, lr * p.lr_scale, p.epochs, _distill_loss(run, teacher_margin, p.distill),
+    best = _stage(model, run, lr * p.lr_scale, p.epochs, _distill_loss(teacher, p.distill),
                   {"stage": si, "grid": model.grid_size, "pruned": True}, desc)
     return best, report.to_dict()
 

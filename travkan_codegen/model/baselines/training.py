@@ -1,8 +1,9 @@
-"""Training of every baseline: ``BASELINES[name](train, val, cfg=None, quiet=False, options=None)``.
+"""Training of every baseline: ``BASELINES[name](train, val, cfg=None, quiet=False, options=None, device=None)``.
 
 Each trainer returns the fitted model in eval mode. The neural baselines train with TravKAN's
-protocol (``model.training.fit``); P-SVM and XGBoost have their own fits, configured by
-``options`` (the fields of their config dataclasses).
+protocol (``model.training.fit``) on ``device`` and stream a table folder as it does; P-SVM and
+XGBoost have their own fits, configured by ``options`` (the fields of their config dataclasses),
+on tables in memory: XGBoost on the GPU with ``device`` cuda, P-SVM (libsvm) on the CPU only.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 from dataclasses import fields, replace
 from typing import Callable
 
+import torch
 from torch import nn
 
 from ...data.table import FeatureTable
@@ -35,8 +37,9 @@ def _config(cls, options: dict | None, seed: int):
     return cfg
 
 
-def _train_torch(model: nn.Module, train: FeatureTable, val: FeatureTable, cfg, quiet: bool) -> nn.Module:
-    fit(model, train, val, cfg if cfg is not None else TrainConfig(), quiet=quiet)
+def _train_torch(model: nn.Module, train: FeatureTable, val: FeatureTable, cfg, quiet: bool,
+                 device: torch.device | None) -> nn.Module:
+    fit(model, train, val, cfg if cfg is not None else TrainConfig(), quiet=quiet, device=device)
     return model.eval()
 
 
@@ -44,30 +47,40 @@ def _seed(cfg) -> int:
     return int(getattr(cfg, "seed", 0))
 
 
-def train_mlp(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool = False, options: dict | None = None):
-    return _train_torch(MLP(train.feature_names, seed=_seed(cfg), **(options or {})), train, val, cfg, quiet)
+def train_mlp(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool = False, options: dict | None = None,
+              device: torch.device | None = None):
+    return _train_torch(MLP(train.feature_names, seed=_seed(cfg), **(options or {})), train, val, cfg, quiet, device)
 
 
-def train_mlp_pp(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool = False, options: dict | None = None):
-    return _train_torch(MLP(train.feature_names, plus=True, seed=_seed(cfg), **(options or {})), train, val, cfg, quiet)
+def train_mlp_pp(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool = False, options: dict | None = None,
+                 device: torch.device | None = None):
+    return _train_torch(MLP(train.feature_names, plus=True, seed=_seed(cfg), **(options or {})), train, val, cfg, quiet,
+                        device)
 
 
 def train_transformer(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool = False,
-                      options: dict | None = None):
+                      options: dict | None = None, device: torch.device | None = None):
     """The protocol, but at learning rate ``TRANSFORMER_LR``: at the protocol's 0.005 (no warm-up) the
     encoder collapsed to predicting one class in our runs (bal. acc. 50.0 %, vs 82.7 % at 5e-4, on 2,000
     simulated cells, 3 epochs)."""
     model = FeatureTokenTransformer(train.feature_names, seed=_seed(cfg), **(options or {}))
-    return _train_torch(model, train, val, replace(cfg if cfg is not None else TrainConfig(), lr=TRANSFORMER_LR), quiet)
+    return _train_torch(model, train, val, replace(cfg if cfg is not None else TrainConfig(), lr=TRANSFORMER_LR), quiet,
+                        device)
 
 
-def train_psvm(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool = False, options: dict | None = None):
+def train_psvm(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool = False, options: dict | None = None,
+               device: torch.device | None = None):
     """``val`` is unused: the recipe has no early stopping (its hyper-parameters are fixed)."""
+    if device is not None and device.type != "cpu":
+        raise InputError(f"--device {device.type}: P-SVM fits with libsvm (scikit-learn), which runs on the CPU only; "
+                         "use --device cpu")
     return PSVM.fit(train, _config(PSVMConfig, options, _seed(cfg)))
 
 
-def train_xgboost(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool = False, options: dict | None = None):
-    return XGBModel.fit(train, val, _config(XGBConfig, options, _seed(cfg)), quiet=quiet)
+def train_xgboost(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool = False, options: dict | None = None,
+                  device: torch.device | None = None):
+    return XGBModel.fit(train, val, _config(XGBConfig, options, _seed(cfg)), quiet=quiet,
+                        device="cuda" if device is not None and device.type == "cuda" else "cpu")
 
 
 BASELINES: dict[str, Callable[..., Model]] = {

@@ -43,14 +43,17 @@ class XGBModel:
         self.booster, self.feature_names, self.n_trees, self.params = booster, list(feature_names), int(n_trees), params
 
     @classmethod
-    def fit(cls, train: FeatureTable, val: FeatureTable, cfg: XGBConfig = XGBConfig(), quiet: bool = True) -> "XGBModel":
+    def fit(cls, train: FeatureTable, val: FeatureTable, cfg: XGBConfig = XGBConfig(), quiet: bool = True,
+            device: str = "cpu") -> "XGBModel":
+        """Fit with early stopping on ``val``; ``device`` "cuda" grows the trees on the GPU (xgboost's own)."""
         clf = xgb.XGBClassifier(
             n_estimators=cfg.n_estimators, max_depth=cfg.max_depth, learning_rate=cfg.learning_rate,
             n_jobs=cfg.n_jobs, random_state=cfg.seed, tree_method="hist", eval_metric="logloss",
-            early_stopping_rounds=cfg.early_stopping_rounds,
+            early_stopping_rounds=cfg.early_stopping_rounds, device=device,
         )
         clf.fit(train.X, train.y, eval_set=[(val.X, val.y)], verbose=not quiet)
         booster = clf.get_booster()
+        booster.set_param({"device": "cpu"})  # scoring and the saved model: CPU arrays
         n_trees = booster.best_iteration + 1 if cfg.early_stopping_rounds else booster.num_boosted_rounds()
         return cls(booster, train.feature_names, n_trees, asdict(cfg))
 

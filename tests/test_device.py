@@ -1,0 +1,104 @@
+"""Training on a chosen device: --device auto|cpu|cuda resolves against torch's CUDA check (mocked
+here both ways), a CUDA request without CUDA is one line and exit 2, the KAN's tensors follow the
+model's device (checked on torch's 'meta' device, which holds no data but refuses a mix of devices),
+and where CUDA exists the protocol, its grid stages and the baselines run there (``cuda`` marker)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from _synthetic import synthetic_table
+from travkan_codegen.cli import main
+from travkan_codegen.data.table import save_table
+from travkan_codegen.errors import InputError
+from travkan_codegen.model.device import resolve_device
+from travkan_codegen.model.kan import TravKAN
+from travkan_codegen.model.training import config_from_dict, fit
+
+HAVE_CUDA = torch.cuda.is_available()
+TINY = {"hidden": 3, "batch_size": 1500, "grid_update_epochs": 1, "stages": [{"grid": 4, "epochs": 2},
+                                                                             {"grid": 6, "epochs": 1}]}
+
+
+def test_auto_picks_cuda_only_where_torch_sees_it():
+    assert resolve_device("auto", lambda: False) == torch.device("cpu")
+    assert resolve_device("auto", lambda: True) == torch.device("cuda")
+    assert resolve_device("cuda", lambda: True) == torch.device("cuda")
+    assert resolve_device("cpu", lambda: True) == torch.device("cpu")
+    with pytest.raises(InputError, match="^--device cuda: no CUDA device here"):
+        resolve_device("cuda", lambda: False)
+    with pytest.raises(InputError, match="--device tpu"):
+        resolve_device("tpu", lambda: True)
+
+
+@pytest.mark.skipif(HAVE_CUDA, reason="this machine has CUDA: the refusal path needs one without")
+def test_cuda_request_without_cuda_is_one_line_and_writes_nothing(tmp_path, capsys):
+    save_table(synthetic_table(seed=1), tmp_path / "t.npz")
+    assert main(["train", "--device", "cuda", "--train", str(tmp_path / "t.npz"), "--val", str(tmp_path / "t.npz"),
+                 "--out", str(tmp_path / "m.pt")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("travkan-codegen: error: --device cuda") and not (tmp_path / "m.pt").exists()
+
+
+def test_kan_tensors_follow_the_model_device():
+    """The forward pass (the basis: span search, de Boor, scatter, normalisation) on 'meta': a tensor
+    made on the CPU inside it would raise a device mismatch. (The least-squares refits run on the CPU
+    by design, so the grid stages are checked on CUDA below.)"""
+    model = TravKAN([f"f{i}" for i in range(5)], hidden=3, grid_size=4).to("meta")
+    out = model(torch.empty(64, 5, device="meta"))
+    assert out.device.type == "meta" and out.shape == (64, 2)
+    with pytest.raises((RuntimeError, NotImplementedError)):
+        model.layers[0](torch.empty(64, 5))  # a CPU batch into the meta model: refused, not silently mixed
+
+
+def test_psvm_refuses_a_gpu():
+    from travkan_codegen.model.baselines.training import train_psvm
+
+    t = synthetic_table()
+    with pytest.raises(InputError, match="--device cuda: P-SVM"):
+        train_psvm(t, t, None, True, None, torch.device("cuda"))
+
+
+def test_psvm_trains_on_the_cpu_under_auto_where_cuda_exists(tmp_path, monkeypatch):
+    """auto means "the GPU where a family can use one": P-SVM (libsvm) then still trains, on the CPU."""
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    save_table(synthetic_table(seed=1), tmp_path / "t.npz")
+    args = ["train", "--quiet", "--model", "psvm", "--train", str(tmp_path / "t.npz"), "--val", str(tmp_path / "t.npz")]
+    assert main([*args, "--device", "auto", "--out", str(tmp_path / "p.npz")]) == 0
+    assert main([*args, "--device", "cuda", "--out", str(tmp_path / "q.npz")]) == 2 and not (tmp_path / "q.npz").exists()
+
+
+def test_fit_returns_the_model_on_the_cpu_and_matches_the_default():
+    """fit(device=cpu) is the protocol as before: the same weights as without the argument."""
+    cfg = config_from_dict(TINY, "test")
+    tr, va = synthetic_table(seed=1), synthetic_table(seed=2)
+    a, b = (TravKAN(tr.feature_names, 3, 4, seed=0) for _ in range(2))
+    fit(a, tr, va, cfg, quiet=True)
+    fit(b, tr, va, cfg, quiet=True, device=torch.device("cpu"))
+    for (ka, va_), (kb, vb) in zip(a.state_dict().items(), b.state_dict().items()):
+        assert ka == kb and torch.equal(va_, vb)
+    assert all(p.device.type == "cpu" for p in a.parameters())
+
+
+@pytest.mark.cuda
+@pytest.mark.skipif(not HAVE_CUDA, reason="no CUDA device on this machine (torch.cuda.is_available() is False)")
+def test_protocol_and_baselines_on_cuda(tmp_path):
+    from travkan_codegen.model.baselines.training import BASELINES
+    from travkan_codegen.model.scores import model_scores
+
+    cfg = config_from_dict(TINY, "test")
+    tr, va = synthetic_table(seed=1), synthetic_table(seed=2)
+    cpu, gpu = TravKAN(tr.feature_names, 3, 4, seed=0), TravKAN(tr.feature_names, 3, 4, seed=0)
+    fit(cpu, tr, va, cfg, quiet=True)
+    fit(gpu, tr, va, cfg, quiet=True, device=torch.device("cuda"))  # grid updates, refinement, batches on the GPU
+    assert gpu.grid_size == 6 and all(p.device.type == "cpu" for p in gpu.parameters())
+    a, b = model_scores(cpu, va), model_scores(gpu, va)
+    assert np.corrcoef(a, b)[0, 1] > 0.99  # the same protocol; float sums in another order
+    for name in ("mlp", "xgboost"):
+        model = BASELINES[name](tr, va, cfg, True, None, torch.device("cuda"))
+        assert np.isfinite(model_scores(model, va)).all()
+    save_table(tr, tmp_path / "t.npz")
+    assert main(["train", "--quiet", "--device", "cuda", "--train", str(tmp_path / "t.npz"), "--val",
+                 str(tmp_path / "t.npz"), "--out", str(tmp_path / "m.pt")]) == 0
