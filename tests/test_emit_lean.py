@@ -3,6 +3,7 @@ in C and NumPy, and its object imports exactly the libm functions its formula us
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import shutil
 import subprocess
@@ -12,7 +13,9 @@ import pytest
 from irfixtures import random_ppoly, spline_ir
 
 from travkan_codegen.emit import render
+from travkan_codegen.ir import reference
 from travkan_codegen.ir.manifest import IR, Layer, ModelInfo, PrunedEdge, SymbolicEdge
+from travkan_codegen.verify import model_parity as parity
 from travkan_codegen.verify.cffi_build import FLAGS_PARITY
 
 SPLINE_MACHINERY = r"_knots_|_span0|_inv_dt_|_l\d+_sb_|_silu_|_ppoly_|_l\d+_coef_|_OUTSIDE|search"
@@ -68,7 +71,7 @@ def test_no_spline_edge_no_spline_machinery_in_c_or_numpy():
 @pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("nm") is None, reason="gcc/nm not installed")
 @pytest.mark.parametrize("families, libm", [
     (("linear", "quadratic"), set()),
-    (("linear", "tanh"), {"tanh", "tanhf"}),
+    (("linear", "tanh"), {"exp", "expf"}),
     (("quadratic", "exp", "sin"), {"exp", "expf", "sin", "sinf"}),
 ])
 def test_object_imports_only_the_libm_the_formula_uses(tmp_path, families, libm):
@@ -87,3 +90,24 @@ def test_a_spline_edge_brings_silu_and_its_exp(tmp_path):
     c = render(ir, "c", "tk_one")["tk_one.c"]
     assert "_knots_f32[" in c and "_silu_f32" in c
     assert undefined_symbols(tmp_path, "tk_one", ir) == {"exp", "expf"}
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+def test_tanh_through_exp_keeps_f32_parity_at_saturation(tmp_path):
+    """tanh is emitted as 1 - 2/(exp(2u) + 1): steep tanh edges driven far into saturation (where
+    exp(2u) overflows to inf or underflows to 0) still match the float64 tanh within float32 rounding."""
+    ir = formula_ir(("tanh",), seed=3)
+    steep = tuple(dataclasses.replace(e, params={**e.params, "p1": 40.0 * e.params["p1"]})
+                  if isinstance(e, SymbolicEdge) else e for e in ir.layers[0].edges)
+    ir = dataclasses.replace(ir, layers=(dataclasses.replace(ir.layers[0], edges=steep), *ir.layers[1:]))
+    for fname, text in render(ir, "c", "tk_sat").items():
+        (tmp_path / fname).write_text(text)
+    cm = parity.build_c_model(tmp_path / "tk_sat.c", tmp_path / "tk_sat.h", "tk_sat")
+    mean, std = np.asarray(ir.normalization.mean), np.asarray(ir.normalization.std)
+    X = mean + std * np.random.default_rng(0).uniform(-5, 5, (4000, ir.n_in))
+    ref, _ = reference.forward(ir, X)
+    y32, _ = cm.f32_rows(X)
+    y64, _ = cm.f64_rows(X)
+    assert not re.search(r"\btanhf?\(", render(ir, "c", "tk_sat")["tk_sat.c"])
+    assert np.abs(y64 - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max())
+    assert np.abs(y32 - ref).max() <= 1e-5 * max(1.0, np.abs(ref).max())

@@ -143,7 +143,7 @@ static int tk_gold_margin_l0_f32(const float *TK_GOLD_MARGIN_RESTRICT in, float 
         }
     }
     {
-        out[0] += -0.60821927f*(in[0]*in[0]) + 0.5546986f*in[0] + 0.19461979f*tanhf(1.479576f*in[1]);
+        out[0] += -0.60821927f*(in[0]*in[0]) + 0.5546986f*in[0] + 0.19461979f*(1.0f - 2.0f/(expf(2.0f*(1.479576f*in[1])) + 1.0f));
     }
     return flags;
 }
@@ -391,7 +391,7 @@ static int tk_gold_margin_l0_f64(const double *TK_GOLD_MARGIN_RESTRICT in, doubl
         }
     }
     {
-        out[0] += -0.6082192897191113*(in[0]*in[0]) + 0.5546985646389064*in[0] + 0.19461978608927422*tanh(1.4795759748266777*in[1]);
+        out[0] += -0.6082192897191113*(in[0]*in[0]) + 0.5546985646389064*in[0] + 0.19461978608927422*(1.0 - 2.0/(exp(2.0*(1.4795759748266777*in[1])) + 1.0));
     }
     return flags;
 }

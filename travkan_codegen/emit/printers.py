@@ -64,6 +64,12 @@ class KanCPrinter(C99CodePrinter):
     def _print_Abs(self, expr) -> str:
         return f"{self._ns_fn('fabs')}({self._print(expr.args[0])})"
 
+    def _print_tanh(self, expr) -> str:
+        """tanh(u) = 1 - 2/(exp(2u) + 1): glibc's tanhf costs 2.5x its expf (and newlib's pulls in
+        expm1f); the identity's absolute error is an ulp of 1, it is exact at +-inf and keeps NaN."""
+        one, two = self._one(), literals.c_float(2.0, self.precision)
+        return f"({one} - {two}/({self._ns_fn('exp')}({two}*({self._print(expr.args[0])})) + {one}))"
+
     def _ns_fn(self, name: str) -> str:
         return name + ("f" if self.precision == "f32" else "")
 
