@@ -4,8 +4,8 @@ TravKAN traversability classifier, form "lite", widths 29x24x2, k=3.
 model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d
 ir-sha256    1fe24b3d1c184d56526bfc17e7b770f64fab75c32e9a05d94d1fa43400747c1d
 
-predict_logits(X) / predict_proba(X): X [n, 29] raw features (normalisation inside), in order:
-linearity, planarity, sphericity, omnivariance, anisotropy, eigenentropy, sum_of_eigenvalues, curvature, angle, goodness_of_fit, roughness, nvx, nvy, nvz, unevenness, surface_density, z_diff, z_ave, z_var, z_std, z_min, z_max, rem_min, rem_max, rem_mean, rem_var, rem_disp, rem_rad_slope, rem_rad_corr.
+predict_logits(X) / predict_proba(X): X [n, 29] raw features (normalisation inside), in the
+order of FEATURE_NAMES.
 Same policy as the C target: a row with a NaN gets logits 0 (flag NONFINITE_INPUT); +-Inf clips.
 predict(X): the decision at the operating threshold THRESHOLD on the margin logit1 - logit0
 (NAME_classify_f32_batch of the C target); a row with a non-finite value is never traversable.

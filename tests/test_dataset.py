@@ -120,7 +120,7 @@ def test_scan_without_valid_cell_gives_an_empty_table(tmp_path, capsys):
     out = tmp_path / "empty.npz"
     assert features("--dataset", "semantickitti", "--root", str(root), "--out", str(out)) == 0
     assert "no valid cell" in capsys.readouterr().err
-    table = load_table(out)
+    table = load_table(out, min_rows=0)
     assert len(table) == 0 and table.n_features == 29
 
 

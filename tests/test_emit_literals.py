@@ -46,8 +46,7 @@ def test_nonfinite_and_overflow_refused():
 
 def test_c_string_escapes():
     assert literals.c_string('a"b\\c?') == '"a\\"b\\\\c\\?"'
-    with pytest.raises(ValueError):
-        literals.c_string("é")
+    assert literals.c_string("é\n\x00") == '"\\303\\251\\012\\000"'  # octal escapes never run on
 
 
 @pytest.mark.parametrize("name", ["int", "double", "restrict", "9lives", "a-b", "", "a b", "_x", "x" * 41, "main",

@@ -76,7 +76,7 @@ def _table(tmp_path, n_rows=50, names=None, one_class=False):
     ("unknown_suffix", "unknown model file type"),
     ("missing_model", "no such file"),
     ("other_features", "model expects 29 features, table has 22"),
-    ("empty", "the test table is empty"),
+    ("empty", "the table is empty"),
     ("one_class", "single class"),
     ("no_models", "give at least one model"),
 ])

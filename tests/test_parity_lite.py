@@ -32,7 +32,7 @@ def lite_case(request, tmp_path_factory):
     for fname, text in {**render(ir, "c", name), **render(ir, "numpy", name)}.items():
         (tmp / fname).write_text(text)
     cm = parity.build_c_model(tmp / f"{name}.c", tmp / f"{name}.h", name, selftest=True)
-    return ir, cm, parity.load_numpy_module(tmp / f"{name}.py")
+    return ir, cm, parity.load_numpy_source(render(ir, "numpy", name)[f"{name}.py"], name)
 
 
 def cells(ir, n=1200, seed=0, spread=1.5):

@@ -116,13 +116,11 @@ def test_repeated_knots_binary_feature(tmp_path):
     X = cells(m, 400, seed=3)
     X[:, 0] = np.random.default_rng(0).integers(0, 2, 400)
     c, h = build(tmp_path, ir, "tk_rep")
-    for fname, text in render(ir, "numpy", "tk_rep").items():
-        (tmp_path / fname).write_text(text)
     cm = parity.load_c_abi(c, h, "tk_rep")
     want = parity.torch_logits(m, X, "f64")
     assert parity.rel_err(cm.f64(X)[0], want) <= 1e-12
     assert parity.rel_err(reference.forward(ir, X)[0], want) <= 1e-12
-    assert parity.rel_err(parity.load_numpy_module(tmp_path / "tk_rep.py").predict_logits(X), want) <= 1e-12
+    assert parity.rel_err(parity.load_numpy_source(render(ir, "numpy", "tk_rep")["tk_rep.py"], "tk_rep").predict_logits(X), want) <= 1e-12
     z0, _ = reference.normalize(ir.normalization, X[:1])
     Z = parity.knot_probe_rows(ir, z0[0])
     assert parity.rel_err(cm.f64_prenormalized(Z)[0], parity.torch_logits(m, Z, "f64", normalized=True)) <= 1e-12
@@ -130,9 +128,7 @@ def test_repeated_knots_binary_feature(tmp_path):
 
 def test_numpy_target_matches_torch(tmp_path, spline_case):
     m, ir, _, _ = spline_case
-    for fname, text in render(ir, "numpy", "tk_np").items():
-        (tmp_path / fname).write_text(text)
-    mod = parity.load_numpy_module(tmp_path / "tk_np.py")
+    mod = parity.load_numpy_source(render(ir, "numpy", "tk_np")["tk_np.py"], "tk_np")
     X = cells(m, 800)
     want = parity.torch_logits(m, X, "f64")
     assert parity.rel_err(mod.predict_logits(X), want) <= 1e-12

@@ -283,7 +283,7 @@ def test_cli_non_finite_edge_samples(kan, files, capsys):
     code = main(["symbolic", "--model", str(files / "bad.pt"), "--data", str(files / "train.npz"),
                  "--val", str(files / "val.npz"), "--out", str(files / "x.json"), "--quiet"])
     err = capsys.readouterr().err
-    assert code == 2 and "train.npz" in err and "non-finite" in err
+    assert code == 2 and "bad.pt" in err and "NaN or Inf in layers.1.coef" in err  # refused when loaded
 
 
 def test_cli_missing_model(files, capsys):

@@ -28,6 +28,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def one_line(text: str) -> str:
+    """A message as one printable line: a name or path read from a file may hold line breaks,
+    U+2028 or terminal escapes, which are shown escaped instead."""
+    return "".join(ch if ch.isprintable() else ascii(ch)[1:-1] for ch in text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one verb; user errors become one line on stderr and exit code 2."""
     parser = build_parser()
@@ -35,7 +41,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except InputError as exc:
-        print(f"travkan-codegen: error: {exc}", file=sys.stderr)
+        print(f"travkan-codegen: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("travkan-codegen: interrupted", file=sys.stderr)

@@ -4,8 +4,8 @@ TravKAN traversability classifier, form "lite", widths 2x3x2, k=2.
 model-sha256 0000000000000000000000000000000000000000000000000000000000000000
 ir-sha256    6762a7d77851324f2fb8bb1950325b0f5e97b4c4adb3de5238ddcebf8bd751aa
 
-predict_logits(X) / predict_proba(X): X [n, 2] raw features (normalisation inside), in order:
-f0, f1.
+predict_logits(X) / predict_proba(X): X [n, 2] raw features (normalisation inside), in the
+order of FEATURE_NAMES.
 Same policy as the C target: a row with a NaN gets logits 0 (flag NONFINITE_INPUT); +-Inf clips.
 predict(X): the decision at the operating threshold THRESHOLD on the margin logit1 - logit0
 (NAME_classify_f32_batch of the C target); a row with a non-finite value is never traversable.

@@ -91,13 +91,13 @@ def _frame_summary(rows: dict[str, dict]) -> list[str]:
     return lines
 
 
-def _lite_metrics(model: torch.nn.Module, lite_numpy: Path, test: FeatureTable) -> dict[str, dict[str, float]]:
-    """Full (float64: converts ``model`` in place) and Lite metrics on the same test cells."""
-    from ..verify.model_parity import load_numpy_module
+def _lite_metrics(model: torch.nn.Module, lite: IR, test: FeatureTable) -> dict[str, dict[str, float]]:
+    """Full (float64: converts ``model`` in place) and Lite metrics (its generated NumPy) on the same test cells."""
+    from ..evaluation.generated_code import generated, load_numpy
 
     with torch.no_grad():
         full = model.double()(torch.from_numpy(test.X).double()).numpy()
-    lite = load_numpy_module(lite_numpy).predict_logits(test.X.astype(np.float64))
+    lite = load_numpy(*generated(lite, "numpy")).predict_logits(test.X.astype(np.float64))
     score = {"TravKAN": full[:, 1] - full[:, 0], "TravKAN-Lite": lite[:, 1] - lite[:, 0]}
     out = {k: as_percent(compute_metrics(test.y, v)) for k, v in score.items()}
     out["TravKAN-Lite"]["agreement"] = 100.0 * float(((full.argmax(1) == lite.argmax(1))).mean())
@@ -130,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     t["verify"] = _stage("verify", ["verify", "--model", str(model_path), "--lite", str(lite_path), "--data", str(test)])
     model, test_table = load_checkpoint(model_path), load_table(test, "--test")
     frame_rows = _frame_rows(model, lite_path, test_table)
-    metrics = _lite_metrics(model, gen / "travkan_lite.py", test_table)
+    metrics = _lite_metrics(model, IR.from_json(lite_path), test_table)
     print("\n== summary")
     print(f"test cells: {len(test_table)} from simulated sequence 08")
     for name, m in metrics.items():

@@ -65,10 +65,11 @@ def run(args: argparse.Namespace) -> int:
         foreign = [s for s in cffi_build.exported_symbols(abi.path) if not s.startswith("travkan_spline_")]
         rows.append(parity.ParityRow("exported symbols without the NAME_ prefix", 1, len(foreign), 0, "symbols"))
         if src.lite is not None:
-            for fname, text in {**render(src.lite, "c", "travkan_lite"), **render(src.lite, "numpy", "travkan_lite")}.items():
+            for fname, text in render(src.lite, "c", "travkan_lite").items():
                 (out / fname).write_text(text)
             lm = parity.build_c_model(out / "travkan_lite.c", out / "travkan_lite.h", "travkan_lite")
-            rows += parity.lite_parity(lm, src.lite, parity.load_numpy_module(out / "travkan_lite.py"), X)
+            lite_numpy = parity.load_numpy_source(render(src.lite, "numpy", "travkan_lite")["travkan_lite.py"], "travkan_lite")
+            rows += parity.lite_parity(lm, src.lite, lite_numpy, X)
     print(parity.format_table(rows))
     bad = [r for r in rows if not r.ok]
     print(f"verify: {'FAIL' if bad else 'PASS'} ({len(rows) - len(bad)}/{len(rows)} checks)")

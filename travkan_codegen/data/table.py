@@ -24,6 +24,7 @@ import numpy as np
 
 from ..atomic import atomic_path
 from ..errors import InputError
+from ..names import check_names
 from .intensity import Scales, scales_for
 
 REQUIRED = ("X", "y", "feature_names", "frame_id", "cell_id")
@@ -99,33 +100,79 @@ def save_table(table: FeatureTable, path: str | os.PathLike) -> None:
             )
 
 
-def load_table(path: str | os.PathLike, arg: str = "table") -> FeatureTable:
-    """Read and validate a table; every problem is an InputError naming the file."""
+# What each array may hold (numpy dtype kinds): X real numbers, y integers or booleans, the rest as written.
+KINDS = {"X": "fiu", "y": "biu", "feature_names": "U", "frame_id": "U", "cell_id": "iu"}
+MAX_TEXT = 1024  # characters of one frame id
+MAX_BYTES = 8 * 2**30  # all arrays together, decompressed: a third of a 24 GB machine
+
+
+def _headers(z: np.lib.npyio.NpzFile, where: str) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Shape and dtype of every required array from its .npy header, before any data is read
+    (a 1 KB file can declare terabytes; a string X would only fail deep inside training)."""
+    out = {}
+    for key in REQUIRED:
+        with z.zip.open(f"{key}.npy") as fh:
+            version = np.lib.format.read_magic(fh)
+            read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            shape, _, dtype = read_header(fh)
+        if dtype.kind not in KINDS[key] or dtype.hasobject:
+            raise InputError(f"{where}: {key} holds {dtype} values, expected {_kind_words(KINDS[key])}")
+        out[key] = (tuple(shape), dtype)
+    total = sum(int(np.prod(shape, dtype=np.float64)) * dtype.itemsize for shape, dtype in out.values())
+    if total > MAX_BYTES:
+        raise InputError(f"{where}: its arrays take {total / 2**30:.1f} GiB (at most {MAX_BYTES >> 30})")
+    if out["frame_id"][1].itemsize > 4 * MAX_TEXT:
+        raise InputError(f"{where}: frame ids longer than {MAX_TEXT} characters")
+    return out
+
+
+def _kind_words(kinds: str) -> str:
+    words = {"f": "floats", "i": "integers", "u": "integers", "b": "booleans", "U": "strings"}
+    return " or ".join(dict.fromkeys(words[k] for k in kinds))
+
+
+def load_table(path: str | os.PathLike, arg: str = "table", min_rows: int = 1) -> FeatureTable:
+    """Read and validate a table; every problem is an InputError naming the file. A table with
+    fewer than ``min_rows`` rows is refused before any work is done on it."""
     p = Path(path)
+    where = f"{arg} {p}"
     if not p.is_file():
-        raise InputError(f"{arg} {p}: no such file")
+        raise InputError(f"{where}: no such file")
     try:
-        with np.load(p, allow_pickle=False) as z:
-            missing = [k for k in REQUIRED if k not in z.files]
+        z = np.load(p, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise InputError(f"{where}: not a feature table (a single .npy array, not an .npz)")
+        with z:
+            missing = [k for k in REQUIRED if f"{k}.npy" not in z.zip.namelist()]
             if missing:
-                raise InputError(f"{arg} {p}: not a feature table (missing {', '.join(missing)})")
+                raise InputError(f"{where}: not a feature table (missing {', '.join(missing)})")
+            _headers(z, where)
             X, y = z["X"], z["y"]
-            names = [str(s) for s in z["feature_names"]]
+            names = z["feature_names"].tolist()
             frame_id, cell_id = z["frame_id"], z["cell_id"]
-            recorded = recorded_scales(z, f"{arg} {p}")
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise InputError(f"{arg} {p}: not a readable .npz feature table ({exc.__class__.__name__})") from None
-    if X.ndim != 2 or X.shape[1] != len(names):
-        raise InputError(f"{arg} {p}: X has shape {X.shape} but {len(names)} feature names")
+            recorded = recorded_scales(z, where)
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError, RuntimeError) as exc:
+        raise InputError(f"{where}: not a readable .npz feature table ({exc.__class__.__name__})") from None
+    if X.ndim != 2 or np.ndim(names) != 1 or X.shape[1] != len(names):
+        raise InputError(f"{where}: X has shape {X.shape} but {np.shape(names)} feature names")
+    check_names(names, where)
     n = X.shape[0]
     if y.shape != (n,) or frame_id.shape != (n,) or cell_id.shape != (n,):
-        raise InputError(f"{arg} {p}: y/frame_id/cell_id must have {n} rows")
+        raise InputError(f"{where}: y/frame_id/cell_id must have {n} rows")
+    if n < min_rows:
+        raise InputError(f"{where}: the table is empty" if n == 0 else f"{where}: {n} rows, fewer than {min_rows}")
     if n and not np.isfinite(X).all():
-        raise InputError(f"{arg} {p}: X contains NaN or Inf")
+        raise InputError(f"{where}: X contains NaN or Inf")
     if n and not np.isin(y, (0, 1)).all():
-        raise InputError(f"{arg} {p}: y must be 0 or 1")
-    return FeatureTable(X.astype(np.float32), y.astype(np.int8), names, frame_id.astype(str), cell_id.astype(np.int32),
-                        scales_for(names, recorded, f"{arg} {p}"))
+        raise InputError(f"{where}: y must be 0 or 1")
+    with np.errstate(over="ignore"):
+        X32 = X.astype(np.float32)
+    if n and not np.isfinite(X32).all():
+        raise InputError(f"{where}: X holds values beyond the float32 range")
+    if np.issubdtype(cell_id.dtype, np.integer) and n and (cell_id.min() < 0 or cell_id.max() > np.iinfo(np.int32).max):
+        raise InputError(f"{where}: cell_id must be in 0..{np.iinfo(np.int32).max}")
+    return FeatureTable(X32, y.astype(np.int8), names, frame_id.astype(str), cell_id.astype(np.int32),
+                        scales_for(names, recorded, where))
 
 
 def recorded_scales(z, where: str) -> dict[str, float]:

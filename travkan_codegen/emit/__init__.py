@@ -12,7 +12,9 @@ from pathlib import Path
 
 from ..atomic import write_text_atomic
 from ..errors import InputError
+from ..ir.manifest import validate
 from .env import check_c_identifier
+from .literals import LiteralError
 
 TARGETS = ("c", "numpy")
 DEFAULT_NAMES = {"lite": "travkan_lite", "spline": "travkan_spline"}
@@ -23,16 +25,21 @@ def render(ir, target: str, name: str, selftest_vectors: int = 8, spline_eval: s
 
     ``spline_eval`` (C only): "auto", "basis" or "ppoly", see emit.plan.SPLINE_EVALS."""
     check_c_identifier(name)
+    if target not in TARGETS:
+        raise InputError(f"--target {target!r}: must be one of {', '.join(TARGETS)}")
+    problem = validate(ir)  # an IR built in memory has not met the manifest checks yet
+    if problem:
+        raise InputError(f"model: invalid IR: {problem}")
     # the emitters import sympy (~0.25 s), and the CLI imports this package at every start
-    if target == "c":
-        from .c import emit_c
+    from .c import emit_c
+    from .numpy import emit_numpy
 
-        return emit_c(ir, name, selftest_vectors, spline_eval)
-    if target == "numpy":
-        from .numpy import emit_numpy
-
+    try:
+        if target == "c":
+            return emit_c(ir, name, selftest_vectors, spline_eval)
         return emit_numpy(ir, name)
-    raise InputError(f"--target {target!r}: must be one of {', '.join(TARGETS)}")
+    except LiteralError as exc:  # e.g. coef * scale_sp beyond float32: the checks bound each factor
+        raise InputError(f"model: a generated constant has no literal ({exc})") from None
 
 
 def export(ir, target: str, name: str, out_dir: str | os.PathLike, selftest_vectors: int = 8,

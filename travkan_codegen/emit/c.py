@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import __version__
-from ..errors import InputError
 from ..ir.manifest import IR
 from ..ir import reference
 from . import literals
@@ -119,7 +118,8 @@ def golden_inputs(ir: IR, n: int) -> tuple[np.ndarray, list[tuple[int, int]]]:
             x = mean + std * rng.uniform(-3.0, 3.0, d)
         rows.append(x)
         special.append((1, 0) if r == 2 else (2, d - 1) if r == 3 else (0, 0))
-    X = np.asarray(rows, dtype=np.float32).astype(np.float64).reshape(n, d)
+    f32_max = float(np.finfo(np.float32).max)  # a mean near the float32 limit must not round row 1 to inf
+    X = np.clip(np.asarray(rows).reshape(n, d), -f32_max, f32_max).astype(np.float32).astype(np.float64)
     return X, special
 
 
@@ -168,9 +168,6 @@ def threshold_context(ir: IR) -> dict:
 
 def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "auto") -> dict[str, str]:
     check_c_identifier(name)
-    bad = [f for f in ir.model.feature_names if not (f.isascii() and f.isprintable())]
-    if bad:
-        raise InputError(f"model: feature name {bad[0]!r} is not printable ASCII (it goes into C comments and strings)")
     plans = plan(ir, spline_eval)
     ir_sha = ir.sha256()
     widths = list(ir.model.widths)

@@ -117,8 +117,10 @@ def environment() -> jinja2.Environment:
     env.filters["c_float"] = literals.c_float
     env.filters["py_float"] = literals.py_float
     env.filters["c_string"] = literals.c_string
+    env.filters["c_comment"] = literals.c_comment
+    env.filters["py_string"] = literals.py_string
+    env.filters["hex_digest"] = literals.hex_digest
     env.globals["fixed_c"] = fixed_c
-    env.filters["c_comment"] = lambda text: str(text).replace("*/", "* /").replace("/*", "/ *")
     return env
 
 

@@ -30,7 +30,7 @@ class Sources:
     def spline_ir(self) -> IR:
         if self.model is None:
             raise InputError(f"{self.model_arg}: the spline form needs the trained model")
-        return ir_from_model(self.model)
+        return ir_from_model(self.model, arg=self.model_arg)
 
     def lite_ir(self) -> IR:
         if self.lite is None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from ..emit import DEFAULT_NAMES, render
 from ..verify.cffi_build import stage_sources
-from ..verify.model_parity import CModel, build_c_model, load_numpy_module
+from ..verify.model_parity import CModel, build_c_model, load_numpy_source
 
 
 def generated(ir, target: str) -> tuple[str, dict[str, str]]:
@@ -26,8 +26,8 @@ def load_c(name: str, files: dict[str, str]) -> CModel:
 
 
 def load_numpy(name: str, files: dict[str, str]):
-    """NAME.py imported (``predict_logits(X)``)."""
-    return load_numpy_module(stage_sources(files) / f"{name}.py")
+    """NAME.py executed from its rendered text (``predict_logits(X)``)."""
+    return load_numpy_source(files[f"{name}.py"], name)
 
 
 def c_model(ir) -> CModel:

@@ -56,8 +56,9 @@ def lowered_edge(i: int, j: int, coef: np.ndarray, scale_base: np.ndarray, scale
                       float(scale_sp[i, j] * mask[i, j]))
 
 
-def ir_from_model(model, report: dict[str, Any] | None = None) -> IR:
-    """Lower a TravKAN to the spline-form IR: every unmasked edge a spline edge, mask folded."""
+def ir_from_model(model, report: dict[str, Any] | None = None, arg: str = "model") -> IR:
+    """Lower a TravKAN to the spline-form IR: every unmasked edge a spline edge, mask folded.
+    A model the IR cannot describe (see ``manifest.validate``) is an InputError naming ``arg``."""
     layers = []
     widths = [int(model.layers[0].grid.shape[0])]
     k = None
@@ -67,7 +68,7 @@ def ir_from_model(model, report: dict[str, Any] | None = None) -> IR:
         layer_k = a["grid"].shape[1] - n_coef - 1
         k = layer_k if k is None else k
         if layer_k != k:
-            raise ValueError("all layers must share the spline order k")
+            raise InputError(f"{arg}: all layers must share the spline order k")
         widths.append(n_out)
         mask = a["mask"]
         edges = []
@@ -81,7 +82,7 @@ def ir_from_model(model, report: dict[str, Any] | None = None) -> IR:
                             tuple(layers), report or {}), model)
     problem = validate(ir)
     if problem:
-        raise ValueError(f"model lowers to an invalid IR: {problem}")
+        raise InputError(f"{arg}: lowers to an invalid IR: {problem}")
     return ir
 
 

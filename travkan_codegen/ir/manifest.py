@@ -18,25 +18,39 @@ outputs (they are a subset); anything else is refused.
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import math
 import os
-import tokenize
+import re
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Union
+
+import numpy as np
 
 from ..atomic import write_text_atomic
 from ..data.intensity import channels_of
 from ..errors import InputError
+from ..names import name_problem
+from . import expr as grammar
 
 FORMAT = "travkan-ir/2"
 READABLE_FORMATS = ("travkan-ir/1", FORMAT)
 FORMS = ("spline", "lite")
 OUTPUTS = ("logits", "margin")
 PPOLY_DEGREE = 3
-ALLOWED_FUNCTIONS = ("exp", "sin", "cos", "tanh", "sqrt", "log", "Abs")
+# Bounds that keep reading any file fast (far below a second) and every emitted constant printable.
+MAX_BYTES = 8 * 2**20
+MAX_JSON_DEPTH = 12
+MAX_WIDTH = 4096
+MAX_LAYERS = 8
+MAX_KNOTS = 2048
+MAX_EXPR_CHARS_TOTAL = 200_000
+MAX_LABEL = 200
+F32_MAX = grammar.F32_MAX
+_SHA256 = re.compile(r"[0-9a-f]{64}\Z")
+_FAMILY = re.compile(r"[A-Za-z0-9_+-]{1,40}\Z")
 
 
 @dataclass(frozen=True)
@@ -196,15 +210,19 @@ class IR:
         if not p.is_file():
             raise InputError(f"{arg} {p}: no such file")
         try:
+            if p.stat().st_size > MAX_BYTES:
+                raise InputError(f"{arg} {p}: larger than {MAX_BYTES >> 20} MiB, not an IR manifest")
             data = json.loads(p.read_text(encoding="utf-8"), parse_constant=_reject_constant)
-        except (OSError, UnicodeDecodeError, ValueError) as exc:
-            raise InputError(f"{arg} {p}: not a readable JSON IR manifest ({exc})") from None
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+            why = "nested too deeply" if isinstance(exc, RecursionError) else exc
+            raise InputError(f"{arg} {p}: not a readable JSON IR manifest ({why})") from None
         return cls.from_dict(data, source=f"{arg} {p}")
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "IR") -> "IR":
         """Build and validate; any schema problem is an InputError naming ``source``."""
         try:
+            _check_depth(data)
             ir = _parse(data)
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             msg = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
@@ -238,6 +256,25 @@ def _reject_constant(name: str) -> float:
     raise ValueError(f"non-finite number {name} in manifest")
 
 
+def _check_depth(data: Any) -> None:
+    """No container nested deeper than MAX_JSON_DEPTH (the schema needs 6), checked without recursion."""
+    stack = [(data, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if isinstance(node, (dict, list)):
+            if depth > MAX_JSON_DEPTH:
+                raise ValueError(f"nested deeper than {MAX_JSON_DEPTH} levels")
+            stack.extend((v, depth + 1) for v in (node.values() if isinstance(node, dict) else node)
+                         if isinstance(v, (dict, list)))
+
+
+def _label(v: Any, what: str) -> str:
+    """A short free-text field (reasons, generator entries): printable, bounded."""
+    if not isinstance(v, str) or len(v) > MAX_LABEL or not v.isprintable():
+        raise ValueError(f"{what} must be printable text of at most {MAX_LABEL} characters")
+    return v
+
+
 def _edge_to_dict(e: Edge) -> dict[str, Any]:
     if isinstance(e, SplineEdge):
         return {"i": e.i, "j": e.j, "kind": "spline", "coef": list(e.coef),
@@ -251,20 +288,22 @@ def _edge_to_dict(e: Edge) -> dict[str, Any]:
 
 
 def _floats(values: Any, what: str) -> tuple[float, ...]:
-    if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
+    if not isinstance(values, (list, tuple)):
         raise TypeError(f"{what} must be a list of numbers")
-    out = []
-    for v in values:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise TypeError(f"{what} must hold numbers, got {type(v).__name__}")
-        out.append(float(v))
-    return tuple(out)
+    return tuple(_float(v, what) for v in values)
 
 
 def _float(v: Any, what: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise TypeError(f"{what} must be a number")
-    return float(v)
+    """A finite float64 from a JSON number (a bool is not a number; a 400-digit integer does not fit)."""
+    if type(v) not in (int, float):
+        raise TypeError(f"{what} must hold numbers, got {type(v).__name__}")
+    try:
+        f = float(v)
+    except OverflowError:
+        raise ValueError(f"{what}: {str(v)[:20]}... does not fit a float64") from None
+    if not math.isfinite(f):
+        raise ValueError(f"{what} must be finite")
+    return f
 
 
 def _int(v: Any, what: str) -> int:
@@ -279,8 +318,9 @@ def _parse_edge(d: dict[str, Any], where: str) -> Edge:
         return SplineEdge(i, j, _floats(d["coef"], f"{where}.coef"),
                           _float(d["scale_base"], f"{where}.scale_base"), _float(d["scale_sp"], f"{where}.scale_sp"))
     if kind == "symbolic":
-        params = {str(k): _float(v, f"{where}.params.{k}") for k, v in dict(d["params"]).items()}
-        fit = {str(k): _float(v, f"{where}.fit_error.{k}") for k, v in dict(d.get("fit_error", {})).items()}
+        params = {_label(k, f"{where}.params key"): _float(v, f"{where}.params.{k}") for k, v in dict(d["params"]).items()}
+        fit = {_label(k, f"{where}.fit_error key"): _float(v, f"{where}.fit_error.{k}")
+               for k, v in dict(d.get("fit_error", {})).items()}
         dom = _floats(d["domain"], f"{where}.domain")
         if len(dom) != 2:
             raise ValueError(f"{where}.domain must be [lo, hi]")
@@ -294,7 +334,8 @@ def _parse_edge(d: dict[str, Any], where: str) -> Edge:
         return PPolyEdge(i, j, _floats(d["breaks"], f"{where}.breaks"),
                          tuple(_floats(c, f"{where}.coef[{n}]") for n, c in enumerate(pieces)))
     if kind == "pruned":
-        return PrunedEdge(i, j, str(d.get("reason", "")), _float(d.get("contribution", 0.0), f"{where}.contribution"))
+        return PrunedEdge(i, j, _label(d.get("reason", ""), f"{where}.reason"),
+                          _float(d.get("contribution", 0.0), f"{where}.contribution"))
     raise ValueError(f"{where}.kind {kind!r} is not spline, symbolic, ppoly or pruned")
 
 
@@ -307,10 +348,16 @@ def _parse(data: Any) -> IR:
     if not isinstance(output, str):
         raise TypeError("output must be a string")
     m, nrm = data["model"], data["normalization"]
-    model = ModelInfo(str(m["sha256"]), tuple(str(s) for s in m["feature_names"]),
+    if not isinstance(m["feature_names"], list) or len(m["feature_names"]) > MAX_WIDTH:
+        raise TypeError(f"model.feature_names must be a list of at most {MAX_WIDTH} names")
+    if not isinstance(m["widths"], list) or len(m["widths"]) > MAX_LAYERS + 1:
+        raise TypeError(f"model.widths must be a list of at most {MAX_LAYERS + 1} numbers")
+    model = ModelInfo(str(m["sha256"]), tuple(m["feature_names"]),
                       tuple(_int(w, "model.widths") for w in m["widths"]), _int(m["k"], "model.k"))
     norm = Normalization(_floats(nrm["mean"], "normalization.mean"), _floats(nrm["std"], "normalization.std"),
                          _float(nrm["clip"], "normalization.clip"))
+    if not isinstance(data["layers"], list) or len(data["layers"]) > MAX_LAYERS:
+        raise TypeError(f"layers must be a list of at most {MAX_LAYERS} layers")
     layers = []
     for li, ld in enumerate(data["layers"]):
         where = f"layers[{li}]"
@@ -320,7 +367,7 @@ def _parse(data: Any) -> IR:
             _floats(ld["bias"], f"{where}.bias"),
             tuple(_parse_edge(e, f"{where}.edges[{n}]") for n, e in enumerate(ld["edges"])),
         ))
-    gen = {str(k): str(v) for k, v in dict(data.get("generator", {})).items()}
+    gen = {_label(k, "generator key"): _label(v, f"generator.{k}") for k, v in dict(data.get("generator", {})).items()}
     report = data.get("report", {})
     if not isinstance(report, dict):
         raise TypeError("report must be an object")
@@ -345,32 +392,20 @@ def validate(ir: IR) -> str | None:
     if ir.output not in OUTPUTS:
         return f"output {ir.output!r} is not one of {OUTPUTS}"
     w, k = ir.model.widths, ir.model.k
-    if len(w) < 2 or any(x < 1 for x in w):
-        return f"model.widths {list(w)} must have >= 2 positive entries"
+    if not 2 <= len(w) <= MAX_LAYERS + 1 or any(not 1 <= x <= MAX_WIDTH for x in w):
+        return f"model.widths {list(w)} must have 2..{MAX_LAYERS + 1} entries in 1..{MAX_WIDTH}"
     if ir.margin and w[-1] != 2:
         return f"output 'margin' needs 2 logits, model.widths ends in {w[-1]}"
     if not 1 <= k <= 5:
         return f"model.k={k} must be in 1..5"
-    d = w[0]
-    if len(ir.model.feature_names) != d:
-        return f"{len(ir.model.feature_names)} feature names for {d} inputs"
-    nrm = ir.normalization
-    if len(nrm.mean) != d or len(nrm.std) != d:
-        return f"normalization mean/std must have {d} entries"
-    every = list(nrm.mean) + list(nrm.std) + [nrm.clip]
-    if not all(math.isfinite(v) for v in every):
-        return "normalization holds NaN/Inf"
-    if any(s <= 0 for s in nrm.std) or nrm.clip <= 0:
-        return "normalization std and clip must be > 0"
-    if not math.isfinite(ir.threshold):
-        return "deployment.threshold must be finite"
-    used = channels_of(ir.model.feature_names)
-    if sorted(ir.intensity_scales) != sorted(used) and ir.intensity_scales:
-        return f"deployment.intensity_scales must name the channels {used} the features use"
-    if not all(math.isfinite(v) and v > 0 for v in ir.intensity_scales.values()):
-        return "deployment.intensity_scales must be finite and > 0"
+    problem = (_validate_model_block(ir.model) or _validate_normalization(ir.normalization, w[0])
+               or _validate_deployment(ir))
+    if problem:
+        return problem
     if len(ir.layers) != len(w) - 1:
         return f"{len(ir.layers)} layers for widths {list(w)}"
+    if sum(len(e.expr) for layer in ir.layers for e in layer.edges_of("symbolic")) > MAX_EXPR_CHARS_TOTAL:
+        return f"the symbolic edges' expressions exceed {MAX_EXPR_CHARS_TOTAL} characters in all"
     lw = ir.layer_widths()
     for li, layer in enumerate(ir.layers):
         problem = _validate_layer(layer, lw[li], lw[li + 1], k, ir.form)
@@ -379,11 +414,55 @@ def validate(ir: IR) -> str | None:
     return None
 
 
+def _validate_model_block(model: ModelInfo) -> str | None:
+    if not _SHA256.match(model.sha256):
+        return "model.sha256 must be 64 lowercase hex digits"
+    if len(model.feature_names) != model.widths[0]:
+        return f"{len(model.feature_names)} feature names for {model.widths[0]} inputs"
+    for index, name in enumerate(model.feature_names):
+        problem = name_problem(name)
+        if problem:
+            return f"model.feature_names[{index}] is {problem}"
+    if len(set(model.feature_names)) != len(model.feature_names):
+        return "model.feature_names holds a name twice"
+    return None
+
+
+def _validate_normalization(nrm: Normalization, d: int) -> str | None:
+    """The generated code stores mean, 1/std and clip in float32: each must be finite there."""
+    if len(nrm.mean) != d or len(nrm.std) != d:
+        return f"normalization mean/std must have {d} entries"
+    every = list(nrm.mean) + list(nrm.std) + [nrm.clip]
+    if not all(math.isfinite(v) for v in every):
+        return "normalization holds NaN/Inf"
+    if any(s <= 0 for s in nrm.std) or nrm.clip <= 0:
+        return "normalization std and clip must be > 0"
+    if not all(abs(v) <= F32_MAX for v in every) or not all(s >= 1.0 / F32_MAX for s in nrm.std):
+        return "normalization mean, std, 1/std and clip must lie inside the float32 range"
+    return None
+
+
+def _validate_deployment(ir: "IR") -> str | None:
+    """The threshold and each intensity scale's reciprocal are float32 constants in the generated code."""
+    if not (math.isfinite(ir.threshold) and abs(ir.threshold) <= F32_MAX):
+        return "deployment.threshold must be finite inside the float32 range"
+    used = channels_of(ir.model.feature_names)
+    if sorted(ir.intensity_scales) != sorted(used) and ir.intensity_scales:
+        return f"deployment.intensity_scales must name the channels {used} the features use"
+    if not all(math.isfinite(v) and 1.0 / F32_MAX <= v <= F32_MAX for v in ir.intensity_scales.values()):
+        return "deployment.intensity_scales must be finite, > 0 and inside the float32 range"
+    return None
+
+
+def _in_f32(values) -> bool:
+    return all(abs(v) <= F32_MAX for v in values)
+
+
 def _validate_layer(layer: Layer, n_in: int, n_out: int, k: int, form: str) -> str | None:
     if (layer.in_dim, layer.out_dim) != (n_in, n_out):
         return f"in_dim/out_dim {layer.in_dim}/{layer.out_dim} do not match widths {n_in}/{n_out}"
-    if len(layer.bias) != n_out or not all(math.isfinite(b) for b in layer.bias):
-        return f"bias must hold {n_out} finite numbers"
+    if len(layer.bias) != n_out or not _in_f32(layer.bias):
+        return f"bias must hold {n_out} finite numbers inside the float32 range"
     problem = _validate_grids(layer, n_in, k, form)
     if problem:
         return problem
@@ -398,8 +477,8 @@ def _validate_layer(layer: Layer, n_in: int, n_out: int, k: int, form: str) -> s
         if isinstance(e, SplineEdge):
             if len(e.coef) != n_coef:
                 return f"edge ({e.i}, {e.j}) has {len(e.coef)} coefficients, expected G+k={n_coef}"
-            if not all(math.isfinite(v) for v in (*e.coef, e.scale_base, e.scale_sp)):
-                return f"edge ({e.i}, {e.j}) holds NaN/Inf"
+            if not _in_f32((*e.coef, e.scale_base, e.scale_sp)):
+                return f"edge ({e.i}, {e.j}) holds NaN/Inf or a number outside the float32 range"
         elif form == "spline":
             return f"edge ({e.i}, {e.j}) is {e.kind} in a spline-form IR"
         elif isinstance(e, SymbolicEdge):
@@ -417,84 +496,76 @@ def _validate_layer(layer: Layer, n_in: int, n_out: int, k: int, form: str) -> s
 
 
 def _validate_grids(layer: Layer, n_in: int, k: int, form: str) -> str | None:
-    """Every input's knots, or none at all in a lite layer without spline edges."""
+    """Every input's knots, or none at all in a lite layer without spline edges; the C holds them
+    and the reciprocals of their spans in float32."""
     if not layer.grids and form == "lite" and not layer.edges_of("spline"):
         return None
     if len(layer.grids) != n_in:
         return f"{len(layer.grids)} grids for {n_in} inputs"
     n_knots = layer.n_knots
-    if n_knots < 2 * k + 2:
-        return f"grids need at least 2k+2={2 * k + 2} knots"
+    if not 2 * k + 2 <= n_knots <= MAX_KNOTS:
+        return f"grids need 2k+2={2 * k + 2}..{MAX_KNOTS} knots"
     for gi, g in enumerate(layer.grids):
         if len(g) != n_knots:
             return f"grids[{gi}] has {len(g)} knots, grids[0] has {n_knots}"
-        if not all(math.isfinite(t) for t in g) or any(b < a for a, b in zip(g, g[1:])):
-            return f"grids[{gi}] must be finite and non-decreasing"
+        if not _in_f32(g) or any(b < a for a, b in zip(g, g[1:])):
+            return f"grids[{gi}] must be finite, inside the float32 range and non-decreasing"
+        if any(0.0 < b - a < 1.0 / F32_MAX for a, b in zip(g, g[1:])):
+            return f"grids[{gi}] has knots too close to invert in float32"
     return None
 
 
 def _validate_ppoly(e: PPolyEdge) -> str | None:
+    """Ordered float32 breakpoints, cubic pieces, and every value a piece takes on its interval
+    (bounded by sum |c_q| h^q) inside float32."""
     b = e.breaks
-    if len(b) < 2 or len(e.coef) != len(b) - 1:
-        return f"ppoly needs >= 2 breaks and one piece per interval ({len(b)} breaks, {len(e.coef)} pieces)"
-    if not all(math.isfinite(t) for t in b) or any(y <= x for x, y in zip(b, b[1:])):
-        return "ppoly breaks must be finite and strictly increasing"
+    if not 2 <= len(b) <= MAX_KNOTS or len(e.coef) != len(b) - 1:
+        return (f"ppoly needs 2..{MAX_KNOTS} breaks and one piece per interval ({len(b)} breaks, "
+                f"{len(e.coef)} pieces)")
+    if not _in_f32(b) or any(y <= x for x, y in zip(b, b[1:])):
+        return "ppoly breaks must be finite, inside the float32 range and strictly increasing"
     if any(len(c) != PPOLY_DEGREE + 1 for c in e.coef):
         return f"every ppoly piece must hold {PPOLY_DEGREE + 1} coefficients (cubic)"
-    if not all(math.isfinite(v) for c in e.coef for v in c):
-        return "ppoly coefficients hold NaN/Inf"
+    if not all(_in_f32(c) for c in e.coef):
+        return "ppoly coefficients hold NaN/Inf or a number outside the float32 range"
+    with np.errstate(over="ignore", invalid="ignore"):
+        h = np.diff(np.asarray(b, dtype=np.float64))[:, None] ** np.arange(PPOLY_DEGREE + 1)
+        bound = (np.abs(np.asarray(e.coef, dtype=np.float64)) * h).sum(axis=1)
+    if not (np.isfinite(bound).all() and bound.max() <= F32_MAX):
+        return "a ppoly piece reaches values outside the float32 range on its interval"
     return None
 
 
 def _validate_expr(e: SymbolicEdge) -> str | None:
-    if not all(math.isfinite(v) for v in (*e.params.values(), *e.domain)):
-        return "params/domain hold NaN/Inf"
-    bad = [p for p in e.params if p == "x" or p in ALLOWED_FUNCTIONS or not p.isidentifier() or p.startswith("_")]
-    if bad:
-        return f"{bad[0]!r} cannot be a parameter name"
+    """The bounded grammar of ``ir.expr``, an ordered float32 domain, and finite float32 values on it."""
+    if not _FAMILY.match(e.family):
+        return f"family {e.family[:40]!r} must be 1-40 letters, digits or _ + -"
+    lo, hi = e.domain
+    if not (_in_f32(e.domain) and lo <= hi):
+        return f"domain [{lo!r}, {hi!r}] must be finite, inside the float32 range and ordered (lo <= hi)"
+    if not all(math.isfinite(v) for v in e.params.values()):
+        return "params hold NaN/Inf"
     try:
-        parsed = parse_expr(e.expr, e.params)
-    except Exception as exc:  # sympy raises many kinds; all mean "not parsable"
-        why = str(exc) if isinstance(exc, ValueError) and str(exc) else exc.__class__.__name__
-        return f"expr {e.expr!r} is not sympy-parsable ({why})"
-    import sympy  # see parse_expr
-
-    if not isinstance(parsed, sympy.Expr):
-        return f"expr {e.expr!r} is not an expression"
+        tree = _parsed(e.expr, tuple(sorted(e.params)))
+    except grammar.ExprError as exc:
+        return f"expr {e.expr[:80]!r} is not parsable ({exc})"
+    try:
+        grammar.check(tree, e.params, e.domain)
+    except grammar.ExprError as exc:
+        return f"expr {e.expr[:80]!r} on domain [{lo!r}, {hi!r}]: {exc}"
     return None
 
 
-_EXPR_OPS = frozenset({"+", "-", "*", "/", "**", "(", ")", ","})
-
-
-def _check_tokens(expr: str, names: set[str]) -> None:
-    """Only numbers, the allowed names and arithmetic: the manifest is untrusted and sympy's
-    parser evaluates Python, so nothing else (attributes, subscripts, strings) may reach it."""
-    try:
-        tokens = list(tokenize.generate_tokens(io.StringIO(expr).readline))
-    except (tokenize.TokenError, IndentationError, SyntaxError) as exc:
-        raise ValueError(f"cannot tokenize ({exc.__class__.__name__})") from None
-    for tok in tokens:
-        if tok.type in (tokenize.NEWLINE, tokenize.NL, tokenize.ENDMARKER) or (tok.type == tokenize.NUMBER
-                                                                              and tok.string[-1:] not in "jJ"):
-            continue
-        if tok.type == tokenize.NAME and tok.string in names:
-            continue
-        if tok.type == tokenize.OP and tok.string in _EXPR_OPS:
-            continue
-        raise ValueError(f"token {tok.string!r} is not allowed")
+@lru_cache(maxsize=4096)
+def _parsed(expr: str, names: tuple[str, ...]):
+    """One parse per distinct expression text (a manifest repeats a dozen families hundreds of times)."""
+    return grammar.parse(expr, names)
 
 
 def parse_expr(expr: str, params: dict[str, float]):
-    """Parse an edge expression with ``x`` and the parameter names as plain real symbols."""
-    # sympy costs ~0.25 s and the CLI imports this module at every start (spline-form exports never parse)
-    import sympy
-    from sympy.parsing.sympy_parser import parse_expr as _sympy_parse
+    """An edge expression as sympy, with ``x`` and the parameter names as plain symbols (``ir.expr``)."""
+    import sympy  # see ir.expr.to_sympy
 
-    _check_tokens(expr, {"x", *params, *ALLOWED_FUNCTIONS})
-
-    names = {"x": sympy.Symbol("x"), **{p: sympy.Symbol(p) for p in params}}
-    names.update({f: getattr(sympy, f) for f in ALLOWED_FUNCTIONS})
-    return _sympy_parse(expr, local_dict=names, global_dict={"__builtins__": {}, "Integer": sympy.Integer,
-                                                             "Float": sympy.Float, "Rational": sympy.Rational,
-                                                             "Symbol": sympy.Symbol})
+    names = tuple(sorted(params))
+    symbols = {"x": sympy.Symbol("x"), **{p: sympy.Symbol(p) for p in names}}
+    return grammar.to_sympy(_parsed(expr, names), symbols)

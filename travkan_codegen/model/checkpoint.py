@@ -18,6 +18,7 @@ from torch import nn
 from .. import __version__
 from ..atomic import atomic_path
 from ..errors import InputError
+from ..names import check_names
 from .deployment import deployment_meta, set_deployment
 from .registry import MODEL_TYPES
 
@@ -49,6 +50,7 @@ def _empty_model(meta: dict, where: str) -> nn.Module:
     family = MODEL_TYPES.get(kind) if isinstance(kind, str) else None
     if family is None or family.from_meta is None:
         raise InputError(f"{where}: unknown model_type {kind!r} in checkpoint")
+    check_names(meta.get("feature_names"), f"{where}: metadata")
     return family.from_meta(meta)
 
 
@@ -75,12 +77,22 @@ def load_checkpoint(path: str | os.PathLike, arg: str = "--model") -> nn.Module:
     try:
         model = _empty_model(meta, where)
         model.load_state_dict(obj["state_dict"], strict=True)
-    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+    except (KeyError, TypeError, ValueError, RuntimeError, IndexError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__
-        raise InputError(f"{where}: checkpoint does not match its metadata ({first})") from None
+        raise InputError(f"{where}: checkpoint does not match its metadata ({first[:200]})") from None
+    _check_values(model, where)
     model.train_config = meta.get("train_config")
     set_deployment(model, meta.get("deployment"), where)
     return model.eval()
+
+
+def _check_values(model: nn.Module, where: str) -> None:
+    """Weights finite (NaN would flow silently into every logit) and every stored std > 0."""
+    for key, value in model.state_dict().items():
+        if value.is_floating_point() and not bool(torch.isfinite(value).all()):
+            raise InputError(f"{where}: checkpoint holds NaN or Inf in {key}")
+        if key.rsplit(".", 1)[-1] in ("norm_std", "std") and not bool((value > 0).all()):
+            raise InputError(f"{where}: checkpoint holds a normalisation std <= 0 in {key}")
 
 
 def model_sha256(model: nn.Module) -> str:

@@ -9,7 +9,7 @@ tests and ``travkan-codegen verify`` print.
 from __future__ import annotations
 
 import copy
-import importlib.util
+import types
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -261,18 +261,17 @@ def lite_parity(cm: CModel, ir, numpy_module, X: np.ndarray) -> list[ParityRow]:
     ]
 
 
-def load_numpy_module(path: str | Path):
-    """Import a generated NumPy module from its file under a content-hashed name."""
-    path = Path(path)
-    modname = f"_tk_np_{path.stem}_{digest(path.read_bytes())}"
+def load_numpy_source(text: str, name: str):
+    """A generated NumPy module from the text the emitter just returned, never from a file: what
+    runs is what was rendered from checked inputs (a file could be swapped between write and import)."""
+    modname = f"_tk_np_{name}_{digest(text.encode())}"
     if modname not in _LOADED:
-        spec = importlib.util.spec_from_file_location(modname, path)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
+        module = types.ModuleType(modname)
+        exec(compile(text, f"<generated {name}.py>", "exec"), module.__dict__)  # noqa: S102 (our own rendering)
         _LOADED[modname] = module
     return _LOADED[modname]
 
 
 __all__ = ["CModel", "build_c_model", "load_c_abi", "torch_logits", "rel_err", "ulp_err", "argmax_mismatches",
-           "spline_parity", "lite_parity", "ParityRow", "format_table", "load_numpy_module", "FLAG_NONFINITE",
+           "spline_parity", "lite_parity", "ParityRow", "format_table", "load_numpy_source", "FLAG_NONFINITE",
            "FLAG_OUT_OF_GRID", "FLAG_CLIPPED"]

@@ -33,6 +33,7 @@ import numpy as np
 from ...atomic import atomic_path
 from ...data.table import FeatureTable
 from ...errors import InputError
+from ...names import check_names
 from ..deployment import deployment_meta, set_deployment
 
 FORMAT = "travkan-codegen/psvm/1"
@@ -181,7 +182,7 @@ class PSVM:
             raise
         except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError, json.JSONDecodeError):
             raise InputError(f"{where}: P-SVM model is incomplete or corrupt") from None
-        d = len(names)
+        d = len(check_names(names, where))
         for l, lv in enumerate(levels):
             n_in = d + l
             ok = (lv["mean"].shape == lv["std"].shape == lv["pca_mean"].shape == (d,)

@@ -19,6 +19,7 @@ import xgboost as xgb
 from ...atomic import write_text_atomic
 from ...data.table import FeatureTable
 from ...errors import InputError
+from ...names import check_names
 from ..deployment import deployment_meta, set_deployment
 
 FORMAT = "travkan-codegen/xgboost/1"
@@ -92,7 +93,7 @@ class XGBModel:
         if not isinstance(obj, dict) or obj.get("format") != FORMAT:
             raise InputError(f"{where}: not a travkan-codegen XGBoost model (missing format {FORMAT!r})")
         try:
-            names = [str(s) for s in obj["feature_names"]]
+            names = check_names(obj["feature_names"], where)
             n_trees = int(obj["n_trees"])
             booster = xgb.Booster()
             booster.load_model(bytearray(json.dumps(obj["booster"]).encode()))
