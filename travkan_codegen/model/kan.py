@@ -15,6 +15,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from .meta import check_parameters, meta_float, meta_int, meta_ints
+
 
 def extend_grid(grid: torch.Tensor, k: int) -> torch.Tensor:
     """Add k knots on each side of ``grid`` [in, G+1] with the mean interior spacing (pykan)."""
@@ -35,6 +37,7 @@ def _padded_basis(x: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
     valid = (xt >= grid[:, :1]) & (xt < grid[:, -1:])  # half-open support; NaN is never valid
     xs = torch.where(valid, xt, grid[:, :1].expand_as(xt))
     span = torch.searchsorted(grid.contiguous(), xs.detach().contiguous(), right=True) - 1 + k  # t_span <= x < t_span+1
+    span = span.clamp(k, n_knots - 2 + k)  # all knots equal (a hostile checkpoint): no span holds x; stay in range
     left = [None] + [xs - torch.gather(tp, 1, span + 1 - r) for r in range(1, k + 1)]
     right = [None] + [torch.gather(tp, 1, span + r) - xs for r in range(1, k + 1)]
     values = [torch.ones_like(xs)]
@@ -79,10 +82,16 @@ def fit_coefficients(x: torch.Tensor, y: torch.Tensor, grid: torch.Tensor, k: in
     return sol.permute(0, 2, 1).to(device=y.device, dtype=y.dtype)
 
 
+FLAT_RANGE = 1e-6  # sample range below which an input counts as constant for knot placement
+
+
 def normalization_stats(X: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Per-feature mean and population std of a training table; a constant column gets std 1."""
-    std = X.std(dim=0, unbiased=False)
-    return X.mean(dim=0), torch.where(std > 1e-12, std, torch.ones_like(std))
+    """Per-feature mean and population std of a training table; a constant column gets std 1.
+    Computed in float64: the squares of a float32 column near 1e30 overflow float32."""
+    X64 = X.double()
+    std = X64.std(dim=0, unbiased=False)
+    std = torch.where(std > 1e-12, std, torch.ones_like(std))
+    return X64.mean(dim=0).to(X.dtype), std.to(X.dtype)
 
 
 class KANLayer(nn.Module):
@@ -141,6 +150,11 @@ class KANLayer(nn.Module):
         n = x_sorted.shape[0]
         ids = [int(n / self.grid_size * i) for i in range(self.grid_size)] + [n - 1]
         adaptive = x_sorted[ids, :].permute(1, 0)
+        # an input whose samples (nearly) coincide -- a constant feature, a single row -- keeps a unit
+        # grid around its value: knots all equal would give no span at all (and carry no information)
+        flat = (adaptive[:, -1:] - adaptive[:, :1]) <= FLAT_RANGE
+        unit = torch.linspace(-1.0, 1.0, self.grid_size + 1, dtype=x.dtype)
+        adaptive = torch.where(flat, 0.5 * (adaptive[:, :1] + adaptive[:, -1:]) + unit, adaptive)
         h = (adaptive[:, -1:] - adaptive[:, :1]) / self.grid_size
         uniform = adaptive[:, :1] + h * torch.arange(self.grid_size + 1, dtype=x.dtype, device=x.device)
         grid = self.grid_eps * uniform + (1 - self.grid_eps) * adaptive
@@ -216,7 +230,12 @@ class TravKAN(nn.Module):
 
     @classmethod
     def from_meta(cls, meta: dict) -> "TravKAN":
-        return cls(meta["feature_names"], meta["widths"][1], meta["grid_size"], meta["k"], grid_eps=meta["grid_eps"])
+        widths = meta_ints(meta, "widths", max_len=3)
+        grid_size, k = meta_int(meta, "grid_size"), meta_int(meta, "k", 1, 5)
+        if len(widths) != 3 or widths[0] != len(meta["feature_names"]) or widths[2] != 2:
+            raise ValueError(f"metadata widths {widths} must be [n features, hidden, 2]")
+        check_parameters((widths[0] + 2) * widths[1] * (grid_size + k + 3))
+        return cls(meta["feature_names"], widths[1], grid_size, k, grid_eps=meta_float(meta, "grid_eps", 0.0, 1.0))
 
     @torch.no_grad()
     def set_normalization(self, X: torch.Tensor) -> None:

@@ -14,6 +14,7 @@ from typing import Sequence
 import torch
 from torch import nn
 
+from ..meta import check_parameters, meta_ints
 from .common import Standardize
 
 HIDDEN = (32, 64, 128, 256, 64)
@@ -47,7 +48,10 @@ class MLP(nn.Module):
 
     @classmethod
     def from_meta(cls, meta: dict) -> "MLP":
-        return cls(meta["feature_names"], meta["hidden"], plus=meta["model_type"] == "mlp++")
+        hidden = meta_ints(meta, "hidden")
+        widths = [len(meta["feature_names"]), *hidden, 2]
+        check_parameters(sum((a + 1) * b for a, b in zip(widths, widths[1:])))
+        return cls(meta["feature_names"], hidden, plus=meta["model_type"] == "mlp++")
 
     def set_normalization(self, X: torch.Tensor) -> None:
         self.norm.fit(X)

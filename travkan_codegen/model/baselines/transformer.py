@@ -18,6 +18,7 @@ from typing import Sequence
 import torch
 from torch import nn
 
+from ..meta import check_parameters, meta_float, meta_int
 from .common import Standardize
 
 
@@ -42,8 +43,12 @@ class FeatureTokenTransformer(nn.Module):
 
     @classmethod
     def from_meta(cls, meta: dict) -> "FeatureTokenTransformer":
-        return cls(meta["feature_names"], meta["d_model"], meta["n_layers"], meta["n_heads"], meta["ff"],
-                   meta["dropout"])
+        d_model, n_layers, n_heads = meta_int(meta, "d_model"), meta_int(meta, "n_layers", 1, 64), meta_int(meta, "n_heads")
+        ff = meta_int(meta, "ff")
+        if d_model % n_heads:
+            raise ValueError(f"metadata d_model {d_model} is not a multiple of n_heads {n_heads}")
+        check_parameters(n_layers * (4 * d_model * d_model + 2 * d_model * ff) + 2 * len(meta["feature_names"]) * d_model)
+        return cls(meta["feature_names"], d_model, n_layers, n_heads, ff, meta_float(meta, "dropout", 0.0, 1.0))
 
     def set_normalization(self, X: torch.Tensor) -> None:
         self.norm.fit(X)
