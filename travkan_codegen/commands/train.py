@@ -12,6 +12,7 @@ TravKAN training do without.
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from ..data.intensity import check_same, describe
@@ -25,7 +26,7 @@ from ..model.deployment import model_threshold
 from ..model.device import DEVICES, resolve_device
 from ..model.registry import DISPLAY_NAMES, MODEL_TYPES, SUFFIX, Model
 from ..model.scores import table_scores
-from ..model.training import build_travkan, fit, load_config
+from ..model.training import DEFAULT_CONFIG, build_travkan, check_size, fit, load_config
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -98,8 +99,12 @@ def run(args: argparse.Namespace) -> int:
     if args.model != "travkan":
         model = train_baseline(args, cfg, train, val, device)
     else:
+        recipe = args.config or DEFAULT_CONFIG
+        check_size(cfg, train.n_features, f"--config {recipe}")
         model = build_travkan(train.feature_names, cfg)
         result = fit(model, train, val, cfg, quiet=args.quiet, device=device)
+        if not math.isfinite(result.best_val_loss):
+            raise InputError(f"--config {recipe}: training diverged (the validation loss was never finite); lower lr")
     model.intensity_scales = dict(train.scales)
     scores, labels = table_scores(model, val)
     choice = set_operating_threshold(model, scores, labels, operating_point, f"--val {args.val}")

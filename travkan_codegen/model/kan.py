@@ -228,13 +228,18 @@ class TravKAN(nn.Module):
             "grid_eps": self.grid_eps,
         }
 
+    @staticmethod
+    def n_weights(d: int, hidden: int, grid_size: int, k: int) -> int:
+        """An upper bound of the numbers a [d, hidden, 2] TravKAN stores (coefficients, scales, knots)."""
+        return (d + 2) * hidden * (grid_size + k + 3) + (d + hidden) * (grid_size + 2 * k + 1)
+
     @classmethod
     def from_meta(cls, meta: dict) -> "TravKAN":
         widths = meta_ints(meta, "widths", max_len=3)
         grid_size, k = meta_int(meta, "grid_size"), meta_int(meta, "k", 1, 5)
         if len(widths) != 3 or widths[0] != len(meta["feature_names"]) or widths[2] != 2:
             raise ValueError(f"metadata widths {widths} must be [n features, hidden, 2]")
-        check_parameters((widths[0] + 2) * widths[1] * (grid_size + k + 3))
+        check_parameters(cls.n_weights(widths[0], widths[1], grid_size, k))
         return cls(meta["feature_names"], widths[1], grid_size, k, grid_eps=meta_float(meta, "grid_eps", 0.0, 1.0))
 
     @torch.no_grad()

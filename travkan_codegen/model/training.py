@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from ..data.shards import AnyTable
 from ..errors import InputError
+from .meta import MAX_PARAMETERS
 from .kan import TravKAN
 from .pruning import prune
 from .sparsity import regularized_logits
@@ -86,21 +87,29 @@ class TrainConfig:
         return config_from_dict(d, where)
 
 
-# key -> (type, lower bound, lower bound inclusive, upper bound or None); floats must be finite
+# key -> (type, lower bound, lower bound inclusive, upper bound or None); floats must be finite. The upper
+# bounds are what the rest of the toolchain takes: the IR's widths, spline orders and knot counts
+# (ir/manifest.py), a float32 clip, a seed every RNG accepts, and counts far beyond any real run.
+MAX_COUNT = 100_000
 _RANGES: dict[str, tuple[type, float | None, bool, float | None]] = {
-    "hidden": (int, 1, True, None), "k": (int, 1, True, None), "norm_clip": (float, 0, False, None),
+    "hidden": (int, 1, True, 4096), "k": (int, 1, True, 5), "norm_clip": (float, 0, False, 1e6),
     "grid_eps": (float, 0, True, 1), "lr": (float, 0, True, None), "weight_decay": (float, 0, True, None),
-    "batch_size": (int, 1, True, None), "plateau_factor": (float, 0, False, 1 - 1e-12),
-    "plateau_patience": (int, 0, True, None), "early_stop_patience": (int, 1, True, None),
-    "refine_lr_scale": (float, 0, False, None), "seed": (int, 0, True, None),
-    "grid_update_epochs": (int, 0, True, None), "grid_sample_size": (int, 1, True, None),
+    "batch_size": (int, 1, True, 2**31 - 1), "plateau_factor": (float, 0, False, 1 - 1e-12),
+    "plateau_patience": (int, 0, True, MAX_COUNT), "early_stop_patience": (int, 1, True, MAX_COUNT),
+    "refine_lr_scale": (float, 0, False, None), "seed": (int, 0, True, 2**32 - 1),
+    "grid_update_epochs": (int, 0, True, MAX_COUNT), "grid_sample_size": (int, 1, True, 2**31 - 1),
     "sparsity": (float, 0, True, None), "sparsity_l1": (float, 0, True, None),
     "sparsity_entropy": (float, 0, True, None),
-    "grid": (int, 1, True, None), "epochs": (int, 0, True, None),
+    "grid": (int, 1, True, 1024), "epochs": (int, 0, True, MAX_COUNT),
     "input_threshold": (float, 0, True, None), "node_threshold": (float, 0, True, None),
     "edge_threshold": (float, 0, True, None), "lr_scale": (float, 0, False, None), "distill": (float, 0, True, None),
 }
-_PRUNE_RANGES = {**_RANGES, "grid": (int, 0, True, None)}  # 0 keeps the last stage's grid
+_PRUNE_RANGES = {**_RANGES, "grid": (int, 0, True, 1024)}  # 0 keeps the last stage's grid
+
+
+def _shown(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def _checked(where: str, key: str, value, ranges=_RANGES):
@@ -108,15 +117,17 @@ def _checked(where: str, key: str, value, ranges=_RANGES):
     kind, low, inclusive, high = ranges[key]
     is_int = isinstance(value, int) and not isinstance(value, bool)
     if kind is int and not is_int:
-        raise InputError(f"{where}: {key} = {value!r} must be an integer")
+        raise InputError(f"{where}: {key} = {_shown(value)} must be an integer")
     if kind is float:
-        if not (is_int or isinstance(value, float)) or not math.isfinite(value):
-            raise InputError(f"{where}: {key} = {value!r} must be a finite number")
+        finite = (isinstance(value, float) and math.isfinite(value)) or (is_int and abs(value) <= 2**1023)
+        if not finite:  # (a 400-digit TOML integer does not fit a float)
+            raise InputError(f"{where}: {key} = {_shown(value)} must be a finite number")
         value = float(value)
     if low is not None and (value < low or (value == low and not inclusive)):
-        raise InputError(f"{where}: {key} = {value!r} must be {'>=' if inclusive else '>'} {low}")
+        raise InputError(f"{where}: {key} = {_shown(value)} must be {'>=' if inclusive else '>'} {low}")
     if high is not None and value > high:
-        raise InputError(f"{where}: {key} = {value!r} must be {'<=' if kind is int else '<'} {high:g}")
+        bound = f"<= {high}" if kind is int else f"<= {high:g}" if float(f"{high:g}") == high else f"< {high:g}"
+        raise InputError(f"{where}: {key} = {_shown(value)} must be {bound}")  # plateau_factor: "< 1"
     return value
 
 
@@ -156,23 +167,33 @@ def config_from_dict(d: dict, where: str) -> "TrainConfig":
             out[key] = _prune(value, where)
         elif key == "model":
             if not isinstance(value, str):
-                raise InputError(f"{where}: model = {value!r} must be a string")
+                raise InputError(f"{where}: model = {_shown(value)} must be a string")
             out[key] = value
         else:
             out[key] = _checked(where, key, value)
     return TrainConfig(**out)
 
 
+MAX_RECIPE_BYTES = 1 << 20
+
+
 def load_config(path: str | Path | None = None) -> TrainConfig:
     """Read a TOML recipe (default: travkan-sparse.toml): top-level keys are TrainConfig fields, plus
     [[stages]] and [prune] tables. ``PAPER_CONFIG`` is the paper's protocol."""
     p = Path(path) if path is not None else DEFAULT_CONFIG
+    if not p.is_file():  # a folder, a device (/dev/zero would be read forever), nothing at all
+        raise InputError(f"--config {p}: {'no such file' if not p.exists() else 'not a regular file'}")
     try:
-        raw = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise InputError(f"--config {p}: no such file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"--config {p}: not valid TOML ({exc})") from None
+        with open(p, "rb") as fh:
+            data = fh.read(MAX_RECIPE_BYTES + 1)
+        if len(data) > MAX_RECIPE_BYTES:
+            raise InputError(f"--config {p}: larger than {MAX_RECIPE_BYTES // 1024} KiB, not a training recipe")
+        raw = tomllib.loads(data.decode("utf-8"))
+    except OSError as exc:
+        raise InputError(f"--config {p}: cannot read ({exc.strerror or exc.__class__.__name__})") from None
+    except (ValueError, RecursionError) as exc:  # TOMLDecodeError, UnicodeDecodeError, a 5000-digit integer
+        why = "nested too deeply" if isinstance(exc, RecursionError) else exc
+        raise InputError(f"--config {p}: not valid TOML ({why})") from None
     return config_from_dict(raw, f"--config {p}")
 
 
@@ -334,6 +355,25 @@ def _optimizer(model: nn.Module, lr: float, cfg: TrainConfig):
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, mode="min", factor=cfg.plateau_factor,
                                                        patience=cfg.plateau_patience)
     return opt, sched
+
+
+MAX_BASIS_BYTES = 2 * 2**30  # one float64 B-spline basis tensor; autograd keeps a few of them
+
+
+def check_size(cfg: TrainConfig, d: int, where: str) -> None:
+    """Refuse, before any tensor exists, a recipe whose model a checkpoint could not hold or whose
+    B-spline bases (rows x widest layer x bases, float64) would not fit in memory."""
+    grid = max([s.grid for s in cfg.stages] + [cfg.prune.grid if cfg.prune else 0])
+    n = TravKAN.n_weights(d, cfg.hidden, grid, cfg.k)
+    if n > MAX_PARAMETERS:
+        raise InputError(f"{where}: hidden {cfg.hidden} x grid {grid} on {d} features is {n} weights, more than a "
+                         f"checkpoint may hold ({MAX_PARAMETERS})")
+    rows = max(cfg.batch_size, cfg.grid_sample_size + 2048, grid + 1)
+    nbytes = 8 * rows * max(d, cfg.hidden) * (grid + 3 * cfg.k + 1)
+    if nbytes > MAX_BASIS_BYTES:
+        raise InputError(f"{where}: a B-spline basis of {rows} rows x {max(d, cfg.hidden)} inputs x grid {grid} takes "
+                         f"{nbytes / 2**30:.1f} GiB (at most {MAX_BASIS_BYTES >> 30}); lower batch_size, "
+                         "grid_sample_size, hidden or grid")
 
 
 def build_travkan(feature_names: list[str], cfg: TrainConfig) -> TravKAN:
