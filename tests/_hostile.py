@@ -117,3 +117,28 @@ def write_table(path: Path, X: np.ndarray | None = None, names: list[str] | None
 def write_recipe(path: Path, text: str = TINY_RECIPE) -> Path:
     path.write_text(text)
     return path
+
+
+def write_scans(root: Path, n: int = 2, seed: int = 0) -> Path:
+    """A SemanticKITTI-layout folder of ``n`` random ground-plane scans with road/wall labels."""
+    rng = np.random.default_rng(seed)
+    for sub in ("velodyne", "labels"):
+        (root / "sequences" / "00" / sub).mkdir(parents=True, exist_ok=True)
+    for i in range(n):
+        rho, phi = rng.uniform(3, 40, 40000), rng.uniform(0, 2 * np.pi, 40000)
+        wall = rng.random(40000) < 0.2
+        z = np.where(wall, rng.uniform(-1.7, 1.0, 40000), -1.73 + 0.02 * rng.normal(size=40000))
+        pts = np.stack([rho * np.cos(phi), rho * np.sin(phi), z, rng.random(40000)], axis=1).astype("<f4")
+        pts.tofile(root / "sequences" / "00" / "velodyne" / f"{i:06d}.bin")
+        np.where(wall, 50, 40).astype("<u4").tofile(root / "sequences" / "00" / "labels" / f"{i:06d}.label")
+    return root
+
+
+def unwritable(tmp_path: Path) -> Path:
+    """A folder nothing can be created in (root ignores permissions, so then a folder of /proc)."""
+    if os.geteuid() != 0:
+        folder = tmp_path / "readonly"
+        folder.mkdir()
+        folder.chmod(0o555)
+        return folder
+    return Path("/proc/self")

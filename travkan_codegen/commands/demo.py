@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..atomic import check_output
+from ..data.features import DEFAULT_FEATURE_SET, feature_names
 from ..data.table import FeatureTable, load_table
 from ..errors import InputError
 from ..evaluation.metrics import as_percent, compute_metrics
@@ -23,6 +25,8 @@ from ..evaluation.sizes import human_bytes
 from ..ir.lowering import ir_from_model
 from ..ir.manifest import IR
 from ..model.checkpoint import load_checkpoint
+from ..model.training import check_size, load_config
+from ..sim.lidar import SIMULATION_INFO
 from . import export, features, simulate, symbolic, train, verify
 
 DEMO_CONFIG = Path(__file__).resolve().parents[2] / "train" / "configs" / "demo.toml"
@@ -104,30 +108,55 @@ def _lite_metrics(model: torch.nn.Module, lite: IR, test: FeatureTable) -> dict[
     return out
 
 
-def run(args: argparse.Namespace) -> int:
-    out = Path(args.out)
+def _plan(args: argparse.Namespace, out: Path) -> list[tuple[str, str, list[str]]]:
+    """(timing key, title, argv) of every stage, in order."""
     scans, tables, gen = out / "scans", out / "tables", out / "generated"
     model_path, lite_path = out / "model.pt", out / "lite.json"
-    t = {}
-    t["simulate"] = _stage("simulate", ["simulate", "--out", str(scans), "--scans", str(args.scans),
-                                        "--sequences", "00,08", "--seed", str(args.seed), "--quiet"])
-    t["features"] = _stage("features", ["features", "--dataset", "semantickitti", "--root", str(scans), "--split", "kitti",
-                                        "--out", str(tables / "sim.npz"), "--jobs", str(args.jobs), "--quiet"])
-    train, val, test = (tables / f"sim_{p}.npz" for p in ("train", "val", "test"))
-    t["train"] = _stage("train", ["train", "--train", str(train), "--val", str(val), "--out", str(model_path),
-                                  "--config", args.config, "--quiet"])
-    # --best-effort: a demo-length training may leave no Lite within the default constraint; the
-    # closest one is written and the summary says so
-    t["symbolic"] = _stage("symbolic", ["symbolic", "--model", str(model_path), "--data", str(train), "--val", str(val),
-                                        "--test", str(test), "--out", str(lite_path), "--jobs", str(args.jobs),
-                                        "--best-effort", "--quiet"])
-    t["export"] = 0.0
-    for target in ("c", "numpy"):
-        for form in ("lite", "spline"):
-            t["export"] += _stage(f"export {form} {target}", ["export", "--target", target, "--form", form, "--model",
-                                                              str(model_path), "--lite", str(lite_path), "--out", str(gen),
-                                                              "--quiet"])
-    t["verify"] = _stage("verify", ["verify", "--model", str(model_path), "--lite", str(lite_path), "--data", str(test)])
+    train, val, test = (str(tables / f"sim_{p}.npz") for p in ("train", "val", "test"))
+    plan = [
+        ("simulate", "simulate", ["simulate", "--out", str(scans), "--scans", str(args.scans), "--sequences", "00,08",
+                                  "--seed", str(args.seed), "--quiet"]),
+        ("features", "features", ["features", "--dataset", "semantickitti", "--root", str(scans), "--split", "kitti",
+                                  "--out", str(tables / "sim.npz"), "--jobs", str(args.jobs), "--quiet"]),
+        ("train", "train", ["train", "--train", train, "--val", val, "--out", str(model_path), "--config", args.config,
+                            "--quiet"]),
+        # --best-effort: a demo-length training may leave no Lite within the default constraint; the
+        # closest one is written and the summary says so
+        ("symbolic", "symbolic", ["symbolic", "--model", str(model_path), "--data", train, "--val", val, "--test", test,
+                                  "--out", str(lite_path), "--jobs", str(args.jobs), "--best-effort", "--quiet"]),
+    ]
+    plan += [("export", f"export {form} {target}", ["export", "--target", target, "--form", form, "--model",
+                                                     str(model_path), "--lite", str(lite_path), "--out", str(gen),
+                                                     "--quiet"]) for target in ("c", "numpy") for form in ("lite", "spline")]
+    plan.append(("verify", "verify", ["verify", "--model", str(model_path), "--lite", str(lite_path), "--data", test]))
+    return plan
+
+
+def _check_plan(args: argparse.Namespace, out: Path, plan: list[tuple[str, str, list[str]]]) -> None:
+    """Everything a stage would refuse minutes later, refused now in one line: the numbers, the
+    recipe, every output path, and each stage's arguments as its verb parses them."""
+    for flag, value, low in (("--scans", args.scans, 1), ("--seed", args.seed, 0), ("--jobs", args.jobs, 1)):
+        if value < low:
+            raise InputError(f"{flag} {value}: must be at least {low}")
+    check_size(load_config(args.config), len(feature_names(DEFAULT_FEATURE_SET)), f"--config {args.config}")
+    check_output(out / "scans", "--out", "whole", SIMULATION_INFO, "an earlier simulate output")
+    for name in ("tables/sim_train.npz", "tables/sim_val.npz", "tables/sim_test.npz", "model.pt", "lite.json"):
+        check_output(out / name, "--out")
+    check_output(out / "generated", "--out", "into")
+    parser = _stage_verbs()
+    for _, _, argv in plan:
+        parser.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> int:
+    out = check_output(args.out, "--out", "into")
+    plan = _plan(args, out)
+    _check_plan(args, out, plan)
+    t: dict[str, float] = {}
+    for key, title, argv in plan:
+        t[key] = t.get(key, 0.0) + _stage(title, argv)
+    gen, model_path, lite_path = out / "generated", out / "model.pt", out / "lite.json"
+    test = out / "tables" / "sim_test.npz"
     model, test_table = load_checkpoint(model_path), load_table(test, "--test")
     frame_rows = _frame_rows(model, lite_path, test_table)
     metrics = _lite_metrics(model, IR.from_json(lite_path), test_table)

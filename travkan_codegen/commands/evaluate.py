@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..atomic import check_output, staged
 from ..data.shards import labels, open_table
 from ..errors import InputError
 from ..model.registry import DISPLAY_NAMES, model_type
@@ -38,6 +39,11 @@ def run(args: argparse.Namespace) -> int:
     paths = [s.strip() for s in args.models.split(",") if s.strip()]
     if not paths and not args.lite:
         raise InputError("--models: give at least one model file (or --lite)")
+    outputs = [check_output(path, arg, kind) for path, arg, kind in
+               ((args.json, "--json", "file"), (args.md, "--md", "file"), (args.plots, "--plots", "into"))
+               if path is not None]
+    if len({p.resolve() for p in outputs}) < len(outputs):
+        raise InputError("--json/--md/--plots: two outputs name the same path")
     table = open_table(args.test, "--test")
     if len(table) == 0:
         raise InputError(f"--test {args.test}: the test table is empty")
@@ -51,9 +57,10 @@ def run(args: argparse.Namespace) -> int:
         entries.append(lite_entry(args.lite, table, {e.name for e in entries}, where, args.cross_sensor))
     y = labels(table)
     rows = metric_rows(y, entries, f"--test {args.test}")
-    write_outputs(rows, args.json, args.md)
-    if args.plots:
-        plot_curves(y, entries, args.plots, title=f"({len(table)} test cells)")
+    with staged() as s:
+        write_outputs(rows, args.json and s.file(args.json, "--json"), args.md and s.file(args.md, "--md"))
+        if args.plots:
+            plot_curves(y, entries, s.into(args.plots, "--plots"), title=f"({len(table)} test cells)")
     if not args.quiet:
         print(markdown_table(rows), end="")
     return 0

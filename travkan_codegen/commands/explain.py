@@ -8,7 +8,11 @@ more of start-up that ``--help`` does without.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
+import numpy as np
+
+from ..atomic import check_output, staged
 from ..data.table import load_table
 from ..errors import InputError
 from ..ir.manifest import IR
@@ -25,7 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lite", required=True, help="lite IR manifest (.json) from `travkan-codegen symbolic`")
     p.add_argument("--model", help="the trained TravKAN checkpoint (.pt) the manifest came from (for --out)")
     p.add_argument("--data", help="feature table (.npz) for histograms and the feature ranking (for --out)")
-    p.add_argument("--out", help="output folder for the plots and report.md")
+    p.add_argument("--out", help="output folder for the plots and report.md (replaced as a whole: new, empty or an "
+                   "earlier explain folder)")
     p.set_defaults(func=run)
 
 
@@ -38,21 +43,23 @@ def run(args: argparse.Namespace) -> int:
     if len(ir.layers) != 2:
         raise InputError(f"--lite {args.lite}: the grouped formula needs a [d, hidden, 2] Lite, got widths "
                          f"{list(ir.model.widths)}")
-    if args.out and not (args.model and args.data):
+    if args.out is not None and not (args.model and args.data):
         raise InputError(f"--out {args.out}: the plots and report need --model and --data")
-    if not args.out and (args.model or args.data):
+    if args.out is None and (args.model or args.data):
         raise InputError("--model/--data: only used with --out (plots and report)")
+    report = None if args.out is None else report_inputs(args, ir)  # every refusal before any output
     print(grouped_formula(ir), end="")
-    if args.out:
-        write_report(args, ir)
+    if report is not None:
+        write_report(ir, *report)
     return 0
 
 
-def write_report(args: argparse.Namespace, ir: IR) -> None:
-    from ..symbolic.explain import explain
+def report_inputs(args: argparse.Namespace, ir: IR) -> tuple[Path, list, np.ndarray]:
+    """(output folder, the model's layer arrays, the data) for the report, each input checked."""
     from ..symbolic.model_arrays import model_arrays
     from ..symbolic.pipeline import check_table
 
+    out = check_output(args.out, "--out", "whole", "report.md", "an explain folder")
     model = load_checkpoint(args.model, "--model")
     if not isinstance(model, TravKAN):
         raise InputError(f"--model {args.model}: not a TravKAN checkpoint")
@@ -61,5 +68,14 @@ def write_report(args: argparse.Namespace, ir: IR) -> None:
     data = load_table(args.data, "--data")
     check_table(model, data, f"--data {args.data}")
     layers, _ = model_arrays(model)
-    path = explain(ir, layers, data.X, args.out)
-    print(f"wrote {path} and {sum(1 for layer in ir.layers for e in layer.edges if e.kind != 'pruned')} edge plots")
+    return out, layers, data.X
+
+
+def write_report(ir: IR, out: Path, layers: list, X: np.ndarray) -> None:
+    """Plots and report.md into a temporary folder that replaces ``out`` only when all are written."""
+    from ..symbolic.explain import explain
+
+    with staged() as s:
+        explain(ir, layers, X, s.whole(out, "--out"))
+    kept = sum(1 for layer in ir.layers for e in layer.edges if e.kind != "pruned")
+    print(f"wrote {out / 'report.md'} and {kept} edge plots")

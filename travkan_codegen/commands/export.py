@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-from ..atomic import write_text_atomic
+from ..atomic import check_output
 from ..data.grid import PolarGrid
 from ..data.intensity import FLAGS, check_scale
-from ..emit import DEFAULT_NAMES, TARGETS, export
+from ..emit import DEFAULT_NAMES, TARGETS, render, write_files
 from ..emit.env import check_c_identifier
 from ..emit.features import render_features
 from ..emit.inputs import resolve
@@ -41,23 +40,23 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    name = check_c_identifier(args.name or DEFAULT_NAMES[args.form], "--name")
+    name = check_c_identifier(DEFAULT_NAMES[args.form] if args.name is None else args.name, "--name")
     if not 0 <= args.selftest_vectors <= 4096:
         raise InputError(f"--selftest-vectors {args.selftest_vectors}: must be in 0..4096")
     if args.with_features and args.target != "c":
         raise InputError("--with-features: the feature extractor exists for --target c only")
     features_name = check_c_identifier(args.features_name, "--features-name")
+    check_output(args.out, "--out", "into")
     src = resolve(args.model, args.lite, args.form)
     ir = src.spline_ir() if args.form == "spline" else src.lite_ir()
     overrides = {p: check_scale(v, FLAGS[p]) for p, v in (("rem", args.intensity_scale), ("refl", args.reflectivity_scale))
                  if v is not None}
     if overrides and not args.with_features:
         raise InputError(f"{FLAGS[next(iter(overrides))]}: only with --with-features (the model itself has no scale)")
-    features = render_features(features_name, PolarGrid(), None, ir, overrides) if args.with_features else {}
-    paths = export(ir, args.target, name, args.out, args.selftest_vectors, args.spline_eval)
-    for fname, text in sorted(features.items()):
-        write_text_atomic(Path(args.out) / fname, text)
-        paths.append(Path(args.out) / fname)
+    files = render(ir, args.target, name, args.selftest_vectors, args.spline_eval)
+    if args.with_features:
+        files.update(render_features(features_name, PolarGrid(), None, ir, overrides))
+    paths = write_files(files, args.out)
     if not args.quiet:
         for p in paths:
             print(p)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ..atomic import check_output, staged
 from ..data.dataset import (SPLITS, BuildSettings, build_tables, check_build_scales, file_sequence, iter_file_tables,
                             split_parts, split_tables)
 from ..data.features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, EIGEN_CONVENTIONS, FEATURE_SETS
@@ -20,6 +21,7 @@ from ..data.readers import DATASETS, NAMED_CHANNELS, ReaderOptions, ScanFile, li
 from ..data.shards import DEFAULT_MAX_ROWS, ShardWriter
 from ..data.table import FeatureTable, save_table
 from ..errors import InputError
+from ..progress import progress_bar
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -112,7 +114,7 @@ def grid_of(args: argparse.Namespace) -> PolarGrid:
 
 def output_paths(out: str, split: str) -> dict[str, Path]:
     """Where each part goes: {"": OUT} or {"train": OUT_train.npz, "val": ..., "test": ...}."""
-    path = Path(out)
+    path = check_output(out, "--out")
     if path.suffix != ".npz":
         raise InputError(f"--out {out}: must end in .npz")
     if split == "none":
@@ -135,18 +137,18 @@ def run(args: argparse.Namespace) -> int:
         return run_sharded(args)
     outputs = output_paths(args.out, args.split)
     for path in outputs.values():
-        if path.is_dir():
-            raise InputError(f"--out {path}: is a folder")
+        check_output(path, "--out")
     settings = BuildSettings(grid_of(args), args.features, args.eigen, args.terrain, args.unlabelled)
     files = source_files(args)
-    with tqdm(total=len(files), desc="features", unit="file", disable=args.quiet) as bar:
+    with progress_bar(len(files), "features", "file", args.quiet) as bar:
         tables = build_tables(files, settings, args.jobs, progress=bar.update, warn=warn)
     parts = split_tables(tables, args.split, settings.names, seed=args.seed, warn=warn)
     for part, table in parts.items():
         if not len(table):
             warn(f"{outputs[part]}: empty table (no valid cell)")
-    for part, table in parts.items():
-        save_table(table, outputs[part])
+    with staged() as s:
+        for part, table in parts.items():
+            save_table(table, s.file(outputs[part], "--out"))
     if not args.quiet:
         for part, table in parts.items():
             share = 100.0 * float(table.y.mean()) if len(table) else 0.0
@@ -162,9 +164,7 @@ def run_sharded(args: argparse.Namespace) -> int:
         raise InputError(f"--shard-rows {args.shard_rows}: must be at least 1")
     settings = BuildSettings(grid_of(args), args.features, args.eigen, args.terrain, args.unlabelled)
     files = source_files(args)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: is a file, not a folder")
+    out = check_output(args.out, "--out", "into")  # shards are added sequence by sequence (resumable)
     key = {"dataset": args.dataset, "features": args.features, "eigen": args.eigen, "terrain": args.terrain,
            "unlabelled": args.unlabelled, "grid": settings.grid.to_dict(), "split": args.split, "seed": args.seed,
            "intensity_scale": args.intensity_scale, "reflectivity_scale": args.reflectivity_scale,
@@ -175,7 +175,7 @@ def run_sharded(args: argparse.Namespace) -> int:
         parts = split_parts([f"{file_sequence(f)}/{f.frame_id}" for f in files], args.split, args.seed, warn)
     writers = {part: ShardWriter(out / part, {**key, "part": part}, args.shard_rows) for part in parts}
     first: list[FeatureTable] = []
-    with tqdm(total=len(files), desc="features", unit="file", disable=args.quiet) as bar:
+    with progress_bar(len(files), "features", "file", args.quiet) as bar:
         for part, idx in parts.items():
             groups: dict[str, list[ScanFile]] = {}
             for i in idx:

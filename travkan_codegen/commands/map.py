@@ -10,11 +10,10 @@ import argparse
 import time
 from pathlib import Path
 
-from tqdm import tqdm
-
 from ..data.labels import TERRAIN_POLICIES
 from ..data.readers import count_scans
 from ..errors import InputError
+from ..progress import progress_bar
 from .features import add_grid_arguments, add_source_arguments, grid_of, source_files, warn
 
 
@@ -75,15 +74,14 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--jobs {args.jobs}: must be at least 1")
     if args.model is not None and args.lite is not None:
         raise InputError("--model/--lite: give one of them, not both")
-    out = Path(args.out)
-    check_out(out)
+    out = check_out(args.out)
     settings = MapSettings(ModelSpec(args.model, args.lite), grid_of(args), args.backend, args.terrain,
                            args.cross_sensor)
     files = source_files(args)
     counts = [count_scans(f) for f in files]
     total = None if None in counts else -(-sum(counts) // args.every)
     t0 = time.perf_counter()
-    with tqdm(total=total, desc="map", unit="scan", disable=args.quiet) as bar:
+    with progress_bar(total, "map", "scan", args.quiet) as bar:
         summary = run_map(files, settings, out, args.every, args.jobs, progress=bar.update, warn=warn)
     if not args.quiet:
         _report(summary, out, time.perf_counter() - t0)

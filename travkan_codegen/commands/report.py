@@ -10,7 +10,7 @@ import argparse
 import os
 from pathlib import Path
 
-from ..atomic import write_text_atomic
+from ..atomic import check_output, write_text_atomic
 from ..errors import InputError
 
 
@@ -36,6 +36,7 @@ def default_data_dir() -> Path:
 def run(args: argparse.Namespace) -> int:
     from ..evaluation.results import ResultsPlan, quick_plan, read_bench, results_document, stderr_progress
 
+    check_output(args.out, "--out")
     if args.bench_json:
         read_bench(args.bench_json)  # a bad file fails before minutes of training
     data = Path(args.data) if args.data else default_data_dir()

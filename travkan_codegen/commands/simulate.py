@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 
-from tqdm import tqdm
-
+from ..atomic import check_output, staged
 from ..errors import InputError
-from ..sim.lidar import SENSORS, prepare_dataset, sensor, write_dataset
+from ..progress import progress_bar
+from ..sim.lidar import SENSORS, SIMULATION_INFO, check_sequences, sensor, write_dataset
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,7 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "128 x 1024, with reflectivity) against procedural street scenes and write SemanticKITTI-layout scans "
         "(os128: the 5-channel kitti5 layout) with per-point SemanticKITTI labels. Same seed, same bytes.",
     )  # fmt: skip
-    p.add_argument("--out", required=True, help="output dataset root (gets sequences/SS/velodyne and labels)")
+    p.add_argument("--out", required=True, help="output dataset root (gets sequences/SS/velodyne and labels); an "
+                   "earlier simulate output there is replaced as a whole, any other non-empty folder is refused")
     p.add_argument("--scans", type=int, default=10, help="scans per sequence (default 10)")
     p.add_argument("--seed", type=int, default=0, help="scene and noise seed (default 0)")
     p.add_argument("--sensor", default="hdl64", metavar="{" + ",".join(SENSORS) + "}",
@@ -36,12 +36,15 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise InputError(f"--seed {args.seed}: must be >= 0")
     sequences = [x.strip() for x in args.sequences.split(",")]
-    prepare_dataset(args.out, sequences)
+    check_sequences(sequences)
+    out = check_output(args.out, "--out", "whole", SIMULATION_INFO, "an earlier simulate output")
+    earlier = out.is_dir() and any(out.iterdir())
     start = time.perf_counter()
-    with tqdm(total=args.scans * len(sequences), unit="scan", disable=args.quiet, file=sys.stderr) as bar:
-        written = write_dataset(args.out, args.scans, args.seed, s.name, sequences, progress=bar.update)
+    with staged() as st, progress_bar(args.scans * len(sequences), None, "scan", args.quiet) as bar:
+        written = write_dataset(st.whole(out, "--out"), args.scans, args.seed, s.name, sequences, progress=bar.update)
     if not args.quiet:
         layout = "kitti5" if s.reflectivity else "semantickitti"
+        replaced = ", replacing the earlier simulation there" if earlier else ""
         print(f"wrote {len(written)} {s.name} scans to {args.out} (--dataset {layout}) "
-              f"in {time.perf_counter() - start:.1f} s")
+              f"in {time.perf_counter() - start:.1f} s{replaced}")
     return 0

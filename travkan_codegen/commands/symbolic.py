@@ -12,15 +12,15 @@ import math
 import time
 
 import numpy as np
-from tqdm import tqdm
 
-from ..atomic import write_text_atomic
+from ..atomic import check_output, write_text_atomic
 from ..data.shards import open_table, sample
 from ..data.table import FeatureTable
 from ..errors import InputError
 from ..model.checkpoint import load_checkpoint
 from ..model.deployment import check_table_scales
 from ..model.kan import TravKAN
+from ..progress import progress_bar
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -86,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     from ..symbolic.pipeline import check_table, run_pipeline
 
     constraint = check_args(args)
+    check_output(args.out, "--out")
     model = load_checkpoint(args.model, "--model")
     if not isinstance(model, TravKAN):
         raise InputError(f"--model {args.model}: not a TravKAN checkpoint")
@@ -106,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(point_line(p.row()), flush=True)
 
-    with tqdm(total=n_edges, desc="edges", unit="edge", disable=args.quiet, leave=False) as bar:
+    with progress_bar(n_edges, "edges", "edge", args.quiet, leave=False) as bar:
         ir, outcome = run_pipeline(model, data, f"--data {args.data}", tables.get("val"), tables.get("test"),
                                    constraint, args.budget, args.jobs, bar.update, point, args.best_effort,
                                    f"--val {args.val}")

@@ -15,6 +15,7 @@ import argparse
 import math
 from pathlib import Path
 
+from ..atomic import check_output
 from ..data.intensity import check_same, describe
 from ..data.shards import AnyTable, open_table
 from ..data.table import FeatureTable
@@ -86,6 +87,7 @@ def train_baseline(args: argparse.Namespace, cfg, train: AnyTable, val: AnyTable
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output(args.out, "--out")
     operating_point = check_operating_point(args.operating_point)
     cfg = load_config(args.config).with_overrides("--hidden/--seed", hidden=args.hidden, seed=args.seed,
                                                   model=args.model)

@@ -1,7 +1,7 @@
 """Emitters: IR -> generated C / NumPy text through templates/ (see docs/codegen.md).
 
 Library entry points: ``render(ir, target, name)`` (text per file name, nothing written) and
-``export(ir, target, name, out_dir)`` (atomic writes); model resolution for the CLI lives in
+``export(ir, target, name, out_dir)`` (all files or none, ``write_files``); model resolution for the CLI lives in
 ``emit.inputs``.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ..atomic import write_text_atomic
+from ..atomic import check_output, staged
 from ..errors import InputError
 from ..ir.manifest import validate
 from .env import check_c_identifier
@@ -42,18 +42,17 @@ def render(ir, target: str, name: str, selftest_vectors: int = 8, spline_eval: s
         raise InputError(f"model: a generated constant has no literal ({exc})") from None
 
 
+def write_files(files: dict[str, str], out_dir: str | os.PathLike, arg: str = "--out") -> list[Path]:
+    """Write {file name: text} into ``out_dir`` all-or-nothing: every file is staged, then all are moved."""
+    out = check_output(out_dir, arg, "into")
+    with staged() as s:
+        folder = s.into(out, arg)
+        for fname, text in files.items():
+            (folder / fname).write_bytes(text.encode("utf-8"))
+    return [out / fname for fname in sorted(files)]
+
+
 def export(ir, target: str, name: str, out_dir: str | os.PathLike, selftest_vectors: int = 8,
            spline_eval: str = "auto") -> list[Path]:
-    """Render first (a failure writes nothing), then write every file atomically."""
-    files = render(ir, target, name, selftest_vectors, spline_eval)
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a directory")
-    paths = []
-    try:
-        for fname in sorted(files):
-            write_text_atomic(out / fname, files[fname])
-            paths.append(out / fname)
-    except OSError as exc:
-        raise InputError(f"--out {out}: cannot write {fname} ({exc.strerror or exc})") from None
-    return paths
+    """Render first (a failure writes nothing), then write every file (``write_files``)."""
+    return write_files(render(ir, target, name, selftest_vectors, spline_eval), out_dir)

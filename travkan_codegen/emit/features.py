@@ -20,12 +20,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .. import __version__
-from ..atomic import write_text_atomic
 from ..data import features as F
 from ..data.grid import PolarGrid
 from ..data.scan import Scan
 from ..data.intensity import CHANNELS, describe, inverse, scales_for
 from ..errors import InputError
+from . import write_files
 from .env import FLAGS_PARITY, PRECISION, check_c_identifier, expand, render, templates_dir
 from .literals import c_float
 
@@ -334,13 +334,7 @@ def emit_features(
     in for NAME_features_normalize_* and -DNAME_CLASSIFY_NORMALIZE. ``intensity_scales`` overrides
     the model's channel scales.
     """
-    texts = render_features(name, grid or PolarGrid(), feature_set, model_ir, intensity_scales)
-    out = Path(out_dir)
-    paths = []
-    for fname, text in texts.items():
-        write_text_atomic(out / fname, text)
-        paths.append(out / fname)
-    return paths
+    return write_files(render_features(name, grid or PolarGrid(), feature_set, model_ir, intensity_scales), out_dir)
 
 
 def source_sha256(texts: dict[str, str]) -> str:

@@ -12,8 +12,6 @@ import json
 import multiprocessing
 import os
 import re
-import shutil
-import tempfile
 from collections import deque
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import asdict, dataclass
@@ -22,6 +20,7 @@ from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
+from ..atomic import check_output, staged
 from ..data.grid import PolarGrid
 from ..data.labels import cell_labels
 from ..data.readers import ScanFile, iter_scan_file
@@ -194,40 +193,20 @@ def write_overview(out: Path, rows: list[dict], grid: PolarGrid, label: str) -> 
     render.overview_figure(out / OVERVIEW, grid, title, thumbs, share, wrong)
 
 
-def check_out(out: Path) -> None:
-    """Refuse an --out that is a file, or a non-empty folder this verb did not write."""
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / SUMMARY).is_file():
-        raise InputError(f"--out {out}: a non-empty folder without {SUMMARY} (not a map folder); choose a new one")
+def check_out(out: str | os.PathLike) -> Path:
+    """Refuse an --out that is a file, or a non-empty folder this verb did not write (no SUMMARY)."""
+    return check_output(out, "--out", "whole", SUMMARY, "a map folder")
 
 
 def run_map(files: Sequence[ScanFile], settings: MapSettings, out: Path, every: int = 1, jobs: int = 1,
             progress: Callable[[int], None] | None = None, warn: Callable[[str], None] | None = None) -> dict:
     """Map the files into ``out`` (replaced as a whole at the end); return the summary."""
-    check_out(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    out = check_out(out)
+    with staged() as st:
+        tmp = st.whole(out, "--out")
         rows = map_scans(iter_selected(files, every, warn or (lambda m: None)), settings, tmp, jobs, progress)
         write_overview(tmp, rows, settings.grid, settings.spec.label())
         summary = {"format": FORMAT, "model": settings.spec.label(), "model_files": asdict(settings.spec),
                    "backend": settings.backend, "grid": settings.grid.to_dict(), "every": every, "scans": rows}
         (tmp / SUMMARY).write_text(json.dumps(summary, indent=1, sort_keys=True))
-        _replace(tmp, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return summary
-
-
-def _replace(tmp: Path, out: Path) -> None:
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp made it private; the map is an ordinary folder
-    if not out.exists():
-        os.replace(tmp, out)
-        return
-    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-    os.replace(out, old / "map")
-    os.replace(tmp, out)
-    shutil.rmtree(old, ignore_errors=True)

@@ -308,10 +308,18 @@ def simulate_scan(seed: int, index: int, sensor_name: str = "hdl64", sequence: s
     )
 
 
-def prepare_dataset(out: Path, sequences: Sequence[str]) -> None:
-    """Check the sequence names and create the output folders (InputError before any scan is simulated)."""
+SIMULATION_INFO = "simulation.json"  # written last: marks a folder as a complete simulate output
+
+
+def check_sequences(sequences: Sequence[str]) -> None:
+    """InputError for a sequence name that is not a number, before any scan is simulated."""
     for seq in sequences:
         _sequence_number(seq)
+
+
+def prepare_dataset(out: Path, sequences: Sequence[str]) -> None:
+    """Check the sequence names and create the output folders (InputError before any scan is simulated)."""
+    check_sequences(sequences)
     try:
         for seq in sequences:
             for sub in ("velodyne", "labels"):
@@ -354,7 +362,7 @@ def write_dataset(
         info = {"generator": "travkan-codegen simulate", "sensor": s.name, "seed": seed, "scans_per_sequence": n_scans,
                 "sequences": list(sequences), "dataset": "kitti5" if s.reflectivity else "semantickitti",
                 "sensor_height_m": s.height}
-        write_text_atomic(out / "simulation.json", json.dumps(info, indent=1, sort_keys=True) + "\n")
+        write_text_atomic(out / SIMULATION_INFO, json.dumps(info, indent=1, sort_keys=True) + "\n")
     except OSError as exc:
         raise InputError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
     return written

@@ -1,0 +1,28 @@
+"""The verbs' progress bars: on a terminal only, and gone when the verb fails.
+
+A bar drawn before an error would put a second line beside the one-line error, so a failing
+verb clears its bar (``leave=False``) before the CLI prints the error; off a terminal (a pipe, a
+CI log, a test) no bar is drawn at all.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from typing import Iterator
+
+from tqdm import tqdm
+
+
+@contextlib.contextmanager
+def progress_bar(total: int | None, desc: str | None = None, unit: str = "it", quiet: bool = False,
+                 leave: bool = True) -> Iterator[tqdm]:
+    """A tqdm bar on stderr; ``leave=False`` also clears it when the verb succeeds."""
+    bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=quiet or not sys.stderr.isatty(), leave=leave)
+    try:
+        yield bar
+    except BaseException:
+        bar.leave = False
+        bar.close()
+        raise
+    bar.close()
