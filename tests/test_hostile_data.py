@@ -66,6 +66,9 @@ def test_checkpoint_with_nan_weights_or_zero_std_is_one_line(tmp_path, files, st
     (None, {"norm_std": torch.full((4,), -1.0)}, "std <= 0"),
     (None, {"norm_mean": torch.full((4,), float("inf"))}, "NaN or Inf in norm_mean"),
     (None, {"layers.1.scale_sp": torch.full((3, 2), float("-inf"))}, "NaN or Inf"),
+    ({"deployment": {"threshold": 1e300}}, None, "threshold 1e[+]300 is not a finite number inside the float32"),
+    ({"deployment": {"threshold": "0"}}, None, "threshold '0' is not a finite number"),
+    ({"deployment": []}, None, "deployment metadata is not an object"),
 ])
 def test_checkpoint_metadata_and_values_are_checked_before_anything_is_built(tmp_path, files, meta, state, needle):
     _copy(files, tmp_path, "model.pt")
@@ -140,6 +143,12 @@ def _bomb(path):
     (lambda p: np.save(p.with_suffix(".npy"), np.zeros(3)) or p.with_suffix(".npy").rename(p), "single .npy"),
     (lambda p: p.write_bytes(b"PK\x03\x04garbage"), "not a readable"),
     (_bomb, "GiB"),
+    (lambda p: write_table(p, names=["rem_mean", "f1", "f2", "f3"], intensity_channels=np.array(["rem"]),
+                           intensity_scales=np.array([1e-320])), "intensity scale of remission is 1e-320"),
+    (lambda p: write_table(p, intensity_channels=np.array(["zzz"]), intensity_scales=np.array([1.0])),
+     "unknown intensity channel 'zzz'"),
+    (lambda p: write_table(p, intensity_channels=np.array(["rem", "refl"]), intensity_scales=np.array([1.0])),
+     "matching 1-D lists"),
 ])
 def test_malformed_table_is_one_line(tmp_path, make, needle):
     make(tmp_path / "bad.npz")

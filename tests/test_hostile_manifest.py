@@ -135,6 +135,11 @@ def test_expression_outside_the_grammar_names_the_edge(expr, needle):
     (lambda d: d["generator"].__setitem__("name", "x" * 1000), "generator"),
     (lambda d: d["layers"][0]["edges"][0].__setitem__("reason", "\x1b[2J"), "reason"),
     (lambda d: d.__setitem__("layers", {"0": 1}), "layers"),
+    (lambda d: d.__setitem__("deployment", {"threshold": 1e300}), "deployment.threshold"),
+    (lambda d: d.__setitem__("deployment", []), "deployment"),
+    (lambda d: (d["model"].__setitem__("feature_names", ["rem_mean", "f1"]),
+                d.__setitem__("deployment", {"intensity_scales": {"rem": 1e-320}})), "deployment.intensity_scales"),
+    (lambda d: d.__setitem__("deployment", {"intensity_scales": {"refl": 255.0}}), "deployment.intensity_scales"),
 ])
 def test_bad_field_is_refused_in_one_line(change, needle):
     message = _refusal(_edit(change))

@@ -105,7 +105,7 @@ def test_pcd_fields_scales_and_override(tmp_path):
                     "signal", "--out", str(out)) == 2 and not out.exists()  # no declared scale for "signal"
     assert features("--dataset", "pcd", "--root", str(tmp_path / "sig"), "--unlabelled", "--intensity-field",
                     "signal", "--intensity-scale", "1000", "--out", str(out)) == 0
-    assert load_table(out).scales == {"rem": 1000.0}
+    assert load_table(out, min_rows=0).scales == {"rem": 1000.0}  # unlabelled: no cell kept
 
 
 @pytest.mark.parametrize("bad", ["0", "-1", "nan", "inf", "-inf"])

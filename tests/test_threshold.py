@@ -84,7 +84,7 @@ def thresholded(tmp_path_factory):
     for name, text in files.items():
         (tmp / name).write_text(text)
     cm = parity.build_c_model(tmp / "tk_thr.c", tmp / "tk_thr.h", "tk_thr")
-    return ir, cm, parity.load_numpy_module(tmp / "tk_thr_np.py"), files, X
+    return ir, cm, parity.load_numpy_source(files["tk_thr_np.py"], "tk_thr_np"), files, X
 
 
 def test_threshold_macro_is_the_manifest_threshold(thresholded):

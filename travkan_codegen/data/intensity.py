@@ -13,7 +13,6 @@ before scales were recorded holds raw channel values: it reads as scale 1 for ev
 
 from __future__ import annotations
 
-import math
 from typing import Mapping, Sequence
 
 from ..errors import InputError
@@ -23,16 +22,25 @@ FLAGS = {"rem": "--intensity-scale", "refl": "--reflectivity-scale"}
 LEGACY_SCALE = 1.0
 
 Scales = dict[str, float]
+# A scale and its reciprocal are float32 constants in the generated C, so both must be finite there.
+MIN_SCALE, MAX_SCALE = 1e-30, 1e30
+
+
+def scale_ok(value: object) -> bool:
+    """A number (not a bool) in [MIN_SCALE, MAX_SCALE]."""
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and MIN_SCALE <= value <= MAX_SCALE)
 
 
 def check_scale(value: object, arg: str) -> float:
-    """A full-scale value: a finite number > 0; anything else is an InputError naming ``arg``."""
+    """A full-scale value (``scale_ok``); anything else is an InputError naming ``arg``."""
     try:
         scale = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise InputError(f"{arg} {value!r}: not a number") from None
-    if not math.isfinite(scale) or scale <= 0.0:
-        raise InputError(f"{arg} {value!r}: must be a finite number > 0 (the channel's full-scale value)")
+    if not scale_ok(scale):
+        raise InputError(f"{arg} {value!r}: must be a number in {MIN_SCALE:g}..{MAX_SCALE:g} "
+                         "(the channel's full-scale value)")
     return scale
 
 
@@ -53,8 +61,9 @@ def scales_for(feature_names: Sequence[str], recorded: Mapping[str, float] | Non
     out: Scales = {}
     for prefix in channels_of(feature_names):
         value = recorded.get(prefix, LEGACY_SCALE)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise InputError(f"{where}: intensity scale of {CHANNELS[prefix]} is {value!r}, not a finite number > 0")
+        if not scale_ok(value):
+            raise InputError(f"{where}: intensity scale of {CHANNELS[prefix]} is {value!r}, not a number in "
+                             f"{MIN_SCALE:g}..{MAX_SCALE:g}")
         out[prefix] = float(value)
     return out
 

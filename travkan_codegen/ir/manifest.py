@@ -30,7 +30,7 @@ from typing import Any, Union
 import numpy as np
 
 from ..atomic import write_text_atomic
-from ..data.intensity import channels_of
+from ..data.intensity import MAX_SCALE, MIN_SCALE, channels_of, scale_ok
 from ..errors import InputError
 from ..names import name_problem
 from . import expr as grammar
@@ -294,8 +294,9 @@ def _floats(values: Any, what: str) -> tuple[float, ...]:
 
 
 def _float(v: Any, what: str) -> float:
-    """A finite float64 from a JSON number (a bool is not a number; a 400-digit integer does not fit)."""
-    if type(v) not in (int, float):
+    """A finite float64 from a JSON number or an in-memory one (NumPy's too); a bool is not a number
+    and a 400-digit integer does not fit."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
         raise TypeError(f"{what} must hold numbers, got {type(v).__name__}")
     try:
         f = float(v)
@@ -449,8 +450,8 @@ def _validate_deployment(ir: "IR") -> str | None:
     used = channels_of(ir.model.feature_names)
     if sorted(ir.intensity_scales) != sorted(used) and ir.intensity_scales:
         return f"deployment.intensity_scales must name the channels {used} the features use"
-    if not all(math.isfinite(v) and 1.0 / F32_MAX <= v <= F32_MAX for v in ir.intensity_scales.values()):
-        return "deployment.intensity_scales must be finite, > 0 and inside the float32 range"
+    if not all(scale_ok(v) for v in ir.intensity_scales.values()):
+        return f"deployment.intensity_scales must be numbers in {MIN_SCALE:g}..{MAX_SCALE:g}"
     return None
 
 

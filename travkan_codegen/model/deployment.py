@@ -14,6 +14,7 @@ from typing import Any, Mapping
 
 from ..data.intensity import Scales, check_same, scales_for
 from ..errors import InputError
+from ..ir.expr import F32_MAX
 
 KEYS = ("intensity_scales", "threshold")
 
@@ -42,8 +43,9 @@ def set_deployment(model: Any, meta: Mapping[str, Any] | None, where: str) -> No
         raise InputError(f"{where}: its deployment metadata is not an object")
     meta = dict(meta or {})
     threshold = meta.get("threshold", 0.0)
-    if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not math.isfinite(threshold):
-        raise InputError(f"{where}: its threshold {threshold!r} is not a finite number")
+    if (isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not math.isfinite(threshold)
+            or abs(threshold) > F32_MAX):  # the generated code holds it as a float32 constant
+        raise InputError(f"{where}: its threshold {threshold!r} is not a finite number inside the float32 range")
     scales = meta.get("intensity_scales")
     if scales is not None and not isinstance(scales, dict):
         raise InputError(f"{where}: its intensity_scales is not an object")
