@@ -19,7 +19,7 @@ import torch
 from ..atomic import check_output
 from ..data.features import DEFAULT_FEATURE_SET, feature_names
 from ..data.table import FeatureTable, load_table
-from ..errors import InputError
+from ..errors import InputError, check_count
 from ..evaluation.metrics import as_percent, compute_metrics
 from ..evaluation.sizes import human_bytes
 from ..ir.lowering import ir_from_model
@@ -135,9 +135,10 @@ def _plan(args: argparse.Namespace, out: Path) -> list[tuple[str, str, list[str]
 def _check_plan(args: argparse.Namespace, out: Path, plan: list[tuple[str, str, list[str]]]) -> None:
     """Everything a stage would refuse minutes later, refused now in one line: the numbers, the
     recipe, every output path, and each stage's arguments as its verb parses them."""
-    for flag, value, low in (("--scans", args.scans, 1), ("--seed", args.seed, 0), ("--jobs", args.jobs, 1)):
-        if value < low:
-            raise InputError(f"{flag} {value}: must be at least {low}")
+    check_count(args.scans, "--scans", 1, simulate.MAX_SCANS)
+    check_count(args.jobs, "--jobs")
+    if args.seed < 0:
+        raise InputError(f"--seed {args.seed}: must be >= 0")
     check_size(load_config(args.config), len(feature_names(DEFAULT_FEATURE_SET)), f"--config {args.config}")
     check_output(out / "scans", "--out", "whole", SIMULATION_INFO, "an earlier simulate output")
     for name in ("tables/sim_train.npz", "tables/sim_val.npz", "tables/sim_test.npz", "model.pt", "lite.json"):

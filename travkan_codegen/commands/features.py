@@ -20,7 +20,7 @@ from ..data.labels import TERRAIN_POLICIES
 from ..data.readers import DATASETS, NAMED_CHANNELS, ReaderOptions, ScanFile, list_scan_files
 from ..data.shards import DEFAULT_MAX_ROWS, ShardWriter
 from ..data.table import FeatureTable, save_table
-from ..errors import InputError
+from ..errors import InputError, check_count
 from ..progress import progress_bar
 
 
@@ -131,8 +131,7 @@ def is_folder_out(out: str) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.jobs < 1:
-        raise InputError(f"--jobs {args.jobs}: must be at least 1")
+    check_count(args.jobs, "--jobs")
     if is_folder_out(args.out):
         return run_sharded(args)
     outputs = output_paths(args.out, args.split)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..data.labels import TERRAIN_POLICIES
 from ..data.readers import count_scans
-from ..errors import InputError
+from ..errors import InputError, check_count
 from ..progress import progress_bar
 from .features import add_grid_arguments, add_source_arguments, grid_of, source_files, warn
 
@@ -70,8 +70,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.every < 1:
         raise InputError(f"--every {args.every}: must be at least 1")
-    if args.jobs < 1:
-        raise InputError(f"--jobs {args.jobs}: must be at least 1")
+    check_count(args.jobs, "--jobs")
     if args.model is not None and args.lite is not None:
         raise InputError("--model/--lite: give one of them, not both")
     out = check_out(args.out)

@@ -6,9 +6,12 @@ import argparse
 import time
 
 from ..atomic import check_output, staged
-from ..errors import InputError
+from ..errors import InputError, check_count
 from ..progress import progress_bar
 from ..sim.lidar import SENSORS, SIMULATION_INFO, check_sequences, sensor, write_dataset
+
+
+MAX_SCANS = 100_000  # per sequence: some 200 GB of hdl64 scans
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,8 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     s = sensor(args.sensor)
-    if args.scans < 1:
-        raise InputError(f"--scans {args.scans}: must be at least 1")
+    check_count(args.scans, "--scans", 1, MAX_SCANS)
     if args.seed < 0:
         raise InputError(f"--seed {args.seed}: must be >= 0")
     sequences = [x.strip() for x in args.sequences.split(",")]

@@ -16,7 +16,7 @@ import numpy as np
 from ..atomic import check_output, write_text_atomic
 from ..data.shards import open_table, sample
 from ..data.table import FeatureTable
-from ..errors import InputError
+from ..errors import InputError, check_count
 from ..model.checkpoint import load_checkpoint
 from ..model.deployment import check_table_scales
 from ..model.kan import TravKAN
@@ -74,8 +74,7 @@ def check_args(args: argparse.Namespace):
 
     if args.budget is not None and not (math.isfinite(args.budget) and args.budget > 0):
         raise InputError(f"--budget {args.budget}: must be a positive number")
-    if args.jobs < 1:
-        raise InputError(f"--jobs {args.jobs}: must be >= 1")
+    check_count(args.jobs, "--jobs")
     if args.max_params is not None and args.max_params < 1:
         raise InputError(f"--max-params {args.max_params}: must be >= 1")
     return Constraint(_limit(args.max_auc_drop, "--max-auc-drop"), _limit(args.max_balacc_drop, "--max-balacc-drop"),

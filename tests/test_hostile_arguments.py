@@ -1,0 +1,36 @@
+"""Numbers on the command line a careless user gives: one line (exit 2) before any work, never a
+fork bomb or a run that never ends. CLI cases run in a subprocess."""
+
+from __future__ import annotations
+
+import pytest
+from _hostile import cli, refused, tree, write_model, write_scans, write_table
+
+BIG = str(10**20)
+CASES = {
+    "simulate --scans 1e20": (["simulate", "--out", "s", "--scans", BIG], f"--scans {BIG}: must be in 1..100000"),
+    "features --jobs 1e6": (["features", "--dataset", "semantickitti", "--root", "scans", "--out", "t2.npz", "--jobs",
+                             "1000000"], "--jobs 1000000: must be in 1..256"),
+    "symbolic --jobs 0": (["symbolic", "--model", "model.pt", "--data", "t.npz", "--out", "l.json", "--jobs", "0"],
+                          "--jobs 0: must be in 1..256"),
+    "map --jobs 1e6": (["map", "--dataset", "semantickitti", "--root", "scans", "--model", "model.pt", "--out", "m",
+                        "--jobs", "1000000"], "--jobs 1000000: must be in 1..256"),
+    "demo --scans 1e20": (["demo", "--out", "d", "--scans", BIG], f"--scans {BIG}: must be in 1..100000"),
+    "demo --jobs 0": (["demo", "--out", "d", "--jobs", "0"], "--jobs 0: must be in 1..256"),
+}
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("arguments")
+    write_model(folder / "model.pt")
+    write_table(folder / "t.npz")
+    write_scans(folder / "scans", n=1)
+    return folder
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_out_of_range_number_is_one_line_before_the_work(work, case):
+    argv, needle = CASES[case]
+    before = tree(work)
+    refused(cli(work, *argv, timeout=120), needle, work, before)
