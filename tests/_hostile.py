@@ -44,8 +44,8 @@ class Result:
         return [line for line in (self.out + self.err).splitlines() if line.strip()]
 
 
-def cli(folder: Path, *args, timeout: float = 300) -> Result:
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1"}
+def cli(folder: Path, *args, timeout: float = 300, env: dict[str, str] | None = None) -> Result:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1", **(env or {})}
     proc = subprocess.run([sys.executable, "-m", "travkan_codegen", *map(str, args)], cwd=folder, env=env,
                           capture_output=True, text=True, timeout=timeout)
     return Result(proc.returncode, proc.stdout, proc.stderr)

@@ -42,9 +42,20 @@ def digest(*parts: bytes | str) -> str:
 
 
 def build_cache() -> Path:
-    """Where content-hashed builds live ($TRAVKAN_BUILD_CACHE, else <tmp>/travkan-codegen-builds)."""
-    root = Path(os.environ.get("TRAVKAN_BUILD_CACHE", Path(tempfile.gettempdir()) / "travkan-codegen-builds"))
-    root.mkdir(parents=True, exist_ok=True)
+    """Where content-hashed builds live ($TRAVKAN_BUILD_CACHE, else <tmp>/travkan-codegen-builds-UID).
+
+    A library found there is loaded without a rebuild, so the folder must be one that only this
+    user can write: anyone else who could plant a file under a predictable name would run code."""
+    default = Path(tempfile.gettempdir()) / f"travkan-codegen-builds-{os.getuid()}"
+    root = Path(os.environ.get("TRAVKAN_BUILD_CACHE") or default)
+    try:
+        root.mkdir(mode=0o700, parents=True, exist_ok=True)
+        st = root.lstat()
+    except OSError as exc:
+        raise InputError(f"build cache {root}: cannot create it ({exc.strerror}); set TRAVKAN_BUILD_CACHE") from None
+    if root.is_symlink() or st.st_uid != os.getuid() or st.st_mode & 0o022:
+        raise InputError(f"build cache {root}: not a folder that only you can write (a planted library there would "
+                         "run); set TRAVKAN_BUILD_CACHE to one")
     return root
 
 
