@@ -9,12 +9,12 @@ import sys
 from typing import Sequence
 
 from . import __version__, commands
-from .errors import InputError
+from .errors import InputError, Parser, one_line
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Collect every verb module in ``travkan_codegen.commands`` (sorted, so --help is stable)."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="travkan-codegen",
         description="TravKAN LiDAR traversability: simulate, extract features, train, "
         "fit symbolic forms, export C/NumPy, verify parity, benchmark.",
@@ -26,12 +26,6 @@ def build_parser() -> argparse.ArgumentParser:
         module = importlib.import_module(f"{commands.__name__}.{info.name}")
         module.register(sub)
     return parser
-
-
-def one_line(text: str) -> str:
-    """A message as one printable line: a name or path read from a file may hold line breaks,
-    U+2028 or terminal escapes, which are shown escaped instead."""
-    return "".join(ch if ch.isprintable() else ascii(ch)[1:-1] for ch in text)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

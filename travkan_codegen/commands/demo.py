@@ -19,7 +19,7 @@ import torch
 from ..atomic import check_output
 from ..data.features import DEFAULT_FEATURE_SET, feature_names
 from ..data.table import FeatureTable, load_table
-from ..errors import InputError, check_count
+from ..errors import InputError, Parser, check_count
 from ..evaluation.metrics import as_percent, compute_metrics
 from ..evaluation.sizes import human_bytes
 from ..ir.lowering import ir_from_model
@@ -45,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _stage_verbs() -> argparse.ArgumentParser:
     """The stage verbs, registered exactly as the CLI registers them."""
-    parser = argparse.ArgumentParser(prog="travkan-codegen")
+    parser = Parser(prog="travkan-codegen")
     sub = parser.add_subparsers(dest="command", required=True)
     for verb in (simulate, features, train, symbolic, export, verify):
         verb.register(sub)
