@@ -1,5 +1,5 @@
-"""Numbers on the command line a careless user gives: one line (exit 2) before any work, never a
-fork bomb or a run that never ends. CLI cases run in a subprocess."""
+"""Arguments a careless user gives: one line (exit 2) before any work, never a usage block, a fork
+bomb or a run that never ends. CLI cases run in a subprocess."""
 
 from __future__ import annotations
 
@@ -17,6 +17,15 @@ CASES = {
                         "--jobs", "1000000"], "--jobs 1000000: must be in 1..256"),
     "demo --scans 1e20": (["demo", "--out", "d", "--scans", BIG], f"--scans {BIG}: must be in 1..100000"),
     "demo --jobs 0": (["demo", "--out", "d", "--jobs", "0"], "--jobs 0: must be in 1..256"),
+    "unknown verb": (["trian"], "invalid choice: 'trian'"),
+    "unknown model family": (["train", "--train", "t.npz", "--val", "t.npz", "--out", "m.pt", "--model", "zzz"],
+                             "argument --model: invalid choice: 'zzz'"),
+    "not an integer": (["export", "--target", "c", "--selftest-vectors", "x"], "invalid int value: 'x'"),
+    "missing argument": (["train", "--train", "t.npz"], "the following arguments are required"),
+    "bench JSON without stats": (["report", "--bench-json", "bench.json", "--out", "r.md"],
+                                 "--bench-json bench.json: benchmarks[0] is not a per-frame benchmark"),
+    "bench JSON not a list": (["report", "--bench-json", "bench2.json", "--out", "r.md"],
+                              "--bench-json bench2.json: not a pytest-benchmark JSON file"),
 }
 
 
@@ -26,6 +35,8 @@ def work(tmp_path_factory):
     write_model(folder / "model.pt")
     write_table(folder / "t.npz")
     write_scans(folder / "scans", n=1)
+    (folder / "bench.json").write_text('{"benchmarks": [{"group": "per-frame", "param": "c", "stats": {"median": "1"}}]}')
+    (folder / "bench2.json").write_text('{"benchmarks": 5}')
     return folder
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import math
 import os
 import platform
 import subprocess
@@ -378,23 +379,39 @@ def ratio_lines(rows: list[dict]) -> list[str]:
 
 
 # --- benchmark JSON -----------------------------------------------------------------------------
+MAX_BENCH_BYTES = 64 * 2**20
+
+
 def read_bench(path: str | os.PathLike) -> tuple[dict, dict]:
-    """{model: {"median_ms", "iqr_ms", "min_ms", "rounds"}} of group per-frame, and the machine info."""
+    """{model: {"median_ms", "iqr_ms", "min_ms", "rounds"}} of group per-frame, and the machine info;
+    anything else than what pytest-benchmark writes is one InputError naming the file."""
     p = Path(path)
+    where = f"--bench-json {p}"
     try:
+        if not p.is_file() or p.stat().st_size > MAX_BENCH_BYTES:
+            raise ValueError
         data = json.loads(p.read_text())
-        benches = data["benchmarks"]
-    except (OSError, ValueError, KeyError, TypeError):
-        raise InputError(f"--bench-json {p}: not a pytest-benchmark JSON file") from None
+        benches, machine = data["benchmarks"], data.get("machine_info", {})
+        if not isinstance(benches, list) or not isinstance(machine, dict):
+            raise TypeError
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):
+        raise InputError(f"{where}: not a pytest-benchmark JSON file") from None
     out = {}
-    for b in benches:
-        if b.get("group") != "per-frame":
+    for n, b in enumerate(benches):
+        if not isinstance(b, dict) or b.get("group") != "per-frame":
             continue
-        model = b.get("extra_info", {}).get("model") or b.get("param")
-        s = b["stats"]
-        out[model] = {"median_ms": 1e3 * s["median"], "iqr_ms": 1e3 * s["iqr"], "min_ms": 1e3 * s["min"],
-                      "rounds": s["rounds"], "extra": b.get("extra_info", {})}
-    return out, data.get("machine_info", {})
+        extra, stats = b.get("extra_info", {}), b.get("stats")
+        model = extra.get("model") or b.get("param") if isinstance(extra, dict) else None
+        if not (isinstance(model, str) and isinstance(stats, dict)
+                and all(_is_time(stats.get(k)) for k in ("median", "iqr", "min", "rounds"))):
+            raise InputError(f"{where}: benchmarks[{n}] is not a per-frame benchmark (model name, stats)")
+        out[model] = {"median_ms": 1e3 * stats["median"], "iqr_ms": 1e3 * stats["iqr"], "min_ms": 1e3 * stats["min"],
+                      "rounds": stats["rounds"], "extra": extra}
+    return out, machine
+
+
+def _is_time(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
 
 
 def bench_rows(bench: dict) -> list[dict]:
@@ -405,7 +422,7 @@ def bench_rows(bench: dict) -> list[dict]:
 
 
 def bench_markdown(bench: dict, machine: dict) -> str:
-    cpu = machine.get("cpu", {})
+    cpu = machine.get("cpu") if isinstance(machine.get("cpu"), dict) else {}
     lines = [f"Machine: {cpu.get('brand_raw', machine.get('processor', '?'))}, {machine.get('system', '')} "
              f"{machine.get('release', '')}, Python {machine.get('python_version', '?')}.", ""]
     any_extra = next(iter(bench.values()), {}).get("extra", {})
