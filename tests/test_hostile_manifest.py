@@ -136,6 +136,7 @@ def test_expression_outside_the_grammar_names_the_edge(expr, needle):
     (lambda d: d["layers"][0]["edges"][0].__setitem__("reason", "\x1b[2J"), "reason"),
     (lambda d: d.__setitem__("layers", {"0": 1}), "layers"),
     (lambda d: d.__setitem__("deployment", {"threshold": 1e300}), "deployment.threshold"),
+    (lambda d: d["layers"][0].__setitem__("edges", [{"i": 0, "j": 0, "kind": "pruned"}] * 16385), "16384 edges"),
     (lambda d: d.__setitem__("deployment", []), "deployment"),
     (lambda d: (d["model"].__setitem__("feature_names", ["rem_mean", "f1"]),
                 d.__setitem__("deployment", {"intensity_scales": {"rem": 1e-320}})), "deployment.intensity_scales"),

@@ -33,7 +33,8 @@ BAD_RECIPES = {  # the reported ones, each once through the CLI
     "grid_eps 7": ("grid_eps = 7.0", "grid_eps = 7.0 must be <= 1"),
     "unknown stage key": ("[[stages]]\ngrid = 4\nepochs = 1\nwarmup = 3",
                           "each [[stages]] needs integer 'grid' and 'epochs' (and nothing else)"),
-    "memory bomb": ("hidden = 4000\n[[stages]]\ngrid = 1000\nepochs = 1", "GiB"),
+    "memory bomb": ("hidden = 400\n[[stages]]\ngrid = 1000\nepochs = 1", "GiB"),
+    "too many edges": ("hidden = 4000\n[[stages]]\ngrid = 4\nepochs = 1", "more than an IR manifest may hold"),
 }
 
 
@@ -54,8 +55,9 @@ def test_bad_recipe_is_one_line_before_training(work, case):
         body = text + "\n"
     write_recipe(work / "r.toml", body)
     before = tree(work)
-    refused(cli(work, *TRAIN, "--config", "r.toml"), f"--config r.toml: {needle}" if needle != "GiB" else needle,
-            work, before)
+    r = cli(work, *TRAIN, "--config", "r.toml")
+    refused(r, needle, work, before)
+    assert r.err.startswith("travkan-codegen: error: --config r.toml: "), r.err
 
 
 @pytest.mark.parametrize("argv, needle", [

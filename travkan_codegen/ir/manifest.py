@@ -45,6 +45,7 @@ MAX_BYTES = 8 * 2**20
 MAX_JSON_DEPTH = 12
 MAX_WIDTH = 4096
 MAX_LAYERS = 8
+MAX_EDGES = 16384  # all layers together: a [36, 431, 2] model (18x the paper's hidden width); reads in well under a second
 MAX_KNOTS = 2048
 MAX_EXPR_CHARS_TOTAL = 200_000
 MAX_LABEL = 200
@@ -359,6 +360,8 @@ def _parse(data: Any) -> IR:
                          _float(nrm["clip"], "normalization.clip"))
     if not isinstance(data["layers"], list) or len(data["layers"]) > MAX_LAYERS:
         raise TypeError(f"layers must be a list of at most {MAX_LAYERS} layers")
+    if sum(len(ld["edges"]) for ld in data["layers"]) > MAX_EDGES:
+        raise ValueError(f"more than {MAX_EDGES} edges in all")
     layers = []
     for li, ld in enumerate(data["layers"]):
         where = f"layers[{li}]"
@@ -529,10 +532,11 @@ def _validate_ppoly(e: PPolyEdge) -> str | None:
         return f"every ppoly piece must hold {PPOLY_DEGREE + 1} coefficients (cubic)"
     if not all(_in_f32(c) for c in e.coef):
         return "ppoly coefficients hold NaN/Inf or a number outside the float32 range"
-    with np.errstate(over="ignore", invalid="ignore"):
-        h = np.diff(np.asarray(b, dtype=np.float64))[:, None] ** np.arange(PPOLY_DEGREE + 1)
-        bound = (np.abs(np.asarray(e.coef, dtype=np.float64)) * h).sum(axis=1)
-    if not (np.isfinite(bound).all() and bound.max() <= F32_MAX):
+    try:  # plain floats: a manifest holds thousands of 4-coefficient pieces
+        bound = max(sum(abs(cq) * (hi - lo) ** q for q, cq in enumerate(c)) for lo, hi, c in zip(b, b[1:], e.coef))
+    except OverflowError:
+        bound = math.inf
+    if not bound <= F32_MAX:
         return "a ppoly piece reaches values outside the float32 range on its interval"
     return None
 

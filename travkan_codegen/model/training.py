@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from ..data.shards import AnyTable
 from ..errors import InputError
+from ..ir.manifest import MAX_EDGES
 from .meta import MAX_PARAMETERS
 from .kan import TravKAN
 from .pruning import prune
@@ -361,9 +362,12 @@ MAX_BASIS_BYTES = 2 * 2**30  # one float64 B-spline basis tensor; autograd keeps
 
 
 def check_size(cfg: TrainConfig, d: int, where: str) -> None:
-    """Refuse, before any tensor exists, a recipe whose model a checkpoint could not hold or whose
-    B-spline bases (rows x widest layer x bases, float64) would not fit in memory."""
+    """Refuse, before any tensor exists, a recipe whose model an IR manifest or a checkpoint could not
+    hold or whose B-spline bases (rows x widest layer x bases, float64) would not fit in memory."""
     grid = max([s.grid for s in cfg.stages] + [cfg.prune.grid if cfg.prune else 0])
+    if (d + 2) * cfg.hidden > MAX_EDGES:
+        raise InputError(f"{where}: hidden {cfg.hidden} on {d} features is {(d + 2) * cfg.hidden} edges, more than an "
+                         f"IR manifest may hold ({MAX_EDGES})")
     n = TravKAN.n_weights(d, cfg.hidden, grid, cfg.k)
     if n > MAX_PARAMETERS:
         raise InputError(f"{where}: hidden {cfg.hidden} x grid {grid} on {d} features is {n} weights, more than a "
