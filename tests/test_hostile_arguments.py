@@ -17,6 +17,8 @@ CASES = {
                         "--jobs", "1000000"], "--jobs 1000000: must be in 1..256"),
     "demo --scans 1e20": (["demo", "--out", "d", "--scans", BIG], f"--scans {BIG}: must be in 1..100000"),
     "demo --jobs 0": (["demo", "--out", "d", "--jobs", "0"], "--jobs 0: must be in 1..256"),
+    "features, a grid of 6.4e9 cells": (["features", "--dataset", "semantickitti", "--root", "scans", "--out", "t2.npz",
+                                         "--sectors", "100000000"], "grid of 64 x 100000000 cells exceeds 1048576"),
     "unknown verb": (["trian"], "invalid choice: 'trian'"),
     "unknown model family": (["train", "--train", "t.npz", "--val", "t.npz", "--out", "m.pt", "--model", "zzz"],
                              "argument --model: invalid choice: 'zzz'"),

@@ -24,6 +24,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 
+MAX_CELLS = 2**20  # 128x the default grid; per-cell arrays of a scan stay a few MB
+
+
 @dataclass(frozen=True)
 class PolarGrid:
     """rings x sectors cells over the planar-range annulus (r_min, r_max)."""
@@ -37,6 +40,8 @@ class PolarGrid:
     def __post_init__(self) -> None:
         if self.rings < 1 or self.sectors < 1:
             raise ValueError(f"grid needs rings >= 1 and sectors >= 1, got {self.rings} x {self.sectors}")
+        if self.n_cells > MAX_CELLS:
+            raise ValueError(f"grid of {self.rings} x {self.sectors} cells exceeds {MAX_CELLS} cells")
         if not (0.0 <= self.r_min < self.r_max and math.isfinite(self.r_max)):
             raise ValueError(f"grid needs 0 <= r_min < r_max < inf, got {self.r_min}..{self.r_max}")
         if self.min_points < 1:
