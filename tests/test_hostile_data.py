@@ -213,7 +213,8 @@ def test_a_constant_column_goes_through_the_whole_pipeline(tmp_path, files):
     write_table(tmp_path / "train.npz", X=_columns("constant column"))
     _copy(files, tmp_path, "t.npz", "r.toml")
     steps = [["train", "--train", "train.npz", "--val", "t.npz", "--out", "m.pt", "--config", "r.toml", "--quiet"],
-             ["symbolic", "--model", "m.pt", "--data", "train.npz", "--test", "t.npz", "--out", "l.json", "--quiet"],
+             ["symbolic", "--model", "m.pt", "--data", "train.npz", "--val", "t.npz", "--test", "t.npz", "--best-effort",
+              "--out", "l.json", "--quiet"],
              ["export", "--target", "c", "--model", "m.pt", "--lite", "l.json", "--out", "gen", "--quiet"]]
     if shutil.which("gcc"):
         steps.append(["verify", "--model", "m.pt", "--lite", "l.json", "--data", "t.npz"])

@@ -239,7 +239,7 @@ def test_cli_bad_validation_tables(files, capsys):
     one = FeatureTable(val.X, np.ones_like(val.y), val.feature_names, val.frame_id, val.cell_id)
     empty = val.subset(np.arange(0))
     other = FeatureTable(val.X[:, :3], val.y, val.feature_names[:3], val.frame_id, val.cell_id)
-    for name, table, needle in (("one", one, "class"), ("empty", empty, "no rows"), ("other", other, "features")):
+    for name, table, needle in (("one", one, "class"), ("empty", empty, "the table is empty"), ("other", other, "features")):
         path = _bad_val(files, name, table)
         out = files / "x.json"
         code, _, err = _run(capsys, files, "--val", path, "--out", str(out))

@@ -4,8 +4,8 @@ TravKAN traversability classifier, form "lite", widths 3x3x2, k=3.
 model-sha256 0000000000000000000000000000000000000000000000000000000000000000
 ir-sha256    aaab7384ba2e072fe6772ffa304c563bc8503f2f1ea861980264f9b0fee1f14a
 
-predict_logits(X) / predict_proba(X): X [n, 3] raw features (normalisation inside), in order:
-f0, f1, f2.
+predict_logits(X) / predict_proba(X): X [n, 3] raw features (normalisation inside), in the
+order of FEATURE_NAMES.
 Same policy as the C target: a row with a NaN gets logits 0 (flag NONFINITE_INPUT); +-Inf clips.
 predict(X): the decision at the operating threshold THRESHOLD on the margin logit1 - logit0
 (NAME_classify_f32_batch of the C target); a row with a non-finite value is never traversable.
