@@ -53,12 +53,16 @@ def _manifest_with_names(src, dst, names):
     dst.write_text(json.dumps(data))
 
 
-def test_payload_in_a_training_table_is_refused_by_train(tmp_path):
-    write_table(tmp_path / "t.npz", names=[PAYLOAD, "f1", "f2", "f3"])
+@pytest.mark.parametrize("table", ["t.npz", "shards/s0.npz"])
+def test_payload_in_a_training_table_is_refused_by_train(tmp_path, table):
+    """A table file, or one shard of a table folder (read for its names before any training)."""
+    (tmp_path / "shards").mkdir()
+    write_table(tmp_path / table, names=[PAYLOAD, "f1", "f2", "f3"])
     write_recipe(tmp_path / "r.toml")
+    train = table.split("/")[0]
     before = tree(tmp_path)
-    r = cli(tmp_path, "train", "--train", "t.npz", "--val", "t.npz", "--out", "m.pt", "--config", "r.toml", "--quiet")
-    refused(r, "--train t.npz: feature name 0", tmp_path, before)
+    r = cli(tmp_path, "train", "--train", train, "--val", train, "--out", "m.pt", "--config", "r.toml", "--quiet")
+    refused(r, f"--train {table}: feature name 0", tmp_path, before)
 
 
 def test_payload_in_checkpoint_metadata_is_refused_by_export(tmp_path, files):

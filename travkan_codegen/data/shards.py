@@ -24,6 +24,7 @@ import numpy as np
 
 from ..atomic import write_text_atomic
 from ..errors import InputError
+from ..names import check_names
 from .intensity import Scales, check_same, scales_for
 from .table import FeatureTable, check_feature_names, load_table, recorded_scales, save_table
 
@@ -143,11 +144,11 @@ def _peek(path: Path, arg: str) -> tuple[list[str], Scales]:
     where = f"{arg} {path}"
     try:
         with np.load(path, allow_pickle=False) as z:
-            names = [str(s) for s in z["feature_names"]]
+            names = z["feature_names"].tolist()
             recorded = recorded_scales(z, where)
     except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError) as exc:
         raise InputError(f"{where}: not a readable .npz feature table ({exc.__class__.__name__})") from None
-    return names, scales_for(names, recorded, where)
+    return check_names(names, where), scales_for(names, recorded, where)
 
 
 def _peek_rows(path: Path, arg: str) -> int:
