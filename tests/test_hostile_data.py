@@ -97,6 +97,17 @@ def test_table_with_string_or_complex_x_is_refused_by_train(tmp_path, files, dty
     refused(r, f"--train bad.npz: {needle}", tmp_path, before)
 
 
+def test_single_class_validation_table_is_refused_before_training(tmp_path, files):
+    """No threshold can be chosen on it: one line before any epoch, and (off a terminal) no progress bar."""
+    write_table(tmp_path / "one.npz", raw=True, y=np.ones(300, np.int8))
+    _copy(files, tmp_path, "t.npz", "r.toml")
+    before = tree(tmp_path)
+    t0 = time.perf_counter()
+    r = cli(tmp_path, "train", "--train", "t.npz", "--val", "one.npz", "--out", "m.pt", "--config", "r.toml")
+    refused(r, "--val one.npz: the validation table holds a single class", tmp_path, before)
+    assert time.perf_counter() - t0 < 60
+
+
 @pytest.mark.parametrize("verb", ["verify", "explain", "symbolic-test"])
 def test_zero_row_table_is_refused_before_the_work(tmp_path, files, verb):
     _copy(files, tmp_path, "model.pt", "lite.json", "t.npz", "empty.npz")

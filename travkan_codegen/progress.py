@@ -14,11 +14,16 @@ from typing import Iterator
 from tqdm import tqdm
 
 
+def hidden(quiet: bool) -> bool:
+    """No bar under --quiet or off a terminal."""
+    return quiet or not sys.stderr.isatty()
+
+
 @contextlib.contextmanager
 def progress_bar(total: int | None, desc: str | None = None, unit: str = "it", quiet: bool = False,
                  leave: bool = True) -> Iterator[tqdm]:
     """A tqdm bar on stderr; ``leave=False`` also clears it when the verb succeeds."""
-    bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=quiet or not sys.stderr.isatty(), leave=leave)
+    bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=hidden(quiet), leave=leave)
     try:
         yield bar
     except BaseException:

@@ -21,7 +21,7 @@ from ..data.shards import AnyTable, open_table
 from ..data.table import FeatureTable
 from ..errors import InputError
 from ..evaluation.metrics import MetricError, as_percent, compute_metrics
-from ..evaluation.threshold import Choice, check_operating_point, choose_threshold
+from ..evaluation.threshold import Choice, check_operating_point, check_two_classes, choose_threshold
 from ..model.checkpoint import save_checkpoint
 from ..model.deployment import model_threshold
 from ..model.device import DEVICES, resolve_device
@@ -98,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
     if val.feature_names != train.feature_names:
         raise InputError(f"--val {args.val}: feature set differs from --train {args.train}")
     check_same(train.scales, val.scales, f"--val {args.val}", f"--train {args.train}")
+    if isinstance(val, FeatureTable):  # before training (a folder's labels are read once, after it)
+        check_two_classes(val.y, f"--val {args.val}")
     if args.model != "travkan":
         model = train_baseline(args, cfg, train, val, device)
     else:

@@ -56,16 +56,22 @@ def candidates(scores: np.ndarray) -> np.ndarray:
     return np.concatenate([[below], values]).astype(np.float64)
 
 
-def choose_threshold(y: np.ndarray, scores: np.ndarray, operating_point: float | None = None,
-                     where: str = "--val") -> Choice:
-    """The operating threshold on validation labels ``y`` (0/1) and scores; InputError where the
-    table holds one class or no threshold meets the operating point."""
+def check_two_classes(y: np.ndarray, where: str = "--val") -> np.ndarray:
+    """``y`` flat if it holds both classes (a threshold needs both), else the InputError naming ``where``."""
     y = np.asarray(y).reshape(-1)
-    s = np.asarray(scores, dtype=np.float64).reshape(-1)
     n_pos = int(np.count_nonzero(y == 1))
     if n_pos in (0, y.size):
         raise InputError(f"{where}: the validation table holds a single class, so no operating threshold "
                          "can be chosen")
+    return y
+
+
+def choose_threshold(y: np.ndarray, scores: np.ndarray, operating_point: float | None = None,
+                     where: str = "--val") -> Choice:
+    """The operating threshold on validation labels ``y`` (0/1) and scores; InputError where the
+    table holds one class or no threshold meets the operating point."""
+    y = check_two_classes(y, where)
+    s = np.asarray(scores, dtype=np.float64).reshape(-1)
     if not np.isfinite(s).all():
         raise InputError(f"{where}: a model score is NaN or Inf, so no operating threshold can be chosen")
     cand = candidates(s)

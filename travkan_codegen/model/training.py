@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from ..data.shards import AnyTable
 from ..errors import InputError
+from ..progress import hidden
 from ..ir.manifest import MAX_EDGES
 from .meta import MAX_PARAMETERS
 from .kan import TravKAN
@@ -238,7 +239,7 @@ def _stage(model: nn.Module, run: _Run, lr: float, epochs: int, batch_loss: Batc
     cfg = run.cfg
     best, best_state, waited, early = math.inf, copy.deepcopy(model.state_dict()), 0, False
     opt, sched = _optimizer(model, lr, cfg)
-    bar = tqdm(range(epochs), desc=desc, disable=run.quiet)
+    bar = tqdm(range(epochs), desc=desc, disable=hidden(run.quiet))
     for epoch in bar:
         if epoch < grid_updates:
             model.update_grids(run.train.sample(cfg.grid_sample_size, run.gen))
