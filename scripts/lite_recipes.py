@@ -1,5 +1,5 @@
-"""Which training recipe gives the best TravKAN-Lite? Train each recipe, run `symbolic --budget B`,
-and compare every model and Lite with the paper-protocol TravKAN on the same cells.
+"""Which training recipe gives the best TravKAN-Lite? Train each recipe, let `symbolic --val` choose its
+Lite, and compare every model and Lite with the paper-protocol TravKAN on the same cells.
 
 Data: the default model's simulated scans (train/make_default.sh: HDL-64E, seed 1, sequence 00
 train/val 80/20 by scan, sequence 08 test; --sim-scans per sequence) and the SemanticKITTI split
@@ -8,12 +8,14 @@ train/val 80/20 by scan, sequence 08 test; --sim-scans per sequence) and the Sem
 users run. `symbolic` runs on one core (taskset -c 0, OMP_NUM_THREADS=1, --jobs 1). Steps whose
 output exists in --work are reused (delete it to rerun).
 
-The Lite of a recipe is chosen on validation (the smallest parameter count whose ROC AUC drop
-is <= --max-auc-drop and balanced-accuracy drop <= --max-balacc-drop against the paper model,
-the reference recipe) and reported on test. Drops are in percentage points; positive = worse.
+Each recipe's Lite is the one `symbolic` returns with its default constraint (on the validation
+table, against that recipe's own full model). The chosen recipe is the one whose Lite has the fewest
+parameters among those within --max-auc-drop (ROC AUC) and --max-balacc-drop (balanced accuracy) of
+the paper model (the reference recipe) on validation; test is reported only. Drops are in
+percentage points; positive = worse.
 
-    nice -n 10 .venv/bin/python scripts/lite_recipes.py --recipes train/configs/travkan.toml \
-        train/configs/travkan-sparse.toml --budgets 1,3,5,10 --out results/lite_recipes.md
+    nice -n 10 .venv/bin/python scripts/lite_recipes.py --recipes train/configs/travkan-coarse.toml \
+        train/configs/travkan-sparse.toml train/ablations/recipes/sparse-pruned.toml --out build/lite-recipes/report.md
 """
 
 from __future__ import annotations
@@ -113,33 +115,32 @@ def active_edges(model) -> list[int]:
 
 
 # -- one recipe on one dataset ----------------------------------------------------------------------
-def run_recipe(name: str, recipe: Path, tables: dict[str, Path], work: Path, budgets: list[float]) -> list[dict]:
+def run_recipe(name: str, recipe: Path, tables: dict[str, Path], work: Path) -> list[dict]:
+    """The recipe's full model and the Lite `symbolic` chooses on the validation table (default constraint)."""
     work.mkdir(parents=True, exist_ok=True)
     model_path, timing_path = work / "model.pt", work / "timing.json"
     if not model_path.is_file():
         t = call(["train", "--train", str(tables["train"]), "--val", str(tables["val"]), "--out", str(model_path),
                   "--config", str(recipe), "--quiet"])
         timing_path.write_text(json.dumps(t))
-    train_time = json.loads(timing_path.read_text())
+    train_time = json.loads(timing_path.read_text()) if timing_path.is_file() else {}
     model = load_checkpoint(model_path)
     split = {s: load_table(tables[s]) for s in ("val", "test")}
-    rows = [{"recipe": name, "form": "full", "grid": model.grid_size, "edges": active_edges(model),
-             "train_wall_s": train_time["wall_s"], "train_cpu_s": train_time["cpu_s"],
-             **{f"{s}_{k}": v for s in split for k, v in scores(model_margin(model, split[s].X), split[s].y).items()}}]
-    for b in budgets:
-        lite_path, lt_path = work / f"lite_b{b:g}.json", work / f"lite_b{b:g}.timing.json"
-        if not lite_path.is_file():
-            t = call(["symbolic", "--model", str(model_path), "--data", str(tables["train"]), "--out", str(lite_path),
-                      "--budget", f"{b:g}", "--jobs", "1", "--quiet"], one_core=True)
-            lt_path.write_text(json.dumps(t))
-        t = json.loads(lt_path.read_text())
-        ir = IR.from_json(lite_path)
-        fam = ir.report["families"]
-        rows.append({"recipe": name, "form": f"lite B={b:g}", "budget": b, "params": ir.report["n_params"]["total"],
-                     "spline_edges": fam.get("spline", 0), "pruned_edges": fam.get("pruned", 0),
-                     "symbolic_wall_s": t["wall_s"], "symbolic_cpu_s": t["cpu_s"],
-                     **{f"{s}_{k}": v for s in split for k, v in scores(lite_margin(ir, split[s].X), split[s].y).items()}})
-    return rows
+    full = {"recipe": name, "form": "full", "grid": model.grid_size, "edges": active_edges(model),
+            **{f"train_{k}": v for k, v in train_time.items() if k != "stdout"},
+            **{f"{s}_{k}": v for s in split for k, v in scores(model_margin(model, split[s].X), split[s].y).items()}}
+    lite_path, lt_path = work / "lite.json", work / "lite.timing.json"
+    if not lite_path.is_file():
+        t = call(["symbolic", "--model", str(model_path), "--data", str(tables["train"]), "--val", str(tables["val"]),
+                  "--out", str(lite_path), "--jobs", "1", "--quiet"], one_core=True)
+        lt_path.write_text(json.dumps(t))
+    t = json.loads(lt_path.read_text())
+    ir = IR.from_json(lite_path)
+    lite = {"recipe": name, "form": "lite", "params": ir.report["n_params"]["total"],
+            "spline_edges": ir.report["chosen"]["spline_edges"], "symbolic_wall_s": t["wall_s"],
+            "symbolic_cpu_s": t["cpu_s"],
+            **{f"{s}_{k}": v for s in split for k, v in scores(lite_margin(ir, split[s].X), split[s].y).items()}}
+    return [full, lite]
 
 
 def add_drops(rows: list[dict], reference: dict) -> None:
@@ -150,8 +151,8 @@ def add_drops(rows: list[dict], reference: dict) -> None:
 
 
 def choose(rows: list[dict], max_auc: float, max_balacc: float) -> dict | None:
-    """The smallest Lite of one recipe meeting the drops on validation."""
-    ok = [r for r in rows if r["form"] != "full" and r["val_auc_drop"] <= max_auc and r["val_balacc_drop"] <= max_balacc]
+    """The smallest Lite of any recipe meeting the drops against the reference on validation."""
+    ok = [r for r in rows if r["form"] == "lite" and r["val_auc_drop"] <= max_auc and r["val_balacc_drop"] <= max_balacc]
     return min(ok, key=lambda r: r["params"]) if ok else None
 
 
@@ -159,21 +160,20 @@ def choose(rows: list[dict], max_auc: float, max_balacc: float) -> dict | None:
 def markdown(results: dict[str, list[dict]], chosen: dict[str, dict], args: argparse.Namespace) -> str:
     lines = ["# Lite recipes", "", f"`{' '.join(sys.argv)}`", "",
              f"Drops (points) against the paper-protocol TravKAN ({args.reference.name}) on the same cells; "
-             f"chosen Lite = fewest parameters with validation drops <= {args.max_auc_drop} (ROC AUC) and "
-             f"<= {args.max_balacc_drop} (bal. acc.). Symbolic times: one core, shared machine (wall inflated).", ""]
+             f"each Lite is what `symbolic --val` chooses (its default constraint, against its own full model); "
+             f"chosen recipe = fewest Lite parameters with validation drops against the reference <= "
+             f"{args.max_auc_drop} (ROC AUC) and <= {args.max_balacc_drop} (bal. acc.). Symbolic times: one core, "
+             f"shared machine (wall inflated).", ""]
     for ds, rows in results.items():
         lines += [f"## {ds}", "", "| recipe | form | params | spline edges | val AUC drop | val bal.acc drop | "
-                  "test AUC drop | test bal.acc drop | test ROC AUC | test bal.acc | train wall/CPU s | symbolic wall/CPU s |",
-                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                  "test AUC drop | test bal.acc drop | test ROC AUC | test bal.acc | symbolic wall/CPU s |",
+                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in rows:
-            mark = " **(chosen)**" if chosen.get(f"{ds}/{r['recipe']}") is r else ""
-            params = r.get("params", "-")
-            spl = r.get("spline_edges", "-")
-            tr = f"{r['train_wall_s']:.0f} / {r['train_cpu_s']:.0f}" if "train_wall_s" in r else ""
+            mark = " **(chosen)**" if chosen.get(ds) is r else ""
             sy = f"{r['symbolic_wall_s']:.0f} / {r['symbolic_cpu_s']:.0f}" if "symbolic_wall_s" in r else ""
-            lines.append(f"| {r['recipe']} | {r['form']}{mark} | {params} | {spl} | {r['val_auc_drop']:.2f} | "
-                         f"{r['val_balacc_drop']:.2f} | {r['test_auc_drop']:.2f} | {r['test_balacc_drop']:.2f} | "
-                         f"{r['test_roc_auc']:.2f} | {r['test_bal_acc']:.2f} | {tr} | {sy} |")
+            lines.append(f"| {r['recipe']} | {r['form']}{mark} | {r.get('params', '-')} | {r.get('spline_edges', '-')} | "
+                         f"{r['val_auc_drop']:.2f} | {r['val_balacc_drop']:.2f} | {r['test_auc_drop']:.2f} | "
+                         f"{r['test_balacc_drop']:.2f} | {r['test_roc_auc']:.2f} | {r['test_bal_acc']:.2f} | {sy} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -183,7 +183,6 @@ def main() -> int:
     p.add_argument("--recipes", nargs="+", type=Path, required=True, help="training recipes (TOML) to compare")
     p.add_argument("--reference", type=Path, default=REPO / "train" / "configs" / "travkan.toml",
                    help="the paper-protocol recipe the drops are measured against (trained if not listed)")
-    p.add_argument("--budgets", default="1,3,5,10", help="comma-separated symbolic --budget values")
     p.add_argument("--datasets", default="sim,kitti", help="sim and/or kitti")
     p.add_argument("--sim-scans", type=int, default=30, help="simulated scans per sequence (default 30, as make_default.sh)")
     p.add_argument("--kitti-root", type=Path, default=REPO.parent / "shared" / "data" / "semantickitti")
@@ -192,7 +191,6 @@ def main() -> int:
     p.add_argument("--work", type=Path, default=REPO / "build" / "lite-recipes")
     p.add_argument("--out", type=Path, required=True, help="markdown report; the rows go to the same name .json")
     args = p.parse_args()
-    budgets = [float(b) for b in args.budgets.split(",")]
     recipes = list(dict.fromkeys([args.reference, *args.recipes]))
     results: dict[str, list[dict]] = {}
     chosen: dict[str, dict] = {}
@@ -206,13 +204,12 @@ def main() -> int:
         rows = []
         for recipe in recipes:
             print(f"{ds}: {recipe.name}", file=sys.stderr)
-            rows += run_recipe(recipe.stem, recipe, tables, data_dir / recipe.stem, budgets)
+            rows += run_recipe(recipe.stem, recipe, tables, data_dir / recipe.stem)
         reference = next(r for r in rows if r["recipe"] == args.reference.stem and r["form"] == "full")
         add_drops(rows, reference)
-        for recipe in recipes:
-            best = choose([r for r in rows if r["recipe"] == recipe.stem], args.max_auc_drop, args.max_balacc_drop)
-            if best is not None:
-                chosen[f"{ds}/{recipe.stem}"] = best
+        best = choose(rows, args.max_auc_drop, args.max_balacc_drop)
+        if best is not None:
+            chosen[ds] = best
         results[ds] = rows
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(markdown(results, chosen, args) + "\n")

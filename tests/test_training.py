@@ -85,11 +85,13 @@ def test_paper_config_is_the_paper_protocol():
     assert [s.grid for s in nested.stages] == [8, 24, 48]
 
 
-def test_default_recipe_is_the_paper_protocol_plus_sparsity_on_a_coarse_grid():
+def test_default_recipe_is_the_paper_protocol_on_one_coarse_grid():
     cfg, paper = load_config(), load_config(PAPER_CONFIG)
-    assert DEFAULT_CONFIG.name == "travkan-sparse.toml" and cfg.sparsity > 0 and cfg.stages == (Stage(8, 100),)
+    assert DEFAULT_CONFIG.name == "travkan-coarse.toml" and cfg.stages == (Stage(8, 100),)
     differ = {k for k, v in cfg.to_dict().items() if paper.to_dict()[k] != v}
-    assert differ == {"sparsity", "stages"}
+    assert differ == {"stages"}
+    sparse = load_config(DEFAULT_CONFIG.with_name("travkan-sparse.toml"))
+    assert sparse.sparsity > 0 and {k for k, v in sparse.to_dict().items() if cfg.to_dict()[k] != v} == {"sparsity"}
 
 
 def test_every_committed_recipe_loads():

@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--val", required=True, help="validation feature table (.npz or folder): LR plateau, early "
                    "stopping and the operating threshold")
     p.add_argument("--out", required=True, help="output model: .pt (travkan, mlp, mlp++, transformer), .npz (psvm), .json (xgboost)")
-    p.add_argument("--config", help="training recipe TOML (default: train/configs/travkan-sparse.toml; the paper's "
+    p.add_argument("--config", help="training recipe TOML (default: train/configs/travkan-coarse.toml; the paper's "
                    "protocol is train/configs/travkan.toml)")
     p.add_argument("--model", default="travkan", choices=tuple(MODEL_TYPES), help="model family (default: travkan)")
     p.add_argument("--hidden", type=int, help="override the hidden width")

@@ -35,7 +35,7 @@ from .streaming import MemoryData, ShardData, training_data
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "train" / "configs"
 PAPER_CONFIG = CONFIG_DIR / "travkan.toml"
-DEFAULT_CONFIG = CONFIG_DIR / "travkan-sparse.toml"  # what `train` uses without --config
+DEFAULT_CONFIG = CONFIG_DIR / "travkan-coarse.toml"  # what `train` uses without --config
 
 
 @dataclass(frozen=True)
@@ -180,7 +180,7 @@ MAX_RECIPE_BYTES = 1 << 20
 
 
 def load_config(path: str | Path | None = None) -> TrainConfig:
-    """Read a TOML recipe (default: travkan-sparse.toml): top-level keys are TrainConfig fields, plus
+    """Read a TOML recipe (default: travkan-coarse.toml): top-level keys are TrainConfig fields, plus
     [[stages]] and [prune] tables. ``PAPER_CONFIG`` is the paper's protocol."""
     p = Path(path) if path is not None else DEFAULT_CONFIG
     if not p.is_file():  # a folder, a device (/dev/zero would be read forever), nothing at all
