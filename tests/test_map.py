@@ -23,6 +23,7 @@ from travkan_codegen.maps import render
 from travkan_codegen.maps.predict import ModelSpec, Predictor
 from travkan_codegen.maps.run import MapSettings, map_scan, stem_of
 from travkan_codegen.model.checkpoint import load_checkpoint
+from travkan_codegen.model.deployment import model_threshold
 
 T0 = 1_700_000_000_000_000_000
 DT = 100_000_000
@@ -78,15 +79,16 @@ def test_map_outputs_and_data(mapped, kitti):
     assert [r["frame_id"] for r in summary["scans"]] == [f"drive/1700000000.{i * DT:09d}" for i in range(3)]
     assert summary["model"] == "default model" and summary["model_files"] == {"model": None, "lite": None}
     assert "3 scans mapped" in proc.stdout and "wrong cells:" in proc.stdout
+    threshold = model_threshold(load_checkpoint(default_model_dir() / "model.pt"))  # on the margin
     for stem, scan in zip(stems, kitti):
         z = np.load(out / f"{stem}.npz")
         ids, prob = default_probabilities(scan)
         np.testing.assert_array_equal(z["cell_id"], ids)
         np.testing.assert_allclose(z["prob"], prob, rtol=0, atol=1e-6)
-        np.testing.assert_array_equal(z["decision"], z["prob"] > 0.5)  # the default model carries no threshold: 0
+        np.testing.assert_array_equal(z["decision"], prob > 1.0 / (1.0 + np.exp(-threshold)))  # margin > threshold
         y, keep = cell_labels(scan.labels, GRID.bin(scan.xyz))
         np.testing.assert_array_equal(z["truth"], np.where(keep, y, -1))
-        assert float(z["threshold"]) == 0.0 and json.loads(str(z["grid"])) == GRID.to_dict()
+        assert float(z["threshold"]) == threshold and json.loads(str(z["grid"])) == GRID.to_dict()
 
 
 def _cell_centres(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
