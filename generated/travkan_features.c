@@ -88,66 +88,66 @@ static const double travkan_feat_ring_area[64] = {
 };
 
 static const double travkan_feat_norm_mean[29] = {
-    -0.2657718360424042,  /* linearity */
-    -2.745120048522949,  /* planarity */
-    -7.229109287261963,  /* sphericity */
-    -4.319293022155762,  /* omnivariance */
-    -0.009550916962325573,  /* anisotropy */
-    -1.5976125001907349,  /* eigenentropy */
-    -3.045597553253174,  /* sum_of_eigenvalues */
-    -7.365965843200684,  /* curvature */
-    -2.21445894241333,  /* angle */
-    -3.5229663848876953,  /* goodness_of_fit */
-    -7.459305763244629,  /* roughness */
-    -2.9707300662994385,  /* nvx */
-    -3.163120746612549,  /* nvy */
-    -0.6329482793807983,  /* nvz */
-    -3.1146223545074463,  /* unevenness */
-    4.242959976196289,  /* surface_density */
-    -3.221029281616211,  /* z_diff */
-    -1.484433650970459,  /* z_ave */
-    0.038791656494140625,  /* z_var */
-    0.07798249274492264,  /* z_std */
-    -1.6049540042877197,  /* z_min */
-    -1.3615736961364746,  /* z_max */
-    0.15998825430870056,  /* rem_min */
-    0.3664475083351135,  /* rem_max */
-    0.2579498291015625,  /* rem_mean */
-    0.0036202669143676758,  /* rem_var */
-    0.22424975037574768,  /* rem_disp */
-    0.007003239821642637,  /* rem_rad_slope */
-    0.001431914046406746  /* rem_rad_corr */
+    -0.29450616240501404,  /* linearity */
+    -2.5386269092559814,  /* planarity */
+    -6.76896858215332,  /* sphericity */
+    -4.018167972564697,  /* omnivariance */
+    -0.012642835266888142,  /* anisotropy */
+    -1.4305598735809326,  /* eigenentropy */
+    -3.0064170360565186,  /* sum_of_eigenvalues */
+    -6.92489767074585,  /* curvature */
+    -2.103989839553833,  /* angle */
+    -3.1702778339385986,  /* goodness_of_fit */
+    -7.185449600219727,  /* roughness */
+    -2.861614465713501,  /* nvx */
+    -3.0495455265045166,  /* nvy */
+    -0.6227216720581055,  /* nvz */
+    -3.0813519954681396,  /* unevenness */
+    4.200567722320557,  /* surface_density */
+    -2.971651554107666,  /* z_diff */
+    -1.4432692527770996,  /* z_ave */
+    0.03883958235383034,  /* z_var */
+    0.08162242919206619,  /* z_std */
+    -1.5703589916229248,  /* z_min */
+    -1.3134955167770386,  /* z_max */
+    0.16929985582828522,  /* rem_min */
+    0.378101110458374,  /* rem_max */
+    0.268198162317276,  /* rem_mean */
+    0.0037839801516383886,  /* rem_var */
+    0.22029951214790344,  /* rem_disp */
+    0.0017772066639736295,  /* rem_rad_slope */
+    -0.0001398780004819855  /* rem_rad_corr */
 };
 static const double travkan_feat_norm_inv_std[29] = {
-    2.804875341221724,
-    0.5192852384679274,
-    0.45963967913032044,
-    0.4908873497527191,
-    30.865981832870595,
-    0.71138061183966,
-    1.0322405354661148,
-    0.4839638311141727,
-    0.6584127202899255,
-    0.3260655425087829,
-    0.38308669690402714,
-    0.6525314799505021,
-    0.5631571410742673,
-    0.5801056977215558,
-    1.1326714769759485,
-    0.7355990914238326,
-    0.5683560935952577,
-    1.8211271695280729,
-    6.727968712561193,
-    5.529134525436344,
-    2.236337598786579,
-    1.3500042808191621,
-    11.988552176943378,
-    8.343069959833612,
-    11.443429308174073,
-    177.57237963188365,
-    8.236334139655172,
-    1.4161677392245557,
-    3.1378951273475812
+    2.692289274951136,
+    0.5411378139668461,
+    0.42601332835507394,
+    0.48339596433962684,
+    29.228106015196825,
+    0.7441842639856447,
+    1.022425175675455,
+    0.44813621327771747,
+    0.66647810442831,
+    0.3227988774739963,
+    0.38920176087577224,
+    0.6575167577022568,
+    0.5619234556028911,
+    0.5906697560276972,
+    1.0793773828410993,
+    0.7071985963614285,
+    0.5775378964562273,
+    1.7789268852119713,
+    6.817405636101837,
+    5.574742227148466,
+    2.1365007352284784,
+    1.3396593634332399,
+    11.49005351329186,
+    8.178810270692612,
+    11.096175342710374,
+    167.36164020176446,
+    7.99145087240589,
+    1.3902717860581824,
+    3.06316237271982
 };
 static const double travkan_feat_norm_clip = 5.0;
 
@@ -1475,5 +1475,5 @@ int main(void)
 
 const char *travkan_features_info(void)
 {
-    return "travkan_features travkan-codegen 0.1.0; grid 64x128 3.0..40.0 m min_points 4; points x,y,z,rem; intensity remission / 1; features linearity,planarity,sphericity,omnivariance,anisotropy,eigenentropy,sum_of_eigenvalues,curvature,angle,goodness_of_fit,roughness,nvx,nvy,nvz,unevenness,surface_density,z_diff,z_ave,z_var,z_std,z_min,z_max,rem_min,rem_max,rem_mean,rem_var,rem_disp,rem_rad_slope,rem_rad_corr; model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d; flags -std=c99 -O2 -ffp-contract=off";
+    return "travkan_features travkan-codegen 0.1.0; grid 64x128 3.0..40.0 m min_points 4; points x,y,z,rem; intensity remission / 1; features linearity,planarity,sphericity,omnivariance,anisotropy,eigenentropy,sum_of_eigenvalues,curvature,angle,goodness_of_fit,roughness,nvx,nvy,nvz,unevenness,surface_density,z_diff,z_ave,z_var,z_std,z_min,z_max,rem_min,rem_max,rem_mean,rem_var,rem_disp,rem_rad_slope,rem_rad_corr; model-sha256 77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f; flags -std=c99 -O2 -ffp-contract=off";
 }

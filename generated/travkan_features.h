@@ -5,7 +5,7 @@
  *       cell id = sector * 64 + ring, a cell is valid with >= 4 points
  * features (29): linearity, planarity, sphericity, omnivariance, anisotropy, eigenentropy, sum_of_eigenvalues, curvature, angle, goodness_of_fit, roughness, nvx, nvy, nvz, unevenness, surface_density, z_diff, z_ave, z_var, z_std, z_min, z_max, rem_min, rem_max, rem_mean, rem_var, rem_disp, rem_rad_slope, rem_rad_corr
  * points: 4 floats per point (x, y, z, remission), sensor frame, metres
- * model-sha256: 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d
+ * model-sha256: 77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f
  * build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math voids the parity guarantees)
  */
 #ifndef TRAVKAN_FEATURES_H

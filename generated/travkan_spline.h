@@ -2,8 +2,8 @@
  *
  * TravKAN traversability classifier, form "spline", widths 29x24x2, spline order k=3
  * (744 spline, 0 symbolic, 0 pruned edges).
- * model-sha256 7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d
- * ir-sha256    d55d243893cf2d67fce34d2e17c2154979c60599fb45397f02a607db73903332
+ * model-sha256 77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f
+ * ir-sha256    e6563e6da639711d77ef28b78e1706189891a51cd7b8ecd1e6c117bfb9beec92
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -63,12 +63,12 @@ extern "C" {
 #endif
 
 #define TRAVKAN_SPLINE_GENERATOR_VERSION "0.1.0"
-#define TRAVKAN_SPLINE_MODEL_SHA256 "7d0f3627ff770c21f955b2b445acfb00e3acb8ee8d3375091caa41fd57ea3a5d"
-#define TRAVKAN_SPLINE_IR_SHA256 "d55d243893cf2d67fce34d2e17c2154979c60599fb45397f02a607db73903332"
+#define TRAVKAN_SPLINE_MODEL_SHA256 "77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f"
+#define TRAVKAN_SPLINE_IR_SHA256 "e6563e6da639711d77ef28b78e1706189891a51cd7b8ecd1e6c117bfb9beec92"
 #define TRAVKAN_SPLINE_FORM "spline"
 /* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
  * `train` (0: the argmax): travkan_spline_classify_f32_batch calls a cell traversable where margin > it. */
-#define TRAVKAN_SPLINE_THRESHOLD 0.0f
+#define TRAVKAN_SPLINE_THRESHOLD 0.23868147f
 
 /* TRAVKAN_SPLINE_CDEF_BEGIN (cffi-parsable: integer macros and prototypes only) */
 #define TRAVKAN_SPLINE_N_IN 29
