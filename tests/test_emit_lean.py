@@ -100,7 +100,8 @@ def test_tanh_through_exp_keeps_f32_parity_at_saturation(tmp_path):
     steep = tuple(dataclasses.replace(e, params={**e.params, "p1": 40.0 * e.params["p1"]})
                   if isinstance(e, SymbolicEdge) else e for e in ir.layers[0].edges)
     ir = dataclasses.replace(ir, layers=(dataclasses.replace(ir.layers[0], edges=steep), *ir.layers[1:]))
-    for fname, text in render(ir, "c", "tk_sat").items():
+    files = render(ir, "c", "tk_sat")
+    for fname, text in files.items():
         (tmp_path / fname).write_text(text)
     cm = parity.build_c_model(tmp_path / "tk_sat.c", tmp_path / "tk_sat.h", "tk_sat")
     mean, std = np.asarray(ir.normalization.mean), np.asarray(ir.normalization.std)
@@ -108,6 +109,6 @@ def test_tanh_through_exp_keeps_f32_parity_at_saturation(tmp_path):
     ref, _ = reference.forward(ir, X)
     y32, _ = cm.f32_rows(X)
     y64, _ = cm.f64_rows(X)
-    assert not re.search(r"\btanhf?\(", render(ir, "c", "tk_sat")["tk_sat.c"])
+    assert not re.search(r"\btanhf?\(", files["tk_sat.c"])
     assert np.abs(y64 - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max())
     assert np.abs(y32 - ref).max() <= 1e-5 * max(1.0, np.abs(ref).max())
