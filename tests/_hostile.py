@@ -4,7 +4,8 @@
 ``refused(result, needle, folder, before)`` asserts exit code 2, exactly one output line (the
 error, naming the file or argument), no traceback, and no file created, changed or removed in
 ``folder`` (``before`` = ``tree(folder)`` taken before the run). Small valid inputs for the
-verbs come from ``write_model``, ``write_table`` and ``write_recipe``.
+verbs come from ``write_model`` (with its Lite: ``write_model_and_lite``), ``write_table`` and
+``write_recipe``.
 """
 
 from __future__ import annotations
@@ -18,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from irfixtures import lite_ir
 
 from travkan_codegen.data.table import FeatureTable, save_table
-from travkan_codegen.model.checkpoint import save_checkpoint
+from travkan_codegen.model.checkpoint import model_sha256, save_checkpoint
 from travkan_codegen.model.kan import TravKAN
 
 ERROR = "travkan-codegen: error: "
@@ -83,6 +85,13 @@ def write_model(path: Path, names: list[str] | None = None, hidden: int = 3, see
     model.update_grids(X)
     save_checkpoint(model, path)
     return model
+
+
+def write_model_and_lite(folder: Path) -> Path:
+    """``folder/model.pt`` and a small Lite manifest ``folder/lite.json`` that names its hash."""
+    model = write_model(folder / "model.pt")
+    lite_ir(widths=(4, 3, 2), G=5, sha=model_sha256(model)).save(folder / "lite.json")
+    return folder
 
 
 def rewrite_checkpoint(path: Path, meta: dict | None = None, state: dict | None = None) -> None:

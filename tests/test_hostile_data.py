@@ -15,22 +15,20 @@ import zipfile
 import numpy as np
 import pytest
 import torch
-from _hostile import cli, refused, rewrite_checkpoint, tree, write_model, write_recipe, write_table
+from _hostile import cli, refused, rewrite_checkpoint, tree, write_model_and_lite, write_recipe, write_table
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from irfixtures import lite_ir
 
 from travkan_codegen.data.table import REQUIRED, load_table
 from travkan_codegen.errors import InputError
-from travkan_codegen.model.checkpoint import load_checkpoint, model_sha256
+from travkan_codegen.model.checkpoint import load_checkpoint
 from travkan_codegen.model.kan import KANLayer, b_spline_basis
 
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     folder = tmp_path_factory.mktemp("data")
-    model = write_model(folder / "model.pt")
-    lite_ir(widths=(4, 3, 2), G=5, sha=model_sha256(model)).save(folder / "lite.json")
+    write_model_and_lite(folder)
     write_table(folder / "t.npz")
     write_table(folder / "empty.npz", X=np.zeros((0, 4)))
     write_recipe(folder / "r.toml")

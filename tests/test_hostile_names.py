@@ -12,7 +12,7 @@ import shutil
 import subprocess
 
 import pytest
-from _hostile import cli, refused, rewrite_checkpoint, tree, write_model, write_recipe, write_table
+from _hostile import cli, refused, rewrite_checkpoint, tree, write_model_and_lite, write_recipe, write_table
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from irfixtures import lite_ir
@@ -20,7 +20,6 @@ from irfixtures import lite_ir
 from travkan_codegen.emit import render
 from travkan_codegen.emit.literals import c_comment, c_string, py_string
 from travkan_codegen.errors import InputError
-from travkan_codegen.model.checkpoint import model_sha256
 
 PAYLOAD = 'a""";import os;os.system("touch PWNED");"""'
 HOSTILE_NAMES = {
@@ -42,8 +41,7 @@ HOSTILE_NAMES = {
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     folder = tmp_path_factory.mktemp("names")
-    model = write_model(folder / "model.pt")
-    lite_ir(widths=(4, 3, 2), G=5, sha=model_sha256(model)).save(folder / "lite.json")
+    write_model_and_lite(folder)
     return folder
 
 

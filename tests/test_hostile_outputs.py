@@ -13,18 +13,26 @@ import sys
 import termios
 
 import pytest
-from _hostile import ERROR, cli, refused, tree, unwritable, write_model, write_recipe, write_scans, write_table
-from irfixtures import lite_ir
+from _hostile import (
+    ERROR,
+    cli,
+    refused,
+    tree,
+    unwritable,
+    write_model,
+    write_model_and_lite,
+    write_recipe,
+    write_scans,
+    write_table,
+)
 
 from travkan_codegen.data.features import feature_names
-from travkan_codegen.model.checkpoint import model_sha256
 
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     folder = tmp_path_factory.mktemp("outputs")
-    model = write_model(folder / "model.pt")
-    lite_ir(widths=(4, 3, 2), G=5, sha=model_sha256(model)).save(folder / "lite.json")
+    write_model_and_lite(folder)
     write_table(folder / "t.npz")
     write_recipe(folder / "r.toml")
     write_scans(folder / "scans")
