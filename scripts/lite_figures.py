@@ -23,7 +23,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -77,8 +76,8 @@ def flash(ir, work: Path) -> int | None:
     if shutil.which("arm-none-eabi-gcc") is None:
         return None
     export(ir, "c", "travkan_lite", work)
-    res = subprocess.run(["bash", str(REPO / "scripts" / "firmware_check.sh"), "--only", "m4", "--json",
-                          str(work / "fw.json"), str(work / "travkan_lite.c")], capture_output=True, text=True)
+    subprocess.run(["bash", str(REPO / "scripts" / "firmware_check.sh"), "--only", "m4", "--json",
+                   str(work / "fw.json"), str(work / "travkan_lite.c")], capture_output=True, text=True)
     if not (work / "fw.json").is_file():
         return None
     for row in json.loads((work / "fw.json").read_text())["artifacts"]:

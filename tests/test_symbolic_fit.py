@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from travkan_codegen.symbolic.families import FAMILIES, Exponential, Rational, library
+from travkan_codegen.symbolic.families import Exponential, Rational, library
 from travkan_codegen.symbolic.fit import Unit, fit_family
 from travkan_codegen.symbolic.ladder import build_ladders
 

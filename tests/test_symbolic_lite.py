@@ -23,7 +23,7 @@ from travkan_codegen.model.checkpoint import save_checkpoint
 from travkan_codegen.symbolic import assemble
 from travkan_codegen.symbolic.explain import grouped_formula
 from travkan_codegen.symbolic.model_arrays import margin_layer, model_arrays
-from travkan_codegen.symbolic.pipeline import extract, full_logits, full_margin, run_pipeline, to_ir
+from travkan_codegen.symbolic.pipeline import extract, full_margin, run_pipeline, to_ir
 from travkan_codegen.symbolic.search import Constraint, scores
 
 

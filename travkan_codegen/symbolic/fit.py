@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .families import Context, Family, library
+from .families import Context, Family
 
 RIDGE = 1e-12
 REFINE_POINTS = 256
