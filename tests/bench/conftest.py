@@ -12,7 +12,6 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ[_var] = "1"
 
 import platform  # noqa: E402
-import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -25,17 +24,16 @@ try:
 except RuntimeError:  # already set by an earlier import in this process
     pass
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the synthetic table helper
-
-from _synthetic import synthetic_table  # noqa: E402
-
+from travkan_codegen.data.dataset import BuildSettings, concat_tables, scan_table  # noqa: E402
 from travkan_codegen.evaluation import peers  # noqa: E402
 from travkan_codegen.evaluation import runners as cx  # noqa: E402
 from travkan_codegen.model.baselines.training import BASELINES  # noqa: E402
 from travkan_codegen.model.training import Stage, TrainConfig  # noqa: E402
+from travkan_codegen.sim.lidar import simulate_scan  # noqa: E402
 from travkan_codegen.verify.cffi_build import FLAGS_PARITY, compiler_version  # noqa: E402
 
 DEFAULT_DIR = Path(__file__).resolve().parents[2] / "train" / "default"  # the packaged model.pt + lite.json
+BENCH_SEED = 13
 
 
 @pytest.fixture(scope="session")
@@ -51,11 +49,13 @@ def provenance() -> dict:
 
 @pytest.fixture(scope="session")
 def bench_data():
-    """Training and validation tables (synthetic, 29 features) and one fixed 1,100-cell frame."""
-    train = synthetic_table(n_frames=4, cells=1500, seed=11, noise=1.0)
-    val = synthetic_table(n_frames=1, cells=1500, seed=12, noise=1.0)
-    frame = cx.frame_of(synthetic_table(n_frames=1, cells=cx.FRAME_CELLS, seed=13), cx.FRAME_CELLS)
-    return train, val, frame
+    """Training and validation tables and one fixed 1,100-cell frame from distinct simulated scans
+    (4, 1 and 1; sequence 08, seed 13: none of the packaged model's training scans). The packaged
+    model's own domain: on synthetic columns nearly every cell clips, which would time the models'
+    clipping and out-of-grid paths instead of their formulas."""
+    settings = BuildSettings()
+    tables = [scan_table(simulate_scan(BENCH_SEED, i, "hdl64", "08"), settings) for i in range(6)]
+    return concat_tables(tables[:4], settings.names), tables[4], cx.frame_of(tables[5], cx.FRAME_CELLS)
 
 
 @pytest.fixture(scope="session")

@@ -4,7 +4,7 @@
 Run: ``taskset -c 0 pytest tests/bench/test_bench_symbolic.py --benchmark-only``. Target: <= 60 s on
 the default model and its full training table (``default_table``: train/default/model.pt with the
 tables train/make_default.sh builds under build/default-model/; skipped where they are absent);
-``bench_table`` runs the same on the bench suite's synthetic tables.
+``bench_table`` runs the same on the bench suite's simulated tables (4 scans train, 1 validation).
 """
 
 from __future__ import annotations
