@@ -2,7 +2,7 @@
  * form "lite", widths 29x24x2, k=3
  * model-sha256 77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f
  * ir-sha256    54fa8d32fb8dc50188be263b26223282ec3ee81debc71b3e5349d7ea84a71c1d
- * header-sha256 572faee2a24c9ee151da096d01f3d0db4a86657a31f326c599b8506e0653e626
+ * header-sha256 289f526b142d29f69778263d8123ff093db047e851913bf892ae5ffe0e9dfc89
  * Build with: -std=c99 -O2 -ffp-contract=off   (never -ffast-math for parity). See travkan_lite.h for the API contract.
  */
 #include "travkan_lite.h"
@@ -11,6 +11,11 @@
 #include <stdint.h>
 
 #define TRAVKAN_LITE_CLIPPED_OR_NONFINITE (TRAVKAN_LITE_NONFINITE_INPUT | TRAVKAN_LITE_INPUT_CLIPPED)
+/* cells per block: the layers run feature-major over 8 cells at once, so the compiler vectorises
+ * across cells (two 128-bit vectors of floats, or one 256-bit; emit/c.py block_size) */
+#define TRAVKAN_LITE_BLOCK 8u
+/* a row with a NaN (internal, beside the public flags): its logits are 0, its flags only NONFINITE */
+#define TRAVKAN_LITE_ROW_NAN 256
 
 /* ---- f32 (float) tables, laid out in read order ---- */
 static const float travkan_lite_mean_f32[29] = {
@@ -84,94 +89,178 @@ static const size_t travkan_lite_l1_sym_in[23] = {
 };
 
 
-/* layer 0: 29 -> 24; returns TRAVKAN_LITE_OUT_OF_GRID or 0 */
-static int travkan_lite_l0_f32(const float *TRAVKAN_LITE_RESTRICT in, float *TRAVKAN_LITE_RESTRICT out)
+static inline float travkan_lite_exp_f32(float x)
 {
-    int flags = 0;
+    const union {
+        float f;
+        uint32_t u;
+    } lo = {-88.0f}, hi = {89.0f};
+    union {
+        float f;
+        uint32_t u;
+    } v, s;
+    uint32_t below;
+    uint32_t above;
+    int32_t k;
+    float n;
+    float r;
+    float p;
+    v.f = x;
+    below = 0u - (uint32_t)(x < -88.0f);
+    above = 0u - (uint32_t)(x > 89.0f);
+    v.u = (v.u & ~(below | above)) | (lo.u & below) | (hi.u & above);
+    /* k = round(x / ln2): the sum is positive on [-88, 89], so the conversion floors it */
+    k = (int32_t)(v.f * 1.44269504f + 128.5f) - 128;
+    n = (float)k;
+    r = (v.f - n * 0.693145752f) - n * 1.42860677e-6f;
+    p = 1.0f + r * (1.0f + r * (0.49999988f + r * (0.16666518f + r * (0.041669533f + r * (0.008368916f
+        + r * 0.0013751407f)))));
+    /* 2^(k-1) in the exponent bits (0 for k < -125), times 2: k = 128 stays finite up to FLT_MAX */
+    s.u = ((uint32_t)(k + 126) << 23) & (0u - (uint32_t)(k >= -125));
+    return (p * s.f) * 2.0f;
+}
+
+/* layer 0: 29 -> 24 over one block, feature-major (value i of cell c at
+ * [i * TRAVKAN_LITE_BLOCK + c]); ORs TRAVKAN_LITE_OUT_OF_GRID into flags[c] */
+static void travkan_lite_l0_f32(const float *TRAVKAN_LITE_RESTRICT in, float *TRAVKAN_LITE_RESTRICT out, int *TRAVKAN_LITE_RESTRICT flags)
+{
     size_t j;
+    size_t c;
     size_t a;
     for (j = 0; j < 24u; ++j) {
-        out[j] = travkan_lite_l0_bias_f32[j];
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            out[j * TRAVKAN_LITE_BLOCK + c] = travkan_lite_l0_bias_f32[j];
+        }
     }
     for (a = 0; a < 28u; ++a) {
-        const float x = in[travkan_lite_l0_sym_in[a]];
-        if (!(x >= travkan_lite_l0_lo_f32[a] && x <= travkan_lite_l0_hi_f32[a])) {
-            flags |= TRAVKAN_LITE_OUT_OF_GRID;
+        /* branch-free (& not &&), so the test vectorises across the block */
+        const float lo = travkan_lite_l0_lo_f32[a];
+        const float hi = travkan_lite_l0_hi_f32[a];
+        const float *x = &in[travkan_lite_l0_sym_in[a] * TRAVKAN_LITE_BLOCK];
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            flags[c] |= TRAVKAN_LITE_OUT_OF_GRID * (int)!((x[c] >= lo) & (x[c] <= hi));
         }
     }
-    {
-        out[1] += -0.20456247f*in[10] + 0.053988904f*in[11] + in[12]*(in[12]*(0.025862703f*in[12] + 0.07137796f) - 0.076174766f) - 0.6176193f*in[13] + 0.29372278f*in[14] + 0.35795024f*in[15] + 0.39714804f*in[17] + 0.2986156f*in[18] + 0.13639647f*in[19] - 0.08025809f*in[2] + in[20]*(0.02651522f*in[20] - 0.17854546f) + in[21]*(in[21]*(-0.022502668f*in[21] - 0.033929754f) - 0.11144889f) + in[22]*(0.03585606f*in[22] + 0.038721245f) + in[24]*(0.13374554f*in[24] - 0.2806596f) + 0.033844765f*in[25] + 0.32647878f*in[3] - 0.07633745f*in[4] - 0.30322054f*in[5] - 0.24221914f*in[7] - 0.058094177f*in[8] + 0.062298287f*in[9];
-        out[2] += -0.35874873f*in[1] + 0.10734344f*in[10] - 0.04318934f*in[14] - 0.42629611f*in[15] + 0.8253937f*in[16] - 0.14201431f*in[18] + 0.15529081f*in[19] + in[21]*(-0.058637515f*in[21] - 0.274744f) + in[22]*(-0.06876242f*in[22] - 0.02074685f) + in[23]*(0.009083285f - 0.047751874f*in[23]) + in[24]*(0.09655515f*in[24] + 0.18406531f) + 0.10705078f*in[25] - 0.22117926f*in[26] + in[27]*(0.0017558667f*in[27] + 0.016348913f) + 0.50255835f*in[5] + in[6]*(0.032421034f - 0.008845955f*in[6]) - 0.034512848f*in[7];
-        out[4] += -0.09547075f*in[15] + in[17]*(0.01746662f*in[17] + 0.3244787f) - 0.501862f*in[18] + 0.39161295f*in[19] + in[20]*(0.12801987f*in[20] - 0.031764258f) - 0.08550136f*in[21] + 0.14077367f*in[22] + 0.11976277f*in[24] - 0.45127225f*in[25] - 0.049250666f*in[26] + in[9]*(0.15700318f*in[9] + 0.3655422f);
-        out[5] += 0.49903154f*in[17] + 0.22058898f*in[25];
-        out[6] += -0.35815635f*in[17] + 0.01611807f*in[21];
-        out[7] += -0.03993377f*in[11] - 0.093774155f*in[12] + 0.16825065f*in[15] - 0.08779559f*in[17] - 0.45341074f*in[2] + in[20]*(0.21986914f - 0.16591418f*in[20]) + 0.18119459f*in[23];
-        out[8] += -0.19300357f*in[10] + in[14]*(-0.13650522f*in[14] - 0.22037306f) + 0.43428543f*in[15] - 0.5422694f*in[21] + 0.10110738f*in[22] - 0.124234654f*in[23] - 0.19097075f*in[25] + 0.088594995f*in[26] + 0.038903315f*in[27] + in[28]*(0.0354361f*in[28] - 0.23037302f) + in[6]*(0.05798233f*in[6] - 0.20159538f) - 0.105007984f*in[8] + 136.1872f/(in[20] - 20.944021f) + 187.50122f/(in[17] - 33.54875f);
-        out[9] += 0.23882683f*in[10] - 0.07138966f*in[15] - 0.15144067f*in[2] - 0.10937835f*in[20] - 0.669531f*in[21] + 0.012661865f*in[23] + 0.0768524f*in[24] - 0.13404137f*in[26] + 0.1516883f*in[6];
-        out[10] += -0.030459452f*in[10] - 0.45058504f*in[15] + in[17]*(0.18530194f*in[17] + 0.51900476f) - 0.13064659f*in[21] + 0.76869875f*in[25];
-        out[11] += in[14]*(0.036296632f*in[14] + 0.39389622f) + 0.24280392f*in[18] + in[20]*(0.017365474f*in[20] + 0.32898152f) + 0.35259438f*in[22] + in[23]*(in[23]*(0.014332456f*in[23] - 0.07842456f) - 0.08919403f) - 0.0328845f*in[25] + 0.0047863624f*in[26] - 0.5397345f*in[8];
-        out[12] += -0.3355803f*in[15] + in[23]*(0.24662493f*in[23] - 0.27165332f) - 0.43384385f*in[24] + 0.02425187f*in[25] + 0.2054132f*in[28];
-        out[13] += 0.28590086f*in[17] + 0.15570039f*in[25];
-        out[14] += -0.3927649f*in[10] - 0.11949966f*in[12] + 0.24506156f*in[15] + in[17]*(0.15687321f - 0.020006048f*in[17]) + 0.13610043f*in[18] + in[21]*(0.017038692f*in[21] - 0.1323027f) + 0.027601376f*in[23] + 0.4345462f*in[25] - 0.106453866f*in[26] - 0.38926658f*in[3] + 0.04230079f*in[6] - 0.06683029f*in[7] - 0.10774251f*in[8];
-        out[16] += 0.018189041f*in[1] - 0.23921144f*in[10] - 0.026321558f*in[11] - 0.24845871f*in[13] + in[14]*(0.008641102f - 0.13507864f*in[14]) + 0.00088920287f*in[15] - 0.5380656f*in[16] - 0.0068164896f*in[17] + 0.056448564f*in[19] + 0.15153965f*in[2] - 0.02440354f*in[20] + in[21]*(-0.15240408f*in[21] - 0.12281072f) + 0.010550971f*in[22] + 0.021638216f*in[23] + in[24]*(0.08930514f - 0.028335836f*in[24]) + in[25]*(-0.030307535f*in[25] - 0.027418217f) + in[26]*(0.056251895f*in[26] - 0.13003056f) + in[27]*(0.015466231f*in[27] + 0.0042112484f) + in[28]*(-0.04123171f*in[28] - 0.015151439f) - 0.10734102f*in[3] - 0.10586206f*in[6] - 0.27571568f*in[7] + in[8]*(-0.11049093f*in[8] - 0.19039376f) + 0.2150828f*in[9] - 0.034222107f*expf(-((0.86892366f*in[12] - 0.40728512f)*(0.86892366f*in[12] - 0.40728512f)));
-        out[17] += in[20]*(0.11640777f*in[20] + 0.08594268f) + 0.104311354f*in[21];
-        out[18] += -0.2122371f*in[13] + 0.17126952f*in[15] + in[17]*(0.036736976f*in[17] + 0.4403217f) - 0.5596735f*in[21];
-        out[19] += -0.55872285f*in[10] + in[14]*(-0.11973486f*in[14] - 0.25023746f) + 0.091476314f*in[15] + 0.111209415f*in[18] + 0.019368723f*in[19] - 0.19521593f*in[2] + in[23]*(0.01828824f*in[23] - 0.02726497f) - 0.059134383f*in[24] + in[7]*(0.2040059f*in[7] - 0.22174835f) + 2.2479985f*expf(-((0.03833054f*in[20] + 0.1006221f)*(0.03833054f*in[20] + 0.1006221f))) + 1.978575f*expf(-((0.079079874f*in[17] + 0.06826327f)*(0.079079874f*in[17] + 0.06826327f))) - 0.6526159f*expf(-((0.8154031f*in[12] - 0.84309024f)*(0.8154031f*in[12] - 0.84309024f))) + 22.6544f/(in[21] - 9.767407f) + 13.148365f/(in[16] - 8.570156f) - 10.217133f/(in[11] - 7.6635613f);
-        out[20] += 0.23693861f*in[17];
-        out[21] += -0.19347085f*in[12] - 0.38369274f*in[14] + 0.015729235f*in[15] + in[17]*(-0.040185295f*in[17] - 0.22425662f) - 0.26706603f*in[18] + 0.05785939f*in[2] + in[20]*(0.08714641f - 0.1452218f*in[20]) + 0.008401821f*in[22] - 0.42926607f*in[24] - 0.6330926f*in[25] - 0.1899323f*in[26];
-        out[22] += 0.5476004f*in[10] - 0.20700662f*in[12] + 0.25557137f*in[17] + 0.016395485f*in[22] + 0.25696877f*in[26] + 0.13275972f*in[6];
+    for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+        const float x1 = in[1u * TRAVKAN_LITE_BLOCK + c];
+        const float x2 = in[2u * TRAVKAN_LITE_BLOCK + c];
+        const float x3 = in[3u * TRAVKAN_LITE_BLOCK + c];
+        const float x4 = in[4u * TRAVKAN_LITE_BLOCK + c];
+        const float x5 = in[5u * TRAVKAN_LITE_BLOCK + c];
+        const float x6 = in[6u * TRAVKAN_LITE_BLOCK + c];
+        const float x7 = in[7u * TRAVKAN_LITE_BLOCK + c];
+        const float x8 = in[8u * TRAVKAN_LITE_BLOCK + c];
+        const float x9 = in[9u * TRAVKAN_LITE_BLOCK + c];
+        const float x10 = in[10u * TRAVKAN_LITE_BLOCK + c];
+        const float x11 = in[11u * TRAVKAN_LITE_BLOCK + c];
+        const float x12 = in[12u * TRAVKAN_LITE_BLOCK + c];
+        const float x13 = in[13u * TRAVKAN_LITE_BLOCK + c];
+        const float x14 = in[14u * TRAVKAN_LITE_BLOCK + c];
+        const float x15 = in[15u * TRAVKAN_LITE_BLOCK + c];
+        const float x16 = in[16u * TRAVKAN_LITE_BLOCK + c];
+        const float x17 = in[17u * TRAVKAN_LITE_BLOCK + c];
+        const float x18 = in[18u * TRAVKAN_LITE_BLOCK + c];
+        const float x19 = in[19u * TRAVKAN_LITE_BLOCK + c];
+        const float x20 = in[20u * TRAVKAN_LITE_BLOCK + c];
+        const float x21 = in[21u * TRAVKAN_LITE_BLOCK + c];
+        const float x22 = in[22u * TRAVKAN_LITE_BLOCK + c];
+        const float x23 = in[23u * TRAVKAN_LITE_BLOCK + c];
+        const float x24 = in[24u * TRAVKAN_LITE_BLOCK + c];
+        const float x25 = in[25u * TRAVKAN_LITE_BLOCK + c];
+        const float x26 = in[26u * TRAVKAN_LITE_BLOCK + c];
+        const float x27 = in[27u * TRAVKAN_LITE_BLOCK + c];
+        const float x28 = in[28u * TRAVKAN_LITE_BLOCK + c];
+        out[1u * TRAVKAN_LITE_BLOCK + c] += -0.20456247f*x10 + 0.053988904f*x11 + x12*(x12*(0.025862703f*x12 + 0.07137796f) - 0.076174766f) - 0.6176193f*x13 + 0.29372278f*x14 + 0.35795024f*x15 + 0.39714804f*x17 + 0.2986156f*x18 + 0.13639647f*x19 - 0.08025809f*x2 + x20*(0.02651522f*x20 - 0.17854546f) + x21*(x21*(-0.022502668f*x21 - 0.033929754f) - 0.11144889f) + x22*(0.03585606f*x22 + 0.038721245f) + x24*(0.13374554f*x24 - 0.2806596f) + 0.033844765f*x25 + 0.32647878f*x3 - 0.07633745f*x4 - 0.30322054f*x5 - 0.24221914f*x7 - 0.058094177f*x8 + 0.062298287f*x9;
+        out[2u * TRAVKAN_LITE_BLOCK + c] += -0.35874873f*x1 + 0.10734344f*x10 - 0.04318934f*x14 - 0.42629611f*x15 + 0.8253937f*x16 - 0.14201431f*x18 + 0.15529081f*x19 + x21*(-0.058637515f*x21 - 0.274744f) + x22*(-0.06876242f*x22 - 0.02074685f) + x23*(0.009083285f - 0.047751874f*x23) + x24*(0.09655515f*x24 + 0.18406531f) + 0.10705078f*x25 - 0.22117926f*x26 + x27*(0.0017558667f*x27 + 0.016348913f) + 0.50255835f*x5 + x6*(0.032421034f - 0.008845955f*x6) - 0.034512848f*x7;
+        out[4u * TRAVKAN_LITE_BLOCK + c] += -0.09547075f*x15 + x17*(0.01746662f*x17 + 0.3244787f) - 0.501862f*x18 + 0.39161295f*x19 + x20*(0.12801987f*x20 - 0.031764258f) - 0.08550136f*x21 + 0.14077367f*x22 + 0.11976277f*x24 - 0.45127225f*x25 - 0.049250666f*x26 + x9*(0.15700318f*x9 + 0.3655422f);
+        out[5u * TRAVKAN_LITE_BLOCK + c] += 0.49903154f*x17 + 0.22058898f*x25;
+        out[6u * TRAVKAN_LITE_BLOCK + c] += -0.35815635f*x17 + 0.01611807f*x21;
+        out[7u * TRAVKAN_LITE_BLOCK + c] += -0.03993377f*x11 - 0.093774155f*x12 + 0.16825065f*x15 - 0.08779559f*x17 - 0.45341074f*x2 + x20*(0.21986914f - 0.16591418f*x20) + 0.18119459f*x23;
+        out[8u * TRAVKAN_LITE_BLOCK + c] += -0.19300357f*x10 + x14*(-0.13650522f*x14 - 0.22037306f) + 0.43428543f*x15 - 0.5422694f*x21 + 0.10110738f*x22 - 0.124234654f*x23 - 0.19097075f*x25 + 0.088594995f*x26 + 0.038903315f*x27 + x28*(0.0354361f*x28 - 0.23037302f) + x6*(0.05798233f*x6 - 0.20159538f) - 0.105007984f*x8 + 136.1872f/(x20 - 20.944021f) + 187.50122f/(x17 - 33.54875f);
+        out[9u * TRAVKAN_LITE_BLOCK + c] += 0.23882683f*x10 - 0.07138966f*x15 - 0.15144067f*x2 - 0.10937835f*x20 - 0.669531f*x21 + 0.012661865f*x23 + 0.0768524f*x24 - 0.13404137f*x26 + 0.1516883f*x6;
+        out[10u * TRAVKAN_LITE_BLOCK + c] += -0.030459452f*x10 - 0.45058504f*x15 + x17*(0.18530194f*x17 + 0.51900476f) - 0.13064659f*x21 + 0.76869875f*x25;
+        out[11u * TRAVKAN_LITE_BLOCK + c] += x14*(0.036296632f*x14 + 0.39389622f) + 0.24280392f*x18 + x20*(0.017365474f*x20 + 0.32898152f) + 0.35259438f*x22 + x23*(x23*(0.014332456f*x23 - 0.07842456f) - 0.08919403f) - 0.0328845f*x25 + 0.0047863624f*x26 - 0.5397345f*x8;
+        out[12u * TRAVKAN_LITE_BLOCK + c] += -0.3355803f*x15 + x23*(0.24662493f*x23 - 0.27165332f) - 0.43384385f*x24 + 0.02425187f*x25 + 0.2054132f*x28;
+        out[13u * TRAVKAN_LITE_BLOCK + c] += 0.28590086f*x17 + 0.15570039f*x25;
+        out[14u * TRAVKAN_LITE_BLOCK + c] += -0.3927649f*x10 - 0.11949966f*x12 + 0.24506156f*x15 + x17*(0.15687321f - 0.020006048f*x17) + 0.13610043f*x18 + x21*(0.017038692f*x21 - 0.1323027f) + 0.027601376f*x23 + 0.4345462f*x25 - 0.106453866f*x26 - 0.38926658f*x3 + 0.04230079f*x6 - 0.06683029f*x7 - 0.10774251f*x8;
+        out[16u * TRAVKAN_LITE_BLOCK + c] += 0.018189041f*x1 - 0.23921144f*x10 - 0.026321558f*x11 - 0.24845871f*x13 + x14*(0.008641102f - 0.13507864f*x14) + 0.00088920287f*x15 - 0.5380656f*x16 - 0.0068164896f*x17 + 0.056448564f*x19 + 0.15153965f*x2 - 0.02440354f*x20 + x21*(-0.15240408f*x21 - 0.12281072f) + 0.010550971f*x22 + 0.021638216f*x23 + x24*(0.08930514f - 0.028335836f*x24) + x25*(-0.030307535f*x25 - 0.027418217f) + x26*(0.056251895f*x26 - 0.13003056f) + x27*(0.015466231f*x27 + 0.0042112484f) + x28*(-0.04123171f*x28 - 0.015151439f) - 0.10734102f*x3 - 0.10586206f*x6 - 0.27571568f*x7 + x8*(-0.11049093f*x8 - 0.19039376f) + 0.2150828f*x9 - 0.034222107f*travkan_lite_exp_f32(-((0.86892366f*x12 - 0.40728512f)*(0.86892366f*x12 - 0.40728512f)));
+        out[17u * TRAVKAN_LITE_BLOCK + c] += x20*(0.11640777f*x20 + 0.08594268f) + 0.104311354f*x21;
+        out[18u * TRAVKAN_LITE_BLOCK + c] += -0.2122371f*x13 + 0.17126952f*x15 + x17*(0.036736976f*x17 + 0.4403217f) - 0.5596735f*x21;
+        out[19u * TRAVKAN_LITE_BLOCK + c] += -0.55872285f*x10 + x14*(-0.11973486f*x14 - 0.25023746f) + 0.091476314f*x15 + 0.111209415f*x18 + 0.019368723f*x19 - 0.19521593f*x2 + x23*(0.01828824f*x23 - 0.02726497f) - 0.059134383f*x24 + x7*(0.2040059f*x7 - 0.22174835f) + 2.2479985f*travkan_lite_exp_f32(-((0.03833054f*x20 + 0.1006221f)*(0.03833054f*x20 + 0.1006221f))) + 1.978575f*travkan_lite_exp_f32(-((0.079079874f*x17 + 0.06826327f)*(0.079079874f*x17 + 0.06826327f))) - 0.6526159f*travkan_lite_exp_f32(-((0.8154031f*x12 - 0.84309024f)*(0.8154031f*x12 - 0.84309024f))) + 22.6544f/(x21 - 9.767407f) + 13.148365f/(x16 - 8.570156f) - 10.217133f/(x11 - 7.6635613f);
+        out[20u * TRAVKAN_LITE_BLOCK + c] += 0.23693861f*x17;
+        out[21u * TRAVKAN_LITE_BLOCK + c] += -0.19347085f*x12 - 0.38369274f*x14 + 0.015729235f*x15 + x17*(-0.040185295f*x17 - 0.22425662f) - 0.26706603f*x18 + 0.05785939f*x2 + x20*(0.08714641f - 0.1452218f*x20) + 0.008401821f*x22 - 0.42926607f*x24 - 0.6330926f*x25 - 0.1899323f*x26;
+        out[22u * TRAVKAN_LITE_BLOCK + c] += 0.5476004f*x10 - 0.20700662f*x12 + 0.25557137f*x17 + 0.016395485f*x22 + 0.25696877f*x26 + 0.13275972f*x6;
     }
-    return flags;
 }
 
-/* layer 1: 24 -> 1; returns TRAVKAN_LITE_OUT_OF_GRID or 0 */
-static int travkan_lite_l1_f32(const float *TRAVKAN_LITE_RESTRICT in, float *TRAVKAN_LITE_RESTRICT out)
+/* layer 1: 24 -> 1 over one block, feature-major (value i of cell c at
+ * [i * TRAVKAN_LITE_BLOCK + c]); ORs TRAVKAN_LITE_OUT_OF_GRID into flags[c] */
+static void travkan_lite_l1_f32(const float *TRAVKAN_LITE_RESTRICT in, float *TRAVKAN_LITE_RESTRICT out, int *TRAVKAN_LITE_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
     for (j = 0; j < 1u; ++j) {
-        out[j] = travkan_lite_l1_bias_f32[j];
-    }
-    for (a = 0; a < 23u; ++a) {
-        const float x = in[travkan_lite_l1_sym_in[a]];
-        if (!(x >= travkan_lite_l1_lo_f32[a] && x <= travkan_lite_l1_hi_f32[a])) {
-            flags |= TRAVKAN_LITE_OUT_OF_GRID;
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            out[j * TRAVKAN_LITE_BLOCK + c] = travkan_lite_l1_bias_f32[j];
         }
     }
-    {
-        out[0] += in[11]*(in[11]*(0.15842591f*in[11] - 0.39401805f) - 0.581031f) - 0.5820515f*in[13] - 0.20154604f*in[15] - 0.65625924f*in[17] + in[19]*(in[19]*(0.118017085f*in[19] + 0.46091086f) + 0.5977667f) - 0.5714662f*in[20] + in[21]*(0.4119971f*in[21] + 0.5794179f) + in[23]*(0.060654074f*in[23] - 0.46729866f) - 0.34430623f*in[3] + in[4]*(in[4]*(0.054087233f*in[4] - 0.5249079f) - 0.93785274f) - 0.468794f*in[5] + in[7]*(0.27474916f*in[7] + 0.58340687f) + in[8]*(in[8]*(0.0688003f*in[8] + 0.3263442f) + 0.40263143f) + in[9]*(in[9]*(-0.09555398f*in[9] - 0.3404307f) - 0.6776867f) - 1.810596f*expf(-((1.5812938f*in[6] + 3.6066215f)*(1.5812938f*in[6] + 3.6066215f))) + 2.891555f*expf(-((0.5956909f*in[22] + 0.4095394f)*(0.5956909f*in[22] + 0.4095394f))) + 3.0006053f*expf(-((1.8053114f*in[2] + 1.3433274f)*(1.8053114f*in[2] + 1.3433274f))) - 3.1506531f*expf(-((0.79890627f*in[18] - 2.341321f)*(0.79890627f*in[18] - 2.341321f))) - 2.9018173f*expf(-((2.0074887f*in[16] + 0.91638786f)*(2.0074887f*in[16] + 0.91638786f))) - 2.1541643f*expf(-((2.3107092f*in[14] + 0.64198995f)*(2.3107092f*in[14] + 0.64198995f))) + 3.652235f*expf(-((0.44043177f*in[12] - 1.7072594f)*(0.44043177f*in[12] - 1.7072594f))) - 0.9218111f*expf(-((1.658365f*in[10] - 1.1392331f)*(1.658365f*in[10] - 1.1392331f))) + 2.518136f*expf(-((2.5300667f*in[1] - 0.6019811f)*(2.5300667f*in[1] - 0.6019811f)));
+    for (a = 0; a < 23u; ++a) {
+        /* branch-free (& not &&), so the test vectorises across the block */
+        const float lo = travkan_lite_l1_lo_f32[a];
+        const float hi = travkan_lite_l1_hi_f32[a];
+        const float *x = &in[travkan_lite_l1_sym_in[a] * TRAVKAN_LITE_BLOCK];
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            flags[c] |= TRAVKAN_LITE_OUT_OF_GRID * (int)!((x[c] >= lo) & (x[c] <= hi));
+        }
     }
-    return flags;
+    for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+        const float x1 = in[1u * TRAVKAN_LITE_BLOCK + c];
+        const float x2 = in[2u * TRAVKAN_LITE_BLOCK + c];
+        const float x3 = in[3u * TRAVKAN_LITE_BLOCK + c];
+        const float x4 = in[4u * TRAVKAN_LITE_BLOCK + c];
+        const float x5 = in[5u * TRAVKAN_LITE_BLOCK + c];
+        const float x6 = in[6u * TRAVKAN_LITE_BLOCK + c];
+        const float x7 = in[7u * TRAVKAN_LITE_BLOCK + c];
+        const float x8 = in[8u * TRAVKAN_LITE_BLOCK + c];
+        const float x9 = in[9u * TRAVKAN_LITE_BLOCK + c];
+        const float x10 = in[10u * TRAVKAN_LITE_BLOCK + c];
+        const float x11 = in[11u * TRAVKAN_LITE_BLOCK + c];
+        const float x12 = in[12u * TRAVKAN_LITE_BLOCK + c];
+        const float x13 = in[13u * TRAVKAN_LITE_BLOCK + c];
+        const float x14 = in[14u * TRAVKAN_LITE_BLOCK + c];
+        const float x15 = in[15u * TRAVKAN_LITE_BLOCK + c];
+        const float x16 = in[16u * TRAVKAN_LITE_BLOCK + c];
+        const float x17 = in[17u * TRAVKAN_LITE_BLOCK + c];
+        const float x18 = in[18u * TRAVKAN_LITE_BLOCK + c];
+        const float x19 = in[19u * TRAVKAN_LITE_BLOCK + c];
+        const float x20 = in[20u * TRAVKAN_LITE_BLOCK + c];
+        const float x21 = in[21u * TRAVKAN_LITE_BLOCK + c];
+        const float x22 = in[22u * TRAVKAN_LITE_BLOCK + c];
+        const float x23 = in[23u * TRAVKAN_LITE_BLOCK + c];
+        out[0u * TRAVKAN_LITE_BLOCK + c] += x11*(x11*(0.15842591f*x11 - 0.39401805f) - 0.581031f) - 0.5820515f*x13 - 0.20154604f*x15 - 0.65625924f*x17 + x19*(x19*(0.118017085f*x19 + 0.46091086f) + 0.5977667f) - 0.5714662f*x20 + x21*(0.4119971f*x21 + 0.5794179f) + x23*(0.060654074f*x23 - 0.46729866f) - 0.34430623f*x3 + x4*(x4*(0.054087233f*x4 - 0.5249079f) - 0.93785274f) - 0.468794f*x5 + x7*(0.27474916f*x7 + 0.58340687f) + x8*(x8*(0.0688003f*x8 + 0.3263442f) + 0.40263143f) + x9*(x9*(-0.09555398f*x9 - 0.3404307f) - 0.6776867f) - 1.810596f*travkan_lite_exp_f32(-((1.5812938f*x6 + 3.6066215f)*(1.5812938f*x6 + 3.6066215f))) + 2.891555f*travkan_lite_exp_f32(-((0.5956909f*x22 + 0.4095394f)*(0.5956909f*x22 + 0.4095394f))) + 3.0006053f*travkan_lite_exp_f32(-((1.8053114f*x2 + 1.3433274f)*(1.8053114f*x2 + 1.3433274f))) - 3.1506531f*travkan_lite_exp_f32(-((0.79890627f*x18 - 2.341321f)*(0.79890627f*x18 - 2.341321f))) - 2.9018173f*travkan_lite_exp_f32(-((2.0074887f*x16 + 0.91638786f)*(2.0074887f*x16 + 0.91638786f))) - 2.1541643f*travkan_lite_exp_f32(-((2.3107092f*x14 + 0.64198995f)*(2.3107092f*x14 + 0.64198995f))) + 3.652235f*travkan_lite_exp_f32(-((0.44043177f*x12 - 1.7072594f)*(0.44043177f*x12 - 1.7072594f))) - 0.9218111f*travkan_lite_exp_f32(-((1.658365f*x10 - 1.1392331f)*(1.658365f*x10 - 1.1392331f))) + 2.518136f*travkan_lite_exp_f32(-((2.5300667f*x1 - 0.6019811f)*(2.5300667f*x1 - 0.6019811f)));
+    }
 }
 
-/* normalised inputs -> logits, through every layer */
-static int travkan_lite_forward_f32(const float *TRAVKAN_LITE_RESTRICT z, float *TRAVKAN_LITE_RESTRICT y)
+/* normalised inputs -> logits of one block, feature-major, through every layer; ORs
+ * TRAVKAN_LITE_OUT_OF_GRID into flags[c] */
+static void travkan_lite_forward_f32(const float *TRAVKAN_LITE_RESTRICT z, float *TRAVKAN_LITE_RESTRICT y, int *TRAVKAN_LITE_RESTRICT flags)
 {
-    float h1[24];
-    float margin[1];
-    int flags = 0;
-    flags |= travkan_lite_l0_f32(z, h1);
-    flags |= travkan_lite_l1_f32(h1, margin);
+    float h1[24u * TRAVKAN_LITE_BLOCK];
+    float margin[TRAVKAN_LITE_BLOCK];
+    size_t c;
+    travkan_lite_l0_f32(z, h1, flags);
+    travkan_lite_l1_f32(h1, margin, flags);
     /* the margin m = logit1 - logit0 as the logits (-m/2, m/2) */
-    y[1] = 0.5f * margin[0];
-    y[0] = -y[1];
-    return flags;
-}
-
-/* NaN anywhere: logits 0 and only the non-finite flag (bit test on the representation) */
-static int travkan_lite_nan_row_f32(float *y)
-{
-    size_t j;
-    for (j = 0; j < TRAVKAN_LITE_N_OUT; ++j) {
-        y[j] = 0.0f;
+    for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+        y[TRAVKAN_LITE_BLOCK + c] = 0.5f * margin[c];
+        y[c] = -y[TRAVKAN_LITE_BLOCK + c];
     }
-    return TRAVKAN_LITE_NONFINITE_INPUT;
 }
 
-static int travkan_lite_cell_f32(const float *TRAVKAN_LITE_RESTRICT x, float *TRAVKAN_LITE_RESTRICT y)
+/* The exact policy for row x, into column c of the block z: its flags, or TRAVKAN_LITE_ROW_NAN (column 0). */
+static int travkan_lite_row_f32(const float *TRAVKAN_LITE_RESTRICT x, float *TRAVKAN_LITE_RESTRICT z, size_t c)
 {
-    float z[TRAVKAN_LITE_N_IN];
     int flags = 0;
     size_t i;
     for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
@@ -182,10 +271,13 @@ static int travkan_lite_cell_f32(const float *TRAVKAN_LITE_RESTRICT x, float *TR
         u.value = x[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
             if ((u.bits & 0x007fffffu) != 0u) {
-                return travkan_lite_nan_row_f32(y);
+                for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
+                    z[i * TRAVKAN_LITE_BLOCK + c] = 0.0f;
+                }
+                return TRAVKAN_LITE_ROW_NAN;
             }
             flags |= TRAVKAN_LITE_CLIPPED_OR_NONFINITE;
-            z[i] = (u.bits >> 31) != 0u ? -5.0f : 5.0f;
+            z[i * TRAVKAN_LITE_BLOCK + c] = (u.bits >> 31) != 0u ? -5.0f : 5.0f;
         } else {
             float v = (x[i] - travkan_lite_mean_f32[i]) * travkan_lite_inv_std_f32[i];
             if (v > 5.0f) {
@@ -195,30 +287,98 @@ static int travkan_lite_cell_f32(const float *TRAVKAN_LITE_RESTRICT x, float *TR
                 v = -5.0f;
                 flags |= TRAVKAN_LITE_INPUT_CLIPPED;
             }
-            z[i] = v;
+            z[i * TRAVKAN_LITE_BLOCK + c] = v;
         }
     }
-    return flags | travkan_lite_forward_f32(z, y);
+    return flags;
+}
+
+/* n <= TRAVKAN_LITE_BLOCK rows of x -> their logits (row-major) and each row's flags */
+static void travkan_lite_block_f32(const float *TRAVKAN_LITE_RESTRICT x, size_t n, float *TRAVKAN_LITE_RESTRICT logits,
+                        int *TRAVKAN_LITE_RESTRICT row_flags)
+{
+    float z[TRAVKAN_LITE_N_IN * TRAVKAN_LITE_BLOCK];
+    float y[TRAVKAN_LITE_N_OUT * TRAVKAN_LITE_BLOCK];
+    int flags[TRAVKAN_LITE_BLOCK];
+    size_t i;
+    size_t c;
+    if (n == TRAVKAN_LITE_BLOCK) {
+        /* flags[c] first marks the rows to redo */
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            flags[c] = 0;
+        }
+        for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
+            const float mean = travkan_lite_mean_f32[i];
+            const float inv_std = travkan_lite_inv_std_f32[i];
+            for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+                union {
+                    float value;
+                    uint32_t bits;
+                } u;
+                float v;
+                u.value = x[c * TRAVKAN_LITE_N_IN + i];
+                v = (u.value - mean) * inv_std;
+                flags[c] |= (int)((u.bits & 0x7f800000u) == 0x7f800000u) | (v > 5.0f) | (v < -5.0f);
+                z[i * TRAVKAN_LITE_BLOCK + c] = v;
+            }
+        }
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            flags[c] = flags[c] ? travkan_lite_row_f32(x + c * TRAVKAN_LITE_N_IN, z, c) : 0;
+        }
+    } else {
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            if (c < n) {
+                flags[c] = travkan_lite_row_f32(x + c * TRAVKAN_LITE_N_IN, z, c);
+            } else {
+                for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
+                    z[i * TRAVKAN_LITE_BLOCK + c] = 0.0f;
+                }
+                flags[c] = 0;
+            }
+        }
+    }
+    travkan_lite_forward_f32(z, y, flags);
+    for (c = 0; c < n; ++c) {
+        const int nan_row = (flags[c] & TRAVKAN_LITE_ROW_NAN) != 0;
+        for (i = 0; i < TRAVKAN_LITE_N_OUT; ++i) {
+            logits[c * TRAVKAN_LITE_N_OUT + i] = nan_row ? 0.0f : y[i * TRAVKAN_LITE_BLOCK + c];
+        }
+        row_flags[c] = nan_row ? TRAVKAN_LITE_NONFINITE_INPUT : flags[c];
+    }
 }
 
 int travkan_lite_f32(const float *TRAVKAN_LITE_RESTRICT x, float *TRAVKAN_LITE_RESTRICT logits)
 {
-    return travkan_lite_cell_f32(x, logits);
+    int flags;
+    travkan_lite_block_f32(x, 1u, logits, &flags);
+    return flags;
 }
 
 int travkan_lite_f32_batch(const float *TRAVKAN_LITE_RESTRICT x, float *TRAVKAN_LITE_RESTRICT logits, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        flags |= travkan_lite_cell_f32(x + c * TRAVKAN_LITE_N_IN, logits + c * TRAVKAN_LITE_N_OUT);
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TRAVKAN_LITE_BLOCK) {
+        int row_flags[TRAVKAN_LITE_BLOCK];
+        const size_t rows = n - c0 < TRAVKAN_LITE_BLOCK ? n - c0 : TRAVKAN_LITE_BLOCK;
+        size_t c;
+        travkan_lite_block_f32(x + c0 * TRAVKAN_LITE_N_IN, rows, logits + c0 * TRAVKAN_LITE_N_OUT, row_flags);
+        for (c = 0; c < rows; ++c) {
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }
 
 int travkan_lite_f32_prenormalized(const float *TRAVKAN_LITE_RESTRICT z, float *TRAVKAN_LITE_RESTRICT logits)
 {
+    float block[TRAVKAN_LITE_N_IN * TRAVKAN_LITE_BLOCK];
+    float y[TRAVKAN_LITE_N_OUT * TRAVKAN_LITE_BLOCK];
+    int flags[TRAVKAN_LITE_BLOCK] = {0};
     size_t i;
+    for (i = 0; i < TRAVKAN_LITE_N_IN * TRAVKAN_LITE_BLOCK; ++i) {
+        block[i] = 0.0f;
+    }
     for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
         union {
             float value;
@@ -226,10 +386,18 @@ int travkan_lite_f32_prenormalized(const float *TRAVKAN_LITE_RESTRICT z, float *
         } u;
         u.value = z[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
-            return travkan_lite_nan_row_f32(logits);
+            for (i = 0; i < TRAVKAN_LITE_N_OUT; ++i) {
+                logits[i] = 0.0f;
+            }
+            return TRAVKAN_LITE_NONFINITE_INPUT;
         }
+        block[i * TRAVKAN_LITE_BLOCK] = z[i];
     }
-    return travkan_lite_forward_f32(z, logits);
+    travkan_lite_forward_f32(block, y, flags);
+    for (i = 0; i < TRAVKAN_LITE_N_OUT; ++i) {
+        logits[i] = y[i * TRAVKAN_LITE_BLOCK];
+    }
+    return flags[0];
 }
 
 /* ---- f64 (double) tables, laid out in read order ---- */
@@ -293,94 +461,147 @@ static const double travkan_lite_l1_hi_f64[23] = {
 };
 
 
-/* layer 0: 29 -> 24; returns TRAVKAN_LITE_OUT_OF_GRID or 0 */
-static int travkan_lite_l0_f64(const double *TRAVKAN_LITE_RESTRICT in, double *TRAVKAN_LITE_RESTRICT out)
+/* layer 0: 29 -> 24 over one block, feature-major (value i of cell c at
+ * [i * TRAVKAN_LITE_BLOCK + c]); ORs TRAVKAN_LITE_OUT_OF_GRID into flags[c] */
+static void travkan_lite_l0_f64(const double *TRAVKAN_LITE_RESTRICT in, double *TRAVKAN_LITE_RESTRICT out, int *TRAVKAN_LITE_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
     for (j = 0; j < 24u; ++j) {
-        out[j] = travkan_lite_l0_bias_f64[j];
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            out[j * TRAVKAN_LITE_BLOCK + c] = travkan_lite_l0_bias_f64[j];
+        }
     }
     for (a = 0; a < 28u; ++a) {
-        const double x = in[travkan_lite_l0_sym_in[a]];
-        if (!(x >= travkan_lite_l0_lo_f64[a] && x <= travkan_lite_l0_hi_f64[a])) {
-            flags |= TRAVKAN_LITE_OUT_OF_GRID;
+        /* branch-free (& not &&), so the test vectorises across the block */
+        const double lo = travkan_lite_l0_lo_f64[a];
+        const double hi = travkan_lite_l0_hi_f64[a];
+        const double *x = &in[travkan_lite_l0_sym_in[a] * TRAVKAN_LITE_BLOCK];
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            flags[c] |= TRAVKAN_LITE_OUT_OF_GRID * (int)!((x[c] >= lo) & (x[c] <= hi));
         }
     }
-    {
-        out[1] += -0.20456247644512685*in[10] + 0.053988902992015905*in[11] + in[12]*(in[12]*(0.025862702331374856*in[12] + 0.07137796446143592) - 0.0761747625607906) - 0.617619254164995*in[13] + 0.2937227812719449*in[14] + 0.35795023707502055*in[15] + 0.39714804951106203*in[17] + 0.2986155983533248*in[18] + 0.1363964602876594*in[19] - 0.08025808522509967*in[2] + in[20]*(0.026515218563623145*in[20] - 0.178545462993205) + in[21]*(in[21]*(-0.022502669064585673*in[21] - 0.03392975536366063) - 0.11144889110955628) + in[22]*(0.035856061949663495*in[22] + 0.03872124568221224) + in[24]*(0.1337455305884913*in[24] - 0.2806595863916962) + 0.03384476673272562*in[25] + 0.32647878917418627*in[3] - 0.07633745032767021*in[4] - 0.3032205349815064*in[5] - 0.2422191362727545*in[7] - 0.05809417821223531*in[8] + 0.06229828585337149*in[9];
-        out[2] += -0.35874873161675663*in[1] + 0.10734344123154163*in[10] - 0.04318933955575205*in[14] - 0.42629610809769275*in[15] + 0.8253936745979983*in[16] - 0.1420143131685308*in[18] + 0.15529080879450957*in[19] + in[21]*(-0.058637516476574406*in[21] - 0.27474401176675045) + in[22]*(-0.0687624247264096*in[22] - 0.02074684868189773) + in[23]*(0.009083284843281983 - 0.04775187257500187*in[23]) + in[24]*(0.09655515353481588*in[24] + 0.18406530688319966) + 0.1070507727794083*in[25] - 0.2211792622961319*in[26] + in[27]*(0.0017558666824246069*in[27] + 0.016348913679721716) + 0.502558334952504*in[5] + in[6]*(0.03242103362973933 - 0.008845955513032437*in[6]) - 0.03451284939049167*in[7];
-        out[4] += -0.09547075096736177*in[15] + in[17]*(0.017466619337712225*in[17] + 0.3244786917259815) - 0.5018619719021522*in[18] + 0.39161295648643296*in[19] + in[20]*(0.12801987485104666*in[20] - 0.0317642583868236) - 0.08550135531788502*in[21] + 0.14077366785874942*in[22] + 0.11976276733685888*in[24] - 0.45127223924148546*in[25] - 0.04925066674993009*in[26] + in[9]*(0.15700317937669203*in[9] + 0.3655421889621094);
-        out[5] += 0.49903153899522074*in[17] + 0.220588984254665*in[25];
-        out[6] += -0.3581563506043847*in[17] + 0.0161180699278288*in[21];
-        out[7] += -0.03993377102621521*in[11] - 0.0937741564120598*in[12] + 0.16825064591459193*in[15] - 0.0877955938655526*in[17] - 0.4534107391921677*in[2] + in[20]*(0.2198691419620438 - 0.16591418401156702*in[20]) + 0.18119459192025794*in[23];
-        out[8] += -0.19300356756948056*in[10] + in[14]*(-0.13650521542766275*in[14] - 0.2203730596186642) + 0.43428542568053224*in[15] - 0.5422694330487197*in[21] + 0.10110738024750748*in[22] - 0.12423465620215543*in[23] - 0.19097075377520756*in[25] + 0.0885949968893518*in[26] + 0.038903312873803594*in[27] + in[28]*(0.035436102159893776*in[28] - 0.23037303113111732) + in[6]*(0.05798232790702266*in[6] - 0.20159538686059233) - 0.10500798152465028*in[8] + 136.18719029460357/(in[20] - 20.944021624566403) + 187.50122695223558/(in[17] - 33.54875282075327);
-        out[9] += 0.23882683049034492*in[10] - 0.07138965883056933*in[15] - 0.1514406671216339*in[2] - 0.10937835301681924*in[20] - 0.6695310101420004*in[21] + 0.012661864705596736*in[23] + 0.07685240016624086*in[24] - 0.1340413748576773*in[26] + 0.15168828674737084*in[6];
-        out[10] += -0.030459453004175085*in[10] - 0.45058502799164396*in[15] + in[17]*(0.185301949833193*in[17] + 0.5190047749965906) - 0.1306465900071425*in[21] + 0.7686987351590979*in[25];
-        out[11] += in[14]*(0.03629663328404889*in[14] + 0.3938962277763549) + 0.24280391157714434*in[18] + in[20]*(0.01736547443194422*in[20] + 0.32898153323713697) + 0.3525943725090126*in[22] + in[23]*(in[23]*(0.01433245593110645*in[23] - 0.07842455499904315) - 0.08919402652794522) - 0.03288450168179983*in[25] + 0.0047863622898248175*in[26] - 0.539734466112148*in[8];
-        out[12] += -0.33558027724528733*in[15] + in[23]*(0.24662492807109967*in[23] - 0.2716533292727708) - 0.43384386375822737*in[24] + 0.02425187047535958*in[25] + 0.2054132014585712*in[28];
-        out[13] += 0.2859008560313953*in[17] + 0.1557003783139537*in[25];
-        out[14] += -0.39276490254275964*in[10] - 0.11949966242574181*in[12] + 0.2450615563568996*in[15] + in[17]*(0.15687321501175622 - 0.020006047729217175*in[17]) + 0.13610042453912716*in[18] + in[21]*(0.017038691242300768*in[21] - 0.1323027045973189) + 0.02760137534684707*in[23] + 0.434546193471981*in[25] - 0.10645386619105308*in[26] - 0.3892665850665222*in[3] + 0.04230078948506517*in[6] - 0.06683029201998755*in[7] - 0.10774251037851662*in[8];
-        out[16] += 0.018189040681450275*in[1] - 0.23921144398749072*in[10] - 0.026321557577410906*in[11] - 0.24845871756678567*in[13] + in[14]*(0.008641102463953727 - 0.13507864584352813*in[14]) + 0.0008892028584428164*in[15] - 0.5380656397106833*in[16] - 0.006816489546584696*in[17] + 0.056448563763309714*in[19] + 0.15153965488759272*in[2] - 0.02440354117509439*in[20] + in[21]*(-0.15240409125888132*in[21] - 0.12281071884541778) + 0.010550971429110285*in[22] + 0.021638216899349815*in[23] + in[24]*(0.08930514269642939 - 0.028335836632645647*in[24]) + in[25]*(-0.030307534276680658*in[25] - 0.027418216950470684) + in[26]*(0.0562518955353147*in[26] - 0.130030553254402) + in[27]*(0.015466231008908548*in[27] + 0.0042112483368067655) + in[28]*(-0.04123171185312693*in[28] - 0.01515143887941973) - 0.1073410194232583*in[3] - 0.10586205850595218*in[6] - 0.27571567311189593*in[7] + in[8]*(-0.11049093609889674*in[8] - 0.19039376104891756) + 0.21508279385842233*in[9] - 0.03422210672446889*exp(-((0.8689236675068843*in[12] - 0.40728513467060323)*(0.8689236675068843*in[12] - 0.40728513467060323)));
-        out[17] += in[20]*(0.1164077665498962*in[20] + 0.08594267841687298) + 0.10431135603524183*in[21];
-        out[18] += -0.21223711057461792*in[13] + 0.17126951738974922*in[15] + in[17]*(0.036736977297386425*in[17] + 0.44032170989328046) - 0.5596735148788157*in[21];
-        out[19] += -0.5587228633456494*in[10] + in[14]*(-0.1197348595162098*in[14] - 0.25023746081182807) + 0.09147631076589105*in[15] + 0.11120941686962087*in[18] + 0.01936872306228968*in[19] - 0.19521592892850811*in[2] + in[23]*(0.01828823918280462*in[23] - 0.02726496883173312) - 0.059134381191306026*in[24] + in[7]*(0.20400589504642738*in[7] - 0.22174834771399637) + 2.247998475551475*exp(-((0.03833053993596151*in[20] + 0.10062210595920784)*(0.03833053993596151*in[20] + 0.10062210595920784))) + 1.9785749674787556*exp(-((0.0790798746575527*in[17] + 0.06826327331905459)*(0.0790798746575527*in[17] + 0.06826327331905459))) - 0.6526158877088691*exp(-((0.815403122935008*in[12] - 0.8430902063953213)*(0.815403122935008*in[12] - 0.8430902063953213))) + 22.654399894847625/(in[21] - 9.76740754526469) + 13.14836458993579/(in[16] - 8.570156413615617) - 10.217132886465349/(in[11] - 7.663561116300957);
-        out[20] += 0.2369386064634803*in[17];
-        out[21] += -0.19347084864157973*in[12] - 0.3836927445446252*in[14] + 0.015729236133146952*in[15] + in[17]*(-0.04018529520099679*in[17] - 0.22425661334982913) - 0.2670660288274593*in[18] + 0.05785939150443457*in[2] + in[20]*(0.0871464108389503 - 0.14522179808954283*in[20]) + 0.008401821612326549*in[22] - 0.4292660711969291*in[24] - 0.6330925963171328*in[25] - 0.1899323009080238*in[26];
-        out[22] += 0.5476004049129635*in[10] - 0.20700661720776645*in[12] + 0.25557137438224364*in[17] + 0.016395485656292137*in[22] + 0.25696875765869975*in[26] + 0.13275971963064892*in[6];
+    for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+        const double x1 = in[1u * TRAVKAN_LITE_BLOCK + c];
+        const double x2 = in[2u * TRAVKAN_LITE_BLOCK + c];
+        const double x3 = in[3u * TRAVKAN_LITE_BLOCK + c];
+        const double x4 = in[4u * TRAVKAN_LITE_BLOCK + c];
+        const double x5 = in[5u * TRAVKAN_LITE_BLOCK + c];
+        const double x6 = in[6u * TRAVKAN_LITE_BLOCK + c];
+        const double x7 = in[7u * TRAVKAN_LITE_BLOCK + c];
+        const double x8 = in[8u * TRAVKAN_LITE_BLOCK + c];
+        const double x9 = in[9u * TRAVKAN_LITE_BLOCK + c];
+        const double x10 = in[10u * TRAVKAN_LITE_BLOCK + c];
+        const double x11 = in[11u * TRAVKAN_LITE_BLOCK + c];
+        const double x12 = in[12u * TRAVKAN_LITE_BLOCK + c];
+        const double x13 = in[13u * TRAVKAN_LITE_BLOCK + c];
+        const double x14 = in[14u * TRAVKAN_LITE_BLOCK + c];
+        const double x15 = in[15u * TRAVKAN_LITE_BLOCK + c];
+        const double x16 = in[16u * TRAVKAN_LITE_BLOCK + c];
+        const double x17 = in[17u * TRAVKAN_LITE_BLOCK + c];
+        const double x18 = in[18u * TRAVKAN_LITE_BLOCK + c];
+        const double x19 = in[19u * TRAVKAN_LITE_BLOCK + c];
+        const double x20 = in[20u * TRAVKAN_LITE_BLOCK + c];
+        const double x21 = in[21u * TRAVKAN_LITE_BLOCK + c];
+        const double x22 = in[22u * TRAVKAN_LITE_BLOCK + c];
+        const double x23 = in[23u * TRAVKAN_LITE_BLOCK + c];
+        const double x24 = in[24u * TRAVKAN_LITE_BLOCK + c];
+        const double x25 = in[25u * TRAVKAN_LITE_BLOCK + c];
+        const double x26 = in[26u * TRAVKAN_LITE_BLOCK + c];
+        const double x27 = in[27u * TRAVKAN_LITE_BLOCK + c];
+        const double x28 = in[28u * TRAVKAN_LITE_BLOCK + c];
+        out[1u * TRAVKAN_LITE_BLOCK + c] += -0.20456247644512685*x10 + 0.053988902992015905*x11 + x12*(x12*(0.025862702331374856*x12 + 0.07137796446143592) - 0.0761747625607906) - 0.617619254164995*x13 + 0.2937227812719449*x14 + 0.35795023707502055*x15 + 0.39714804951106203*x17 + 0.2986155983533248*x18 + 0.1363964602876594*x19 - 0.08025808522509967*x2 + x20*(0.026515218563623145*x20 - 0.178545462993205) + x21*(x21*(-0.022502669064585673*x21 - 0.03392975536366063) - 0.11144889110955628) + x22*(0.035856061949663495*x22 + 0.03872124568221224) + x24*(0.1337455305884913*x24 - 0.2806595863916962) + 0.03384476673272562*x25 + 0.32647878917418627*x3 - 0.07633745032767021*x4 - 0.3032205349815064*x5 - 0.2422191362727545*x7 - 0.05809417821223531*x8 + 0.06229828585337149*x9;
+        out[2u * TRAVKAN_LITE_BLOCK + c] += -0.35874873161675663*x1 + 0.10734344123154163*x10 - 0.04318933955575205*x14 - 0.42629610809769275*x15 + 0.8253936745979983*x16 - 0.1420143131685308*x18 + 0.15529080879450957*x19 + x21*(-0.058637516476574406*x21 - 0.27474401176675045) + x22*(-0.0687624247264096*x22 - 0.02074684868189773) + x23*(0.009083284843281983 - 0.04775187257500187*x23) + x24*(0.09655515353481588*x24 + 0.18406530688319966) + 0.1070507727794083*x25 - 0.2211792622961319*x26 + x27*(0.0017558666824246069*x27 + 0.016348913679721716) + 0.502558334952504*x5 + x6*(0.03242103362973933 - 0.008845955513032437*x6) - 0.03451284939049167*x7;
+        out[4u * TRAVKAN_LITE_BLOCK + c] += -0.09547075096736177*x15 + x17*(0.017466619337712225*x17 + 0.3244786917259815) - 0.5018619719021522*x18 + 0.39161295648643296*x19 + x20*(0.12801987485104666*x20 - 0.0317642583868236) - 0.08550135531788502*x21 + 0.14077366785874942*x22 + 0.11976276733685888*x24 - 0.45127223924148546*x25 - 0.04925066674993009*x26 + x9*(0.15700317937669203*x9 + 0.3655421889621094);
+        out[5u * TRAVKAN_LITE_BLOCK + c] += 0.49903153899522074*x17 + 0.220588984254665*x25;
+        out[6u * TRAVKAN_LITE_BLOCK + c] += -0.3581563506043847*x17 + 0.0161180699278288*x21;
+        out[7u * TRAVKAN_LITE_BLOCK + c] += -0.03993377102621521*x11 - 0.0937741564120598*x12 + 0.16825064591459193*x15 - 0.0877955938655526*x17 - 0.4534107391921677*x2 + x20*(0.2198691419620438 - 0.16591418401156702*x20) + 0.18119459192025794*x23;
+        out[8u * TRAVKAN_LITE_BLOCK + c] += -0.19300356756948056*x10 + x14*(-0.13650521542766275*x14 - 0.2203730596186642) + 0.43428542568053224*x15 - 0.5422694330487197*x21 + 0.10110738024750748*x22 - 0.12423465620215543*x23 - 0.19097075377520756*x25 + 0.0885949968893518*x26 + 0.038903312873803594*x27 + x28*(0.035436102159893776*x28 - 0.23037303113111732) + x6*(0.05798232790702266*x6 - 0.20159538686059233) - 0.10500798152465028*x8 + 136.18719029460357/(x20 - 20.944021624566403) + 187.50122695223558/(x17 - 33.54875282075327);
+        out[9u * TRAVKAN_LITE_BLOCK + c] += 0.23882683049034492*x10 - 0.07138965883056933*x15 - 0.1514406671216339*x2 - 0.10937835301681924*x20 - 0.6695310101420004*x21 + 0.012661864705596736*x23 + 0.07685240016624086*x24 - 0.1340413748576773*x26 + 0.15168828674737084*x6;
+        out[10u * TRAVKAN_LITE_BLOCK + c] += -0.030459453004175085*x10 - 0.45058502799164396*x15 + x17*(0.185301949833193*x17 + 0.5190047749965906) - 0.1306465900071425*x21 + 0.7686987351590979*x25;
+        out[11u * TRAVKAN_LITE_BLOCK + c] += x14*(0.03629663328404889*x14 + 0.3938962277763549) + 0.24280391157714434*x18 + x20*(0.01736547443194422*x20 + 0.32898153323713697) + 0.3525943725090126*x22 + x23*(x23*(0.01433245593110645*x23 - 0.07842455499904315) - 0.08919402652794522) - 0.03288450168179983*x25 + 0.0047863622898248175*x26 - 0.539734466112148*x8;
+        out[12u * TRAVKAN_LITE_BLOCK + c] += -0.33558027724528733*x15 + x23*(0.24662492807109967*x23 - 0.2716533292727708) - 0.43384386375822737*x24 + 0.02425187047535958*x25 + 0.2054132014585712*x28;
+        out[13u * TRAVKAN_LITE_BLOCK + c] += 0.2859008560313953*x17 + 0.1557003783139537*x25;
+        out[14u * TRAVKAN_LITE_BLOCK + c] += -0.39276490254275964*x10 - 0.11949966242574181*x12 + 0.2450615563568996*x15 + x17*(0.15687321501175622 - 0.020006047729217175*x17) + 0.13610042453912716*x18 + x21*(0.017038691242300768*x21 - 0.1323027045973189) + 0.02760137534684707*x23 + 0.434546193471981*x25 - 0.10645386619105308*x26 - 0.3892665850665222*x3 + 0.04230078948506517*x6 - 0.06683029201998755*x7 - 0.10774251037851662*x8;
+        out[16u * TRAVKAN_LITE_BLOCK + c] += 0.018189040681450275*x1 - 0.23921144398749072*x10 - 0.026321557577410906*x11 - 0.24845871756678567*x13 + x14*(0.008641102463953727 - 0.13507864584352813*x14) + 0.0008892028584428164*x15 - 0.5380656397106833*x16 - 0.006816489546584696*x17 + 0.056448563763309714*x19 + 0.15153965488759272*x2 - 0.02440354117509439*x20 + x21*(-0.15240409125888132*x21 - 0.12281071884541778) + 0.010550971429110285*x22 + 0.021638216899349815*x23 + x24*(0.08930514269642939 - 0.028335836632645647*x24) + x25*(-0.030307534276680658*x25 - 0.027418216950470684) + x26*(0.0562518955353147*x26 - 0.130030553254402) + x27*(0.015466231008908548*x27 + 0.0042112483368067655) + x28*(-0.04123171185312693*x28 - 0.01515143887941973) - 0.1073410194232583*x3 - 0.10586205850595218*x6 - 0.27571567311189593*x7 + x8*(-0.11049093609889674*x8 - 0.19039376104891756) + 0.21508279385842233*x9 - 0.03422210672446889*exp(-((0.8689236675068843*x12 - 0.40728513467060323)*(0.8689236675068843*x12 - 0.40728513467060323)));
+        out[17u * TRAVKAN_LITE_BLOCK + c] += x20*(0.1164077665498962*x20 + 0.08594267841687298) + 0.10431135603524183*x21;
+        out[18u * TRAVKAN_LITE_BLOCK + c] += -0.21223711057461792*x13 + 0.17126951738974922*x15 + x17*(0.036736977297386425*x17 + 0.44032170989328046) - 0.5596735148788157*x21;
+        out[19u * TRAVKAN_LITE_BLOCK + c] += -0.5587228633456494*x10 + x14*(-0.1197348595162098*x14 - 0.25023746081182807) + 0.09147631076589105*x15 + 0.11120941686962087*x18 + 0.01936872306228968*x19 - 0.19521592892850811*x2 + x23*(0.01828823918280462*x23 - 0.02726496883173312) - 0.059134381191306026*x24 + x7*(0.20400589504642738*x7 - 0.22174834771399637) + 2.247998475551475*exp(-((0.03833053993596151*x20 + 0.10062210595920784)*(0.03833053993596151*x20 + 0.10062210595920784))) + 1.9785749674787556*exp(-((0.0790798746575527*x17 + 0.06826327331905459)*(0.0790798746575527*x17 + 0.06826327331905459))) - 0.6526158877088691*exp(-((0.815403122935008*x12 - 0.8430902063953213)*(0.815403122935008*x12 - 0.8430902063953213))) + 22.654399894847625/(x21 - 9.76740754526469) + 13.14836458993579/(x16 - 8.570156413615617) - 10.217132886465349/(x11 - 7.663561116300957);
+        out[20u * TRAVKAN_LITE_BLOCK + c] += 0.2369386064634803*x17;
+        out[21u * TRAVKAN_LITE_BLOCK + c] += -0.19347084864157973*x12 - 0.3836927445446252*x14 + 0.015729236133146952*x15 + x17*(-0.04018529520099679*x17 - 0.22425661334982913) - 0.2670660288274593*x18 + 0.05785939150443457*x2 + x20*(0.0871464108389503 - 0.14522179808954283*x20) + 0.008401821612326549*x22 - 0.4292660711969291*x24 - 0.6330925963171328*x25 - 0.1899323009080238*x26;
+        out[22u * TRAVKAN_LITE_BLOCK + c] += 0.5476004049129635*x10 - 0.20700661720776645*x12 + 0.25557137438224364*x17 + 0.016395485656292137*x22 + 0.25696875765869975*x26 + 0.13275971963064892*x6;
     }
-    return flags;
 }
 
-/* layer 1: 24 -> 1; returns TRAVKAN_LITE_OUT_OF_GRID or 0 */
-static int travkan_lite_l1_f64(const double *TRAVKAN_LITE_RESTRICT in, double *TRAVKAN_LITE_RESTRICT out)
+/* layer 1: 24 -> 1 over one block, feature-major (value i of cell c at
+ * [i * TRAVKAN_LITE_BLOCK + c]); ORs TRAVKAN_LITE_OUT_OF_GRID into flags[c] */
+static void travkan_lite_l1_f64(const double *TRAVKAN_LITE_RESTRICT in, double *TRAVKAN_LITE_RESTRICT out, int *TRAVKAN_LITE_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
     for (j = 0; j < 1u; ++j) {
-        out[j] = travkan_lite_l1_bias_f64[j];
-    }
-    for (a = 0; a < 23u; ++a) {
-        const double x = in[travkan_lite_l1_sym_in[a]];
-        if (!(x >= travkan_lite_l1_lo_f64[a] && x <= travkan_lite_l1_hi_f64[a])) {
-            flags |= TRAVKAN_LITE_OUT_OF_GRID;
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            out[j * TRAVKAN_LITE_BLOCK + c] = travkan_lite_l1_bias_f64[j];
         }
     }
-    {
-        out[0] += in[11]*(in[11]*(0.15842591439327108*in[11] - 0.39401806618863233) - 0.5810310149344179) - 0.5820515341332034*in[13] - 0.2015460504472408*in[15] - 0.6562592304304875*in[17] + in[19]*(in[19]*(0.11801708689695412*in[19] + 0.4609108656505015) + 0.5977667223973745) - 0.5714662240143484*in[20] + in[21]*(0.4119971148035725*in[21] + 0.5794178906769639) + in[23]*(0.060654073098185*in[23] - 0.4672986473779571) - 0.34430623627571283*in[3] + in[4]*(in[4]*(0.054087234431920456*in[4] - 0.5249079116511292) - 0.9378527275352473) - 0.46879399396491106*in[5] + in[7]*(0.2747491735430203*in[7] + 0.5834068406565385) + in[8]*(in[8]*(0.06880029803165415*in[8] + 0.3263441983189055) + 0.4026314440026322) + in[9]*(in[9]*(-0.09555397583239134*in[9] - 0.3404307078519245) - 0.6776866852234589) - 1.8105959525272064*exp(-((1.5812938456760575*in[6] + 3.606621593300338)*(1.5812938456760575*in[6] + 3.606621593300338))) + 2.8915551733536238*exp(-((0.5956908879404181*in[22] + 0.4095393985745387)*(0.5956908879404181*in[22] + 0.4095393985745387))) + 3.000605396228709*exp(-((1.8053114355120283*in[2] + 1.3433274363670435)*(1.8053114355120283*in[2] + 1.3433274363670435))) - 3.1506530700158604*exp(-((0.7989062654255847*in[18] - 2.341320958880444)*(0.7989062654255847*in[18] - 2.341320958880444))) - 2.9018173902477034*exp(-((2.0074886445423323*in[16] + 0.9163878366379682)*(2.0074886445423323*in[16] + 0.9163878366379682))) - 2.1541643023081893*exp(-((2.3107092847696618*in[14] + 0.6419899476328318)*(2.3107092847696618*in[14] + 0.6419899476328318))) + 3.6522350873611003*exp(-((0.44043178789973175*in[12] - 1.707259460522234)*(0.44043178789973175*in[12] - 1.707259460522234))) - 0.921811099992661*exp(-((1.6583650167852801*in[10] - 1.139233123030579)*(1.6583650167852801*in[10] - 1.139233123030579))) + 2.518136033844507*exp(-((2.5300666656046458*in[1] - 0.6019810879483166)*(2.5300666656046458*in[1] - 0.6019810879483166)));
+    for (a = 0; a < 23u; ++a) {
+        /* branch-free (& not &&), so the test vectorises across the block */
+        const double lo = travkan_lite_l1_lo_f64[a];
+        const double hi = travkan_lite_l1_hi_f64[a];
+        const double *x = &in[travkan_lite_l1_sym_in[a] * TRAVKAN_LITE_BLOCK];
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            flags[c] |= TRAVKAN_LITE_OUT_OF_GRID * (int)!((x[c] >= lo) & (x[c] <= hi));
+        }
     }
-    return flags;
+    for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+        const double x1 = in[1u * TRAVKAN_LITE_BLOCK + c];
+        const double x2 = in[2u * TRAVKAN_LITE_BLOCK + c];
+        const double x3 = in[3u * TRAVKAN_LITE_BLOCK + c];
+        const double x4 = in[4u * TRAVKAN_LITE_BLOCK + c];
+        const double x5 = in[5u * TRAVKAN_LITE_BLOCK + c];
+        const double x6 = in[6u * TRAVKAN_LITE_BLOCK + c];
+        const double x7 = in[7u * TRAVKAN_LITE_BLOCK + c];
+        const double x8 = in[8u * TRAVKAN_LITE_BLOCK + c];
+        const double x9 = in[9u * TRAVKAN_LITE_BLOCK + c];
+        const double x10 = in[10u * TRAVKAN_LITE_BLOCK + c];
+        const double x11 = in[11u * TRAVKAN_LITE_BLOCK + c];
+        const double x12 = in[12u * TRAVKAN_LITE_BLOCK + c];
+        const double x13 = in[13u * TRAVKAN_LITE_BLOCK + c];
+        const double x14 = in[14u * TRAVKAN_LITE_BLOCK + c];
+        const double x15 = in[15u * TRAVKAN_LITE_BLOCK + c];
+        const double x16 = in[16u * TRAVKAN_LITE_BLOCK + c];
+        const double x17 = in[17u * TRAVKAN_LITE_BLOCK + c];
+        const double x18 = in[18u * TRAVKAN_LITE_BLOCK + c];
+        const double x19 = in[19u * TRAVKAN_LITE_BLOCK + c];
+        const double x20 = in[20u * TRAVKAN_LITE_BLOCK + c];
+        const double x21 = in[21u * TRAVKAN_LITE_BLOCK + c];
+        const double x22 = in[22u * TRAVKAN_LITE_BLOCK + c];
+        const double x23 = in[23u * TRAVKAN_LITE_BLOCK + c];
+        out[0u * TRAVKAN_LITE_BLOCK + c] += x11*(x11*(0.15842591439327108*x11 - 0.39401806618863233) - 0.5810310149344179) - 0.5820515341332034*x13 - 0.2015460504472408*x15 - 0.6562592304304875*x17 + x19*(x19*(0.11801708689695412*x19 + 0.4609108656505015) + 0.5977667223973745) - 0.5714662240143484*x20 + x21*(0.4119971148035725*x21 + 0.5794178906769639) + x23*(0.060654073098185*x23 - 0.4672986473779571) - 0.34430623627571283*x3 + x4*(x4*(0.054087234431920456*x4 - 0.5249079116511292) - 0.9378527275352473) - 0.46879399396491106*x5 + x7*(0.2747491735430203*x7 + 0.5834068406565385) + x8*(x8*(0.06880029803165415*x8 + 0.3263441983189055) + 0.4026314440026322) + x9*(x9*(-0.09555397583239134*x9 - 0.3404307078519245) - 0.6776866852234589) - 1.8105959525272064*exp(-((1.5812938456760575*x6 + 3.606621593300338)*(1.5812938456760575*x6 + 3.606621593300338))) + 2.8915551733536238*exp(-((0.5956908879404181*x22 + 0.4095393985745387)*(0.5956908879404181*x22 + 0.4095393985745387))) + 3.000605396228709*exp(-((1.8053114355120283*x2 + 1.3433274363670435)*(1.8053114355120283*x2 + 1.3433274363670435))) - 3.1506530700158604*exp(-((0.7989062654255847*x18 - 2.341320958880444)*(0.7989062654255847*x18 - 2.341320958880444))) - 2.9018173902477034*exp(-((2.0074886445423323*x16 + 0.9163878366379682)*(2.0074886445423323*x16 + 0.9163878366379682))) - 2.1541643023081893*exp(-((2.3107092847696618*x14 + 0.6419899476328318)*(2.3107092847696618*x14 + 0.6419899476328318))) + 3.6522350873611003*exp(-((0.44043178789973175*x12 - 1.707259460522234)*(0.44043178789973175*x12 - 1.707259460522234))) - 0.921811099992661*exp(-((1.6583650167852801*x10 - 1.139233123030579)*(1.6583650167852801*x10 - 1.139233123030579))) + 2.518136033844507*exp(-((2.5300666656046458*x1 - 0.6019810879483166)*(2.5300666656046458*x1 - 0.6019810879483166)));
+    }
 }
 
-/* normalised inputs -> logits, through every layer */
-static int travkan_lite_forward_f64(const double *TRAVKAN_LITE_RESTRICT z, double *TRAVKAN_LITE_RESTRICT y)
+/* normalised inputs -> logits of one block, feature-major, through every layer; ORs
+ * TRAVKAN_LITE_OUT_OF_GRID into flags[c] */
+static void travkan_lite_forward_f64(const double *TRAVKAN_LITE_RESTRICT z, double *TRAVKAN_LITE_RESTRICT y, int *TRAVKAN_LITE_RESTRICT flags)
 {
-    double h1[24];
-    double margin[1];
-    int flags = 0;
-    flags |= travkan_lite_l0_f64(z, h1);
-    flags |= travkan_lite_l1_f64(h1, margin);
+    double h1[24u * TRAVKAN_LITE_BLOCK];
+    double margin[TRAVKAN_LITE_BLOCK];
+    size_t c;
+    travkan_lite_l0_f64(z, h1, flags);
+    travkan_lite_l1_f64(h1, margin, flags);
     /* the margin m = logit1 - logit0 as the logits (-m/2, m/2) */
-    y[1] = 0.5 * margin[0];
-    y[0] = -y[1];
-    return flags;
-}
-
-/* NaN anywhere: logits 0 and only the non-finite flag (bit test on the representation) */
-static int travkan_lite_nan_row_f64(double *y)
-{
-    size_t j;
-    for (j = 0; j < TRAVKAN_LITE_N_OUT; ++j) {
-        y[j] = 0.0;
+    for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+        y[TRAVKAN_LITE_BLOCK + c] = 0.5 * margin[c];
+        y[c] = -y[TRAVKAN_LITE_BLOCK + c];
     }
-    return TRAVKAN_LITE_NONFINITE_INPUT;
 }
 
-static int travkan_lite_cell_f64(const double *TRAVKAN_LITE_RESTRICT x, double *TRAVKAN_LITE_RESTRICT y)
+/* The exact policy for row x, into column c of the block z: its flags, or TRAVKAN_LITE_ROW_NAN (column 0). */
+static int travkan_lite_row_f64(const double *TRAVKAN_LITE_RESTRICT x, double *TRAVKAN_LITE_RESTRICT z, size_t c)
 {
-    double z[TRAVKAN_LITE_N_IN];
     int flags = 0;
     size_t i;
     for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
@@ -391,10 +612,13 @@ static int travkan_lite_cell_f64(const double *TRAVKAN_LITE_RESTRICT x, double *
         u.value = x[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
             if ((u.bits & 0x000fffffffffffffu) != 0u) {
-                return travkan_lite_nan_row_f64(y);
+                for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
+                    z[i * TRAVKAN_LITE_BLOCK + c] = 0.0;
+                }
+                return TRAVKAN_LITE_ROW_NAN;
             }
             flags |= TRAVKAN_LITE_CLIPPED_OR_NONFINITE;
-            z[i] = (u.bits >> 63) != 0u ? -5.0 : 5.0;
+            z[i * TRAVKAN_LITE_BLOCK + c] = (u.bits >> 63) != 0u ? -5.0 : 5.0;
         } else {
             double v = (x[i] - travkan_lite_mean_f64[i]) * travkan_lite_inv_std_f64[i];
             if (v > 5.0) {
@@ -404,30 +628,98 @@ static int travkan_lite_cell_f64(const double *TRAVKAN_LITE_RESTRICT x, double *
                 v = -5.0;
                 flags |= TRAVKAN_LITE_INPUT_CLIPPED;
             }
-            z[i] = v;
+            z[i * TRAVKAN_LITE_BLOCK + c] = v;
         }
     }
-    return flags | travkan_lite_forward_f64(z, y);
+    return flags;
+}
+
+/* n <= TRAVKAN_LITE_BLOCK rows of x -> their logits (row-major) and each row's flags */
+static void travkan_lite_block_f64(const double *TRAVKAN_LITE_RESTRICT x, size_t n, double *TRAVKAN_LITE_RESTRICT logits,
+                        int *TRAVKAN_LITE_RESTRICT row_flags)
+{
+    double z[TRAVKAN_LITE_N_IN * TRAVKAN_LITE_BLOCK];
+    double y[TRAVKAN_LITE_N_OUT * TRAVKAN_LITE_BLOCK];
+    int flags[TRAVKAN_LITE_BLOCK];
+    size_t i;
+    size_t c;
+    if (n == TRAVKAN_LITE_BLOCK) {
+        /* flags[c] first marks the rows to redo */
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            flags[c] = 0;
+        }
+        for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
+            const double mean = travkan_lite_mean_f64[i];
+            const double inv_std = travkan_lite_inv_std_f64[i];
+            for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+                union {
+                    double value;
+                    uint64_t bits;
+                } u;
+                double v;
+                u.value = x[c * TRAVKAN_LITE_N_IN + i];
+                v = (u.value - mean) * inv_std;
+                flags[c] |= (int)((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) | (v > 5.0) | (v < -5.0);
+                z[i * TRAVKAN_LITE_BLOCK + c] = v;
+            }
+        }
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            flags[c] = flags[c] ? travkan_lite_row_f64(x + c * TRAVKAN_LITE_N_IN, z, c) : 0;
+        }
+    } else {
+        for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+            if (c < n) {
+                flags[c] = travkan_lite_row_f64(x + c * TRAVKAN_LITE_N_IN, z, c);
+            } else {
+                for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
+                    z[i * TRAVKAN_LITE_BLOCK + c] = 0.0;
+                }
+                flags[c] = 0;
+            }
+        }
+    }
+    travkan_lite_forward_f64(z, y, flags);
+    for (c = 0; c < n; ++c) {
+        const int nan_row = (flags[c] & TRAVKAN_LITE_ROW_NAN) != 0;
+        for (i = 0; i < TRAVKAN_LITE_N_OUT; ++i) {
+            logits[c * TRAVKAN_LITE_N_OUT + i] = nan_row ? 0.0 : y[i * TRAVKAN_LITE_BLOCK + c];
+        }
+        row_flags[c] = nan_row ? TRAVKAN_LITE_NONFINITE_INPUT : flags[c];
+    }
 }
 
 int travkan_lite_f64(const double *TRAVKAN_LITE_RESTRICT x, double *TRAVKAN_LITE_RESTRICT logits)
 {
-    return travkan_lite_cell_f64(x, logits);
+    int flags;
+    travkan_lite_block_f64(x, 1u, logits, &flags);
+    return flags;
 }
 
 int travkan_lite_f64_batch(const double *TRAVKAN_LITE_RESTRICT x, double *TRAVKAN_LITE_RESTRICT logits, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        flags |= travkan_lite_cell_f64(x + c * TRAVKAN_LITE_N_IN, logits + c * TRAVKAN_LITE_N_OUT);
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TRAVKAN_LITE_BLOCK) {
+        int row_flags[TRAVKAN_LITE_BLOCK];
+        const size_t rows = n - c0 < TRAVKAN_LITE_BLOCK ? n - c0 : TRAVKAN_LITE_BLOCK;
+        size_t c;
+        travkan_lite_block_f64(x + c0 * TRAVKAN_LITE_N_IN, rows, logits + c0 * TRAVKAN_LITE_N_OUT, row_flags);
+        for (c = 0; c < rows; ++c) {
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }
 
 int travkan_lite_f64_prenormalized(const double *TRAVKAN_LITE_RESTRICT z, double *TRAVKAN_LITE_RESTRICT logits)
 {
+    double block[TRAVKAN_LITE_N_IN * TRAVKAN_LITE_BLOCK];
+    double y[TRAVKAN_LITE_N_OUT * TRAVKAN_LITE_BLOCK];
+    int flags[TRAVKAN_LITE_BLOCK] = {0};
     size_t i;
+    for (i = 0; i < TRAVKAN_LITE_N_IN * TRAVKAN_LITE_BLOCK; ++i) {
+        block[i] = 0.0;
+    }
     for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
         union {
             double value;
@@ -435,21 +727,35 @@ int travkan_lite_f64_prenormalized(const double *TRAVKAN_LITE_RESTRICT z, double
         } u;
         u.value = z[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
-            return travkan_lite_nan_row_f64(logits);
+            for (i = 0; i < TRAVKAN_LITE_N_OUT; ++i) {
+                logits[i] = 0.0;
+            }
+            return TRAVKAN_LITE_NONFINITE_INPUT;
         }
+        block[i * TRAVKAN_LITE_BLOCK] = z[i];
     }
-    return travkan_lite_forward_f64(z, logits);
+    travkan_lite_forward_f64(block, y, flags);
+    for (i = 0; i < TRAVKAN_LITE_N_OUT; ++i) {
+        logits[i] = y[i * TRAVKAN_LITE_BLOCK];
+    }
+    return flags[0];
 }
 
 int travkan_lite_classify_f32_batch(const float *TRAVKAN_LITE_RESTRICT x, unsigned char *TRAVKAN_LITE_RESTRICT traversable, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        float logits[TRAVKAN_LITE_N_OUT];
-        const int f = travkan_lite_f32(x + c * TRAVKAN_LITE_N_IN, logits);
-        traversable[c] = (unsigned char)((f & TRAVKAN_LITE_NONFINITE_INPUT) == 0 && logits[1] - logits[0] > TRAVKAN_LITE_THRESHOLD);
-        flags |= f;
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TRAVKAN_LITE_BLOCK) {
+        float logits[TRAVKAN_LITE_N_OUT * TRAVKAN_LITE_BLOCK];
+        int row_flags[TRAVKAN_LITE_BLOCK];
+        const size_t rows = n - c0 < TRAVKAN_LITE_BLOCK ? n - c0 : TRAVKAN_LITE_BLOCK;
+        size_t c;
+        travkan_lite_block_f32(x + c0 * TRAVKAN_LITE_N_IN, rows, logits, row_flags);
+        for (c = 0; c < rows; ++c) {
+            const float *y = logits + c * TRAVKAN_LITE_N_OUT;
+            traversable[c0 + c] = (unsigned char)((row_flags[c] & TRAVKAN_LITE_NONFINITE_INPUT) == 0 && y[1] - y[0] > TRAVKAN_LITE_THRESHOLD);
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }

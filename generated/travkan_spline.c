@@ -2,7 +2,7 @@
  * form "spline", widths 29x24x2, k=3
  * model-sha256 77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f
  * ir-sha256    e6563e6da639711d77ef28b78e1706189891a51cd7b8ecd1e6c117bfb9beec92
- * header-sha256 fba8e4f14e47c189eefbeb5453c0604197087a81316f17d5cee539647bc079e6
+ * header-sha256 8a42a6264e8f66b61fb41c6d38ebe3285448844b6365f5143bf56d007c60d7b9
  * Build with: -std=c99 -O2 -ffp-contract=off   (never -ffast-math for parity). See travkan_spline.h for the API contract.
  */
 #include "travkan_spline.h"
@@ -11,6 +11,11 @@
 #include <stdint.h>
 
 #define TRAVKAN_SPLINE_CLIPPED_OR_NONFINITE (TRAVKAN_SPLINE_NONFINITE_INPUT | TRAVKAN_SPLINE_INPUT_CLIPPED)
+/* cells per block: the layers run feature-major over 4 cells at once, so the compiler vectorises
+ * across cells (one 128-bit vector of floats; emit/c.py block_size) */
+#define TRAVKAN_SPLINE_BLOCK 4u
+/* a row with a NaN (internal, beside the public flags): its logits are 0, its flags only NONFINITE */
+#define TRAVKAN_SPLINE_ROW_NAN 256
 #define TRAVKAN_SPLINE_OUTSIDE ((size_t)-1)
 
 /* ---- f32 (float) tables, laid out in read order ---- */
@@ -3307,185 +3312,194 @@ static float travkan_spline_silu_f32(float x)
     return x / (1.0f + expf(-x));
 }
 
-/* layer 0: 29 -> 24; returns TRAVKAN_SPLINE_OUT_OF_GRID or 0 */
-static int travkan_spline_l0_f32(const float *TRAVKAN_SPLINE_RESTRICT in, float *TRAVKAN_SPLINE_RESTRICT out)
+/* layer 0: 29 -> 24 over one block, feature-major (value i of cell c at
+ * [i * TRAVKAN_SPLINE_BLOCK + c]); ORs TRAVKAN_SPLINE_OUT_OF_GRID into flags[c] */
+static void travkan_spline_l0_f32(const float *TRAVKAN_SPLINE_RESTRICT in, float *TRAVKAN_SPLINE_RESTRICT out, int *TRAVKAN_SPLINE_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
-    size_t span[29];
-    float bases[116];
-    float silu[29];
     for (j = 0; j < 24u; ++j) {
-        out[j] = 0.0f;
-    }
-    /* Phases over all inputs, each with short independent iterations so they overlap:
-     * (1) span search, (2) the k+1 nonzero bases, (3) silu, (4) one fused accumulation. */
-    for (a = 0; a < 29u; ++a) {
-        const float x = in[a];
-        const float *t = &travkan_spline_l0_knots_f32[a * 21u];
-        size_t s = 0u;
-        /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[3..]) */
-        if (x >= t[3u] && x < t[17u]) {
-            /* the last original knot <= x: branch-free binary search, 4 fixed steps */
-            s += 7u & (0u - (size_t)(t[10u + s] <= x));
-            s += 4u & (0u - (size_t)(t[7u + s] <= x));
-            s += 2u & (0u - (size_t)(t[5u + s] <= x));
-            s += 1u & (0u - (size_t)(t[4u + s] <= x));
-            span[a] = s;
-        } else {
-            span[a] = TRAVKAN_SPLINE_OUTSIDE;
-            flags |= TRAVKAN_SPLINE_OUT_OF_GRID;
+        for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+            out[j * TRAVKAN_SPLINE_BLOCK + c] = 0.0f;
         }
     }
-    for (a = 0; a < 29u; ++a) {
-        float *b = &bases[a * 4u];
-        if (span[a] != TRAVKAN_SPLINE_OUTSIDE) {
-            /* local Cox-de Boor triangle, unrolled; denominators are knot differences (as in pykan),
-             * read inverted from a table, so no division */
-            const float x = in[a];
+    /* one cell at a time: the spans differ from cell to cell */
+    for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+        size_t span[29];
+        float bases[116];
+        float silu[29];
+        /* this cell's sums, contiguous so the loops over outputs vectorise; added to out at the end */
+        float acc[24] = { 0.0f };
+        /* Phases over all inputs, each with short independent iterations so they overlap:
+         * (1) span search, (2) the k+1 nonzero bases, (3) silu, (4) one fused accumulation. */
+        for (a = 0; a < 29u; ++a) {
+            const float x = in[a * TRAVKAN_SPLINE_BLOCK + c];
             const float *t = &travkan_spline_l0_knots_f32[a * 21u];
-            const float *inv = &travkan_spline_l0_inv_dt_f32[a * 63u];
-            const size_t s = span[a];
-            float tmp;
-            float saved;
-            const float l1 = x - t[s + 3u];
-            const float r1 = t[s + 4u] - x;
-            const float l2 = x - t[s + 2u];
-            const float r2 = t[s + 5u] - x;
-            const float l3 = x - t[s + 1u];
-            const float r3 = t[s + 6u] - x;
-            b[0] = 1.0f;
-            saved = 0.0f;
-            tmp = b[0] * inv[3u + s];
-            b[0] = saved + r1 * tmp;
-            saved = l1 * tmp;
-            b[1] = saved;
-            saved = 0.0f;
-            tmp = b[0] * inv[23u + s];
-            b[0] = saved + r1 * tmp;
-            saved = l2 * tmp;
-            tmp = b[1] * inv[24u + s];
-            b[1] = saved + r2 * tmp;
-            saved = l1 * tmp;
-            b[2] = saved;
-            saved = 0.0f;
-            tmp = b[0] * inv[43u + s];
-            b[0] = saved + r1 * tmp;
-            saved = l3 * tmp;
-            tmp = b[1] * inv[44u + s];
-            b[1] = saved + r2 * tmp;
-            saved = l2 * tmp;
-            tmp = b[2] * inv[45u + s];
-            b[2] = saved + r3 * tmp;
-            saved = l1 * tmp;
-            b[3] = saved;
-        } else {
-            /* outside: all bases 0; slab 0 is then read with zero weights */
-            b[0] = 0.0f;
-            b[1] = 0.0f;
-            b[2] = 0.0f;
-            b[3] = 0.0f;
-            span[a] = 0u;
-        }
-    }
-    for (a = 0; a < 29u; ++a) {
-        silu[a] = travkan_spline_silu_f32(in[a]);
-    }
-    for (a = 0; a < 29u; ++a) {
-        /* padded coefficients: the slab [s .. s+k][out] holds exactly this span's weights */
-        const float *w = &travkan_spline_l0_coef_f32[(a * 17u + span[a]) * 24u];
-        const float *sb = &travkan_spline_l0_sb_f32[a * 24u];
-        const float *b = &bases[a * 4u];
-        const float base = silu[a];
-        const float b0 = b[0];
-        const float b1 = b[1];
-        const float b2 = b[2];
-        const float b3 = b[3];
-        for (j = 0; j < 24u; ++j) {
-            out[j] += sb[j] * base + w[j] * b0 + w[24u + j] * b1 + w[48u + j] * b2 + w[72u + j] * b3;
-        }
-    }
-    return flags;
-}
-
-/* layer 1: 24 -> 2; returns TRAVKAN_SPLINE_OUT_OF_GRID or 0 */
-static int travkan_spline_l1_f32(const float *TRAVKAN_SPLINE_RESTRICT in, float *TRAVKAN_SPLINE_RESTRICT out)
-{
-    int flags = 0;
-    size_t j;
-    size_t a;
-    size_t span[24];
-    float u[24];
-    float silu[24];
-    for (j = 0; j < 2u; ++j) {
-        out[j] = 0.0f;
-    }
-    /* Phases over all inputs, each with short independent iterations so they overlap:
-     * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
-    for (a = 0; a < 24u; ++a) {
-        const float x = in[a];
-        const float *t = &travkan_spline_l1_knots_f32[a * 21u];
-        size_t s = 0u;
-        /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[3..]) */
-        if (x >= t[3u] && x < t[17u]) {
-            /* bucket lookup, then 4 fixed branch-free steps to the last knot <= x */
-            size_t b = (size_t)((x - t[3u]) * travkan_spline_l1_inv_w_f32[a]);
-            if (b > 111u) {
-                b = 111u;
+            size_t s = 0u;
+            /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[3..]) */
+            if (x >= t[3u] && x < t[17u]) {
+                /* the last original knot <= x: branch-free binary search, 4 fixed steps */
+                s += 7u & (0u - (size_t)(t[10u + s] <= x));
+                s += 4u & (0u - (size_t)(t[7u + s] <= x));
+                s += 2u & (0u - (size_t)(t[5u + s] <= x));
+                s += 1u & (0u - (size_t)(t[4u + s] <= x));
+                span[a] = s;
+            } else {
+                span[a] = TRAVKAN_SPLINE_OUTSIDE;
+                flags[c] |= TRAVKAN_SPLINE_OUT_OF_GRID;
             }
-            s = travkan_spline_l1_span0[a * 112u + b];
-            s += (size_t)(t[4u + s] <= x);
-            s += (size_t)(t[4u + s] <= x);
-            s += (size_t)(t[4u + s] <= x);
-            s += (size_t)(t[4u + s] <= x);
-            span[a] = s;
-            u[a] = x - t[3u + s];
-        } else {
-            span[a] = 14u; /* the zero slab */
-            u[a] = 0.0f;
-            flags |= TRAVKAN_SPLINE_OUT_OF_GRID;
+        }
+        for (a = 0; a < 29u; ++a) {
+            float *b = &bases[a * 4u];
+            if (span[a] != TRAVKAN_SPLINE_OUTSIDE) {
+                /* local Cox-de Boor triangle, unrolled; denominators are knot differences (as in pykan),
+                 * read inverted from a table, so no division */
+                const float x = in[a * TRAVKAN_SPLINE_BLOCK + c];
+                const float *t = &travkan_spline_l0_knots_f32[a * 21u];
+                const float *inv = &travkan_spline_l0_inv_dt_f32[a * 63u];
+                const size_t s = span[a];
+                float tmp;
+                float saved;
+                const float l1 = x - t[s + 3u];
+                const float r1 = t[s + 4u] - x;
+                const float l2 = x - t[s + 2u];
+                const float r2 = t[s + 5u] - x;
+                const float l3 = x - t[s + 1u];
+                const float r3 = t[s + 6u] - x;
+                b[0] = 1.0f;
+                saved = 0.0f;
+                tmp = b[0] * inv[3u + s];
+                b[0] = saved + r1 * tmp;
+                saved = l1 * tmp;
+                b[1] = saved;
+                saved = 0.0f;
+                tmp = b[0] * inv[23u + s];
+                b[0] = saved + r1 * tmp;
+                saved = l2 * tmp;
+                tmp = b[1] * inv[24u + s];
+                b[1] = saved + r2 * tmp;
+                saved = l1 * tmp;
+                b[2] = saved;
+                saved = 0.0f;
+                tmp = b[0] * inv[43u + s];
+                b[0] = saved + r1 * tmp;
+                saved = l3 * tmp;
+                tmp = b[1] * inv[44u + s];
+                b[1] = saved + r2 * tmp;
+                saved = l2 * tmp;
+                tmp = b[2] * inv[45u + s];
+                b[2] = saved + r3 * tmp;
+                saved = l1 * tmp;
+                b[3] = saved;
+            } else {
+                /* outside: all bases 0; slab 0 is then read with zero weights */
+                b[0] = 0.0f;
+                b[1] = 0.0f;
+                b[2] = 0.0f;
+                b[3] = 0.0f;
+                span[a] = 0u;
+            }
+        }
+        for (a = 0; a < 29u; ++a) {
+            silu[a] = travkan_spline_silu_f32(in[a * TRAVKAN_SPLINE_BLOCK + c]);
+        }
+        for (a = 0; a < 29u; ++a) {
+            /* padded coefficients: the slab [s .. s+k][out] holds exactly this span's weights */
+            const float *w = &travkan_spline_l0_coef_f32[(a * 17u + span[a]) * 24u];
+            const float *sb = &travkan_spline_l0_sb_f32[a * 24u];
+            const float *b = &bases[a * 4u];
+            const float base = silu[a];
+            const float b0 = b[0];
+            const float b1 = b[1];
+            const float b2 = b[2];
+            const float b3 = b[3];
+            for (j = 0; j < 24u; ++j) {
+                acc[j] += sb[j] * base + w[j] * b0 + w[24u + j] * b1 + w[48u + j] * b2 + w[72u + j] * b3;
+            }
+        }
+        for (j = 0; j < 24u; ++j) {
+            out[j * TRAVKAN_SPLINE_BLOCK + c] += acc[j];
         }
     }
-    for (a = 0; a < 24u; ++a) {
-        silu[a] = travkan_spline_silu_f32(in[a]);
-    }
-    for (a = 0; a < 24u; ++a) {
-        /* Horner in u over this span's polynomial, for all outputs */
-        const float *w = &travkan_spline_l1_ppoly_f32[(a * 15u + span[a]) * 8u];
-        const float *sb = &travkan_spline_l1_sb_f32[a * 2u];
-        const float base = silu[a];
-        const float ua = u[a];
-        for (j = 0; j < 2u; ++j) {
-            out[j] += sb[j] * base + (w[j] + ua * (w[2u + j] + ua * (w[4u + j] + ua * w[6u + j])));
-        }
-    }
-    return flags;
 }
 
-/* normalised inputs -> logits, through every layer */
-static int travkan_spline_forward_f32(const float *TRAVKAN_SPLINE_RESTRICT z, float *TRAVKAN_SPLINE_RESTRICT y)
-{
-    float h1[24];
-    int flags = 0;
-    flags |= travkan_spline_l0_f32(z, h1);
-    flags |= travkan_spline_l1_f32(h1, y);
-    return flags;
-}
-
-/* NaN anywhere: logits 0 and only the non-finite flag (bit test on the representation) */
-static int travkan_spline_nan_row_f32(float *y)
+/* layer 1: 24 -> 2 over one block, feature-major (value i of cell c at
+ * [i * TRAVKAN_SPLINE_BLOCK + c]); ORs TRAVKAN_SPLINE_OUT_OF_GRID into flags[c] */
+static void travkan_spline_l1_f32(const float *TRAVKAN_SPLINE_RESTRICT in, float *TRAVKAN_SPLINE_RESTRICT out, int *TRAVKAN_SPLINE_RESTRICT flags)
 {
     size_t j;
-    for (j = 0; j < TRAVKAN_SPLINE_N_OUT; ++j) {
-        y[j] = 0.0f;
+    size_t c;
+    size_t a;
+    for (j = 0; j < 2u; ++j) {
+        for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+            out[j * TRAVKAN_SPLINE_BLOCK + c] = 0.0f;
+        }
     }
-    return TRAVKAN_SPLINE_NONFINITE_INPUT;
+    /* one cell at a time: the spans differ from cell to cell */
+    for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+        size_t span[24];
+        float u[24];
+        float silu[24];
+        /* this cell's sums, contiguous so the loops over outputs vectorise; added to out at the end */
+        float acc[2] = { 0.0f };
+        /* Phases over all inputs, each with short independent iterations so they overlap:
+         * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
+        for (a = 0; a < 24u; ++a) {
+            const float x = in[a * TRAVKAN_SPLINE_BLOCK + c];
+            const float *t = &travkan_spline_l1_knots_f32[a * 21u];
+            size_t s = 0u;
+            /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[3..]) */
+            if (x >= t[3u] && x < t[17u]) {
+                /* bucket lookup, then 4 fixed branch-free steps to the last knot <= x */
+                size_t b = (size_t)((x - t[3u]) * travkan_spline_l1_inv_w_f32[a]);
+                if (b > 111u) {
+                    b = 111u;
+                }
+                s = travkan_spline_l1_span0[a * 112u + b];
+                s += (size_t)(t[4u + s] <= x);
+                s += (size_t)(t[4u + s] <= x);
+                s += (size_t)(t[4u + s] <= x);
+                s += (size_t)(t[4u + s] <= x);
+                span[a] = s;
+                u[a] = x - t[3u + s];
+            } else {
+                span[a] = 14u; /* the zero slab */
+                u[a] = 0.0f;
+                flags[c] |= TRAVKAN_SPLINE_OUT_OF_GRID;
+            }
+        }
+        for (a = 0; a < 24u; ++a) {
+            silu[a] = travkan_spline_silu_f32(in[a * TRAVKAN_SPLINE_BLOCK + c]);
+        }
+        for (a = 0; a < 24u; ++a) {
+            /* Horner in u over this span's polynomial, for all outputs */
+            const float *w = &travkan_spline_l1_ppoly_f32[(a * 15u + span[a]) * 8u];
+            const float *sb = &travkan_spline_l1_sb_f32[a * 2u];
+            const float base = silu[a];
+            const float ua = u[a];
+            for (j = 0; j < 2u; ++j) {
+                acc[j] += sb[j] * base + (w[j] + ua * (w[2u + j] + ua * (w[4u + j] + ua * w[6u + j])));
+            }
+        }
+        for (j = 0; j < 2u; ++j) {
+            out[j * TRAVKAN_SPLINE_BLOCK + c] += acc[j];
+        }
+    }
 }
 
-static int travkan_spline_cell_f32(const float *TRAVKAN_SPLINE_RESTRICT x, float *TRAVKAN_SPLINE_RESTRICT y)
+/* normalised inputs -> logits of one block, feature-major, through every layer; ORs
+ * TRAVKAN_SPLINE_OUT_OF_GRID into flags[c] */
+static void travkan_spline_forward_f32(const float *TRAVKAN_SPLINE_RESTRICT z, float *TRAVKAN_SPLINE_RESTRICT y, int *TRAVKAN_SPLINE_RESTRICT flags)
 {
-    float z[TRAVKAN_SPLINE_N_IN];
+    float h1[24u * TRAVKAN_SPLINE_BLOCK];
+    travkan_spline_l0_f32(z, h1, flags);
+    travkan_spline_l1_f32(h1, y, flags);
+}
+
+/* The exact policy for row x, into column c of the block z: its flags, or TRAVKAN_SPLINE_ROW_NAN (column 0). */
+static int travkan_spline_row_f32(const float *TRAVKAN_SPLINE_RESTRICT x, float *TRAVKAN_SPLINE_RESTRICT z, size_t c)
+{
     int flags = 0;
     size_t i;
     for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
@@ -3496,10 +3510,13 @@ static int travkan_spline_cell_f32(const float *TRAVKAN_SPLINE_RESTRICT x, float
         u.value = x[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
             if ((u.bits & 0x007fffffu) != 0u) {
-                return travkan_spline_nan_row_f32(y);
+                for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
+                    z[i * TRAVKAN_SPLINE_BLOCK + c] = 0.0f;
+                }
+                return TRAVKAN_SPLINE_ROW_NAN;
             }
             flags |= TRAVKAN_SPLINE_CLIPPED_OR_NONFINITE;
-            z[i] = (u.bits >> 31) != 0u ? -5.0f : 5.0f;
+            z[i * TRAVKAN_SPLINE_BLOCK + c] = (u.bits >> 31) != 0u ? -5.0f : 5.0f;
         } else {
             float v = (x[i] - travkan_spline_mean_f32[i]) * travkan_spline_inv_std_f32[i];
             if (v > 5.0f) {
@@ -3509,30 +3526,98 @@ static int travkan_spline_cell_f32(const float *TRAVKAN_SPLINE_RESTRICT x, float
                 v = -5.0f;
                 flags |= TRAVKAN_SPLINE_INPUT_CLIPPED;
             }
-            z[i] = v;
+            z[i * TRAVKAN_SPLINE_BLOCK + c] = v;
         }
     }
-    return flags | travkan_spline_forward_f32(z, y);
+    return flags;
+}
+
+/* n <= TRAVKAN_SPLINE_BLOCK rows of x -> their logits (row-major) and each row's flags */
+static void travkan_spline_block_f32(const float *TRAVKAN_SPLINE_RESTRICT x, size_t n, float *TRAVKAN_SPLINE_RESTRICT logits,
+                        int *TRAVKAN_SPLINE_RESTRICT row_flags)
+{
+    float z[TRAVKAN_SPLINE_N_IN * TRAVKAN_SPLINE_BLOCK];
+    float y[TRAVKAN_SPLINE_N_OUT * TRAVKAN_SPLINE_BLOCK];
+    int flags[TRAVKAN_SPLINE_BLOCK];
+    size_t i;
+    size_t c;
+    if (n == TRAVKAN_SPLINE_BLOCK) {
+        /* flags[c] first marks the rows to redo */
+        for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+            flags[c] = 0;
+        }
+        for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
+            const float mean = travkan_spline_mean_f32[i];
+            const float inv_std = travkan_spline_inv_std_f32[i];
+            for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+                union {
+                    float value;
+                    uint32_t bits;
+                } u;
+                float v;
+                u.value = x[c * TRAVKAN_SPLINE_N_IN + i];
+                v = (u.value - mean) * inv_std;
+                flags[c] |= (int)((u.bits & 0x7f800000u) == 0x7f800000u) | (v > 5.0f) | (v < -5.0f);
+                z[i * TRAVKAN_SPLINE_BLOCK + c] = v;
+            }
+        }
+        for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+            flags[c] = flags[c] ? travkan_spline_row_f32(x + c * TRAVKAN_SPLINE_N_IN, z, c) : 0;
+        }
+    } else {
+        for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+            if (c < n) {
+                flags[c] = travkan_spline_row_f32(x + c * TRAVKAN_SPLINE_N_IN, z, c);
+            } else {
+                for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
+                    z[i * TRAVKAN_SPLINE_BLOCK + c] = 0.0f;
+                }
+                flags[c] = 0;
+            }
+        }
+    }
+    travkan_spline_forward_f32(z, y, flags);
+    for (c = 0; c < n; ++c) {
+        const int nan_row = (flags[c] & TRAVKAN_SPLINE_ROW_NAN) != 0;
+        for (i = 0; i < TRAVKAN_SPLINE_N_OUT; ++i) {
+            logits[c * TRAVKAN_SPLINE_N_OUT + i] = nan_row ? 0.0f : y[i * TRAVKAN_SPLINE_BLOCK + c];
+        }
+        row_flags[c] = nan_row ? TRAVKAN_SPLINE_NONFINITE_INPUT : flags[c];
+    }
 }
 
 int travkan_spline_f32(const float *TRAVKAN_SPLINE_RESTRICT x, float *TRAVKAN_SPLINE_RESTRICT logits)
 {
-    return travkan_spline_cell_f32(x, logits);
+    int flags;
+    travkan_spline_block_f32(x, 1u, logits, &flags);
+    return flags;
 }
 
 int travkan_spline_f32_batch(const float *TRAVKAN_SPLINE_RESTRICT x, float *TRAVKAN_SPLINE_RESTRICT logits, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        flags |= travkan_spline_cell_f32(x + c * TRAVKAN_SPLINE_N_IN, logits + c * TRAVKAN_SPLINE_N_OUT);
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TRAVKAN_SPLINE_BLOCK) {
+        int row_flags[TRAVKAN_SPLINE_BLOCK];
+        const size_t rows = n - c0 < TRAVKAN_SPLINE_BLOCK ? n - c0 : TRAVKAN_SPLINE_BLOCK;
+        size_t c;
+        travkan_spline_block_f32(x + c0 * TRAVKAN_SPLINE_N_IN, rows, logits + c0 * TRAVKAN_SPLINE_N_OUT, row_flags);
+        for (c = 0; c < rows; ++c) {
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }
 
 int travkan_spline_f32_prenormalized(const float *TRAVKAN_SPLINE_RESTRICT z, float *TRAVKAN_SPLINE_RESTRICT logits)
 {
+    float block[TRAVKAN_SPLINE_N_IN * TRAVKAN_SPLINE_BLOCK];
+    float y[TRAVKAN_SPLINE_N_OUT * TRAVKAN_SPLINE_BLOCK];
+    int flags[TRAVKAN_SPLINE_BLOCK] = {0};
     size_t i;
+    for (i = 0; i < TRAVKAN_SPLINE_N_IN * TRAVKAN_SPLINE_BLOCK; ++i) {
+        block[i] = 0.0f;
+    }
     for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
         union {
             float value;
@@ -3540,10 +3625,18 @@ int travkan_spline_f32_prenormalized(const float *TRAVKAN_SPLINE_RESTRICT z, flo
         } u;
         u.value = z[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
-            return travkan_spline_nan_row_f32(logits);
+            for (i = 0; i < TRAVKAN_SPLINE_N_OUT; ++i) {
+                logits[i] = 0.0f;
+            }
+            return TRAVKAN_SPLINE_NONFINITE_INPUT;
         }
+        block[i * TRAVKAN_SPLINE_BLOCK] = z[i];
     }
-    return travkan_spline_forward_f32(z, logits);
+    travkan_spline_forward_f32(block, y, flags);
+    for (i = 0; i < TRAVKAN_SPLINE_N_OUT; ++i) {
+        logits[i] = y[i * TRAVKAN_SPLINE_BLOCK];
+    }
+    return flags[0];
 }
 
 /* ---- f64 (double) tables, laid out in read order ---- */
@@ -6669,185 +6762,194 @@ static double travkan_spline_silu_f64(double x)
     return x / (1.0 + exp(-x));
 }
 
-/* layer 0: 29 -> 24; returns TRAVKAN_SPLINE_OUT_OF_GRID or 0 */
-static int travkan_spline_l0_f64(const double *TRAVKAN_SPLINE_RESTRICT in, double *TRAVKAN_SPLINE_RESTRICT out)
+/* layer 0: 29 -> 24 over one block, feature-major (value i of cell c at
+ * [i * TRAVKAN_SPLINE_BLOCK + c]); ORs TRAVKAN_SPLINE_OUT_OF_GRID into flags[c] */
+static void travkan_spline_l0_f64(const double *TRAVKAN_SPLINE_RESTRICT in, double *TRAVKAN_SPLINE_RESTRICT out, int *TRAVKAN_SPLINE_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
-    size_t span[29];
-    double bases[116];
-    double silu[29];
     for (j = 0; j < 24u; ++j) {
-        out[j] = 0.0;
-    }
-    /* Phases over all inputs, each with short independent iterations so they overlap:
-     * (1) span search, (2) the k+1 nonzero bases, (3) silu, (4) one fused accumulation. */
-    for (a = 0; a < 29u; ++a) {
-        const double x = in[a];
-        const double *t = &travkan_spline_l0_knots_f64[a * 21u];
-        size_t s = 0u;
-        /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[3..]) */
-        if (x >= t[3u] && x < t[17u]) {
-            /* the last original knot <= x: branch-free binary search, 4 fixed steps */
-            s += 7u & (0u - (size_t)(t[10u + s] <= x));
-            s += 4u & (0u - (size_t)(t[7u + s] <= x));
-            s += 2u & (0u - (size_t)(t[5u + s] <= x));
-            s += 1u & (0u - (size_t)(t[4u + s] <= x));
-            span[a] = s;
-        } else {
-            span[a] = TRAVKAN_SPLINE_OUTSIDE;
-            flags |= TRAVKAN_SPLINE_OUT_OF_GRID;
+        for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+            out[j * TRAVKAN_SPLINE_BLOCK + c] = 0.0;
         }
     }
-    for (a = 0; a < 29u; ++a) {
-        double *b = &bases[a * 4u];
-        if (span[a] != TRAVKAN_SPLINE_OUTSIDE) {
-            /* local Cox-de Boor triangle, unrolled; denominators are knot differences (as in pykan),
-             * read inverted from a table, so no division */
-            const double x = in[a];
+    /* one cell at a time: the spans differ from cell to cell */
+    for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+        size_t span[29];
+        double bases[116];
+        double silu[29];
+        /* this cell's sums, contiguous so the loops over outputs vectorise; added to out at the end */
+        double acc[24] = { 0.0 };
+        /* Phases over all inputs, each with short independent iterations so they overlap:
+         * (1) span search, (2) the k+1 nonzero bases, (3) silu, (4) one fused accumulation. */
+        for (a = 0; a < 29u; ++a) {
+            const double x = in[a * TRAVKAN_SPLINE_BLOCK + c];
             const double *t = &travkan_spline_l0_knots_f64[a * 21u];
-            const double *inv = &travkan_spline_l0_inv_dt_f64[a * 63u];
-            const size_t s = span[a];
-            double tmp;
-            double saved;
-            const double l1 = x - t[s + 3u];
-            const double r1 = t[s + 4u] - x;
-            const double l2 = x - t[s + 2u];
-            const double r2 = t[s + 5u] - x;
-            const double l3 = x - t[s + 1u];
-            const double r3 = t[s + 6u] - x;
-            b[0] = 1.0;
-            saved = 0.0;
-            tmp = b[0] * inv[3u + s];
-            b[0] = saved + r1 * tmp;
-            saved = l1 * tmp;
-            b[1] = saved;
-            saved = 0.0;
-            tmp = b[0] * inv[23u + s];
-            b[0] = saved + r1 * tmp;
-            saved = l2 * tmp;
-            tmp = b[1] * inv[24u + s];
-            b[1] = saved + r2 * tmp;
-            saved = l1 * tmp;
-            b[2] = saved;
-            saved = 0.0;
-            tmp = b[0] * inv[43u + s];
-            b[0] = saved + r1 * tmp;
-            saved = l3 * tmp;
-            tmp = b[1] * inv[44u + s];
-            b[1] = saved + r2 * tmp;
-            saved = l2 * tmp;
-            tmp = b[2] * inv[45u + s];
-            b[2] = saved + r3 * tmp;
-            saved = l1 * tmp;
-            b[3] = saved;
-        } else {
-            /* outside: all bases 0; slab 0 is then read with zero weights */
-            b[0] = 0.0;
-            b[1] = 0.0;
-            b[2] = 0.0;
-            b[3] = 0.0;
-            span[a] = 0u;
-        }
-    }
-    for (a = 0; a < 29u; ++a) {
-        silu[a] = travkan_spline_silu_f64(in[a]);
-    }
-    for (a = 0; a < 29u; ++a) {
-        /* padded coefficients: the slab [s .. s+k][out] holds exactly this span's weights */
-        const double *w = &travkan_spline_l0_coef_f64[(a * 17u + span[a]) * 24u];
-        const double *sb = &travkan_spline_l0_sb_f64[a * 24u];
-        const double *b = &bases[a * 4u];
-        const double base = silu[a];
-        const double b0 = b[0];
-        const double b1 = b[1];
-        const double b2 = b[2];
-        const double b3 = b[3];
-        for (j = 0; j < 24u; ++j) {
-            out[j] += sb[j] * base + w[j] * b0 + w[24u + j] * b1 + w[48u + j] * b2 + w[72u + j] * b3;
-        }
-    }
-    return flags;
-}
-
-/* layer 1: 24 -> 2; returns TRAVKAN_SPLINE_OUT_OF_GRID or 0 */
-static int travkan_spline_l1_f64(const double *TRAVKAN_SPLINE_RESTRICT in, double *TRAVKAN_SPLINE_RESTRICT out)
-{
-    int flags = 0;
-    size_t j;
-    size_t a;
-    size_t span[24];
-    double u[24];
-    double silu[24];
-    for (j = 0; j < 2u; ++j) {
-        out[j] = 0.0;
-    }
-    /* Phases over all inputs, each with short independent iterations so they overlap:
-     * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
-    for (a = 0; a < 24u; ++a) {
-        const double x = in[a];
-        const double *t = &travkan_spline_l1_knots_f64[a * 21u];
-        size_t s = 0u;
-        /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[3..]) */
-        if (x >= t[3u] && x < t[17u]) {
-            /* bucket lookup, then 4 fixed branch-free steps to the last knot <= x */
-            size_t b = (size_t)((x - t[3u]) * travkan_spline_l1_inv_w_f64[a]);
-            if (b > 111u) {
-                b = 111u;
+            size_t s = 0u;
+            /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[3..]) */
+            if (x >= t[3u] && x < t[17u]) {
+                /* the last original knot <= x: branch-free binary search, 4 fixed steps */
+                s += 7u & (0u - (size_t)(t[10u + s] <= x));
+                s += 4u & (0u - (size_t)(t[7u + s] <= x));
+                s += 2u & (0u - (size_t)(t[5u + s] <= x));
+                s += 1u & (0u - (size_t)(t[4u + s] <= x));
+                span[a] = s;
+            } else {
+                span[a] = TRAVKAN_SPLINE_OUTSIDE;
+                flags[c] |= TRAVKAN_SPLINE_OUT_OF_GRID;
             }
-            s = travkan_spline_l1_span0[a * 112u + b];
-            s += (size_t)(t[4u + s] <= x);
-            s += (size_t)(t[4u + s] <= x);
-            s += (size_t)(t[4u + s] <= x);
-            s += (size_t)(t[4u + s] <= x);
-            span[a] = s;
-            u[a] = x - t[3u + s];
-        } else {
-            span[a] = 14u; /* the zero slab */
-            u[a] = 0.0;
-            flags |= TRAVKAN_SPLINE_OUT_OF_GRID;
+        }
+        for (a = 0; a < 29u; ++a) {
+            double *b = &bases[a * 4u];
+            if (span[a] != TRAVKAN_SPLINE_OUTSIDE) {
+                /* local Cox-de Boor triangle, unrolled; denominators are knot differences (as in pykan),
+                 * read inverted from a table, so no division */
+                const double x = in[a * TRAVKAN_SPLINE_BLOCK + c];
+                const double *t = &travkan_spline_l0_knots_f64[a * 21u];
+                const double *inv = &travkan_spline_l0_inv_dt_f64[a * 63u];
+                const size_t s = span[a];
+                double tmp;
+                double saved;
+                const double l1 = x - t[s + 3u];
+                const double r1 = t[s + 4u] - x;
+                const double l2 = x - t[s + 2u];
+                const double r2 = t[s + 5u] - x;
+                const double l3 = x - t[s + 1u];
+                const double r3 = t[s + 6u] - x;
+                b[0] = 1.0;
+                saved = 0.0;
+                tmp = b[0] * inv[3u + s];
+                b[0] = saved + r1 * tmp;
+                saved = l1 * tmp;
+                b[1] = saved;
+                saved = 0.0;
+                tmp = b[0] * inv[23u + s];
+                b[0] = saved + r1 * tmp;
+                saved = l2 * tmp;
+                tmp = b[1] * inv[24u + s];
+                b[1] = saved + r2 * tmp;
+                saved = l1 * tmp;
+                b[2] = saved;
+                saved = 0.0;
+                tmp = b[0] * inv[43u + s];
+                b[0] = saved + r1 * tmp;
+                saved = l3 * tmp;
+                tmp = b[1] * inv[44u + s];
+                b[1] = saved + r2 * tmp;
+                saved = l2 * tmp;
+                tmp = b[2] * inv[45u + s];
+                b[2] = saved + r3 * tmp;
+                saved = l1 * tmp;
+                b[3] = saved;
+            } else {
+                /* outside: all bases 0; slab 0 is then read with zero weights */
+                b[0] = 0.0;
+                b[1] = 0.0;
+                b[2] = 0.0;
+                b[3] = 0.0;
+                span[a] = 0u;
+            }
+        }
+        for (a = 0; a < 29u; ++a) {
+            silu[a] = travkan_spline_silu_f64(in[a * TRAVKAN_SPLINE_BLOCK + c]);
+        }
+        for (a = 0; a < 29u; ++a) {
+            /* padded coefficients: the slab [s .. s+k][out] holds exactly this span's weights */
+            const double *w = &travkan_spline_l0_coef_f64[(a * 17u + span[a]) * 24u];
+            const double *sb = &travkan_spline_l0_sb_f64[a * 24u];
+            const double *b = &bases[a * 4u];
+            const double base = silu[a];
+            const double b0 = b[0];
+            const double b1 = b[1];
+            const double b2 = b[2];
+            const double b3 = b[3];
+            for (j = 0; j < 24u; ++j) {
+                acc[j] += sb[j] * base + w[j] * b0 + w[24u + j] * b1 + w[48u + j] * b2 + w[72u + j] * b3;
+            }
+        }
+        for (j = 0; j < 24u; ++j) {
+            out[j * TRAVKAN_SPLINE_BLOCK + c] += acc[j];
         }
     }
-    for (a = 0; a < 24u; ++a) {
-        silu[a] = travkan_spline_silu_f64(in[a]);
-    }
-    for (a = 0; a < 24u; ++a) {
-        /* Horner in u over this span's polynomial, for all outputs */
-        const double *w = &travkan_spline_l1_ppoly_f64[(a * 15u + span[a]) * 8u];
-        const double *sb = &travkan_spline_l1_sb_f64[a * 2u];
-        const double base = silu[a];
-        const double ua = u[a];
-        for (j = 0; j < 2u; ++j) {
-            out[j] += sb[j] * base + (w[j] + ua * (w[2u + j] + ua * (w[4u + j] + ua * w[6u + j])));
-        }
-    }
-    return flags;
 }
 
-/* normalised inputs -> logits, through every layer */
-static int travkan_spline_forward_f64(const double *TRAVKAN_SPLINE_RESTRICT z, double *TRAVKAN_SPLINE_RESTRICT y)
-{
-    double h1[24];
-    int flags = 0;
-    flags |= travkan_spline_l0_f64(z, h1);
-    flags |= travkan_spline_l1_f64(h1, y);
-    return flags;
-}
-
-/* NaN anywhere: logits 0 and only the non-finite flag (bit test on the representation) */
-static int travkan_spline_nan_row_f64(double *y)
+/* layer 1: 24 -> 2 over one block, feature-major (value i of cell c at
+ * [i * TRAVKAN_SPLINE_BLOCK + c]); ORs TRAVKAN_SPLINE_OUT_OF_GRID into flags[c] */
+static void travkan_spline_l1_f64(const double *TRAVKAN_SPLINE_RESTRICT in, double *TRAVKAN_SPLINE_RESTRICT out, int *TRAVKAN_SPLINE_RESTRICT flags)
 {
     size_t j;
-    for (j = 0; j < TRAVKAN_SPLINE_N_OUT; ++j) {
-        y[j] = 0.0;
+    size_t c;
+    size_t a;
+    for (j = 0; j < 2u; ++j) {
+        for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+            out[j * TRAVKAN_SPLINE_BLOCK + c] = 0.0;
+        }
     }
-    return TRAVKAN_SPLINE_NONFINITE_INPUT;
+    /* one cell at a time: the spans differ from cell to cell */
+    for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+        size_t span[24];
+        double u[24];
+        double silu[24];
+        /* this cell's sums, contiguous so the loops over outputs vectorise; added to out at the end */
+        double acc[2] = { 0.0 };
+        /* Phases over all inputs, each with short independent iterations so they overlap:
+         * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
+        for (a = 0; a < 24u; ++a) {
+            const double x = in[a * TRAVKAN_SPLINE_BLOCK + c];
+            const double *t = &travkan_spline_l1_knots_f64[a * 21u];
+            size_t s = 0u;
+            /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[3..]) */
+            if (x >= t[3u] && x < t[17u]) {
+                /* bucket lookup, then 4 fixed branch-free steps to the last knot <= x */
+                size_t b = (size_t)((x - t[3u]) * travkan_spline_l1_inv_w_f64[a]);
+                if (b > 111u) {
+                    b = 111u;
+                }
+                s = travkan_spline_l1_span0[a * 112u + b];
+                s += (size_t)(t[4u + s] <= x);
+                s += (size_t)(t[4u + s] <= x);
+                s += (size_t)(t[4u + s] <= x);
+                s += (size_t)(t[4u + s] <= x);
+                span[a] = s;
+                u[a] = x - t[3u + s];
+            } else {
+                span[a] = 14u; /* the zero slab */
+                u[a] = 0.0;
+                flags[c] |= TRAVKAN_SPLINE_OUT_OF_GRID;
+            }
+        }
+        for (a = 0; a < 24u; ++a) {
+            silu[a] = travkan_spline_silu_f64(in[a * TRAVKAN_SPLINE_BLOCK + c]);
+        }
+        for (a = 0; a < 24u; ++a) {
+            /* Horner in u over this span's polynomial, for all outputs */
+            const double *w = &travkan_spline_l1_ppoly_f64[(a * 15u + span[a]) * 8u];
+            const double *sb = &travkan_spline_l1_sb_f64[a * 2u];
+            const double base = silu[a];
+            const double ua = u[a];
+            for (j = 0; j < 2u; ++j) {
+                acc[j] += sb[j] * base + (w[j] + ua * (w[2u + j] + ua * (w[4u + j] + ua * w[6u + j])));
+            }
+        }
+        for (j = 0; j < 2u; ++j) {
+            out[j * TRAVKAN_SPLINE_BLOCK + c] += acc[j];
+        }
+    }
 }
 
-static int travkan_spline_cell_f64(const double *TRAVKAN_SPLINE_RESTRICT x, double *TRAVKAN_SPLINE_RESTRICT y)
+/* normalised inputs -> logits of one block, feature-major, through every layer; ORs
+ * TRAVKAN_SPLINE_OUT_OF_GRID into flags[c] */
+static void travkan_spline_forward_f64(const double *TRAVKAN_SPLINE_RESTRICT z, double *TRAVKAN_SPLINE_RESTRICT y, int *TRAVKAN_SPLINE_RESTRICT flags)
 {
-    double z[TRAVKAN_SPLINE_N_IN];
+    double h1[24u * TRAVKAN_SPLINE_BLOCK];
+    travkan_spline_l0_f64(z, h1, flags);
+    travkan_spline_l1_f64(h1, y, flags);
+}
+
+/* The exact policy for row x, into column c of the block z: its flags, or TRAVKAN_SPLINE_ROW_NAN (column 0). */
+static int travkan_spline_row_f64(const double *TRAVKAN_SPLINE_RESTRICT x, double *TRAVKAN_SPLINE_RESTRICT z, size_t c)
+{
     int flags = 0;
     size_t i;
     for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
@@ -6858,10 +6960,13 @@ static int travkan_spline_cell_f64(const double *TRAVKAN_SPLINE_RESTRICT x, doub
         u.value = x[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
             if ((u.bits & 0x000fffffffffffffu) != 0u) {
-                return travkan_spline_nan_row_f64(y);
+                for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
+                    z[i * TRAVKAN_SPLINE_BLOCK + c] = 0.0;
+                }
+                return TRAVKAN_SPLINE_ROW_NAN;
             }
             flags |= TRAVKAN_SPLINE_CLIPPED_OR_NONFINITE;
-            z[i] = (u.bits >> 63) != 0u ? -5.0 : 5.0;
+            z[i * TRAVKAN_SPLINE_BLOCK + c] = (u.bits >> 63) != 0u ? -5.0 : 5.0;
         } else {
             double v = (x[i] - travkan_spline_mean_f64[i]) * travkan_spline_inv_std_f64[i];
             if (v > 5.0) {
@@ -6871,30 +6976,98 @@ static int travkan_spline_cell_f64(const double *TRAVKAN_SPLINE_RESTRICT x, doub
                 v = -5.0;
                 flags |= TRAVKAN_SPLINE_INPUT_CLIPPED;
             }
-            z[i] = v;
+            z[i * TRAVKAN_SPLINE_BLOCK + c] = v;
         }
     }
-    return flags | travkan_spline_forward_f64(z, y);
+    return flags;
+}
+
+/* n <= TRAVKAN_SPLINE_BLOCK rows of x -> their logits (row-major) and each row's flags */
+static void travkan_spline_block_f64(const double *TRAVKAN_SPLINE_RESTRICT x, size_t n, double *TRAVKAN_SPLINE_RESTRICT logits,
+                        int *TRAVKAN_SPLINE_RESTRICT row_flags)
+{
+    double z[TRAVKAN_SPLINE_N_IN * TRAVKAN_SPLINE_BLOCK];
+    double y[TRAVKAN_SPLINE_N_OUT * TRAVKAN_SPLINE_BLOCK];
+    int flags[TRAVKAN_SPLINE_BLOCK];
+    size_t i;
+    size_t c;
+    if (n == TRAVKAN_SPLINE_BLOCK) {
+        /* flags[c] first marks the rows to redo */
+        for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+            flags[c] = 0;
+        }
+        for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
+            const double mean = travkan_spline_mean_f64[i];
+            const double inv_std = travkan_spline_inv_std_f64[i];
+            for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+                union {
+                    double value;
+                    uint64_t bits;
+                } u;
+                double v;
+                u.value = x[c * TRAVKAN_SPLINE_N_IN + i];
+                v = (u.value - mean) * inv_std;
+                flags[c] |= (int)((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) | (v > 5.0) | (v < -5.0);
+                z[i * TRAVKAN_SPLINE_BLOCK + c] = v;
+            }
+        }
+        for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+            flags[c] = flags[c] ? travkan_spline_row_f64(x + c * TRAVKAN_SPLINE_N_IN, z, c) : 0;
+        }
+    } else {
+        for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+            if (c < n) {
+                flags[c] = travkan_spline_row_f64(x + c * TRAVKAN_SPLINE_N_IN, z, c);
+            } else {
+                for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
+                    z[i * TRAVKAN_SPLINE_BLOCK + c] = 0.0;
+                }
+                flags[c] = 0;
+            }
+        }
+    }
+    travkan_spline_forward_f64(z, y, flags);
+    for (c = 0; c < n; ++c) {
+        const int nan_row = (flags[c] & TRAVKAN_SPLINE_ROW_NAN) != 0;
+        for (i = 0; i < TRAVKAN_SPLINE_N_OUT; ++i) {
+            logits[c * TRAVKAN_SPLINE_N_OUT + i] = nan_row ? 0.0 : y[i * TRAVKAN_SPLINE_BLOCK + c];
+        }
+        row_flags[c] = nan_row ? TRAVKAN_SPLINE_NONFINITE_INPUT : flags[c];
+    }
 }
 
 int travkan_spline_f64(const double *TRAVKAN_SPLINE_RESTRICT x, double *TRAVKAN_SPLINE_RESTRICT logits)
 {
-    return travkan_spline_cell_f64(x, logits);
+    int flags;
+    travkan_spline_block_f64(x, 1u, logits, &flags);
+    return flags;
 }
 
 int travkan_spline_f64_batch(const double *TRAVKAN_SPLINE_RESTRICT x, double *TRAVKAN_SPLINE_RESTRICT logits, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        flags |= travkan_spline_cell_f64(x + c * TRAVKAN_SPLINE_N_IN, logits + c * TRAVKAN_SPLINE_N_OUT);
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TRAVKAN_SPLINE_BLOCK) {
+        int row_flags[TRAVKAN_SPLINE_BLOCK];
+        const size_t rows = n - c0 < TRAVKAN_SPLINE_BLOCK ? n - c0 : TRAVKAN_SPLINE_BLOCK;
+        size_t c;
+        travkan_spline_block_f64(x + c0 * TRAVKAN_SPLINE_N_IN, rows, logits + c0 * TRAVKAN_SPLINE_N_OUT, row_flags);
+        for (c = 0; c < rows; ++c) {
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }
 
 int travkan_spline_f64_prenormalized(const double *TRAVKAN_SPLINE_RESTRICT z, double *TRAVKAN_SPLINE_RESTRICT logits)
 {
+    double block[TRAVKAN_SPLINE_N_IN * TRAVKAN_SPLINE_BLOCK];
+    double y[TRAVKAN_SPLINE_N_OUT * TRAVKAN_SPLINE_BLOCK];
+    int flags[TRAVKAN_SPLINE_BLOCK] = {0};
     size_t i;
+    for (i = 0; i < TRAVKAN_SPLINE_N_IN * TRAVKAN_SPLINE_BLOCK; ++i) {
+        block[i] = 0.0;
+    }
     for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
         union {
             double value;
@@ -6902,21 +7075,35 @@ int travkan_spline_f64_prenormalized(const double *TRAVKAN_SPLINE_RESTRICT z, do
         } u;
         u.value = z[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
-            return travkan_spline_nan_row_f64(logits);
+            for (i = 0; i < TRAVKAN_SPLINE_N_OUT; ++i) {
+                logits[i] = 0.0;
+            }
+            return TRAVKAN_SPLINE_NONFINITE_INPUT;
         }
+        block[i * TRAVKAN_SPLINE_BLOCK] = z[i];
     }
-    return travkan_spline_forward_f64(z, logits);
+    travkan_spline_forward_f64(block, y, flags);
+    for (i = 0; i < TRAVKAN_SPLINE_N_OUT; ++i) {
+        logits[i] = y[i * TRAVKAN_SPLINE_BLOCK];
+    }
+    return flags[0];
 }
 
 int travkan_spline_classify_f32_batch(const float *TRAVKAN_SPLINE_RESTRICT x, unsigned char *TRAVKAN_SPLINE_RESTRICT traversable, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        float logits[TRAVKAN_SPLINE_N_OUT];
-        const int f = travkan_spline_f32(x + c * TRAVKAN_SPLINE_N_IN, logits);
-        traversable[c] = (unsigned char)((f & TRAVKAN_SPLINE_NONFINITE_INPUT) == 0 && logits[1] - logits[0] > TRAVKAN_SPLINE_THRESHOLD);
-        flags |= f;
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TRAVKAN_SPLINE_BLOCK) {
+        float logits[TRAVKAN_SPLINE_N_OUT * TRAVKAN_SPLINE_BLOCK];
+        int row_flags[TRAVKAN_SPLINE_BLOCK];
+        const size_t rows = n - c0 < TRAVKAN_SPLINE_BLOCK ? n - c0 : TRAVKAN_SPLINE_BLOCK;
+        size_t c;
+        travkan_spline_block_f32(x + c0 * TRAVKAN_SPLINE_N_IN, rows, logits, row_flags);
+        for (c = 0; c < rows; ++c) {
+            const float *y = logits + c * TRAVKAN_SPLINE_N_OUT;
+            traversable[c0 + c] = (unsigned char)((row_flags[c] & TRAVKAN_SPLINE_NONFINITE_INPUT) == 0 && y[1] - y[0] > TRAVKAN_SPLINE_THRESHOLD);
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }

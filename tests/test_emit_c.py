@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import shutil
 import subprocess
@@ -11,6 +12,7 @@ import pytest
 from irfixtures import lite_ir, spline_ir
 
 from travkan_codegen.emit import render
+from travkan_codegen.errors import InputError
 from travkan_codegen.verify.cffi_build import FLAGS_PARITY, WARN_FLAGS
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
@@ -131,19 +133,23 @@ def test_stack_bytes_bounds_gcc_stack_usage(tmp_path, opt):
         fn, size = line.split("\t")[:2]
         frames[fn.rsplit(":", 1)[-1]] = int(size)
     # the chain below sums these frames; a function it does not know would escape the bound
-    known = {f"{name}_{fn}" for fn in ("info", "silu_f32", "silu_f64", "classify_f32_batch")} | {
-        f"{name}_{part}_{p}" for p in ("f32", "f64") for part in ("cell", "forward", "nan_row", "l0", "l1")} | {
+    known = {f"{name}_{fn}" for fn in ("info", "silu_f32", "silu_f64", "exp_f32", "classify_f32_batch")} | {
+        f"{name}_{part}_{p}" for p in ("f32", "f64") for part in ("block", "row", "forward", "l0", "l1")} | {
         f"{name}_{p}{s}" for p in ("f32", "f64") for s in ("", "_batch", "_prenormalized")}
     assert set(frames) <= known, sorted(set(frames) - known)
     assert {f"{name}_f32_batch", f"{name}_f64_batch"} <= set(frames)  # external: never inlined away
     chains = []
-    for p in ("f32", "f64"):  # entry -> cell -> (forward -> one layer at a time -> silu | nan_row)
-        entry = max(frames.get(f"{name}_{p}{s}", 0) for s in ("", "_batch", "_prenormalized"))
-        if p == "f32":  # classify_f32_batch -> f32 -> cell (or f32 inlined into it)
-            entry = max(entry, frames.get(f"{name}_classify_f32_batch", 0) + frames.get(f"{name}_f32", 0))
-        layer = max(frames.get(f"{name}_l{li}_{p}", 0) for li in range(2)) + frames.get(f"{name}_silu_{p}", 0)
-        below = max(frames.get(f"{name}_forward_{p}", 0) + layer, frames.get(f"{name}_nan_row_{p}", 0))
-        chains.append(entry + frames.get(f"{name}_cell_{p}", 0) + below)
+    for p in ("f32", "f64"):  # entry -> block -> (row | forward -> one layer at a time -> silu or exp),
+        # or prenormalized -> forward
+        entry = max(frames.get(f"{name}_{p}{s}", 0) for s in ("", "_batch"))
+        if p == "f32":  # classify_f32_batch -> block
+            entry = max(entry, frames.get(f"{name}_classify_f32_batch", 0))
+        layer = max(frames.get(f"{name}_l{li}_{p}", 0) for li in range(2)) + max(
+            frames.get(f"{name}_{fn}_{p}", 0) for fn in ("silu", "exp"))
+        forward = frames.get(f"{name}_forward_{p}", 0) + layer
+        below = max(forward, frames.get(f"{name}_row_{p}", 0))
+        chains.append(max(entry + frames.get(f"{name}_block_{p}", 0) + below,
+                          frames.get(f"{name}_{p}_prenormalized", 0) + forward))
     total = max(chains)
     declared = int(re.search(r"#define TK_STACK_STACK_BYTES (\d+)", files[f"{name}.h"]).group(1))
     assert total <= declared, f"deepest call chain {total} > TK_STACK_STACK_BYTES {declared}"
@@ -186,3 +192,10 @@ def test_degenerate_lite_layers_compile(tmp_path):
                "-lm"], tmp_path)
     assert res.returncode == 0, res.stderr
     assert subprocess.run([str(exe)], capture_output=True, text=True).returncode == 0
+
+
+def test_a_threshold_that_is_not_a_float32_value_is_refused():
+    """0.1 has no float32 value: the C's float comparison and a double one could then disagree."""
+    ir = dataclasses.replace(spline_ir(), threshold=0.1)
+    with pytest.raises(InputError, match="threshold 0.1 is not a float32 value"):
+        render(ir, "c", "tk_thr")

@@ -71,8 +71,8 @@ def test_no_spline_edge_no_spline_machinery_in_c_or_numpy():
 @pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("nm") is None, reason="gcc/nm not installed")
 @pytest.mark.parametrize("families, libm", [
     (("linear", "quadratic"), set()),
-    (("linear", "tanh"), {"exp", "expf"}),
-    (("quadratic", "exp", "sin"), {"exp", "expf", "sin", "sinf"}),
+    (("linear", "tanh"), {"exp"}),  # float32 calls the inline e^x of templates/runtime/exp.c, float64 libm's
+    (("quadratic", "exp", "sin"), {"exp", "sin", "sinf"}),
 ])
 def test_object_imports_only_the_libm_the_formula_uses(tmp_path, families, libm):
     assert undefined_symbols(tmp_path, "tk_libm", formula_ir(families)) == libm

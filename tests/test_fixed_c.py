@@ -66,7 +66,7 @@ def test_placeholders_expand_by_identifier():
 
 def test_a_name_containing_fp_keeps_its_own_letters():
     c = render(spline_ir(), "c", "my_fp")["my_fp.c"]
-    assert "my_fp_cell_f32(" in c and "int my_fp_f64_batch(" in c and "my_f32" not in c and "my_f64" not in c
+    assert "my_fp_block_f32(" in c and "int my_fp_f64_batch(" in c and "my_f32" not in c and "my_f64" not in c
     h = render_features("nn_fp", PolarGrid(), "geom")["nn_fp_features.c"]
     assert "int nn_fp_features_classify_scan(" in h and "nn_fp_feat_bin_f64(" in h and "nn_f32" not in h
 

@@ -2,10 +2,14 @@
  * TK_NONFINITE_INPUT; +-Inf and large values clipped to +-REAL_CLIP with TK_INPUT_CLIPPED; the
  * non-finite test is an integer bit test, so -ffast-math cannot fold it away), the normalisation
  * z = (x - mean) * inv_std, and the public entry points (one cell, a row-major batch, and
- * prenormalised input).  Placeholders: see contract.h.
+ * prenormalised input).  Cells go through the layers in blocks of TK_BLOCK, feature-major, so the
+ * compiler vectorises across cells; a block's inputs are normalised in one branch-free pass, and
+ * only a row with a non-finite or clipped input takes the exact per-row policy again.
+ * Placeholders: see contract.h.
  *
  * Needs from the generated file: the tables tk_mean_fp / tk_inv_std_fp [TK_N_IN] and
- * tk_forward_fp (normalised inputs -> logits through every layer, returns TK_OUT_OF_GRID or 0).
+ * tk_forward_fp (a block of normalised inputs -> logits through every layer, feature-major; ORs
+ * TK_OUT_OF_GRID into flags[c]).
  */
 #include "contract.h"
 #ifdef LINT_F64 /* as the _fp rule renders them, so api.h's prototypes check the definitions */
@@ -19,21 +23,11 @@
 #endif
 extern const fp_real tk_mean_fp[TK_N_IN];
 extern const fp_real tk_inv_std_fp[TK_N_IN];
-int tk_forward_fp(const fp_real *TK_RESTRICT z, fp_real *TK_RESTRICT y);
+void tk_forward_fp(const fp_real *TK_RESTRICT z, fp_real *TK_RESTRICT y, int *TK_RESTRICT flags);
 /* ---- copied into the generated file from here on ---- */
-/* NaN anywhere: logits 0 and only the non-finite flag (bit test on the representation) */
-static int tk_nan_row_fp(fp_real *y)
+/* The exact policy for row x, into column c of the block z: its flags, or TK_ROW_NAN (column 0). */
+static int tk_row_fp(const fp_real *TK_RESTRICT x, fp_real *TK_RESTRICT z, size_t c)
 {
-    size_t j;
-    for (j = 0; j < TK_N_OUT; ++j) {
-        y[j] = REAL_ZERO;
-    }
-    return TK_NONFINITE_INPUT;
-}
-
-static int tk_cell_fp(const fp_real *TK_RESTRICT x, fp_real *TK_RESTRICT y)
-{
-    fp_real z[TK_N_IN];
     int flags = 0;
     size_t i;
     for (i = 0; i < TK_N_IN; ++i) {
@@ -44,10 +38,13 @@ static int tk_cell_fp(const fp_real *TK_RESTRICT x, fp_real *TK_RESTRICT y)
         u.value = x[i];
         if ((u.bits & REAL_EXP_MASK) == REAL_EXP_MASK) {
             if ((u.bits & REAL_MANT_MASK) != 0u) {
-                return tk_nan_row_fp(y);
+                for (i = 0; i < TK_N_IN; ++i) {
+                    z[i * TK_BLOCK + c] = REAL_ZERO;
+                }
+                return TK_ROW_NAN;
             }
             flags |= TK_CLIPPED_OR_NONFINITE;
-            z[i] = (u.bits >> REAL_SIGN_SHIFT) != 0u ? -REAL_CLIP : REAL_CLIP;
+            z[i * TK_BLOCK + c] = (u.bits >> REAL_SIGN_SHIFT) != 0u ? -REAL_CLIP : REAL_CLIP;
         } else {
             fp_real v = (x[i] - tk_mean_fp[i]) * tk_inv_std_fp[i];
             if (v > REAL_CLIP) {
@@ -57,30 +54,98 @@ static int tk_cell_fp(const fp_real *TK_RESTRICT x, fp_real *TK_RESTRICT y)
                 v = -REAL_CLIP;
                 flags |= TK_INPUT_CLIPPED;
             }
-            z[i] = v;
+            z[i * TK_BLOCK + c] = v;
         }
     }
-    return flags | tk_forward_fp(z, y);
+    return flags;
+}
+
+/* n <= TK_BLOCK rows of x -> their logits (row-major) and each row's flags */
+static void tk_block_fp(const fp_real *TK_RESTRICT x, size_t n, fp_real *TK_RESTRICT logits,
+                        int *TK_RESTRICT row_flags)
+{
+    fp_real z[TK_N_IN * TK_BLOCK];
+    fp_real y[TK_N_OUT * TK_BLOCK];
+    int flags[TK_BLOCK];
+    size_t i;
+    size_t c;
+    if (n == TK_BLOCK) {
+        /* flags[c] first marks the rows to redo */
+        for (c = 0; c < TK_BLOCK; ++c) {
+            flags[c] = 0;
+        }
+        for (i = 0; i < TK_N_IN; ++i) {
+            const fp_real mean = tk_mean_fp[i];
+            const fp_real inv_std = tk_inv_std_fp[i];
+            for (c = 0; c < TK_BLOCK; ++c) {
+                union {
+                    fp_real value;
+                    fp_bits bits;
+                } u;
+                fp_real v;
+                u.value = x[c * TK_N_IN + i];
+                v = (u.value - mean) * inv_std;
+                flags[c] |= (int)((u.bits & REAL_EXP_MASK) == REAL_EXP_MASK) | (v > REAL_CLIP) | (v < -REAL_CLIP);
+                z[i * TK_BLOCK + c] = v;
+            }
+        }
+        for (c = 0; c < TK_BLOCK; ++c) {
+            flags[c] = flags[c] ? tk_row_fp(x + c * TK_N_IN, z, c) : 0;
+        }
+    } else {
+        for (c = 0; c < TK_BLOCK; ++c) {
+            if (c < n) {
+                flags[c] = tk_row_fp(x + c * TK_N_IN, z, c);
+            } else {
+                for (i = 0; i < TK_N_IN; ++i) {
+                    z[i * TK_BLOCK + c] = REAL_ZERO;
+                }
+                flags[c] = 0;
+            }
+        }
+    }
+    tk_forward_fp(z, y, flags);
+    for (c = 0; c < n; ++c) {
+        const int nan_row = (flags[c] & TK_ROW_NAN) != 0;
+        for (i = 0; i < TK_N_OUT; ++i) {
+            logits[c * TK_N_OUT + i] = nan_row ? REAL_ZERO : y[i * TK_BLOCK + c];
+        }
+        row_flags[c] = nan_row ? TK_NONFINITE_INPUT : flags[c];
+    }
 }
 
 int tk_fp(const fp_real *TK_RESTRICT x, fp_real *TK_RESTRICT logits)
 {
-    return tk_cell_fp(x, logits);
+    int flags;
+    tk_block_fp(x, 1u, logits, &flags);
+    return flags;
 }
 
 int tk_fp_batch(const fp_real *TK_RESTRICT x, fp_real *TK_RESTRICT logits, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        flags |= tk_cell_fp(x + c * TK_N_IN, logits + c * TK_N_OUT);
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TK_BLOCK) {
+        int row_flags[TK_BLOCK];
+        const size_t rows = n - c0 < TK_BLOCK ? n - c0 : TK_BLOCK;
+        size_t c;
+        tk_block_fp(x + c0 * TK_N_IN, rows, logits + c0 * TK_N_OUT, row_flags);
+        for (c = 0; c < rows; ++c) {
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }
 
 int tk_fp_prenormalized(const fp_real *TK_RESTRICT z, fp_real *TK_RESTRICT logits)
 {
+    fp_real block[TK_N_IN * TK_BLOCK];
+    fp_real y[TK_N_OUT * TK_BLOCK];
+    int flags[TK_BLOCK] = {0};
     size_t i;
+    for (i = 0; i < TK_N_IN * TK_BLOCK; ++i) {
+        block[i] = REAL_ZERO;
+    }
     for (i = 0; i < TK_N_IN; ++i) {
         union {
             fp_real value;
@@ -88,8 +153,16 @@ int tk_fp_prenormalized(const fp_real *TK_RESTRICT z, fp_real *TK_RESTRICT logit
         } u;
         u.value = z[i];
         if ((u.bits & REAL_EXP_MASK) == REAL_EXP_MASK) {
-            return tk_nan_row_fp(logits);
+            for (i = 0; i < TK_N_OUT; ++i) {
+                logits[i] = REAL_ZERO;
+            }
+            return TK_NONFINITE_INPUT;
         }
+        block[i * TK_BLOCK] = z[i];
     }
-    return tk_forward_fp(z, logits);
+    tk_forward_fp(block, y, flags);
+    for (i = 0; i < TK_N_OUT; ++i) {
+        logits[i] = y[i * TK_BLOCK];
+    }
+    return flags[0];
 }

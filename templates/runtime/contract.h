@@ -53,5 +53,7 @@ typedef uint32_t fp_bits;
 #define TK_N_OUT 2
 #include "api.h"
 #define TK_CLIPPED_OR_NONFINITE (TK_NONFINITE_INPUT | TK_INPUT_CLIPPED)
+#define TK_BLOCK 4u
+#define TK_ROW_NAN 256
 
 #endif

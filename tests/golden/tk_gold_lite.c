@@ -2,7 +2,7 @@
  * form "lite", widths 2x3x2, k=2
  * model-sha256 0000000000000000000000000000000000000000000000000000000000000000
  * ir-sha256    6762a7d77851324f2fb8bb1950325b0f5e97b4c4adb3de5238ddcebf8bd751aa
- * header-sha256 342cf484d9f84e3df49505f5851ddce4af753cce207057eade46c247345ee16d
+ * header-sha256 5a3ce0fee92996170bee87715fa887d60418fa277a90106b60aacc9442c7ecb4
  * Build with: -std=c99 -O2 -ffp-contract=off   (never -ffast-math for parity). See tk_gold_lite.h for the API contract.
  */
 #include "tk_gold_lite.h"
@@ -11,6 +11,11 @@
 #include <stdint.h>
 
 #define TK_GOLD_LITE_CLIPPED_OR_NONFINITE (TK_GOLD_LITE_NONFINITE_INPUT | TK_GOLD_LITE_INPUT_CLIPPED)
+/* cells per block: the layers run feature-major over 4 cells at once, so the compiler vectorises
+ * across cells (one 128-bit vector of floats; emit/c.py block_size) */
+#define TK_GOLD_LITE_BLOCK 4u
+/* a row with a NaN (internal, beside the public flags): its logits are 0, its flags only NONFINITE */
+#define TK_GOLD_LITE_ROW_NAN 256
 #define TK_GOLD_LITE_OUTSIDE ((size_t)-1)
 
 /* ---- f32 (float) tables, laid out in read order ---- */
@@ -92,115 +97,158 @@ static float tk_gold_lite_silu_f32(float x)
     return x / (1.0f + expf(-x));
 }
 
-/* layer 0: 2 -> 3; returns TK_GOLD_LITE_OUT_OF_GRID or 0 */
-static int tk_gold_lite_l0_f32(const float *TK_GOLD_LITE_RESTRICT in, float *TK_GOLD_LITE_RESTRICT out)
+static inline float tk_gold_lite_exp_f32(float x)
 {
-    int flags = 0;
-    size_t j;
-    size_t a;
-    for (j = 0; j < 3u; ++j) {
-        out[j] = tk_gold_lite_l0_bias_f32[j];
-    }
-    for (a = 0; a < 2u; ++a) {
-        const float x = in[tk_gold_lite_l0_sym_in[a]];
-        if (!(x >= tk_gold_lite_l0_lo_f32[a] && x <= tk_gold_lite_l0_hi_f32[a])) {
-            flags |= TK_GOLD_LITE_OUT_OF_GRID;
-        }
-    }
-    {
-        out[0] += 1.2691598f*(1.0f - 2.0f/(expf(2.0f*(0.010630962f*in[1])) + 1.0f));
-        out[1] += -0.7143035f*in[0] - 1.3517185f*in[1]/(0.96591735f*(in[1]*in[1]) + 1.0f);
-        out[2] += 0.93354315f*expf(1.4491367f*in[1]) + 0.8823076f*(1.0f - 2.0f/(expf(2.0f*(1.4534798f*in[0])) + 1.0f));
-    }
-    return flags;
+    const union {
+        float f;
+        uint32_t u;
+    } lo = {-88.0f}, hi = {89.0f};
+    union {
+        float f;
+        uint32_t u;
+    } v, s;
+    uint32_t below;
+    uint32_t above;
+    int32_t k;
+    float n;
+    float r;
+    float p;
+    v.f = x;
+    below = 0u - (uint32_t)(x < -88.0f);
+    above = 0u - (uint32_t)(x > 89.0f);
+    v.u = (v.u & ~(below | above)) | (lo.u & below) | (hi.u & above);
+    /* k = round(x / ln2): the sum is positive on [-88, 89], so the conversion floors it */
+    k = (int32_t)(v.f * 1.44269504f + 128.5f) - 128;
+    n = (float)k;
+    r = (v.f - n * 0.693145752f) - n * 1.42860677e-6f;
+    p = 1.0f + r * (1.0f + r * (0.49999988f + r * (0.16666518f + r * (0.041669533f + r * (0.008368916f
+        + r * 0.0013751407f)))));
+    /* 2^(k-1) in the exponent bits (0 for k < -125), times 2: k = 128 stays finite up to FLT_MAX */
+    s.u = ((uint32_t)(k + 126) << 23) & (0u - (uint32_t)(k >= -125));
+    return (p * s.f) * 2.0f;
 }
 
-/* layer 1: 3 -> 2; returns TK_GOLD_LITE_OUT_OF_GRID or 0 */
-static int tk_gold_lite_l1_f32(const float *TK_GOLD_LITE_RESTRICT in, float *TK_GOLD_LITE_RESTRICT out)
+/* layer 0: 2 -> 3 over one block, feature-major (value i of cell c at
+ * [i * TK_GOLD_LITE_BLOCK + c]); ORs TK_GOLD_LITE_OUT_OF_GRID into flags[c] */
+static void tk_gold_lite_l0_f32(const float *TK_GOLD_LITE_RESTRICT in, float *TK_GOLD_LITE_RESTRICT out, int *TK_GOLD_LITE_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
-    size_t span[1];
-    float u[1];
-    float silu[1];
-    for (j = 0; j < 2u; ++j) {
-        out[j] = tk_gold_lite_l1_bias_f32[j];
-    }
-    /* Phases over all inputs, each with short independent iterations so they overlap:
-     * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
-    for (a = 0; a < 1u; ++a) {
-        const float x = in[a];
-        const float *t = &tk_gold_lite_l1_knots_f32[a * 12u];
-        size_t s = 0u;
-        /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[2..]) */
-        if (x >= t[2u] && x < t[9u]) {
-            /* bucket lookup, then 3 fixed branch-free steps to the last knot <= x */
-            size_t b = (size_t)((x - t[2u]) * tk_gold_lite_l1_inv_w_f32[a]);
-            if (b > 13u) {
-                b = 13u;
-            }
-            s = tk_gold_lite_l1_span0[a * 14u + b];
-            s += (size_t)(t[3u + s] <= x);
-            s += (size_t)(t[3u + s] <= x);
-            s += (size_t)(t[3u + s] <= x);
-            span[a] = s;
-            u[a] = x - t[2u + s];
-        } else {
-            span[a] = 7u; /* the zero slab */
-            u[a] = 0.0f;
-            flags |= TK_GOLD_LITE_OUT_OF_GRID;
+    for (j = 0; j < 3u; ++j) {
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            out[j * TK_GOLD_LITE_BLOCK + c] = tk_gold_lite_l0_bias_f32[j];
         }
     }
-    for (a = 0; a < 1u; ++a) {
-        silu[a] = tk_gold_lite_silu_f32(in[a]);
+    for (a = 0; a < 2u; ++a) {
+        /* branch-free (& not &&), so the test vectorises across the block */
+        const float lo = tk_gold_lite_l0_lo_f32[a];
+        const float hi = tk_gold_lite_l0_hi_f32[a];
+        const float *x = &in[tk_gold_lite_l0_sym_in[a] * TK_GOLD_LITE_BLOCK];
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            flags[c] |= TK_GOLD_LITE_OUT_OF_GRID * (int)!((x[c] >= lo) & (x[c] <= hi));
+        }
     }
-    for (a = 0; a < 1u; ++a) {
-        /* Horner in u over this span's polynomial, for all outputs */
-        const float *w = &tk_gold_lite_l1_ppoly_f32[(a * 8u + span[a]) * 6u];
-        const float *sb = &tk_gold_lite_l1_sb_f32[a * 2u];
-        const float base = silu[a];
-        const float ua = u[a];
+    for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+        const float x0 = in[0u * TK_GOLD_LITE_BLOCK + c];
+        const float x1 = in[1u * TK_GOLD_LITE_BLOCK + c];
+        out[0u * TK_GOLD_LITE_BLOCK + c] += 1.2691598f*(1.0f - 2.0f/(tk_gold_lite_exp_f32(2.0f*(0.010630962f*x1)) + 1.0f));
+        out[1u * TK_GOLD_LITE_BLOCK + c] += -0.7143035f*x0 - 1.3517185f*x1/(0.96591735f*(x1*x1) + 1.0f);
+        out[2u * TK_GOLD_LITE_BLOCK + c] += 0.93354315f*tk_gold_lite_exp_f32(1.4491367f*x1) + 0.8823076f*(1.0f - 2.0f/(tk_gold_lite_exp_f32(2.0f*(1.4534798f*x0)) + 1.0f));
+    }
+}
+
+/* layer 1: 3 -> 2 over one block, feature-major (value i of cell c at
+ * [i * TK_GOLD_LITE_BLOCK + c]); ORs TK_GOLD_LITE_OUT_OF_GRID into flags[c] */
+static void tk_gold_lite_l1_f32(const float *TK_GOLD_LITE_RESTRICT in, float *TK_GOLD_LITE_RESTRICT out, int *TK_GOLD_LITE_RESTRICT flags)
+{
+    size_t j;
+    size_t c;
+    size_t a;
+    for (j = 0; j < 2u; ++j) {
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            out[j * TK_GOLD_LITE_BLOCK + c] = tk_gold_lite_l1_bias_f32[j];
+        }
+    }
+    /* one cell at a time: the spans differ from cell to cell */
+    for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+        size_t span[1];
+        float u[1];
+        float silu[1];
+        /* this cell's sums, contiguous so the loops over outputs vectorise; added to out at the end */
+        float acc[2] = { 0.0f };
+        /* Phases over all inputs, each with short independent iterations so they overlap:
+         * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
+        for (a = 0; a < 1u; ++a) {
+            const float x = in[a * TK_GOLD_LITE_BLOCK + c];
+            const float *t = &tk_gold_lite_l1_knots_f32[a * 12u];
+            size_t s = 0u;
+            /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[2..]) */
+            if (x >= t[2u] && x < t[9u]) {
+                /* bucket lookup, then 3 fixed branch-free steps to the last knot <= x */
+                size_t b = (size_t)((x - t[2u]) * tk_gold_lite_l1_inv_w_f32[a]);
+                if (b > 13u) {
+                    b = 13u;
+                }
+                s = tk_gold_lite_l1_span0[a * 14u + b];
+                s += (size_t)(t[3u + s] <= x);
+                s += (size_t)(t[3u + s] <= x);
+                s += (size_t)(t[3u + s] <= x);
+                span[a] = s;
+                u[a] = x - t[2u + s];
+            } else {
+                span[a] = 7u; /* the zero slab */
+                u[a] = 0.0f;
+                flags[c] |= TK_GOLD_LITE_OUT_OF_GRID;
+            }
+        }
+        for (a = 0; a < 1u; ++a) {
+            silu[a] = tk_gold_lite_silu_f32(in[a * TK_GOLD_LITE_BLOCK + c]);
+        }
+        for (a = 0; a < 1u; ++a) {
+            /* Horner in u over this span's polynomial, for all outputs */
+            const float *w = &tk_gold_lite_l1_ppoly_f32[(a * 8u + span[a]) * 6u];
+            const float *sb = &tk_gold_lite_l1_sb_f32[a * 2u];
+            const float base = silu[a];
+            const float ua = u[a];
+            for (j = 0; j < 2u; ++j) {
+                acc[j] += sb[j] * base + (w[j] + ua * (w[2u + j] + ua * w[4u + j]));
+            }
+        }
         for (j = 0; j < 2u; ++j) {
-            out[j] += sb[j] * base + (w[j] + ua * (w[2u + j] + ua * w[4u + j]));
+            out[j * TK_GOLD_LITE_BLOCK + c] += acc[j];
         }
     }
     for (a = 0; a < 3u; ++a) {
-        const float x = in[tk_gold_lite_l1_sym_in[a]];
-        if (!(x >= tk_gold_lite_l1_lo_f32[a] && x <= tk_gold_lite_l1_hi_f32[a])) {
-            flags |= TK_GOLD_LITE_OUT_OF_GRID;
+        /* branch-free (& not &&), so the test vectorises across the block */
+        const float lo = tk_gold_lite_l1_lo_f32[a];
+        const float hi = tk_gold_lite_l1_hi_f32[a];
+        const float *x = &in[tk_gold_lite_l1_sym_in[a] * TK_GOLD_LITE_BLOCK];
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            flags[c] |= TK_GOLD_LITE_OUT_OF_GRID * (int)!((x[c] >= lo) & (x[c] <= hi));
         }
     }
-    {
-        out[0] += -0.92650586f*in[1];
-        out[1] += 0.163254f*in[0] - 0.19660741f*sinf(0.32687515f*in[1] + 1.4358495f) - 1.2310182f*sinf(0.8704238f*in[2] - 0.98704594f);
+    for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+        const float x0 = in[0u * TK_GOLD_LITE_BLOCK + c];
+        const float x1 = in[1u * TK_GOLD_LITE_BLOCK + c];
+        const float x2 = in[2u * TK_GOLD_LITE_BLOCK + c];
+        out[0u * TK_GOLD_LITE_BLOCK + c] += -0.92650586f*x1;
+        out[1u * TK_GOLD_LITE_BLOCK + c] += 0.163254f*x0 - 0.19660741f*sinf(0.32687515f*x1 + 1.4358495f) - 1.2310182f*sinf(0.8704238f*x2 - 0.98704594f);
     }
-    return flags;
 }
 
-/* normalised inputs -> logits, through every layer */
-static int tk_gold_lite_forward_f32(const float *TK_GOLD_LITE_RESTRICT z, float *TK_GOLD_LITE_RESTRICT y)
+/* normalised inputs -> logits of one block, feature-major, through every layer; ORs
+ * TK_GOLD_LITE_OUT_OF_GRID into flags[c] */
+static void tk_gold_lite_forward_f32(const float *TK_GOLD_LITE_RESTRICT z, float *TK_GOLD_LITE_RESTRICT y, int *TK_GOLD_LITE_RESTRICT flags)
 {
-    float h1[3];
-    int flags = 0;
-    flags |= tk_gold_lite_l0_f32(z, h1);
-    flags |= tk_gold_lite_l1_f32(h1, y);
-    return flags;
+    float h1[3u * TK_GOLD_LITE_BLOCK];
+    tk_gold_lite_l0_f32(z, h1, flags);
+    tk_gold_lite_l1_f32(h1, y, flags);
 }
 
-/* NaN anywhere: logits 0 and only the non-finite flag (bit test on the representation) */
-static int tk_gold_lite_nan_row_f32(float *y)
+/* The exact policy for row x, into column c of the block z: its flags, or TK_GOLD_LITE_ROW_NAN (column 0). */
+static int tk_gold_lite_row_f32(const float *TK_GOLD_LITE_RESTRICT x, float *TK_GOLD_LITE_RESTRICT z, size_t c)
 {
-    size_t j;
-    for (j = 0; j < TK_GOLD_LITE_N_OUT; ++j) {
-        y[j] = 0.0f;
-    }
-    return TK_GOLD_LITE_NONFINITE_INPUT;
-}
-
-static int tk_gold_lite_cell_f32(const float *TK_GOLD_LITE_RESTRICT x, float *TK_GOLD_LITE_RESTRICT y)
-{
-    float z[TK_GOLD_LITE_N_IN];
     int flags = 0;
     size_t i;
     for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
@@ -211,10 +259,13 @@ static int tk_gold_lite_cell_f32(const float *TK_GOLD_LITE_RESTRICT x, float *TK
         u.value = x[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
             if ((u.bits & 0x007fffffu) != 0u) {
-                return tk_gold_lite_nan_row_f32(y);
+                for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
+                    z[i * TK_GOLD_LITE_BLOCK + c] = 0.0f;
+                }
+                return TK_GOLD_LITE_ROW_NAN;
             }
             flags |= TK_GOLD_LITE_CLIPPED_OR_NONFINITE;
-            z[i] = (u.bits >> 31) != 0u ? -5.0f : 5.0f;
+            z[i * TK_GOLD_LITE_BLOCK + c] = (u.bits >> 31) != 0u ? -5.0f : 5.0f;
         } else {
             float v = (x[i] - tk_gold_lite_mean_f32[i]) * tk_gold_lite_inv_std_f32[i];
             if (v > 5.0f) {
@@ -224,30 +275,98 @@ static int tk_gold_lite_cell_f32(const float *TK_GOLD_LITE_RESTRICT x, float *TK
                 v = -5.0f;
                 flags |= TK_GOLD_LITE_INPUT_CLIPPED;
             }
-            z[i] = v;
+            z[i * TK_GOLD_LITE_BLOCK + c] = v;
         }
     }
-    return flags | tk_gold_lite_forward_f32(z, y);
+    return flags;
+}
+
+/* n <= TK_GOLD_LITE_BLOCK rows of x -> their logits (row-major) and each row's flags */
+static void tk_gold_lite_block_f32(const float *TK_GOLD_LITE_RESTRICT x, size_t n, float *TK_GOLD_LITE_RESTRICT logits,
+                        int *TK_GOLD_LITE_RESTRICT row_flags)
+{
+    float z[TK_GOLD_LITE_N_IN * TK_GOLD_LITE_BLOCK];
+    float y[TK_GOLD_LITE_N_OUT * TK_GOLD_LITE_BLOCK];
+    int flags[TK_GOLD_LITE_BLOCK];
+    size_t i;
+    size_t c;
+    if (n == TK_GOLD_LITE_BLOCK) {
+        /* flags[c] first marks the rows to redo */
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            flags[c] = 0;
+        }
+        for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
+            const float mean = tk_gold_lite_mean_f32[i];
+            const float inv_std = tk_gold_lite_inv_std_f32[i];
+            for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+                union {
+                    float value;
+                    uint32_t bits;
+                } u;
+                float v;
+                u.value = x[c * TK_GOLD_LITE_N_IN + i];
+                v = (u.value - mean) * inv_std;
+                flags[c] |= (int)((u.bits & 0x7f800000u) == 0x7f800000u) | (v > 5.0f) | (v < -5.0f);
+                z[i * TK_GOLD_LITE_BLOCK + c] = v;
+            }
+        }
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            flags[c] = flags[c] ? tk_gold_lite_row_f32(x + c * TK_GOLD_LITE_N_IN, z, c) : 0;
+        }
+    } else {
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            if (c < n) {
+                flags[c] = tk_gold_lite_row_f32(x + c * TK_GOLD_LITE_N_IN, z, c);
+            } else {
+                for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
+                    z[i * TK_GOLD_LITE_BLOCK + c] = 0.0f;
+                }
+                flags[c] = 0;
+            }
+        }
+    }
+    tk_gold_lite_forward_f32(z, y, flags);
+    for (c = 0; c < n; ++c) {
+        const int nan_row = (flags[c] & TK_GOLD_LITE_ROW_NAN) != 0;
+        for (i = 0; i < TK_GOLD_LITE_N_OUT; ++i) {
+            logits[c * TK_GOLD_LITE_N_OUT + i] = nan_row ? 0.0f : y[i * TK_GOLD_LITE_BLOCK + c];
+        }
+        row_flags[c] = nan_row ? TK_GOLD_LITE_NONFINITE_INPUT : flags[c];
+    }
 }
 
 int tk_gold_lite_f32(const float *TK_GOLD_LITE_RESTRICT x, float *TK_GOLD_LITE_RESTRICT logits)
 {
-    return tk_gold_lite_cell_f32(x, logits);
+    int flags;
+    tk_gold_lite_block_f32(x, 1u, logits, &flags);
+    return flags;
 }
 
 int tk_gold_lite_f32_batch(const float *TK_GOLD_LITE_RESTRICT x, float *TK_GOLD_LITE_RESTRICT logits, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        flags |= tk_gold_lite_cell_f32(x + c * TK_GOLD_LITE_N_IN, logits + c * TK_GOLD_LITE_N_OUT);
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TK_GOLD_LITE_BLOCK) {
+        int row_flags[TK_GOLD_LITE_BLOCK];
+        const size_t rows = n - c0 < TK_GOLD_LITE_BLOCK ? n - c0 : TK_GOLD_LITE_BLOCK;
+        size_t c;
+        tk_gold_lite_block_f32(x + c0 * TK_GOLD_LITE_N_IN, rows, logits + c0 * TK_GOLD_LITE_N_OUT, row_flags);
+        for (c = 0; c < rows; ++c) {
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }
 
 int tk_gold_lite_f32_prenormalized(const float *TK_GOLD_LITE_RESTRICT z, float *TK_GOLD_LITE_RESTRICT logits)
 {
+    float block[TK_GOLD_LITE_N_IN * TK_GOLD_LITE_BLOCK];
+    float y[TK_GOLD_LITE_N_OUT * TK_GOLD_LITE_BLOCK];
+    int flags[TK_GOLD_LITE_BLOCK] = {0};
     size_t i;
+    for (i = 0; i < TK_GOLD_LITE_N_IN * TK_GOLD_LITE_BLOCK; ++i) {
+        block[i] = 0.0f;
+    }
     for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
         union {
             float value;
@@ -255,10 +374,18 @@ int tk_gold_lite_f32_prenormalized(const float *TK_GOLD_LITE_RESTRICT z, float *
         } u;
         u.value = z[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
-            return tk_gold_lite_nan_row_f32(logits);
+            for (i = 0; i < TK_GOLD_LITE_N_OUT; ++i) {
+                logits[i] = 0.0f;
+            }
+            return TK_GOLD_LITE_NONFINITE_INPUT;
         }
+        block[i * TK_GOLD_LITE_BLOCK] = z[i];
     }
-    return tk_gold_lite_forward_f32(z, logits);
+    tk_gold_lite_forward_f32(block, y, flags);
+    for (i = 0; i < TK_GOLD_LITE_N_OUT; ++i) {
+        logits[i] = y[i * TK_GOLD_LITE_BLOCK];
+    }
+    return flags[0];
 }
 
 /* ---- f64 (double) tables, laid out in read order ---- */
@@ -328,115 +455,127 @@ static double tk_gold_lite_silu_f64(double x)
     return x / (1.0 + exp(-x));
 }
 
-/* layer 0: 2 -> 3; returns TK_GOLD_LITE_OUT_OF_GRID or 0 */
-static int tk_gold_lite_l0_f64(const double *TK_GOLD_LITE_RESTRICT in, double *TK_GOLD_LITE_RESTRICT out)
+/* layer 0: 2 -> 3 over one block, feature-major (value i of cell c at
+ * [i * TK_GOLD_LITE_BLOCK + c]); ORs TK_GOLD_LITE_OUT_OF_GRID into flags[c] */
+static void tk_gold_lite_l0_f64(const double *TK_GOLD_LITE_RESTRICT in, double *TK_GOLD_LITE_RESTRICT out, int *TK_GOLD_LITE_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
     for (j = 0; j < 3u; ++j) {
-        out[j] = tk_gold_lite_l0_bias_f64[j];
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            out[j * TK_GOLD_LITE_BLOCK + c] = tk_gold_lite_l0_bias_f64[j];
+        }
     }
     for (a = 0; a < 2u; ++a) {
-        const double x = in[tk_gold_lite_l0_sym_in[a]];
-        if (!(x >= tk_gold_lite_l0_lo_f64[a] && x <= tk_gold_lite_l0_hi_f64[a])) {
-            flags |= TK_GOLD_LITE_OUT_OF_GRID;
+        /* branch-free (& not &&), so the test vectorises across the block */
+        const double lo = tk_gold_lite_l0_lo_f64[a];
+        const double hi = tk_gold_lite_l0_hi_f64[a];
+        const double *x = &in[tk_gold_lite_l0_sym_in[a] * TK_GOLD_LITE_BLOCK];
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            flags[c] |= TK_GOLD_LITE_OUT_OF_GRID * (int)!((x[c] >= lo) & (x[c] <= hi));
         }
     }
-    {
-        out[0] += 1.2691598445008894*(1.0 - 2.0/(exp(2.0*(0.010630962604036176*in[1])) + 1.0));
-        out[1] += -0.7143034654285677*in[0] - 1.3517185469679243*in[1]/(0.9659173354213784*(in[1]*in[1]) + 1.0);
-        out[2] += 0.9335431338711149*exp(1.4491367534328732*in[1]) + 0.8823075702820429*(1.0 - 2.0/(exp(2.0*(1.453479739764528*in[0])) + 1.0));
+    for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+        const double x0 = in[0u * TK_GOLD_LITE_BLOCK + c];
+        const double x1 = in[1u * TK_GOLD_LITE_BLOCK + c];
+        out[0u * TK_GOLD_LITE_BLOCK + c] += 1.2691598445008894*(1.0 - 2.0/(exp(2.0*(0.010630962604036176*x1)) + 1.0));
+        out[1u * TK_GOLD_LITE_BLOCK + c] += -0.7143034654285677*x0 - 1.3517185469679243*x1/(0.9659173354213784*(x1*x1) + 1.0);
+        out[2u * TK_GOLD_LITE_BLOCK + c] += 0.9335431338711149*exp(1.4491367534328732*x1) + 0.8823075702820429*(1.0 - 2.0/(exp(2.0*(1.453479739764528*x0)) + 1.0));
     }
-    return flags;
 }
 
-/* layer 1: 3 -> 2; returns TK_GOLD_LITE_OUT_OF_GRID or 0 */
-static int tk_gold_lite_l1_f64(const double *TK_GOLD_LITE_RESTRICT in, double *TK_GOLD_LITE_RESTRICT out)
+/* layer 1: 3 -> 2 over one block, feature-major (value i of cell c at
+ * [i * TK_GOLD_LITE_BLOCK + c]); ORs TK_GOLD_LITE_OUT_OF_GRID into flags[c] */
+static void tk_gold_lite_l1_f64(const double *TK_GOLD_LITE_RESTRICT in, double *TK_GOLD_LITE_RESTRICT out, int *TK_GOLD_LITE_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
-    size_t span[1];
-    double u[1];
-    double silu[1];
     for (j = 0; j < 2u; ++j) {
-        out[j] = tk_gold_lite_l1_bias_f64[j];
-    }
-    /* Phases over all inputs, each with short independent iterations so they overlap:
-     * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
-    for (a = 0; a < 1u; ++a) {
-        const double x = in[a];
-        const double *t = &tk_gold_lite_l1_knots_f64[a * 12u];
-        size_t s = 0u;
-        /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[2..]) */
-        if (x >= t[2u] && x < t[9u]) {
-            /* bucket lookup, then 3 fixed branch-free steps to the last knot <= x */
-            size_t b = (size_t)((x - t[2u]) * tk_gold_lite_l1_inv_w_f64[a]);
-            if (b > 13u) {
-                b = 13u;
-            }
-            s = tk_gold_lite_l1_span0[a * 14u + b];
-            s += (size_t)(t[3u + s] <= x);
-            s += (size_t)(t[3u + s] <= x);
-            s += (size_t)(t[3u + s] <= x);
-            span[a] = s;
-            u[a] = x - t[2u + s];
-        } else {
-            span[a] = 7u; /* the zero slab */
-            u[a] = 0.0;
-            flags |= TK_GOLD_LITE_OUT_OF_GRID;
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            out[j * TK_GOLD_LITE_BLOCK + c] = tk_gold_lite_l1_bias_f64[j];
         }
     }
-    for (a = 0; a < 1u; ++a) {
-        silu[a] = tk_gold_lite_silu_f64(in[a]);
-    }
-    for (a = 0; a < 1u; ++a) {
-        /* Horner in u over this span's polynomial, for all outputs */
-        const double *w = &tk_gold_lite_l1_ppoly_f64[(a * 8u + span[a]) * 6u];
-        const double *sb = &tk_gold_lite_l1_sb_f64[a * 2u];
-        const double base = silu[a];
-        const double ua = u[a];
+    /* one cell at a time: the spans differ from cell to cell */
+    for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+        size_t span[1];
+        double u[1];
+        double silu[1];
+        /* this cell's sums, contiguous so the loops over outputs vectorise; added to out at the end */
+        double acc[2] = { 0.0 };
+        /* Phases over all inputs, each with short independent iterations so they overlap:
+         * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
+        for (a = 0; a < 1u; ++a) {
+            const double x = in[a * TK_GOLD_LITE_BLOCK + c];
+            const double *t = &tk_gold_lite_l1_knots_f64[a * 12u];
+            size_t s = 0u;
+            /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[2..]) */
+            if (x >= t[2u] && x < t[9u]) {
+                /* bucket lookup, then 3 fixed branch-free steps to the last knot <= x */
+                size_t b = (size_t)((x - t[2u]) * tk_gold_lite_l1_inv_w_f64[a]);
+                if (b > 13u) {
+                    b = 13u;
+                }
+                s = tk_gold_lite_l1_span0[a * 14u + b];
+                s += (size_t)(t[3u + s] <= x);
+                s += (size_t)(t[3u + s] <= x);
+                s += (size_t)(t[3u + s] <= x);
+                span[a] = s;
+                u[a] = x - t[2u + s];
+            } else {
+                span[a] = 7u; /* the zero slab */
+                u[a] = 0.0;
+                flags[c] |= TK_GOLD_LITE_OUT_OF_GRID;
+            }
+        }
+        for (a = 0; a < 1u; ++a) {
+            silu[a] = tk_gold_lite_silu_f64(in[a * TK_GOLD_LITE_BLOCK + c]);
+        }
+        for (a = 0; a < 1u; ++a) {
+            /* Horner in u over this span's polynomial, for all outputs */
+            const double *w = &tk_gold_lite_l1_ppoly_f64[(a * 8u + span[a]) * 6u];
+            const double *sb = &tk_gold_lite_l1_sb_f64[a * 2u];
+            const double base = silu[a];
+            const double ua = u[a];
+            for (j = 0; j < 2u; ++j) {
+                acc[j] += sb[j] * base + (w[j] + ua * (w[2u + j] + ua * w[4u + j]));
+            }
+        }
         for (j = 0; j < 2u; ++j) {
-            out[j] += sb[j] * base + (w[j] + ua * (w[2u + j] + ua * w[4u + j]));
+            out[j * TK_GOLD_LITE_BLOCK + c] += acc[j];
         }
     }
     for (a = 0; a < 3u; ++a) {
-        const double x = in[tk_gold_lite_l1_sym_in[a]];
-        if (!(x >= tk_gold_lite_l1_lo_f64[a] && x <= tk_gold_lite_l1_hi_f64[a])) {
-            flags |= TK_GOLD_LITE_OUT_OF_GRID;
+        /* branch-free (& not &&), so the test vectorises across the block */
+        const double lo = tk_gold_lite_l1_lo_f64[a];
+        const double hi = tk_gold_lite_l1_hi_f64[a];
+        const double *x = &in[tk_gold_lite_l1_sym_in[a] * TK_GOLD_LITE_BLOCK];
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            flags[c] |= TK_GOLD_LITE_OUT_OF_GRID * (int)!((x[c] >= lo) & (x[c] <= hi));
         }
     }
-    {
-        out[0] += -0.926505893123233*in[1];
-        out[1] += 0.16325399055826129*in[0] - 0.19660740638912477*sin(0.3268751492155726*in[1] + 1.4358495683504824) - 1.2310182095560314*sin(0.8704237877887171*in[2] - 0.9870459663417148);
+    for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+        const double x0 = in[0u * TK_GOLD_LITE_BLOCK + c];
+        const double x1 = in[1u * TK_GOLD_LITE_BLOCK + c];
+        const double x2 = in[2u * TK_GOLD_LITE_BLOCK + c];
+        out[0u * TK_GOLD_LITE_BLOCK + c] += -0.926505893123233*x1;
+        out[1u * TK_GOLD_LITE_BLOCK + c] += 0.16325399055826129*x0 - 0.19660740638912477*sin(0.3268751492155726*x1 + 1.4358495683504824) - 1.2310182095560314*sin(0.8704237877887171*x2 - 0.9870459663417148);
     }
-    return flags;
 }
 
-/* normalised inputs -> logits, through every layer */
-static int tk_gold_lite_forward_f64(const double *TK_GOLD_LITE_RESTRICT z, double *TK_GOLD_LITE_RESTRICT y)
+/* normalised inputs -> logits of one block, feature-major, through every layer; ORs
+ * TK_GOLD_LITE_OUT_OF_GRID into flags[c] */
+static void tk_gold_lite_forward_f64(const double *TK_GOLD_LITE_RESTRICT z, double *TK_GOLD_LITE_RESTRICT y, int *TK_GOLD_LITE_RESTRICT flags)
 {
-    double h1[3];
-    int flags = 0;
-    flags |= tk_gold_lite_l0_f64(z, h1);
-    flags |= tk_gold_lite_l1_f64(h1, y);
-    return flags;
+    double h1[3u * TK_GOLD_LITE_BLOCK];
+    tk_gold_lite_l0_f64(z, h1, flags);
+    tk_gold_lite_l1_f64(h1, y, flags);
 }
 
-/* NaN anywhere: logits 0 and only the non-finite flag (bit test on the representation) */
-static int tk_gold_lite_nan_row_f64(double *y)
+/* The exact policy for row x, into column c of the block z: its flags, or TK_GOLD_LITE_ROW_NAN (column 0). */
+static int tk_gold_lite_row_f64(const double *TK_GOLD_LITE_RESTRICT x, double *TK_GOLD_LITE_RESTRICT z, size_t c)
 {
-    size_t j;
-    for (j = 0; j < TK_GOLD_LITE_N_OUT; ++j) {
-        y[j] = 0.0;
-    }
-    return TK_GOLD_LITE_NONFINITE_INPUT;
-}
-
-static int tk_gold_lite_cell_f64(const double *TK_GOLD_LITE_RESTRICT x, double *TK_GOLD_LITE_RESTRICT y)
-{
-    double z[TK_GOLD_LITE_N_IN];
     int flags = 0;
     size_t i;
     for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
@@ -447,10 +586,13 @@ static int tk_gold_lite_cell_f64(const double *TK_GOLD_LITE_RESTRICT x, double *
         u.value = x[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
             if ((u.bits & 0x000fffffffffffffu) != 0u) {
-                return tk_gold_lite_nan_row_f64(y);
+                for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
+                    z[i * TK_GOLD_LITE_BLOCK + c] = 0.0;
+                }
+                return TK_GOLD_LITE_ROW_NAN;
             }
             flags |= TK_GOLD_LITE_CLIPPED_OR_NONFINITE;
-            z[i] = (u.bits >> 63) != 0u ? -5.0 : 5.0;
+            z[i * TK_GOLD_LITE_BLOCK + c] = (u.bits >> 63) != 0u ? -5.0 : 5.0;
         } else {
             double v = (x[i] - tk_gold_lite_mean_f64[i]) * tk_gold_lite_inv_std_f64[i];
             if (v > 5.0) {
@@ -460,30 +602,98 @@ static int tk_gold_lite_cell_f64(const double *TK_GOLD_LITE_RESTRICT x, double *
                 v = -5.0;
                 flags |= TK_GOLD_LITE_INPUT_CLIPPED;
             }
-            z[i] = v;
+            z[i * TK_GOLD_LITE_BLOCK + c] = v;
         }
     }
-    return flags | tk_gold_lite_forward_f64(z, y);
+    return flags;
+}
+
+/* n <= TK_GOLD_LITE_BLOCK rows of x -> their logits (row-major) and each row's flags */
+static void tk_gold_lite_block_f64(const double *TK_GOLD_LITE_RESTRICT x, size_t n, double *TK_GOLD_LITE_RESTRICT logits,
+                        int *TK_GOLD_LITE_RESTRICT row_flags)
+{
+    double z[TK_GOLD_LITE_N_IN * TK_GOLD_LITE_BLOCK];
+    double y[TK_GOLD_LITE_N_OUT * TK_GOLD_LITE_BLOCK];
+    int flags[TK_GOLD_LITE_BLOCK];
+    size_t i;
+    size_t c;
+    if (n == TK_GOLD_LITE_BLOCK) {
+        /* flags[c] first marks the rows to redo */
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            flags[c] = 0;
+        }
+        for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
+            const double mean = tk_gold_lite_mean_f64[i];
+            const double inv_std = tk_gold_lite_inv_std_f64[i];
+            for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+                union {
+                    double value;
+                    uint64_t bits;
+                } u;
+                double v;
+                u.value = x[c * TK_GOLD_LITE_N_IN + i];
+                v = (u.value - mean) * inv_std;
+                flags[c] |= (int)((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) | (v > 5.0) | (v < -5.0);
+                z[i * TK_GOLD_LITE_BLOCK + c] = v;
+            }
+        }
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            flags[c] = flags[c] ? tk_gold_lite_row_f64(x + c * TK_GOLD_LITE_N_IN, z, c) : 0;
+        }
+    } else {
+        for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+            if (c < n) {
+                flags[c] = tk_gold_lite_row_f64(x + c * TK_GOLD_LITE_N_IN, z, c);
+            } else {
+                for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
+                    z[i * TK_GOLD_LITE_BLOCK + c] = 0.0;
+                }
+                flags[c] = 0;
+            }
+        }
+    }
+    tk_gold_lite_forward_f64(z, y, flags);
+    for (c = 0; c < n; ++c) {
+        const int nan_row = (flags[c] & TK_GOLD_LITE_ROW_NAN) != 0;
+        for (i = 0; i < TK_GOLD_LITE_N_OUT; ++i) {
+            logits[c * TK_GOLD_LITE_N_OUT + i] = nan_row ? 0.0 : y[i * TK_GOLD_LITE_BLOCK + c];
+        }
+        row_flags[c] = nan_row ? TK_GOLD_LITE_NONFINITE_INPUT : flags[c];
+    }
 }
 
 int tk_gold_lite_f64(const double *TK_GOLD_LITE_RESTRICT x, double *TK_GOLD_LITE_RESTRICT logits)
 {
-    return tk_gold_lite_cell_f64(x, logits);
+    int flags;
+    tk_gold_lite_block_f64(x, 1u, logits, &flags);
+    return flags;
 }
 
 int tk_gold_lite_f64_batch(const double *TK_GOLD_LITE_RESTRICT x, double *TK_GOLD_LITE_RESTRICT logits, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        flags |= tk_gold_lite_cell_f64(x + c * TK_GOLD_LITE_N_IN, logits + c * TK_GOLD_LITE_N_OUT);
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TK_GOLD_LITE_BLOCK) {
+        int row_flags[TK_GOLD_LITE_BLOCK];
+        const size_t rows = n - c0 < TK_GOLD_LITE_BLOCK ? n - c0 : TK_GOLD_LITE_BLOCK;
+        size_t c;
+        tk_gold_lite_block_f64(x + c0 * TK_GOLD_LITE_N_IN, rows, logits + c0 * TK_GOLD_LITE_N_OUT, row_flags);
+        for (c = 0; c < rows; ++c) {
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }
 
 int tk_gold_lite_f64_prenormalized(const double *TK_GOLD_LITE_RESTRICT z, double *TK_GOLD_LITE_RESTRICT logits)
 {
+    double block[TK_GOLD_LITE_N_IN * TK_GOLD_LITE_BLOCK];
+    double y[TK_GOLD_LITE_N_OUT * TK_GOLD_LITE_BLOCK];
+    int flags[TK_GOLD_LITE_BLOCK] = {0};
     size_t i;
+    for (i = 0; i < TK_GOLD_LITE_N_IN * TK_GOLD_LITE_BLOCK; ++i) {
+        block[i] = 0.0;
+    }
     for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
         union {
             double value;
@@ -491,21 +701,35 @@ int tk_gold_lite_f64_prenormalized(const double *TK_GOLD_LITE_RESTRICT z, double
         } u;
         u.value = z[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
-            return tk_gold_lite_nan_row_f64(logits);
+            for (i = 0; i < TK_GOLD_LITE_N_OUT; ++i) {
+                logits[i] = 0.0;
+            }
+            return TK_GOLD_LITE_NONFINITE_INPUT;
         }
+        block[i * TK_GOLD_LITE_BLOCK] = z[i];
     }
-    return tk_gold_lite_forward_f64(z, logits);
+    tk_gold_lite_forward_f64(block, y, flags);
+    for (i = 0; i < TK_GOLD_LITE_N_OUT; ++i) {
+        logits[i] = y[i * TK_GOLD_LITE_BLOCK];
+    }
+    return flags[0];
 }
 
 int tk_gold_lite_classify_f32_batch(const float *TK_GOLD_LITE_RESTRICT x, unsigned char *TK_GOLD_LITE_RESTRICT traversable, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        float logits[TK_GOLD_LITE_N_OUT];
-        const int f = tk_gold_lite_f32(x + c * TK_GOLD_LITE_N_IN, logits);
-        traversable[c] = (unsigned char)((f & TK_GOLD_LITE_NONFINITE_INPUT) == 0 && logits[1] - logits[0] > TK_GOLD_LITE_THRESHOLD);
-        flags |= f;
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TK_GOLD_LITE_BLOCK) {
+        float logits[TK_GOLD_LITE_N_OUT * TK_GOLD_LITE_BLOCK];
+        int row_flags[TK_GOLD_LITE_BLOCK];
+        const size_t rows = n - c0 < TK_GOLD_LITE_BLOCK ? n - c0 : TK_GOLD_LITE_BLOCK;
+        size_t c;
+        tk_gold_lite_block_f32(x + c0 * TK_GOLD_LITE_N_IN, rows, logits, row_flags);
+        for (c = 0; c < rows; ++c) {
+            const float *y = logits + c * TK_GOLD_LITE_N_OUT;
+            traversable[c0 + c] = (unsigned char)((row_flags[c] & TK_GOLD_LITE_NONFINITE_INPUT) == 0 && y[1] - y[0] > TK_GOLD_LITE_THRESHOLD);
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }

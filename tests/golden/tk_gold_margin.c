@@ -2,7 +2,7 @@
  * form "lite", widths 3x3x2, k=3
  * model-sha256 0000000000000000000000000000000000000000000000000000000000000000
  * ir-sha256    aaab7384ba2e072fe6772ffa304c563bc8503f2f1ea861980264f9b0fee1f14a
- * header-sha256 0580fac299f8a076f222bcf79add4920ef590822b4ef60cd2ec9b6657a92b5c5
+ * header-sha256 eac66d6a789c28f3768647369cd75074d6155eda404ff430fdd79562123f886a
  * Build with: -std=c99 -O2 -ffp-contract=off   (never -ffast-math for parity). See tk_gold_margin.h for the API contract.
  */
 #include "tk_gold_margin.h"
@@ -11,6 +11,11 @@
 #include <stdint.h>
 
 #define TK_GOLD_MARGIN_CLIPPED_OR_NONFINITE (TK_GOLD_MARGIN_NONFINITE_INPUT | TK_GOLD_MARGIN_INPUT_CLIPPED)
+/* cells per block: the layers run feature-major over 8 cells at once, so the compiler vectorises
+ * across cells (two 128-bit vectors of floats, or one 256-bit; emit/c.py block_size) */
+#define TK_GOLD_MARGIN_BLOCK 8u
+/* a row with a NaN (internal, beside the public flags): its logits are 0, its flags only NONFINITE */
+#define TK_GOLD_MARGIN_ROW_NAN 256
 
 /* ---- f32 (float) tables, laid out in read order ---- */
 static const float tk_gold_margin_mean_f32[3] = {
@@ -100,119 +105,151 @@ static const unsigned short tk_gold_margin_l1_pp_idx[12] = {
     0u, 0u, 0u, 3u, 1u, 0u, 4u, 3u, 2u, 0u, 8u, 1u,
 };
 
-/* layer 0: 3 -> 3; returns TK_GOLD_MARGIN_OUT_OF_GRID or 0 */
-static int tk_gold_margin_l0_f32(const float *TK_GOLD_MARGIN_RESTRICT in, float *TK_GOLD_MARGIN_RESTRICT out)
+static inline float tk_gold_margin_exp_f32(float x)
 {
-    int flags = 0;
+    const union {
+        float f;
+        uint32_t u;
+    } lo = {-88.0f}, hi = {89.0f};
+    union {
+        float f;
+        uint32_t u;
+    } v, s;
+    uint32_t below;
+    uint32_t above;
+    int32_t k;
+    float n;
+    float r;
+    float p;
+    v.f = x;
+    below = 0u - (uint32_t)(x < -88.0f);
+    above = 0u - (uint32_t)(x > 89.0f);
+    v.u = (v.u & ~(below | above)) | (lo.u & below) | (hi.u & above);
+    /* k = round(x / ln2): the sum is positive on [-88, 89], so the conversion floors it */
+    k = (int32_t)(v.f * 1.44269504f + 128.5f) - 128;
+    n = (float)k;
+    r = (v.f - n * 0.693145752f) - n * 1.42860677e-6f;
+    p = 1.0f + r * (1.0f + r * (0.49999988f + r * (0.16666518f + r * (0.041669533f + r * (0.008368916f
+        + r * 0.0013751407f)))));
+    /* 2^(k-1) in the exponent bits (0 for k < -125), times 2: k = 128 stays finite up to FLT_MAX */
+    s.u = ((uint32_t)(k + 126) << 23) & (0u - (uint32_t)(k >= -125));
+    return (p * s.f) * 2.0f;
+}
+
+/* layer 0: 3 -> 3 over one block, feature-major (value i of cell c at
+ * [i * TK_GOLD_MARGIN_BLOCK + c]); ORs TK_GOLD_MARGIN_OUT_OF_GRID into flags[c] */
+static void tk_gold_margin_l0_f32(const float *TK_GOLD_MARGIN_RESTRICT in, float *TK_GOLD_MARGIN_RESTRICT out, int *TK_GOLD_MARGIN_RESTRICT flags)
+{
     size_t j;
+    size_t c;
     size_t a;
     for (j = 0; j < 3u; ++j) {
-        out[j] = tk_gold_margin_l0_bias_f32[j];
+        for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+            out[j * TK_GOLD_MARGIN_BLOCK + c] = tk_gold_margin_l0_bias_f32[j];
+        }
     }
-    {
+    for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
         size_t e;
         for (e = 0; e < 7u; ++e) {
             /* clamp into [first, last breakpoint] (outside: TK_GOLD_MARGIN_OUT_OF_GRID), count the breakpoints
              * passed, Horner in dx = x - its start on that piece */
             const unsigned short *d = &tk_gold_margin_l0_pp_idx[4u * e];
             const float *b = &tk_gold_margin_l0_pp_brk_f32[d[2]];
-            const float *c;
-            float x = in[d[0]];
+            const float *cf;
+            float x = in[d[0] * TK_GOLD_MARGIN_BLOCK + c];
             float dx;
             size_t m = 0u;
             size_t q;
             if (!(x >= b[0])) {
                 x = b[0];
-                flags |= TK_GOLD_MARGIN_OUT_OF_GRID;
+                flags[c] |= TK_GOLD_MARGIN_OUT_OF_GRID;
             } else if (x > b[d[3]]) {
                 x = b[d[3]];
-                flags |= TK_GOLD_MARGIN_OUT_OF_GRID;
+                flags[c] |= TK_GOLD_MARGIN_OUT_OF_GRID;
             }
             for (q = 1u; q < d[3]; ++q) {
                 m += (size_t)(x >= b[q]);
             }
             dx = x - b[m];
-            c = &tk_gold_margin_l0_pp_coef_f32[4u * ((size_t)d[2] - e + m)];
-            out[d[1]] += (((c[3] * dx + c[2]) * dx + c[1]) * dx + c[0]);
+            cf = &tk_gold_margin_l0_pp_coef_f32[4u * ((size_t)d[2] - e + m)];
+            out[d[1] * TK_GOLD_MARGIN_BLOCK + c] += (((cf[3] * dx + cf[2]) * dx + cf[1]) * dx + cf[0]);
         }
     }
     for (a = 0; a < 2u; ++a) {
-        const float x = in[tk_gold_margin_l0_sym_in[a]];
-        if (!(x >= tk_gold_margin_l0_lo_f32[a] && x <= tk_gold_margin_l0_hi_f32[a])) {
-            flags |= TK_GOLD_MARGIN_OUT_OF_GRID;
+        /* branch-free (& not &&), so the test vectorises across the block */
+        const float lo = tk_gold_margin_l0_lo_f32[a];
+        const float hi = tk_gold_margin_l0_hi_f32[a];
+        const float *x = &in[tk_gold_margin_l0_sym_in[a] * TK_GOLD_MARGIN_BLOCK];
+        for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+            flags[c] |= TK_GOLD_MARGIN_OUT_OF_GRID * (int)!((x[c] >= lo) & (x[c] <= hi));
         }
     }
-    {
-        out[0] += -0.60821927f*(in[0]*in[0]) + 0.5546986f*in[0] + 0.19461979f*(1.0f - 2.0f/(expf(2.0f*(1.479576f*in[1])) + 1.0f));
+    for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+        const float x0 = in[0u * TK_GOLD_MARGIN_BLOCK + c];
+        const float x1 = in[1u * TK_GOLD_MARGIN_BLOCK + c];
+        out[0u * TK_GOLD_MARGIN_BLOCK + c] += -0.60821927f*(x0*x0) + 0.5546986f*x0 + 0.19461979f*(1.0f - 2.0f/(tk_gold_margin_exp_f32(2.0f*(1.479576f*x1)) + 1.0f));
     }
-    return flags;
 }
 
-/* layer 1: 3 -> 1; returns TK_GOLD_MARGIN_OUT_OF_GRID or 0 */
-static int tk_gold_margin_l1_f32(const float *TK_GOLD_MARGIN_RESTRICT in, float *TK_GOLD_MARGIN_RESTRICT out)
+/* layer 1: 3 -> 1 over one block, feature-major (value i of cell c at
+ * [i * TK_GOLD_MARGIN_BLOCK + c]); ORs TK_GOLD_MARGIN_OUT_OF_GRID into flags[c] */
+static void tk_gold_margin_l1_f32(const float *TK_GOLD_MARGIN_RESTRICT in, float *TK_GOLD_MARGIN_RESTRICT out, int *TK_GOLD_MARGIN_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     for (j = 0; j < 1u; ++j) {
-        out[j] = tk_gold_margin_l1_bias_f32[j];
+        for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+            out[j * TK_GOLD_MARGIN_BLOCK + c] = tk_gold_margin_l1_bias_f32[j];
+        }
     }
-    {
+    for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
         size_t e;
         for (e = 0; e < 3u; ++e) {
             /* clamp into [first, last breakpoint] (outside: TK_GOLD_MARGIN_OUT_OF_GRID), count the breakpoints
              * passed, Horner in dx = x - its start on that piece */
             const unsigned short *d = &tk_gold_margin_l1_pp_idx[4u * e];
             const float *b = &tk_gold_margin_l1_pp_brk_f32[d[2]];
-            const float *c;
-            float x = in[d[0]];
+            const float *cf;
+            float x = in[d[0] * TK_GOLD_MARGIN_BLOCK + c];
             float dx;
             size_t m = 0u;
             size_t q;
             if (!(x >= b[0])) {
                 x = b[0];
-                flags |= TK_GOLD_MARGIN_OUT_OF_GRID;
+                flags[c] |= TK_GOLD_MARGIN_OUT_OF_GRID;
             } else if (x > b[d[3]]) {
                 x = b[d[3]];
-                flags |= TK_GOLD_MARGIN_OUT_OF_GRID;
+                flags[c] |= TK_GOLD_MARGIN_OUT_OF_GRID;
             }
             for (q = 1u; q < d[3]; ++q) {
                 m += (size_t)(x >= b[q]);
             }
             dx = x - b[m];
-            c = &tk_gold_margin_l1_pp_coef_f32[4u * ((size_t)d[2] - e + m)];
-            out[d[1]] += (((c[3] * dx + c[2]) * dx + c[1]) * dx + c[0]);
+            cf = &tk_gold_margin_l1_pp_coef_f32[4u * ((size_t)d[2] - e + m)];
+            out[d[1] * TK_GOLD_MARGIN_BLOCK + c] += (((cf[3] * dx + cf[2]) * dx + cf[1]) * dx + cf[0]);
         }
     }
-    return flags;
 }
 
-/* normalised inputs -> logits, through every layer */
-static int tk_gold_margin_forward_f32(const float *TK_GOLD_MARGIN_RESTRICT z, float *TK_GOLD_MARGIN_RESTRICT y)
+/* normalised inputs -> logits of one block, feature-major, through every layer; ORs
+ * TK_GOLD_MARGIN_OUT_OF_GRID into flags[c] */
+static void tk_gold_margin_forward_f32(const float *TK_GOLD_MARGIN_RESTRICT z, float *TK_GOLD_MARGIN_RESTRICT y, int *TK_GOLD_MARGIN_RESTRICT flags)
 {
-    float h1[3];
-    float margin[1];
-    int flags = 0;
-    flags |= tk_gold_margin_l0_f32(z, h1);
-    flags |= tk_gold_margin_l1_f32(h1, margin);
+    float h1[3u * TK_GOLD_MARGIN_BLOCK];
+    float margin[TK_GOLD_MARGIN_BLOCK];
+    size_t c;
+    tk_gold_margin_l0_f32(z, h1, flags);
+    tk_gold_margin_l1_f32(h1, margin, flags);
     /* the margin m = logit1 - logit0 as the logits (-m/2, m/2) */
-    y[1] = 0.5f * margin[0];
-    y[0] = -y[1];
-    return flags;
-}
-
-/* NaN anywhere: logits 0 and only the non-finite flag (bit test on the representation) */
-static int tk_gold_margin_nan_row_f32(float *y)
-{
-    size_t j;
-    for (j = 0; j < TK_GOLD_MARGIN_N_OUT; ++j) {
-        y[j] = 0.0f;
+    for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+        y[TK_GOLD_MARGIN_BLOCK + c] = 0.5f * margin[c];
+        y[c] = -y[TK_GOLD_MARGIN_BLOCK + c];
     }
-    return TK_GOLD_MARGIN_NONFINITE_INPUT;
 }
 
-static int tk_gold_margin_cell_f32(const float *TK_GOLD_MARGIN_RESTRICT x, float *TK_GOLD_MARGIN_RESTRICT y)
+/* The exact policy for row x, into column c of the block z: its flags, or TK_GOLD_MARGIN_ROW_NAN (column 0). */
+static int tk_gold_margin_row_f32(const float *TK_GOLD_MARGIN_RESTRICT x, float *TK_GOLD_MARGIN_RESTRICT z, size_t c)
 {
-    float z[TK_GOLD_MARGIN_N_IN];
     int flags = 0;
     size_t i;
     for (i = 0; i < TK_GOLD_MARGIN_N_IN; ++i) {
@@ -223,10 +260,13 @@ static int tk_gold_margin_cell_f32(const float *TK_GOLD_MARGIN_RESTRICT x, float
         u.value = x[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
             if ((u.bits & 0x007fffffu) != 0u) {
-                return tk_gold_margin_nan_row_f32(y);
+                for (i = 0; i < TK_GOLD_MARGIN_N_IN; ++i) {
+                    z[i * TK_GOLD_MARGIN_BLOCK + c] = 0.0f;
+                }
+                return TK_GOLD_MARGIN_ROW_NAN;
             }
             flags |= TK_GOLD_MARGIN_CLIPPED_OR_NONFINITE;
-            z[i] = (u.bits >> 31) != 0u ? -5.0f : 5.0f;
+            z[i * TK_GOLD_MARGIN_BLOCK + c] = (u.bits >> 31) != 0u ? -5.0f : 5.0f;
         } else {
             float v = (x[i] - tk_gold_margin_mean_f32[i]) * tk_gold_margin_inv_std_f32[i];
             if (v > 5.0f) {
@@ -236,30 +276,98 @@ static int tk_gold_margin_cell_f32(const float *TK_GOLD_MARGIN_RESTRICT x, float
                 v = -5.0f;
                 flags |= TK_GOLD_MARGIN_INPUT_CLIPPED;
             }
-            z[i] = v;
+            z[i * TK_GOLD_MARGIN_BLOCK + c] = v;
         }
     }
-    return flags | tk_gold_margin_forward_f32(z, y);
+    return flags;
+}
+
+/* n <= TK_GOLD_MARGIN_BLOCK rows of x -> their logits (row-major) and each row's flags */
+static void tk_gold_margin_block_f32(const float *TK_GOLD_MARGIN_RESTRICT x, size_t n, float *TK_GOLD_MARGIN_RESTRICT logits,
+                        int *TK_GOLD_MARGIN_RESTRICT row_flags)
+{
+    float z[TK_GOLD_MARGIN_N_IN * TK_GOLD_MARGIN_BLOCK];
+    float y[TK_GOLD_MARGIN_N_OUT * TK_GOLD_MARGIN_BLOCK];
+    int flags[TK_GOLD_MARGIN_BLOCK];
+    size_t i;
+    size_t c;
+    if (n == TK_GOLD_MARGIN_BLOCK) {
+        /* flags[c] first marks the rows to redo */
+        for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+            flags[c] = 0;
+        }
+        for (i = 0; i < TK_GOLD_MARGIN_N_IN; ++i) {
+            const float mean = tk_gold_margin_mean_f32[i];
+            const float inv_std = tk_gold_margin_inv_std_f32[i];
+            for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+                union {
+                    float value;
+                    uint32_t bits;
+                } u;
+                float v;
+                u.value = x[c * TK_GOLD_MARGIN_N_IN + i];
+                v = (u.value - mean) * inv_std;
+                flags[c] |= (int)((u.bits & 0x7f800000u) == 0x7f800000u) | (v > 5.0f) | (v < -5.0f);
+                z[i * TK_GOLD_MARGIN_BLOCK + c] = v;
+            }
+        }
+        for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+            flags[c] = flags[c] ? tk_gold_margin_row_f32(x + c * TK_GOLD_MARGIN_N_IN, z, c) : 0;
+        }
+    } else {
+        for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+            if (c < n) {
+                flags[c] = tk_gold_margin_row_f32(x + c * TK_GOLD_MARGIN_N_IN, z, c);
+            } else {
+                for (i = 0; i < TK_GOLD_MARGIN_N_IN; ++i) {
+                    z[i * TK_GOLD_MARGIN_BLOCK + c] = 0.0f;
+                }
+                flags[c] = 0;
+            }
+        }
+    }
+    tk_gold_margin_forward_f32(z, y, flags);
+    for (c = 0; c < n; ++c) {
+        const int nan_row = (flags[c] & TK_GOLD_MARGIN_ROW_NAN) != 0;
+        for (i = 0; i < TK_GOLD_MARGIN_N_OUT; ++i) {
+            logits[c * TK_GOLD_MARGIN_N_OUT + i] = nan_row ? 0.0f : y[i * TK_GOLD_MARGIN_BLOCK + c];
+        }
+        row_flags[c] = nan_row ? TK_GOLD_MARGIN_NONFINITE_INPUT : flags[c];
+    }
 }
 
 int tk_gold_margin_f32(const float *TK_GOLD_MARGIN_RESTRICT x, float *TK_GOLD_MARGIN_RESTRICT logits)
 {
-    return tk_gold_margin_cell_f32(x, logits);
+    int flags;
+    tk_gold_margin_block_f32(x, 1u, logits, &flags);
+    return flags;
 }
 
 int tk_gold_margin_f32_batch(const float *TK_GOLD_MARGIN_RESTRICT x, float *TK_GOLD_MARGIN_RESTRICT logits, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        flags |= tk_gold_margin_cell_f32(x + c * TK_GOLD_MARGIN_N_IN, logits + c * TK_GOLD_MARGIN_N_OUT);
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TK_GOLD_MARGIN_BLOCK) {
+        int row_flags[TK_GOLD_MARGIN_BLOCK];
+        const size_t rows = n - c0 < TK_GOLD_MARGIN_BLOCK ? n - c0 : TK_GOLD_MARGIN_BLOCK;
+        size_t c;
+        tk_gold_margin_block_f32(x + c0 * TK_GOLD_MARGIN_N_IN, rows, logits + c0 * TK_GOLD_MARGIN_N_OUT, row_flags);
+        for (c = 0; c < rows; ++c) {
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }
 
 int tk_gold_margin_f32_prenormalized(const float *TK_GOLD_MARGIN_RESTRICT z, float *TK_GOLD_MARGIN_RESTRICT logits)
 {
+    float block[TK_GOLD_MARGIN_N_IN * TK_GOLD_MARGIN_BLOCK];
+    float y[TK_GOLD_MARGIN_N_OUT * TK_GOLD_MARGIN_BLOCK];
+    int flags[TK_GOLD_MARGIN_BLOCK] = {0};
     size_t i;
+    for (i = 0; i < TK_GOLD_MARGIN_N_IN * TK_GOLD_MARGIN_BLOCK; ++i) {
+        block[i] = 0.0f;
+    }
     for (i = 0; i < TK_GOLD_MARGIN_N_IN; ++i) {
         union {
             float value;
@@ -267,10 +375,18 @@ int tk_gold_margin_f32_prenormalized(const float *TK_GOLD_MARGIN_RESTRICT z, flo
         } u;
         u.value = z[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
-            return tk_gold_margin_nan_row_f32(logits);
+            for (i = 0; i < TK_GOLD_MARGIN_N_OUT; ++i) {
+                logits[i] = 0.0f;
+            }
+            return TK_GOLD_MARGIN_NONFINITE_INPUT;
         }
+        block[i * TK_GOLD_MARGIN_BLOCK] = z[i];
     }
-    return tk_gold_margin_forward_f32(z, logits);
+    tk_gold_margin_forward_f32(block, y, flags);
+    for (i = 0; i < TK_GOLD_MARGIN_N_OUT; ++i) {
+        logits[i] = y[i * TK_GOLD_MARGIN_BLOCK];
+    }
+    return flags[0];
 }
 
 /* ---- f64 (double) tables, laid out in read order ---- */
@@ -348,119 +464,120 @@ static const double tk_gold_margin_l1_pp_coef_f64[28] = {
 };
 
 
-/* layer 0: 3 -> 3; returns TK_GOLD_MARGIN_OUT_OF_GRID or 0 */
-static int tk_gold_margin_l0_f64(const double *TK_GOLD_MARGIN_RESTRICT in, double *TK_GOLD_MARGIN_RESTRICT out)
+/* layer 0: 3 -> 3 over one block, feature-major (value i of cell c at
+ * [i * TK_GOLD_MARGIN_BLOCK + c]); ORs TK_GOLD_MARGIN_OUT_OF_GRID into flags[c] */
+static void tk_gold_margin_l0_f64(const double *TK_GOLD_MARGIN_RESTRICT in, double *TK_GOLD_MARGIN_RESTRICT out, int *TK_GOLD_MARGIN_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
     for (j = 0; j < 3u; ++j) {
-        out[j] = tk_gold_margin_l0_bias_f64[j];
+        for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+            out[j * TK_GOLD_MARGIN_BLOCK + c] = tk_gold_margin_l0_bias_f64[j];
+        }
     }
-    {
+    for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
         size_t e;
         for (e = 0; e < 7u; ++e) {
             /* clamp into [first, last breakpoint] (outside: TK_GOLD_MARGIN_OUT_OF_GRID), count the breakpoints
              * passed, Horner in dx = x - its start on that piece */
             const unsigned short *d = &tk_gold_margin_l0_pp_idx[4u * e];
             const double *b = &tk_gold_margin_l0_pp_brk_f64[d[2]];
-            const double *c;
-            double x = in[d[0]];
+            const double *cf;
+            double x = in[d[0] * TK_GOLD_MARGIN_BLOCK + c];
             double dx;
             size_t m = 0u;
             size_t q;
             if (!(x >= b[0])) {
                 x = b[0];
-                flags |= TK_GOLD_MARGIN_OUT_OF_GRID;
+                flags[c] |= TK_GOLD_MARGIN_OUT_OF_GRID;
             } else if (x > b[d[3]]) {
                 x = b[d[3]];
-                flags |= TK_GOLD_MARGIN_OUT_OF_GRID;
+                flags[c] |= TK_GOLD_MARGIN_OUT_OF_GRID;
             }
             for (q = 1u; q < d[3]; ++q) {
                 m += (size_t)(x >= b[q]);
             }
             dx = x - b[m];
-            c = &tk_gold_margin_l0_pp_coef_f64[4u * ((size_t)d[2] - e + m)];
-            out[d[1]] += (((c[3] * dx + c[2]) * dx + c[1]) * dx + c[0]);
+            cf = &tk_gold_margin_l0_pp_coef_f64[4u * ((size_t)d[2] - e + m)];
+            out[d[1] * TK_GOLD_MARGIN_BLOCK + c] += (((cf[3] * dx + cf[2]) * dx + cf[1]) * dx + cf[0]);
         }
     }
     for (a = 0; a < 2u; ++a) {
-        const double x = in[tk_gold_margin_l0_sym_in[a]];
-        if (!(x >= tk_gold_margin_l0_lo_f64[a] && x <= tk_gold_margin_l0_hi_f64[a])) {
-            flags |= TK_GOLD_MARGIN_OUT_OF_GRID;
+        /* branch-free (& not &&), so the test vectorises across the block */
+        const double lo = tk_gold_margin_l0_lo_f64[a];
+        const double hi = tk_gold_margin_l0_hi_f64[a];
+        const double *x = &in[tk_gold_margin_l0_sym_in[a] * TK_GOLD_MARGIN_BLOCK];
+        for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+            flags[c] |= TK_GOLD_MARGIN_OUT_OF_GRID * (int)!((x[c] >= lo) & (x[c] <= hi));
         }
     }
-    {
-        out[0] += -0.6082192897191113*(in[0]*in[0]) + 0.5546985646389064*in[0] + 0.19461978608927422*(1.0 - 2.0/(exp(2.0*(1.4795759748266777*in[1])) + 1.0));
+    for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+        const double x0 = in[0u * TK_GOLD_MARGIN_BLOCK + c];
+        const double x1 = in[1u * TK_GOLD_MARGIN_BLOCK + c];
+        out[0u * TK_GOLD_MARGIN_BLOCK + c] += -0.6082192897191113*(x0*x0) + 0.5546985646389064*x0 + 0.19461978608927422*(1.0 - 2.0/(exp(2.0*(1.4795759748266777*x1)) + 1.0));
     }
-    return flags;
 }
 
-/* layer 1: 3 -> 1; returns TK_GOLD_MARGIN_OUT_OF_GRID or 0 */
-static int tk_gold_margin_l1_f64(const double *TK_GOLD_MARGIN_RESTRICT in, double *TK_GOLD_MARGIN_RESTRICT out)
+/* layer 1: 3 -> 1 over one block, feature-major (value i of cell c at
+ * [i * TK_GOLD_MARGIN_BLOCK + c]); ORs TK_GOLD_MARGIN_OUT_OF_GRID into flags[c] */
+static void tk_gold_margin_l1_f64(const double *TK_GOLD_MARGIN_RESTRICT in, double *TK_GOLD_MARGIN_RESTRICT out, int *TK_GOLD_MARGIN_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     for (j = 0; j < 1u; ++j) {
-        out[j] = tk_gold_margin_l1_bias_f64[j];
+        for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+            out[j * TK_GOLD_MARGIN_BLOCK + c] = tk_gold_margin_l1_bias_f64[j];
+        }
     }
-    {
+    for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
         size_t e;
         for (e = 0; e < 3u; ++e) {
             /* clamp into [first, last breakpoint] (outside: TK_GOLD_MARGIN_OUT_OF_GRID), count the breakpoints
              * passed, Horner in dx = x - its start on that piece */
             const unsigned short *d = &tk_gold_margin_l1_pp_idx[4u * e];
             const double *b = &tk_gold_margin_l1_pp_brk_f64[d[2]];
-            const double *c;
-            double x = in[d[0]];
+            const double *cf;
+            double x = in[d[0] * TK_GOLD_MARGIN_BLOCK + c];
             double dx;
             size_t m = 0u;
             size_t q;
             if (!(x >= b[0])) {
                 x = b[0];
-                flags |= TK_GOLD_MARGIN_OUT_OF_GRID;
+                flags[c] |= TK_GOLD_MARGIN_OUT_OF_GRID;
             } else if (x > b[d[3]]) {
                 x = b[d[3]];
-                flags |= TK_GOLD_MARGIN_OUT_OF_GRID;
+                flags[c] |= TK_GOLD_MARGIN_OUT_OF_GRID;
             }
             for (q = 1u; q < d[3]; ++q) {
                 m += (size_t)(x >= b[q]);
             }
             dx = x - b[m];
-            c = &tk_gold_margin_l1_pp_coef_f64[4u * ((size_t)d[2] - e + m)];
-            out[d[1]] += (((c[3] * dx + c[2]) * dx + c[1]) * dx + c[0]);
+            cf = &tk_gold_margin_l1_pp_coef_f64[4u * ((size_t)d[2] - e + m)];
+            out[d[1] * TK_GOLD_MARGIN_BLOCK + c] += (((cf[3] * dx + cf[2]) * dx + cf[1]) * dx + cf[0]);
         }
     }
-    return flags;
 }
 
-/* normalised inputs -> logits, through every layer */
-static int tk_gold_margin_forward_f64(const double *TK_GOLD_MARGIN_RESTRICT z, double *TK_GOLD_MARGIN_RESTRICT y)
+/* normalised inputs -> logits of one block, feature-major, through every layer; ORs
+ * TK_GOLD_MARGIN_OUT_OF_GRID into flags[c] */
+static void tk_gold_margin_forward_f64(const double *TK_GOLD_MARGIN_RESTRICT z, double *TK_GOLD_MARGIN_RESTRICT y, int *TK_GOLD_MARGIN_RESTRICT flags)
 {
-    double h1[3];
-    double margin[1];
-    int flags = 0;
-    flags |= tk_gold_margin_l0_f64(z, h1);
-    flags |= tk_gold_margin_l1_f64(h1, margin);
+    double h1[3u * TK_GOLD_MARGIN_BLOCK];
+    double margin[TK_GOLD_MARGIN_BLOCK];
+    size_t c;
+    tk_gold_margin_l0_f64(z, h1, flags);
+    tk_gold_margin_l1_f64(h1, margin, flags);
     /* the margin m = logit1 - logit0 as the logits (-m/2, m/2) */
-    y[1] = 0.5 * margin[0];
-    y[0] = -y[1];
-    return flags;
-}
-
-/* NaN anywhere: logits 0 and only the non-finite flag (bit test on the representation) */
-static int tk_gold_margin_nan_row_f64(double *y)
-{
-    size_t j;
-    for (j = 0; j < TK_GOLD_MARGIN_N_OUT; ++j) {
-        y[j] = 0.0;
+    for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+        y[TK_GOLD_MARGIN_BLOCK + c] = 0.5 * margin[c];
+        y[c] = -y[TK_GOLD_MARGIN_BLOCK + c];
     }
-    return TK_GOLD_MARGIN_NONFINITE_INPUT;
 }
 
-static int tk_gold_margin_cell_f64(const double *TK_GOLD_MARGIN_RESTRICT x, double *TK_GOLD_MARGIN_RESTRICT y)
+/* The exact policy for row x, into column c of the block z: its flags, or TK_GOLD_MARGIN_ROW_NAN (column 0). */
+static int tk_gold_margin_row_f64(const double *TK_GOLD_MARGIN_RESTRICT x, double *TK_GOLD_MARGIN_RESTRICT z, size_t c)
 {
-    double z[TK_GOLD_MARGIN_N_IN];
     int flags = 0;
     size_t i;
     for (i = 0; i < TK_GOLD_MARGIN_N_IN; ++i) {
@@ -471,10 +588,13 @@ static int tk_gold_margin_cell_f64(const double *TK_GOLD_MARGIN_RESTRICT x, doub
         u.value = x[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
             if ((u.bits & 0x000fffffffffffffu) != 0u) {
-                return tk_gold_margin_nan_row_f64(y);
+                for (i = 0; i < TK_GOLD_MARGIN_N_IN; ++i) {
+                    z[i * TK_GOLD_MARGIN_BLOCK + c] = 0.0;
+                }
+                return TK_GOLD_MARGIN_ROW_NAN;
             }
             flags |= TK_GOLD_MARGIN_CLIPPED_OR_NONFINITE;
-            z[i] = (u.bits >> 63) != 0u ? -5.0 : 5.0;
+            z[i * TK_GOLD_MARGIN_BLOCK + c] = (u.bits >> 63) != 0u ? -5.0 : 5.0;
         } else {
             double v = (x[i] - tk_gold_margin_mean_f64[i]) * tk_gold_margin_inv_std_f64[i];
             if (v > 5.0) {
@@ -484,30 +604,98 @@ static int tk_gold_margin_cell_f64(const double *TK_GOLD_MARGIN_RESTRICT x, doub
                 v = -5.0;
                 flags |= TK_GOLD_MARGIN_INPUT_CLIPPED;
             }
-            z[i] = v;
+            z[i * TK_GOLD_MARGIN_BLOCK + c] = v;
         }
     }
-    return flags | tk_gold_margin_forward_f64(z, y);
+    return flags;
+}
+
+/* n <= TK_GOLD_MARGIN_BLOCK rows of x -> their logits (row-major) and each row's flags */
+static void tk_gold_margin_block_f64(const double *TK_GOLD_MARGIN_RESTRICT x, size_t n, double *TK_GOLD_MARGIN_RESTRICT logits,
+                        int *TK_GOLD_MARGIN_RESTRICT row_flags)
+{
+    double z[TK_GOLD_MARGIN_N_IN * TK_GOLD_MARGIN_BLOCK];
+    double y[TK_GOLD_MARGIN_N_OUT * TK_GOLD_MARGIN_BLOCK];
+    int flags[TK_GOLD_MARGIN_BLOCK];
+    size_t i;
+    size_t c;
+    if (n == TK_GOLD_MARGIN_BLOCK) {
+        /* flags[c] first marks the rows to redo */
+        for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+            flags[c] = 0;
+        }
+        for (i = 0; i < TK_GOLD_MARGIN_N_IN; ++i) {
+            const double mean = tk_gold_margin_mean_f64[i];
+            const double inv_std = tk_gold_margin_inv_std_f64[i];
+            for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+                union {
+                    double value;
+                    uint64_t bits;
+                } u;
+                double v;
+                u.value = x[c * TK_GOLD_MARGIN_N_IN + i];
+                v = (u.value - mean) * inv_std;
+                flags[c] |= (int)((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) | (v > 5.0) | (v < -5.0);
+                z[i * TK_GOLD_MARGIN_BLOCK + c] = v;
+            }
+        }
+        for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+            flags[c] = flags[c] ? tk_gold_margin_row_f64(x + c * TK_GOLD_MARGIN_N_IN, z, c) : 0;
+        }
+    } else {
+        for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
+            if (c < n) {
+                flags[c] = tk_gold_margin_row_f64(x + c * TK_GOLD_MARGIN_N_IN, z, c);
+            } else {
+                for (i = 0; i < TK_GOLD_MARGIN_N_IN; ++i) {
+                    z[i * TK_GOLD_MARGIN_BLOCK + c] = 0.0;
+                }
+                flags[c] = 0;
+            }
+        }
+    }
+    tk_gold_margin_forward_f64(z, y, flags);
+    for (c = 0; c < n; ++c) {
+        const int nan_row = (flags[c] & TK_GOLD_MARGIN_ROW_NAN) != 0;
+        for (i = 0; i < TK_GOLD_MARGIN_N_OUT; ++i) {
+            logits[c * TK_GOLD_MARGIN_N_OUT + i] = nan_row ? 0.0 : y[i * TK_GOLD_MARGIN_BLOCK + c];
+        }
+        row_flags[c] = nan_row ? TK_GOLD_MARGIN_NONFINITE_INPUT : flags[c];
+    }
 }
 
 int tk_gold_margin_f64(const double *TK_GOLD_MARGIN_RESTRICT x, double *TK_GOLD_MARGIN_RESTRICT logits)
 {
-    return tk_gold_margin_cell_f64(x, logits);
+    int flags;
+    tk_gold_margin_block_f64(x, 1u, logits, &flags);
+    return flags;
 }
 
 int tk_gold_margin_f64_batch(const double *TK_GOLD_MARGIN_RESTRICT x, double *TK_GOLD_MARGIN_RESTRICT logits, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        flags |= tk_gold_margin_cell_f64(x + c * TK_GOLD_MARGIN_N_IN, logits + c * TK_GOLD_MARGIN_N_OUT);
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TK_GOLD_MARGIN_BLOCK) {
+        int row_flags[TK_GOLD_MARGIN_BLOCK];
+        const size_t rows = n - c0 < TK_GOLD_MARGIN_BLOCK ? n - c0 : TK_GOLD_MARGIN_BLOCK;
+        size_t c;
+        tk_gold_margin_block_f64(x + c0 * TK_GOLD_MARGIN_N_IN, rows, logits + c0 * TK_GOLD_MARGIN_N_OUT, row_flags);
+        for (c = 0; c < rows; ++c) {
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }
 
 int tk_gold_margin_f64_prenormalized(const double *TK_GOLD_MARGIN_RESTRICT z, double *TK_GOLD_MARGIN_RESTRICT logits)
 {
+    double block[TK_GOLD_MARGIN_N_IN * TK_GOLD_MARGIN_BLOCK];
+    double y[TK_GOLD_MARGIN_N_OUT * TK_GOLD_MARGIN_BLOCK];
+    int flags[TK_GOLD_MARGIN_BLOCK] = {0};
     size_t i;
+    for (i = 0; i < TK_GOLD_MARGIN_N_IN * TK_GOLD_MARGIN_BLOCK; ++i) {
+        block[i] = 0.0;
+    }
     for (i = 0; i < TK_GOLD_MARGIN_N_IN; ++i) {
         union {
             double value;
@@ -515,21 +703,35 @@ int tk_gold_margin_f64_prenormalized(const double *TK_GOLD_MARGIN_RESTRICT z, do
         } u;
         u.value = z[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
-            return tk_gold_margin_nan_row_f64(logits);
+            for (i = 0; i < TK_GOLD_MARGIN_N_OUT; ++i) {
+                logits[i] = 0.0;
+            }
+            return TK_GOLD_MARGIN_NONFINITE_INPUT;
         }
+        block[i * TK_GOLD_MARGIN_BLOCK] = z[i];
     }
-    return tk_gold_margin_forward_f64(z, logits);
+    tk_gold_margin_forward_f64(block, y, flags);
+    for (i = 0; i < TK_GOLD_MARGIN_N_OUT; ++i) {
+        logits[i] = y[i * TK_GOLD_MARGIN_BLOCK];
+    }
+    return flags[0];
 }
 
 int tk_gold_margin_classify_f32_batch(const float *TK_GOLD_MARGIN_RESTRICT x, unsigned char *TK_GOLD_MARGIN_RESTRICT traversable, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        float logits[TK_GOLD_MARGIN_N_OUT];
-        const int f = tk_gold_margin_f32(x + c * TK_GOLD_MARGIN_N_IN, logits);
-        traversable[c] = (unsigned char)((f & TK_GOLD_MARGIN_NONFINITE_INPUT) == 0 && logits[1] - logits[0] > TK_GOLD_MARGIN_THRESHOLD);
-        flags |= f;
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TK_GOLD_MARGIN_BLOCK) {
+        float logits[TK_GOLD_MARGIN_N_OUT * TK_GOLD_MARGIN_BLOCK];
+        int row_flags[TK_GOLD_MARGIN_BLOCK];
+        const size_t rows = n - c0 < TK_GOLD_MARGIN_BLOCK ? n - c0 : TK_GOLD_MARGIN_BLOCK;
+        size_t c;
+        tk_gold_margin_block_f32(x + c0 * TK_GOLD_MARGIN_N_IN, rows, logits, row_flags);
+        for (c = 0; c < rows; ++c) {
+            const float *y = logits + c * TK_GOLD_MARGIN_N_OUT;
+            traversable[c0 + c] = (unsigned char)((row_flags[c] & TK_GOLD_MARGIN_NONFINITE_INPUT) == 0 && y[1] - y[0] > TK_GOLD_MARGIN_THRESHOLD);
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }

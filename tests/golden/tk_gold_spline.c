@@ -2,7 +2,7 @@
  * form "spline", widths 2x3x2, k=2
  * model-sha256 0000000000000000000000000000000000000000000000000000000000000000
  * ir-sha256    21279d04bf6849d227b1df4b690123b6191fc5cd5fd6c7036e751c3f815dd3ea
- * header-sha256 b76364bac9c15e57f334e3639a6bc3d63b7b03056e9e407f2c2508f0ca398f35
+ * header-sha256 6f78522cf663724a19ba90780f01ec801bc9ee6901d0801dd054322f644376e8
  * Build with: -std=c99 -O2 -ffp-contract=off   (never -ffast-math for parity). See tk_gold_spline.h for the API contract.
  */
 #include "tk_gold_spline.h"
@@ -11,6 +11,11 @@
 #include <stdint.h>
 
 #define TK_GOLD_SPLINE_CLIPPED_OR_NONFINITE (TK_GOLD_SPLINE_NONFINITE_INPUT | TK_GOLD_SPLINE_INPUT_CLIPPED)
+/* cells per block: the layers run feature-major over 4 cells at once, so the compiler vectorises
+ * across cells (one 128-bit vector of floats; emit/c.py block_size) */
+#define TK_GOLD_SPLINE_BLOCK 4u
+/* a row with a NaN (internal, beside the public flags): its logits are 0, its flags only NONFINITE */
+#define TK_GOLD_SPLINE_ROW_NAN 256
 #define TK_GOLD_SPLINE_OUTSIDE ((size_t)-1)
 
 /* ---- f32 (float) tables, laid out in read order ---- */
@@ -129,135 +134,144 @@ static float tk_gold_spline_silu_f32(float x)
     return x / (1.0f + expf(-x));
 }
 
-/* layer 0: 2 -> 3; returns TK_GOLD_SPLINE_OUT_OF_GRID or 0 */
-static int tk_gold_spline_l0_f32(const float *TK_GOLD_SPLINE_RESTRICT in, float *TK_GOLD_SPLINE_RESTRICT out)
+/* layer 0: 2 -> 3 over one block, feature-major (value i of cell c at
+ * [i * TK_GOLD_SPLINE_BLOCK + c]); ORs TK_GOLD_SPLINE_OUT_OF_GRID into flags[c] */
+static void tk_gold_spline_l0_f32(const float *TK_GOLD_SPLINE_RESTRICT in, float *TK_GOLD_SPLINE_RESTRICT out, int *TK_GOLD_SPLINE_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
-    size_t span[2];
-    float u[2];
-    float silu[2];
     for (j = 0; j < 3u; ++j) {
-        out[j] = 0.0f;
-    }
-    /* Phases over all inputs, each with short independent iterations so they overlap:
-     * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
-    for (a = 0; a < 2u; ++a) {
-        const float x = in[a];
-        const float *t = &tk_gold_spline_l0_knots_f32[a * 12u];
-        size_t s = 0u;
-        /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[2..]) */
-        if (x >= t[2u] && x < t[9u]) {
-            /* bucket lookup, then 3 fixed branch-free steps to the last knot <= x */
-            size_t b = (size_t)((x - t[2u]) * tk_gold_spline_l0_inv_w_f32[a]);
-            if (b > 13u) {
-                b = 13u;
-            }
-            s = tk_gold_spline_l0_span0[a * 14u + b];
-            s += (size_t)(t[3u + s] <= x);
-            s += (size_t)(t[3u + s] <= x);
-            s += (size_t)(t[3u + s] <= x);
-            span[a] = s;
-            u[a] = x - t[2u + s];
-        } else {
-            span[a] = 7u; /* the zero slab */
-            u[a] = 0.0f;
-            flags |= TK_GOLD_SPLINE_OUT_OF_GRID;
+        for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+            out[j * TK_GOLD_SPLINE_BLOCK + c] = 0.0f;
         }
     }
-    for (a = 0; a < 2u; ++a) {
-        silu[a] = tk_gold_spline_silu_f32(in[a]);
-    }
-    for (a = 0; a < 2u; ++a) {
-        /* Horner in u over this span's polynomial, for all outputs */
-        const float *w = &tk_gold_spline_l0_ppoly_f32[(a * 8u + span[a]) * 9u];
-        const float *sb = &tk_gold_spline_l0_sb_f32[a * 3u];
-        const float base = silu[a];
-        const float ua = u[a];
+    /* one cell at a time: the spans differ from cell to cell */
+    for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+        size_t span[2];
+        float u[2];
+        float silu[2];
+        /* this cell's sums, contiguous so the loops over outputs vectorise; added to out at the end */
+        float acc[3] = { 0.0f };
+        /* Phases over all inputs, each with short independent iterations so they overlap:
+         * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
+        for (a = 0; a < 2u; ++a) {
+            const float x = in[a * TK_GOLD_SPLINE_BLOCK + c];
+            const float *t = &tk_gold_spline_l0_knots_f32[a * 12u];
+            size_t s = 0u;
+            /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[2..]) */
+            if (x >= t[2u] && x < t[9u]) {
+                /* bucket lookup, then 3 fixed branch-free steps to the last knot <= x */
+                size_t b = (size_t)((x - t[2u]) * tk_gold_spline_l0_inv_w_f32[a]);
+                if (b > 13u) {
+                    b = 13u;
+                }
+                s = tk_gold_spline_l0_span0[a * 14u + b];
+                s += (size_t)(t[3u + s] <= x);
+                s += (size_t)(t[3u + s] <= x);
+                s += (size_t)(t[3u + s] <= x);
+                span[a] = s;
+                u[a] = x - t[2u + s];
+            } else {
+                span[a] = 7u; /* the zero slab */
+                u[a] = 0.0f;
+                flags[c] |= TK_GOLD_SPLINE_OUT_OF_GRID;
+            }
+        }
+        for (a = 0; a < 2u; ++a) {
+            silu[a] = tk_gold_spline_silu_f32(in[a * TK_GOLD_SPLINE_BLOCK + c]);
+        }
+        for (a = 0; a < 2u; ++a) {
+            /* Horner in u over this span's polynomial, for all outputs */
+            const float *w = &tk_gold_spline_l0_ppoly_f32[(a * 8u + span[a]) * 9u];
+            const float *sb = &tk_gold_spline_l0_sb_f32[a * 3u];
+            const float base = silu[a];
+            const float ua = u[a];
+            for (j = 0; j < 3u; ++j) {
+                acc[j] += sb[j] * base + (w[j] + ua * (w[3u + j] + ua * w[6u + j]));
+            }
+        }
         for (j = 0; j < 3u; ++j) {
-            out[j] += sb[j] * base + (w[j] + ua * (w[3u + j] + ua * w[6u + j]));
+            out[j * TK_GOLD_SPLINE_BLOCK + c] += acc[j];
         }
     }
-    return flags;
 }
 
-/* layer 1: 3 -> 2; returns TK_GOLD_SPLINE_OUT_OF_GRID or 0 */
-static int tk_gold_spline_l1_f32(const float *TK_GOLD_SPLINE_RESTRICT in, float *TK_GOLD_SPLINE_RESTRICT out)
+/* layer 1: 3 -> 2 over one block, feature-major (value i of cell c at
+ * [i * TK_GOLD_SPLINE_BLOCK + c]); ORs TK_GOLD_SPLINE_OUT_OF_GRID into flags[c] */
+static void tk_gold_spline_l1_f32(const float *TK_GOLD_SPLINE_RESTRICT in, float *TK_GOLD_SPLINE_RESTRICT out, int *TK_GOLD_SPLINE_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
-    size_t span[3];
-    float u[3];
-    float silu[3];
     for (j = 0; j < 2u; ++j) {
-        out[j] = 0.0f;
+        for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+            out[j * TK_GOLD_SPLINE_BLOCK + c] = 0.0f;
+        }
     }
-    /* Phases over all inputs, each with short independent iterations so they overlap:
-     * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
-    for (a = 0; a < 3u; ++a) {
-        const float x = in[a];
-        const float *t = &tk_gold_spline_l1_knots_f32[a * 12u];
-        size_t s = 0u;
-        /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[2..]) */
-        if (x >= t[2u] && x < t[9u]) {
-            /* bucket lookup, then 3 fixed branch-free steps to the last knot <= x */
-            size_t b = (size_t)((x - t[2u]) * tk_gold_spline_l1_inv_w_f32[a]);
-            if (b > 13u) {
-                b = 13u;
+    /* one cell at a time: the spans differ from cell to cell */
+    for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+        size_t span[3];
+        float u[3];
+        float silu[3];
+        /* this cell's sums, contiguous so the loops over outputs vectorise; added to out at the end */
+        float acc[2] = { 0.0f };
+        /* Phases over all inputs, each with short independent iterations so they overlap:
+         * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
+        for (a = 0; a < 3u; ++a) {
+            const float x = in[a * TK_GOLD_SPLINE_BLOCK + c];
+            const float *t = &tk_gold_spline_l1_knots_f32[a * 12u];
+            size_t s = 0u;
+            /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[2..]) */
+            if (x >= t[2u] && x < t[9u]) {
+                /* bucket lookup, then 3 fixed branch-free steps to the last knot <= x */
+                size_t b = (size_t)((x - t[2u]) * tk_gold_spline_l1_inv_w_f32[a]);
+                if (b > 13u) {
+                    b = 13u;
+                }
+                s = tk_gold_spline_l1_span0[a * 14u + b];
+                s += (size_t)(t[3u + s] <= x);
+                s += (size_t)(t[3u + s] <= x);
+                s += (size_t)(t[3u + s] <= x);
+                span[a] = s;
+                u[a] = x - t[2u + s];
+            } else {
+                span[a] = 7u; /* the zero slab */
+                u[a] = 0.0f;
+                flags[c] |= TK_GOLD_SPLINE_OUT_OF_GRID;
             }
-            s = tk_gold_spline_l1_span0[a * 14u + b];
-            s += (size_t)(t[3u + s] <= x);
-            s += (size_t)(t[3u + s] <= x);
-            s += (size_t)(t[3u + s] <= x);
-            span[a] = s;
-            u[a] = x - t[2u + s];
-        } else {
-            span[a] = 7u; /* the zero slab */
-            u[a] = 0.0f;
-            flags |= TK_GOLD_SPLINE_OUT_OF_GRID;
         }
-    }
-    for (a = 0; a < 3u; ++a) {
-        silu[a] = tk_gold_spline_silu_f32(in[a]);
-    }
-    for (a = 0; a < 3u; ++a) {
-        /* Horner in u over this span's polynomial, for all outputs */
-        const float *w = &tk_gold_spline_l1_ppoly_f32[(a * 8u + span[a]) * 6u];
-        const float *sb = &tk_gold_spline_l1_sb_f32[a * 2u];
-        const float base = silu[a];
-        const float ua = u[a];
+        for (a = 0; a < 3u; ++a) {
+            silu[a] = tk_gold_spline_silu_f32(in[a * TK_GOLD_SPLINE_BLOCK + c]);
+        }
+        for (a = 0; a < 3u; ++a) {
+            /* Horner in u over this span's polynomial, for all outputs */
+            const float *w = &tk_gold_spline_l1_ppoly_f32[(a * 8u + span[a]) * 6u];
+            const float *sb = &tk_gold_spline_l1_sb_f32[a * 2u];
+            const float base = silu[a];
+            const float ua = u[a];
+            for (j = 0; j < 2u; ++j) {
+                acc[j] += sb[j] * base + (w[j] + ua * (w[2u + j] + ua * w[4u + j]));
+            }
+        }
         for (j = 0; j < 2u; ++j) {
-            out[j] += sb[j] * base + (w[j] + ua * (w[2u + j] + ua * w[4u + j]));
+            out[j * TK_GOLD_SPLINE_BLOCK + c] += acc[j];
         }
     }
-    return flags;
 }
 
-/* normalised inputs -> logits, through every layer */
-static int tk_gold_spline_forward_f32(const float *TK_GOLD_SPLINE_RESTRICT z, float *TK_GOLD_SPLINE_RESTRICT y)
+/* normalised inputs -> logits of one block, feature-major, through every layer; ORs
+ * TK_GOLD_SPLINE_OUT_OF_GRID into flags[c] */
+static void tk_gold_spline_forward_f32(const float *TK_GOLD_SPLINE_RESTRICT z, float *TK_GOLD_SPLINE_RESTRICT y, int *TK_GOLD_SPLINE_RESTRICT flags)
 {
-    float h1[3];
-    int flags = 0;
-    flags |= tk_gold_spline_l0_f32(z, h1);
-    flags |= tk_gold_spline_l1_f32(h1, y);
-    return flags;
+    float h1[3u * TK_GOLD_SPLINE_BLOCK];
+    tk_gold_spline_l0_f32(z, h1, flags);
+    tk_gold_spline_l1_f32(h1, y, flags);
 }
 
-/* NaN anywhere: logits 0 and only the non-finite flag (bit test on the representation) */
-static int tk_gold_spline_nan_row_f32(float *y)
+/* The exact policy for row x, into column c of the block z: its flags, or TK_GOLD_SPLINE_ROW_NAN (column 0). */
+static int tk_gold_spline_row_f32(const float *TK_GOLD_SPLINE_RESTRICT x, float *TK_GOLD_SPLINE_RESTRICT z, size_t c)
 {
-    size_t j;
-    for (j = 0; j < TK_GOLD_SPLINE_N_OUT; ++j) {
-        y[j] = 0.0f;
-    }
-    return TK_GOLD_SPLINE_NONFINITE_INPUT;
-}
-
-static int tk_gold_spline_cell_f32(const float *TK_GOLD_SPLINE_RESTRICT x, float *TK_GOLD_SPLINE_RESTRICT y)
-{
-    float z[TK_GOLD_SPLINE_N_IN];
     int flags = 0;
     size_t i;
     for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
@@ -268,10 +282,13 @@ static int tk_gold_spline_cell_f32(const float *TK_GOLD_SPLINE_RESTRICT x, float
         u.value = x[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
             if ((u.bits & 0x007fffffu) != 0u) {
-                return tk_gold_spline_nan_row_f32(y);
+                for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
+                    z[i * TK_GOLD_SPLINE_BLOCK + c] = 0.0f;
+                }
+                return TK_GOLD_SPLINE_ROW_NAN;
             }
             flags |= TK_GOLD_SPLINE_CLIPPED_OR_NONFINITE;
-            z[i] = (u.bits >> 31) != 0u ? -5.0f : 5.0f;
+            z[i * TK_GOLD_SPLINE_BLOCK + c] = (u.bits >> 31) != 0u ? -5.0f : 5.0f;
         } else {
             float v = (x[i] - tk_gold_spline_mean_f32[i]) * tk_gold_spline_inv_std_f32[i];
             if (v > 5.0f) {
@@ -281,30 +298,98 @@ static int tk_gold_spline_cell_f32(const float *TK_GOLD_SPLINE_RESTRICT x, float
                 v = -5.0f;
                 flags |= TK_GOLD_SPLINE_INPUT_CLIPPED;
             }
-            z[i] = v;
+            z[i * TK_GOLD_SPLINE_BLOCK + c] = v;
         }
     }
-    return flags | tk_gold_spline_forward_f32(z, y);
+    return flags;
+}
+
+/* n <= TK_GOLD_SPLINE_BLOCK rows of x -> their logits (row-major) and each row's flags */
+static void tk_gold_spline_block_f32(const float *TK_GOLD_SPLINE_RESTRICT x, size_t n, float *TK_GOLD_SPLINE_RESTRICT logits,
+                        int *TK_GOLD_SPLINE_RESTRICT row_flags)
+{
+    float z[TK_GOLD_SPLINE_N_IN * TK_GOLD_SPLINE_BLOCK];
+    float y[TK_GOLD_SPLINE_N_OUT * TK_GOLD_SPLINE_BLOCK];
+    int flags[TK_GOLD_SPLINE_BLOCK];
+    size_t i;
+    size_t c;
+    if (n == TK_GOLD_SPLINE_BLOCK) {
+        /* flags[c] first marks the rows to redo */
+        for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+            flags[c] = 0;
+        }
+        for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
+            const float mean = tk_gold_spline_mean_f32[i];
+            const float inv_std = tk_gold_spline_inv_std_f32[i];
+            for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+                union {
+                    float value;
+                    uint32_t bits;
+                } u;
+                float v;
+                u.value = x[c * TK_GOLD_SPLINE_N_IN + i];
+                v = (u.value - mean) * inv_std;
+                flags[c] |= (int)((u.bits & 0x7f800000u) == 0x7f800000u) | (v > 5.0f) | (v < -5.0f);
+                z[i * TK_GOLD_SPLINE_BLOCK + c] = v;
+            }
+        }
+        for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+            flags[c] = flags[c] ? tk_gold_spline_row_f32(x + c * TK_GOLD_SPLINE_N_IN, z, c) : 0;
+        }
+    } else {
+        for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+            if (c < n) {
+                flags[c] = tk_gold_spline_row_f32(x + c * TK_GOLD_SPLINE_N_IN, z, c);
+            } else {
+                for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
+                    z[i * TK_GOLD_SPLINE_BLOCK + c] = 0.0f;
+                }
+                flags[c] = 0;
+            }
+        }
+    }
+    tk_gold_spline_forward_f32(z, y, flags);
+    for (c = 0; c < n; ++c) {
+        const int nan_row = (flags[c] & TK_GOLD_SPLINE_ROW_NAN) != 0;
+        for (i = 0; i < TK_GOLD_SPLINE_N_OUT; ++i) {
+            logits[c * TK_GOLD_SPLINE_N_OUT + i] = nan_row ? 0.0f : y[i * TK_GOLD_SPLINE_BLOCK + c];
+        }
+        row_flags[c] = nan_row ? TK_GOLD_SPLINE_NONFINITE_INPUT : flags[c];
+    }
 }
 
 int tk_gold_spline_f32(const float *TK_GOLD_SPLINE_RESTRICT x, float *TK_GOLD_SPLINE_RESTRICT logits)
 {
-    return tk_gold_spline_cell_f32(x, logits);
+    int flags;
+    tk_gold_spline_block_f32(x, 1u, logits, &flags);
+    return flags;
 }
 
 int tk_gold_spline_f32_batch(const float *TK_GOLD_SPLINE_RESTRICT x, float *TK_GOLD_SPLINE_RESTRICT logits, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        flags |= tk_gold_spline_cell_f32(x + c * TK_GOLD_SPLINE_N_IN, logits + c * TK_GOLD_SPLINE_N_OUT);
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TK_GOLD_SPLINE_BLOCK) {
+        int row_flags[TK_GOLD_SPLINE_BLOCK];
+        const size_t rows = n - c0 < TK_GOLD_SPLINE_BLOCK ? n - c0 : TK_GOLD_SPLINE_BLOCK;
+        size_t c;
+        tk_gold_spline_block_f32(x + c0 * TK_GOLD_SPLINE_N_IN, rows, logits + c0 * TK_GOLD_SPLINE_N_OUT, row_flags);
+        for (c = 0; c < rows; ++c) {
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }
 
 int tk_gold_spline_f32_prenormalized(const float *TK_GOLD_SPLINE_RESTRICT z, float *TK_GOLD_SPLINE_RESTRICT logits)
 {
+    float block[TK_GOLD_SPLINE_N_IN * TK_GOLD_SPLINE_BLOCK];
+    float y[TK_GOLD_SPLINE_N_OUT * TK_GOLD_SPLINE_BLOCK];
+    int flags[TK_GOLD_SPLINE_BLOCK] = {0};
     size_t i;
+    for (i = 0; i < TK_GOLD_SPLINE_N_IN * TK_GOLD_SPLINE_BLOCK; ++i) {
+        block[i] = 0.0f;
+    }
     for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
         union {
             float value;
@@ -312,10 +397,18 @@ int tk_gold_spline_f32_prenormalized(const float *TK_GOLD_SPLINE_RESTRICT z, flo
         } u;
         u.value = z[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
-            return tk_gold_spline_nan_row_f32(logits);
+            for (i = 0; i < TK_GOLD_SPLINE_N_OUT; ++i) {
+                logits[i] = 0.0f;
+            }
+            return TK_GOLD_SPLINE_NONFINITE_INPUT;
         }
+        block[i * TK_GOLD_SPLINE_BLOCK] = z[i];
     }
-    return tk_gold_spline_forward_f32(z, logits);
+    tk_gold_spline_forward_f32(block, y, flags);
+    for (i = 0; i < TK_GOLD_SPLINE_N_OUT; ++i) {
+        logits[i] = y[i * TK_GOLD_SPLINE_BLOCK];
+    }
+    return flags[0];
 }
 
 /* ---- f64 (double) tables, laid out in read order ---- */
@@ -423,135 +516,144 @@ static double tk_gold_spline_silu_f64(double x)
     return x / (1.0 + exp(-x));
 }
 
-/* layer 0: 2 -> 3; returns TK_GOLD_SPLINE_OUT_OF_GRID or 0 */
-static int tk_gold_spline_l0_f64(const double *TK_GOLD_SPLINE_RESTRICT in, double *TK_GOLD_SPLINE_RESTRICT out)
+/* layer 0: 2 -> 3 over one block, feature-major (value i of cell c at
+ * [i * TK_GOLD_SPLINE_BLOCK + c]); ORs TK_GOLD_SPLINE_OUT_OF_GRID into flags[c] */
+static void tk_gold_spline_l0_f64(const double *TK_GOLD_SPLINE_RESTRICT in, double *TK_GOLD_SPLINE_RESTRICT out, int *TK_GOLD_SPLINE_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
-    size_t span[2];
-    double u[2];
-    double silu[2];
     for (j = 0; j < 3u; ++j) {
-        out[j] = 0.0;
-    }
-    /* Phases over all inputs, each with short independent iterations so they overlap:
-     * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
-    for (a = 0; a < 2u; ++a) {
-        const double x = in[a];
-        const double *t = &tk_gold_spline_l0_knots_f64[a * 12u];
-        size_t s = 0u;
-        /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[2..]) */
-        if (x >= t[2u] && x < t[9u]) {
-            /* bucket lookup, then 3 fixed branch-free steps to the last knot <= x */
-            size_t b = (size_t)((x - t[2u]) * tk_gold_spline_l0_inv_w_f64[a]);
-            if (b > 13u) {
-                b = 13u;
-            }
-            s = tk_gold_spline_l0_span0[a * 14u + b];
-            s += (size_t)(t[3u + s] <= x);
-            s += (size_t)(t[3u + s] <= x);
-            s += (size_t)(t[3u + s] <= x);
-            span[a] = s;
-            u[a] = x - t[2u + s];
-        } else {
-            span[a] = 7u; /* the zero slab */
-            u[a] = 0.0;
-            flags |= TK_GOLD_SPLINE_OUT_OF_GRID;
+        for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+            out[j * TK_GOLD_SPLINE_BLOCK + c] = 0.0;
         }
     }
-    for (a = 0; a < 2u; ++a) {
-        silu[a] = tk_gold_spline_silu_f64(in[a]);
-    }
-    for (a = 0; a < 2u; ++a) {
-        /* Horner in u over this span's polynomial, for all outputs */
-        const double *w = &tk_gold_spline_l0_ppoly_f64[(a * 8u + span[a]) * 9u];
-        const double *sb = &tk_gold_spline_l0_sb_f64[a * 3u];
-        const double base = silu[a];
-        const double ua = u[a];
+    /* one cell at a time: the spans differ from cell to cell */
+    for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+        size_t span[2];
+        double u[2];
+        double silu[2];
+        /* this cell's sums, contiguous so the loops over outputs vectorise; added to out at the end */
+        double acc[3] = { 0.0 };
+        /* Phases over all inputs, each with short independent iterations so they overlap:
+         * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
+        for (a = 0; a < 2u; ++a) {
+            const double x = in[a * TK_GOLD_SPLINE_BLOCK + c];
+            const double *t = &tk_gold_spline_l0_knots_f64[a * 12u];
+            size_t s = 0u;
+            /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[2..]) */
+            if (x >= t[2u] && x < t[9u]) {
+                /* bucket lookup, then 3 fixed branch-free steps to the last knot <= x */
+                size_t b = (size_t)((x - t[2u]) * tk_gold_spline_l0_inv_w_f64[a]);
+                if (b > 13u) {
+                    b = 13u;
+                }
+                s = tk_gold_spline_l0_span0[a * 14u + b];
+                s += (size_t)(t[3u + s] <= x);
+                s += (size_t)(t[3u + s] <= x);
+                s += (size_t)(t[3u + s] <= x);
+                span[a] = s;
+                u[a] = x - t[2u + s];
+            } else {
+                span[a] = 7u; /* the zero slab */
+                u[a] = 0.0;
+                flags[c] |= TK_GOLD_SPLINE_OUT_OF_GRID;
+            }
+        }
+        for (a = 0; a < 2u; ++a) {
+            silu[a] = tk_gold_spline_silu_f64(in[a * TK_GOLD_SPLINE_BLOCK + c]);
+        }
+        for (a = 0; a < 2u; ++a) {
+            /* Horner in u over this span's polynomial, for all outputs */
+            const double *w = &tk_gold_spline_l0_ppoly_f64[(a * 8u + span[a]) * 9u];
+            const double *sb = &tk_gold_spline_l0_sb_f64[a * 3u];
+            const double base = silu[a];
+            const double ua = u[a];
+            for (j = 0; j < 3u; ++j) {
+                acc[j] += sb[j] * base + (w[j] + ua * (w[3u + j] + ua * w[6u + j]));
+            }
+        }
         for (j = 0; j < 3u; ++j) {
-            out[j] += sb[j] * base + (w[j] + ua * (w[3u + j] + ua * w[6u + j]));
+            out[j * TK_GOLD_SPLINE_BLOCK + c] += acc[j];
         }
     }
-    return flags;
 }
 
-/* layer 1: 3 -> 2; returns TK_GOLD_SPLINE_OUT_OF_GRID or 0 */
-static int tk_gold_spline_l1_f64(const double *TK_GOLD_SPLINE_RESTRICT in, double *TK_GOLD_SPLINE_RESTRICT out)
+/* layer 1: 3 -> 2 over one block, feature-major (value i of cell c at
+ * [i * TK_GOLD_SPLINE_BLOCK + c]); ORs TK_GOLD_SPLINE_OUT_OF_GRID into flags[c] */
+static void tk_gold_spline_l1_f64(const double *TK_GOLD_SPLINE_RESTRICT in, double *TK_GOLD_SPLINE_RESTRICT out, int *TK_GOLD_SPLINE_RESTRICT flags)
 {
-    int flags = 0;
     size_t j;
+    size_t c;
     size_t a;
-    size_t span[3];
-    double u[3];
-    double silu[3];
     for (j = 0; j < 2u; ++j) {
-        out[j] = 0.0;
+        for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+            out[j * TK_GOLD_SPLINE_BLOCK + c] = 0.0;
+        }
     }
-    /* Phases over all inputs, each with short independent iterations so they overlap:
-     * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
-    for (a = 0; a < 3u; ++a) {
-        const double x = in[a];
-        const double *t = &tk_gold_spline_l1_knots_f64[a * 12u];
-        size_t s = 0u;
-        /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[2..]) */
-        if (x >= t[2u] && x < t[9u]) {
-            /* bucket lookup, then 3 fixed branch-free steps to the last knot <= x */
-            size_t b = (size_t)((x - t[2u]) * tk_gold_spline_l1_inv_w_f64[a]);
-            if (b > 13u) {
-                b = 13u;
+    /* one cell at a time: the spans differ from cell to cell */
+    for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+        size_t span[3];
+        double u[3];
+        double silu[3];
+        /* this cell's sums, contiguous so the loops over outputs vectorise; added to out at the end */
+        double acc[2] = { 0.0 };
+        /* Phases over all inputs, each with short independent iterations so they overlap:
+         * (1) span search and u = x - t_span, (2) silu, (3) one Horner accumulation. */
+        for (a = 0; a < 3u; ++a) {
+            const double x = in[a * TK_GOLD_SPLINE_BLOCK + c];
+            const double *t = &tk_gold_spline_l1_knots_f64[a * 12u];
+            size_t s = 0u;
+            /* pykan: the spline part is nonzero only on [t_0, t_last) (original knots t[2..]) */
+            if (x >= t[2u] && x < t[9u]) {
+                /* bucket lookup, then 3 fixed branch-free steps to the last knot <= x */
+                size_t b = (size_t)((x - t[2u]) * tk_gold_spline_l1_inv_w_f64[a]);
+                if (b > 13u) {
+                    b = 13u;
+                }
+                s = tk_gold_spline_l1_span0[a * 14u + b];
+                s += (size_t)(t[3u + s] <= x);
+                s += (size_t)(t[3u + s] <= x);
+                s += (size_t)(t[3u + s] <= x);
+                span[a] = s;
+                u[a] = x - t[2u + s];
+            } else {
+                span[a] = 7u; /* the zero slab */
+                u[a] = 0.0;
+                flags[c] |= TK_GOLD_SPLINE_OUT_OF_GRID;
             }
-            s = tk_gold_spline_l1_span0[a * 14u + b];
-            s += (size_t)(t[3u + s] <= x);
-            s += (size_t)(t[3u + s] <= x);
-            s += (size_t)(t[3u + s] <= x);
-            span[a] = s;
-            u[a] = x - t[2u + s];
-        } else {
-            span[a] = 7u; /* the zero slab */
-            u[a] = 0.0;
-            flags |= TK_GOLD_SPLINE_OUT_OF_GRID;
         }
-    }
-    for (a = 0; a < 3u; ++a) {
-        silu[a] = tk_gold_spline_silu_f64(in[a]);
-    }
-    for (a = 0; a < 3u; ++a) {
-        /* Horner in u over this span's polynomial, for all outputs */
-        const double *w = &tk_gold_spline_l1_ppoly_f64[(a * 8u + span[a]) * 6u];
-        const double *sb = &tk_gold_spline_l1_sb_f64[a * 2u];
-        const double base = silu[a];
-        const double ua = u[a];
+        for (a = 0; a < 3u; ++a) {
+            silu[a] = tk_gold_spline_silu_f64(in[a * TK_GOLD_SPLINE_BLOCK + c]);
+        }
+        for (a = 0; a < 3u; ++a) {
+            /* Horner in u over this span's polynomial, for all outputs */
+            const double *w = &tk_gold_spline_l1_ppoly_f64[(a * 8u + span[a]) * 6u];
+            const double *sb = &tk_gold_spline_l1_sb_f64[a * 2u];
+            const double base = silu[a];
+            const double ua = u[a];
+            for (j = 0; j < 2u; ++j) {
+                acc[j] += sb[j] * base + (w[j] + ua * (w[2u + j] + ua * w[4u + j]));
+            }
+        }
         for (j = 0; j < 2u; ++j) {
-            out[j] += sb[j] * base + (w[j] + ua * (w[2u + j] + ua * w[4u + j]));
+            out[j * TK_GOLD_SPLINE_BLOCK + c] += acc[j];
         }
     }
-    return flags;
 }
 
-/* normalised inputs -> logits, through every layer */
-static int tk_gold_spline_forward_f64(const double *TK_GOLD_SPLINE_RESTRICT z, double *TK_GOLD_SPLINE_RESTRICT y)
+/* normalised inputs -> logits of one block, feature-major, through every layer; ORs
+ * TK_GOLD_SPLINE_OUT_OF_GRID into flags[c] */
+static void tk_gold_spline_forward_f64(const double *TK_GOLD_SPLINE_RESTRICT z, double *TK_GOLD_SPLINE_RESTRICT y, int *TK_GOLD_SPLINE_RESTRICT flags)
 {
-    double h1[3];
-    int flags = 0;
-    flags |= tk_gold_spline_l0_f64(z, h1);
-    flags |= tk_gold_spline_l1_f64(h1, y);
-    return flags;
+    double h1[3u * TK_GOLD_SPLINE_BLOCK];
+    tk_gold_spline_l0_f64(z, h1, flags);
+    tk_gold_spline_l1_f64(h1, y, flags);
 }
 
-/* NaN anywhere: logits 0 and only the non-finite flag (bit test on the representation) */
-static int tk_gold_spline_nan_row_f64(double *y)
+/* The exact policy for row x, into column c of the block z: its flags, or TK_GOLD_SPLINE_ROW_NAN (column 0). */
+static int tk_gold_spline_row_f64(const double *TK_GOLD_SPLINE_RESTRICT x, double *TK_GOLD_SPLINE_RESTRICT z, size_t c)
 {
-    size_t j;
-    for (j = 0; j < TK_GOLD_SPLINE_N_OUT; ++j) {
-        y[j] = 0.0;
-    }
-    return TK_GOLD_SPLINE_NONFINITE_INPUT;
-}
-
-static int tk_gold_spline_cell_f64(const double *TK_GOLD_SPLINE_RESTRICT x, double *TK_GOLD_SPLINE_RESTRICT y)
-{
-    double z[TK_GOLD_SPLINE_N_IN];
     int flags = 0;
     size_t i;
     for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
@@ -562,10 +664,13 @@ static int tk_gold_spline_cell_f64(const double *TK_GOLD_SPLINE_RESTRICT x, doub
         u.value = x[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
             if ((u.bits & 0x000fffffffffffffu) != 0u) {
-                return tk_gold_spline_nan_row_f64(y);
+                for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
+                    z[i * TK_GOLD_SPLINE_BLOCK + c] = 0.0;
+                }
+                return TK_GOLD_SPLINE_ROW_NAN;
             }
             flags |= TK_GOLD_SPLINE_CLIPPED_OR_NONFINITE;
-            z[i] = (u.bits >> 63) != 0u ? -5.0 : 5.0;
+            z[i * TK_GOLD_SPLINE_BLOCK + c] = (u.bits >> 63) != 0u ? -5.0 : 5.0;
         } else {
             double v = (x[i] - tk_gold_spline_mean_f64[i]) * tk_gold_spline_inv_std_f64[i];
             if (v > 5.0) {
@@ -575,30 +680,98 @@ static int tk_gold_spline_cell_f64(const double *TK_GOLD_SPLINE_RESTRICT x, doub
                 v = -5.0;
                 flags |= TK_GOLD_SPLINE_INPUT_CLIPPED;
             }
-            z[i] = v;
+            z[i * TK_GOLD_SPLINE_BLOCK + c] = v;
         }
     }
-    return flags | tk_gold_spline_forward_f64(z, y);
+    return flags;
+}
+
+/* n <= TK_GOLD_SPLINE_BLOCK rows of x -> their logits (row-major) and each row's flags */
+static void tk_gold_spline_block_f64(const double *TK_GOLD_SPLINE_RESTRICT x, size_t n, double *TK_GOLD_SPLINE_RESTRICT logits,
+                        int *TK_GOLD_SPLINE_RESTRICT row_flags)
+{
+    double z[TK_GOLD_SPLINE_N_IN * TK_GOLD_SPLINE_BLOCK];
+    double y[TK_GOLD_SPLINE_N_OUT * TK_GOLD_SPLINE_BLOCK];
+    int flags[TK_GOLD_SPLINE_BLOCK];
+    size_t i;
+    size_t c;
+    if (n == TK_GOLD_SPLINE_BLOCK) {
+        /* flags[c] first marks the rows to redo */
+        for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+            flags[c] = 0;
+        }
+        for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
+            const double mean = tk_gold_spline_mean_f64[i];
+            const double inv_std = tk_gold_spline_inv_std_f64[i];
+            for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+                union {
+                    double value;
+                    uint64_t bits;
+                } u;
+                double v;
+                u.value = x[c * TK_GOLD_SPLINE_N_IN + i];
+                v = (u.value - mean) * inv_std;
+                flags[c] |= (int)((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) | (v > 5.0) | (v < -5.0);
+                z[i * TK_GOLD_SPLINE_BLOCK + c] = v;
+            }
+        }
+        for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+            flags[c] = flags[c] ? tk_gold_spline_row_f64(x + c * TK_GOLD_SPLINE_N_IN, z, c) : 0;
+        }
+    } else {
+        for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+            if (c < n) {
+                flags[c] = tk_gold_spline_row_f64(x + c * TK_GOLD_SPLINE_N_IN, z, c);
+            } else {
+                for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
+                    z[i * TK_GOLD_SPLINE_BLOCK + c] = 0.0;
+                }
+                flags[c] = 0;
+            }
+        }
+    }
+    tk_gold_spline_forward_f64(z, y, flags);
+    for (c = 0; c < n; ++c) {
+        const int nan_row = (flags[c] & TK_GOLD_SPLINE_ROW_NAN) != 0;
+        for (i = 0; i < TK_GOLD_SPLINE_N_OUT; ++i) {
+            logits[c * TK_GOLD_SPLINE_N_OUT + i] = nan_row ? 0.0 : y[i * TK_GOLD_SPLINE_BLOCK + c];
+        }
+        row_flags[c] = nan_row ? TK_GOLD_SPLINE_NONFINITE_INPUT : flags[c];
+    }
 }
 
 int tk_gold_spline_f64(const double *TK_GOLD_SPLINE_RESTRICT x, double *TK_GOLD_SPLINE_RESTRICT logits)
 {
-    return tk_gold_spline_cell_f64(x, logits);
+    int flags;
+    tk_gold_spline_block_f64(x, 1u, logits, &flags);
+    return flags;
 }
 
 int tk_gold_spline_f64_batch(const double *TK_GOLD_SPLINE_RESTRICT x, double *TK_GOLD_SPLINE_RESTRICT logits, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        flags |= tk_gold_spline_cell_f64(x + c * TK_GOLD_SPLINE_N_IN, logits + c * TK_GOLD_SPLINE_N_OUT);
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TK_GOLD_SPLINE_BLOCK) {
+        int row_flags[TK_GOLD_SPLINE_BLOCK];
+        const size_t rows = n - c0 < TK_GOLD_SPLINE_BLOCK ? n - c0 : TK_GOLD_SPLINE_BLOCK;
+        size_t c;
+        tk_gold_spline_block_f64(x + c0 * TK_GOLD_SPLINE_N_IN, rows, logits + c0 * TK_GOLD_SPLINE_N_OUT, row_flags);
+        for (c = 0; c < rows; ++c) {
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }
 
 int tk_gold_spline_f64_prenormalized(const double *TK_GOLD_SPLINE_RESTRICT z, double *TK_GOLD_SPLINE_RESTRICT logits)
 {
+    double block[TK_GOLD_SPLINE_N_IN * TK_GOLD_SPLINE_BLOCK];
+    double y[TK_GOLD_SPLINE_N_OUT * TK_GOLD_SPLINE_BLOCK];
+    int flags[TK_GOLD_SPLINE_BLOCK] = {0};
     size_t i;
+    for (i = 0; i < TK_GOLD_SPLINE_N_IN * TK_GOLD_SPLINE_BLOCK; ++i) {
+        block[i] = 0.0;
+    }
     for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
         union {
             double value;
@@ -606,21 +779,35 @@ int tk_gold_spline_f64_prenormalized(const double *TK_GOLD_SPLINE_RESTRICT z, do
         } u;
         u.value = z[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
-            return tk_gold_spline_nan_row_f64(logits);
+            for (i = 0; i < TK_GOLD_SPLINE_N_OUT; ++i) {
+                logits[i] = 0.0;
+            }
+            return TK_GOLD_SPLINE_NONFINITE_INPUT;
         }
+        block[i * TK_GOLD_SPLINE_BLOCK] = z[i];
     }
-    return tk_gold_spline_forward_f64(z, logits);
+    tk_gold_spline_forward_f64(block, y, flags);
+    for (i = 0; i < TK_GOLD_SPLINE_N_OUT; ++i) {
+        logits[i] = y[i * TK_GOLD_SPLINE_BLOCK];
+    }
+    return flags[0];
 }
 
 int tk_gold_spline_classify_f32_batch(const float *TK_GOLD_SPLINE_RESTRICT x, unsigned char *TK_GOLD_SPLINE_RESTRICT traversable, size_t n)
 {
     int flags = 0;
-    size_t c;
-    for (c = 0; c < n; ++c) {
-        float logits[TK_GOLD_SPLINE_N_OUT];
-        const int f = tk_gold_spline_f32(x + c * TK_GOLD_SPLINE_N_IN, logits);
-        traversable[c] = (unsigned char)((f & TK_GOLD_SPLINE_NONFINITE_INPUT) == 0 && logits[1] - logits[0] > TK_GOLD_SPLINE_THRESHOLD);
-        flags |= f;
+    size_t c0;
+    for (c0 = 0; c0 < n; c0 += TK_GOLD_SPLINE_BLOCK) {
+        float logits[TK_GOLD_SPLINE_N_OUT * TK_GOLD_SPLINE_BLOCK];
+        int row_flags[TK_GOLD_SPLINE_BLOCK];
+        const size_t rows = n - c0 < TK_GOLD_SPLINE_BLOCK ? n - c0 : TK_GOLD_SPLINE_BLOCK;
+        size_t c;
+        tk_gold_spline_block_f32(x + c0 * TK_GOLD_SPLINE_N_IN, rows, logits, row_flags);
+        for (c = 0; c < rows; ++c) {
+            const float *y = logits + c * TK_GOLD_SPLINE_N_OUT;
+            traversable[c0 + c] = (unsigned char)((row_flags[c] & TK_GOLD_SPLINE_NONFINITE_INPUT) == 0 && y[1] - y[0] > TK_GOLD_SPLINE_THRESHOLD);
+            flags |= row_flags[c];
+        }
     }
     return flags;
 }

@@ -13,14 +13,29 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import __version__
-from ..ir.manifest import IR
+from ..errors import InputError
 from ..ir import reference
+from ..ir.manifest import IR
 from . import literals
 from .env import FLAGS_PARITY, PRECISION, check_c_identifier, render
 from .plan import LayerPlan, input_symbol, plan
 from .printers import KanCPrinter
 
 OUTPUT_NAMES = ("logit_not_traversable", "logit_traversable")
+
+
+M4F_STACK = 2048       # the Cortex-M4F stack target of scripts/firmware_check.sh
+FRAME_RESERVE = 256    # of it, left for frames, spills and scalars (248 B measured on the default Lite)
+
+
+def block_size(ir: IR, plans: tuple[LayerPlan, ...]) -> int:
+    """Cells per block of the layer loops (NAME_BLOCK). 8 for a formula whose float32 block buffers
+    (inputs, logits, hidden layers, margin) leave FRAME_RESERVE of the M4F stack: two 128-bit vectors
+    (or one 256-bit) per operation, so each broadcast constant serves twice the cells; else 4, one
+    128-bit vector of floats, also wherever a layer keeps spline edges (per-cell scratch)."""
+    buffers = ir.n_in + ir.n_out + sum(ir.model.widths[1:-1]) + (1 if ir.margin else 0)
+    fits = 4 * 8 * buffers <= M4F_STACK - FRAME_RESERVE
+    return 8 if fits and all(lp.spline is None for lp in plans) else 4
 
 
 @dataclass(frozen=True)
@@ -51,7 +66,7 @@ F64 = Precision("f64", "double", "uint64_t", "0x7ff0000000000000u", "0x000ffffff
 PRECISIONS = (F32, F64)
 
 
-def _layer_context(lp: LayerPlan, p: Precision) -> dict:
+def _layer_context(lp: LayerPlan, p: Precision, name: str) -> dict:
     ctx: dict = {"index": lp.index, "in_dim": lp.in_dim, "out_dim": lp.out_dim, "has_bias": lp.has_bias,
                  "bias": p.lits(lp.bias), "spline": None, "symbolic": None, "ppoly": None}
     q = lp.ppoly
@@ -78,14 +93,16 @@ def _layer_context(lp: LayerPlan, p: Precision) -> dict:
         }
     y = lp.symbolic
     if y is not None:
-        names = {input_symbol(i).name: f"in[{i}]" for i in range(lp.in_dim)}
+        names = {input_symbol(i).name: f"x{i}" for i in range(lp.in_dim)}  # loaded per cell by the template
         names.update({t: t for t, _ in y.temps})
-        printer = KanCPrinter(p.name, names)
+        # float32 calls the inline, vectorisable e^x of templates/runtime/exp.c; float64 keeps libm's
+        printer = KanCPrinter(p.name, names, f"{name}_exp_f32" if p.name == "f32" else None)
         ctx["symbolic"] = {
             "n_inputs": len(y.inputs), "inputs": list(y.inputs), "lo": p.lits(y.lo), "hi": p.lits(y.hi),
             "temps": [(t, printer.doprint(e)) for t, e in y.temps],
             "outputs": [(j, printer.doprint(e)) for j, e in y.outputs],
         }
+        ctx["inline_exp"] = printer.used_exp_fn
     return ctx
 
 
@@ -147,14 +164,16 @@ def _selftest_context(ir: IR, n: int) -> dict:
 def stack_bytes(ir: IR, plans: tuple[LayerPlan, ...]) -> int:
     """Worst-case stack of the f64 path (the larger), as an upper bound on any call chain.
 
-    cell: z[d]; forward: every inter-layer buffer; the largest layer: span (size_t), k+1 bases and
-    silu per spline input; plus 128 bytes per function for saved registers, spills and scalars
-    (tests compare it with gcc -fstack-usage), one more function for classify_f32_batch above an entry.
+    block: z and logits of the block's cells, two int flag arrays (the block's, the batch's);
+    forward: every inter-layer buffer of the block; the largest layer: span (size_t), k+1
+    bases and silu per spline input of one cell; plus 128 bytes per function for saved registers,
+    spills and scalars (tests compare it with gcc -fstack-usage), one more function for
+    classify_f32_batch above an entry.
     """
     k = ir.model.k
     layer = max((8 * lp.spline.n_sp * (k + 2) + 8 * lp.spline.n_sp if lp.spline else 0) for lp in plans)  # >= ppoly's
-    doubles = ir.n_in + sum(ir.model.widths[1:-1]) + (1 if ir.margin else 0)
-    return int(8 * doubles + layer + 128 * (5 + len(plans)))
+    doubles = ir.n_in + ir.n_out + sum(ir.model.widths[1:-1]) + (1 if ir.margin else 0)
+    return int(block_size(ir, plans) * (8 * doubles + 4 * 2) + layer + 128 * (5 + len(plans)))
 
 
 def threshold_context(ir: IR) -> dict:
@@ -177,7 +196,7 @@ def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "aut
         "model_sha256": ir.model.sha256, "ir_sha256": ir_sha, "flags": " ".join(FLAGS_PARITY),
         "n_in": ir.n_in, "n_out": ir.n_out, "widths": widths, "max_width": max(widths),
         "hidden": [(li, w) for li, w in enumerate(widths[1:-1], start=1)],
-        "n_layers": len(plans), "k": ir.model.k, "margin": ir.margin,
+        "n_layers": len(plans), "k": ir.model.k, "margin": ir.margin, "block": block_size(ir, plans),
         "feature_names": list(ir.model.feature_names), "output_names": out_names,
         "stack_bytes": stack_bytes(ir, plans),
         "uses_silu": any(lp.spline is not None for lp in plans),
@@ -190,10 +209,12 @@ def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "aut
         "precisions": [
             {"name": p.name, "T": p.ctype, "zero": p.lit(0.0), "one": p.lit(1.0), "half": p.lit(0.5),
              "tokens": p.tokens(ir.normalization.clip), "mean": p.lits(ir.normalization.mean),
-             "inv_std": p.lits(ir.normalization.inv_std), "layers": [_layer_context(lp, p) for lp in plans]}
+             "inv_std": p.lits(ir.normalization.inv_std), "layers": [_layer_context(lp, p, name) for lp in plans]}
             for p in PRECISIONS
         ],
     }
+    for p in ctx["precisions"]:
+        p["inline_exp"] = any(L.get("inline_exp", False) for L in p["layers"])
     header = render("model.h.j2", **ctx)
     source = render("model.c.j2", header_sha256=hashlib.sha256(header.encode()).hexdigest(), **ctx)
     return {f"{name}.h": header, f"{name}.c": source}

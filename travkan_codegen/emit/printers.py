@@ -30,13 +30,16 @@ def _expanded_power(printer, expr) -> str | None:
 
 
 class KanCPrinter(C99CodePrinter):
-    """C99 for one precision ('f32' or 'f64'); ``symbols`` maps symbol names to C text."""
+    """C99 for one precision ('f32' or 'f64'); ``symbols`` maps symbol names to C text; ``exp_fn``
+    names an inline e^x to call instead of libm's (``used_exp_fn`` records whether one was printed)."""
 
-    def __init__(self, precision: str, symbols: dict[str, str]):
+    def __init__(self, precision: str, symbols: dict[str, str], exp_fn: str | None = None):
         alias = float32 if precision == "f32" else float64
         super().__init__({"type_aliases": {real: alias}})
         self.precision = precision
         self.symbols = symbols
+        self.exp_fn = exp_fn
+        self.used_exp_fn = False
 
     def _one(self) -> str:
         return literals.c_float(1.0, self.precision)
@@ -64,11 +67,20 @@ class KanCPrinter(C99CodePrinter):
     def _print_Abs(self, expr) -> str:
         return f"{self._ns_fn('fabs')}({self._print(expr.args[0])})"
 
+    def _exp(self, arg: str) -> str:
+        if self.exp_fn is None:
+            return f"{self._ns_fn('exp')}({arg})"
+        self.used_exp_fn = True
+        return f"{self.exp_fn}({arg})"
+
+    def _print_exp(self, expr) -> str:
+        return self._exp(self._print(expr.args[0]))
+
     def _print_tanh(self, expr) -> str:
         """tanh(u) = 1 - 2/(exp(2u) + 1): glibc's tanhf costs 2.5x its expf (and newlib's pulls in
         expm1f); the identity's absolute error is an ulp of 1, it is exact at +-inf and keeps NaN."""
         one, two = self._one(), literals.c_float(2.0, self.precision)
-        return f"({one} - {two}/({self._ns_fn('exp')}({two}*({self._print(expr.args[0])})) + {one}))"
+        return f"({one} - {two}/({self._exp(f'{two}*({self._print(expr.args[0])})')} + {one}))"
 
     def _ns_fn(self, name: str) -> str:
         return name + ("f" if self.precision == "f32" else "")

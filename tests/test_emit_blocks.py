@@ -1,0 +1,76 @@
+"""The generated C runs cells in blocks of NAME_BLOCK (8 for a formula that fits the M4F stack, 4 with
+spline edges): a batch equals one single-cell call per row, bit for bit, whatever the row's place in
+its block (full or partial, beside NaN, Inf and clipped rows), and the flags are the rows' own."""
+
+from __future__ import annotations
+
+import re
+import shutil
+
+import numpy as np
+import pytest
+from irfixtures import lite_ir, spline_ir
+
+from travkan_codegen.emit import render
+from travkan_codegen.emit.c import M4F_STACK, block_size
+from travkan_codegen.emit.plan import plan
+from travkan_codegen.ir import reference
+from travkan_codegen.verify import model_parity as parity
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+
+CASES = {"tk_blk_formula": (lambda: lite_ir(seed=9, widths=(4, 6, 2), n_spline=0), 8),
+         "tk_blk_margin": (lambda: lite_ir(seed=4, margin=True, ppoly=0.4, n_spline=0), 8),
+         "tk_blk_spline": (lambda: spline_ir(seed=3, widths=(9, 7, 2)), 4)}
+
+
+@pytest.fixture(scope="module", params=sorted(CASES))
+def case(request, tmp_path_factory):
+    make, block = CASES[request.param]
+    ir = make()
+    files = render(ir, "c", request.param)
+    assert re.search(rf"{request.param.upper()}_BLOCK {block}u\n", files[f"{request.param}.c"])  # the macro
+    tmp = tmp_path_factory.mktemp(request.param)
+    for fname, text in files.items():
+        (tmp / fname).write_text(text)
+    return ir, block, parity.build_c_model(tmp / f"{request.param}.c", tmp / f"{request.param}.h", request.param)
+
+
+def hostile_rows(ir, n: int, seed: int = 0) -> np.ndarray:
+    """Mostly in-range rows; some with a NaN, +-Inf or a far value, in every position of a block."""
+    mean, std = np.asarray(ir.normalization.mean), np.asarray(ir.normalization.std)
+    rng = np.random.default_rng(seed)
+    X = mean + std * rng.normal(0, 1.5, (n, ir.n_in))
+    for r, value in zip(rng.choice(n, size=n // 3, replace=False), [np.nan, np.inf, -np.inf, 1e6, -1e6] * n):
+        X[r, rng.integers(ir.n_in)] = value
+    return X
+
+
+@pytest.mark.parametrize("precision", ["f32", "f64"])
+def test_batch_is_one_single_cell_call_per_row(case, precision):
+    ir, block, cm = case
+    X = hostile_rows(ir, 5 * block + 3)
+    rows_y, rows_flags = getattr(cm, f"{precision}_rows")(X)
+    for n in (1, block - 1, block, block + 1, len(X)):  # partial, exact and several blocks
+        y, flags = getattr(cm, precision)(X[:n])
+        np.testing.assert_array_equal(y, rows_y[:n])
+        assert flags == int(np.bitwise_or.reduce(rows_flags[:n]))
+    _, ref_flags = reference.forward(ir, X)
+    np.testing.assert_array_equal(rows_flags, ref_flags)
+
+
+def test_classify_batch_matches_the_rows(case):
+    ir, block, cm = case
+    X = hostile_rows(ir, 3 * block + 5, seed=1)
+    decisions, flags = cm.classify(X)
+    y, row_flags = cm.f32_rows(X)
+    expected = ((row_flags & 1) == 0) & (y[:, 1].astype(np.float32) - y[:, 0] > np.float32(ir.threshold))
+    np.testing.assert_array_equal(decisions, expected.astype(np.uint8))
+    assert flags == int(np.bitwise_or.reduce(row_flags))
+
+
+def test_block_of_eight_only_where_its_buffers_fit_the_m4f_stack():
+    ir = lite_ir(seed=9, widths=(4, 6, 2), n_spline=0)
+    assert block_size(ir, plan(ir)) == 8
+    wide = lite_ir(seed=9, widths=(M4F_STACK // 32, 6, 2), n_spline=0)  # the inputs alone fill the stack
+    assert block_size(wide, plan(wide)) == 4
