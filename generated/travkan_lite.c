@@ -263,6 +263,7 @@ static int travkan_lite_row_f32(const float *TRAVKAN_LITE_RESTRICT x, float *TRA
 {
     int flags = 0;
     size_t i;
+    size_t j;
     for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
         union {
             float value;
@@ -271,8 +272,8 @@ static int travkan_lite_row_f32(const float *TRAVKAN_LITE_RESTRICT x, float *TRA
         u.value = x[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
             if ((u.bits & 0x007fffffu) != 0u) {
-                for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
-                    z[i * TRAVKAN_LITE_BLOCK + c] = 0.0f;
+                for (j = 0; j < TRAVKAN_LITE_N_IN; ++j) {
+                    z[j * TRAVKAN_LITE_BLOCK + c] = 0.0f;
                 }
                 return TRAVKAN_LITE_ROW_NAN;
             }
@@ -340,8 +341,9 @@ static void travkan_lite_block_f32(const float *TRAVKAN_LITE_RESTRICT x, size_t 
     travkan_lite_forward_f32(z, y, flags);
     for (c = 0; c < n; ++c) {
         const int nan_row = (flags[c] & TRAVKAN_LITE_ROW_NAN) != 0;
-        for (i = 0; i < TRAVKAN_LITE_N_OUT; ++i) {
-            logits[c * TRAVKAN_LITE_N_OUT + i] = nan_row ? 0.0f : y[i * TRAVKAN_LITE_BLOCK + c];
+        size_t j;
+        for (j = 0; j < TRAVKAN_LITE_N_OUT; ++j) {
+            logits[c * TRAVKAN_LITE_N_OUT + j] = nan_row ? 0.0f : y[j * TRAVKAN_LITE_BLOCK + c];
         }
         row_flags[c] = nan_row ? TRAVKAN_LITE_NONFINITE_INPUT : flags[c];
     }
@@ -376,6 +378,7 @@ int travkan_lite_f32_prenormalized(const float *TRAVKAN_LITE_RESTRICT z, float *
     float y[TRAVKAN_LITE_N_OUT * TRAVKAN_LITE_BLOCK];
     int flags[TRAVKAN_LITE_BLOCK] = {0};
     size_t i;
+    size_t j;
     for (i = 0; i < TRAVKAN_LITE_N_IN * TRAVKAN_LITE_BLOCK; ++i) {
         block[i] = 0.0f;
     }
@@ -386,16 +389,16 @@ int travkan_lite_f32_prenormalized(const float *TRAVKAN_LITE_RESTRICT z, float *
         } u;
         u.value = z[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
-            for (i = 0; i < TRAVKAN_LITE_N_OUT; ++i) {
-                logits[i] = 0.0f;
+            for (j = 0; j < TRAVKAN_LITE_N_OUT; ++j) {
+                logits[j] = 0.0f;
             }
             return TRAVKAN_LITE_NONFINITE_INPUT;
         }
         block[i * TRAVKAN_LITE_BLOCK] = z[i];
     }
     travkan_lite_forward_f32(block, y, flags);
-    for (i = 0; i < TRAVKAN_LITE_N_OUT; ++i) {
-        logits[i] = y[i * TRAVKAN_LITE_BLOCK];
+    for (j = 0; j < TRAVKAN_LITE_N_OUT; ++j) {
+        logits[j] = y[j * TRAVKAN_LITE_BLOCK];
     }
     return flags[0];
 }
@@ -604,6 +607,7 @@ static int travkan_lite_row_f64(const double *TRAVKAN_LITE_RESTRICT x, double *T
 {
     int flags = 0;
     size_t i;
+    size_t j;
     for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
         union {
             double value;
@@ -612,8 +616,8 @@ static int travkan_lite_row_f64(const double *TRAVKAN_LITE_RESTRICT x, double *T
         u.value = x[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
             if ((u.bits & 0x000fffffffffffffu) != 0u) {
-                for (i = 0; i < TRAVKAN_LITE_N_IN; ++i) {
-                    z[i * TRAVKAN_LITE_BLOCK + c] = 0.0;
+                for (j = 0; j < TRAVKAN_LITE_N_IN; ++j) {
+                    z[j * TRAVKAN_LITE_BLOCK + c] = 0.0;
                 }
                 return TRAVKAN_LITE_ROW_NAN;
             }
@@ -681,8 +685,9 @@ static void travkan_lite_block_f64(const double *TRAVKAN_LITE_RESTRICT x, size_t
     travkan_lite_forward_f64(z, y, flags);
     for (c = 0; c < n; ++c) {
         const int nan_row = (flags[c] & TRAVKAN_LITE_ROW_NAN) != 0;
-        for (i = 0; i < TRAVKAN_LITE_N_OUT; ++i) {
-            logits[c * TRAVKAN_LITE_N_OUT + i] = nan_row ? 0.0 : y[i * TRAVKAN_LITE_BLOCK + c];
+        size_t j;
+        for (j = 0; j < TRAVKAN_LITE_N_OUT; ++j) {
+            logits[c * TRAVKAN_LITE_N_OUT + j] = nan_row ? 0.0 : y[j * TRAVKAN_LITE_BLOCK + c];
         }
         row_flags[c] = nan_row ? TRAVKAN_LITE_NONFINITE_INPUT : flags[c];
     }
@@ -717,6 +722,7 @@ int travkan_lite_f64_prenormalized(const double *TRAVKAN_LITE_RESTRICT z, double
     double y[TRAVKAN_LITE_N_OUT * TRAVKAN_LITE_BLOCK];
     int flags[TRAVKAN_LITE_BLOCK] = {0};
     size_t i;
+    size_t j;
     for (i = 0; i < TRAVKAN_LITE_N_IN * TRAVKAN_LITE_BLOCK; ++i) {
         block[i] = 0.0;
     }
@@ -727,16 +733,16 @@ int travkan_lite_f64_prenormalized(const double *TRAVKAN_LITE_RESTRICT z, double
         } u;
         u.value = z[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
-            for (i = 0; i < TRAVKAN_LITE_N_OUT; ++i) {
-                logits[i] = 0.0;
+            for (j = 0; j < TRAVKAN_LITE_N_OUT; ++j) {
+                logits[j] = 0.0;
             }
             return TRAVKAN_LITE_NONFINITE_INPUT;
         }
         block[i * TRAVKAN_LITE_BLOCK] = z[i];
     }
     travkan_lite_forward_f64(block, y, flags);
-    for (i = 0; i < TRAVKAN_LITE_N_OUT; ++i) {
-        logits[i] = y[i * TRAVKAN_LITE_BLOCK];
+    for (j = 0; j < TRAVKAN_LITE_N_OUT; ++j) {
+        logits[j] = y[j * TRAVKAN_LITE_BLOCK];
     }
     return flags[0];
 }

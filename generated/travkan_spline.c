@@ -3502,6 +3502,7 @@ static int travkan_spline_row_f32(const float *TRAVKAN_SPLINE_RESTRICT x, float 
 {
     int flags = 0;
     size_t i;
+    size_t j;
     for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
         union {
             float value;
@@ -3510,8 +3511,8 @@ static int travkan_spline_row_f32(const float *TRAVKAN_SPLINE_RESTRICT x, float 
         u.value = x[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
             if ((u.bits & 0x007fffffu) != 0u) {
-                for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
-                    z[i * TRAVKAN_SPLINE_BLOCK + c] = 0.0f;
+                for (j = 0; j < TRAVKAN_SPLINE_N_IN; ++j) {
+                    z[j * TRAVKAN_SPLINE_BLOCK + c] = 0.0f;
                 }
                 return TRAVKAN_SPLINE_ROW_NAN;
             }
@@ -3579,8 +3580,9 @@ static void travkan_spline_block_f32(const float *TRAVKAN_SPLINE_RESTRICT x, siz
     travkan_spline_forward_f32(z, y, flags);
     for (c = 0; c < n; ++c) {
         const int nan_row = (flags[c] & TRAVKAN_SPLINE_ROW_NAN) != 0;
-        for (i = 0; i < TRAVKAN_SPLINE_N_OUT; ++i) {
-            logits[c * TRAVKAN_SPLINE_N_OUT + i] = nan_row ? 0.0f : y[i * TRAVKAN_SPLINE_BLOCK + c];
+        size_t j;
+        for (j = 0; j < TRAVKAN_SPLINE_N_OUT; ++j) {
+            logits[c * TRAVKAN_SPLINE_N_OUT + j] = nan_row ? 0.0f : y[j * TRAVKAN_SPLINE_BLOCK + c];
         }
         row_flags[c] = nan_row ? TRAVKAN_SPLINE_NONFINITE_INPUT : flags[c];
     }
@@ -3615,6 +3617,7 @@ int travkan_spline_f32_prenormalized(const float *TRAVKAN_SPLINE_RESTRICT z, flo
     float y[TRAVKAN_SPLINE_N_OUT * TRAVKAN_SPLINE_BLOCK];
     int flags[TRAVKAN_SPLINE_BLOCK] = {0};
     size_t i;
+    size_t j;
     for (i = 0; i < TRAVKAN_SPLINE_N_IN * TRAVKAN_SPLINE_BLOCK; ++i) {
         block[i] = 0.0f;
     }
@@ -3625,16 +3628,16 @@ int travkan_spline_f32_prenormalized(const float *TRAVKAN_SPLINE_RESTRICT z, flo
         } u;
         u.value = z[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
-            for (i = 0; i < TRAVKAN_SPLINE_N_OUT; ++i) {
-                logits[i] = 0.0f;
+            for (j = 0; j < TRAVKAN_SPLINE_N_OUT; ++j) {
+                logits[j] = 0.0f;
             }
             return TRAVKAN_SPLINE_NONFINITE_INPUT;
         }
         block[i * TRAVKAN_SPLINE_BLOCK] = z[i];
     }
     travkan_spline_forward_f32(block, y, flags);
-    for (i = 0; i < TRAVKAN_SPLINE_N_OUT; ++i) {
-        logits[i] = y[i * TRAVKAN_SPLINE_BLOCK];
+    for (j = 0; j < TRAVKAN_SPLINE_N_OUT; ++j) {
+        logits[j] = y[j * TRAVKAN_SPLINE_BLOCK];
     }
     return flags[0];
 }
@@ -6952,6 +6955,7 @@ static int travkan_spline_row_f64(const double *TRAVKAN_SPLINE_RESTRICT x, doubl
 {
     int flags = 0;
     size_t i;
+    size_t j;
     for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
         union {
             double value;
@@ -6960,8 +6964,8 @@ static int travkan_spline_row_f64(const double *TRAVKAN_SPLINE_RESTRICT x, doubl
         u.value = x[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
             if ((u.bits & 0x000fffffffffffffu) != 0u) {
-                for (i = 0; i < TRAVKAN_SPLINE_N_IN; ++i) {
-                    z[i * TRAVKAN_SPLINE_BLOCK + c] = 0.0;
+                for (j = 0; j < TRAVKAN_SPLINE_N_IN; ++j) {
+                    z[j * TRAVKAN_SPLINE_BLOCK + c] = 0.0;
                 }
                 return TRAVKAN_SPLINE_ROW_NAN;
             }
@@ -7029,8 +7033,9 @@ static void travkan_spline_block_f64(const double *TRAVKAN_SPLINE_RESTRICT x, si
     travkan_spline_forward_f64(z, y, flags);
     for (c = 0; c < n; ++c) {
         const int nan_row = (flags[c] & TRAVKAN_SPLINE_ROW_NAN) != 0;
-        for (i = 0; i < TRAVKAN_SPLINE_N_OUT; ++i) {
-            logits[c * TRAVKAN_SPLINE_N_OUT + i] = nan_row ? 0.0 : y[i * TRAVKAN_SPLINE_BLOCK + c];
+        size_t j;
+        for (j = 0; j < TRAVKAN_SPLINE_N_OUT; ++j) {
+            logits[c * TRAVKAN_SPLINE_N_OUT + j] = nan_row ? 0.0 : y[j * TRAVKAN_SPLINE_BLOCK + c];
         }
         row_flags[c] = nan_row ? TRAVKAN_SPLINE_NONFINITE_INPUT : flags[c];
     }
@@ -7065,6 +7070,7 @@ int travkan_spline_f64_prenormalized(const double *TRAVKAN_SPLINE_RESTRICT z, do
     double y[TRAVKAN_SPLINE_N_OUT * TRAVKAN_SPLINE_BLOCK];
     int flags[TRAVKAN_SPLINE_BLOCK] = {0};
     size_t i;
+    size_t j;
     for (i = 0; i < TRAVKAN_SPLINE_N_IN * TRAVKAN_SPLINE_BLOCK; ++i) {
         block[i] = 0.0;
     }
@@ -7075,16 +7081,16 @@ int travkan_spline_f64_prenormalized(const double *TRAVKAN_SPLINE_RESTRICT z, do
         } u;
         u.value = z[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
-            for (i = 0; i < TRAVKAN_SPLINE_N_OUT; ++i) {
-                logits[i] = 0.0;
+            for (j = 0; j < TRAVKAN_SPLINE_N_OUT; ++j) {
+                logits[j] = 0.0;
             }
             return TRAVKAN_SPLINE_NONFINITE_INPUT;
         }
         block[i * TRAVKAN_SPLINE_BLOCK] = z[i];
     }
     travkan_spline_forward_f64(block, y, flags);
-    for (i = 0; i < TRAVKAN_SPLINE_N_OUT; ++i) {
-        logits[i] = y[i * TRAVKAN_SPLINE_BLOCK];
+    for (j = 0; j < TRAVKAN_SPLINE_N_OUT; ++j) {
+        logits[j] = y[j * TRAVKAN_SPLINE_BLOCK];
     }
     return flags[0];
 }

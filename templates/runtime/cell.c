@@ -30,6 +30,7 @@ static int tk_row_fp(const fp_real *TK_RESTRICT x, fp_real *TK_RESTRICT z, size_
 {
     int flags = 0;
     size_t i;
+    size_t j;
     for (i = 0; i < TK_N_IN; ++i) {
         union {
             fp_real value;
@@ -38,8 +39,8 @@ static int tk_row_fp(const fp_real *TK_RESTRICT x, fp_real *TK_RESTRICT z, size_
         u.value = x[i];
         if ((u.bits & REAL_EXP_MASK) == REAL_EXP_MASK) {
             if ((u.bits & REAL_MANT_MASK) != 0u) {
-                for (i = 0; i < TK_N_IN; ++i) {
-                    z[i * TK_BLOCK + c] = REAL_ZERO;
+                for (j = 0; j < TK_N_IN; ++j) {
+                    z[j * TK_BLOCK + c] = REAL_ZERO;
                 }
                 return TK_ROW_NAN;
             }
@@ -107,8 +108,9 @@ static void tk_block_fp(const fp_real *TK_RESTRICT x, size_t n, fp_real *TK_REST
     tk_forward_fp(z, y, flags);
     for (c = 0; c < n; ++c) {
         const int nan_row = (flags[c] & TK_ROW_NAN) != 0;
-        for (i = 0; i < TK_N_OUT; ++i) {
-            logits[c * TK_N_OUT + i] = nan_row ? REAL_ZERO : y[i * TK_BLOCK + c];
+        size_t j;
+        for (j = 0; j < TK_N_OUT; ++j) {
+            logits[c * TK_N_OUT + j] = nan_row ? REAL_ZERO : y[j * TK_BLOCK + c];
         }
         row_flags[c] = nan_row ? TK_NONFINITE_INPUT : flags[c];
     }
@@ -143,6 +145,7 @@ int tk_fp_prenormalized(const fp_real *TK_RESTRICT z, fp_real *TK_RESTRICT logit
     fp_real y[TK_N_OUT * TK_BLOCK];
     int flags[TK_BLOCK] = {0};
     size_t i;
+    size_t j;
     for (i = 0; i < TK_N_IN * TK_BLOCK; ++i) {
         block[i] = REAL_ZERO;
     }
@@ -153,16 +156,16 @@ int tk_fp_prenormalized(const fp_real *TK_RESTRICT z, fp_real *TK_RESTRICT logit
         } u;
         u.value = z[i];
         if ((u.bits & REAL_EXP_MASK) == REAL_EXP_MASK) {
-            for (i = 0; i < TK_N_OUT; ++i) {
-                logits[i] = REAL_ZERO;
+            for (j = 0; j < TK_N_OUT; ++j) {
+                logits[j] = REAL_ZERO;
             }
             return TK_NONFINITE_INPUT;
         }
         block[i * TK_BLOCK] = z[i];
     }
     tk_forward_fp(block, y, flags);
-    for (i = 0; i < TK_N_OUT; ++i) {
-        logits[i] = y[i * TK_BLOCK];
+    for (j = 0; j < TK_N_OUT; ++j) {
+        logits[j] = y[j * TK_BLOCK];
     }
     return flags[0];
 }

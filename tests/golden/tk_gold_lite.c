@@ -251,6 +251,7 @@ static int tk_gold_lite_row_f32(const float *TK_GOLD_LITE_RESTRICT x, float *TK_
 {
     int flags = 0;
     size_t i;
+    size_t j;
     for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
         union {
             float value;
@@ -259,8 +260,8 @@ static int tk_gold_lite_row_f32(const float *TK_GOLD_LITE_RESTRICT x, float *TK_
         u.value = x[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
             if ((u.bits & 0x007fffffu) != 0u) {
-                for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
-                    z[i * TK_GOLD_LITE_BLOCK + c] = 0.0f;
+                for (j = 0; j < TK_GOLD_LITE_N_IN; ++j) {
+                    z[j * TK_GOLD_LITE_BLOCK + c] = 0.0f;
                 }
                 return TK_GOLD_LITE_ROW_NAN;
             }
@@ -328,8 +329,9 @@ static void tk_gold_lite_block_f32(const float *TK_GOLD_LITE_RESTRICT x, size_t 
     tk_gold_lite_forward_f32(z, y, flags);
     for (c = 0; c < n; ++c) {
         const int nan_row = (flags[c] & TK_GOLD_LITE_ROW_NAN) != 0;
-        for (i = 0; i < TK_GOLD_LITE_N_OUT; ++i) {
-            logits[c * TK_GOLD_LITE_N_OUT + i] = nan_row ? 0.0f : y[i * TK_GOLD_LITE_BLOCK + c];
+        size_t j;
+        for (j = 0; j < TK_GOLD_LITE_N_OUT; ++j) {
+            logits[c * TK_GOLD_LITE_N_OUT + j] = nan_row ? 0.0f : y[j * TK_GOLD_LITE_BLOCK + c];
         }
         row_flags[c] = nan_row ? TK_GOLD_LITE_NONFINITE_INPUT : flags[c];
     }
@@ -364,6 +366,7 @@ int tk_gold_lite_f32_prenormalized(const float *TK_GOLD_LITE_RESTRICT z, float *
     float y[TK_GOLD_LITE_N_OUT * TK_GOLD_LITE_BLOCK];
     int flags[TK_GOLD_LITE_BLOCK] = {0};
     size_t i;
+    size_t j;
     for (i = 0; i < TK_GOLD_LITE_N_IN * TK_GOLD_LITE_BLOCK; ++i) {
         block[i] = 0.0f;
     }
@@ -374,16 +377,16 @@ int tk_gold_lite_f32_prenormalized(const float *TK_GOLD_LITE_RESTRICT z, float *
         } u;
         u.value = z[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
-            for (i = 0; i < TK_GOLD_LITE_N_OUT; ++i) {
-                logits[i] = 0.0f;
+            for (j = 0; j < TK_GOLD_LITE_N_OUT; ++j) {
+                logits[j] = 0.0f;
             }
             return TK_GOLD_LITE_NONFINITE_INPUT;
         }
         block[i * TK_GOLD_LITE_BLOCK] = z[i];
     }
     tk_gold_lite_forward_f32(block, y, flags);
-    for (i = 0; i < TK_GOLD_LITE_N_OUT; ++i) {
-        logits[i] = y[i * TK_GOLD_LITE_BLOCK];
+    for (j = 0; j < TK_GOLD_LITE_N_OUT; ++j) {
+        logits[j] = y[j * TK_GOLD_LITE_BLOCK];
     }
     return flags[0];
 }
@@ -578,6 +581,7 @@ static int tk_gold_lite_row_f64(const double *TK_GOLD_LITE_RESTRICT x, double *T
 {
     int flags = 0;
     size_t i;
+    size_t j;
     for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
         union {
             double value;
@@ -586,8 +590,8 @@ static int tk_gold_lite_row_f64(const double *TK_GOLD_LITE_RESTRICT x, double *T
         u.value = x[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
             if ((u.bits & 0x000fffffffffffffu) != 0u) {
-                for (i = 0; i < TK_GOLD_LITE_N_IN; ++i) {
-                    z[i * TK_GOLD_LITE_BLOCK + c] = 0.0;
+                for (j = 0; j < TK_GOLD_LITE_N_IN; ++j) {
+                    z[j * TK_GOLD_LITE_BLOCK + c] = 0.0;
                 }
                 return TK_GOLD_LITE_ROW_NAN;
             }
@@ -655,8 +659,9 @@ static void tk_gold_lite_block_f64(const double *TK_GOLD_LITE_RESTRICT x, size_t
     tk_gold_lite_forward_f64(z, y, flags);
     for (c = 0; c < n; ++c) {
         const int nan_row = (flags[c] & TK_GOLD_LITE_ROW_NAN) != 0;
-        for (i = 0; i < TK_GOLD_LITE_N_OUT; ++i) {
-            logits[c * TK_GOLD_LITE_N_OUT + i] = nan_row ? 0.0 : y[i * TK_GOLD_LITE_BLOCK + c];
+        size_t j;
+        for (j = 0; j < TK_GOLD_LITE_N_OUT; ++j) {
+            logits[c * TK_GOLD_LITE_N_OUT + j] = nan_row ? 0.0 : y[j * TK_GOLD_LITE_BLOCK + c];
         }
         row_flags[c] = nan_row ? TK_GOLD_LITE_NONFINITE_INPUT : flags[c];
     }
@@ -691,6 +696,7 @@ int tk_gold_lite_f64_prenormalized(const double *TK_GOLD_LITE_RESTRICT z, double
     double y[TK_GOLD_LITE_N_OUT * TK_GOLD_LITE_BLOCK];
     int flags[TK_GOLD_LITE_BLOCK] = {0};
     size_t i;
+    size_t j;
     for (i = 0; i < TK_GOLD_LITE_N_IN * TK_GOLD_LITE_BLOCK; ++i) {
         block[i] = 0.0;
     }
@@ -701,16 +707,16 @@ int tk_gold_lite_f64_prenormalized(const double *TK_GOLD_LITE_RESTRICT z, double
         } u;
         u.value = z[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
-            for (i = 0; i < TK_GOLD_LITE_N_OUT; ++i) {
-                logits[i] = 0.0;
+            for (j = 0; j < TK_GOLD_LITE_N_OUT; ++j) {
+                logits[j] = 0.0;
             }
             return TK_GOLD_LITE_NONFINITE_INPUT;
         }
         block[i * TK_GOLD_LITE_BLOCK] = z[i];
     }
     tk_gold_lite_forward_f64(block, y, flags);
-    for (i = 0; i < TK_GOLD_LITE_N_OUT; ++i) {
-        logits[i] = y[i * TK_GOLD_LITE_BLOCK];
+    for (j = 0; j < TK_GOLD_LITE_N_OUT; ++j) {
+        logits[j] = y[j * TK_GOLD_LITE_BLOCK];
     }
     return flags[0];
 }

@@ -274,6 +274,7 @@ static int tk_gold_spline_row_f32(const float *TK_GOLD_SPLINE_RESTRICT x, float 
 {
     int flags = 0;
     size_t i;
+    size_t j;
     for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
         union {
             float value;
@@ -282,8 +283,8 @@ static int tk_gold_spline_row_f32(const float *TK_GOLD_SPLINE_RESTRICT x, float 
         u.value = x[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
             if ((u.bits & 0x007fffffu) != 0u) {
-                for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
-                    z[i * TK_GOLD_SPLINE_BLOCK + c] = 0.0f;
+                for (j = 0; j < TK_GOLD_SPLINE_N_IN; ++j) {
+                    z[j * TK_GOLD_SPLINE_BLOCK + c] = 0.0f;
                 }
                 return TK_GOLD_SPLINE_ROW_NAN;
             }
@@ -351,8 +352,9 @@ static void tk_gold_spline_block_f32(const float *TK_GOLD_SPLINE_RESTRICT x, siz
     tk_gold_spline_forward_f32(z, y, flags);
     for (c = 0; c < n; ++c) {
         const int nan_row = (flags[c] & TK_GOLD_SPLINE_ROW_NAN) != 0;
-        for (i = 0; i < TK_GOLD_SPLINE_N_OUT; ++i) {
-            logits[c * TK_GOLD_SPLINE_N_OUT + i] = nan_row ? 0.0f : y[i * TK_GOLD_SPLINE_BLOCK + c];
+        size_t j;
+        for (j = 0; j < TK_GOLD_SPLINE_N_OUT; ++j) {
+            logits[c * TK_GOLD_SPLINE_N_OUT + j] = nan_row ? 0.0f : y[j * TK_GOLD_SPLINE_BLOCK + c];
         }
         row_flags[c] = nan_row ? TK_GOLD_SPLINE_NONFINITE_INPUT : flags[c];
     }
@@ -387,6 +389,7 @@ int tk_gold_spline_f32_prenormalized(const float *TK_GOLD_SPLINE_RESTRICT z, flo
     float y[TK_GOLD_SPLINE_N_OUT * TK_GOLD_SPLINE_BLOCK];
     int flags[TK_GOLD_SPLINE_BLOCK] = {0};
     size_t i;
+    size_t j;
     for (i = 0; i < TK_GOLD_SPLINE_N_IN * TK_GOLD_SPLINE_BLOCK; ++i) {
         block[i] = 0.0f;
     }
@@ -397,16 +400,16 @@ int tk_gold_spline_f32_prenormalized(const float *TK_GOLD_SPLINE_RESTRICT z, flo
         } u;
         u.value = z[i];
         if ((u.bits & 0x7f800000u) == 0x7f800000u) {
-            for (i = 0; i < TK_GOLD_SPLINE_N_OUT; ++i) {
-                logits[i] = 0.0f;
+            for (j = 0; j < TK_GOLD_SPLINE_N_OUT; ++j) {
+                logits[j] = 0.0f;
             }
             return TK_GOLD_SPLINE_NONFINITE_INPUT;
         }
         block[i * TK_GOLD_SPLINE_BLOCK] = z[i];
     }
     tk_gold_spline_forward_f32(block, y, flags);
-    for (i = 0; i < TK_GOLD_SPLINE_N_OUT; ++i) {
-        logits[i] = y[i * TK_GOLD_SPLINE_BLOCK];
+    for (j = 0; j < TK_GOLD_SPLINE_N_OUT; ++j) {
+        logits[j] = y[j * TK_GOLD_SPLINE_BLOCK];
     }
     return flags[0];
 }
@@ -656,6 +659,7 @@ static int tk_gold_spline_row_f64(const double *TK_GOLD_SPLINE_RESTRICT x, doubl
 {
     int flags = 0;
     size_t i;
+    size_t j;
     for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
         union {
             double value;
@@ -664,8 +668,8 @@ static int tk_gold_spline_row_f64(const double *TK_GOLD_SPLINE_RESTRICT x, doubl
         u.value = x[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
             if ((u.bits & 0x000fffffffffffffu) != 0u) {
-                for (i = 0; i < TK_GOLD_SPLINE_N_IN; ++i) {
-                    z[i * TK_GOLD_SPLINE_BLOCK + c] = 0.0;
+                for (j = 0; j < TK_GOLD_SPLINE_N_IN; ++j) {
+                    z[j * TK_GOLD_SPLINE_BLOCK + c] = 0.0;
                 }
                 return TK_GOLD_SPLINE_ROW_NAN;
             }
@@ -733,8 +737,9 @@ static void tk_gold_spline_block_f64(const double *TK_GOLD_SPLINE_RESTRICT x, si
     tk_gold_spline_forward_f64(z, y, flags);
     for (c = 0; c < n; ++c) {
         const int nan_row = (flags[c] & TK_GOLD_SPLINE_ROW_NAN) != 0;
-        for (i = 0; i < TK_GOLD_SPLINE_N_OUT; ++i) {
-            logits[c * TK_GOLD_SPLINE_N_OUT + i] = nan_row ? 0.0 : y[i * TK_GOLD_SPLINE_BLOCK + c];
+        size_t j;
+        for (j = 0; j < TK_GOLD_SPLINE_N_OUT; ++j) {
+            logits[c * TK_GOLD_SPLINE_N_OUT + j] = nan_row ? 0.0 : y[j * TK_GOLD_SPLINE_BLOCK + c];
         }
         row_flags[c] = nan_row ? TK_GOLD_SPLINE_NONFINITE_INPUT : flags[c];
     }
@@ -769,6 +774,7 @@ int tk_gold_spline_f64_prenormalized(const double *TK_GOLD_SPLINE_RESTRICT z, do
     double y[TK_GOLD_SPLINE_N_OUT * TK_GOLD_SPLINE_BLOCK];
     int flags[TK_GOLD_SPLINE_BLOCK] = {0};
     size_t i;
+    size_t j;
     for (i = 0; i < TK_GOLD_SPLINE_N_IN * TK_GOLD_SPLINE_BLOCK; ++i) {
         block[i] = 0.0;
     }
@@ -779,16 +785,16 @@ int tk_gold_spline_f64_prenormalized(const double *TK_GOLD_SPLINE_RESTRICT z, do
         } u;
         u.value = z[i];
         if ((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) {
-            for (i = 0; i < TK_GOLD_SPLINE_N_OUT; ++i) {
-                logits[i] = 0.0;
+            for (j = 0; j < TK_GOLD_SPLINE_N_OUT; ++j) {
+                logits[j] = 0.0;
             }
             return TK_GOLD_SPLINE_NONFINITE_INPUT;
         }
         block[i * TK_GOLD_SPLINE_BLOCK] = z[i];
     }
     tk_gold_spline_forward_f64(block, y, flags);
-    for (i = 0; i < TK_GOLD_SPLINE_N_OUT; ++i) {
-        logits[i] = y[i * TK_GOLD_SPLINE_BLOCK];
+    for (j = 0; j < TK_GOLD_SPLINE_N_OUT; ++j) {
+        logits[j] = y[j * TK_GOLD_SPLINE_BLOCK];
     }
     return flags[0];
 }
