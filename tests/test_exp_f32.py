@@ -5,6 +5,7 @@ a loop around it at -O2 (the reason it exists)."""
 from __future__ import annotations
 
 import ctypes
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -68,3 +69,15 @@ def test_gcc_vectorises_a_loop_around_it(tmp_path):
     res = build(tmp_path, "-fopt-info-vec-optimized")
     assert res.returncode == 0, res.stderr
     assert "loop vectorized" in res.stderr, res.stderr
+
+
+@pytest.mark.slow
+def test_every_float_in_range_within_two_ulp(tmp_path):
+    """All 2.2e9 floats of [-86.6, 88.7] (about a minute): the sampled test's bound holds everywhere."""
+    (tmp_path / "exp_f32.inc").write_text(fixed_c("runtime/exp.c", "tk"))
+    exe = tmp_path / "exhaustive"
+    res = subprocess.run(["gcc", *FLAGS_PARITY, "-I", str(tmp_path), "-o", str(exe), str(WRAPPER.parent / "exp_exhaustive.c"),
+                          "-lm"], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=600).stdout
+    assert float(re.search(r"max_ulp (\S+)", out).group(1)) <= 2.0, out

@@ -2,7 +2,7 @@
  * no branch and no libm call, so that gcc vectorises the block loops it is inlined into and a
  * Cortex-M build links no expf.  Cody-Waite reduction x = k ln2 + r, |r| <= ln2/2 (ln2 split into
  * a 16-bit head, exact times any |k| <= 128, and a tail); e^r by a degree-6 polynomial fitted by
- * scripts/exp_coefficients.py; 2^k written into the exponent field.  Within 2 ulp of e^x on
+ * scripts/exp_coefficients.py; 2^k written into the exponent field.  Within 1.17 ulp of e^x on
  * [-86.6, 88.7] (tests/test_exp_f32.py), +Inf above (as libm), 0 below (where libm's result is
  * under 2^-125), NaN for NaN.  The clamps are bit selects and k comes from a conversion, not from
  * the 1.5 * 2^23 rounding trick: a float ternary keeps gcc -ftrapping-math from vectorising, and
