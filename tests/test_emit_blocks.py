@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import re
 import shutil
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +15,7 @@ from irfixtures import lite_ir, spline_ir
 
 from travkan_codegen.emit import render
 from travkan_codegen.emit.c import M4F_STACK, block_size
+from travkan_codegen.emit.env import FLAGS_PARITY
 from travkan_codegen.emit.plan import plan
 from travkan_codegen.ir import reference
 from travkan_codegen.verify import model_parity as parity
@@ -74,3 +77,19 @@ def test_block_of_eight_only_where_its_buffers_fit_the_m4f_stack():
     assert block_size(ir, plan(ir)) == 8
     wide = lite_ir(seed=9, widths=(M4F_STACK // 32, 6, 2), n_spline=0)  # the inputs alone fill the stack
     assert block_size(wide, plan(wide)) == 4
+
+
+def test_gcc_vectorises_the_default_lites_formula_loops(tmp_path):
+    """The speed of generated/travkan_lite.c rests on gcc -O2 vectorising each layer's formula loop
+    across the block: a libm call or a branch in it would silently make it scalar again."""
+    root = Path(__file__).resolve().parents[1] / "generated"
+    res = subprocess.run(["gcc", *FLAGS_PARITY, "-fopt-info-vec-optimized", "-I", str(root), "-c", "-o",
+                          str(tmp_path / "lite.o"), str(root / "travkan_lite.c")], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0, res.stderr
+    vectorised = {int(m) for m in re.findall(r"travkan_lite\.c:(\d+):\d+: optimized: loop vectorized", res.stderr)}
+    lines = (root / "travkan_lite.c").read_text().splitlines()
+    loops = [n + 1 for n, (line, after) in enumerate(zip(lines, lines[1:]))
+             if line == "    for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {" and after.startswith("        const float x")]
+    assert len(loops) == 2  # one per layer of the [29, 24, 2] default, float32
+    assert set(loops) <= vectorised, (loops, sorted(vectorised))
