@@ -82,6 +82,9 @@ def test_block_of_eight_only_where_its_buffers_fit_the_m4f_stack():
 def test_gcc_vectorises_the_default_lites_formula_loops(tmp_path):
     """The speed of generated/travkan_lite.c rests on gcc -O2 vectorising each layer's formula loop
     across the block: a libm call or a branch in it would silently make it scalar again."""
+    major = int(subprocess.run(["gcc", "-dumpversion"], capture_output=True, text=True).stdout.split(".")[0])
+    if major < 12:
+        pytest.skip(f"gcc {major} does not vectorise at -O2 (gcc 12 added its very-cheap cost model there)")
     root = Path(__file__).resolve().parents[1] / "generated"
     res = subprocess.run(["gcc", *FLAGS_PARITY, "-fopt-info-vec-optimized", "-I", str(root), "-c", "-o",
                           str(tmp_path / "lite.o"), str(root / "travkan_lite.c")], capture_output=True, text=True,
