@@ -65,6 +65,17 @@ def test_format_1_manifest_loads_as_logits_and_other_formats_are_refused(tmp_pat
         IR.from_json(_write(tmp_path, data))
 
 
+def test_an_unknown_top_level_key_is_refused(tmp_path):
+    """A misspelt "deployment" would otherwise mean threshold 0 and scale 1, silently."""
+    data = json.loads(lite_ir().to_json())
+    data["deploymnet"] = data.pop("deployment")
+    with pytest.raises(InputError, match="unknown top-level key 'deploymnet'"):
+        IR.from_json(_write(tmp_path, data))
+    data["\x1b[2J"] = 1
+    with pytest.raises(InputError, match="key must be printable text"):
+        IR.from_json(_write(tmp_path, data))
+
+
 def test_margin_form_and_ppoly_edges():
     """One margin node gives the logits (-m/2, m/2); a ppoly edge clamps into its breakpoints and
     evaluates the piece of the clamped value; a layer without spline edges needs no grids."""

@@ -341,9 +341,15 @@ def _parse_edge(d: dict[str, Any], where: str) -> Edge:
     raise ValueError(f"{where}.kind {kind!r} is not spline, symbolic, ppoly or pruned")
 
 
+TOP_LEVEL_KEYS = ("format", "form", "output", "generator", "model", "normalization", "layers", "report", "deployment")
+
+
 def _parse(data: Any) -> IR:
     if not isinstance(data, dict):
         raise TypeError("top level must be an object")
+    unknown = sorted(str(k) for k in data if k not in TOP_LEVEL_KEYS)
+    if unknown:  # a misspelt key (say "deploymnet") must not silently fall back to a default
+        raise ValueError(f"unknown top-level key {_label(unknown[0], 'key')!r} (known: {', '.join(TOP_LEVEL_KEYS)})")
     if data.get("format") not in READABLE_FORMATS:
         raise ValueError(f"format must be one of {READABLE_FORMATS}, got {data.get('format')!r}")
     output = data["output"] if data["format"] == FORMAT else "logits"
