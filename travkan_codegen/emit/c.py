@@ -106,6 +106,14 @@ def _layer_context(lp: LayerPlan, p: Precision, name: str) -> dict:
     return ctx
 
 
+def _precision_context(ir: IR, plans: tuple[LayerPlan, ...], p: Precision, name: str) -> dict:
+    layers = [_layer_context(lp, p, name) for lp in plans]
+    return {"name": p.name, "T": p.ctype, "zero": p.lit(0.0), "one": p.lit(1.0), "half": p.lit(0.5),
+            "tokens": p.tokens(ir.normalization.clip), "mean": p.lits(ir.normalization.mean),
+            "inv_std": p.lits(ir.normalization.inv_std), "layers": layers,
+            "inline_exp": any(layer.get("inline_exp", False) for layer in layers)}
+
+
 def search_steps(n: int) -> list[int]:
     """Step sizes of the branch-free binary search over n sorted knots (fixed at generation time)."""
     steps = []
@@ -206,15 +214,8 @@ def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "aut
         "n_pruned_edges": sum(lp.n_pruned for lp in plans),
         "selftest": _selftest_context(ir, selftest_vectors),
         **threshold_context(ir),
-        "precisions": [
-            {"name": p.name, "T": p.ctype, "zero": p.lit(0.0), "one": p.lit(1.0), "half": p.lit(0.5),
-             "tokens": p.tokens(ir.normalization.clip), "mean": p.lits(ir.normalization.mean),
-             "inv_std": p.lits(ir.normalization.inv_std), "layers": [_layer_context(lp, p, name) for lp in plans]}
-            for p in PRECISIONS
-        ],
+        "precisions": [_precision_context(ir, plans, p, name) for p in PRECISIONS],
     }
-    for p in ctx["precisions"]:
-        p["inline_exp"] = any(L.get("inline_exp", False) for L in p["layers"])
     header = render("model.h.j2", **ctx)
     source = render("model.c.j2", header_sha256=hashlib.sha256(header.encode()).hexdigest(), **ctx)
     return {f"{name}.h": header, f"{name}.c": source}
