@@ -312,15 +312,15 @@ static void travkan_lite_block_f32(const float *TRAVKAN_LITE_RESTRICT x, size_t 
             const float mean = travkan_lite_mean_f32[i];
             const float inv_std = travkan_lite_inv_std_f32[i];
             for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+                /* |v| > clip, +-Inf and NaN in one integer test of v's magnitude bits (positive
+                 * floats order as their bits); a non-finite x makes v Inf, or NaN where inv_std is 0 */
                 union {
                     float value;
                     uint32_t bits;
-                } u;
-                float v;
-                u.value = x[c * TRAVKAN_LITE_N_IN + i];
-                v = (u.value - mean) * inv_std;
-                flags[c] |= (int)((u.bits & 0x7f800000u) == 0x7f800000u) | (v > 5.0f) | (v < -5.0f);
-                z[i * TRAVKAN_LITE_BLOCK + c] = v;
+                } v;
+                v.value = (x[c * TRAVKAN_LITE_N_IN + i] - mean) * inv_std;
+                flags[c] |= (int)((v.bits & 0x7fffffffu) > 0x40a00000u);
+                z[i * TRAVKAN_LITE_BLOCK + c] = v.value;
             }
         }
         for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
@@ -656,15 +656,15 @@ static void travkan_lite_block_f64(const double *TRAVKAN_LITE_RESTRICT x, size_t
             const double mean = travkan_lite_mean_f64[i];
             const double inv_std = travkan_lite_inv_std_f64[i];
             for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+                /* |v| > clip, +-Inf and NaN in one integer test of v's magnitude bits (positive
+                 * floats order as their bits); a non-finite x makes v Inf, or NaN where inv_std is 0 */
                 union {
                     double value;
                     uint64_t bits;
-                } u;
-                double v;
-                u.value = x[c * TRAVKAN_LITE_N_IN + i];
-                v = (u.value - mean) * inv_std;
-                flags[c] |= (int)((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) | (v > 5.0) | (v < -5.0);
-                z[i * TRAVKAN_LITE_BLOCK + c] = v;
+                } v;
+                v.value = (x[c * TRAVKAN_LITE_N_IN + i] - mean) * inv_std;
+                flags[c] |= (int)((v.bits & 0x7fffffffffffffffu) > 0x4014000000000000u);
+                z[i * TRAVKAN_LITE_BLOCK + c] = v.value;
             }
         }
         for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {

@@ -79,15 +79,15 @@ static void tk_block_fp(const fp_real *TK_RESTRICT x, size_t n, fp_real *TK_REST
             const fp_real mean = tk_mean_fp[i];
             const fp_real inv_std = tk_inv_std_fp[i];
             for (c = 0; c < TK_BLOCK; ++c) {
+                /* |v| > clip, +-Inf and NaN in one integer test of v's magnitude bits (positive
+                 * floats order as their bits); a non-finite x makes v Inf, or NaN where inv_std is 0 */
                 union {
                     fp_real value;
                     fp_bits bits;
-                } u;
-                fp_real v;
-                u.value = x[c * TK_N_IN + i];
-                v = (u.value - mean) * inv_std;
-                flags[c] |= (int)((u.bits & REAL_EXP_MASK) == REAL_EXP_MASK) | (v > REAL_CLIP) | (v < -REAL_CLIP);
-                z[i * TK_BLOCK + c] = v;
+                } v;
+                v.value = (x[c * TK_N_IN + i] - mean) * inv_std;
+                flags[c] |= (int)((v.bits & REAL_ABS_MASK) > REAL_CLIP_BITS);
+                z[i * TK_BLOCK + c] = v.value;
             }
         }
         for (c = 0; c < TK_BLOCK; ++c) {

@@ -35,6 +35,8 @@ typedef uint64_t fp_bits;
 #define REAL_EXP_MASK 0x7ff0000000000000u
 #define REAL_MANT_MASK 0x000fffffffffffffu
 #define REAL_SIGN_SHIFT 63
+#define REAL_ABS_MASK 0x7fffffffffffffffu
+#define REAL_CLIP_BITS 0x4014000000000000u
 #else
 typedef float fp_real;
 typedef uint32_t fp_bits;
@@ -45,6 +47,8 @@ typedef uint32_t fp_bits;
 #define REAL_EXP_MASK 0x7f800000u
 #define REAL_MANT_MASK 0x007fffffu
 #define REAL_SIGN_SHIFT 31
+#define REAL_ABS_MASK 0x7fffffffu
+#define REAL_CLIP_BITS 0x40a00000u
 #endif
 
 /* from the generated NAME.h and the top of NAME.c */

@@ -323,15 +323,15 @@ static void tk_gold_spline_block_f32(const float *TK_GOLD_SPLINE_RESTRICT x, siz
             const float mean = tk_gold_spline_mean_f32[i];
             const float inv_std = tk_gold_spline_inv_std_f32[i];
             for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+                /* |v| > clip, +-Inf and NaN in one integer test of v's magnitude bits (positive
+                 * floats order as their bits); a non-finite x makes v Inf, or NaN where inv_std is 0 */
                 union {
                     float value;
                     uint32_t bits;
-                } u;
-                float v;
-                u.value = x[c * TK_GOLD_SPLINE_N_IN + i];
-                v = (u.value - mean) * inv_std;
-                flags[c] |= (int)((u.bits & 0x7f800000u) == 0x7f800000u) | (v > 5.0f) | (v < -5.0f);
-                z[i * TK_GOLD_SPLINE_BLOCK + c] = v;
+                } v;
+                v.value = (x[c * TK_GOLD_SPLINE_N_IN + i] - mean) * inv_std;
+                flags[c] |= (int)((v.bits & 0x7fffffffu) > 0x40a00000u);
+                z[i * TK_GOLD_SPLINE_BLOCK + c] = v.value;
             }
         }
         for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
@@ -708,15 +708,15 @@ static void tk_gold_spline_block_f64(const double *TK_GOLD_SPLINE_RESTRICT x, si
             const double mean = tk_gold_spline_mean_f64[i];
             const double inv_std = tk_gold_spline_inv_std_f64[i];
             for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+                /* |v| > clip, +-Inf and NaN in one integer test of v's magnitude bits (positive
+                 * floats order as their bits); a non-finite x makes v Inf, or NaN where inv_std is 0 */
                 union {
                     double value;
                     uint64_t bits;
-                } u;
-                double v;
-                u.value = x[c * TK_GOLD_SPLINE_N_IN + i];
-                v = (u.value - mean) * inv_std;
-                flags[c] |= (int)((u.bits & 0x7ff0000000000000u) == 0x7ff0000000000000u) | (v > 5.0) | (v < -5.0);
-                z[i * TK_GOLD_SPLINE_BLOCK + c] = v;
+                } v;
+                v.value = (x[c * TK_GOLD_SPLINE_N_IN + i] - mean) * inv_std;
+                flags[c] |= (int)((v.bits & 0x7fffffffffffffffu) > 0x4014000000000000u);
+                z[i * TK_GOLD_SPLINE_BLOCK + c] = v.value;
             }
         }
         for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {

@@ -47,6 +47,7 @@ class Precision:
     mant_mask: str
     sign_shift: int
     fn_suffix: str     # libm name suffix: expf vs exp
+    abs_mask: str      # all bits but the sign: |v| as an unsigned integer
 
     def lit(self, v: float) -> str:
         return literals.c_float(v, self.name)
@@ -54,15 +55,22 @@ class Precision:
     def lits(self, values) -> list[str]:
         return literals.c_floats(values, self.name)
 
+    def bits(self, v: float) -> str:
+        """The representation of v in this precision, as an unsigned C literal."""
+        if self.name == "f32":
+            return f"0x{int(np.float32(v).view(np.uint32)):08x}u"
+        return f"0x{int(np.float64(v).view(np.uint64)):016x}u"
+
     def tokens(self, clip: float) -> dict[str, str]:
         """Values of the fixed runtime's precision placeholders (templates/runtime/contract.h)."""
         return {PRECISION: self.name, "fp_real": self.ctype, "fp_bits": self.uint, "fp_exp": "exp" + self.fn_suffix,
                 "REAL_ZERO": self.lit(0.0), "REAL_ONE": self.lit(1.0), "REAL_CLIP": self.lit(clip),
+                "REAL_ABS_MASK": self.abs_mask, "REAL_CLIP_BITS": self.bits(clip),
                 "REAL_EXP_MASK": self.exp_mask, "REAL_MANT_MASK": self.mant_mask, "REAL_SIGN_SHIFT": str(self.sign_shift)}
 
 
-F32 = Precision("f32", "float", "uint32_t", "0x7f800000u", "0x007fffffu", 31, "f")
-F64 = Precision("f64", "double", "uint64_t", "0x7ff0000000000000u", "0x000fffffffffffffu", 63, "")
+F32 = Precision("f32", "float", "uint32_t", "0x7f800000u", "0x007fffffu", 31, "f", "0x7fffffffu")
+F64 = Precision("f64", "double", "uint64_t", "0x7ff0000000000000u", "0x000fffffffffffffu", 63, "", "0x7fffffffffffffffu")
 PRECISIONS = (F32, F64)
 
 
