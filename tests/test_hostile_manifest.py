@@ -9,6 +9,7 @@ from __future__ import annotations
 import copy
 import json
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -116,6 +117,14 @@ def _balanced(leaves: int) -> str:
 def test_expression_outside_the_grammar_names_the_edge(expr, needle):
     message = _refusal(_edit(_set_edge(expr=expr)))
     assert "edge (1, 0)" in message and needle in message, message
+
+
+def test_an_invalid_escape_in_an_expression_is_refused_without_a_warning():
+    """Python's parser warns of '\\.' in a string literal; the refusal is the one line there is."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(grammar.ExprError, match="real number"):
+            grammar.parse("'\\.'*x", {})
 
 
 @pytest.mark.parametrize("change, needle", [

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import ast
 import re
+import warnings
 from typing import Mapping
 
 import numpy as np
@@ -57,7 +58,9 @@ def parse(text: str, params) -> ast.expr:
         raise ExprError("expr holds characters other than printable ASCII")
     check_param_names(list(params))
     try:
-        tree = ast.parse(text, mode="eval").body
+        with warnings.catch_warnings():  # "'\\.'" warns of an invalid escape: stderr is no place for it,
+            warnings.simplefilter("ignore")  # and _check refuses the string anyway
+            tree = ast.parse(text, mode="eval").body
     except (SyntaxError, ValueError, RecursionError, MemoryError) as exc:
         raise ExprError(f"not an expression ({exc.__class__.__name__})") from None
     _check(tree, {"x", *params})
