@@ -6,6 +6,7 @@ import os
 import pickle
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -69,9 +70,12 @@ def test_pickle_carrying_code_is_refused(tmp_path):
     with pytest.raises(InputError, match="refused"):
         load_checkpoint(path)
     raw = tmp_path / "raw.pt"
-    raw.write_bytes(pickle.dumps(Evil()))
-    with pytest.raises(InputError, match="raw.pt"):
-        load_checkpoint(raw)
+    raw.write_bytes(pickle.dumps(Evil(), protocol=4))  # torch warns of protocol 4: no second line
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(InputError, match="raw.pt"):
+            load_checkpoint(raw)
+    assert caught == []
 
 
 def test_foreign_and_mismatched_checkpoints_are_refused(model, tmp_path):

@@ -10,6 +10,7 @@ import hashlib
 import json
 import os
 import pickle
+import warnings
 from pathlib import Path
 
 import torch
@@ -61,7 +62,9 @@ def load_checkpoint(path: str | os.PathLike, arg: str = "--model") -> nn.Module:
     if not p.is_file():
         raise InputError(f"{where}: no such file")
     try:
-        obj = torch.load(p, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # a hostile pickle's protocol warning would be a second line
+            warnings.simplefilter("ignore")
+            obj = torch.load(p, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError:
         raise InputError(f"{where}: refused, the file is not a plain-tensor checkpoint (it carries code or objects)") from None
     except Exception:  # torch raises KeyError, RuntimeError, EOFError... for garbage bytes
