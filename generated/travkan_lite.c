@@ -2,7 +2,7 @@
  * form "lite", widths 29x24x2, k=3
  * model-sha256 77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f
  * ir-sha256    54fa8d32fb8dc50188be263b26223282ec3ee81debc71b3e5349d7ea84a71c1d
- * header-sha256 289f526b142d29f69778263d8123ff093db047e851913bf892ae5ffe0e9dfc89
+ * header-sha256 83073b0dd16986a4d1911b992f8f3857851f902e63ff9aef4e4573766a48bbd8
  * Build with: -std=c99 -O2 -ffp-contract=off   (never -ffast-math for parity). See travkan_lite.h for the API contract.
  */
 #include "travkan_lite.h"
@@ -247,13 +247,12 @@ static void travkan_lite_l1_f32(const float *TRAVKAN_LITE_RESTRICT in, float *TR
 static void travkan_lite_forward_f32(const float *TRAVKAN_LITE_RESTRICT z, float *TRAVKAN_LITE_RESTRICT y, int *TRAVKAN_LITE_RESTRICT flags)
 {
     float h1[24u * TRAVKAN_LITE_BLOCK];
-    float margin[TRAVKAN_LITE_BLOCK];
     size_t c;
     travkan_lite_l0_f32(z, h1, flags);
-    travkan_lite_l1_f32(h1, margin, flags);
-    /* the margin m = logit1 - logit0 as the logits (-m/2, m/2) */
+    travkan_lite_l1_f32(h1, y + TRAVKAN_LITE_BLOCK, flags);
+    /* the margin m = logit1 - logit0, written into the second row, as the logits (-m/2, m/2) */
     for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
-        y[TRAVKAN_LITE_BLOCK + c] = 0.5f * margin[c];
+        y[TRAVKAN_LITE_BLOCK + c] *= 0.5f;
         y[c] = -y[TRAVKAN_LITE_BLOCK + c];
     }
 }
@@ -591,13 +590,12 @@ static void travkan_lite_l1_f64(const double *TRAVKAN_LITE_RESTRICT in, double *
 static void travkan_lite_forward_f64(const double *TRAVKAN_LITE_RESTRICT z, double *TRAVKAN_LITE_RESTRICT y, int *TRAVKAN_LITE_RESTRICT flags)
 {
     double h1[24u * TRAVKAN_LITE_BLOCK];
-    double margin[TRAVKAN_LITE_BLOCK];
     size_t c;
     travkan_lite_l0_f64(z, h1, flags);
-    travkan_lite_l1_f64(h1, margin, flags);
-    /* the margin m = logit1 - logit0 as the logits (-m/2, m/2) */
+    travkan_lite_l1_f64(h1, y + TRAVKAN_LITE_BLOCK, flags);
+    /* the margin m = logit1 - logit0, written into the second row, as the logits (-m/2, m/2) */
     for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
-        y[TRAVKAN_LITE_BLOCK + c] = 0.5 * margin[c];
+        y[TRAVKAN_LITE_BLOCK + c] *= 0.5;
         y[c] = -y[TRAVKAN_LITE_BLOCK + c];
     }
 }

@@ -2,7 +2,7 @@
  * form "lite", widths 3x3x2, k=3
  * model-sha256 0000000000000000000000000000000000000000000000000000000000000000
  * ir-sha256    aaab7384ba2e072fe6772ffa304c563bc8503f2f1ea861980264f9b0fee1f14a
- * header-sha256 eac66d6a789c28f3768647369cd75074d6155eda404ff430fdd79562123f886a
+ * header-sha256 2959f2fded30b6b277384a561c9d76aba260ee8e3be7aaa0474d1b988ef3d2af
  * Build with: -std=c99 -O2 -ffp-contract=off   (never -ffast-math for parity). See tk_gold_margin.h for the API contract.
  */
 #include "tk_gold_margin.h"
@@ -236,13 +236,12 @@ static void tk_gold_margin_l1_f32(const float *TK_GOLD_MARGIN_RESTRICT in, float
 static void tk_gold_margin_forward_f32(const float *TK_GOLD_MARGIN_RESTRICT z, float *TK_GOLD_MARGIN_RESTRICT y, int *TK_GOLD_MARGIN_RESTRICT flags)
 {
     float h1[3u * TK_GOLD_MARGIN_BLOCK];
-    float margin[TK_GOLD_MARGIN_BLOCK];
     size_t c;
     tk_gold_margin_l0_f32(z, h1, flags);
-    tk_gold_margin_l1_f32(h1, margin, flags);
-    /* the margin m = logit1 - logit0 as the logits (-m/2, m/2) */
+    tk_gold_margin_l1_f32(h1, y + TK_GOLD_MARGIN_BLOCK, flags);
+    /* the margin m = logit1 - logit0, written into the second row, as the logits (-m/2, m/2) */
     for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
-        y[TK_GOLD_MARGIN_BLOCK + c] = 0.5f * margin[c];
+        y[TK_GOLD_MARGIN_BLOCK + c] *= 0.5f;
         y[c] = -y[TK_GOLD_MARGIN_BLOCK + c];
     }
 }
@@ -567,13 +566,12 @@ static void tk_gold_margin_l1_f64(const double *TK_GOLD_MARGIN_RESTRICT in, doub
 static void tk_gold_margin_forward_f64(const double *TK_GOLD_MARGIN_RESTRICT z, double *TK_GOLD_MARGIN_RESTRICT y, int *TK_GOLD_MARGIN_RESTRICT flags)
 {
     double h1[3u * TK_GOLD_MARGIN_BLOCK];
-    double margin[TK_GOLD_MARGIN_BLOCK];
     size_t c;
     tk_gold_margin_l0_f64(z, h1, flags);
-    tk_gold_margin_l1_f64(h1, margin, flags);
-    /* the margin m = logit1 - logit0 as the logits (-m/2, m/2) */
+    tk_gold_margin_l1_f64(h1, y + TK_GOLD_MARGIN_BLOCK, flags);
+    /* the margin m = logit1 - logit0, written into the second row, as the logits (-m/2, m/2) */
     for (c = 0; c < TK_GOLD_MARGIN_BLOCK; ++c) {
-        y[TK_GOLD_MARGIN_BLOCK + c] = 0.5 * margin[c];
+        y[TK_GOLD_MARGIN_BLOCK + c] *= 0.5;
         y[c] = -y[TK_GOLD_MARGIN_BLOCK + c];
     }
 }

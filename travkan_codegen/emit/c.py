@@ -30,10 +30,10 @@ FRAME_RESERVE = 256    # of it, left for frames, spills and scalars (248 B measu
 
 def block_size(ir: IR, plans: tuple[LayerPlan, ...]) -> int:
     """Cells per block of the layer loops (NAME_BLOCK). 8 for a formula whose float32 block buffers
-    (inputs, logits, hidden layers, margin) leave FRAME_RESERVE of the M4F stack: two 128-bit vectors
+    (inputs, logits, hidden layers) leave FRAME_RESERVE of the M4F stack: two 128-bit vectors
     (or one 256-bit) per operation, so each broadcast constant serves twice the cells; else 4, one
     128-bit vector of floats, also wherever a layer keeps spline edges (per-cell scratch)."""
-    buffers = ir.n_in + ir.n_out + sum(ir.model.widths[1:-1]) + (1 if ir.margin else 0)
+    buffers = ir.n_in + ir.n_out + sum(ir.model.widths[1:-1])
     fits = 4 * 8 * buffers <= M4F_STACK - FRAME_RESERVE
     return 8 if fits and all(lp.spline is None for lp in plans) else 4
 
@@ -188,7 +188,7 @@ def stack_bytes(ir: IR, plans: tuple[LayerPlan, ...]) -> int:
     """
     k = ir.model.k
     layer = max((8 * lp.spline.n_sp * (k + 2) + 8 * lp.spline.n_sp if lp.spline else 0) for lp in plans)  # >= ppoly's
-    doubles = ir.n_in + ir.n_out + sum(ir.model.widths[1:-1]) + (1 if ir.margin else 0)
+    doubles = ir.n_in + ir.n_out + sum(ir.model.widths[1:-1])
     return int(block_size(ir, plans) * (8 * doubles + 4 * 2) + layer + 128 * (5 + len(plans)))
 
 
