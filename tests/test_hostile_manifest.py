@@ -214,6 +214,7 @@ def _get(node, path):
 FLOAT_PATHS = [p for p in PATHS if type(_get(BASE, p)) is float]
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # rendering an extreme but valid manifest prints nothing
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.sampled_from(FLOAT_PATHS), NUMBERS), min_size=1, max_size=4))
 def test_a_manifest_that_validates_renders_in_both_targets(changes):

@@ -163,7 +163,8 @@ def _selftest_context(ir: IR, n: int) -> dict:
         if kind:
             Xs[r, col] = {1: np.nan, 2: np.inf, 3: -np.inf}[kind]
     magnitude = np.zeros(n)
-    y, flags = reference.forward(ir, Xs, magnitude) if n else (np.zeros((0, ir.n_out)), np.zeros(0, dtype=int))
+    with np.errstate(over="ignore", invalid="ignore"):  # the far rows may overflow an edge: the goldens say so
+        y, flags = reference.forward(ir, Xs, magnitude) if n else (np.zeros((0, ir.n_out)), np.zeros(0, dtype=int))
     # 12 significant digits: far inside the tolerances, and an ulp-level libm difference on another
     # machine (NumPy's SIMD exp) does not change the generated text
     y = np.array([float(f"{v:.12g}") for v in y.ravel()]).reshape(y.shape)
