@@ -17,19 +17,24 @@ from travkan_codegen.emit.env import FLAGS_PARITY, fixed_c
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
 
-WRAPPER = Path(__file__).resolve().parent / "c" / "exp_many.c"
+C_DIR = Path(__file__).resolve().parent / "c"
 
 
-def build(tmp: Path, *extra: str) -> subprocess.CompletedProcess:
+def build(tmp: Path, source: str, out: str, *extra: str) -> subprocess.CompletedProcess:
+    """tests/c/``source`` with the expanded fragment as exp_f32.inc beside it -> tmp/``out``."""
     (tmp / "exp_f32.inc").write_text(fixed_c("runtime/exp.c", "tk"))
-    return subprocess.run(["gcc", *FLAGS_PARITY, "-fPIC", "-shared", *extra, "-I", str(tmp), "-o", str(tmp / "libexp.so"),
-                           str(WRAPPER)], capture_output=True, text=True, timeout=60)
+    return subprocess.run(["gcc", *FLAGS_PARITY, *extra, "-I", str(tmp), "-o", str(tmp / out), str(C_DIR / source), "-lm"],
+                          capture_output=True, text=True, timeout=60)
+
+
+def build_library(tmp: Path, *extra: str) -> subprocess.CompletedProcess:
+    return build(tmp, "exp_many.c", "libexp.so", "-fPIC", "-shared", *extra)
 
 
 @pytest.fixture(scope="module")
 def exp32(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("exp")
-    res = build(tmp)
+    res = build_library(tmp)
     assert res.returncode == 0, res.stderr
     lib = ctypes.CDLL(str(tmp / "libexp.so"))
     lib.tk_exp_many.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
@@ -66,7 +71,7 @@ def test_ends_as_libm(exp32):
 
 
 def test_gcc_vectorises_a_loop_around_it(tmp_path):
-    res = build(tmp_path, "-fopt-info-vec-optimized")
+    res = build_library(tmp_path, "-fopt-info-vec-optimized")
     assert res.returncode == 0, res.stderr
     assert "loop vectorized" in res.stderr, res.stderr
 
@@ -74,10 +79,7 @@ def test_gcc_vectorises_a_loop_around_it(tmp_path):
 @pytest.mark.slow
 def test_every_float_in_range_within_two_ulp(tmp_path):
     """All 2.2e9 floats of [-86.6, 88.7] (about a minute): the sampled test's bound holds everywhere."""
-    (tmp_path / "exp_f32.inc").write_text(fixed_c("runtime/exp.c", "tk"))
-    exe = tmp_path / "exhaustive"
-    res = subprocess.run(["gcc", *FLAGS_PARITY, "-I", str(tmp_path), "-o", str(exe), str(WRAPPER.parent / "exp_exhaustive.c"),
-                          "-lm"], capture_output=True, text=True, timeout=60)
+    res = build(tmp_path, "exp_exhaustive.c", "exhaustive")
     assert res.returncode == 0, res.stderr
-    out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=600).stdout
+    out = subprocess.run([str(tmp_path / "exhaustive")], capture_output=True, text=True, timeout=600).stdout
     assert float(re.search(r"max_ulp (\S+)", out).group(1)) <= 2.0, out
