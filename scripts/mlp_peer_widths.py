@@ -14,8 +14,8 @@ import argparse
 import time
 
 from travkan_codegen.evaluation import peers
-from travkan_codegen.evaluation.metrics import as_percent, compute_metrics
 from travkan_codegen.evaluation.results import ResultsPlan, simulated_tables
+from travkan_codegen.model.metrics import as_percent, compute_metrics
 
 
 def main() -> None:

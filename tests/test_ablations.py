@@ -14,7 +14,7 @@ from travkan_codegen.data.features import FEATURE_SETS, feature_names
 from travkan_codegen.data.table import save_table
 from travkan_codegen.errors import InputError
 from travkan_codegen.evaluation import ablations as A
-from travkan_codegen.evaluation.metrics import METRIC_KEYS, as_percent, compute_metrics
+from travkan_codegen.model.metrics import METRIC_KEYS, as_percent, compute_metrics
 from travkan_codegen.model.scores import model_scores
 from travkan_codegen.model.training import PAPER_CONFIG, build_travkan, fit, load_config
 

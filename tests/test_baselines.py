@@ -10,13 +10,13 @@ import torch
 from _synthetic import synthetic_table
 
 from travkan_codegen.errors import InputError
-from travkan_codegen.evaluation.metrics import roc_auc
 from travkan_codegen.evaluation.sizes import n_parameters
 from travkan_codegen.model.baselines.mlp import MLP
 from travkan_codegen.model.baselines.psvm import PSVM, PSVMConfig, _rbf_decision
 from travkan_codegen.model.baselines.training import BASELINES
 from travkan_codegen.model.baselines.transformer import FeatureTokenTransformer
 from travkan_codegen.model.files import load_model, save_model
+from travkan_codegen.model.metrics import roc_auc
 from travkan_codegen.model.registry import SUFFIX, model_type
 from travkan_codegen.model.scores import model_scores
 from travkan_codegen.model.training import Stage, TrainConfig

@@ -11,9 +11,9 @@ from _synthetic import synthetic_table
 from travkan_codegen.cli import main
 from travkan_codegen.data.features import feature_names
 from travkan_codegen.data.table import save_table
-from travkan_codegen.evaluation.metrics import METRIC_KEYS, as_percent, compute_metrics
 from travkan_codegen.model.baselines.training import BASELINES
 from travkan_codegen.model.files import load_model, save_model
+from travkan_codegen.model.metrics import METRIC_KEYS, as_percent, compute_metrics
 from travkan_codegen.model.registry import SUFFIX
 from travkan_codegen.model.scores import model_scores
 from travkan_codegen.model.training import Stage, TrainConfig

@@ -1,5 +1,6 @@
 """The package's import graph has no cycle, counting every import statement (function-level ones
-too), the parent packages an import runs first, and the CLI's discovery of every verb module."""
+too), the parent packages an import runs first, and the CLI's discovery of every verb module; and
+no stage (subpackage) imports back from a stage that imports it, even where no module cycle exists."""
 
 from __future__ import annotations
 
@@ -110,3 +111,33 @@ def test_cycle_finder_sees_function_level_and_discovery_edges():
     assert not any(cli in graph[m] for m in graph if m.startswith(f"{PACKAGE}.commands."))
     graph[f"{PACKAGE}.commands.demo"].add(cli)  # what a function-level ``from ..cli import main`` adds
     assert cycles(graph) == [sorted([cli, f"{PACKAGE}.commands.demo"])]
+
+
+def stage_of(module: str) -> str:
+    """A module's stage: its subpackage (travkan_codegen.ir), or the module itself at the top level."""
+    return ".".join(module.split(".")[:2])
+
+
+def stage_graph(graph: dict[str, set[str]]) -> dict[str, set[str]]:
+    """The module graph with every stage's modules merged into one node."""
+    out: dict[str, set[str]] = {}
+    for module, deps in graph.items():
+        stage = stage_of(module)
+        out.setdefault(stage, set()).update(stage_of(d) for d in deps if stage_of(d) != stage)
+    return out
+
+
+def test_no_stage_imports_back():
+    stages = stage_graph(import_graph())
+    assert {f"{PACKAGE}.ir", f"{PACKAGE}.model"} <= stages[f"{PACKAGE}.symbolic"]  # the walk saw the stages
+    found = cycles(stages)
+    assert not found, "\n".join(" <-> ".join(group) for group in found)
+
+
+def test_stage_check_sees_a_two_way_import_without_a_module_cycle():
+    """model.deployment reading a bound from ir.expr while ir.lowering reads model.deployment: no module
+    cycle, but model and ir would import each other."""
+    graph = import_graph()
+    graph[f"{PACKAGE}.model.deployment"] |= {f"{PACKAGE}.ir", f"{PACKAGE}.ir.expr"}
+    assert not cycles(graph)
+    assert cycles(stage_graph(graph)) == [[f"{PACKAGE}.ir", f"{PACKAGE}.model"]]

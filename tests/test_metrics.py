@@ -7,7 +7,7 @@ import pytest
 from sklearn import metrics as skm
 from sklearn.exceptions import UndefinedMetricWarning
 
-from travkan_codegen.evaluation import metrics as m
+from travkan_codegen.model import metrics as m
 
 RNG = np.random.default_rng(7)
 Y_RAND = RNG.integers(0, 2, 500)

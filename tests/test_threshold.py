@@ -147,7 +147,7 @@ def test_train_chooses_and_stores_the_threshold_evaluate_reports_both(tmp_path, 
     rows = json.loads((tmp_path / "r.json").read_text())["models"]
     at = f"TravKAN @ {safe.threshold:+.4g}"
     assert list(rows) == ["TravKAN", at] and rows["TravKAN"]["roc_auc"] == rows[at]["roc_auc"]
-    from travkan_codegen.evaluation.metrics import as_percent, compute_metrics
+    from travkan_codegen.model.metrics import as_percent, compute_metrics
 
     scores = model_scores(safe, tables["te"])
     assert rows[at] == as_percent(compute_metrics(tables["te"].y, scores, safe.threshold))

@@ -20,11 +20,11 @@ from ..atomic import check_output
 from ..data.features import DEFAULT_FEATURE_SET, feature_names
 from ..data.table import FeatureTable, load_table
 from ..errors import InputError, Parser, check_count
-from ..evaluation.metrics import as_percent, compute_metrics
 from ..evaluation.sizes import human_bytes
 from ..ir.lowering import ir_from_model
 from ..ir.manifest import IR
 from ..model.checkpoint import load_checkpoint
+from ..model.metrics import as_percent, compute_metrics
 from ..model.training import check_size, load_config
 from ..sim.lidar import SIMULATION_INFO
 from . import export, features, simulate, symbolic, train, verify

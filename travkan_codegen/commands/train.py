@@ -20,11 +20,11 @@ from ..data.intensity import check_same, describe
 from ..data.shards import AnyTable, open_table
 from ..data.table import FeatureTable
 from ..errors import InputError
-from ..evaluation.metrics import MetricError, as_percent, compute_metrics
 from ..evaluation.threshold import Choice, check_operating_point, check_two_classes, choose_threshold
 from ..model.checkpoint import save_checkpoint
 from ..model.deployment import model_threshold
 from ..model.device import DEVICES, resolve_device
+from ..model.metrics import MetricError, as_percent, compute_metrics
 from ..model.registry import DISPLAY_NAMES, MODEL_TYPES, SUFFIX, Model
 from ..model.scores import table_scores
 from ..model.training import DEFAULT_CONFIG, build_travkan, check_size, fit, load_config

@@ -1,1 +1,1 @@
-"""Evaluation: metrics, metric tables, per-frame timing and sizes, ablations, and RESULTS.md."""
+"""Evaluation: metric tables, per-frame timing and sizes, ablations, RESULTS.md (the metrics: ``model.metrics``)."""

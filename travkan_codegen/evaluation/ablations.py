@@ -18,9 +18,9 @@ from ..atomic import write_text_atomic
 from ..data.features import FEATURE_SETS
 from ..data.table import FeatureTable
 from ..errors import InputError
+from ..model.metrics import METRIC_KEYS, METRIC_LABELS, as_percent, compute_metrics
 from ..model.scores import model_scores
 from ..model.training import Stage, TrainConfig, build_travkan, fit
-from .metrics import METRIC_KEYS, METRIC_LABELS, as_percent, compute_metrics
 from .sizes import n_parameters
 
 HIDDEN = (8, 16, 24, 30)

@@ -22,10 +22,7 @@ from ..data.table import check_feature_names
 from ..errors import InputError
 from ..ir.manifest import IR
 from ..model.deployment import check_table_scales, model_threshold
-from ..model.scores import table_scores
-from ..verify.cffi_build import require_compiler
-from .generated_code import c_model
-from .metrics import (
+from ..model.metrics import (
     METRIC_KEYS,
     METRIC_LABELS,
     MetricError,
@@ -34,6 +31,9 @@ from .metrics import (
     precision_recall_curve,
     roc_curve,
 )
+from ..model.scores import table_scores
+from ..verify.cffi_build import require_compiler
+from .generated_code import c_model
 
 
 @dataclass

@@ -34,6 +34,7 @@ from ..data.table import FeatureTable
 from ..errors import InputError
 from ..ir.manifest import IR
 from ..model.baselines.training import BASELINES
+from ..model.metrics import as_percent, compute_metrics
 from ..model.registry import DISPLAY_NAMES
 from ..model.scores import model_scores
 from ..model.training import DEFAULT_CONFIG, PAPER_CONFIG, Stage, TrainConfig, build_travkan, fit, load_config
@@ -41,7 +42,6 @@ from ..sim.lidar import simulate_scan
 from . import peers
 from .ablations import feature_groups, feature_groups_markdown, hidden_grid, hidden_grid_markdown
 from .compare import Entry, lite_c_entry, markdown_table, metric_rows
-from .metrics import as_percent, compute_metrics
 from .runners import (
     FRAME_CELLS,
     LABELS,

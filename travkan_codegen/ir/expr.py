@@ -20,6 +20,8 @@ from typing import Mapping
 
 import numpy as np
 
+from ..model.limits import F32_MAX
+
 FUNCTIONS = ("exp", "sin", "cos", "tanh", "sqrt", "log", "Abs")
 MAX_CHARS = 400
 MAX_NODES = 100
@@ -27,7 +29,6 @@ MAX_DEPTH = 20
 MAX_POWER = 8
 MAX_PARAMS = 16
 MAX_INT = 10**6
-F32_MAX = float(np.finfo(np.float32).max)
 DOMAIN_POINTS = 9
 PARAM_NAME = re.compile(r"p[0-9]{1,2}\Z")
 

@@ -32,6 +32,7 @@ import numpy as np
 from ..atomic import write_text_atomic
 from ..data.intensity import MAX_SCALE, MIN_SCALE, channels_of, scale_ok
 from ..errors import InputError
+from ..model.limits import F32_MAX, MAX_EDGES
 from ..names import name_problem
 from . import expr as grammar
 
@@ -45,11 +46,9 @@ MAX_BYTES = 8 * 2**20
 MAX_JSON_DEPTH = 12
 MAX_WIDTH = 4096
 MAX_LAYERS = 8
-MAX_EDGES = 16384  # all layers together: a [36, 431, 2] model (18x the paper's hidden width); reads in well under a second
 MAX_KNOTS = 2048
 MAX_EXPR_CHARS_TOTAL = 200_000
 MAX_LABEL = 200
-F32_MAX = grammar.F32_MAX
 _SHA256 = re.compile(r"[0-9a-f]{64}\Z")
 _FAMILY = re.compile(r"[A-Za-z0-9_+-]{1,40}\Z")
 

@@ -1,1 +1,1 @@
-"""The models: the KAN layer and TravKAN, training, checkpoints, the model-type registry and the baselines."""
+"""The models: KAN and TravKAN, training, checkpoints, the type registry, the baselines and the metrics of a score."""

@@ -14,7 +14,7 @@ from typing import Any, Mapping
 
 from ..data.intensity import Scales, check_same, scales_for
 from ..errors import InputError
-from ..ir.expr import F32_MAX
+from .limits import F32_MAX
 
 KEYS = ("intensity_scales", "threshold")
 

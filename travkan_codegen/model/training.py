@@ -26,7 +26,7 @@ from tqdm import tqdm
 from ..data.shards import AnyTable
 from ..errors import InputError
 from ..progress import hidden
-from ..ir.manifest import MAX_EDGES
+from .limits import MAX_EDGES
 from .meta import MAX_PARAMETERS
 from .kan import TravKAN
 from .pruning import prune

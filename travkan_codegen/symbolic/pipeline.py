@@ -23,9 +23,9 @@ import torch
 
 from ..data.table import FeatureTable, check_feature_names
 from ..errors import InputError
-from ..evaluation.metrics import MetricError, average_precision, balanced_accuracy, roc_auc
 from ..ir.lowering import generator, model_info, with_deployment
 from ..ir.manifest import IR, Layer, PPolyEdge, PrunedEdge, SymbolicEdge
+from ..model.metrics import MetricError, average_precision, balanced_accuracy, roc_auc
 from .assemble import count_ops
 from .fit import EdgeFit, Unit
 from .ladder import EdgeLadder, build_ladders

@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..evaluation.metrics import balanced_accuracy, roc_auc
+from ..model.metrics import balanced_accuracy, roc_auc
 from .families import FAMILIES
 from .fit import EdgeFit, Unit
 from .ladder import C_COST_WEIGHT, EdgeLadder, Rung
