@@ -4,11 +4,11 @@ An expression is read by Python's own parser (nothing is evaluated) and accepted
 of whitelisted nodes: numbers, ``x``, the parameters ``p0..p99``, ``+ - * /``, integer powers
 ``**n`` with |n| <= MAX_POWER of a base that holds no power itself, and one-argument calls of
 FUNCTIONS. Text length, node count and depth are bounded, so parsing, checking and printing an
-edge take microseconds, whatever the file holds. ``check`` then evaluates the tree in float64 on
-points of the edge's domain: every subexpression must be finite and inside the float32 range
-there (the f32 path computes each one), which refuses ``log(-1)``, ``x/0``, ``exp(1000)`` and a
-parameter of 1e300 before an emitter sees them. ``to_sympy`` builds the emitters' sympy tree
-directly from the checked nodes, never through sympy's string parser (which evaluates Python).
+edge take microseconds, whatever the file holds. The checked syntax tree becomes the edge's typed
+tree (``ir.tree``), from which every evaluator and printer derives. ``check`` then evaluates that
+tree in float64 on points of the edge's domain: every subexpression must be finite and inside the
+float32 range there (the f32 path computes each one), which refuses ``log(-1)``, ``x/0``,
+``exp(1000)`` and a parameter of 1e300 before an emitter sees them.
 """
 
 from __future__ import annotations
@@ -21,8 +21,9 @@ from typing import Mapping
 import numpy as np
 
 from ..model.limits import F32_MAX
+from .tree import FUNCTIONS, Binary, Call, Const, Input, Neg, Node, Param, Pow, Values, text
+from .tree import to_sympy  # noqa: F401 (parse -> check -> to_sympy: the grammar's path to a printable form)
 
-FUNCTIONS = ("exp", "sin", "cos", "tanh", "sqrt", "log", "Abs")
 MAX_CHARS = 400
 MAX_NODES = 100
 MAX_DEPTH = 20
@@ -33,8 +34,6 @@ DOMAIN_POINTS = 9
 PARAM_NAME = re.compile(r"p[0-9]{1,2}\Z")
 
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
-_NUMPY = {"exp": np.exp, "sin": np.sin, "cos": np.cos, "tanh": np.tanh, "sqrt": np.sqrt, "log": np.log,
-          "Abs": np.abs}
 
 
 class ExprError(ValueError):
@@ -49,7 +48,7 @@ def check_param_names(names) -> None:
         raise ExprError(f"parameter name {bad[0]!r} is not p0..p99")
 
 
-def parse(text: str, params) -> ast.expr:
+def parse(text: str, params) -> Node:
     """The checked tree of ``text`` over ``x`` and the names in ``params``; ExprError otherwise."""
     if not isinstance(text, str):
         raise ExprError("expr must be a string")
@@ -65,7 +64,7 @@ def parse(text: str, params) -> ast.expr:
     except (SyntaxError, ValueError, RecursionError, MemoryError) as exc:
         raise ExprError(f"not an expression ({exc.__class__.__name__})") from None
     _check(tree, {"x", *params})
-    return tree
+    return _build(tree)
 
 
 def _check(tree: ast.expr, names: set[str]) -> None:
@@ -130,57 +129,35 @@ def _power_exponent(node: ast.expr) -> int:
     return sign * node.value
 
 
-def check(tree: ast.expr, params: Mapping[str, float], domain: tuple[float, float]) -> None:
+def _build(node: ast.expr) -> Node:
+    """The typed tree of a checked syntax tree (its depth is bounded: recursion is safe)."""
+    if isinstance(node, ast.Constant):
+        return Const(node.value)
+    if isinstance(node, ast.Name):
+        return Input() if node.id == "x" else Param(node.id)
+    if isinstance(node, ast.UnaryOp):
+        inner = _build(node.operand)
+        return Neg(inner) if isinstance(node.op, ast.USub) else inner
+    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
+        return Pow(_build(node.left), _power_exponent(node.right))
+    if isinstance(node, ast.BinOp):
+        return Binary(_BINOPS[type(node.op)], _build(node.left), _build(node.right))
+    assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+    return Call(node.func.id, _build(node.args[0]))
+
+
+class _Checked(Values):
+    """The NumPy interpreter, refusing any subexpression that leaves the float32 range."""
+
+    def __call__(self, node: Node):
+        v = super().__call__(node)
+        if not np.all(np.abs(v) <= F32_MAX):  # NaN fails too
+            raise ExprError(f"{text(node)!r} is not finite within float32 on the domain")
+        return v
+
+
+def check(tree: Node, params: Mapping[str, float], domain: tuple[float, float]) -> None:
     """Every subexpression finite and inside the float32 range on DOMAIN_POINTS points of ``domain``."""
     x = np.linspace(domain[0], domain[1], DOMAIN_POINTS)
     with np.errstate(all="ignore"):
-        _values(tree, x, params)
-
-
-def _values(node: ast.expr, x: np.ndarray, params: Mapping[str, float]) -> np.ndarray:
-    if isinstance(node, ast.Constant):
-        v = np.float64(node.value)
-    elif isinstance(node, ast.Name):
-        v = x if node.id == "x" else np.float64(params[node.id])
-    elif isinstance(node, ast.UnaryOp):
-        inner = _values(node.operand, x, params)
-        v = -inner if isinstance(node.op, ast.USub) else inner
-    elif isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
-        v = _values(node.left, x, params) ** np.float64(_power_exponent(node.right))
-    elif isinstance(node, ast.BinOp):
-        a, b = _values(node.left, x, params), _values(node.right, x, params)
-        v = {ast.Add: np.add, ast.Sub: np.subtract, ast.Mult: np.multiply, ast.Div: np.divide}[type(node.op)](a, b)
-    else:
-        assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
-        v = _NUMPY[node.func.id](_values(node.args[0], x, params))
-    if not np.all(np.abs(v) <= F32_MAX):  # NaN fails too
-        raise ExprError(f"{ast.unparse(node)!r} is not finite within float32 on the domain")
-    return v
-
-
-def to_sympy(tree: ast.expr, symbols: Mapping[str, object]):
-    """The sympy expression of a checked tree; ``symbols`` maps x and the parameter names to sympy."""
-    # imported here: sympy costs ~0.25 s and the CLI reads manifests without needing it
-    import sympy
-
-    functions = {name: getattr(sympy, name) for name in FUNCTIONS}
-
-    def build(node: ast.expr):
-        if isinstance(node, ast.Constant):
-            return sympy.Integer(node.value) if type(node.value) is int else sympy.Float(node.value)
-        if isinstance(node, ast.Name):
-            return symbols[node.id]
-        if isinstance(node, ast.UnaryOp):
-            inner = build(node.operand)
-            return -inner if isinstance(node.op, ast.USub) else inner
-        if isinstance(node, ast.BinOp):
-            a = build(node.left)
-            if isinstance(node.op, ast.Pow):
-                return sympy.Pow(a, sympy.Integer(_power_exponent(node.right)))
-            b = build(node.right)
-            return {ast.Add: sympy.Add, ast.Sub: lambda u, v: u - v, ast.Mult: sympy.Mul,
-                    ast.Div: lambda u, v: u / v}[type(node.op)](a, b)
-        assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
-        return functions[node.func.id](build(node.args[0]))
-
-    return build(tree)
+        _Checked(x, {k: np.float64(v) for k, v in params.items()})(tree)

@@ -35,6 +35,7 @@ from ..errors import InputError
 from ..model.limits import F32_MAX, MAX_EDGES
 from ..names import name_problem
 from . import expr as grammar
+from .tree import Node, to_sympy
 
 FORMAT = "travkan-ir/2"
 READABLE_FORMATS = ("travkan-ir/1", FORMAT)
@@ -77,6 +78,12 @@ class SymbolicEdge:
     domain: tuple[float, float]
     fit_error: dict[str, float]
     kind: str = field(default="symbolic", init=False)
+
+    @property
+    def tree(self) -> Node:
+        """The typed tree of ``expr`` (ir/tree.py), parsed once per distinct text: what evaluates,
+        prints and explains the edge. The ``family`` label is a name only; the tree is the formula."""
+        return _parsed(self.expr, tuple(sorted(self.params)))
 
 
 @dataclass(frozen=True)
@@ -567,15 +574,15 @@ def _validate_expr(e: SymbolicEdge) -> str | None:
 
 
 @lru_cache(maxsize=4096)
-def _parsed(expr: str, names: tuple[str, ...]):
+def _parsed(expr: str, names: tuple[str, ...]) -> Node:
     """One parse per distinct expression text (a manifest repeats a dozen families hundreds of times)."""
     return grammar.parse(expr, names)
 
 
 def parse_expr(expr: str, params: dict[str, float]):
-    """An edge expression as sympy, with ``x`` and the parameter names as plain symbols (``ir.expr``)."""
-    import sympy  # see ir.expr.to_sympy
+    """An edge expression as sympy, with ``x`` and the parameter names as plain symbols (``ir.tree``)."""
+    import sympy  # see ir.tree.to_sympy
 
     names = tuple(sorted(params))
     symbols = {"x": sympy.Symbol("x"), **{p: sympy.Symbol(p) for p in names}}
-    return grammar.to_sympy(_parsed(expr, names), symbols)
+    return to_sympy(_parsed(expr, names), symbols)
