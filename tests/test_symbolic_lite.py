@@ -14,6 +14,7 @@ import sympy
 import torch
 from _symbolic_model import synthetic_table, trained
 from irfixtures import lite_ir as fixture_lite
+from test_expr_tree import relabel
 
 from travkan_codegen.cli import main
 from travkan_codegen.data.table import FeatureTable, save_table
@@ -149,10 +150,16 @@ def test_grouped_formula_is_the_lite_on_one_page(lite_ir):
     assert re.search(r"^  L \(linear, \d+\): ", text, re.M)
 
 
-def test_grouped_formula_evaluates_to_the_margin():
+@pytest.mark.parametrize("labels", ["as fitted", "custom or wrong"])
+def test_grouped_formula_evaluates_to_the_margin(labels):
     """At full precision the printed formula (hidden nodes behind nonlinear output edges substituted)
-    is the manifest's margin: nothing is lost or double-counted by the grouping."""
+    is the manifest's margin: nothing is lost or double-counted by the grouping. It reads the
+    expressions, so labels that say "custom" or name another family change nothing."""
     ir = fixture_lite(margin=True, n_spline=0, seed=7)
+    if labels != "as fitted":
+        wrong = relabel(ir)
+        assert grouped_formula(wrong, digits=17) == grouped_formula(ir, digits=17)
+        ir = wrong
     text = grouped_formula(ir, digits=17)
     names = {f"z[{f}]": f"z_{k}" for k, f in enumerate(ir.model.feature_names)}
 
@@ -312,3 +319,20 @@ def test_cli_symbolic_then_explain(files, capsys, tmp_path):
     assert "Feature ranking" in report and "b (bias)" in report and "m =" in report
     assert main(["explain", "--lite", str(out), "--out", str(tmp_path / "ex2")]) == 2
     assert "--model and --data" in capsys.readouterr().err
+
+
+def test_cli_explain_reads_expressions_not_labels(files, lite_ir, capsys, tmp_path):
+    """A valid manifest whose labels are "custom" (or name a family the expression is not) is explained
+    exactly as the one the symbolic stage wrote: same formula, same plots, same feature ranking."""
+    texts = {}
+    for name, ir in (("fitted", lite_ir), ("relabelled", relabel(lite_ir))):
+        ir.save(tmp_path / f"{name}.json")
+        code = main(["explain", "--model", str(files / "model.pt"), "--lite", str(tmp_path / f"{name}.json"),
+                     "--data", str(files / "test.npz"), "--out", str(tmp_path / name)])
+        assert code == 0
+        texts[name] = (capsys.readouterr().out.split("\nwrote ")[0], (tmp_path / name / "report.md").read_text(),
+                       sorted(p.name for p in (tmp_path / name).glob("*.png")))
+    assert {e.family for layer in relabel(lite_ir).layers for e in layer.edges_of("symbolic")} == {"custom", "linear"}
+    formula, report, plots = texts["relabelled"]
+    assert formula == texts["fitted"][0] and plots == texts["fitted"][2] and plots
+    assert report.split("## Feature ranking")[1] == texts["fitted"][1].split("## Feature ranking")[1]

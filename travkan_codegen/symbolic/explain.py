@@ -23,8 +23,9 @@ from ..atomic import write_text_atomic
 from ..ir.bspline import bspline_basis, silu
 from ..ir.manifest import IR, PPolyEdge, SplineEdge, SymbolicEdge
 from ..ir.reference import forward_normalized, normalize, ppoly_edge, spline_edge
+from ..ir.tree import evaluate
 from .assemble import edge_expr
-from .families import FAMILIES
+from .families import library
 from .model_arrays import LayerArrays, margin_layer
 
 GROUPS = (("linear", "L", "linear"), ("quadratic", "Q", "quadratic and cubic"), ("exponential", "E", "exponential"),
@@ -32,13 +33,15 @@ GROUPS = (("linear", "L", "linear"), ("quadratic", "Q", "quadratic and cubic"), 
           ("piecewise", "P", "piecewise cubic"), ("spline", "B", "exact B-spline"))
 DIGITS = 3
 X = sympy.Symbol("x")
+FAMILY_OF_TREE = {f.tree: f for f in library()}  # the family whose formula an edge's expression is
 
 
-def _edge_values(ir: IR, li: int, e, x: np.ndarray) -> np.ndarray:
+def edge_values(ir: IR, li: int, e, x: np.ndarray) -> np.ndarray:
+    """The edge the manifest holds at x [B]: a symbolic edge by its expression (its family label
+    is only a name, and a manifest may say "custom")."""
     layer = ir.layers[li]
     if isinstance(e, SymbolicEdge):
-        fam = FAMILIES[e.family]
-        return fam.evaluate(x, [e.params[f"p{n}"] for n in range(len(e.params))])
+        return evaluate(e.tree, x, e.params)
     if isinstance(e, PPolyEdge):
         return ppoly_edge(e, x)
     if isinstance(e, SplineEdge):
@@ -66,7 +69,7 @@ def feature_ranking(ir: IR, X: np.ndarray) -> list[tuple[str, float]]:
         dh = np.zeros_like(h)
         for e in ir.layers[0].edges:
             if e.i == i and not e.kind == "pruned":
-                v = _edge_values(ir, 0, e, z[:, i])
+                v = edge_values(ir, 0, e, z[:, i])
                 dh[:, e.j] += v - v.mean()
         out, _ = forward_normalized(rest, h - dh)
         scores.append((name, float(np.sqrt(np.mean((out[:, 1] - out[:, 0] - m0) ** 2)))))
@@ -79,9 +82,22 @@ def _rounded(expr: sympy.Expr, digits: int) -> sympy.Expr:
 
 
 def _group(e) -> str:
+    """A symbolic edge's group is its expression's family's (whatever its label says), else composite."""
     if isinstance(e, SymbolicEdge):
-        return FAMILIES[e.family].group if e.family in FAMILIES else "composite"
+        fam = FAMILY_OF_TREE.get(e.tree)
+        return fam.group if fam is not None else "composite"
     return "piecewise" if isinstance(e, PPolyEdge) else "spline"
+
+
+def _affine(e) -> tuple[float, float] | None:
+    """(slope, offset) of an edge whose expression is at most linear in its input, else None."""
+    if not isinstance(e, SymbolicEdge):
+        return None
+    expr = edge_expr(e)
+    if not expr.is_polynomial(X):
+        return None
+    poly = sympy.Poly(expr, X)
+    return (float(poly.coeff_monomial(X)), float(poly.coeff_monomial(1))) if poly.degree() <= 1 else None
 
 
 class _Node:
@@ -94,12 +110,12 @@ class _Node:
         self.bias = 0.0
 
     def add(self, e, arg: str, scale: float, li: int) -> None:
-        if isinstance(e, SymbolicEdge) and _group(e) in ("linear", "quadratic"):
-            expr = sympy.expand(edge_expr(e) * scale)
-            self.poly[arg] = self.poly.get(arg, sympy.Integer(0)) + expr
-        elif isinstance(e, SymbolicEdge):
-            expr = _rounded(edge_expr(e) * scale, self.digits).xreplace({X: sympy.Symbol(arg)})
-            self.terms[_group(e)].append(sympy.sstr(expr))
+        if isinstance(e, SymbolicEdge):
+            expr = edge_expr(e) * scale
+            if expr.is_polynomial(X):  # summed per argument, split by degree in ``lines``
+                self.poly[arg] = self.poly.get(arg, sympy.Integer(0)) + sympy.expand(expr)
+            else:
+                self.terms[_group(e)].append(sympy.sstr(_rounded(expr, self.digits).xreplace({X: sympy.Symbol(arg)})))
         else:
             kind = "p" if isinstance(e, PPolyEdge) else "s"
             size = f"{len(e.coef)} pieces on [{e.breaks[0]:.3g}, {e.breaks[-1]:.3g}]" if isinstance(e, PPolyEdge) else "B-spline"
@@ -156,8 +172,10 @@ def grouped_formula(ir: IR, digits: int = DIGITS) -> str:
     for e in out.edges:
         if e.kind == "pruned" or signs[e.j] == 0.0:
             continue
-        if isinstance(e, SymbolicEdge) and e.family == "linear":
-            linear[e.i] += signs[e.j] * e.params["p0"]
+        affine = _affine(e)
+        if affine is not None:  # h_i enters m linearly: its terms are substituted
+            linear[e.i] += signs[e.j] * affine[0]
+            m.bias += signs[e.j] * affine[1]
         else:
             m.add(e, f"h{e.i}", signs[e.j], 1)
             named.add(e.i)
@@ -189,7 +207,7 @@ def plot_edges(ir: IR, model_layers: list[LayerArrays], acts: list[np.ndarray], 
             pad = 0.1 * max(hi - lo, 1e-6)
             x = np.linspace(lo - pad, hi + pad, 400)
             learned = model_layers[li].edges_from(e.i, x)[:, e.j]  # the caller passes margin-form arrays
-            fitted = _edge_values(ir, li, e, x)
+            fitted = edge_values(ir, li, e, x)
             inside = (x >= lo) & (x <= hi)
             fitted = fitted + np.mean(learned[inside] - fitted[inside])
             fig, ax = plt.subplots(figsize=(5, 3.2), dpi=80)
