@@ -4,7 +4,7 @@
  * (0 spline, 203 symbolic, 517 pruned edges);
  * the last layer computes the margin m = logit1 - logit0, written as the logits (-m/2, m/2).
  * model-sha256 77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f
- * ir-sha256    54fa8d32fb8dc50188be263b26223282ec3ee81debc71b3e5349d7ea84a71c1d
+ * ir-sha256    59046e281f87c3a3244a4d92dcaf357b8de5b2dff09920c9be2ccb141dc40d16
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -48,6 +48,8 @@
  *   TRAVKAN_LITE_OUT_OF_GRID      a layer input fell outside its spline grid [t_0, t_last) (the spline part is
  *                            exactly 0 there, as in pykan) or outside a symbolic edge's fit domain.
  *   TRAVKAN_LITE_INPUT_CLIPPED    a normalised input exceeded +-clip and was clipped.
+ *   TRAVKAN_LITE_OUT_OF_DOMAIN    a normalised input lay beyond the model's training range by more than
+ *                            TRAVKAN_LITE_OOD_MARGIN; see TRAVKAN_LITE_OOD_POLICY.
  * No heap, no mutable globals (reentrant); worst-case stack TRAVKAN_LITE_STACK_BYTES.
  * Self-test: compile with -DTRAVKAN_LITE_WITH_SELFTEST (travkan_lite_selftest) and -DTRAVKAN_LITE_SELFTEST_MAIN (adds main).
  */
@@ -65,11 +67,17 @@ extern "C" {
 
 #define TRAVKAN_LITE_GENERATOR_VERSION "0.1.0"
 #define TRAVKAN_LITE_MODEL_SHA256 "77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f"
-#define TRAVKAN_LITE_IR_SHA256 "54fa8d32fb8dc50188be263b26223282ec3ee81debc71b3e5349d7ea84a71c1d"
+#define TRAVKAN_LITE_IR_SHA256 "59046e281f87c3a3244a4d92dcaf357b8de5b2dff09920c9be2ccb141dc40d16"
 #define TRAVKAN_LITE_FORM "lite"
 /* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
  * `train` (0: the argmax): travkan_lite_classify_f32_batch calls a cell traversable where margin > it. */
 #define TRAVKAN_LITE_THRESHOLD 0.23868147f
+/* Out-of-domain policy, chosen at export (--ood): "unknown" (1): travkan_lite_classify_f32_batch calls a
+ * cell flagged TRAVKAN_LITE_OUT_OF_DOMAIN not traversable; "decide" (0): it decides such a cell like any other
+ * (the flag still reports it). TRAVKAN_LITE_OOD_MARGIN: the margin, in training standard deviations. */
+#define TRAVKAN_LITE_OOD_POLICY "unknown"
+#define TRAVKAN_LITE_OOD_UNKNOWN 1
+#define TRAVKAN_LITE_OOD_MARGIN 0.5f
 
 /* TRAVKAN_LITE_CDEF_BEGIN (cffi-parsable: integer macros and prototypes only) */
 #define TRAVKAN_LITE_N_IN 29
@@ -80,6 +88,7 @@ extern "C" {
 #define TRAVKAN_LITE_NONFINITE_INPUT 1
 #define TRAVKAN_LITE_OUT_OF_GRID 2
 #define TRAVKAN_LITE_INPUT_CLIPPED 4
+#define TRAVKAN_LITE_OUT_OF_DOMAIN 8
 int travkan_lite_f32(const float *x, float *logits);
 int travkan_lite_f32_batch(const float *x, float *logits, size_t n);
 int travkan_lite_f32_prenormalized(const float *z, float *logits);

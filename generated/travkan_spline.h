@@ -3,7 +3,7 @@
  * TravKAN traversability classifier, form "spline", widths 29x24x2, spline order k=3
  * (744 spline, 0 symbolic, 0 pruned edges).
  * model-sha256 77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f
- * ir-sha256    e6563e6da639711d77ef28b78e1706189891a51cd7b8ecd1e6c117bfb9beec92
+ * ir-sha256    984c69d4ac229266f5b301009343b477a04ff6e55a459f0a608069d7e1cade59
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -47,6 +47,8 @@
  *   TRAVKAN_SPLINE_OUT_OF_GRID      a layer input fell outside its spline grid [t_0, t_last) (the spline part is
  *                            exactly 0 there, as in pykan) or outside a symbolic edge's fit domain.
  *   TRAVKAN_SPLINE_INPUT_CLIPPED    a normalised input exceeded +-clip and was clipped.
+ *   TRAVKAN_SPLINE_OUT_OF_DOMAIN    a normalised input lay beyond the model's training range by more than
+ *                            TRAVKAN_SPLINE_OOD_MARGIN; see TRAVKAN_SPLINE_OOD_POLICY.
  * No heap, no mutable globals (reentrant); worst-case stack TRAVKAN_SPLINE_STACK_BYTES.
  * Self-test: compile with -DTRAVKAN_SPLINE_WITH_SELFTEST (travkan_spline_selftest) and -DTRAVKAN_SPLINE_SELFTEST_MAIN (adds main).
  */
@@ -64,11 +66,17 @@ extern "C" {
 
 #define TRAVKAN_SPLINE_GENERATOR_VERSION "0.1.0"
 #define TRAVKAN_SPLINE_MODEL_SHA256 "77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f"
-#define TRAVKAN_SPLINE_IR_SHA256 "e6563e6da639711d77ef28b78e1706189891a51cd7b8ecd1e6c117bfb9beec92"
+#define TRAVKAN_SPLINE_IR_SHA256 "984c69d4ac229266f5b301009343b477a04ff6e55a459f0a608069d7e1cade59"
 #define TRAVKAN_SPLINE_FORM "spline"
 /* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
  * `train` (0: the argmax): travkan_spline_classify_f32_batch calls a cell traversable where margin > it. */
 #define TRAVKAN_SPLINE_THRESHOLD 0.23868147f
+/* Out-of-domain policy, chosen at export (--ood): "unknown" (1): travkan_spline_classify_f32_batch calls a
+ * cell flagged TRAVKAN_SPLINE_OUT_OF_DOMAIN not traversable; "decide" (0): it decides such a cell like any other
+ * (the flag still reports it). TRAVKAN_SPLINE_OOD_MARGIN: the margin, in training standard deviations. */
+#define TRAVKAN_SPLINE_OOD_POLICY "unknown"
+#define TRAVKAN_SPLINE_OOD_UNKNOWN 1
+#define TRAVKAN_SPLINE_OOD_MARGIN 0.5f
 
 /* TRAVKAN_SPLINE_CDEF_BEGIN (cffi-parsable: integer macros and prototypes only) */
 #define TRAVKAN_SPLINE_N_IN 29
@@ -79,6 +87,7 @@ extern "C" {
 #define TRAVKAN_SPLINE_NONFINITE_INPUT 1
 #define TRAVKAN_SPLINE_OUT_OF_GRID 2
 #define TRAVKAN_SPLINE_INPUT_CLIPPED 4
+#define TRAVKAN_SPLINE_OUT_OF_DOMAIN 8
 int travkan_spline_f32(const float *x, float *logits);
 int travkan_spline_f32_batch(const float *x, float *logits, size_t n);
 int travkan_spline_f32_prenormalized(const float *z, float *logits);

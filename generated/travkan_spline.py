@@ -2,13 +2,16 @@
 
 TravKAN traversability classifier, form "spline", widths 29x24x2, k=3.
 model-sha256 77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f
-ir-sha256    e6563e6da639711d77ef28b78e1706189891a51cd7b8ecd1e6c117bfb9beec92
+ir-sha256    984c69d4ac229266f5b301009343b477a04ff6e55a459f0a608069d7e1cade59
 
 predict_logits(X) / predict_proba(X): X [n, 29] raw features (normalisation inside), in the
 order of FEATURE_NAMES.
-Same policy as the C target: a row with a NaN gets logits 0 (flag NONFINITE_INPUT); +-Inf clips.
+Same policy as the C target: a row with a NaN gets logits 0 (flag NONFINITE_INPUT); +-Inf clips; a
+row with a normalised input beyond the model's training range by more than OOD_MARGIN is flagged
+OUT_OF_DOMAIN.
 predict(X): the decision at the operating threshold THRESHOLD on the margin logit1 - logit0
-(NAME_classify_f32_batch of the C target); a row with a non-finite value is never traversable.
+(NAME_classify_f32_batch of the C target); a row with a non-finite value is never traversable, nor,
+under OOD_POLICY "unknown", a row out of the domain.
 Imports only numpy.
 """
 
@@ -17,11 +20,14 @@ import numpy as np
 N_IN = 29
 N_OUT = 2
 MODEL_SHA256 = "77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f"
-IR_SHA256 = "e6563e6da639711d77ef28b78e1706189891a51cd7b8ecd1e6c117bfb9beec92"
+IR_SHA256 = "984c69d4ac229266f5b301009343b477a04ff6e55a459f0a608069d7e1cade59"
 NONFINITE_INPUT = 1
 OUT_OF_GRID = 2
 INPUT_CLIPPED = 4
+OUT_OF_DOMAIN = 8
 THRESHOLD = 0.23868146538734436
+OOD_POLICY = "unknown"
+OOD_MARGIN = 0.5
 FEATURE_NAMES = (
     "linearity",
     "planarity",
@@ -69,6 +75,20 @@ _INV_STD = np.array([
     11.096175342710374, 167.36164020176446, 7.99145087240589, 1.3902717860581824, 3.06316237271982,
 ])
 _CLIP = 5.0
+_DOM_LO = np.array([
+    -5.5, -4.100972652435303, -1.5400570631027222, -3.008331298828125, -5.5, -5.5,
+    -5.5, -1.524189829826355, -4.669024467468262, -2.449723958969116, -1.2880903482437134, -4.600710868835449,
+    -3.938194751739502, -5.5, -4.451559543609619, -2.5747463703155518, -3.4037463665008545, -3.5818541049957275,
+    -0.7647852003574371, -0.9549430906772614, -4.088134765625, -2.9692492485046387, -2.445264458656311, -3.1016886234283447,
+    -3.1677467823028564, -1.1301551461219788, -2.1497803926467896, -5.5, -3.5620474815368652,
+])
+_DOM_HI = np.array([
+    1.293160319328308, 1.864626169204712, 3.211120128631592, 1.9042823314666748, 0.8724488019943237, 1.624363899230957,
+    4.862006664276123, 3.0265066623687744, 2.2032755613327026, 2.788048267364502, 3.749340534210205, 2.381625175476074,
+    2.2136672735214233, 0.8678818941116333, 2.330038547515869, 3.824239730834961, 3.0325610637664795, 5.3878493309021,
+    5.5, 5.5, 5.5, 4.166279315948486, 4.414663076400757, 4.5231475830078125,
+    4.494344472885132, 5.5, 5.5, 5.5, 3.5608322620391846,
+])
 _L0_SP_IN = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28], dtype=np.intp)
 _L0_GRID = np.array([
     -7.172435283660889, -6.44828987121582, -5.72414493560791, -5.0, -1.0131220817565918, -0.3557218611240387,
@@ -1760,6 +1780,7 @@ def predict_logits_and_flags(X):
     clipped = (np.abs(z) > _CLIP).any(axis=1)
     v = np.clip(z, -_CLIP, _CLIP)
     flags = np.where(finite, 0, NONFINITE_INPUT) | np.where(clipped, INPUT_CLIPPED, 0)
+    flags |= np.where(((v >= _DOM_LO) & (v <= _DOM_HI)).all(axis=1), 0, OUT_OF_DOMAIN)
     v, off = _layer0(v)
     flags |= np.where(off, OUT_OF_GRID, 0)
     v, off = _layer1(v)
@@ -1783,6 +1804,7 @@ def predict_proba(X):
 
 def predict(X):
     """X [n, 29] raw features -> traversable (bool [n]): margin logit1 - logit0 > THRESHOLD, and
-    False for a row with a NaN or Inf."""
+    False for a row with a NaN or Inf (and, under OOD_POLICY "unknown", for a row OUT_OF_DOMAIN)."""
     logits, flags = predict_logits_and_flags(X)
-    return ((flags & NONFINITE_INPUT) == 0) & (logits[:, 1] - logits[:, 0] > THRESHOLD)
+    undecided = NONFINITE_INPUT | (OUT_OF_DOMAIN if OOD_POLICY == "unknown" else 0)
+    return ((flags & undecided) == 0) & (logits[:, 1] - logits[:, 0] > THRESHOLD)

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from travkan_codegen import __version__
 from travkan_codegen.ir.manifest import (IR, Layer, ModelInfo, Normalization, PPolyEdge, PrunedEdge, SplineEdge,
-                                         SymbolicEdge)
+                                         SymbolicEdge, grid_domain)
 
 
 def random_grid(rng: np.random.Generator, G: int, k: int, lo: float, hi: float, uniform: bool) -> np.ndarray:
@@ -37,7 +39,8 @@ def spline_ir(widths=(5, 4, 2), G=6, k=3, seed=0, uniform=False, mask_frac=0.2, 
     d = widths[0]
     norm = Normalization(tuple(rng.normal(0, 3, d)), tuple(rng.uniform(0.5, 4.0, d)), 5.0)
     info = ModelInfo(sha, tuple(f"f{i}" for i in range(d)), tuple(widths), k)
-    return IR("spline", {"name": "travkan-codegen", "version": __version__}, info, norm, tuple(layers), {})
+    return IR("spline", {"name": "travkan-codegen", "version": __version__}, info, norm, tuple(layers), {},
+              domain=grid_domain(layers[0].grids, k))
 
 
 SYMBOLIC = (
@@ -65,6 +68,7 @@ def lite_ir(widths=(5, 4, 2), G=6, k=3, seed=1, n_spline=2, sha="0" * 64, margin
     ``ppoly`` that share of the edges piecewise cubic; ``margin``: one margin node last."""
     base = spline_ir(widths[:-1] + (1,) if margin else widths, G, k, seed, mask_frac=0.0, sha=sha)
     rng = np.random.default_rng(seed + 100)
+    tails = np.random.default_rng(seed + 200)  # each kept edge's SiLU asymptote beyond its domain (-3, 3)
     layers = []
     for li, layer in enumerate(base.layers):
         edges = []
@@ -78,17 +82,17 @@ def lite_ir(widths=(5, 4, 2), G=6, k=3, seed=1, n_spline=2, sha="0" * 64, margin
                 edges.append(e)
                 spline_left -= 1
             elif rng.random() < ppoly:
-                edges.append(random_ppoly(rng, e.i, e.j, *((-3.0, 3.0) if li == 0 else (-2.0, 2.0))))
+                edges.append(replace(random_ppoly(rng, e.i, e.j, -3.0, 3.0), tail=float(tails.normal(0, 0.5))))
             else:
                 fam, expr, names = families[int(rng.integers(len(families)))]
                 params = {n: float(rng.uniform(-1.5, 1.5)) for n in names}
                 if fam == "rational":  # keep the pole off the real line
                     params["p1"] = abs(params["p1"])
                 edges.append(SymbolicEdge(e.i, e.j, fam, expr, params, (-3.0, 3.0),
-                                          {"rms": 0.01, "linf": 0.05, "logit_rms": 0.001}))
+                                          {"rms": 0.01, "linf": 0.05, "logit_rms": 0.001}, float(tails.normal(0, 0.5))))
         bias = tuple(float(b) for b in rng.normal(0, 0.3, layer.out_dim))
         grids = layer.grids if any(e.kind == "spline" for e in edges) else ()
         layers.append(Layer(layer.in_dim, layer.out_dim, grids, bias, tuple(edges)))
     info = ModelInfo(base.model.sha256, base.model.feature_names, tuple(widths), k)
     return IR("lite", base.generator, info, base.normalization, tuple(layers), {"note": "fixture"},
-              output="margin" if margin else "logits")
+              output="margin" if margin else "logits", domain=base.domain)

@@ -67,7 +67,7 @@ def test_classify_batch_matches_the_rows(case):
     X = hostile_rows(ir, 3 * block + 5, seed=1)
     decisions, flags = cm.classify(X)
     y, row_flags = cm.f32_rows(X)
-    expected = ((row_flags & 1) == 0) & (y[:, 1].astype(np.float32) - y[:, 0] > np.float32(ir.threshold))
+    expected = reference.traversable(y[:, 1].astype(np.float32) - y[:, 0], row_flags, np.float32(ir.threshold))
     np.testing.assert_array_equal(decisions, expected.astype(np.uint8))
     assert flags == int(np.bitwise_or.reduce(row_flags))
 

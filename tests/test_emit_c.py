@@ -180,7 +180,7 @@ def test_degenerate_lite_layers_compile(tmp_path):
 
     ir = lite_ir(seed=2)
     l0 = ir.layers[0]
-    zero_edges = tuple(SymbolicEdge(e.i, e.j, "zero", "0", {}, (-1.0, 1.0), {}) if e.j == 0 else e for e in l0.edges)
+    zero_edges = tuple(SymbolicEdge(e.i, e.j, "zero", "0", {}, (-3.0, 3.0), {}) if e.j == 0 else e for e in l0.edges)
     l1 = ir.layers[1]
     pruned = tuple(PrunedEdge(e.i, e.j, "test", 0.0) for e in l1.edges)
     ir = replace(ir, layers=(Layer(l0.in_dim, l0.out_dim, l0.grids, l0.bias, zero_edges),

@@ -80,7 +80,8 @@ def test_object_imports_only_the_libm_the_formula_uses(tmp_path, families, libm)
 
 @pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("nm") is None, reason="gcc/nm not installed")
 def test_a_spline_edge_brings_silu_and_its_exp(tmp_path):
-    """The contrast: the same formula with one exact spline edge links exp/expf for its silu."""
+    """The contrast: the same formula with one exact spline edge links libm's exp for its float64 silu
+    (float32 runs silu on the inline e^x of templates/runtime/exp.c, so it links no libm)."""
     ir = formula_ir(("linear",))
     spline = spline_ir((5, 4, 1), seed=0, mask_frac=0.0)
     l0 = ir.layers[0]
@@ -88,8 +89,8 @@ def test_a_spline_edge_brings_silu_and_its_exp(tmp_path):
     layer = Layer(l0.in_dim, l0.out_dim, spline.layers[0].grids, l0.bias, (kept,) + l0.edges[1:])
     ir = IR(ir.form, ir.generator, ir.model, ir.normalization, (layer,) + ir.layers[1:], {}, output="margin")
     c = render(ir, "c", "tk_one")["tk_one.c"]
-    assert "_knots_f32[" in c and "_silu_f32" in c
-    assert undefined_symbols(tmp_path, "tk_one", ir) == {"exp", "expf"}
+    assert "_knots_f32[" in c and "_silu_f32" in c and "tk_one_exp_f32(-x)" in c
+    assert undefined_symbols(tmp_path, "tk_one", ir) == {"exp"}
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")

@@ -14,7 +14,7 @@ from travkan_codegen.errors import InputError
 from travkan_codegen.ir import reference
 from travkan_codegen.ir.bspline import bspline_basis
 from travkan_codegen.ir.lowering import check_model_hash, ir_from_model
-from travkan_codegen.ir.manifest import IR, PPolyEdge, SplineEdge
+from travkan_codegen.ir.manifest import Extrapolation, IR, PPolyEdge, SplineEdge
 from travkan_codegen.model.checkpoint import model_sha256
 from travkan_codegen.model.kan import TravKAN, b_spline_basis
 
@@ -47,22 +47,61 @@ def test_ir_json_round_trip_is_byte_identical(tmp_path, make):
     assert back == ir
     assert back.to_json() == ir.to_json() == path.read_text()
     assert back.sha256() == ir.sha256()
-    assert json.loads(ir.to_json())["format"] == "travkan-ir/2"
+    assert json.loads(ir.to_json())["format"] == "travkan-ir/3"
 
 
-def test_format_1_manifest_loads_as_logits_and_other_formats_are_refused(tmp_path):
+def _legacy(ir: IR, fmt: str) -> dict:
+    """ir's manifest as format 1 or 2 wrote it: no tails, no domain (format 1: no output either)."""
+    data = json.loads(ir.to_json())
+    data["format"] = fmt
+    del data["domain"]
+    if fmt == "travkan-ir/1":
+        del data["output"]
+    for layer in data["layers"]:
+        for e in layer["edges"]:
+            e.pop("tail", None)
+    return data
+
+
+def test_older_spline_manifests_load_with_their_grid_domain_and_other_formats_are_refused(tmp_path):
+    for fmt in ("travkan-ir/1", "travkan-ir/2"):
+        ir = IR.from_json(_write(tmp_path, _legacy(spline_ir(), fmt)))
+        assert ir == spline_ir() and ir.output == "logits"
     data = json.loads(lite_ir().to_json())
-    del data["output"]
-    data["format"] = "travkan-ir/1"
-    ir = IR.from_json(_write(tmp_path, data))
-    assert ir.output == "logits" and ir == lite_ir()
-    data["format"] = "travkan-ir/3"
+    data["format"] = "travkan-ir/4"
     with pytest.raises(InputError, match="format must be one of"):
         IR.from_json(_write(tmp_path, data))
     data = json.loads(lite_ir().to_json())
     del data["output"]
     with pytest.raises(InputError, match="missing key 'output'"):
         IR.from_json(_write(tmp_path, data))
+    for key in ("domain",):
+        data = json.loads(lite_ir().to_json())
+        del data[key]
+        with pytest.raises(InputError, match=f"missing key '{key}'"):
+            IR.from_json(_write(tmp_path, data))
+    data = json.loads(lite_ir().to_json())
+    del next(e for e in data["layers"][0]["edges"] if e["kind"] == "symbolic")["tail"]
+    with pytest.raises(InputError, match="missing key 'tail'"):
+        IR.from_json(_write(tmp_path, data))
+
+
+def test_older_lite_manifests_are_refused_with_the_remedy_or_migrated_from_their_model(tmp_path):
+    """A format-1/2 lite manifest has no tails and no domain: without its model it is refused with one
+    line naming the remedy; with the model's base scales and grid domain it becomes format 3."""
+    ir = lite_ir()
+    for fmt in ("travkan-ir/1", "travkan-ir/2"):
+        path = _write(tmp_path, _legacy(ir, fmt))
+        with pytest.raises(InputError, match=r"re-run `travkan-codegen symbolic`, or give the model it came from"):
+            IR.from_json(path)
+        scale_base = tuple(np.zeros((layer.in_dim, layer.out_dim)) for layer in ir.layers)
+        for layer, sb in zip(ir.layers, scale_base):
+            for e in layer.edges:
+                sb[e.i, e.j] = getattr(e, "tail", 0.0)
+        back = IR.from_json(path, parent=Extrapolation(ir.model.sha256, ir.domain, scale_base))
+        assert back == ir
+        with pytest.raises(InputError, match="not the model it was extracted from"):
+            IR.from_json(path, parent=Extrapolation("f" * 64, ir.domain, scale_base))
 
 
 def test_an_unknown_top_level_key_is_refused(tmp_path):
@@ -77,8 +116,9 @@ def test_an_unknown_top_level_key_is_refused(tmp_path):
 
 
 def test_margin_form_and_ppoly_edges():
-    """One margin node gives the logits (-m/2, m/2); a ppoly edge clamps into its breakpoints and
-    evaluates the piece of the clamped value; a layer without spline edges needs no grids."""
+    """One margin node gives the logits (-m/2, m/2); a ppoly edge clamps into its breakpoints,
+    evaluates the piece of the clamped value and adds its tail beyond them; a layer without spline
+    edges needs no grids."""
     ir = margin_ppoly_ir()
     assert ir.layer_widths() == (5, 4, 1) and ir.n_out == 2 and ir.layers[1].grids == ()
     X = np.random.default_rng(2).normal(0, 3, (300, 5))
@@ -89,8 +129,11 @@ def test_margin_form_and_ppoly_edges():
     x = np.array([b[0] - 5.0, b[0], b[1], 0.5 * (b[0] + b[1]), b[-1], b[-1] + 7.0])
     def piece(m, t):
         return sum(c[m][q] * (t - b[m]) ** q for q in range(4))
-    want = [piece(0, b[0]), piece(0, b[0]), piece(1, b[1]), piece(0, x[3]), piece(len(c) - 1, b[-1]),
-            piece(len(c) - 1, b[-1])]
+    def silu(t):
+        return t / (1.0 + np.exp(-t))
+    assert e.tail != 0.0
+    want = [piece(0, b[0]) + e.tail * (silu(x[0]) - silu(b[0])), piece(0, b[0]), piece(1, b[1]), piece(0, x[3]),
+            piece(len(c) - 1, b[-1]), piece(len(c) - 1, b[-1]) + e.tail * (silu(x[5]) - silu(b[-1]))]
     assert np.allclose(reference.ppoly_edge(e, x), want, rtol=1e-14, atol=1e-14)
 
 

@@ -153,8 +153,9 @@ def test_grouped_formula_is_the_lite_on_one_page(lite_ir):
 @pytest.mark.parametrize("labels", ["as fitted", "custom or wrong"])
 def test_grouped_formula_evaluates_to_the_margin(labels):
     """At full precision the printed formula (hidden nodes behind nonlinear output edges substituted)
-    is the manifest's margin: nothing is lost or double-counted by the grouping. It reads the
-    expressions, so labels that say "custom" or name another family change nothing."""
+    is the manifest's margin inside every edge's fitted range (where the formula is what the Lite
+    computes): nothing is lost or double-counted by the grouping. It reads the expressions, so labels
+    that say "custom" or name another family change nothing."""
     ir = fixture_lite(margin=True, n_spline=0, seed=7)
     if labels != "as fitted":
         wrong = relabel(ir)
@@ -175,9 +176,11 @@ def test_grouped_formula_evaluates_to_the_margin(labels):
         expr = expr.replace(k, v)
     syms = sympy.symbols(f"z_0:{ir.n_in}")
     fn = sympy.lambdify(syms, sympy.sympify(expr, locals={s.name: s for s in syms}), "numpy")
-    z = np.random.default_rng(0).uniform(-2, 2, (200, ir.n_in))
-    y, _ = reference.forward_normalized(ir, z)
-    assert np.abs(fn(*z.T) - (y[:, 1] - y[:, 0])).max() <= 1e-9
+    z = np.random.default_rng(0).uniform(-2, 2, (2000, ir.n_in))
+    y, flags = reference.forward_normalized(ir, z)
+    inside = (flags & reference.FLAG_OUT_OF_GRID) == 0
+    assert inside.sum() >= 100
+    assert np.abs(fn(*z[inside].T) - (y[inside, 1] - y[inside, 0])).max() <= 1e-9
 
 
 # -- the CLI ----------------------------------------------------------------------------------------

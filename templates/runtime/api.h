@@ -8,6 +8,7 @@
 #define TK_NONFINITE_INPUT 1
 #define TK_OUT_OF_GRID 2
 #define TK_INPUT_CLIPPED 4
+#define TK_OUT_OF_DOMAIN 8
 int tk_f32(const float *x, float *logits);
 int tk_f32_batch(const float *x, float *logits, size_t n);
 int tk_f32_prenormalized(const float *z, float *logits);

@@ -8,8 +8,9 @@
  * Placeholders: see contract.h.
  *
  * Needs from the generated file: the tables tk_mean_fp / tk_inv_std_fp [TK_N_IN] and
- * tk_forward_fp (a block of normalised inputs -> logits through every layer, feature-major; ORs
- * TK_OUT_OF_GRID into flags[c]).
+ * tk_forward_fp (a block of normalised inputs -> logits through every layer, feature-major, the
+ * inputs clamped in place where a layer needs it; ORs TK_OUT_OF_DOMAIN and TK_OUT_OF_GRID into
+ * flags[c]).
  */
 #include "contract.h"
 #ifdef LINT_F64 /* as the _fp rule renders them, so api.h's prototypes check the definitions */
@@ -23,7 +24,7 @@
 #endif
 extern const fp_real tk_mean_fp[TK_N_IN];
 extern const fp_real tk_inv_std_fp[TK_N_IN];
-void tk_forward_fp(const fp_real *TK_RESTRICT z, fp_real *TK_RESTRICT y, int *TK_RESTRICT flags);
+void tk_forward_fp(fp_real *TK_RESTRICT z, fp_real *TK_RESTRICT y, int *TK_RESTRICT flags);
 /* ---- copied into the generated file from here on ---- */
 /* The exact policy for row x, into column c of the block z: its flags, or TK_ROW_NAN (column 0). */
 static int tk_row_fp(const fp_real *TK_RESTRICT x, fp_real *TK_RESTRICT z, size_t c)

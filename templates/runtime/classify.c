@@ -2,13 +2,17 @@
  * validation data by `train`, carried in the manifest).  traversable[c] = 1 where the margin
  * logit1 - logit0 of cell c exceeds TK_THRESHOLD, computed in float32 as tk_f32 writes the logits;
  * TK_THRESHOLD is a float32 value, so a float or a double comparison of a float margin agree.  A
- * cell with a non-finite input (TK_NONFINITE_INPUT: NaN, or an Inf clipped) is 0, never traversable.
+ * cell with a non-finite input (TK_NONFINITE_INPUT: NaN, or an Inf clipped) is 0, never traversable;
+ * with TK_OOD_UNKNOWN 1 (export --ood unknown) a cell outside the model's domain
+ * (TK_OUT_OF_DOMAIN) is 0 as well: unknown, so not traversable.
  * Returns the flags of tk_f32, OR-ed over the batch; cells go in blocks of TK_BLOCK, as in
  * tk_f32_batch.  Placeholders: see contract.h.
  */
 #include "contract.h"
 #include "classify.h"
 #define TK_THRESHOLD 0.0f
+#define TK_OOD_UNKNOWN 1
+#define TK_UNDECIDED (TK_NONFINITE_INPUT | (TK_OOD_UNKNOWN ? TK_OUT_OF_DOMAIN : 0))
 void tk_block_f32(const float *TK_RESTRICT x, size_t n, float *TK_RESTRICT logits, int *TK_RESTRICT row_flags);
 /* ---- copied into the generated file from here on ---- */
 int tk_classify_f32_batch(const float *TK_RESTRICT x, unsigned char *TK_RESTRICT traversable, size_t n)
@@ -23,7 +27,7 @@ int tk_classify_f32_batch(const float *TK_RESTRICT x, unsigned char *TK_RESTRICT
         tk_block_f32(x + c0 * TK_N_IN, rows, logits, row_flags);
         for (c = 0; c < rows; ++c) {
             const float *y = logits + c * TK_N_OUT;
-            traversable[c0 + c] = (unsigned char)((row_flags[c] & TK_NONFINITE_INPUT) == 0 && y[1] - y[0] > TK_THRESHOLD);
+            traversable[c0 + c] = (unsigned char)((row_flags[c] & TK_UNDECIDED) == 0 && y[1] - y[0] > TK_THRESHOLD);
             flags |= row_flags[c];
         }
     }

@@ -3,7 +3,7 @@
  * TravKAN traversability classifier, form "lite", widths 2x3x2, spline order k=2
  * (1 spline, 9 symbolic, 2 pruned edges).
  * model-sha256 0000000000000000000000000000000000000000000000000000000000000000
- * ir-sha256    6762a7d77851324f2fb8bb1950325b0f5e97b4c4adb3de5238ddcebf8bd751aa
+ * ir-sha256    075dbfa487048041af9b0d0761a1f0613e3c747fdfb16cebbb97290f2d523199
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -20,6 +20,8 @@
  *   TK_GOLD_LITE_OUT_OF_GRID      a layer input fell outside its spline grid [t_0, t_last) (the spline part is
  *                            exactly 0 there, as in pykan) or outside a symbolic edge's fit domain.
  *   TK_GOLD_LITE_INPUT_CLIPPED    a normalised input exceeded +-clip and was clipped.
+ *   TK_GOLD_LITE_OUT_OF_DOMAIN    a normalised input lay beyond the model's training range by more than
+ *                            TK_GOLD_LITE_OOD_MARGIN; see TK_GOLD_LITE_OOD_POLICY.
  * No heap, no mutable globals (reentrant); worst-case stack TK_GOLD_LITE_STACK_BYTES.
  * Self-test: compile with -DTK_GOLD_LITE_WITH_SELFTEST (tk_gold_lite_selftest) and -DTK_GOLD_LITE_SELFTEST_MAIN (adds main).
  */
@@ -37,11 +39,17 @@ extern "C" {
 
 #define TK_GOLD_LITE_GENERATOR_VERSION "0.1.0"
 #define TK_GOLD_LITE_MODEL_SHA256 "0000000000000000000000000000000000000000000000000000000000000000"
-#define TK_GOLD_LITE_IR_SHA256 "6762a7d77851324f2fb8bb1950325b0f5e97b4c4adb3de5238ddcebf8bd751aa"
+#define TK_GOLD_LITE_IR_SHA256 "075dbfa487048041af9b0d0761a1f0613e3c747fdfb16cebbb97290f2d523199"
 #define TK_GOLD_LITE_FORM "lite"
 /* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
  * `train` (0: the argmax): tk_gold_lite_classify_f32_batch calls a cell traversable where margin > it. */
 #define TK_GOLD_LITE_THRESHOLD 0.0f
+/* Out-of-domain policy, chosen at export (--ood): "unknown" (1): tk_gold_lite_classify_f32_batch calls a
+ * cell flagged TK_GOLD_LITE_OUT_OF_DOMAIN not traversable; "decide" (0): it decides such a cell like any other
+ * (the flag still reports it). TK_GOLD_LITE_OOD_MARGIN: the margin, in training standard deviations. */
+#define TK_GOLD_LITE_OOD_POLICY "unknown"
+#define TK_GOLD_LITE_OOD_UNKNOWN 1
+#define TK_GOLD_LITE_OOD_MARGIN 0.5f
 
 /* TK_GOLD_LITE_CDEF_BEGIN (cffi-parsable: integer macros and prototypes only) */
 #define TK_GOLD_LITE_N_IN 2
@@ -52,6 +60,7 @@ extern "C" {
 #define TK_GOLD_LITE_NONFINITE_INPUT 1
 #define TK_GOLD_LITE_OUT_OF_GRID 2
 #define TK_GOLD_LITE_INPUT_CLIPPED 4
+#define TK_GOLD_LITE_OUT_OF_DOMAIN 8
 int tk_gold_lite_f32(const float *x, float *logits);
 int tk_gold_lite_f32_batch(const float *x, float *logits, size_t n);
 int tk_gold_lite_f32_prenormalized(const float *z, float *logits);

@@ -2,13 +2,16 @@
 
 TravKAN traversability classifier, form "lite", widths 2x3x2, k=2.
 model-sha256 0000000000000000000000000000000000000000000000000000000000000000
-ir-sha256    6762a7d77851324f2fb8bb1950325b0f5e97b4c4adb3de5238ddcebf8bd751aa
+ir-sha256    075dbfa487048041af9b0d0761a1f0613e3c747fdfb16cebbb97290f2d523199
 
 predict_logits(X) / predict_proba(X): X [n, 2] raw features (normalisation inside), in the
 order of FEATURE_NAMES.
-Same policy as the C target: a row with a NaN gets logits 0 (flag NONFINITE_INPUT); +-Inf clips.
+Same policy as the C target: a row with a NaN gets logits 0 (flag NONFINITE_INPUT); +-Inf clips; a
+row with a normalised input beyond the model's training range by more than OOD_MARGIN is flagged
+OUT_OF_DOMAIN.
 predict(X): the decision at the operating threshold THRESHOLD on the margin logit1 - logit0
-(NAME_classify_f32_batch of the C target); a row with a non-finite value is never traversable.
+(NAME_classify_f32_batch of the C target); a row with a non-finite value is never traversable, nor,
+under OOD_POLICY "unknown", a row out of the domain.
 Imports only numpy.
 """
 
@@ -17,11 +20,14 @@ import numpy as np
 N_IN = 2
 N_OUT = 2
 MODEL_SHA256 = "0000000000000000000000000000000000000000000000000000000000000000"
-IR_SHA256 = "6762a7d77851324f2fb8bb1950325b0f5e97b4c4adb3de5238ddcebf8bd751aa"
+IR_SHA256 = "075dbfa487048041af9b0d0761a1f0613e3c747fdfb16cebbb97290f2d523199"
 NONFINITE_INPUT = 1
 OUT_OF_GRID = 2
 INPUT_CLIPPED = 4
+OUT_OF_DOMAIN = 8
 THRESHOLD = 0.0
+OOD_POLICY = "unknown"
+OOD_MARGIN = 0.5
 FEATURE_NAMES = (
     "f0",
     "f1",
@@ -34,12 +40,21 @@ _INV_STD = np.array([
     0.319076606104554, 0.852447873842626,
 ])
 _CLIP = 5.0
+_DOM_LO = np.array([
+    -3.0, -3.0,
+])
+_DOM_HI = np.array([
+    3.0, 3.0,
+])
 _L0_BIAS = np.array([
     0.025367661411214985, 0.23019680626413389, 0.1527102745725803,
 ])
-_L0_SYM_IN = np.array([0, 1], dtype=np.intp)
+_L0_B_IN = np.array([0, 1], dtype=np.intp)
 _L0_LO = np.array([-3.0, -3.0])
 _L0_HI = np.array([3.0, 3.0])
+_L0_TAIL = np.array([
+    0.0, -0.25, 0.25, -0.25, 0.25, -0.25,
+]).reshape(2, 3)
 _L1_BIAS = np.array([
     0.0010329824229965466, 0.5712299646625951,
 ])
@@ -55,9 +70,12 @@ _L1_W = np.array([
 _L1_SB = np.array([
     0.6144170891096273, 0.0,
 ]).reshape(1, 2)
-_L1_SYM_IN = np.array([0, 1, 2], dtype=np.intp)
+_L1_B_IN = np.array([0, 1, 2], dtype=np.intp)
 _L1_LO = np.array([-3.0, -3.0, -3.0])
 _L1_HI = np.array([3.0, 3.0, 3.0])
+_L1_TAIL = np.array([
+    0.0, 0.25, 0.25, -0.25, 0.0, 0.25,
+]).reshape(3, 2)
 
 
 def _basis(x, grid):
@@ -84,8 +102,12 @@ def _layer0(v):
     """2 -> 3; returns (values [B, 3], out-of-grid [B])."""
     out = np.repeat(_L0_BIAS[None, :], v.shape[0], axis=0)
     off = np.zeros(v.shape[0], dtype=bool)
-    xs = v[:, _L0_SYM_IN]
+    xs = v[:, _L0_B_IN]
     off |= ~((xs >= _L0_LO) & (xs <= _L0_HI)).all(axis=1)
+    v = v.copy()
+    v[:, _L0_B_IN] = np.clip(xs, _L0_LO, _L0_HI)  # the formulas read the clamped input
+    with np.errstate(over="ignore", invalid="ignore"):  # beyond the fitted range: the parent's SiLU asymptote
+        out += np.where(xs == v[:, _L0_B_IN], 0.0, _silu(xs) - _silu(v[:, _L0_B_IN])) @ _L0_TAIL
     out[:, 0] += 1.2691598445008894*np.tanh(0.010630962604036176*v[:, 1])
     out[:, 1] += -0.7143034654285677*v[:, 0] - 1.3517185469679243*v[:, 1]/(0.9659173354213784*(v[:, 1]*v[:, 1]) + 1.0)
     out[:, 2] += 0.9335431338711149*np.exp(1.4491367534328732*v[:, 1]) + 0.8823075702820429*np.tanh(1.453479739764528*v[:, 0])
@@ -100,8 +122,12 @@ def _layer1(v):
     out += _silu(xs) @ _L1_SB
     out += _basis(xs, _L1_GRID).reshape(v.shape[0], 5) @ _L1_W
     off |= ((xs < _L1_GRID[:, 0]) | (xs >= _L1_GRID[:, -1])).any(axis=1)
-    xs = v[:, _L1_SYM_IN]
+    xs = v[:, _L1_B_IN]
     off |= ~((xs >= _L1_LO) & (xs <= _L1_HI)).all(axis=1)
+    v = v.copy()
+    v[:, _L1_B_IN] = np.clip(xs, _L1_LO, _L1_HI)  # the formulas read the clamped input
+    with np.errstate(over="ignore", invalid="ignore"):  # beyond the fitted range: the parent's SiLU asymptote
+        out += np.where(xs == v[:, _L1_B_IN], 0.0, _silu(xs) - _silu(v[:, _L1_B_IN])) @ _L1_TAIL
     out[:, 0] += -0.926505893123233*v[:, 1]
     out[:, 1] += 0.16325399055826129*v[:, 0] - 0.19660740638912477*np.sin(0.3268751492155726*v[:, 1] + 1.4358495683504824) - 1.2310182095560314*np.sin(0.8704237877887171*v[:, 2] - 0.9870459663417148)
     return out, off
@@ -119,6 +145,7 @@ def predict_logits_and_flags(X):
     clipped = (np.abs(z) > _CLIP).any(axis=1)
     v = np.clip(z, -_CLIP, _CLIP)
     flags = np.where(finite, 0, NONFINITE_INPUT) | np.where(clipped, INPUT_CLIPPED, 0)
+    flags |= np.where(((v >= _DOM_LO) & (v <= _DOM_HI)).all(axis=1), 0, OUT_OF_DOMAIN)
     v, off = _layer0(v)
     flags |= np.where(off, OUT_OF_GRID, 0)
     v, off = _layer1(v)
@@ -142,6 +169,7 @@ def predict_proba(X):
 
 def predict(X):
     """X [n, 2] raw features -> traversable (bool [n]): margin logit1 - logit0 > THRESHOLD, and
-    False for a row with a NaN or Inf."""
+    False for a row with a NaN or Inf (and, under OOD_POLICY "unknown", for a row OUT_OF_DOMAIN)."""
     logits, flags = predict_logits_and_flags(X)
-    return ((flags & NONFINITE_INPUT) == 0) & (logits[:, 1] - logits[:, 0] > THRESHOLD)
+    undecided = NONFINITE_INPUT | (OUT_OF_DOMAIN if OOD_POLICY == "unknown" else 0)
+    return ((flags & undecided) == 0) & (logits[:, 1] - logits[:, 0] > THRESHOLD)

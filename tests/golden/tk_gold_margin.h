@@ -4,7 +4,7 @@
  * (0 spline, 2 symbolic, 10 piecewise-cubic, 0 pruned edges);
  * the last layer computes the margin m = logit1 - logit0, written as the logits (-m/2, m/2).
  * model-sha256 0000000000000000000000000000000000000000000000000000000000000000
- * ir-sha256    aaab7384ba2e072fe6772ffa304c563bc8503f2f1ea861980264f9b0fee1f14a
+ * ir-sha256    039fd73eed6d571ca866e76ff6ce1c07e49927b81b3993cb096790f29956abeb
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -22,6 +22,8 @@
  *   TK_GOLD_MARGIN_OUT_OF_GRID      a layer input fell outside its spline grid [t_0, t_last) (the spline part is
  *                            exactly 0 there, as in pykan) or outside a symbolic edge's fit domain.
  *   TK_GOLD_MARGIN_INPUT_CLIPPED    a normalised input exceeded +-clip and was clipped.
+ *   TK_GOLD_MARGIN_OUT_OF_DOMAIN    a normalised input lay beyond the model's training range by more than
+ *                            TK_GOLD_MARGIN_OOD_MARGIN; see TK_GOLD_MARGIN_OOD_POLICY.
  * No heap, no mutable globals (reentrant); worst-case stack TK_GOLD_MARGIN_STACK_BYTES.
  * Self-test: compile with -DTK_GOLD_MARGIN_WITH_SELFTEST (tk_gold_margin_selftest) and -DTK_GOLD_MARGIN_SELFTEST_MAIN (adds main).
  */
@@ -39,11 +41,17 @@ extern "C" {
 
 #define TK_GOLD_MARGIN_GENERATOR_VERSION "0.1.0"
 #define TK_GOLD_MARGIN_MODEL_SHA256 "0000000000000000000000000000000000000000000000000000000000000000"
-#define TK_GOLD_MARGIN_IR_SHA256 "aaab7384ba2e072fe6772ffa304c563bc8503f2f1ea861980264f9b0fee1f14a"
+#define TK_GOLD_MARGIN_IR_SHA256 "039fd73eed6d571ca866e76ff6ce1c07e49927b81b3993cb096790f29956abeb"
 #define TK_GOLD_MARGIN_FORM "lite"
 /* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
  * `train` (0: the argmax): tk_gold_margin_classify_f32_batch calls a cell traversable where margin > it. */
 #define TK_GOLD_MARGIN_THRESHOLD 0.0f
+/* Out-of-domain policy, chosen at export (--ood): "unknown" (1): tk_gold_margin_classify_f32_batch calls a
+ * cell flagged TK_GOLD_MARGIN_OUT_OF_DOMAIN not traversable; "decide" (0): it decides such a cell like any other
+ * (the flag still reports it). TK_GOLD_MARGIN_OOD_MARGIN: the margin, in training standard deviations. */
+#define TK_GOLD_MARGIN_OOD_POLICY "unknown"
+#define TK_GOLD_MARGIN_OOD_UNKNOWN 1
+#define TK_GOLD_MARGIN_OOD_MARGIN 0.5f
 
 /* TK_GOLD_MARGIN_CDEF_BEGIN (cffi-parsable: integer macros and prototypes only) */
 #define TK_GOLD_MARGIN_N_IN 3
@@ -54,6 +62,7 @@ extern "C" {
 #define TK_GOLD_MARGIN_NONFINITE_INPUT 1
 #define TK_GOLD_MARGIN_OUT_OF_GRID 2
 #define TK_GOLD_MARGIN_INPUT_CLIPPED 4
+#define TK_GOLD_MARGIN_OUT_OF_DOMAIN 8
 int tk_gold_margin_f32(const float *x, float *logits);
 int tk_gold_margin_f32_batch(const float *x, float *logits, size_t n);
 int tk_gold_margin_f32_prenormalized(const float *z, float *logits);

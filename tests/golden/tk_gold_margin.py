@@ -2,13 +2,16 @@
 
 TravKAN traversability classifier, form "lite", widths 3x3x2, k=3.
 model-sha256 0000000000000000000000000000000000000000000000000000000000000000
-ir-sha256    aaab7384ba2e072fe6772ffa304c563bc8503f2f1ea861980264f9b0fee1f14a
+ir-sha256    039fd73eed6d571ca866e76ff6ce1c07e49927b81b3993cb096790f29956abeb
 
 predict_logits(X) / predict_proba(X): X [n, 3] raw features (normalisation inside), in the
 order of FEATURE_NAMES.
-Same policy as the C target: a row with a NaN gets logits 0 (flag NONFINITE_INPUT); +-Inf clips.
+Same policy as the C target: a row with a NaN gets logits 0 (flag NONFINITE_INPUT); +-Inf clips; a
+row with a normalised input beyond the model's training range by more than OOD_MARGIN is flagged
+OUT_OF_DOMAIN.
 predict(X): the decision at the operating threshold THRESHOLD on the margin logit1 - logit0
-(NAME_classify_f32_batch of the C target); a row with a non-finite value is never traversable.
+(NAME_classify_f32_batch of the C target); a row with a non-finite value is never traversable, nor,
+under OOD_POLICY "unknown", a row out of the domain.
 Imports only numpy.
 """
 
@@ -17,11 +20,14 @@ import numpy as np
 N_IN = 3
 N_OUT = 2
 MODEL_SHA256 = "0000000000000000000000000000000000000000000000000000000000000000"
-IR_SHA256 = "aaab7384ba2e072fe6772ffa304c563bc8503f2f1ea861980264f9b0fee1f14a"
+IR_SHA256 = "039fd73eed6d571ca866e76ff6ce1c07e49927b81b3993cb096790f29956abeb"
 NONFINITE_INPUT = 1
 OUT_OF_GRID = 2
 INPUT_CLIPPED = 4
+OUT_OF_DOMAIN = 8
 THRESHOLD = 0.0
+OOD_POLICY = "unknown"
+OOD_MARGIN = 0.5
 FEATURE_NAMES = (
     "f0",
     "f1",
@@ -35,6 +41,12 @@ _INV_STD = np.array([
     1.2434619539586573, 0.4662264225746098, 0.39066806307882607,
 ])
 _CLIP = 5.0
+_DOM_LO = np.array([
+    -3.5, -3.5, -3.5,
+])
+_DOM_HI = np.array([
+    3.5, 3.5, 3.5,
+])
 _L0_BIAS = np.array([
     0.062231591593469, 0.06621979522317038, -0.5704065523030021,
 ])
@@ -83,9 +95,13 @@ _L0_PP_COEF = np.array([
     0.011582523178321489, 0.48694942386423146, 0.5030131405183623, -0.10058149794842618, 0.0, 0.0,
     0.0, 0.0,
 ]).reshape(7, 5, 4)
-_L0_SYM_IN = np.array([0, 1], dtype=np.intp)
-_L0_LO = np.array([-3.0, -3.0])
-_L0_HI = np.array([3.0, 3.0])
+_L0_B_IN = np.array([0, 1, 2], dtype=np.intp)
+_L0_LO = np.array([-3.0, -3.0, -3.0])
+_L0_HI = np.array([3.0, 3.0, 3.0])
+_L0_TAIL = np.array([
+    0.25, -0.25, 0.25, -0.25, 0.25, -0.25,
+    0.25, -0.25, 0.25,
+]).reshape(3, 3)
 _L1_BIAS = np.array([
     0.38709083965247315,
 ])
@@ -108,16 +124,31 @@ _L1_PP_COEF = np.array([
     0.416576290290498, -0.14269302931744893, -0.35673091276719876, -0.011977202583608116, 0.0, 0.0,
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
 ]).reshape(3, 3, 4)
+_L1_B_IN = np.array([0, 1, 2], dtype=np.intp)
+_L1_LO = np.array([-2.0, -2.0, -2.0])
+_L1_HI = np.array([2.0, 2.0, 2.0])
+_L1_TAIL = np.array([
+    0.25, -0.25, 0.25,
+]).reshape(3, 1)
 
+
+
+def _silu(x):
+    with np.errstate(over="ignore"):
+        return x / (1.0 + np.exp(-x))
 
 
 def _layer0(v):
     """3 -> 3; returns (values [B, 3], out-of-grid [B])."""
     out = np.repeat(_L0_BIAS[None, :], v.shape[0], axis=0)
     off = np.zeros(v.shape[0], dtype=bool)
-    xs = v[:, _L0_PP_IN]
-    off |= ((xs < _L0_PP_LO) | (xs > _L0_PP_HI)).any(axis=1)
-    xc = np.clip(xs, _L0_PP_LO, _L0_PP_HI)
+    xs = v[:, _L0_B_IN]
+    off |= ~((xs >= _L0_LO) & (xs <= _L0_HI)).all(axis=1)
+    v = v.copy()
+    v[:, _L0_B_IN] = np.clip(xs, _L0_LO, _L0_HI)  # the formulas read the clamped input
+    with np.errstate(over="ignore", invalid="ignore"):  # beyond the fitted range: the parent's SiLU asymptote
+        out += np.where(xs == v[:, _L0_B_IN], 0.0, _silu(xs) - _silu(v[:, _L0_B_IN])) @ _L0_TAIL
+    xc = v[:, _L0_PP_IN]
     m = (xc[:, :, None] >= _L0_PP_INNER[None, :, :]).sum(axis=2)
     rows = np.arange(7)[None, :]
     u = xc - _L0_PP_START[rows, m]
@@ -127,8 +158,6 @@ def _layer0(v):
     acc = acc * u + c[:, :, 1]
     acc = acc * u + c[:, :, 0]
     np.add.at(out.T, _L0_PP_OUT, acc.T)
-    xs = v[:, _L0_SYM_IN]
-    off |= ~((xs >= _L0_LO) & (xs <= _L0_HI)).all(axis=1)
     out[:, 0] += -0.6082192897191113*(v[:, 0]*v[:, 0]) + 0.5546985646389064*v[:, 0] + 0.19461978608927422*np.tanh(1.4795759748266777*v[:, 1])
     return out, off
 
@@ -137,9 +166,13 @@ def _layer1(v):
     """3 -> 1; returns (values [B, 1], out-of-grid [B])."""
     out = np.repeat(_L1_BIAS[None, :], v.shape[0], axis=0)
     off = np.zeros(v.shape[0], dtype=bool)
-    xs = v[:, _L1_PP_IN]
-    off |= ((xs < _L1_PP_LO) | (xs > _L1_PP_HI)).any(axis=1)
-    xc = np.clip(xs, _L1_PP_LO, _L1_PP_HI)
+    xs = v[:, _L1_B_IN]
+    off |= ~((xs >= _L1_LO) & (xs <= _L1_HI)).all(axis=1)
+    v = v.copy()
+    v[:, _L1_B_IN] = np.clip(xs, _L1_LO, _L1_HI)  # the formulas read the clamped input
+    with np.errstate(over="ignore", invalid="ignore"):  # beyond the fitted range: the parent's SiLU asymptote
+        out += np.where(xs == v[:, _L1_B_IN], 0.0, _silu(xs) - _silu(v[:, _L1_B_IN])) @ _L1_TAIL
+    xc = v[:, _L1_PP_IN]
     m = (xc[:, :, None] >= _L1_PP_INNER[None, :, :]).sum(axis=2)
     rows = np.arange(3)[None, :]
     u = xc - _L1_PP_START[rows, m]
@@ -164,6 +197,7 @@ def predict_logits_and_flags(X):
     clipped = (np.abs(z) > _CLIP).any(axis=1)
     v = np.clip(z, -_CLIP, _CLIP)
     flags = np.where(finite, 0, NONFINITE_INPUT) | np.where(clipped, INPUT_CLIPPED, 0)
+    flags |= np.where(((v >= _DOM_LO) & (v <= _DOM_HI)).all(axis=1), 0, OUT_OF_DOMAIN)
     v, off = _layer0(v)
     flags |= np.where(off, OUT_OF_GRID, 0)
     v, off = _layer1(v)
@@ -189,6 +223,7 @@ def predict_proba(X):
 
 def predict(X):
     """X [n, 3] raw features -> traversable (bool [n]): margin logit1 - logit0 > THRESHOLD, and
-    False for a row with a NaN or Inf."""
+    False for a row with a NaN or Inf (and, under OOD_POLICY "unknown", for a row OUT_OF_DOMAIN)."""
     logits, flags = predict_logits_and_flags(X)
-    return ((flags & NONFINITE_INPUT) == 0) & (logits[:, 1] - logits[:, 0] > THRESHOLD)
+    undecided = NONFINITE_INPUT | (OUT_OF_DOMAIN if OOD_POLICY == "unknown" else 0)
+    return ((flags & undecided) == 0) & (logits[:, 1] - logits[:, 0] > THRESHOLD)

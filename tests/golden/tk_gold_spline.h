@@ -3,7 +3,7 @@
  * TravKAN traversability classifier, form "spline", widths 2x3x2, spline order k=2
  * (11 spline, 0 symbolic, 0 pruned edges).
  * model-sha256 0000000000000000000000000000000000000000000000000000000000000000
- * ir-sha256    21279d04bf6849d227b1df4b690123b6191fc5cd5fd6c7036e751c3f815dd3ea
+ * ir-sha256    68cb6c57597f070f7dedb9284986acac77351643b2f9577be6fed176ba3e3d4c
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -20,6 +20,8 @@
  *   TK_GOLD_SPLINE_OUT_OF_GRID      a layer input fell outside its spline grid [t_0, t_last) (the spline part is
  *                            exactly 0 there, as in pykan) or outside a symbolic edge's fit domain.
  *   TK_GOLD_SPLINE_INPUT_CLIPPED    a normalised input exceeded +-clip and was clipped.
+ *   TK_GOLD_SPLINE_OUT_OF_DOMAIN    a normalised input lay beyond the model's training range by more than
+ *                            TK_GOLD_SPLINE_OOD_MARGIN; see TK_GOLD_SPLINE_OOD_POLICY.
  * No heap, no mutable globals (reentrant); worst-case stack TK_GOLD_SPLINE_STACK_BYTES.
  * Self-test: compile with -DTK_GOLD_SPLINE_WITH_SELFTEST (tk_gold_spline_selftest) and -DTK_GOLD_SPLINE_SELFTEST_MAIN (adds main).
  */
@@ -37,11 +39,17 @@ extern "C" {
 
 #define TK_GOLD_SPLINE_GENERATOR_VERSION "0.1.0"
 #define TK_GOLD_SPLINE_MODEL_SHA256 "0000000000000000000000000000000000000000000000000000000000000000"
-#define TK_GOLD_SPLINE_IR_SHA256 "21279d04bf6849d227b1df4b690123b6191fc5cd5fd6c7036e751c3f815dd3ea"
+#define TK_GOLD_SPLINE_IR_SHA256 "68cb6c57597f070f7dedb9284986acac77351643b2f9577be6fed176ba3e3d4c"
 #define TK_GOLD_SPLINE_FORM "spline"
 /* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
  * `train` (0: the argmax): tk_gold_spline_classify_f32_batch calls a cell traversable where margin > it. */
 #define TK_GOLD_SPLINE_THRESHOLD 0.0f
+/* Out-of-domain policy, chosen at export (--ood): "unknown" (1): tk_gold_spline_classify_f32_batch calls a
+ * cell flagged TK_GOLD_SPLINE_OUT_OF_DOMAIN not traversable; "decide" (0): it decides such a cell like any other
+ * (the flag still reports it). TK_GOLD_SPLINE_OOD_MARGIN: the margin, in training standard deviations. */
+#define TK_GOLD_SPLINE_OOD_POLICY "unknown"
+#define TK_GOLD_SPLINE_OOD_UNKNOWN 1
+#define TK_GOLD_SPLINE_OOD_MARGIN 0.5f
 
 /* TK_GOLD_SPLINE_CDEF_BEGIN (cffi-parsable: integer macros and prototypes only) */
 #define TK_GOLD_SPLINE_N_IN 2
@@ -52,6 +60,7 @@ extern "C" {
 #define TK_GOLD_SPLINE_NONFINITE_INPUT 1
 #define TK_GOLD_SPLINE_OUT_OF_GRID 2
 #define TK_GOLD_SPLINE_INPUT_CLIPPED 4
+#define TK_GOLD_SPLINE_OUT_OF_DOMAIN 8
 int tk_gold_spline_f32(const float *x, float *logits);
 int tk_gold_spline_f32_batch(const float *x, float *logits, size_t n);
 int tk_gold_spline_f32_prenormalized(const float *z, float *logits);

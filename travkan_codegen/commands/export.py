@@ -12,6 +12,7 @@ from ..emit.env import check_c_identifier
 from ..emit.features import render_features
 from ..emit.inputs import resolve
 from ..errors import InputError
+from ..ir.manifest import DEFAULT_OOD, OOD_POLICIES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,6 +29,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--spline-eval", choices=("auto", "basis", "ppoly"), default="auto",
                    help="C spline layers: de Boor bases (basis, smallest), per-span polynomials (ppoly, fastest, "
                    "larger tables) or auto (ppoly only where tables at most double: narrow layers)")
+    p.add_argument("--ood", choices=OOD_POLICIES, default=DEFAULT_OOD,
+                   help="a cell whose normalised input lies beyond the model's training domain by more than its "
+                   "margin: unknown = never traversable in NAME_classify_f32_batch / predict (default), decide = "
+                   "decided like any other (flagged either way; the header states the choice as NAME_OOD_POLICY)")
     p.add_argument("--with-features", action="store_true",
                    help="also emit the C feature extractor FEATURES_NAME_features.c/.h (grid and normalisation baked in)")
     p.add_argument("--features-name", default="travkan", help="symbol prefix of the feature extractor (default travkan)")
@@ -53,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
                  if v is not None}
     if overrides and not args.with_features:
         raise InputError(f"{FLAGS[next(iter(overrides))]}: only with --with-features (the model itself has no scale)")
-    files = render(ir, args.target, name, args.selftest_vectors, args.spline_eval)
+    files = render(ir, args.target, name, args.selftest_vectors, args.spline_eval, args.ood)
     if args.with_features:
         files.update(render_features(features_name, PolarGrid(), None, ir, overrides))
     paths = write_files(files, args.out)

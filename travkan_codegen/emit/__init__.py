@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..atomic import check_output, staged
 from ..errors import InputError
-from ..ir.manifest import validate
+from ..ir.manifest import DEFAULT_OOD, OOD_POLICIES, validate
 from .env import check_c_identifier
 from .literals import LiteralError
 
@@ -20,13 +20,17 @@ TARGETS = ("c", "numpy")
 DEFAULT_NAMES = {"lite": "travkan_lite", "spline": "travkan_spline"}
 
 
-def render(ir, target: str, name: str, selftest_vectors: int = 8, spline_eval: str = "auto") -> dict[str, str]:
+def render(ir, target: str, name: str, selftest_vectors: int = 8, spline_eval: str = "auto",
+           ood: str = DEFAULT_OOD) -> dict[str, str]:
     """All files of one target, as {file name: text}; byte-deterministic for a given IR.
 
-    ``spline_eval`` (C only): "auto", "basis" or "ppoly", see emit.plan.SPLINE_EVALS."""
+    ``spline_eval`` (C only): "auto", "basis" or "ppoly", see emit.plan.SPLINE_EVALS; ``ood``: the
+    decision for a cell out of the model's domain, "unknown" (not traversable) or "decide"."""
     check_c_identifier(name)
     if target not in TARGETS:
         raise InputError(f"--target {target!r}: must be one of {', '.join(TARGETS)}")
+    if ood not in OOD_POLICIES:
+        raise InputError(f"--ood {ood!r}: must be one of {', '.join(OOD_POLICIES)}")
     problem = validate(ir)  # an IR built in memory has not met the manifest checks yet
     if problem:
         raise InputError(f"model: invalid IR: {problem}")
@@ -36,8 +40,8 @@ def render(ir, target: str, name: str, selftest_vectors: int = 8, spline_eval: s
 
     try:
         if target == "c":
-            return emit_c(ir, name, selftest_vectors, spline_eval)
-        return emit_numpy(ir, name)
+            return emit_c(ir, name, selftest_vectors, spline_eval, ood)
+        return emit_numpy(ir, name, ood)
     except LiteralError as exc:  # e.g. coef * scale_sp beyond float32: the checks bound each factor
         raise InputError(f"model: a generated constant has no literal ({exc})") from None
 
@@ -53,6 +57,6 @@ def write_files(files: dict[str, str], out_dir: str | os.PathLike, arg: str = "-
 
 
 def export(ir, target: str, name: str, out_dir: str | os.PathLike, selftest_vectors: int = 8,
-           spline_eval: str = "auto") -> list[Path]:
+           spline_eval: str = "auto", ood: str = DEFAULT_OOD) -> list[Path]:
     """Render first (a failure writes nothing), then write every file (``write_files``)."""
-    return write_files(render(ir, target, name, selftest_vectors, spline_eval), out_dir)
+    return write_files(render(ir, target, name, selftest_vectors, spline_eval, ood), out_dir)

@@ -15,7 +15,7 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..ir import reference
-from ..ir.manifest import IR
+from ..ir.manifest import DEFAULT_OOD, IR
 from . import literals
 from .env import FLAGS_PARITY, PRECISION, check_c_identifier, render
 from .plan import LayerPlan, input_symbol, plan
@@ -76,7 +76,7 @@ PRECISIONS = (F32, F64)
 
 def _layer_context(lp: LayerPlan, p: Precision, name: str) -> dict:
     ctx: dict = {"index": lp.index, "in_dim": lp.in_dim, "out_dim": lp.out_dim, "has_bias": lp.has_bias,
-                 "bias": p.lits(lp.bias), "spline": None, "symbolic": None, "ppoly": None}
+                 "bias": p.lits(lp.bias), "spline": None, "symbolic": None, "ppoly": None, "bounds": None}
     q = lp.ppoly
     if q is not None:
         ctx["ppoly"] = {
@@ -99,6 +99,10 @@ def _layer_context(lp: LayerPlan, p: Precision, name: str) -> dict:
             "inv_dt": p.lits(s.inv_dt) if s.ppoly is None else None,
             "coef": p.lits(s.coef) if s.ppoly is None else None,
         }
+    b = lp.bounds
+    if b is not None:
+        ctx["bounds"] = {"n_inputs": len(b.inputs), "inputs": list(b.inputs), "lo": p.lits(b.lo), "hi": p.lits(b.hi),
+                         "n_tails": len(b.tails), "tails": p.lits(b.tails), "nodes": list(b.nodes), "first": list(b.first)}
     y = lp.symbolic
     if y is not None:
         names = {input_symbol(i).name: f"x{i}" for i in range(lp.in_dim)}  # loaded per cell by the template
@@ -106,7 +110,7 @@ def _layer_context(lp: LayerPlan, p: Precision, name: str) -> dict:
         # float32 calls the inline, vectorisable e^x of templates/runtime/exp.c; float64 keeps libm's
         printer = KanCPrinter(p.name, names, f"{name}_exp_f32" if p.name == "f32" else None)
         ctx["symbolic"] = {
-            "n_inputs": len(y.inputs), "inputs": list(y.inputs), "lo": p.lits(y.lo), "hi": p.lits(y.hi),
+            "inputs": list(y.inputs),
             "temps": [(t, printer.doprint(e)) for t, e in y.temps],
             "outputs": [(j, printer.doprint(e)) for j, e in y.outputs],
         }
@@ -116,10 +120,20 @@ def _layer_context(lp: LayerPlan, p: Precision, name: str) -> dict:
 
 def _precision_context(ir: IR, plans: tuple[LayerPlan, ...], p: Precision, name: str) -> dict:
     layers = [_layer_context(lp, p, name) for lp in plans]
+    # silu: the base of spline edges and the tails of bounded formula edges; in float32 on the inline e^x,
+    # so the float32 path links no libm
+    uses_silu = any(lp.spline is not None or (lp.bounds is not None and lp.bounds.has_tails) for lp in plans)
+    tokens = p.tokens(ir.normalization.clip)
+    if p.name == "f32" and uses_silu:
+        tokens["fp_exp"] = f"{name}_exp_f32"
+    domain = None
+    if ir.domain is not None:
+        lo, hi = reference.domain_bounds(ir.domain)
+        domain = {"lo": p.lits(lo), "hi": p.lits(hi)}
     return {"name": p.name, "T": p.ctype, "zero": p.lit(0.0), "one": p.lit(1.0), "half": p.lit(0.5),
-            "tokens": p.tokens(ir.normalization.clip), "mean": p.lits(ir.normalization.mean),
-            "inv_std": p.lits(ir.normalization.inv_std), "layers": layers,
-            "inline_exp": any(layer.get("inline_exp", False) for layer in layers)}
+            "tokens": tokens, "mean": p.lits(ir.normalization.mean), "domain": domain,
+            "inv_std": p.lits(ir.normalization.inv_std), "layers": layers, "uses_silu": uses_silu,
+            "inline_exp": any(layer.get("inline_exp", False) for layer in layers) or (p.name == "f32" and uses_silu)}
 
 
 def search_steps(n: int) -> list[int]:
@@ -202,7 +216,8 @@ def threshold_context(ir: IR) -> dict:
     return {"threshold_f32": literals.c_float(t, "f32")}
 
 
-def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "auto") -> dict[str, str]:
+def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "auto",
+           ood: str = DEFAULT_OOD) -> dict[str, str]:
     check_c_identifier(name)
     plans = plan(ir, spline_eval)
     ir_sha = ir.sha256()
@@ -216,7 +231,9 @@ def emit_c(ir: IR, name: str, selftest_vectors: int = 8, spline_eval: str = "aut
         "n_layers": len(plans), "k": ir.model.k, "margin": ir.margin, "block": block_size(ir, plans),
         "feature_names": list(ir.model.feature_names), "output_names": out_names,
         "stack_bytes": stack_bytes(ir, plans),
-        "uses_silu": any(lp.spline is not None for lp in plans),
+        "has_spline": any(lp.spline is not None for lp in plans),
+        "ood": ood, "has_domain": ir.domain is not None,
+        "ood_margin_f32": literals.c_float(ir.domain.margin if ir.domain is not None else 0.0, "f32"),
         "n_spline_edges": sum(len(lay.edges_of("spline")) for lay in ir.layers),
         "n_symbolic_edges": sum(len(lay.edges_of("symbolic")) for lay in ir.layers),
         "n_ppoly_edges": sum(len(lay.edges_of("ppoly")) for lay in ir.layers),

@@ -11,7 +11,7 @@ from importlib import resources
 from pathlib import Path
 
 from ..errors import InputError
-from ..ir.lowering import check_model_hash, ir_from_model
+from ..ir.lowering import check_model_hash, extrapolation, ir_from_model
 from ..ir.manifest import IR
 from ..model.checkpoint import load_checkpoint
 
@@ -56,15 +56,16 @@ def resolve(model_path: str | None, lite_path: str | None, need: str) -> Sources
             raise InputError(f"--model: not given and no default model is packaged ({defaults / 'model.pt'} is "
                              "absent); train one (train/make_default.sh) or pass --model")
         model = load_checkpoint(defaults / "model.pt", arg="default model")
+    if model is not None and not hasattr(model, "layers"):
+        raise InputError(f"{model_arg}: not a TravKAN checkpoint (model_type {model.meta().get('model_type')!r})")
+    parent = None if model is None else extrapolation(model)  # migrates a format-1/2 manifest of this model
     if need in ("lite", "both"):
         if lite_path is not None:
-            lite = IR.from_json(lite_path, arg="--lite")
+            lite = IR.from_json(lite_path, arg="--lite", parent=parent)
         elif (defaults / "lite.json").is_file():
-            lite = IR.from_json(defaults / "lite.json", arg="default manifest")
+            lite = IR.from_json(defaults / "lite.json", arg="default manifest", parent=parent)
         elif need == "lite":
             raise InputError(f"--lite: not given and no default manifest is packaged ({defaults / 'lite.json'} is absent)")
     if model is not None and lite is not None:
         check_model_hash(lite, model, arg=lite_arg)
-    if model is not None and not hasattr(model, "layers"):
-        raise InputError(f"{model_arg}: not a TravKAN checkpoint (model_type {model.meta().get('model_type')!r})")
     return Sources(model, lite, model_arg, lite_arg)

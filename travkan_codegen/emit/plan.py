@@ -2,9 +2,12 @@
 
 Per layer: the spline block (inputs that own spline edges; knots padded by k on each side and
 coefficients padded by k zeros, so the k+1 nonzero bases of any span index one contiguous
-[k+1][out] slab; scale_sp folded into the coefficients), the piecewise-cubic block (each ppoly
-edge's own breakpoints and pieces, concatenated) and the symbolic block (one sympy expression per
-output node, common subexpressions eliminated over the layer). A layer without spline edges has
+[k+1][out] slab; scale_sp folded into the coefficients), the bounds block (every input of a kept
+symbolic or piecewise-cubic edge with its fitted range, and those edges' nonzero tails: an input
+outside its range raises OUT_OF_GRID, adds the tails and is clamped before the formulas read it),
+the piecewise-cubic block (each ppoly edge's own breakpoints and pieces, concatenated) and the
+symbolic block (one sympy expression per output node, common subexpressions eliminated over the
+layer). A layer without spline edges has
 no spline block at all: no knots, no span search, no coefficient slabs.
 """
 
@@ -50,10 +53,26 @@ class SplineBlock:
 
 
 @dataclass(frozen=True)
+class BoundsBlock:
+    """Inputs of the layer's kept (symbolic, ppoly) edges with their fitted range (one per input:
+    manifest.validate), and the nonzero tails of those edges grouped by input: for inputs[a], tail
+    tails[t] goes to node nodes[t] for t in first[a] .. first[a + 1] - 1."""
+
+    inputs: tuple[int, ...]
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    first: tuple[int, ...]       # [len(inputs) + 1]
+    nodes: tuple[int, ...]
+    tails: tuple[float, ...]
+
+    @property
+    def has_tails(self) -> bool:
+        return bool(self.tails)
+
+
+@dataclass(frozen=True)
 class SymbolicBlock:
     inputs: tuple[int, ...]      # inputs feeding >= 1 symbolic edge
-    lo: tuple[float, ...]        # intersection of those edges' fit domains, per input
-    hi: tuple[float, ...]
     temps: tuple[tuple[str, sympy.Expr], ...]      # cse temporaries in evaluation order
     outputs: tuple[tuple[int, sympy.Expr], ...]    # (node j, expression added to node j)
 
@@ -90,6 +109,7 @@ class LayerPlan:
     symbolic: SymbolicBlock | None
     n_pruned: int
     ppoly: PPolyBlock | None = None
+    bounds: BoundsBlock | None = None
 
     @property
     def has_bias(self) -> bool:
@@ -206,21 +226,32 @@ def symbolic_block(layer: Layer) -> SymbolicBlock | None:
         return None
     x = sympy.Symbol("x")
     per_node: dict[int, sympy.Expr] = {}
-    lo: dict[int, float] = {}
-    hi: dict[int, float] = {}
     for e in edges:
         parsed = parse_expr(e.expr, e.params)
         subs = {sympy.Symbol(p): sympy.Float(v) for p, v in e.params.items()}
-        subs[x] = input_symbol(e.i)
+        subs[x] = input_symbol(e.i)  # the input after the bounds block clamped it
         term = parsed.xreplace(subs)
         per_node[e.j] = per_node.get(e.j, sympy.S.Zero) + term
-        lo[e.i] = max(lo.get(e.i, e.domain[0]), e.domain[0])  # outside any edge's domain <=> outside the
-        hi[e.i] = min(hi.get(e.i, e.domain[1]), e.domain[1])  # intersection of its input's domains
     nodes = sorted(per_node)
     temps, reduced = sympy.cse([per_node[j] for j in nodes], symbols=sympy.numbered_symbols("t"), order="canonical")
-    inputs = tuple(sorted(lo))
-    return SymbolicBlock(inputs, tuple(lo[i] for i in inputs), tuple(hi[i] for i in inputs),
-                         tuple((str(s), e) for s, e in temps), tuple(zip(nodes, reduced)))
+    return SymbolicBlock(tuple(sorted({e.i for e in edges})), tuple((str(s), e) for s, e in temps),
+                         tuple(zip(nodes, reduced)))
+
+
+def bounds_block(layer: Layer) -> BoundsBlock | None:
+    kept = [e for e in layer.edges if isinstance(e, (SymbolicEdge, PPolyEdge))]
+    if not kept:
+        return None
+    domain = {e.i: e.domain for e in kept}
+    inputs = tuple(sorted(domain))
+    first, nodes, tails = [0], [], []
+    for i in inputs:
+        for e in sorted((e for e in kept if e.i == i and e.tail != 0.0), key=lambda e: e.j):
+            nodes.append(e.j)
+            tails.append(e.tail)
+        first.append(len(nodes))
+    return BoundsBlock(inputs, tuple(domain[i][0] for i in inputs), tuple(domain[i][1] for i in inputs),
+                       tuple(first), tuple(nodes), tuple(tails))
 
 
 def plan(ir: IR, spline_eval: str = "auto") -> tuple[LayerPlan, ...]:
@@ -229,5 +260,5 @@ def plan(ir: IR, spline_eval: str = "auto") -> tuple[LayerPlan, ...]:
     out = []
     for index, layer in enumerate(ir.layers):
         out.append(LayerPlan(index, layer.in_dim, layer.out_dim, layer.bias, spline_block(layer, ir.model.k, spline_eval),
-                             symbolic_block(layer), len(layer.edges_of("pruned")), ppoly_block(layer)))
+                             symbolic_block(layer), len(layer.edges_of("pruned")), ppoly_block(layer), bounds_block(layer)))
     return tuple(out)

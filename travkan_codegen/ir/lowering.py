@@ -16,7 +16,7 @@ from .. import __version__
 from ..errors import InputError
 from ..model.checkpoint import model_sha256
 from ..model.deployment import model_scales, model_threshold
-from .manifest import IR, Layer, ModelInfo, Normalization, SplineEdge, validate
+from .manifest import IR, Extrapolation, Layer, ModelInfo, Normalization, SplineEdge, grid_domain, validate
 
 
 def _np(t) -> np.ndarray:
@@ -79,11 +79,18 @@ def ir_from_model(model, report: dict[str, Any] | None = None, arg: str = "model
                 edges.append(lowered_edge(i, j, a["coef"], a["scale_base"], a["scale_sp"], mask))
         layers.append(Layer(n_in, n_out, lowered_grids(a["grid"]), tuple(0.0 for _ in range(n_out)), tuple(edges)))
     ir = with_deployment(IR("spline", generator(), model_info(model, widths, k), model_normalization(model),
-                            tuple(layers), report or {}), model)
+                            tuple(layers), report or {}, domain=grid_domain(layers[0].grids, k)), model)
     problem = validate(ir)
     if problem:
         raise InputError(f"{arg}: lowers to an invalid IR: {problem}")
     return ir
+
+
+def extrapolation(model) -> Extrapolation:
+    """A TravKAN's domain and base scales, to migrate a format-1/2 lite manifest of it (manifest.migrate)."""
+    arrays = [layer_arrays(layer) for layer in model.layers]
+    return Extrapolation(model_sha256(model), grid_domain(arrays[0]["grid"], int(model.layers[0].k)),
+                         tuple(a["scale_base"] * a["mask"] for a in arrays))
 
 
 def with_deployment(ir: IR, model) -> IR:

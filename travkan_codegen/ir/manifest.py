@@ -11,8 +11,14 @@ manifest without it reads as scale 1 and threshold 0.
 
 Format 2 adds the margin output (the last layer has one node, m = logit1 - logit0, and the
 logits are (-m/2, m/2)) and the per-edge piecewise cubic ("ppoly" edges, own breakpoints); a
-layer without spline edges may omit its grids. Format 1 manifests load as format 2 with logit
-outputs (they are a subset); anything else is refused.
+layer without spline edges may omit its grids. Format 3 adds bounded extrapolation and the input
+domain: every symbolic and piecewise-cubic edge holds a ``tail`` (outside its domain the edge is
+its value at the domain's end plus tail * (silu(x) - silu(end)), the parent spline edge's own
+asymptote), and the top-level ``domain`` holds the normalised inputs' training range and the
+margin beyond which a cell is out of the model's domain. Format 1 and 2 spline manifests load as
+format 3 (their domain is their first layer's grid range); a format 1 or 2 lite manifest has no
+tails, so it is refused unless the model it came from is given to migrate it
+(``Extrapolation``); anything else is refused.
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ import json
 import math
 import os
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Union
@@ -37,8 +43,8 @@ from ..names import name_problem
 from . import expr as grammar
 from .tree import Node, to_sympy
 
-FORMAT = "travkan-ir/2"
-READABLE_FORMATS = ("travkan-ir/1", FORMAT)
+FORMAT = "travkan-ir/3"
+READABLE_FORMATS = ("travkan-ir/1", "travkan-ir/2", FORMAT)
 FORMS = ("spline", "lite")
 OUTPUTS = ("logits", "margin")
 PPOLY_DEGREE = 3
@@ -68,7 +74,9 @@ class SplineEdge:
 
 @dataclass(frozen=True)
 class SymbolicEdge:
-    """phi(x) = expr(x; params); constant offsets live in the layer's bias."""
+    """phi(x) = expr(c; params) + tail * (silu(x) - silu(c)), c = x clamped into ``domain``: the fitted
+    formula inside the range it was fitted on, the parent's SiLU asymptote beyond it. Constant
+    offsets live in the layer's bias."""
 
     i: int
     j: int
@@ -77,6 +85,7 @@ class SymbolicEdge:
     params: dict[str, float]
     domain: tuple[float, float]
     fit_error: dict[str, float]
+    tail: float = 0.0
     kind: str = field(default="symbolic", init=False)
 
     @property
@@ -88,14 +97,16 @@ class SymbolicEdge:
 
 @dataclass(frozen=True)
 class PPolyEdge:
-    """phi(x) = sum_q coef[m][q] * (c - breaks[m])**q, c = x clamped into [breaks[0], breaks[-1]],
-    m the piece with breaks[m] <= c < breaks[m+1] (the last piece includes breaks[-1]). Cubic pieces;
-    outside the breakpoints the edge holds its end value (no extrapolation)."""
+    """phi(x) = sum_q coef[m][q] * (c - breaks[m])**q + tail * (silu(x) - silu(c)), c = x clamped into
+    [breaks[0], breaks[-1]], m the piece with breaks[m] <= c < breaks[m+1] (the last piece includes
+    breaks[-1]). Cubic pieces; outside the breakpoints the edge continues from its end value along
+    the parent's SiLU asymptote (``SymbolicEdge``)."""
 
     i: int
     j: int
     breaks: tuple[float, ...]
     coef: tuple[tuple[float, ...], ...]  # [pieces][degree + 1], lowest power first
+    tail: float = 0.0
     kind: str = field(default="ppoly", init=False)
 
     @property
@@ -151,6 +162,41 @@ class Normalization:
 
 
 @dataclass(frozen=True)
+class Domain:
+    """Where the model was fitted, in normalised units z: per input [lo, hi] (the parent's first-layer
+    grid range, which spans its training rows), and ``margin``: a cell with some z beyond
+    [lo - margin, hi + margin] is out of the model's domain (``reference.FLAG_OUT_OF_DOMAIN``)."""
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    margin: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"lo": list(self.lo), "hi": list(self.hi), "margin": self.margin}
+
+
+DEFAULT_DOMAIN_MARGIN = 0.5  # z units (training standard deviations): docs/symbolic.md, "Out of domain"
+OOD_POLICIES = ("decide", "unknown")  # a cell out of the domain: decided as any other, or not traversable
+DEFAULT_OOD = "unknown"  # docs/symbolic.md, "Out of domain": chosen from the figures there
+
+
+@dataclass(frozen=True)
+class Extrapolation:
+    """What migrating a format-1/2 lite manifest needs from its model (``lowering.extrapolation``):
+    the model's hash, its input domain and every edge's SiLU base scale, mask folded, per layer
+    [in, out] in logit form."""
+
+    sha256: str
+    domain: Domain
+    scale_base: tuple[np.ndarray, ...]
+
+    def tails(self, li: int, margin: bool) -> np.ndarray:
+        """Layer li's tails [in, out]; the last layer of a margin-form IR as phi_j1 - phi_j0, [in, 1]."""
+        sb = self.scale_base[li]
+        return sb[:, 1:2] - sb[:, 0:1] if margin and li == len(self.scale_base) - 1 else sb
+
+
+@dataclass(frozen=True)
 class ModelInfo:
     sha256: str
     feature_names: tuple[str, ...]
@@ -169,6 +215,7 @@ class IR:
     threshold: float = 0.0  # operating threshold on the margin
     intensity_scales: dict[str, float] = field(default_factory=dict)  # channel prefix -> full scale
     output: str = "logits"  # "margin": the last layer computes m = logit1 - logit0 alone
+    domain: Domain | None = None  # None: unknown (an in-memory IR), no cell is out of domain
 
     # -- serialisation -------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -200,6 +247,7 @@ class IR:
             ],
             "report": self.report,
             "deployment": {"threshold": self.threshold, "intensity_scales": dict(self.intensity_scales)},
+            **({"domain": self.domain.to_dict()} if self.domain is not None else {}),
         }
 
     def to_json(self) -> str:
@@ -212,7 +260,7 @@ class IR:
         write_text_atomic(path, self.to_json())
 
     @classmethod
-    def from_json(cls, path: str | os.PathLike, arg: str = "--lite") -> "IR":
+    def from_json(cls, path: str | os.PathLike, arg: str = "--lite", parent: Extrapolation | None = None) -> "IR":
         p = Path(path)
         if not p.is_file():
             raise InputError(f"{arg} {p}: no such file")
@@ -223,17 +271,24 @@ class IR:
         except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
             why = "nested too deeply" if isinstance(exc, RecursionError) else exc
             raise InputError(f"{arg} {p}: not a readable JSON IR manifest ({why})") from None
-        return cls.from_dict(data, source=f"{arg} {p}")
+        return cls.from_dict(data, source=f"{arg} {p}", parent=parent)
 
     @classmethod
-    def from_dict(cls, data: Any, source: str = "IR") -> "IR":
-        """Build and validate; any schema problem is an InputError naming ``source``."""
+    def from_dict(cls, data: Any, source: str = "IR", parent: Extrapolation | None = None) -> "IR":
+        """Build and validate; any schema problem is an InputError naming ``source``. A format-1/2
+        lite manifest is migrated with ``parent`` (its model's domain and base scales), or refused."""
         try:
             _check_depth(data)
-            ir = _parse(data)
+            ir, legacy = _parse(data)
+            if legacy and parent is not None:
+                ir = migrate(ir, parent)
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             msg = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
             raise InputError(f"{source}: invalid IR manifest: {msg}") from None
+        if legacy and parent is None:
+            raise InputError(f"{source}: a {data['format']} lite manifest has no extrapolation tails or input "
+                             f"domain ({FORMAT}): re-run `travkan-codegen symbolic`, or give the model it came from "
+                             "(--model) to migrate it")
         problem = validate(ir)
         if problem:
             raise InputError(f"{source}: invalid IR manifest: {problem}")
@@ -288,9 +343,10 @@ def _edge_to_dict(e: Edge) -> dict[str, Any]:
                 "scale_base": e.scale_base, "scale_sp": e.scale_sp}
     if isinstance(e, SymbolicEdge):
         return {"i": e.i, "j": e.j, "kind": "symbolic", "family": e.family, "expr": e.expr,
-                "params": dict(e.params), "domain": list(e.domain), "fit_error": dict(e.fit_error)}
+                "params": dict(e.params), "domain": list(e.domain), "fit_error": dict(e.fit_error), "tail": e.tail}
     if isinstance(e, PPolyEdge):
-        return {"i": e.i, "j": e.j, "kind": "ppoly", "breaks": list(e.breaks), "coef": [list(c) for c in e.coef]}
+        return {"i": e.i, "j": e.j, "kind": "ppoly", "breaks": list(e.breaks), "coef": [list(c) for c in e.coef],
+                "tail": e.tail}
     return {"i": e.i, "j": e.j, "kind": "pruned", "reason": e.reason, "contribution": e.contribution}
 
 
@@ -320,8 +376,10 @@ def _int(v: Any, what: str) -> int:
     return v
 
 
-def _parse_edge(d: dict[str, Any], where: str) -> Edge:
+def _parse_edge(d: dict[str, Any], where: str, tails: bool) -> Edge:
+    """One edge; ``tails``: the format has them (3), so a kept edge without one is refused."""
     i, j, kind = _int(d["i"], f"{where}.i"), _int(d["j"], f"{where}.j"), d["kind"]
+    tail = _float(d["tail"], f"{where}.tail") if tails and kind in ("symbolic", "ppoly") else 0.0
     if kind == "spline":
         return SplineEdge(i, j, _floats(d["coef"], f"{where}.coef"),
                           _float(d["scale_base"], f"{where}.scale_base"), _float(d["scale_sp"], f"{where}.scale_sp"))
@@ -334,23 +392,25 @@ def _parse_edge(d: dict[str, Any], where: str) -> Edge:
             raise ValueError(f"{where}.domain must be [lo, hi]")
         if not isinstance(d["expr"], str) or not isinstance(d["family"], str):
             raise TypeError(f"{where}: expr and family must be strings")
-        return SymbolicEdge(i, j, d["family"], d["expr"], params, (dom[0], dom[1]), fit)
+        return SymbolicEdge(i, j, d["family"], d["expr"], params, (dom[0], dom[1]), fit, tail)
     if kind == "ppoly":
         pieces = d["coef"]
         if isinstance(pieces, (str, bytes, dict)) or not hasattr(pieces, "__iter__"):
             raise TypeError(f"{where}.coef must be a list of pieces")
         return PPolyEdge(i, j, _floats(d["breaks"], f"{where}.breaks"),
-                         tuple(_floats(c, f"{where}.coef[{n}]") for n, c in enumerate(pieces)))
+                         tuple(_floats(c, f"{where}.coef[{n}]") for n, c in enumerate(pieces)), tail)
     if kind == "pruned":
         return PrunedEdge(i, j, _label(d.get("reason", ""), f"{where}.reason"),
                           _float(d.get("contribution", 0.0), f"{where}.contribution"))
     raise ValueError(f"{where}.kind {kind!r} is not spline, symbolic, ppoly or pruned")
 
 
-TOP_LEVEL_KEYS = ("format", "form", "output", "generator", "model", "normalization", "layers", "report", "deployment")
+TOP_LEVEL_KEYS = ("format", "form", "output", "generator", "model", "normalization", "layers", "report", "deployment",
+                  "domain")
 
 
-def _parse(data: Any) -> IR:
+def _parse(data: Any) -> tuple[IR, bool]:
+    """The IR, and whether it is a format-1/2 lite manifest (no tails, no domain: ``migrate``)."""
     if not isinstance(data, dict):
         raise TypeError("top level must be an object")
     unknown = sorted(str(k) for k in data if k not in TOP_LEVEL_KEYS)
@@ -358,7 +418,8 @@ def _parse(data: Any) -> IR:
         raise ValueError(f"unknown top-level key {_label(unknown[0], 'key')!r} (known: {', '.join(TOP_LEVEL_KEYS)})")
     if data.get("format") not in READABLE_FORMATS:
         raise ValueError(f"format must be one of {READABLE_FORMATS}, got {data.get('format')!r}")
-    output = data["output"] if data["format"] == FORMAT else "logits"
+    current = data["format"] == FORMAT
+    output = data["output"] if data["format"] != READABLE_FORMATS[0] else "logits"
     if not isinstance(output, str):
         raise TypeError("output must be a string")
     m, nrm = data["model"], data["normalization"]
@@ -381,14 +442,50 @@ def _parse(data: Any) -> IR:
             _int(ld["in_dim"], f"{where}.in_dim"), _int(ld["out_dim"], f"{where}.out_dim"),
             tuple(_floats(g, f"{where}.grids") for g in ld["grids"]),
             _floats(ld["bias"], f"{where}.bias"),
-            tuple(_parse_edge(e, f"{where}.edges[{n}]") for n, e in enumerate(ld["edges"])),
+            tuple(_parse_edge(e, f"{where}.edges[{n}]", current) for n, e in enumerate(ld["edges"])),
         ))
     gen = {_label(k, "generator key"): _label(v, f"generator.{k}") for k, v in dict(data.get("generator", {})).items()}
     report = data.get("report", {})
     if not isinstance(report, dict):
         raise TypeError("report must be an object")
     threshold, scales = _deployment(data.get("deployment", {}))
-    return IR(str(data["form"]), gen, model, norm, tuple(layers), report, threshold, scales, output)
+    ir = IR(str(data["form"]), gen, model, norm, tuple(layers), report, threshold, scales, output)
+    if current:
+        return replace(ir, domain=_domain(data["domain"])), False
+    if ir.form == "spline":  # its edges extrapolate by their own semantics; its domain is its grid range
+        return replace(ir, domain=grid_domain(ir.layers[0].grids, ir.model.k)), False
+    return ir, ir.form == "lite"
+
+
+def _domain(d: Any) -> Domain:
+    if not isinstance(d, dict):
+        raise TypeError("domain must be an object")
+    return Domain(_floats(d["lo"], "domain.lo"), _floats(d["hi"], "domain.hi"), _float(d["margin"], "domain.margin"))
+
+
+def grid_domain(grids: Any, k: int, margin: float = DEFAULT_DOMAIN_MARGIN) -> Domain:
+    """The domain a first layer's knot vectors [in][G+2k+1] span: each input's original grid
+    [t_k, t_{G+k}], which update_grid_from_samples sets to the training rows' range."""
+    g = np.asarray(grids, dtype=np.float64)
+    if g.ndim != 2 or g.shape[1] < 2 * k + 2:
+        raise ValueError("layers[0].grids must hold one knot vector per input to give the model's domain")
+    return Domain(tuple(float(v) for v in g[:, k]), tuple(float(v) for v in g[:, -k - 1]), margin)
+
+
+def migrate(ir: IR, parent: Extrapolation) -> IR:
+    """A format-1/2 lite IR as format 3: every kept edge's tail from its parent edge's base scale,
+    the domain from the parent's first-layer grid."""
+    if parent.sha256 != ir.model.sha256 or len(parent.scale_base) != len(ir.layers):
+        raise ValueError("the model given to migrate it is not the model it was extracted from (sha256)")
+    layers = []
+    for li, layer in enumerate(ir.layers):
+        tails = parent.tails(li, ir.margin)
+        if tails.shape != (layer.in_dim, layer.out_dim):
+            raise ValueError("the model given to migrate it has other layer widths")
+        edges = tuple(replace(e, tail=float(tails[e.i, e.j])) if isinstance(e, (SymbolicEdge, PPolyEdge)) else e
+                      for e in layer.edges)
+        layers.append(replace(layer, edges=edges))
+    return replace(ir, layers=tuple(layers), domain=parent.domain)
 
 
 def _deployment(d: Any) -> tuple[float, dict[str, float]]:
@@ -415,7 +512,7 @@ def validate(ir: IR) -> str | None:
     if not 1 <= k <= 5:
         return f"model.k={k} must be in 1..5"
     problem = (_validate_model_block(ir.model) or _validate_normalization(ir.normalization, w[0])
-               or _validate_deployment(ir))
+               or _validate_deployment(ir) or _validate_domain(ir.domain, w[0]))
     if problem:
         return problem
     if len(ir.layers) != len(w) - 1:
@@ -460,13 +557,28 @@ def _validate_normalization(nrm: Normalization, d: int) -> str | None:
 
 def _validate_deployment(ir: "IR") -> str | None:
     """The threshold and each intensity scale's reciprocal are float32 constants in the generated code."""
-    if not (math.isfinite(ir.threshold) and abs(ir.threshold) <= F32_MAX):
-        return "deployment.threshold must be finite inside the float32 range"
+    if not (math.isfinite(ir.threshold) and abs(ir.threshold) <= F32_MAX
+            and float(np.float32(ir.threshold)) == ir.threshold):  # the code compares a float margin with it
+        return f"deployment.threshold {ir.threshold!r} is not a float32 value (train writes float32 thresholds)"
     used = channels_of(ir.model.feature_names)
     if sorted(ir.intensity_scales) != sorted(used) and ir.intensity_scales:
         return f"deployment.intensity_scales must name the channels {used} the features use"
     if not all(scale_ok(v) for v in ir.intensity_scales.values()):
         return f"deployment.intensity_scales must be numbers in {MIN_SCALE:g}..{MAX_SCALE:g}"
+    return None
+
+
+def _validate_domain(dom: Domain | None, d: int) -> str | None:
+    """Ordered float32 ranges per input and a margin >= 0: the generated code compares z with
+    lo - margin and hi + margin in float32."""
+    if dom is None:
+        return None
+    if len(dom.lo) != d or len(dom.hi) != d:
+        return f"domain lo/hi must have {d} entries"
+    if not (0.0 <= dom.margin <= F32_MAX / 4) or not all(abs(v) <= F32_MAX / 4 for v in dom.lo + dom.hi):
+        return "domain lo, hi and margin must be finite inside a quarter of the float32 range, margin >= 0"
+    if any(a > b for a, b in zip(dom.lo, dom.hi)):
+        return "domain lo must not exceed hi"
     return None
 
 
@@ -484,7 +596,14 @@ def _validate_layer(layer: Layer, n_in: int, n_out: int, k: int, form: str) -> s
         return problem
     n_coef = layer.n_knots - k - 1
     seen = set()
+    kept: dict[int, tuple[float, float]] = {}
     for e in layer.edges:
+        if isinstance(e, (SymbolicEdge, PPolyEdge)):
+            if not (math.isfinite(e.tail) and abs(e.tail) <= F32_MAX):
+                return f"edge ({e.i}, {e.j}) has a tail outside the float32 range"
+            if kept.setdefault(e.i, e.domain) != e.domain:  # the generated code clamps each input once
+                return (f"edge ({e.i}, {e.j}): domain {list(e.domain)} differs from input {e.i}'s other "
+                        f"edges' {list(kept[e.i])} (the kept edges of one input share its fitted range)")
         if not (0 <= e.i < n_in and 0 <= e.j < n_out):
             return f"edge ({e.i}, {e.j}) out of range"
         if (e.i, e.j) in seen:

@@ -15,11 +15,12 @@ import numpy as np
 import sympy
 
 from .bspline import bspline_basis, silu
-from .manifest import IR, Layer, Normalization, PPolyEdge, SplineEdge, SymbolicEdge, parse_expr
+from .manifest import DEFAULT_OOD, IR, Domain, Layer, Normalization, PPolyEdge, SplineEdge, SymbolicEdge, parse_expr
 
 FLAG_NONFINITE = 1
 FLAG_OUT_OF_GRID = 2
 FLAG_CLIPPED = 4
+FLAG_OUT_OF_DOMAIN = 8
 
 
 @lru_cache(maxsize=4096)
@@ -28,12 +29,27 @@ def _edge_function(expr: str, names: tuple[str, ...]):
     return sympy.lambdify([sympy.Symbol("x"), *map(sympy.Symbol, names)], parsed, modules="numpy")
 
 
-def symbolic_edge(e: SymbolicEdge, x: np.ndarray) -> np.ndarray:
-    """phi(x) = expr(x; params) for x [B] -> [B]."""
+def formula(e: SymbolicEdge, x: np.ndarray) -> np.ndarray:
+    """expr(x; params) for x [B] -> [B], without the clamp: the fitted formula itself."""
     names = tuple(sorted(e.params))
     fn = _edge_function(e.expr, names)
     out = fn(x, *(e.params[n] for n in names))
     return np.broadcast_to(np.asarray(out, dtype=np.float64), x.shape)
+
+
+def symbolic_edge(e: SymbolicEdge, x: np.ndarray) -> np.ndarray:
+    """phi(x) for x [B] -> [B]: the formula on x clamped into the domain, then the tail beyond it."""
+    c = np.clip(x, *e.domain)
+    return extrapolated(formula(e, c), x, c, e.tail)
+
+
+def extrapolated(inside: np.ndarray, x: np.ndarray, c: np.ndarray, tail: float) -> np.ndarray:
+    """A kept edge's value from its value at c = clamp(x) (``inside``): + tail * (silu(x) - silu(c)),
+    exactly 0 where x is inside (x == c); the parent edge's SiLU asymptote beyond its range."""
+    if tail == 0.0:
+        return inside
+    with np.errstate(over="ignore", invalid="ignore"):
+        return inside + np.where(x == c, 0.0, tail * (silu(x) - silu(c)))
 
 
 def spline_edge(e: SplineEdge, basis: np.ndarray, base: np.ndarray) -> np.ndarray:
@@ -42,8 +58,8 @@ def spline_edge(e: SplineEdge, basis: np.ndarray, base: np.ndarray) -> np.ndarra
 
 
 def ppoly_edge(e: PPolyEdge, x: np.ndarray) -> np.ndarray:
-    """phi(x) for x [B] -> [B]: x clamped into [breaks[0], breaks[-1]], Horner on its piece."""
-    return ppoly_values(np.asarray(e.breaks), np.asarray(e.coef), x)
+    """phi(x) for x [B] -> [B]: x clamped into [breaks[0], breaks[-1]], Horner on its piece, the tail beyond."""
+    return extrapolated(ppoly_values(np.asarray(e.breaks), np.asarray(e.coef), x), x, np.clip(x, *e.domain), e.tail)
 
 
 def ppoly_values(b: np.ndarray, c: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -145,7 +161,7 @@ def normalize(nrm: Normalization, X: np.ndarray) -> tuple[np.ndarray, np.ndarray
     """The generated code's normalisation, z = clip((x - mean) * (1/std), -clip, clip): a product by
     the reciprocal the code stores, not a division (they differ by an ulp). X [B, d] -> (z, flags)."""
     X = np.asarray(X, dtype=np.float64)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
         z = (X - np.asarray(nrm.mean)) * np.asarray(nrm.inv_std)
         clipped = (np.abs(z) > nrm.clip).any(axis=1)
     z = np.clip(z, -nrm.clip, nrm.clip)
@@ -153,13 +169,34 @@ def normalize(nrm: Normalization, X: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return z, flags
 
 
+def traversable(margin: np.ndarray, flags: np.ndarray, threshold: float, ood: str = DEFAULT_OOD) -> np.ndarray:
+    """The decision of NAME_classify_f32_batch and NAME.predict: margin > threshold, never for a cell
+    with a non-finite input, and under the "unknown" policy never for a cell out of the model's domain."""
+    undecided = FLAG_NONFINITE | (FLAG_OUT_OF_DOMAIN if ood == "unknown" else 0)
+    return ((np.asarray(flags) & undecided) == 0) & (np.asarray(margin) > threshold)
+
+
+def domain_bounds(domain: Domain) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds a cell's normalised inputs must stay within, [lo - margin], [hi + margin]."""
+    return np.asarray(domain.lo) - domain.margin, np.asarray(domain.hi) + domain.margin
+
+
+def out_of_domain(domain: Domain, z: np.ndarray) -> np.ndarray:
+    """Rows [B] of the normalised (clipped) inputs z [B, d] with some input beyond the domain bounds."""
+    lo, hi = domain_bounds(domain)
+    with np.errstate(invalid="ignore"):
+        return ~((z >= lo) & (z <= hi)).all(axis=1)
+
+
 def forward_normalized(ir: IR, Z: np.ndarray, magnitude: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Normalised inputs [B, d] -> (logits, flags); a row with any NaN/Inf gives zeros + the flag.
-    ``magnitude``: see ``layer_forward`` (summed over the layers)."""
+    """Normalised inputs [B, d] -> (logits, flags); a row with any NaN/Inf gives zeros + the flag; a
+    row outside the domain (``out_of_domain``) FLAG_OUT_OF_DOMAIN. ``magnitude``: see ``layer_forward``."""
     v = np.asarray(Z, dtype=np.float64)
     nan_rows = ~np.isfinite(v).all(axis=1)
     v = np.where(nan_rows[:, None], 0.0, v)
     flags = np.zeros(v.shape[0], dtype=np.int64)
+    if ir.domain is not None:
+        flags |= np.where(out_of_domain(ir.domain, v), FLAG_OUT_OF_DOMAIN, 0)
     for layer in ir.layers:
         v, off = layer_forward(layer, ir.model.k, v, magnitude)
         flags |= np.where(off, FLAG_OUT_OF_GRID, 0)

@@ -1,7 +1,8 @@
 """From a lite IR manifest to one formula per logit, simplified per edge, CSE'd for the whole model.
 
 The formula's inputs are the normalised features z_i = clamp((x_i - mean_i)/std_i, -clip, clip),
-named ``z0 .. z{d-1}``; the normalisation itself stays in the manifest. Polynomial edges are put
+named ``z0 .. z{d-1}``; the normalisation itself stays in the manifest. A symbolic edge reads its
+input clamped into its domain and adds its tail beyond it (manifest.SymbolicEdge). Polynomial edges are put
 in Horner form (the only per-edge rewrite that helps; the other families are emitted minimal),
 and sympy.simplify is never called on the network. Whole-model CSE runs twice -- sympy.cse and a
 CasADi SX function with {"cse": True} -- and the report keeps both operation counts.
@@ -112,13 +113,25 @@ def ppoly_function(e: PPolyEdge, name: str):
     return implemented_function(sympy.Function(name), value)
 
 
+def _silu(x: sympy.Expr) -> sympy.Expr:
+    return x / (1 + sympy.exp(-x))
+
+
+def bounded_expr(e: SymbolicEdge, x: sympy.Expr) -> sympy.Expr:
+    """The edge at input x: its formula on c = clamp(x, domain), plus tail * (silu(x) - silu(c))."""
+    lo, hi = (sympy.Float(v, 17) for v in e.domain)
+    c = sympy.Min(sympy.Max(x, lo, evaluate=False), hi, evaluate=False)
+    term = edge_expr(e).xreplace({X: c})
+    return term + sympy.Float(e.tail, 17) * (_silu(x) - _silu(c)) if e.tail else term
+
+
 def layer_exprs(ir: IR, li: int, inputs: list[sympy.Expr]) -> list[sympy.Expr]:
     layer = ir.layers[li]
     out = [sympy.Float(b, 17) for b in layer.bias]
     terms: list[list[sympy.Expr]] = [[] for _ in out]
     for e in layer.edges:
         if isinstance(e, SymbolicEdge):
-            terms[e.j].append(edge_expr(e).xreplace({X: inputs[e.i]}))
+            terms[e.j].append(bounded_expr(e, inputs[e.i]))
         elif isinstance(e, SplineEdge):
             fn = spline_function(e, layer.grids[e.i], ir.model.k, f"spline{li}_{e.i}_{e.j}")
             terms[e.j].append(fn(inputs[e.i]))
@@ -200,7 +213,10 @@ def casadi_function(ir: IR):
             if isinstance(e, SymbolicEdge):
                 names = sorted(e.params)
                 f = sympy.lambdify([X, *[sympy.Symbol(n) for n in names]], parse_expr(e.expr, e.params), modules=[fns])
-                out[e.j] = out[e.j] + f(x, *[e.params[n] for n in names])
+                c = ca.fmin(ca.fmax(x, e.domain[0]), e.domain[1])
+                out[e.j] = out[e.j] + f(c, *[e.params[n] for n in names])
+                if e.tail:
+                    out[e.j] = out[e.j] + e.tail * (x / (1 + ca.exp(-x)) - c / (1 + ca.exp(-c)))
             elif isinstance(e, SplineEdge):
                 out[e.j] = out[e.j] + _casadi_spline(ca, e, layer.grids[e.i], ir.model.k, x)
             elif isinstance(e, PPolyEdge):
@@ -213,6 +229,7 @@ def casadi_function(ir: IR):
 
 def _casadi_ppoly(ca, e: PPolyEdge, x):
     xc = ca.fmin(ca.fmax(x, e.breaks[0]), e.breaks[-1])
+    tail = e.tail * (x / (1 + ca.exp(-x)) - xc / (1 + ca.exp(-xc))) if e.tail else 0.0
     acc = None
     for m in range(len(e.coef) - 1, -1, -1):
         loc = xc - e.breaks[m]
@@ -220,7 +237,7 @@ def _casadi_ppoly(ca, e: PPolyEdge, x):
         for c in reversed(e.coef[m][:-1]):
             poly = poly * loc + c
         acc = poly if acc is None else ca.if_else(xc < e.breaks[m + 1], poly, acc)
-    return acc
+    return acc + tail
 
 
 def _casadi_spline(ca, e: SplineEdge, grid, k: int, x):

@@ -184,7 +184,8 @@ def grouped_formula(ir: IR, digits: int = DIGITS) -> str:
             m.absorb(hidden[i], scale)
     what = "m = logit_traversable - logit_not_traversable (traversable where m > 0)"
     lines = [f"TravKAN-Lite: {what}; z[f] = clamp((f - mean_f)/std_f, -{ir.normalization.clip:g}, "
-             f"{ir.normalization.clip:g})", ""]
+             f"{ir.normalization.clip:g}); inside each input's fitted range (beyond it an edge continues along "
+             "its parent's SiLU: docs/symbolic.md)", ""]
     lines += m.lines("m")
     for i in sorted(named):
         lines += [""] + hidden[i].lines(f"h{i}")

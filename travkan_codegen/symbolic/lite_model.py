@@ -2,7 +2,9 @@
 (one vectorised call per family and one for all piecewise cubics of a layer) and its size.
 
 The last layer has one node, the margin m = logit1 - logit0; the logits are (-m/2, m/2) as in the
-IR's margin output. The search (``search.py``) builds it, the joint refit (``refit.py``) tunes it in
+IR's margin output. Every kept edge is bounded as the IR's are: its formula sees its input clamped
+into the range it was fitted on, and beyond it the parent edge's SiLU asymptote takes over
+(``Bounds``). The search (``search.py``) builds it, the joint refit (``refit.py``) tunes it in
 place, and ``pipeline.to_ir`` writes it as the lite IR manifest.
 """
 
@@ -12,11 +14,30 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..ir.bspline import silu
 from ..ir.manifest import Normalization
 from ..ir.reference import margin_logits, normalize, ppoly_batch, ppoly_tables
 from .families import FAMILIES
 from .fit import EdgeFit, Unit
 from .ppoly import evaluate as ppoly_evaluate
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """One layer's fitted input ranges lo, hi [in] (the data range of each input's samples) and the
+    parent's SiLU base scale of every edge, tail [in, out] (the output layer in margin form)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    tail: np.ndarray
+
+    def clamp(self, v: np.ndarray) -> np.ndarray:
+        return np.clip(v, self.lo, self.hi)
+
+    def beyond(self, v: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """silu(v) - silu(c) [B, in], exactly 0 inside the ranges (v == c)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return np.where(v == c, 0.0, silu(v) - silu(c))
 
 
 @dataclass
@@ -31,6 +52,7 @@ class LiteLayer:
 class Lite:
     layers: list[LiteLayer]
     normalization: Normalization
+    bounds: tuple[Bounds, ...]
     units: dict[tuple[int, int], Unit] = field(default_factory=dict)  # (layer, input) -> its samples
     refit_info: dict = field(default_factory=dict)
 
@@ -38,8 +60,8 @@ class Lite:
         return normalize(self.normalization, X)[0]
 
     def margin_normalized(self, z: np.ndarray) -> np.ndarray:
-        for layer in self.layers:
-            z = layer_forward(layer, z)
+        for layer, bounds in zip(self.layers, self.bounds):
+            z = layer_forward(layer, bounds, z)
         return z[:, 0]
 
     def margin(self, X: np.ndarray) -> np.ndarray:
@@ -49,26 +71,39 @@ class Lite:
         return margin_logits(self.margin(X)[:, None])
 
 
-def edge_values(f: EdgeFit, x: np.ndarray) -> np.ndarray:
-    """One edge's emitted function (its constant lives in the bias) at x [B]."""
-    if f.status == "symbolic":
-        return FAMILIES[f.family].evaluate(x, f.params)
-    if f.status == "ppoly":
-        return ppoly_evaluate(f.ppoly.breaks, f.ppoly.pieces, x)
-    return np.zeros_like(x)
+def edge_values(f: EdgeFit, bounds: Bounds, x: np.ndarray) -> np.ndarray:
+    """One edge's emitted function (its constant lives in the bias) at x [B], bounded as in layer_forward."""
+    if f.status not in ("symbolic", "ppoly"):
+        return np.zeros_like(x)
+    c = np.clip(x, bounds.lo[f.i], bounds.hi[f.i])
+    inside = (FAMILIES[f.family].evaluate(c, f.params) if f.status == "symbolic"
+              else ppoly_evaluate(f.ppoly.breaks, f.ppoly.pieces, c))
+    with np.errstate(over="ignore", invalid="ignore"):
+        return inside + bounds.tail[f.i, f.j] * np.where(x == c, 0.0, silu(x) - silu(c))
 
 
-def layer_forward(layer: LiteLayer, z: np.ndarray) -> np.ndarray:
-    """bias + symbolic groups (one vectorised call per family) + every piecewise cubic at once."""
-    out = np.tile(layer.bias, (z.shape[0], 1))
+def layer_forward(layer: LiteLayer, bounds: Bounds, v: np.ndarray) -> np.ndarray:
+    """bias + the kept edges' tails beyond their ranges + symbolic groups (one vectorised call per
+    family) + every piecewise cubic at once, the formulas on the clamped inputs."""
+    c = bounds.clamp(v)
+    out = np.tile(layer.bias, (v.shape[0], 1)) + bounds.beyond(v, c) @ kept_tails(layer, bounds)
     for name, (ii, jj, P) in symbolic_groups(layer).items():
-        vals = FAMILIES[name].evaluate(z[:, ii], list(P.T))
+        vals = FAMILIES[name].evaluate(c[:, ii], list(P.T))
         np.add.at(out.T, jj, vals.T)
     pp = [f for f in layer.fits if f.status == "ppoly"]
     if pp:
-        vals = ppoly_batch(ppoly_tables([(f.ppoly.breaks, f.ppoly.pieces) for f in pp]), z[:, [f.i for f in pp]])
+        vals = ppoly_batch(ppoly_tables([(f.ppoly.breaks, f.ppoly.pieces) for f in pp]), c[:, [f.i for f in pp]])
         np.add.at(out.T, np.array([f.j for f in pp]), vals.T)
     return out
+
+
+def kept_tails(layer: LiteLayer, bounds: Bounds) -> np.ndarray:
+    """[in, out]: the parent's base scale of every kept (symbolic or piecewise-cubic) edge, else 0."""
+    t = np.zeros_like(bounds.tail)
+    for f in layer.fits:
+        if f.status in ("symbolic", "ppoly"):
+            t[f.i, f.j] = bounds.tail[f.i, f.j]
+    return t
 
 
 def symbolic_groups(layer: LiteLayer) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:

@@ -23,13 +23,14 @@ import torch
 
 from ..data.table import FeatureTable, check_feature_names
 from ..errors import InputError
-from ..ir.lowering import generator, model_info, with_deployment
+from ..ir.lowering import extrapolation, generator, model_info, with_deployment
 from ..ir.manifest import IR, Layer, PPolyEdge, PrunedEdge, SymbolicEdge
+from ..ir.reference import normalize
 from ..model.metrics import MetricError, average_precision, balanced_accuracy, roc_auc
 from .assemble import count_ops
 from .fit import EdgeFit, Unit
 from .ladder import EdgeLadder, build_ladders
-from .lite_model import Lite, LiteLayer, n_params
+from .lite_model import Bounds, Lite, LiteLayer, n_params
 from .model_arrays import LayerArrays, margin_layer, model_arrays
 from .search import Constraint, Point, Rows, Search
 from .sensitivity import build_units, row_weights
@@ -141,16 +142,18 @@ def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = No
         raise InputError(f"{where}: {len(fit_table)} rows to fit on are too few to cover the edge domains "
                          f"(need >= {MIN_ROWS})")
     l0, l1 = layers[0], margin_layer(layers[1])
-    template = Lite([LiteLayer(l0.coef.shape[0], l0.coef.shape[1], np.zeros(l0.coef.shape[1])),
-                     LiteLayer(l1.coef.shape[0], 1, np.zeros(1))], norm)
-    z = template.normalize(fit_table.X)
+    z = normalize(norm, fit_table.X)[0]
     h = _hidden(l0, z)
     if not np.isfinite(h).all():
         raise InputError(f"{where}: the model produces non-finite hidden values on this table")
+    bounds = (Bounds(z.min(0), z.max(0), l0.scale_base * l0.mask), Bounds(h.min(0), h.max(0), l1.scale_base * l1.mask))
+    template = Lite([LiteLayer(l0.coef.shape[0], l0.coef.shape[1], np.zeros(l0.coef.shape[1])),
+                     LiteLayer(l1.coef.shape[0], 1, np.zeros(1))], norm, bounds)
     margin = l1.forward(h)[:, 0]
     rho = row_weights(margin)
     rows = _sample(len(fit_table), MAX_SAMPLE_ROWS, SEED)
-    units = build_units(l0, l1, z[rows], h[rows], rho[rows], (z.min(0), z.max(0)), (h.min(0), h.max(0)), norm.clip)
+    units = build_units(l0, l1, z[rows], h[rows], rho[rows], (bounds[0].lo, bounds[0].hi), (bounds[1].lo, bounds[1].hi),
+                        norm.clip)
     for u in units:
         if not (np.isfinite(u.y).all() and np.isfinite(u.sens2).all()):
             raise InputError(f"{where}: non-finite edge samples on layer {u.layer} input {u.i}")
@@ -163,7 +166,7 @@ def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = No
     masked = [EdgeFit(lad.layer, lad.i, lad.j, "pruned", "constant", "0", (), 0.0, reason="masked in the model")
               for lad in ladders if masks[lad.layer][lad.i, lad.j] == 0.0]
     fit_rows = _sample(len(fit_table), FIT_ROWS, SEED + 1)
-    zv = template.normalize(val.X)
+    zv = normalize(norm, val.X)[0]
     mv = l1.forward(_hidden(l0, zv))[:, 0]
     search = Search(template, live, masked, Rows(z[fit_rows], margin[fit_rows], rho[fit_rows]),
                     Rows(z[rows], margin[rows], rho[rows]), h[rows], Rows(zv, mv, row_weights(mv), val.y),
@@ -195,27 +198,23 @@ def extract(model, table: FeatureTable, where: str = "--data", val: FeatureTable
 # -- the IR ------------------------------------------------------------------------------------
 def to_ir(lite: Lite, model, report: dict) -> IR:
     layers = []
-    for layer in lite.layers:
+    for layer, bounds in zip(lite.layers, lite.bounds):
         edges = []
         for f in layer.fits:
+            tail = float(bounds.tail[f.i, f.j])
             if f.status == "symbolic":
                 params = {f"p{n}": float(v) for n, v in enumerate(f.params)}
-                edges.append(SymbolicEdge(f.i, f.j, f.family, f.expr, params, _domain(lite, f),
-                                          {"rms": f.rms, "linf": f.linf, "logit_rms": f.logit_rms}))
+                edges.append(SymbolicEdge(f.i, f.j, f.family, f.expr, params, (float(bounds.lo[f.i]), float(bounds.hi[f.i])),
+                                          {"rms": f.rms, "linf": f.linf, "logit_rms": f.logit_rms}, tail))
             elif f.status == "ppoly":
                 edges.append(PPolyEdge(f.i, f.j, tuple(float(b) for b in f.ppoly.breaks),
-                                       tuple(tuple(float(c) for c in row) for row in f.ppoly.pieces)))
+                                       tuple(tuple(float(c) for c in row) for row in f.ppoly.pieces), tail))
             else:
                 edges.append(PrunedEdge(f.i, f.j, f.reason, float(f.contribution)))
         layers.append(Layer(layer.in_dim, layer.out_dim, (), tuple(float(b) for b in layer.bias), tuple(edges)))
     widths = [layers[0].in_dim, layers[0].out_dim, 2]
     return with_deployment(IR("lite", generator(), model_info(model, widths, model.layers[0].k), lite.normalization,
-                              tuple(layers), report, output="margin"), model)
-
-
-def _domain(lite: Lite, f: EdgeFit) -> tuple[float, float]:
-    unit = lite.units[(f.layer, f.i)]
-    return float(unit.lo), float(unit.hi)
+                              tuple(layers), report, output="margin", domain=extrapolation(model).domain), model)
 
 
 # -- report --------------------------------------------------------------------------------------

@@ -16,7 +16,7 @@ import torch
 
 from .families import FAMILIES
 from .fit import remeasure
-from .lite_model import Lite, symbolic_groups
+from .lite_model import Lite, kept_tails, symbolic_groups
 from .ppoly import conversion
 
 MAX_ITER = 50
@@ -53,8 +53,8 @@ class _PPolyGroup:
         self.hi = torch.as_tensor([f.ppoly.breaks[-1] for f in fits])
         self.coef = torch.tensor(coef, requires_grad=True)
 
-    def __call__(self, v: torch.Tensor) -> torch.Tensor:
-        x = torch.clamp(v[:, self.ii], self.lo, self.hi)
+    def __call__(self, c: torch.Tensor) -> torch.Tensor:
+        x = torch.clamp(c[:, self.ii], self.lo, self.hi)
         m = (x[:, :, None] >= self.inner[None]).sum(dim=2)
         rows = torch.arange(len(self.fits))[None, :]
         u = x - self.start[rows, m]
@@ -77,6 +77,9 @@ class _TorchLite:
         self.groups = []  # per layer: list of (name, ii, onehot, P leaf, fits)
         self.ppoly = []
         self.biases = []
+        # per layer: the fitted input ranges and the kept edges' tails (constants: the refit moves neither)
+        self.bounds = [(torch.as_tensor(b.lo), torch.as_tensor(b.hi), torch.as_tensor(kept_tails(layer, b)))
+                       for layer, b in zip(lite.layers, lite.bounds)]
         for layer in lite.layers:
             gs = []
             for name, (ii, jj, P) in symbolic_groups(layer).items():
@@ -95,12 +98,15 @@ class _TorchLite:
     def margin(self, z: torch.Tensor) -> torch.Tensor:
         v = z
         for li in range(len(self.biases)):
-            out = self.biases[li].expand(v.shape[0], -1)
+            lo, hi, tails = self.bounds[li]
+            c = torch.clamp(v, lo, hi)
+            beyond = torch.where(v == c, torch.zeros_like(v), torch.nn.functional.silu(v) - torch.nn.functional.silu(c))
+            out = self.biases[li].expand(v.shape[0], -1) + beyond @ tails
             for name, ii, onehot, P, _ in self.groups[li]:
-                vals = FAMILIES[name].evaluate(v[:, ii], [P[:, q] for q in range(P.shape[1])], xp=torch)
+                vals = FAMILIES[name].evaluate(c[:, ii], [P[:, q] for q in range(P.shape[1])], xp=torch)
                 out = out + vals @ onehot
             if self.ppoly[li] is not None:
-                out = out + self.ppoly[li](v)
+                out = out + self.ppoly[li](c)
             v = out
         return v[:, 0]
 

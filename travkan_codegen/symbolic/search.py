@@ -139,7 +139,7 @@ class Search:
             layers[f.layer].bias[f.j] += f.const
         for li, layer in enumerate(layers):
             layer.fits = sorted((f for f in fits if f.layer == li), key=lambda f: (f.j, f.i))
-        return Lite(layers, t.normalization, t.units)
+        return Lite(layers, t.normalization, t.bounds, t.units)
 
     def _replace(self, lite: Lite, changed: dict[int, Rung]) -> None:
         """Swap the changed edges' decisions, moving constants between the edge and the bias."""
@@ -154,9 +154,9 @@ class Search:
 
     def _output_slope(self, lite: Lite) -> np.ndarray:
         """g_j'(h_j) of the Lite's output edges at the sampled rows' (full-model) hidden values."""
-        out_layer = lite.layers[-1]
+        out_layer, bounds = lite.layers[-1], lite.bounds[-1]
         by_input = {f.i: f for f in out_layer.fits}
-        return slope(lambda j, x: edge_values(by_input[j], x), self.h_sample)
+        return slope(lambda j, x: edge_values(by_input[j], bounds, x), self.h_sample)
 
     def judge(self, tau: float, lite: Lite) -> Point:
         auc, bal = scores(self.val.y, lite.margin_normalized(self.val.z))
