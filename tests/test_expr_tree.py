@@ -6,6 +6,8 @@ holds, whatever its family label says (the fixture's exp, tanh, cubic and ration
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import shutil
 
 import numpy as np
@@ -209,8 +211,7 @@ def relabel(ir: IR) -> IR:
     """Every symbolic edge's label replaced: "linear" where it is not linear, else "custom"."""
     layers = []
     for layer in ir.layers:
-        es = tuple(SymbolicEdge(e.i, e.j, "custom" if e.family == "linear" else "linear", e.expr, e.params, e.domain,
-                                e.fit_error) if isinstance(e, SymbolicEdge) else e for e in layer.edges)
-        layers.append(Layer(layer.in_dim, layer.out_dim, layer.grids, layer.bias, es))
-    return IR.from_dict(IR(ir.form, ir.generator, ir.model, ir.normalization, tuple(layers), ir.report,
-                           output=ir.output).to_dict())
+        es = tuple(replace(e, family="custom" if e.family == "linear" else "linear") if isinstance(e, SymbolicEdge)
+                   else e for e in layer.edges)
+        layers.append(replace(layer, edges=es))
+    return IR.from_dict(replace(ir, layers=tuple(layers)).to_dict())

@@ -75,11 +75,9 @@ def test_older_spline_manifests_load_with_their_grid_domain_and_other_formats_ar
     del data["output"]
     with pytest.raises(InputError, match="missing key 'output'"):
         IR.from_json(_write(tmp_path, data))
-    for key in ("domain",):
-        data = json.loads(lite_ir().to_json())
-        del data[key]
-        with pytest.raises(InputError, match=f"missing key '{key}'"):
-            IR.from_json(_write(tmp_path, data))
+    data = json.loads(lite_ir().to_json())
+    del data["domain"]
+    assert IR.from_json(_write(tmp_path, data)).domain is None  # stated by choice: nothing is out of it
     data = json.loads(lite_ir().to_json())
     del next(e for e in data["layers"][0]["edges"] if e["kind"] == "symbolic")["tail"]
     with pytest.raises(InputError, match="missing key 'tail'"):

@@ -80,7 +80,8 @@ def thresholded(tmp_path_factory):
     logits, _ = reference.forward(ir, X)
     ir = replace(ir, threshold=float(np.float32(np.median(logits[:, 1] - logits[:, 0]))))
     tmp = tmp_path_factory.mktemp("thr")
-    files = {**render(ir, "c", "tk_thr"), **render(ir, "numpy", "tk_thr_np")}
+    # "decide": these rows lie far outside the fixture's domain, and the threshold is what is tested here
+    files = {**render(ir, "c", "tk_thr", ood="decide"), **render(ir, "numpy", "tk_thr_np", ood="decide")}
     for name, text in files.items():
         (tmp / name).write_text(text)
     cm = parity.build_c_model(tmp / "tk_thr.c", tmp / "tk_thr.h", "tk_thr")
@@ -113,6 +114,29 @@ def test_classify_f32_batch_equals_reference_decisions(thresholded):
     assert 0.3 < decided[ok].mean() < 0.7  # the threshold splits the cells: the test has teeth
     np.testing.assert_array_equal(npm.predict(X32.astype(np.float64))[clear], margin[clear] > ir.threshold)
     assert not npm.predict(X32.astype(np.float64))[5:8].any()
+
+
+def test_unknown_policy_never_calls_a_cell_out_of_the_domain_traversable(thresholded, tmp_path):
+    """export --ood unknown: the same model decides every cell as "decide" does, except those flagged
+    OUT_OF_DOMAIN, which are never traversable; the header and the NumPy module state the policy."""
+    ir, decide_c, decide_np, _, X = thresholded
+    files = {**render(ir, "c", "tk_unk", ood="unknown"), **render(ir, "numpy", "tk_unk_np", ood="unknown")}
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    assert '#define TK_UNK_OOD_POLICY "unknown"' in files["tk_unk.h"] and "#define TK_UNK_OOD_UNKNOWN 1" in files["tk_unk.h"]
+    cm = parity.build_c_model(tmp_path / "tk_unk.c", tmp_path / "tk_unk.h", "tk_unk")
+    npm = parity.load_numpy_source(files["tk_unk_np.py"], "tk_unk_np")
+    X32 = X.astype(np.float32)
+    decided, _ = cm.classify(X32)
+    _, row_flags = cm.f32_rows(X32)
+    ood = (row_flags & reference.FLAG_OUT_OF_DOMAIN) != 0
+    assert 0.1 < ood.mean() < 0.9  # both kinds of rows: the test has teeth
+    before, _ = decide_c.classify(X32)
+    np.testing.assert_array_equal(decided, np.where(ood, 0, before))
+    assert before[ood].any()  # "decide" called some of them traversable
+    np.testing.assert_array_equal(npm.predict(X), decide_np.predict(X) & ~ood)
+    _, ref_flags = reference.forward(ir, X32.astype(np.float64))
+    np.testing.assert_array_equal((ref_flags & reference.FLAG_OUT_OF_DOMAIN) != 0, ood)
 
 
 TINY = "hidden = 3\nbatch_size = 2000\ngrid_update_epochs = 1\n[[stages]]\ngrid = 4\nepochs = 3\n"

@@ -15,7 +15,8 @@ layer without spline edges may omit its grids. Format 3 adds bounded extrapolati
 domain: every symbolic and piecewise-cubic edge holds a ``tail`` (outside its domain the edge is
 its value at the domain's end plus tail * (silu(x) - silu(end)), the parent spline edge's own
 asymptote), and the top-level ``domain`` holds the normalised inputs' training range and the
-margin beyond which a cell is out of the model's domain. Format 1 and 2 spline manifests load as
+margin beyond which a cell is out of the model's domain (absent: no cell is ever out of it; the
+symbolic stage and lowering always write it). Format 1 and 2 spline manifests load as
 format 3 (their domain is their first layer's grid range); a format 1 or 2 lite manifest has no
 tails, so it is refused unless the model it came from is given to migrate it
 (``Extrapolation``); anything else is refused.
@@ -450,8 +451,8 @@ def _parse(data: Any) -> tuple[IR, bool]:
         raise TypeError("report must be an object")
     threshold, scales = _deployment(data.get("deployment", {}))
     ir = IR(str(data["form"]), gen, model, norm, tuple(layers), report, threshold, scales, output)
-    if current:
-        return replace(ir, domain=_domain(data["domain"])), False
+    if current:  # a manifest may state no domain: then no cell is ever out of it
+        return replace(ir, domain=_domain(data["domain"]) if "domain" in data else None), False
     if ir.form == "spline":  # its edges extrapolate by their own semantics; its domain is its grid range
         return replace(ir, domain=grid_domain(ir.layers[0].grids, ir.model.k)), False
     return ir, ir.form == "lite"

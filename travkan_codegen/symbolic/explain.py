@@ -22,7 +22,7 @@ import sympy
 from ..atomic import write_text_atomic
 from ..ir.bspline import bspline_basis, silu
 from ..ir.manifest import IR, PPolyEdge, SplineEdge, SymbolicEdge
-from ..ir.reference import forward_normalized, normalize, ppoly_edge, spline_edge
+from ..ir.reference import extrapolated, forward_normalized, normalize, ppoly_edge, spline_edge
 from ..ir.tree import evaluate
 from .assemble import edge_expr
 from .families import library
@@ -38,10 +38,11 @@ FAMILY_OF_TREE = {f.tree: f for f in library()}  # the family whose formula an e
 
 def edge_values(ir: IR, li: int, e, x: np.ndarray) -> np.ndarray:
     """The edge the manifest holds at x [B]: a symbolic edge by its expression (its family label
-    is only a name, and a manifest may say "custom")."""
+    is only a name, and a manifest may say "custom"), clamped into its domain, its tail beyond."""
     layer = ir.layers[li]
     if isinstance(e, SymbolicEdge):
-        return evaluate(e.tree, x, e.params)
+        c = np.clip(x, *e.domain)
+        return extrapolated(evaluate(e.tree, c, e.params), x, c, e.tail)
     if isinstance(e, PPolyEdge):
         return ppoly_edge(e, x)
     if isinstance(e, SplineEdge):
@@ -61,7 +62,7 @@ def feature_ranking(ir: IR, X: np.ndarray) -> list[tuple[str, float]]:
     """RMS change of the Lite margin when feature i's first-layer edges are held at their mean."""
     acts = layer_inputs(ir, X)
     z, h = acts[0], acts[1]
-    rest = replace(ir, layers=ir.layers[1:])
+    rest = replace(ir, layers=ir.layers[1:], domain=None)  # the domain is the first layer's inputs'
     base, _ = forward_normalized(rest, h)
     m0 = base[:, 1] - base[:, 0]
     scores = []
