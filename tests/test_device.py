@@ -1,6 +1,6 @@
 """Training on a chosen device: --device auto|cpu|cuda resolves against torch's CUDA check (mocked
 here both ways), a CUDA request without CUDA is one line and exit 2, the KAN's tensors follow the
-model's device (checked on torch's 'meta' device, which holds no data but refuses a mix of devices),
+model's device (checked with torch's 'meta' device as the default, which refuses a mix of devices),
 and where CUDA exists the protocol, its grid stages and the baselines run there (``cuda`` marker)."""
 
 from __future__ import annotations
@@ -43,14 +43,20 @@ def test_cuda_request_without_cuda_is_one_line_and_writes_nothing(tmp_path, caps
 
 
 def test_kan_tensors_follow_the_model_device():
-    """The forward pass (the basis: span search, de Boor, scatter, normalisation) on 'meta': a tensor
-    made on the CPU inside it would raise a device mismatch. (The least-squares refits run on the CPU
-    by design, so the grid stages are checked on CUDA below.)"""
-    model = TravKAN([f"f{i}" for i in range(5)], hidden=3, grid_size=4).to("meta")
-    out = model(torch.empty(64, 5, device="meta"))
-    assert out.device.type == "meta" and out.shape == (64, 2)
-    with pytest.raises((RuntimeError, NotImplementedError)):
-        model.layers[0](torch.empty(64, 5))  # a CPU batch into the meta model: refused, not silently mixed
+    """The forward and backward passes (span search, de Boor, the sparse products) and the grid update
+    with 'meta' as the default device: a tensor made inside without the model's device would land on
+    'meta' and refuse to mix with the CPU ones. (The least-squares refits run on the CPU by design, so
+    the grid stages are checked on CUDA below.)"""
+    model = TravKAN([f"f{i}" for i in range(5)], hidden=3, grid_size=4)
+    x = torch.randn(64, 5)
+    with torch.device("meta"):
+        with pytest.raises(RuntimeError):  # the detector works: a default-device tensor does not mix
+            torch.arange(5) + x[0]
+        out = model(x)
+        out.sum().backward()
+        model.update_grids(x)
+    assert out.device.type == "cpu" and out.shape == (64, 2)
+    assert all(p.grad is not None and p.grad.device.type == "cpu" for p in model.parameters())
 
 
 def test_psvm_refuses_a_gpu():

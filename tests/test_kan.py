@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from travkan_codegen.model.kan import KANLayer, TravKAN, b_spline_basis, extend_grid, fit_coefficients
+from torch.nn import functional as F
+
+from travkan_codegen.model.kan import KANLayer, TravKAN, _SplineProduct, b_spline_basis, extend_grid, fit_coefficients
 
 
 def cox_de_boor(x: float, t: list[float], m: int, p: int) -> float:
@@ -159,3 +161,30 @@ def test_layer_equals_pykan_kanlayer(pykan, dtype, tol):
     y_ours = ours(xt)
     err = ((y_ours - y_theirs).abs() / y_theirs.abs().clamp(min=1.0)).max().item()
     assert err <= tol, err
+
+
+def test_spline_product_gradients_pass_gradcheck():
+    """The custom backward (sparse transposed product for the weights, de Boor derivatives for x)
+    against finite differences in float64, on quantile knots, with points outside the grid and NaN-free."""
+    layer = random_layer(3, 4, 6, seed=7)
+    layer.update_grid_from_samples(torch.randn(500, 3, dtype=torch.float64))
+    x = (torch.randn(40, 3, dtype=torch.float64) * 1.5).requires_grad_()
+    w = torch.randn(3 * (6 + 9) + 3, 5, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda x, w: _SplineProduct.apply(x, w, layer.grid, 3), (x, w))
+
+
+@pytest.mark.parametrize("G", [5, 48])
+def test_layer_gradients_equal_autograd_through_the_dense_basis(G):
+    """The same forward and the same gradients (x and every parameter) as autograd through the dense
+    [B, in, G+k] basis: the layer is today's layer, only cheaper."""
+    layer = random_layer(4, 3, G, seed=8)
+    layer.update_grid_from_samples(torch.randn(800, 4, dtype=torch.float64))
+    x = torch.cat([torch.randn(300, 4, dtype=torch.float64) * 1.3, torch.tensor([[-9.0, 9.0, 0.0, 1e3]])]).requires_grad_()
+    dense = F.silu(x) @ (layer.scale_base * layer.mask) + torch.einsum(
+        "bim,iom->bo", b_spline_basis(x, layer.grid, 3), layer.coef * (layer.scale_sp * layer.mask).unsqueeze(2))
+    ours = layer(x)
+    assert (ours - dense).abs().max() <= 1e-12
+    g = torch.randn_like(ours)
+    params = [x, layer.coef, layer.scale_base, layer.scale_sp]
+    for a, b in zip(torch.autograd.grad((ours * g).sum(), params), torch.autograd.grad((dense * g).sum(), params)):
+        assert (a - b).abs().max() <= 1e-11

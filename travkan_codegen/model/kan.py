@@ -9,6 +9,7 @@ layout (two matmuls) so the [batch, in, out] tensor is only built when asked for
 
 from __future__ import annotations
 
+import warnings
 from typing import Sequence
 
 import torch
@@ -27,33 +28,137 @@ def extend_grid(grid: torch.Tensor, k: int) -> torch.Tensor:
     return torch.cat([left, grid, right], dim=1)
 
 
-def _padded_basis(x: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
-    """The bases on a knot vector padded by k knots per side: [B, in, G+3k] (the G+k real bases
-    sit at k..G+2k-1). Only the k+1 nonzero values per input are computed, by de Boor's triangle
-    after a span search, then scattered; the padding keeps every index in range at the ends."""
+def _span_index(x: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
+    """For x [B, in] inside each input's knots, the last knot at or below it: s [B, in] int32 in
+    0 .. n_knots-2 (t_s <= x < t_s+1 on distinct knots; the largest such s at repeated ones).
+
+    A branchless binary search over the knots padded with +inf to a power of two (the last knot counts
+    as +inf, so s never passes n_knots-2): log2(G) gathers of [B, in], several times cheaper than
+    torch.searchsorted on the CPU, and every index stays in range whatever the knots hold."""
     n_in, n_knots = grid.shape
-    tp = extend_grid(grid, k)  # [in, n_knots + 2k]
-    xt = x.T.contiguous()  # [in, B]
-    valid = (xt >= grid[:, :1]) & (xt < grid[:, -1:])  # half-open support; NaN is never valid
-    xs = torch.where(valid, xt, grid[:, :1].expand_as(xt))
-    span = torch.searchsorted(grid.contiguous(), xs.detach().contiguous(), right=True) - 1 + k  # t_span <= x < t_span+1
-    span = span.clamp(k, n_knots - 2 + k)  # all knots equal (a hostile checkpoint): no span holds x; stay in range
-    left = [None] + [xs - torch.gather(tp, 1, span + 1 - r) for r in range(1, k + 1)]
-    right = [None] + [torch.gather(tp, 1, span + r) - xs for r in range(1, k + 1)]
+    width = 1 << max(n_knots - 2, 1).bit_length()
+    table = torch.full((n_in, width), float("inf"), dtype=x.dtype, device=x.device)
+    table[:, : n_knots - 1] = grid[:, : n_knots - 1]
+    table = table.reshape(-1)
+    start = torch.arange(n_in, dtype=torch.int32, device=x.device) * width
+    s = start.expand_as(x).contiguous()
+    step = width // 2
+    while step:
+        s.add_(table.index_select(0, (s + step).reshape(-1)).view_as(x) <= x, alpha=step)
+        step //= 2
+    return s - start
+
+
+def _local_bases(x: torch.Tensor, grid: torch.Tensor, k: int,
+                 derivative: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """The k+1 bases of each input that can be non-zero, by de Boor's triangle after a span search.
+
+    x [B, in], grid [in, n_knots] -> (first [B, in] int32: the index of the first of them on a basis
+    list padded by k per side (0 .. n_knots-2; the real bases are k .. n_knots-2), values
+    [k+1, B, in], and their derivatives d/dx [k+1, B, in] when asked for, else None). Outside
+    [t_0, t_last) and for NaN values and derivatives are exactly 0 (every term there is computed at
+    x clamped into the knots, then masked). The derivatives are the last order's terms:
+    B'_r = k (temp_{r-1} - temp_r) (de Boor; The NURBS Book, A2.3).
+    """
+    n_in, n_knots = grid.shape
+    lo, hi = grid[:, 0], grid[:, -1]
+    inside = ((x >= lo) & (x < hi)).to(x.dtype)  # half-open support; NaN is never inside
+    xs = torch.fmin(torch.fmax(x, lo), hi)  # fmax/fmin take the knot for NaN
+    first = _span_index(xs, grid)
+    tp = extend_grid(grid, k).reshape(-1)  # [in * (n_knots + 2k)]: knots span+1-k .. span+k stay in range
+    base = (first + k + torch.arange(n_in, dtype=torch.int32, device=x.device) * (n_knots + 2 * k)).reshape(-1)
+    left = [None] + [xs - tp.index_select(0, base + (1 - r)).view_as(x) for r in range(1, k + 1)]
+    right = [None] + [tp.index_select(0, base + r).view_as(x) - xs for r in range(1, k + 1)]
     values = [torch.ones_like(xs)]
+    temps: list[torch.Tensor] = []
     for p in range(1, k + 1):
         saved = torch.zeros_like(xs)
-        nxt = []
+        nxt, temps = [], []
         for r in range(p):
-            temp = values[r] / (right[r + 1] + left[p - r])  # > 0: the span itself is non-empty
+            temp = values[r] / (right[r + 1] + left[p - r])  # > 0 where x is inside: the span is non-empty
+            temps.append(temp)
             nxt.append(saved + right[r + 1] * temp)
             saved = left[p - r] * temp
         nxt.append(saved)
         values = nxt
-    vals = torch.where(valid.unsqueeze(-1), torch.stack(values, dim=-1), torch.zeros((), dtype=x.dtype))
-    idx = (span - k).unsqueeze(-1) + torch.arange(k + 1, device=x.device)
-    dense = torch.zeros(x.shape[0], n_in, n_knots + k - 1, dtype=x.dtype, device=x.device)
-    return dense.scatter(2, idx.permute(1, 0, 2), vals.permute(1, 0, 2))
+    # all knots equal (a hostile checkpoint) gives 0/0 outside the (empty) support: 0 there as well
+    vals = torch.nan_to_num_(torch.stack(values) * inside, nan=0.0, posinf=0.0, neginf=0.0)
+    dvals = None
+    if derivative:
+        zero = torch.zeros_like(xs)
+        ends = [zero] + temps + [zero]  # temp_{-1} = temp_k = 0
+        dvals = torch.stack([ends[r] - ends[r + 1] for r in range(k + 1)]).mul_(k * inside)
+        dvals = torch.nan_to_num_(dvals, nan=0.0, posinf=0.0, neginf=0.0)
+    return first, vals, dvals
+
+
+def _index_dtype(n: int) -> torch.dtype:
+    return torch.int32 if n < 2**31 else torch.int64
+
+
+def _key_dtype(n: int) -> torch.dtype:
+    """The narrowest integer type holding 0..n-1: sorting int16 keys is several times faster on the CPU."""
+    return torch.int16 if n <= 2**15 else torch.int32
+
+
+def _sparse(crow: torch.Tensor, cols: torch.Tensor, values: torch.Tensor, shape: tuple[int, int]) -> torch.Tensor:
+    with warnings.catch_warnings():  # "sparse CSR support is in beta" (once per process)
+        warnings.simplefilter("ignore", UserWarning)
+        return torch.sparse_csr_tensor(crow, cols, values, shape, device=values.device, check_invariants=False)
+
+
+class _SplineProduct(torch.autograd.Function):
+    """y [B, out] = sum_i sum_m B_m(x_i) W[i*nb + m, :], over the k+1 non-zero bases of each input only.
+
+    W [in*nb + k, out] holds every input's nb = G+3k padded basis weights (k zero rows per side) and
+    k zero rows at the end. Basis r of every input is one sparse [B, in*nb] matrix with one non-zero
+    per input (CSR, shared columns), so the forward is k+1 sparse x dense products against W shifted
+    by r rows; dL/dW is the transposed products, built once from the (input, span) keys sorted;
+    dL/dx gathers the k+1 weight rows. Every cost is B x in x (k+1), whatever G.
+    """
+
+    @staticmethod
+    def forward(ctx, x, weight, grid, k):
+        (B, n_in), n_rows = x.shape, weight.shape[0] - k
+        first, vals, dvals = _local_bases(x, grid, k, derivative=ctx.needs_input_grad[0])
+        keys = first + torch.arange(n_in, dtype=torch.int32, device=x.device) * (n_rows // n_in)  # [B, in]
+        itype = _index_dtype(B * n_in + 1)
+        crow = torch.arange(0, B * n_in + 1, n_in, device=x.device, dtype=itype)
+        cols = keys.reshape(-1).to(itype)
+        out = _sparse(crow, cols, vals[0].reshape(-1), (B, n_rows)) @ weight[:n_rows]
+        for r in range(1, k + 1):
+            out += _sparse(crow, cols, vals[r].reshape(-1), (B, n_rows)) @ weight[r : r + n_rows]
+        ctx.save_for_backward(keys, vals, dvals, weight)
+        ctx.k = k
+        return out
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad):
+        keys, vals, dvals, weight = ctx.saved_tensors
+        k, (B, n_in) = ctx.k, keys.shape
+        n_rows = weight.shape[0] - k
+        grad = grad.contiguous()
+        gx = gw = None
+        if ctx.needs_input_grad[1]:
+            flat = keys.reshape(-1)
+            order = torch.argsort(flat.to(_key_dtype(n_rows)))
+            itype = _index_dtype(B * n_in + 1)
+            rows = torch.div(order, n_in, rounding_mode="floor").to(itype)  # the batch row of each sorted key
+            counts = torch.bincount(flat, minlength=n_rows)
+            crow = torch.cat([counts.new_zeros(1), torch.cumsum(counts, 0)]).to(itype)
+            gw = torch.zeros_like(weight)
+            for r in range(k + 1):  # row key + r of W gets basis r of every (batch row, input) with that key
+                part = _sparse(crow, rows, vals[r].reshape(-1).index_select(0, order), (n_rows, B))
+                gw[r : r + n_rows] += part @ grad
+        if ctx.needs_input_grad[0]:
+            out = weight.shape[1]
+            flat = keys.reshape(-1)
+            slope = torch.zeros(B, n_in, out, dtype=grad.dtype, device=grad.device)
+            for r in range(k + 1):
+                slope += dvals[r].unsqueeze(-1) * weight.index_select(0, flat + r).view(B, n_in, out)
+            gx = (slope * grad.unsqueeze(1)).sum(-1)
+        return gx, gw, None, None
 
 
 def b_spline_basis(x: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
@@ -65,21 +170,50 @@ def b_spline_basis(x: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
     jump); here they take the textbook values (0/0 terms are 0), which is what de Boor's
     algorithm in the generated C computes. On distinct knots the two agree to rounding.
     """
-    return _padded_basis(x, grid, k)[:, :, k:-k]
+    first, vals, _ = _local_bases(x, grid, k)
+    idx = first.T.long().unsqueeze(1) + torch.arange(k + 1, device=x.device).view(1, -1, 1)  # [in, k+1, B]
+    dense = torch.zeros(grid.shape[0], grid.shape[1] + k - 1, x.shape[0], dtype=x.dtype, device=x.device)
+    return dense.scatter_(1, idx, vals.permute(2, 0, 1))[:, k:-k].permute(2, 0, 1)  # column-major per input
+
+
+def _basis64(x: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
+    """[in, B, nb] float64 on the CPU, column-major per input (what LAPACK takes without a copy)."""
+    return b_spline_basis(x.double(), grid.double(), k).permute(1, 0, 2).cpu()
+
+
+def _min_norm(basis: torch.Tensor, project) -> torch.Tensor:
+    """The minimum-norm least-squares solution per input of basis [in, B, nb] @ sol = target, where
+    ``project(q)`` gives q^T @ target. The tall basis A = QR is reduced first (A+ = R+ Q^T, Q
+    orthonormal), then an SVD-based solve (gelsd) of the small R with A's own cut-off
+    (eps x max(B, nb)): the same solution and rank rule as gelsd on A, at a third of its cost for
+    20,000 samples. SVD-based because repeated quantile knots make the basis rank-deficient, which
+    float32/gels do not handle (pykan #233, #300); on the CPU because CUDA has only gels."""
+    q, r = torch.linalg.qr(basis)  # [in, B, min(B, nb)], [in, min(B, nb), nb]
+    rcond = torch.finfo(torch.float64).eps * max(basis.shape[1:])
+    return torch.linalg.lstsq(r, project(q), rcond=rcond, driver="gelsd").solution  # [in, nb, out]
 
 
 def fit_coefficients(x: torch.Tensor, y: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
-    """Least-squares spline coefficients so that sum_m c_ijm B_m(x_i) ~ y_ij.
+    """Least-squares spline coefficients so that sum_m c_ijm B_m(x_i) ~ y_ij, in float64.
 
-    x [B, in], y [B, in, out] -> coef [in, out, G+k]. Solved per input with one SVD-based
-    factorisation for all outputs (gelsd, minimum norm), in float64: repeated quantile knots make
-    the basis rank-deficient, which gelsd handles and float32/gels do not (pykan #233, #300). The
-    basis is built on the inputs' device; the solve runs on the CPU (CUDA has only gels).
+    x [B, in], y [B, in, out] -> coef [in, out, G+k] (``_min_norm``). The basis is built on the
+    inputs' device; the solve runs on the CPU.
     """
-    basis = b_spline_basis(x.double(), grid.double(), k).permute(1, 0, 2)  # [in, B, nb]
-    target = y.double().permute(1, 0, 2)  # [in, B, out]
-    sol = torch.linalg.lstsq(basis.cpu(), target.cpu(), driver="gelsd").solution  # [in, nb, out]
+    target = y.double().permute(1, 0, 2).cpu()  # [in, B, out]
+    sol = _min_norm(_basis64(x, grid, k), lambda q: q.mT @ target)
     return sol.permute(0, 2, 1).to(device=y.device, dtype=y.dtype)
+
+
+def refit_coefficients(x: torch.Tensor, grid: torch.Tensor, coef: torch.Tensor, new_grid: torch.Tensor,
+                       k: int) -> torch.Tensor:
+    """The spline (grid, coef [in, out, nb]) on new_grid, by least squares at the samples x [B, in].
+
+    The target A_old coef is never built ([B, in, out]): Q^T (A_old coef) = (Q^T A_old) coef, whose
+    cost does not grow with the outputs. The old spline is evaluated in float64 here."""
+    old = _basis64(x, grid, k)  # [in, B, nb_old]
+    weights = coef.double().permute(0, 2, 1).cpu()  # [in, nb_old, out]
+    sol = _min_norm(_basis64(x, new_grid, k), lambda q: (q.mT @ old) @ weights)
+    return sol.permute(0, 2, 1).to(device=coef.device, dtype=coef.dtype)
 
 
 FLAT_RANGE = 1e-6  # sample range below which an input counts as constant for knot placement
@@ -127,15 +261,13 @@ class KANLayer(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """x [B, in] -> [B, out], without materialising per-edge values."""
-        basis = _padded_basis(x, self.grid, self.k).reshape(x.shape[0], -1)
         weights = F.pad(self.coef * (self.scale_sp * self.mask).unsqueeze(2), (self.k, self.k))
-        spline_w = weights.permute(0, 2, 1).reshape(-1, self.out_dim)
-        return F.silu(x) @ (self.scale_base * self.mask) + basis @ spline_w
+        spline_w = F.pad(weights.permute(0, 2, 1).reshape(-1, self.out_dim), (0, 0, 0, self.k))  # [in*(G+3k)+k, out]
+        return F.silu(x) @ (self.scale_base * self.mask) + _SplineProduct.apply(x, spline_w, self.grid, self.k)
 
     def edge_values(self, x: torch.Tensor) -> torch.Tensor:
         """Every edge's phi_ij(x_i): [B, in] -> [B, in, out] (for symbolic fitting and plots)."""
-        spline = torch.einsum("bim,iom->bio", b_spline_basis(x, self.grid, self.k), self.coef)
-        return self.mask * (self.scale_base * F.silu(x).unsqueeze(2) + self.scale_sp * spline)
+        return self.mask * (self.scale_base * F.silu(x).unsqueeze(2) + self.scale_sp * self.spline_values(x))
 
     def spline_values(self, x: torch.Tensor) -> torch.Tensor:
         """The spline part S_ij(x_i) alone, before scale_sp and mask: [B, in, out]."""
@@ -145,21 +277,20 @@ class KANLayer(nn.Module):
     def update_grid_from_samples(self, x: torch.Tensor) -> None:
         """Move the knots to the samples' quantiles (mixed with a uniform grid by grid_eps) and
         refit the coefficients so the old spline part is kept at the samples (pykan 'sample' mode)."""
-        x_sorted = torch.sort(x, dim=0).values
-        y_old = self.spline_values(x_sorted)
+        x_sorted = torch.sort(x.T.contiguous(), dim=1).values.T.contiguous()  # each input on its own (pykan)
         n = x_sorted.shape[0]
         ids = [int(n / self.grid_size * i) for i in range(self.grid_size)] + [n - 1]
         adaptive = x_sorted[ids, :].permute(1, 0)
         # an input whose samples (nearly) coincide -- a constant feature, a single row -- keeps a unit
         # grid around its value: knots all equal would give no span at all (and carry no information)
         flat = (adaptive[:, -1:] - adaptive[:, :1]) <= FLAT_RANGE
-        unit = torch.linspace(-1.0, 1.0, self.grid_size + 1, dtype=x.dtype)
+        unit = torch.linspace(-1.0, 1.0, self.grid_size + 1, dtype=x.dtype, device=x.device)
         adaptive = torch.where(flat, 0.5 * (adaptive[:, :1] + adaptive[:, -1:]) + unit, adaptive)
         h = (adaptive[:, -1:] - adaptive[:, :1]) / self.grid_size
         uniform = adaptive[:, :1] + h * torch.arange(self.grid_size + 1, dtype=x.dtype, device=x.device)
-        grid = self.grid_eps * uniform + (1 - self.grid_eps) * adaptive
-        self.grid.copy_(extend_grid(grid, self.k))
-        self.coef.data.copy_(fit_coefficients(x_sorted, y_old, self.grid, self.k))
+        grid = extend_grid(self.grid_eps * uniform + (1 - self.grid_eps) * adaptive, self.k)
+        self.coef.data.copy_(refit_coefficients(x_sorted, self.grid, self.coef, grid, self.k))
+        self.grid.copy_(grid)
 
     @torch.no_grad()
     def refined(self, new_grid_size: int, x: torch.Tensor | None = None, n_dense: int = 2048) -> "KANLayer":
@@ -181,7 +312,7 @@ class KANLayer(nn.Module):
         if x is not None:
             pts = torch.cat([pts, torch.minimum(torch.maximum(x.double(), old_inner[:, 0]), old_inner[:, -1])])
         pts = pts.to(self.coef.dtype)
-        child.coef.data.copy_(fit_coefficients(pts, self.spline_values(pts), child.grid, k))
+        child.coef.data.copy_(refit_coefficients(pts, self.grid, self.coef, child.grid, k))
         child.scale_base.data.copy_(self.scale_base)
         child.scale_sp.data.copy_(self.scale_sp)
         child.mask.copy_(self.mask)
