@@ -108,3 +108,60 @@ def test_protocol_and_baselines_on_cuda(tmp_path):
     save_table(tr, tmp_path / "t.npz")
     assert main(["train", "--quiet", "--device", "cuda", "--train", str(tmp_path / "t.npz"), "--val",
                  str(tmp_path / "t.npz"), "--out", str(tmp_path / "m.pt")]) == 0
+
+
+def _pipeline_files(tmp_path):
+    from _symbolic_model import synthetic_table as nonlinear
+
+    for name, (n, seed) in {"train": (4000, 0), "val": (1000, 1), "test": (2000, 2)}.items():
+        save_table(nonlinear(n, seed), tmp_path / f"{name}.npz")
+    recipe = tmp_path / "r.toml"
+    recipe.write_text("hidden = 4\nlr = 0.02\nbatch_size = 500\ngrid_update_epochs = 2\ngrid_sample_size = 4000\n"
+                      "[[stages]]\ngrid = 6\nepochs = 6\n[[stages]]\ngrid = 8\nepochs = 2\n")
+    return recipe
+
+
+def _verbs(tmp_path, device: str, recipe) -> list[list[str]]:
+    f = {n: str(tmp_path / f"{n}.npz") for n in ("train", "val", "test")}
+    model, lite = str(tmp_path / f"m-{device}.pt"), str(tmp_path / f"l-{device}.json")
+    return [["train", "--quiet", "--device", device, "--train", f["train"], "--val", f["val"], "--config", str(recipe),
+             "--out", model],
+            ["symbolic", "--quiet", "--device", device, "--best-effort", "--model", model, "--data", f["train"],
+             "--val", f["val"], "--out", lite],
+            ["evaluate", "--quiet", "--device", device, "--test", f["test"], "--models", model, "--lite", lite,
+             "--json", str(tmp_path / f"r-{device}.json")]]
+
+
+@pytest.mark.skipif(HAVE_CUDA, reason="this machine has CUDA: the refusal path needs one without")
+@pytest.mark.parametrize("verb", [0, 1, 2])
+def test_every_verb_refuses_cuda_without_cuda_in_one_line(tmp_path, capsys, verb):
+    recipe = tmp_path / "r.toml"
+    recipe.write_text("[[stages]]\ngrid = 6\nepochs = 1\n")
+    assert main(_verbs(tmp_path, "cuda", recipe)[verb]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("travkan-codegen: error: --device cuda: no CUDA device here")
+    assert [p.name for p in tmp_path.iterdir()] == ["r.toml"]
+
+
+@pytest.mark.cuda
+@pytest.mark.skipif(not HAVE_CUDA, reason="no CUDA device on this machine (torch.cuda.is_available() is False)")
+def test_train_symbolic_evaluate_end_to_end_on_cuda(tmp_path):
+    """train, symbolic (its joint refits) and evaluate with --device cuda, then the same on the CPU: both
+    runs complete and land on models of the same quality (the float sums run in another order)."""
+    import json
+
+    recipe = _pipeline_files(tmp_path)
+    for device in ("cuda", "cpu"):
+        for argv in _verbs(tmp_path, device, recipe):
+            assert main(argv) == 0, argv
+    res = {d: json.loads((tmp_path / f"r-{d}.json").read_text())["models"] for d in ("cuda", "cpu")}
+    assert res["cuda"].keys() == res["cpu"].keys() and len(res["cuda"]) >= 2
+    for name in res["cpu"]:
+        assert abs(res["cuda"][name]["roc_auc"] - res["cpu"][name]["roc_auc"]) <= 2.0, name
+    # the checkpoint trained on the GPU scores the same on either device
+    from travkan_codegen.model.checkpoint import load_checkpoint
+    from travkan_codegen.model.scores import model_scores
+    from _symbolic_model import synthetic_table as nonlinear
+
+    model, test = load_checkpoint(tmp_path / "m-cuda.pt"), nonlinear(2000, 2)
+    assert np.abs(model_scores(model, test, torch.device("cuda")) - model_scores(model, test)).max() <= 1e-4

@@ -11,6 +11,7 @@ import argparse
 from ..atomic import check_output, staged
 from ..data.shards import labels, open_table
 from ..errors import InputError
+from ..model.device import DEVICES, resolve_device
 from ..model.registry import DISPLAY_NAMES, model_type
 
 
@@ -28,6 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cross-sensor", action="store_true",
                    help="score models on a table at another intensity scale than they were trained at (both "
                    "scales right: the features are channel / scale in [0, 1] for both sensors)")
+    p.add_argument("--device", default="cpu", choices=DEVICES,
+                   help="where the torch models score: cpu (default), cuda or auto (CUDA when available)")
     p.add_argument("--quiet", action="store_true", help="do not print the table")
     p.set_defaults(func=run)
 
@@ -44,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
                if path is not None]
     if len({p.resolve() for p in outputs}) < len(outputs):
         raise InputError("--json/--md/--plots: two outputs name the same path")
+    device = resolve_device(args.device)
     table = open_table(args.test, "--test")
     if len(table) == 0:
         raise InputError(f"--test {args.test}: the test table is empty")
@@ -52,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         model = load_model(path, "--models")
         loaded.append((DISPLAY_NAMES.get(model_type(model), model_type(model)), model, path))
     where = f"--test {args.test}"
-    entries = score_models(table, loaded, table_arg=where, cross_sensor=args.cross_sensor)
+    entries = score_models(table, loaded, table_arg=where, cross_sensor=args.cross_sensor, device=device)
     if args.lite:
         entries.append(lite_entry(args.lite, table, {e.name for e in entries}, where, args.cross_sensor))
     y = labels(table)

@@ -19,6 +19,7 @@ from ..data.table import FeatureTable
 from ..errors import InputError, check_count
 from ..model.checkpoint import load_checkpoint
 from ..model.deployment import check_table_scales
+from ..model.device import DEVICES, resolve_device
 from ..model.kan import TravKAN
 from ..progress import progress_bar
 
@@ -47,6 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "model (one Lite at that error scale; the constraint is reported, not enforced)")
     p.add_argument("--test", help="held-out feature table (.npz or folder) for the Lite-vs-full figures in the report")
     p.add_argument("--jobs", type=int, default=1, help="worker processes for the per-edge fits (default 1)")
+    p.add_argument("--device", default="cpu", choices=DEVICES,
+                   help="where the joint refits run (float64 L-BFGS): cpu (default, one thread), cuda or auto")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
@@ -85,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
     from ..symbolic.pipeline import check_table, run_pipeline
 
     constraint = check_args(args)
+    device = resolve_device(args.device)
     check_output(args.out, "--out")
     model = load_checkpoint(args.model, "--model")
     if not isinstance(model, TravKAN):
@@ -109,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
     with progress_bar(n_edges, "edges", "edge", args.quiet, leave=False) as bar:
         ir, outcome = run_pipeline(model, data, f"--data {args.data}", tables.get("val"), tables.get("test"),
                                    constraint, args.budget, args.jobs, bar.update, point, args.best_effort,
-                                   f"--val {args.val}")
+                                   f"--val {args.val}", device)
     elapsed = time.perf_counter() - start
     if args.budget is None and not outcome.met and not args.best_effort:
         raise InputError(f"no Lite meets the constraint on {outcome.validation}; closest: {short(outcome.point.row())}; "

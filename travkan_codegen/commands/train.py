@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
         if not math.isfinite(result.best_val_loss):
             raise InputError(f"--config {recipe}: training diverged (the validation loss was never finite); lower lr")
     model.intensity_scales = dict(train.scales)
-    scores, labels = table_scores(model, val)
+    scores, labels = table_scores(model, val, device)
     choice = set_operating_threshold(model, scores, labels, operating_point, f"--val {args.val}")
     if args.model != "travkan":
         from ..evaluation.sizes import n_parameters

@@ -53,14 +53,14 @@ def unique_name(name: str, taken: set[str], hint: str) -> str:
 
 
 def score_models(table: AnyTable, models: list[tuple[str, object, str]], arg: str = "--models",
-                 table_arg: str = "--test", cross_sensor: bool = False) -> list[Entry]:
+                 table_arg: str = "--test", cross_sensor: bool = False, device=None) -> list[Entry]:
     """Score (row name, model, file path) triples from ``model.files.load_model`` on ``table`` (a
-    folder shard by shard)."""
+    folder shard by shard; the torch families on ``device``, default the CPU)."""
     entries, taken = [], set()
     for name, model, path in models:
         check_feature_names(model.feature_names, table.feature_names, f"{arg} {path}")
         check_table_scales(model, table.scales, table_arg, f"{arg} {path}", cross_sensor)
-        entry = Entry(unique_name(name, taken, Path(path).stem), table_scores(model, table)[0], model_threshold(model))
+        entry = Entry(unique_name(name, taken, Path(path).stem), table_scores(model, table, device)[0], model_threshold(model))
         taken.add(entry.name)
         entries.append(entry)
     return entries

@@ -124,7 +124,7 @@ class Outcome:
 
 def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = None, val_where: str = "--val",
             jobs: int = 1, progress: Callable[[int], None] | None = None,
-            on_point: Callable[[Point], None] | None = None) -> tuple[Search, str]:
+            on_point: Callable[[Point], None] | None = None, device: torch.device | None = None) -> tuple[Search, str]:
     """Everything the search needs: units, ladders, fit/sample/validation rows; and where the
     validation rows come from."""
     check_table(model, data, where)
@@ -170,17 +170,17 @@ def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = No
     mv = l1.forward(_hidden(l0, zv))[:, 0]
     search = Search(template, live, masked, Rows(z[fit_rows], margin[fit_rows], rho[fit_rows]),
                     Rows(z[rows], margin[rows], rho[rows]), h[rows], Rows(zv, mv, row_weights(mv), val.y),
-                    progress=on_point)
+                    progress=on_point, device=device)
     return search, source
 
 
 def run_search(model, data: FeatureTable, where: str = "--data", val: FeatureTable | None = None,
                constraint: Constraint = Constraint(), budget: float | None = None, jobs: int = 1,
                progress: Callable[[int], None] | None = None, on_point: Callable[[Point], None] | None = None,
-               val_where: str = "--val") -> Outcome:
+               val_where: str = "--val", device: torch.device | None = None) -> Outcome:
     """The smallest Lite meeting the constraint on validation (or the closest); with ``budget``
     (the expert knob: target RMS margin error of the whole model) one point at tau = budget/sqrt(E)."""
-    search, source = prepare(model, data, where, val, val_where, jobs, progress, on_point)
+    search, source = prepare(model, data, where, val, val_where, jobs, progress, on_point, device)
     if budget is not None:
         tau = budget / np.sqrt(max(len(search.ladders), 1))
         p = search.point(tau, constraint)
@@ -287,9 +287,9 @@ def run_pipeline(model, data: FeatureTable, where: str = "--data", val: FeatureT
                  test: FeatureTable | None = None, constraint: Constraint = Constraint(), budget: float | None = None,
                  jobs: int = 1, progress: Callable[[int], None] | None = None,
                  on_point: Callable[[Point], None] | None = None, best_effort: bool = False,
-                 val_where: str = "--val") -> tuple[IR, Outcome]:
-    """search -> IR with the full report (ops counted on the manifest itself)."""
-    outcome = run_search(model, data, where, val, constraint, budget, jobs, progress, on_point, val_where)
+                 val_where: str = "--val", device: torch.device | None = None) -> tuple[IR, Outcome]:
+    """search -> IR with the full report (ops counted on the manifest itself); the joint refits on ``device``."""
+    outcome = run_search(model, data, where, val, constraint, budget, jobs, progress, on_point, val_where, device)
     lite = outcome.lite
     test_cmp = None
     if test is not None:

@@ -23,21 +23,21 @@ MAX_ITER = 50
 BACKTRACK = (1.0, 0.5, 0.25, 0.125, 0.0)
 
 
-def _onehot(jj, n_out: int) -> torch.Tensor:
+def _onehot(jj, n_out: int, device: torch.device) -> torch.Tensor:
     m = torch.zeros(len(jj), n_out, dtype=torch.float64)
     m[torch.arange(len(jj)), torch.as_tensor(np.asarray(jj, dtype=np.int64))] = 1.0
-    return m
+    return m.to(device)
 
 
 class _PPolyGroup:
     """A layer's piecewise cubics padded to [n, P_max]: pieces = M @ spline coefficients."""
 
-    def __init__(self, fits, n_out: int) -> None:
+    def __init__(self, fits, n_out: int, device: torch.device) -> None:
         self.fits = fits
         width = max(f.ppoly.n_pieces for f in fits)
         n_coef = width + 3
-        self.ii = torch.as_tensor([f.i for f in fits])
-        self.onehot = _onehot([f.j for f in fits], n_out)
+        self.ii = torch.as_tensor([f.i for f in fits], device=device)
+        self.onehot = _onehot([f.j for f in fits], n_out, device)
         conv = np.zeros((len(fits), width, 4, n_coef))
         coef = np.zeros((len(fits), n_coef))
         inner = np.full((len(fits), max(width - 1, 1)), np.inf)
@@ -48,15 +48,15 @@ class _PPolyGroup:
             coef[e, :p + 3] = f.ppoly.spline
             inner[e, :p - 1] = b[1:-1]
             start[e, :p] = b[:-1]
-        self.conv, self.inner, self.start = torch.as_tensor(conv), torch.as_tensor(inner), torch.as_tensor(start)
-        self.lo = torch.as_tensor([f.ppoly.breaks[0] for f in fits])
-        self.hi = torch.as_tensor([f.ppoly.breaks[-1] for f in fits])
-        self.coef = torch.tensor(coef, requires_grad=True)
+        self.conv, self.inner, self.start = (torch.as_tensor(a, device=device) for a in (conv, inner, start))
+        self.lo = torch.as_tensor([f.ppoly.breaks[0] for f in fits], dtype=torch.float64, device=device)
+        self.hi = torch.as_tensor([f.ppoly.breaks[-1] for f in fits], dtype=torch.float64, device=device)
+        self.coef = torch.tensor(coef, device=device, requires_grad=True)
 
     def __call__(self, c: torch.Tensor) -> torch.Tensor:
         x = torch.clamp(c[:, self.ii], self.lo, self.hi)
         m = (x[:, :, None] >= self.inner[None]).sum(dim=2)
-        rows = torch.arange(len(self.fits))[None, :]
+        rows = torch.arange(len(self.fits), device=x.device)[None, :]
         u = x - self.start[rows, m]
         pieces = torch.einsum("nwqk,nk->nwq", self.conv, self.coef)[rows, m]  # [B, n, 4]
         acc = pieces[:, :, 3]
@@ -65,14 +65,14 @@ class _PPolyGroup:
         return acc @ self.onehot
 
     def numbers(self) -> list[np.ndarray]:
-        c = self.coef.detach().numpy()
+        c = self.coef.detach().cpu().numpy()
         return [c[e, :f.ppoly.n_pieces + 3].copy() for e, f in enumerate(self.fits)]
 
 
 class _TorchLite:
-    """The Lite forward in torch float64 with every parameter a leaf."""
+    """The Lite forward in torch float64 with every parameter a leaf, on ``device``."""
 
-    def __init__(self, lite: Lite) -> None:
+    def __init__(self, lite: Lite, device: torch.device) -> None:
         self.lite = lite
         self.groups = []  # per layer: list of (name, ii, onehot, P leaf, fits)
         self.ppoly = []
@@ -84,12 +84,12 @@ class _TorchLite:
             gs = []
             for name, (ii, jj, P) in symbolic_groups(layer).items():
                 fits = [f for f in layer.fits if f.status == "symbolic" and f.family == name]
-                gs.append((name, torch.as_tensor(ii), _onehot(jj, layer.out_dim),
-                           torch.tensor(P, dtype=torch.float64, requires_grad=True), fits))
+                gs.append((name, torch.as_tensor(ii, device=device), _onehot(jj, layer.out_dim, device),
+                           torch.tensor(P, dtype=torch.float64, device=device, requires_grad=True), fits))
             self.groups.append(gs)
             pp = [f for f in layer.fits if f.status == "ppoly"]
-            self.ppoly.append(_PPolyGroup(pp, layer.out_dim) if pp else None)
-            self.biases.append(torch.tensor(layer.bias, dtype=torch.float64, requires_grad=True))
+            self.ppoly.append(_PPolyGroup(pp, layer.out_dim, device) if pp else None)
+            self.biases.append(torch.tensor(layer.bias, dtype=torch.float64, device=device, requires_grad=True))
 
     def leaves(self) -> list[torch.Tensor]:
         return ([g[3] for gs in self.groups for g in gs] + [p.coef for p in self.ppoly if p is not None]
@@ -133,17 +133,19 @@ def _blend(lite: Lite, old: list, new: list, t: float) -> None:
                 f.ppoly = q0.with_spline(q0.spline + t * (q1.spline - q0.spline))
 
 
-def refit(lite: Lite, z: np.ndarray, target: np.ndarray, rho: np.ndarray) -> dict:
-    """Refit in place on normalised rows z [n, d] to the full margin target [n] with row weights rho."""
+def refit(lite: Lite, z: np.ndarray, target: np.ndarray, rho: np.ndarray, device: torch.device | None = None) -> dict:
+    """Refit in place on normalised rows z [n, d] to the full margin target [n] with row weights rho,
+    on ``device`` (default the CPU, one thread)."""
+    device = device or torch.device("cpu")
     w = rho / rho.sum()
     before = float(np.sum(w * (lite.margin_normalized(z) - target) ** 2))
     old = _numbers(lite)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        model = _TorchLite(lite)
+        model = _TorchLite(lite, device)
         leaves = model.leaves()
-        zt, tt, wt = torch.as_tensor(z), torch.as_tensor(target), torch.as_tensor(w)
+        zt, tt, wt = (torch.as_tensor(a, device=device) for a in (z, target, w))
         opt = torch.optim.LBFGS(leaves, lr=1.0, max_iter=MAX_ITER, history_size=20, line_search_fn="strong_wolfe",
                                 tolerance_grad=1e-12, tolerance_change=1e-14)
 
@@ -186,9 +188,9 @@ def refit(lite: Lite, z: np.ndarray, target: np.ndarray, rho: np.ndarray) -> dic
 
 def _write_back(model: _TorchLite) -> None:
     for li, layer in enumerate(model.lite.layers):
-        layer.bias = model.biases[li].detach().numpy().copy()
+        layer.bias = model.biases[li].detach().cpu().numpy().copy()
         for _, _, _, P, fits in model.groups[li]:
-            for f, row in zip(fits, P.detach().numpy()):
+            for f, row in zip(fits, P.detach().cpu().numpy()):
                 f.params = tuple(float(v) for v in row)
         group = model.ppoly[li]
         if group is not None:

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+import torch
 
 from ..model.metrics import balanced_accuracy, roc_auc
 from .families import FAMILIES
@@ -93,8 +94,9 @@ class Search:
 
     def __init__(self, template: Lite, ladders: list[EdgeLadder], masked: list[EdgeFit], fit: Rows, sample: Rows,
                  h_sample: np.ndarray, val: Rows, nu: float = C_COST_WEIGHT,
-                 progress: Callable[[Point], None] | None = None) -> None:
+                 progress: Callable[[Point], None] | None = None, device: torch.device | None = None) -> None:
         self.template, self.ladders, self.masked = template, ladders, masked
+        self.device = device  # where the joint refits run (refit.py); None: the CPU
         self.fit, self.sample, self.h_sample, self.val, self.nu = fit, sample, h_sample, val, nu
         self.progress = progress
         self.full_auc, self.full_balacc = scores(val.y, val.margin)
@@ -111,7 +113,7 @@ class Search:
             lad.rescore()
         chosen = {id(lad): lad.choose(lam, self.nu) for lad in self.ladders}
         lite = self._lite(chosen)
-        info = {"rounds": [refit(lite, self.fit.z, self.fit.margin, self.fit.rho)]}
+        info = {"rounds": [refit(lite, self.fit.z, self.fit.margin, self.fit.rho, self.device)]}
         for _ in range(ROUNDS):
             recompute(self.units, self._output_slope(lite), self.sample.rho)
             changed = {}
@@ -126,7 +128,7 @@ class Search:
                 break
             chosen.update(changed)
             self._replace(lite, changed)
-            info["rounds"].append(refit(lite, self.fit.z, self.fit.margin, self.fit.rho))
+            info["rounds"].append(refit(lite, self.fit.z, self.fit.margin, self.fit.rho, self.device))
         info["reselected"] = len(info["rounds"]) - 1
         lite.refit_info = info
         return lite
