@@ -8,7 +8,8 @@ import torch
 
 from torch.nn import functional as F
 
-from travkan_codegen.model.kan import KANLayer, TravKAN, _SplineProduct, b_spline_basis, extend_grid, fit_coefficients
+from travkan_codegen.model.kan import (KANLayer, TravKAN, _SplineProduct, b_spline_basis, extend_grid, fit_coefficients,
+                                      refit_coefficients)
 
 
 def cox_de_boor(x: float, t: list[float], m: int, p: int) -> float:
@@ -188,3 +189,28 @@ def test_layer_gradients_equal_autograd_through_the_dense_basis(G):
     params = [x, layer.coef, layer.scale_base, layer.scale_sp]
     for a, b in zip(torch.autograd.grad((ours * g).sum(), params), torch.autograd.grad((dense * g).sum(), params)):
         assert (a - b).abs().max() <= 1e-11
+
+
+@pytest.mark.parametrize("G,B", [(8, 20000), (48, 3000), (5, 7)])
+def test_blocked_fits_equal_gelsd_on_the_dense_basis(G, B):
+    """fit_coefficients / refit_coefficients (blocked QR, gelsd on the stacked R) give gelsd's
+    minimum-norm solution on the whole basis, with repeated knots, samples in a few spans (empty
+    bases: rank-deficient) and fewer samples than bases."""
+    torch.manual_seed(G)
+    inner = torch.sort(torch.randn(6, G + 1, dtype=torch.float64), 1).values
+    inner[0, 2:5] = inner[0, 2]
+    grid = extend_grid(inner, 3)
+    x = torch.randn(B, 6, dtype=torch.float64) * 1.3
+    x[:, 1] = x[:, 1].clamp(-0.2, 0.2)
+
+    def gelsd(y, g):
+        basis = b_spline_basis(x, g, 3).permute(1, 0, 2)
+        return torch.linalg.lstsq(basis, y.permute(1, 0, 2), driver="gelsd").solution.permute(0, 2, 1)
+
+    y = torch.randn(B, 6, 4, dtype=torch.float64)
+    want = gelsd(y, grid)
+    assert ((fit_coefficients(x, y, grid, 3) - want).abs().max() / want.abs().max()) <= 1e-10
+    coef = torch.randn(6, 4, G + 3, dtype=torch.float64)
+    new_grid = extend_grid(torch.sort(torch.randn(6, G + 1, dtype=torch.float64), 1).values, 3)
+    want = gelsd(torch.einsum("bim,iom->bio", b_spline_basis(x, grid, 3), coef), new_grid)
+    assert ((refit_coefficients(x, grid, coef, new_grid, 3) - want).abs().max() / want.abs().max()) <= 1e-10

@@ -18,6 +18,7 @@ from pathlib import Path
 from ..atomic import check_output
 from ..data.intensity import check_same, describe
 from ..data.shards import AnyTable, open_table
+from ..data.shards import labels as table_labels
 from ..data.table import FeatureTable
 from ..errors import InputError
 from ..evaluation.threshold import Choice, check_operating_point, check_two_classes, choose_threshold
@@ -110,7 +111,10 @@ def run(args: argparse.Namespace) -> int:
         if not math.isfinite(result.best_val_loss):
             raise InputError(f"--config {recipe}: training diverged (the validation loss was never finite); lower lr")
     model.intensity_scales = dict(train.scales)
-    scores, labels = table_scores(model, val, device)
+    if args.model == "travkan" and result.val_margins is not None:  # the best epoch scored the table already
+        scores, labels = result.val_margins.double().numpy(), table_labels(val)
+    else:
+        scores, labels = table_scores(model, val, device)
     choice = set_operating_threshold(model, scores, labels, operating_point, f"--val {args.val}")
     if args.model != "travkan":
         from ..evaluation.sizes import n_parameters

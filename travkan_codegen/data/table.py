@@ -166,13 +166,13 @@ def load_table(path: str | os.PathLike, arg: str = "table", min_rows: int = 1) -
     if n and not np.isin(y, (0, 1)).all():
         raise InputError(f"{where}: y must be 0 or 1")
     with np.errstate(over="ignore"):
-        X32 = X.astype(np.float32)
-    if n and not np.isfinite(X32).all():
+        X32 = X.astype(np.float32, copy=False)  # a float32 table (what `features` writes) is not copied
+    if n and X.dtype != np.float32 and not np.isfinite(X32).all():
         raise InputError(f"{where}: X holds values beyond the float32 range")
     if np.issubdtype(cell_id.dtype, np.integer) and n and (cell_id.min() < 0 or cell_id.max() > np.iinfo(np.int32).max):
         raise InputError(f"{where}: cell_id must be in 0..{np.iinfo(np.int32).max}")
-    return FeatureTable(X32, y.astype(np.int8), names, frame_id.astype(str), cell_id.astype(np.int32),
-                        scales_for(names, recorded, where))
+    return FeatureTable(X32, y.astype(np.int8, copy=False), names, frame_id.astype(str, copy=False),
+                        cell_id.astype(np.int32, copy=False), scales_for(names, recorded, where))
 
 
 def recorded_scales(z, where: str) -> dict[str, float]:

@@ -176,43 +176,82 @@ def b_spline_basis(x: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
     return dense.scatter_(1, idx, vals.permute(2, 0, 1))[:, k:-k].permute(2, 0, 1)  # column-major per input
 
 
-def _basis64(x: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
-    """[in, B, nb] float64 on the CPU, column-major per input (what LAPACK takes without a copy)."""
-    return b_spline_basis(x.double(), grid.double(), k).permute(1, 0, 2).cpu()
+BLOCK_ROWS = 256  # rows per block of the blocked QR behind every spline fit
 
 
-def _min_norm(basis: torch.Tensor, project) -> torch.Tensor:
-    """The minimum-norm least-squares solution per input of basis [in, B, nb] @ sol = target, where
-    ``project(q)`` gives q^T @ target. The tall basis A = QR is reduced first (A+ = R+ Q^T, Q
-    orthonormal), then an SVD-based solve (gelsd) of the small R with A's own cut-off
-    (eps x max(B, nb)): the same solution and rank rule as gelsd on A, at a third of its cost for
-    20,000 samples. SVD-based because repeated quantile knots make the basis rank-deficient, which
-    float32/gels do not handle (pykan #233, #300); on the CPU because CUDA has only gels."""
-    q, r = torch.linalg.qr(basis)  # [in, B, min(B, nb)], [in, min(B, nb), nb]
-    rcond = torch.finfo(torch.float64).eps * max(basis.shape[1:])
-    return torch.linalg.lstsq(r, project(q), rcond=rcond, driver="gelsd").solution  # [in, nb, out]
+def _row_blocks(x: torch.Tensor, grid: torch.Tensor, k: int, real: bool,
+                dtype: torch.dtype = torch.float64) -> tuple[torch.Tensor, torch.Tensor]:
+    """The basis at x [B, in] (each input's samples sorted), computed in ``dtype``, as float64 dense blocks
+    of BLOCK_ROWS rows: ([in, n_blocks, BLOCK_ROWS, W] on the CPU, offsets [in, n_blocks]): block c of input i is rows
+    c*BLOCK_ROWS.. of the basis at padded columns offset .. offset+W-1 (``_local_bases`` numbering).
+    Sorted samples make each block's spans consecutive, so W is the widest block's span count + k
+    (about k + 2 on quantile knots), whatever G. ``real`` zeroes the k pad bases on each side."""
+    B, n_in = x.shape
+    first, vals, _ = _local_bases(x.to(dtype), grid.to(dtype), k)
+    vals = vals.double()
+    cols = first.long().unsqueeze(0) + torch.arange(k + 1, device=x.device).view(-1, 1, 1)  # [k+1, B, in]
+    if real:
+        vals = vals * ((cols >= k) & (cols < grid.shape[1] - 1)).double()
+    n_blocks = -(-B // BLOCK_ROWS)
+    pad = n_blocks * BLOCK_ROWS - B  # zero rows at the last sample's span
+    first = torch.cat([first, first[-1:].expand(pad, -1)]).T.reshape(n_in, n_blocks, BLOCK_ROWS).long()
+    vals = F.pad(vals, (0, 0, 0, pad)).permute(2, 1, 0).reshape(n_in, n_blocks, BLOCK_ROWS, k + 1)
+    lo = first[:, :, 0]
+    width = int((first[:, :, -1] - lo).max()) + k + 1
+    at = (first - lo.unsqueeze(-1)).unsqueeze(-1) + torch.arange(k + 1, device=x.device)
+    dense = torch.zeros(n_in, n_blocks, BLOCK_ROWS, width, dtype=torch.float64, device=x.device)
+    return dense.scatter_(3, at, vals).cpu(), lo.cpu()
+
+
+def _blocked_least_squares(x: torch.Tensor, grid: torch.Tensor, k: int, project) -> torch.Tensor:
+    """The minimum-norm least-squares solution per input of A c = target, A [B, G+k] the basis at the
+    samples x [B, in] (sorted per input), in float64 on the CPU: coef [in, G+k, out].
+
+    Blocked QR (TSQR): A's row blocks A_c = Q_c R_c, then R = the R_c stacked at their columns, and
+    since diag(Q_c) has orthonormal columns, A+ = R+ diag(Q_c)^T: an SVD-based solve (gelsd) of the
+    small stacked R with A's own cut-off (eps x max(B, G+k)) gives gelsd's solution and rank rule on A.
+    ``project(q)`` gives every block's Q_c^T target [in, n_blocks, W, out]. SVD-based because
+    repeated quantile knots make the basis rank-deficient, which float32/gels do not handle (pykan #233,
+    #300); the blocks keep every cost at B x in x (k+2)^2, whatever G."""
+    blocks, lo = _row_blocks(x, grid, k, real=True)
+    n_in, n_blocks, _, width = blocks.shape
+    q, r = torch.linalg.qr(blocks)  # [in, n_blocks, rows, m], [in, n_blocks, m, W], m = min(rows, W)
+    n_pad = grid.shape[1] + k - 1  # padded basis count; the stacked R gets W spare columns at the end
+    at = (lo.view(n_in, n_blocks, 1, 1) + torch.arange(width, device=lo.device)).expand(-1, -1, r.shape[2], -1)
+    stacked = torch.zeros(n_in, n_blocks, r.shape[2], n_pad + width, dtype=torch.float64, device=r.device)
+    stacked = stacked.scatter_(3, at, r)
+    stacked = stacked.reshape(n_in, -1, n_pad + width)[:, :, k : n_pad - k]
+    rhs = project(q).reshape(n_in, stacked.shape[1], -1)
+    rcond = torch.finfo(torch.float64).eps * max(x.shape[0], n_pad - 2 * k)
+    return torch.linalg.lstsq(stacked, rhs, rcond=rcond, driver="gelsd").solution
 
 
 def fit_coefficients(x: torch.Tensor, y: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
-    """Least-squares spline coefficients so that sum_m c_ijm B_m(x_i) ~ y_ij, in float64.
-
-    x [B, in], y [B, in, out] -> coef [in, out, G+k] (``_min_norm``). The basis is built on the
-    inputs' device; the solve runs on the CPU.
-    """
-    target = y.double().permute(1, 0, 2).cpu()  # [in, B, out]
-    sol = _min_norm(_basis64(x, grid, k), lambda q: q.mT @ target)
+    """Least-squares spline coefficients so that sum_m c_ijm B_m(x_i) ~ y_ij, in float64
+    (``_blocked_least_squares``): x [B, in], y [B, in, out] -> coef [in, out, G+k]."""
+    order = torch.argsort(x, dim=0)  # each input's samples sorted (rows are independent per input)
+    xs = torch.gather(x, 0, order)
+    ys = torch.gather(y, 0, order.unsqueeze(-1).expand_as(y)).double().cpu()
+    n_in, out = x.shape[1], y.shape[2]
+    target = F.pad(ys.permute(1, 0, 2), (0, 0, 0, -(-x.shape[0] // BLOCK_ROWS) * BLOCK_ROWS - x.shape[0]))
+    target = target.reshape(n_in, -1, BLOCK_ROWS, out)  # [in, n_blocks, rows, out]
+    sol = _blocked_least_squares(xs, grid, k, lambda q: q.mT @ target)
     return sol.permute(0, 2, 1).to(device=y.device, dtype=y.dtype)
 
 
 def refit_coefficients(x: torch.Tensor, grid: torch.Tensor, coef: torch.Tensor, new_grid: torch.Tensor,
                        k: int) -> torch.Tensor:
-    """The spline (grid, coef [in, out, nb]) on new_grid, by least squares at the samples x [B, in].
+    """The spline (grid, coef [in, out, G_old+k]) on new_grid, by least squares at the samples x [B, in].
 
-    The target A_old coef is never built ([B, in, out]): Q^T (A_old coef) = (Q^T A_old) coef, whose
-    cost does not grow with the outputs. The old spline is evaluated in float64 here."""
-    old = _basis64(x, grid, k)  # [in, B, nb_old]
-    weights = coef.double().permute(0, 2, 1).cpu()  # [in, nb_old, out]
-    sol = _min_norm(_basis64(x, new_grid, k), lambda q: (q.mT @ old) @ weights)
+    The target A_old coef is never built ([B, in, out]): per block, Q_c^T (A_old,c coef) =
+    (Q_c^T A_old,c) coef rows, with the old basis in the same sorted row blocks, evaluated in the
+    layer's precision as the spline it replaces; the fit itself is float64."""
+    x = torch.sort(x, dim=0).values  # each input's samples sorted (the rows are independent per input)
+    old, old_lo = _row_blocks(x, grid, k, real=False, dtype=coef.dtype)  # [in, n_blocks, rows, W_old]
+    table = F.pad(coef.double().cpu(), (k, k + old.shape[3])).permute(0, 2, 1)  # [in, padded + W_old, out]
+    rows = (old_lo.unsqueeze(-1) + torch.arange(old.shape[3], device=old_lo.device)).reshape(coef.shape[0], -1, 1)
+    weights = torch.gather(table, 1, rows.expand(-1, -1, coef.shape[1])).view(*old.shape[:2], old.shape[3], -1)
+    sol = _blocked_least_squares(x, new_grid, k, lambda q: (q.mT @ old) @ weights)
     return sol.permute(0, 2, 1).to(device=coef.device, dtype=coef.dtype)
 
 
@@ -222,10 +261,10 @@ FLAT_RANGE = 1e-6  # sample range below which an input counts as constant for kn
 def normalization_stats(X: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Per-feature mean and population std of a training table; a constant column gets std 1.
     Computed in float64: the squares of a float32 column near 1e30 overflow float32."""
-    X64 = X.double()
-    std = X64.std(dim=0, unbiased=False)
+    var, mean = torch.var_mean(X.double(), dim=0, unbiased=False)
+    std = var.sqrt()
     std = torch.where(std > 1e-12, std, torch.ones_like(std))
-    return X64.mean(dim=0).to(X.dtype), std.to(X.dtype)
+    return mean.to(X.dtype), std.to(X.dtype)
 
 
 class KANLayer(nn.Module):

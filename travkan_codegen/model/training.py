@@ -205,15 +205,21 @@ class TrainResult:
     best_val_loss: float
     stopped_early: list[bool]
     pruned: dict | None = None  # what the [prune] step kept (PruneReport.to_dict)
+    # the final model's validation margins (logit1 - logit0, float32, table order), kept from the epoch that
+    # chose it, so the operating threshold needs no second pass over the validation table; None: no epoch ran
+    val_margins: torch.Tensor | None = None
 
 
 @torch.no_grad()
-def _val_loss(model: nn.Module, data: MemoryData | ShardData, batch_size: int) -> float:
+def _validate(model: nn.Module, data: MemoryData | ShardData, batch_size: int) -> tuple[float, torch.Tensor]:
+    """Mean cross-entropy on the validation data and every row's margin (on the CPU)."""
     model.eval()
-    total = 0.0
+    total, margins = 0.0, []
     for xb, yb in data.ordered(batch_size):
-        total += F.cross_entropy(model(xb), yb, reduction="sum").item()
-    return total / max(data.n, 1)
+        logits = model(xb)
+        total += F.cross_entropy(logits, yb, reduction="sum").item()
+        margins.append((logits[:, 1] - logits[:, 0]).cpu())
+    return total / max(data.n, 1), torch.cat(margins) if margins else torch.zeros(0)
 
 
 @dataclass
@@ -228,6 +234,7 @@ class _Run:
     quiet: bool
     history: list[dict] = field(default_factory=list)
     stopped: list[bool] = field(default_factory=list)
+    val_margins: torch.Tensor | None = None  # the last stage's best epoch's (TrainResult.val_margins)
 
 
 BatchLoss = Callable[[nn.Module, torch.Tensor, torch.Tensor], torch.Tensor]  # (model, features, labels) -> loss
@@ -238,6 +245,7 @@ def _stage(model: nn.Module, run: _Run, lr: float, epochs: int, batch_loss: Batc
     """One stage: AdamW + plateau LR on the validation loss, early stopping, best state kept."""
     cfg = run.cfg
     best, best_state, waited, early = math.inf, copy.deepcopy(model.state_dict()), 0, False
+    run.val_margins = None
     opt, sched = _optimizer(model, lr, cfg)
     bar = tqdm(range(epochs), desc=desc, disable=hidden(run.quiet))
     for epoch in bar:
@@ -252,13 +260,14 @@ def _stage(model: nn.Module, run: _Run, lr: float, epochs: int, batch_loss: Batc
             loss.backward()
             opt.step()
             tr_total += loss.item() * yb.numel()
-        vl = _val_loss(model, run.val, cfg.batch_size)
+        vl, margins = _validate(model, run.val, cfg.batch_size)
         sched.step(vl)
         run.history.append({**log, "epoch": epoch, "train_loss": tr_total / run.train.n, "val_loss": vl,
                             "lr": opt.param_groups[0]["lr"]})
         bar.set_postfix(train=f"{tr_total / run.train.n:.4f}", val=f"{vl:.4f}")
         if vl < best - 1e-7:
             best, best_state, waited = vl, copy.deepcopy(model.state_dict()), 0
+            run.val_margins = margins
         else:
             waited += 1
             if waited >= cfg.early_stop_patience:
@@ -335,7 +344,7 @@ def fit(
     if is_kan and cfg.prune is not None:
         best, pruned = _prune_and_fine_tune(model, run, lr, len(stages))
     model.cpu().eval()  # scoring, saving and emission read the model on the CPU
-    return TrainResult(run.history, best, run.stopped, pruned)
+    return TrainResult(run.history, best, run.stopped, pruned, run.val_margins)
 
 
 def _prune_and_fine_tune(model: TravKAN, run: _Run, lr: float, si: int) -> tuple[float, dict]:
