@@ -14,6 +14,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e ".[dev]"
 	-$(BIN)/pip install -q -e ".[peers]" || echo "optional peers (pykan, tl2cgen, treelite, emlearn) not installed; their tests and benchmarks skip"
 	-$(BIN)/pip install -q -e ".[ouster]" || echo "optional ouster-sdk not installed; its tests skip"
+	-$(BIN)/pip install -q -e ".[cluster]" || echo "optional dask[distributed] not installed; the --scheduler tests skip"
 	touch $(STAMP)
 
 demo: $(STAMP)

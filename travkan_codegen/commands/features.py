@@ -6,11 +6,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import closing
 from pathlib import Path
 
 from tqdm import tqdm
 
 from ..atomic import check_output, staged
+from ..data.cluster import check_address, session
 from ..data.dataset import (SPLITS, BuildSettings, build_tables, check_build_scales, file_sequence, iter_file_tables,
                             split_parts, split_tables)
 from ..data.features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, EIGEN_CONVENTIONS, FEATURE_SETS
@@ -49,9 +51,23 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "or a folder DIR/ of shards (tables larger than memory; resumable)")
     p.add_argument("--shard-rows", type=int, default=DEFAULT_MAX_ROWS,
                    help=f"--out DIR/: cut a sequence into shards of at most this many cells (default {DEFAULT_MAX_ROWS})")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes across scan files (default 1)")
+    add_worker_arguments(p, "worker processes across scan files (default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=run)
+
+
+def add_worker_arguments(p: argparse.ArgumentParser, jobs_help: str) -> None:
+    """Where the per-file work runs: --jobs local processes or --scheduler a Dask cluster (shared with map)."""
+    p.add_argument("--jobs", type=int, default=1, help=jobs_help)
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the files as tasks on the Dask cluster whose scheduler is at ADDRESS (tcp://HOST:PORT; "
+                   "the workers read --root by the same path; pip install 'travkan-codegen[cluster]')")
+
+
+def check_workers(args: argparse.Namespace) -> None:
+    check_count(args.jobs, "--jobs")
+    if args.scheduler is not None and args.jobs != 1:
+        raise InputError("--jobs/--scheduler: give one (the cluster's workers are the jobs)")
 
 
 def add_source_arguments(p: argparse.ArgumentParser) -> None:
@@ -131,7 +147,9 @@ def is_folder_out(out: str) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_count(args.jobs, "--jobs")
+    check_workers(args)
+    if args.scheduler is not None:
+        check_address(args.scheduler)  # a malformed address before any scan is listed
     if is_folder_out(args.out):
         return run_sharded(args)
     outputs = output_paths(args.out, args.split)
@@ -139,8 +157,8 @@ def run(args: argparse.Namespace) -> int:
         check_output(path, "--out")
     settings = BuildSettings(grid_of(args), args.features, args.eigen, args.terrain, args.unlabelled)
     files = source_files(args)
-    with progress_bar(len(files), "features", "file", args.quiet) as bar:
-        tables = build_tables(files, settings, args.jobs, progress=bar.update, warn=warn)
+    with session(args.scheduler) as client, progress_bar(len(files), "features", "file", args.quiet) as bar:
+        tables = build_tables(files, settings, args.jobs, progress=bar.update, warn=warn, client=client)
     parts = split_tables(tables, args.split, settings.names, seed=args.seed, warn=warn)
     for part, table in parts.items():
         if not len(table):
@@ -173,17 +191,21 @@ def run_sharded(args: argparse.Namespace) -> int:
     else:
         parts = split_parts([f"{file_sequence(f)}/{f.frame_id}" for f in files], args.split, args.seed, warn)
     writers = {part: ShardWriter(out / part, {**key, "part": part}, args.shard_rows) for part in parts}
+    todo: list[tuple[str, str, list[ScanFile]]] = []  # (part, sequence, its files) not complete yet
+    for part, idx in parts.items():
+        groups: dict[str, list[ScanFile]] = {}
+        for i in idx:
+            groups.setdefault(file_sequence(files[i]), []).append(files[i])
+        todo += [(part, seq, group) for seq, group in groups.items() if not writers[part].complete(seq)]
+    pending = [f for _, _, group in todo for f in group]
     first: list[FeatureTable] = []
-    with progress_bar(len(files), "features", "file", args.quiet) as bar:
-        for part, idx in parts.items():
-            groups: dict[str, list[ScanFile]] = {}
-            for i in idx:
-                groups.setdefault(file_sequence(files[i]), []).append(files[i])
-            for seq, group in groups.items():
-                if writers[part].complete(seq):
-                    bar.update(len(group))
-                    continue
-                rows = writers[part].write(seq, _scan_tables(group, settings, args.jobs, first, bar))
+    with session(args.scheduler) as client, progress_bar(len(files), "features", "file", args.quiet) as bar:
+        bar.update(len(files) - len(pending))
+        # one stream of every pending file, so the pool or cluster stays busy across sequences; each
+        # sequence's shards are written (and the manifest updated) as soon as its last file is in
+        with closing(iter_file_tables(pending, settings, args.jobs, client)) as stream:
+            for part, seq, group in todo:
+                rows = writers[part].write(seq, _scan_tables(stream, len(group), first, bar))
                 if not args.quiet:
                     tqdm.write(f"{out / part}: sequence {seq}: {rows} cells")
     if not args.quiet:
@@ -194,9 +216,11 @@ def run_sharded(args: argparse.Namespace) -> int:
     return 0
 
 
-def _scan_tables(files: list[ScanFile], settings: BuildSettings, jobs: int, first: list[FeatureTable], bar):
-    """The per-scan tables of ``files`` in order, each at the intensity scale of the run's first scan."""
-    for tables, warnings in iter_file_tables(files, settings, jobs):
+def _scan_tables(stream, n_files: int, first: list[FeatureTable], bar):
+    """The per-scan tables of the next ``n_files`` results of ``stream``, in order, each at the intensity
+    scale of the run's first scan."""
+    for _ in range(n_files):
+        tables, warnings = next(stream)
         for message in warnings:
             warn(message)
         for table in tables:

@@ -12,9 +12,10 @@ from pathlib import Path
 
 from ..data.labels import TERRAIN_POLICIES
 from ..data.readers import count_scans
-from ..errors import InputError, check_count
+from ..data.cluster import check_address, session
+from ..errors import InputError
 from ..progress import progress_bar
-from .features import add_grid_arguments, add_source_arguments, grid_of, source_files, warn
+from .features import add_grid_arguments, add_source_arguments, add_worker_arguments, check_workers, grid_of, source_files, warn
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="map scans at another intensity scale than the model was trained at (both scales right: "
                    "the features are channel / scale in [0, 1] for both sensors)")
     add_grid_arguments(p)
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    add_worker_arguments(p, "worker processes (default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=run)
 
@@ -70,7 +71,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.every < 1:
         raise InputError(f"--every {args.every}: must be at least 1")
-    check_count(args.jobs, "--jobs")
+    check_workers(args)
+    if args.scheduler is not None:
+        check_address(args.scheduler)
     if args.model is not None and args.lite is not None:
         raise InputError("--model/--lite: give one of them, not both")
     out = check_out(args.out)
@@ -80,8 +83,8 @@ def run(args: argparse.Namespace) -> int:
     counts = [count_scans(f) for f in files]
     total = None if None in counts else -(-sum(counts) // args.every)
     t0 = time.perf_counter()
-    with progress_bar(total, "map", "scan", args.quiet) as bar:
-        summary = run_map(files, settings, out, args.every, args.jobs, progress=bar.update, warn=warn)
+    with session(args.scheduler) as client, progress_bar(total, "map", "scan", args.quiet) as bar:
+        summary = run_map(files, settings, out, args.every, args.jobs, progress=bar.update, warn=warn, client=client)
     if not args.quiet:
         _report(summary, out, time.perf_counter() - t0)
     return 0

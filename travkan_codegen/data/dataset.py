@@ -17,6 +17,7 @@ from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
+from .cluster import ordered
 from ..errors import InputError
 from .features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, compute_features, feature_names, scan_scales
 from .grid import PolarGrid
@@ -119,13 +120,17 @@ def scale_warning(scan: Scan, feature_set: str) -> str | None:
 
 
 def iter_file_tables(
-    files: Sequence[ScanFile], settings: BuildSettings, jobs: int = 1
+    files: Sequence[ScanFile], settings: BuildSettings, jobs: int = 1, client=None
 ) -> Iterator[tuple[list[FeatureTable], list[str]]]:
-    """``file_tables`` of each file, in file order; ``jobs`` > 1 runs them in a process pool.
+    """``file_tables`` of each file, in file order; ``jobs`` > 1 runs them in a process pool, a Dask
+    ``client`` as tasks on its cluster (``cluster.ordered``).
 
-    At most 2 * jobs files are in flight, so memory stays bounded on a large dataset; the first
-    error cancels the rest.
+    At most 2 * jobs files (2 per cluster thread) are in flight, so memory stays bounded on a large
+    dataset; the first error cancels the rest.
     """
+    if client is not None:
+        yield from ordered(client, file_tables, files, lambda f: str(f.path), settings)
+        return
     if jobs <= 1:
         for item in files:
             yield file_tables(item, settings)
@@ -149,10 +154,11 @@ def build_tables(
     jobs: int = 1,
     progress: Callable[[int], None] | None = None,
     warn: Callable[[str], None] | None = None,
+    client=None,
 ) -> list[FeatureTable]:
     """One table per scan of ``files`` (file order); ``progress(1)`` after each file."""
     tables: list[FeatureTable] = []
-    for file_result, warnings in iter_file_tables(files, settings, jobs):
+    for file_result, warnings in iter_file_tables(files, settings, jobs, client):
         for table in file_result:
             check_build_scales(tables[0] if tables else table, table)
         tables.extend(file_result)

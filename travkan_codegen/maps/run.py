@@ -12,6 +12,7 @@ import json
 import multiprocessing
 import os
 import re
+import tempfile
 from collections import deque
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import asdict, dataclass
@@ -21,6 +22,7 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 
 from ..atomic import check_output, staged
+from ..data.cluster import ordered
 from ..data.grid import PolarGrid
 from ..data.labels import cell_labels
 from ..data.readers import ScanFile, iter_scan_file
@@ -129,9 +131,19 @@ def _worker_map(scan: Scan, c_cells) -> dict:
     return map_scan(scan, _WORKER["settings"], _WORKER["predictor"], _WORKER["out"], c_cells)
 
 
+def _cluster_map(job: tuple[Scan, tuple | None], settings: MapSettings, predictor: Predictor) -> tuple[dict, dict]:
+    """One scan's map on a cluster worker, into a folder of its own: (summary row, {file name: bytes}),
+    so the client writes the files and the workers need no access to --out."""
+    scan, c_cells = job
+    with tempfile.TemporaryDirectory() as tmp:
+        row = map_scan(scan, settings, predictor, Path(tmp), c_cells)
+        return row, {name: (Path(tmp) / name).read_bytes() for name in row["files"]}
+
+
 def map_scans(scans: Iterator[Scan], settings: MapSettings, out: Path, jobs: int = 1,
-              progress: Callable[[int], None] | None = None) -> list[dict]:
-    """Summary rows of every scan in order; ``jobs`` > 1 maps them in a process pool."""
+              progress: Callable[[int], None] | None = None, client=None) -> list[dict]:
+    """Summary rows of every scan in order; ``jobs`` > 1 maps them in a process pool, a Dask ``client``
+    as tasks on its cluster (the model sent to every worker once)."""
     predictor = Predictor(settings.spec)
     rows: list[dict] = []
     stems: set[str] = set()
@@ -152,6 +164,15 @@ def map_scans(scans: Iterator[Scan], settings: MapSettings, out: Path, jobs: int
                                  "bakes one in); give --intensity-scale")
             yield scan, c.cells(scan) if c is not None else None
 
+    if client is not None:
+        shared = client.scatter(predictor, broadcast=True)
+        for row, files in ordered(client, _cluster_map, jobs_of(), lambda job: job[0].source, settings, shared):
+            for name, data in files.items():
+                (out / name).write_bytes(data)
+            rows.append(row)
+            if progress:
+                progress(1)
+        return rows
     if jobs <= 1:
         for scan, c_cells in jobs_of():
             rows.append(map_scan(scan, settings, predictor, out, c_cells))
@@ -199,12 +220,13 @@ def check_out(out: str | os.PathLike) -> Path:
 
 
 def run_map(files: Sequence[ScanFile], settings: MapSettings, out: Path, every: int = 1, jobs: int = 1,
-            progress: Callable[[int], None] | None = None, warn: Callable[[str], None] | None = None) -> dict:
+            progress: Callable[[int], None] | None = None, warn: Callable[[str], None] | None = None,
+            client=None) -> dict:
     """Map the files into ``out`` (replaced as a whole at the end); return the summary."""
     out = check_out(out)
     with staged() as st:
         tmp = st.whole(out, "--out")
-        rows = map_scans(iter_selected(files, every, warn or (lambda m: None)), settings, tmp, jobs, progress)
+        rows = map_scans(iter_selected(files, every, warn or (lambda m: None)), settings, tmp, jobs, progress, client)
         write_overview(tmp, rows, settings.grid, settings.spec.label())
         summary = {"format": FORMAT, "model": settings.spec.label(), "model_files": asdict(settings.spec),
                    "backend": settings.backend, "grid": settings.grid.to_dict(), "every": every, "scans": rows}
