@@ -17,7 +17,9 @@ timed in CPU seconds (``time.process_time``: wall time on a shared machine says 
   validation table, the checkpoint): the default recipe cut to ``EPOCHS`` epochs (both of them move
   the knots: the recipe's first 5 epochs do, so this is a real run's worst case), and at G = 48 as
   the paper's last stage trains (no knot updates; its one refinement at the start of the stage is
-  timed in docs/training.md).
+  timed in docs/training.md);
+- ``folder_G8``: ``train_G8`` on the same rows as a table folder (``FOLDER_SHARDS`` shards, streamed two at a
+  time, as a full dataset trains: docs/full-dataset.md).
 
 The targets: train_G8 <= 1.5 x mlp, train_G48 <= 2 x mlp; train / steps - 1 <= 20 %.
 """
@@ -48,6 +50,9 @@ BATCH = 30_000
 SEED = 21
 
 
+FOLDER_SHARDS = 6
+
+
 @pytest.fixture(scope="module")
 def tables(tmp_path_factory) -> tuple[Path, Path]:
     """At least ROWS training cells and a fifth as many validation cells from distinct simulated scans
@@ -64,6 +69,21 @@ def tables(tmp_path_factory) -> tuple[Path, Path]:
                 total, index = total + len(parts[-1]), index + 1
             save_table(concat_tables(parts, settings.names).subset(np.arange(rows)), path)
     return paths
+
+
+@pytest.fixture(scope="module")
+def folders(tables) -> tuple[Path, Path]:
+    """The same tables as folders of FOLDER_SHARDS shards each (cached beside them)."""
+    out = []
+    for path in tables:
+        folder = path.with_suffix("")
+        if not folder.is_dir():
+            table = load_table(path)
+            folder.mkdir()
+            for i, idx in enumerate(np.array_split(np.arange(len(table)), FOLDER_SHARDS)):
+                save_table(table.subset(idx), folder / f"{i:03d}.npz")
+        out.append(folder)
+    return out[0], out[1]
 
 
 def _mlp(d: int) -> nn.Module:
@@ -97,12 +117,12 @@ def _recipe(work: Path, grid: int) -> Path:
     return path
 
 
-CASES = ["mlp", "steps_G8", "steps_G48", "train_G8", "train_G48"]
+CASES = ["mlp", "steps_G8", "steps_G48", "train_G8", "train_G48", "folder_G8"]
 
 
 @pytest.mark.benchmark(group="training", timer=time.process_time, disable_gc=True)
 @pytest.mark.parametrize("case", CASES)
-def test_training_cost(benchmark, provenance, tables, tmp_path, case):
+def test_training_cost(benchmark, provenance, tables, folders, tmp_path, case):
     train_path, val_path = tables
     train = load_table(train_path)
     X, y = torch.from_numpy(train.X).float(), torch.from_numpy(train.y.astype(np.int64))
@@ -115,8 +135,9 @@ def test_training_cost(benchmark, provenance, tables, tmp_path, case):
             model.set_normalization(X)
             _bare_loop(model, X, y)
     else:
-        argv = ["train", "--quiet", "--device", "cpu", "--train", str(train_path), "--val", str(val_path),
-                "--config", str(_recipe(tmp_path, int(case[7:]))), "--out", str(tmp_path / "m.pt")]
+        data = folders if case.startswith("folder") else tables
+        argv = ["train", "--quiet", "--device", "cpu", "--train", str(data[0]), "--val", str(data[1]),
+                "--config", str(_recipe(tmp_path, int(case.split("_G")[1]))), "--out", str(tmp_path / "m.pt")]
         run = lambda: main(argv)  # noqa: E731
     result = benchmark.pedantic(run, rounds=3, iterations=1)
     assert result in (None, 0)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import warnings
 from typing import Sequence
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -69,20 +70,21 @@ def _local_bases(x: torch.Tensor, grid: torch.Tensor, k: int,
     base = (first + k + torch.arange(n_in, dtype=torch.int32, device=x.device) * (n_knots + 2 * k)).reshape(-1)
     left = [None] + [xs - tp.index_select(0, base + (1 - r)).view_as(x) for r in range(1, k + 1)]
     right = [None] + [tp.index_select(0, base + r).view_as(x) - xs for r in range(1, k + 1)]
-    values = [torch.ones_like(xs)]
+    values: list[torch.Tensor | None] = [None]  # order 0: the one non-zero basis is 1
     temps: list[torch.Tensor] = []
     for p in range(1, k + 1):
-        saved = torch.zeros_like(xs)
+        saved = None
         nxt, temps = [], []
         for r in range(p):
-            temp = values[r] / (right[r + 1] + left[p - r])  # > 0 where x is inside: the span is non-empty
+            den = right[r + 1] + left[p - r]  # > 0 where x is inside: the span is non-empty
+            temp = den.reciprocal() if values[r] is None else values[r] / den
             temps.append(temp)
-            nxt.append(saved + right[r + 1] * temp)
+            nxt.append(right[r + 1] * temp if saved is None else torch.addcmul(saved, right[r + 1], temp))
             saved = left[p - r] * temp
         nxt.append(saved)
         values = nxt
     # all knots equal (a hostile checkpoint) gives 0/0 outside the (empty) support: 0 there as well
-    vals = torch.nan_to_num_(torch.stack(values) * inside, nan=0.0, posinf=0.0, neginf=0.0)
+    vals = torch.nan_to_num_(torch.stack(values).mul_(inside), nan=0.0, posinf=0.0, neginf=0.0)
     dvals = None
     if derivative:
         zero = torch.zeros_like(xs)
@@ -176,6 +178,14 @@ def b_spline_basis(x: torch.Tensor, grid: torch.Tensor, k: int) -> torch.Tensor:
     return dense.scatter_(1, idx, vals.permute(2, 0, 1))[:, k:-k].permute(2, 0, 1)  # column-major per input
 
 
+def _sorted_columns(x: torch.Tensor) -> torch.Tensor:
+    """Each column of x [B, in] sorted ascending (NaN last), contiguous. On the CPU by NumPy's vectorised
+    sort: the same values, some 15 times faster than torch.sort at 20,000 x 29 (the grid update's)."""
+    if x.device.type == "cpu":
+        return torch.from_numpy(np.ascontiguousarray(np.sort(x.detach().numpy(), axis=0)))
+    return torch.sort(x, dim=0).values.contiguous()
+
+
 BLOCK_ROWS = 256  # rows per block of the blocked QR behind every spline fit
 
 
@@ -246,7 +256,8 @@ def refit_coefficients(x: torch.Tensor, grid: torch.Tensor, coef: torch.Tensor, 
     The target A_old coef is never built ([B, in, out]): per block, Q_c^T (A_old,c coef) =
     (Q_c^T A_old,c) coef rows, with the old basis in the same sorted row blocks, evaluated in the
     layer's precision as the spline it replaces; the fit itself is float64."""
-    x = torch.sort(x, dim=0).values  # each input's samples sorted (the rows are independent per input)
+    if not bool((x[1:] >= x[:-1]).all()):  # each input's samples sorted (the rows are independent per input)
+        x = _sorted_columns(x)
     old, old_lo = _row_blocks(x, grid, k, real=False, dtype=coef.dtype)  # [in, n_blocks, rows, W_old]
     table = F.pad(coef.double().cpu(), (k, k + old.shape[3])).permute(0, 2, 1)  # [in, padded + W_old, out]
     rows = (old_lo.unsqueeze(-1) + torch.arange(old.shape[3], device=old_lo.device)).reshape(coef.shape[0], -1, 1)
@@ -316,7 +327,7 @@ class KANLayer(nn.Module):
     def update_grid_from_samples(self, x: torch.Tensor) -> None:
         """Move the knots to the samples' quantiles (mixed with a uniform grid by grid_eps) and
         refit the coefficients so the old spline part is kept at the samples (pykan 'sample' mode)."""
-        x_sorted = torch.sort(x.T.contiguous(), dim=1).values.T.contiguous()  # each input on its own (pykan)
+        x_sorted = _sorted_columns(x)  # each input on its own (pykan)
         n = x_sorted.shape[0]
         ids = [int(n / self.grid_size * i) for i in range(self.grid_size)] + [n - 1]
         adaptive = x_sorted[ids, :].permute(1, 0)
