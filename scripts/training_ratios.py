@@ -39,11 +39,13 @@ def table(figs: dict[str, dict]) -> tuple[str, dict[str, float]]:
         mark = "" if target is None else f"<= {target} ({'met' if ratios[case] <= target else 'NOT met'})"
         lines.append(f"| {case} | {f['median']:.2f} ({f['min']:.2f}-{f['max']:.2f}) | {ratios[case]:.2f} | {mark} |")
     for grid in (8, 48):
-        steps, train = figs.get(f"steps_G{grid}"), figs.get(f"train_G{grid}")
-        if steps and train:
-            over = train["median"] / steps["median"] - 1
-            lines.append(f"| epoch machinery over the steps, G = {grid} | {100 * over:+.0f} % | | <= 20 % "
+        steps, fit, train = (figs.get(f"{case}_G{grid}") for case in ("steps", "fit", "train"))
+        if steps and fit:
+            over = fit["median"] / steps["median"] - 1
+            lines.append(f"| epoch machinery (fit over steps), G = {grid} | {100 * over:+.0f} % | | <= 20 % "
                          f"({'met' if over <= 0.2 else 'NOT met'}) |")
+        if steps and train:
+            lines.append(f"| the whole verb over the steps, G = {grid} | {100 * (train['median'] / steps['median'] - 1):+.0f} % | | |")
     return "\n".join(lines), ratios
 
 

@@ -18,10 +18,13 @@ timed in CPU seconds (``time.process_time``: wall time on a shared machine says 
   the knots: the recipe's first 5 epochs do, so this is a real run's worst case), and at G = 48 as
   the paper's last stage trains (no knot updates; its one refinement at the start of the stage is
   timed in docs/training.md);
+- ``fit_G8`` / ``fit_G48``: the protocol alone (``model.training.fit`` on the tables already in memory, the
+  same recipes): the steps plus the epoch machinery (normalisation, batching, knot updates, validation
+  every epoch, best states), without the verb's table reading, threshold and checkpoint;
 - ``folder_G8``: ``train_G8`` on the same rows as a table folder (``FOLDER_SHARDS`` shards, streamed two at a
   time, as a full dataset trains: docs/full-dataset.md).
 
-The targets: train_G8 <= 1.5 x mlp, train_G48 <= 2 x mlp; train / steps - 1 <= 20 %.
+The targets: train_G8 <= 1.5 x mlp, train_G48 <= 2 x mlp; fit / steps - 1 <= 20 % (the machinery).
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ from travkan_codegen.cli import main
 from travkan_codegen.data.dataset import BuildSettings, concat_tables, scan_table
 from travkan_codegen.data.table import load_table, save_table
 from travkan_codegen.model.kan import TravKAN
-from travkan_codegen.model.training import DEFAULT_CONFIG
+from travkan_codegen.model.training import DEFAULT_CONFIG, build_travkan, fit, load_config
 from travkan_codegen.sim.lidar import simulate_scan
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -117,7 +120,7 @@ def _recipe(work: Path, grid: int) -> Path:
     return path
 
 
-CASES = ["mlp", "steps_G8", "steps_G48", "train_G8", "train_G48", "folder_G8"]
+CASES = ["mlp", "steps_G8", "steps_G48", "fit_G8", "fit_G48", "train_G8", "train_G48", "folder_G8"]
 
 
 @pytest.mark.benchmark(group="training", timer=time.process_time, disable_gc=True)
@@ -134,6 +137,12 @@ def test_training_cost(benchmark, provenance, tables, folders, tmp_path, case):
             model = TravKAN(train.feature_names, 24, int(case[7:]))
             model.set_normalization(X)
             _bare_loop(model, X, y)
+    elif case.startswith("fit"):
+        cfg = load_config(_recipe(tmp_path, int(case[5:])))
+        val = load_table(val_path)
+
+        def run():
+            fit(build_travkan(train.feature_names, cfg), train, val, cfg, quiet=True)
     else:
         data = folders if case.startswith("folder") else tables
         argv = ["train", "--quiet", "--device", "cpu", "--train", str(data[0]), "--val", str(data[1]),
