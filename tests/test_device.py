@@ -165,3 +165,19 @@ def test_train_symbolic_evaluate_end_to_end_on_cuda(tmp_path):
 
     model, test = load_checkpoint(tmp_path / "m-cuda.pt"), nonlinear(2000, 2)
     assert np.abs(model_scores(model, test, torch.device("cuda")) - model_scores(model, test)).max() <= 1e-4
+
+
+def test_symbolic_refit_tensors_follow_the_device():
+    """The joint refit (symbolic --device) with 'meta' as the default device: every tensor it makes must
+    name the refit's device, or the CPU refit below would meet a 'meta' tensor and fail."""
+    from _symbolic_model import trained
+
+    from travkan_codegen.symbolic.pipeline import run_search
+    from travkan_codegen.symbolic.refit import refit
+
+    model, train, _ = trained()
+    outcome = run_search(model, train, "--data", budget=0.05)
+    rows = outcome.search.fit
+    with torch.device("meta"):
+        info = refit(outcome.lite, rows.z, rows.margin, rows.rho, torch.device("cpu"))
+    assert info["rows"] == len(rows.z) and np.isfinite(info["loss_after"])

@@ -24,9 +24,9 @@ BACKTRACK = (1.0, 0.5, 0.25, 0.125, 0.0)
 
 
 def _onehot(jj, n_out: int, device: torch.device) -> torch.Tensor:
-    m = torch.zeros(len(jj), n_out, dtype=torch.float64)
-    m[torch.arange(len(jj)), torch.as_tensor(np.asarray(jj, dtype=np.int64))] = 1.0
-    return m.to(device)
+    m = torch.zeros(len(jj), n_out, dtype=torch.float64, device=device)
+    m[torch.arange(len(jj), device=device), torch.as_tensor(np.asarray(jj, dtype=np.int64), device=device)] = 1.0
+    return m
 
 
 class _PPolyGroup:
@@ -78,7 +78,7 @@ class _TorchLite:
         self.ppoly = []
         self.biases = []
         # per layer: the fitted input ranges and the kept edges' tails (constants: the refit moves neither)
-        self.bounds = [(torch.as_tensor(b.lo), torch.as_tensor(b.hi), torch.as_tensor(kept_tails(layer, b)))
+        self.bounds = [tuple(torch.as_tensor(a, device=device) for a in (b.lo, b.hi, kept_tails(layer, b)))
                        for layer, b in zip(lite.layers, lite.bounds)]
         for layer in lite.layers:
             gs = []
