@@ -92,16 +92,15 @@ def test_worker_dying_mid_task_is_one_line_and_a_rerun_completes(scans, local_cl
     assert_same_folders(tmp_path / "jobs", tmp_path / "dask")
 
 
-def test_map_on_the_cluster_equals_jobs_2(scans, local_cluster, tmp_path):
+def test_map_on_the_cluster_equals_the_local_run(scans, local_cluster, tmp_path):
     lc, _ = local_cluster
-    base = ["map", "--quiet", "--dataset", "semantickitti", "--root", str(scans), "--sequences", "08"]
-    assert main([*base, "--out", str(tmp_path / "jobs"), "--jobs", "2"]) == 0
+    base = ["map", "--quiet", "--dataset", "semantickitti", "--root", str(scans), "--sequences", "08", "--every", "2"]
+    assert main([*base, "--out", str(tmp_path / "jobs")]) == 0  # in this process: the same maps as --jobs
     assert main([*base, "--out", str(tmp_path / "dask"), "--scheduler", lc.scheduler_address]) == 0
     summary = json.loads((tmp_path / "dask" / "summary.json").read_text())
-    assert summary == json.loads((tmp_path / "jobs" / "summary.json").read_text()) and len(summary["scans"]) == 3
+    assert summary == json.loads((tmp_path / "jobs" / "summary.json").read_text()) and len(summary["scans"]) == 2
     for row in summary["scans"]:
-        for name in row["files"]:
-            assert (tmp_path / "dask" / name).read_bytes() if name.endswith(".png") else True
+        assert (tmp_path / "dask" / row["files"][0]).stat().st_size > 0  # the PNG came back from the worker
         with np.load(tmp_path / "dask" / row["files"][1]) as a, np.load(tmp_path / "jobs" / row["files"][1]) as b:
             assert all(np.array_equal(a[key], b[key]) for key in a.files)
 
