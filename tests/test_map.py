@@ -19,6 +19,7 @@ from travkan_codegen.data.grid import PolarGrid
 from travkan_codegen.data.labels import cell_labels
 from travkan_codegen.data.readers import semantickitti
 from travkan_codegen.emit.inputs import default_model_dir
+from travkan_codegen.ir.manifest import DEFAULT_DOMAIN_MARGIN
 from travkan_codegen.maps import render
 from travkan_codegen.maps.predict import ModelSpec, Predictor
 from travkan_codegen.maps.run import MapSettings, map_scan, stem_of
@@ -61,13 +62,19 @@ def mapped(labelled_bag, tmp_path_factory) -> tuple[Path, subprocess.CompletedPr
     return out, proc
 
 
-def default_probabilities(scan) -> tuple[np.ndarray, np.ndarray]:
-    """Cell ids and P(traversable) of the packaged model on the original KITTI scan, computed here."""
+def default_probabilities(scan) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cell ids, P(traversable) and whether each cell lies outside the model's domain (a normalised
+    input beyond its first-layer grid by more than the default margin) of the packaged model on the
+    original KITTI scan, computed here."""
     model = load_checkpoint(default_model_dir() / "model.pt")
     ids, X = compute_features(scan)
+    x = torch.from_numpy(X.astype(np.float32))
     with torch.no_grad():
-        logits = model(torch.from_numpy(X.astype(np.float32))).double().numpy()
-    return ids, 1.0 / (1.0 + np.exp(logits[:, 0] - logits[:, 1]))
+        logits = model(x).double().numpy()
+        z = model.normalize(x).double().numpy()
+    grid, k = model.layers[0].grid.double().numpy(), model.layers[0].k
+    outside = ((z < grid[:, k] - DEFAULT_DOMAIN_MARGIN) | (z > grid[:, -k - 1] + DEFAULT_DOMAIN_MARGIN)).any(axis=1)
+    return ids, 1.0 / (1.0 + np.exp(logits[:, 0] - logits[:, 1])), outside
 
 
 def test_map_outputs_and_data(mapped, kitti):
@@ -82,10 +89,14 @@ def test_map_outputs_and_data(mapped, kitti):
     threshold = model_threshold(load_checkpoint(default_model_dir() / "model.pt"))  # on the margin
     for stem, scan in zip(stems, kitti):
         z = np.load(out / f"{stem}.npz")
-        ids, prob = default_probabilities(scan)
+        ids, prob, outside = default_probabilities(scan)
         np.testing.assert_array_equal(z["cell_id"], ids)
         np.testing.assert_allclose(z["prob"], prob, rtol=0, atol=1e-6)
-        np.testing.assert_array_equal(z["decision"], prob > 1.0 / (1.0 + np.exp(-threshold)))  # margin > threshold
+        np.testing.assert_array_equal(z["out_of_domain"], outside)
+        # margin > threshold, and never for a cell outside the domain (unknown)
+        np.testing.assert_array_equal(z["decision"], (prob > 1.0 / (1.0 + np.exp(-threshold))) & ~outside)
+        row = next(r for r in summary["scans"] if r["files"][1] == f"{stem}.npz")
+        assert row["out_of_domain_cells"] == int(outside.sum())
         y, keep = cell_labels(scan.labels, GRID.bin(scan.xyz))
         np.testing.assert_array_equal(z["truth"], np.where(keep, y, -1))
         assert float(z["threshold"]) == threshold and json.loads(str(z["grid"])) == GRID.to_dict()
@@ -125,7 +136,8 @@ def _pixels(image: np.ndarray, panel: int, n_panels: int, cells: np.ndarray) -> 
 
 
 def test_map_png_is_the_grid(mapped, kitti):
-    """Size from the layout; the colour of each clear known cell; grey where too few points fell."""
+    """Size from the layout; the colour of each clear known cell (grey where it is outside the model's
+    domain); grey where too few points fell."""
     import matplotlib
     from matplotlib.image import imread
 
@@ -141,7 +153,10 @@ def test_map_png_is_the_grid(mapped, kitti):
     where = np.searchsorted(z["cell_id"], known)
     cmap = matplotlib.colormaps[render.CMAP]
     tol = 1.5 / 255
-    np.testing.assert_allclose(_pixels(image, 0, 3, known)[:, :3], cmap(z["prob"][where].astype(np.float64))[:, :3], atol=tol)
+    colours = np.where(z["out_of_domain"][where][:, None], np.asarray(render.UNKNOWN)[None, :3],
+                       cmap(z["prob"][where].astype(np.float64))[:, :3])
+    assert 0 < z["out_of_domain"][where].sum() < where.size  # both kinds of cells are checked
+    np.testing.assert_allclose(_pixels(image, 0, 3, known)[:, :3], colours, atol=tol)
     truth = z["truth"][where]
     np.testing.assert_allclose(_pixels(image, 1, 3, known)[:, :3], cmap(truth.astype(np.float64))[:, :3], atol=tol)
     wrong = z["decision"][where] != truth
@@ -238,9 +253,9 @@ def test_map_reports_a_differing_cell(tmp_path, kitti):
     """The comparison itself: a C result with one cell flipped and one cell missing is reported."""
     scan = kitti[2]
     predictor = Predictor(ModelSpec())
-    ids, margin, _ = predictor.cells(scan, GRID)
+    ids, margin, _, outside = predictor.cells(scan, GRID)
     prob = (1.0 / (1.0 + np.exp(-margin))).astype(np.float32)
-    flipped = 1 + int(np.argmax(prob[1:] > 0.9))
+    flipped = 1 + int(np.argmax((prob[1:] > 0.9) & ~outside[1:]))  # a cell decided traversable
     c_prob = prob.copy()
     c_prob[flipped] = 0.1
     row = map_scan(scan, MapSettings(ModelSpec(), GRID, "c"), predictor, tmp_path, (ids[1:], c_prob[1:]))

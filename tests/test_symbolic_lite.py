@@ -21,11 +21,13 @@ from travkan_codegen.data.table import FeatureTable, save_table
 from travkan_codegen.ir import reference
 from travkan_codegen.ir.manifest import IR
 from travkan_codegen.model.checkpoint import save_checkpoint
+from travkan_codegen.model.deployment import model_threshold
+from travkan_codegen.model.metrics import balanced_accuracy, roc_auc
 from travkan_codegen.symbolic import assemble
 from travkan_codegen.symbolic.explain import grouped_formula
 from travkan_codegen.symbolic.model_arrays import margin_layer, model_arrays
 from travkan_codegen.symbolic.pipeline import extract, full_margin, run_pipeline, to_ir
-from travkan_codegen.symbolic.search import Constraint, scores
+from travkan_codegen.symbolic.search import Constraint
 
 
 @pytest.fixture(scope="module")
@@ -73,10 +75,13 @@ def test_constraint_holds_on_validation_and_the_front_is_reported(kan, result):
     rep = ir.report
     chosen = rep["chosen"]
     assert chosen["meets"] and chosen["val_roc_auc_drop"] <= 0.5 and chosen["val_balanced_accuracy_drop"] <= 1.0
-    # the drops are those of the manifest itself on the validation table
-    full_auc, full_bal = scores(val.y, full_margin(model, val.X))
-    y, _ = reference.forward(ir, val.X)
-    auc, bal = scores(val.y, y[:, 1] - y[:, 0])
+    # the drops are those of the manifest itself on the validation table, each model at its own
+    # threshold (the Lite under the default out-of-domain policy)
+    fm = full_margin(model, val.X)
+    full_auc, full_bal = 100 * roc_auc(val.y, fm), 100 * balanced_accuracy(val.y, fm > model_threshold(model))
+    y, flags = reference.forward(ir, val.X)
+    auc = 100 * roc_auc(val.y, y[:, 1] - y[:, 0])
+    bal = 100 * balanced_accuracy(val.y, reference.traversable(y[:, 1] - y[:, 0], flags, ir.threshold))
     assert chosen["val_roc_auc_drop"] == pytest.approx(full_auc - auc, abs=1e-9)
     assert chosen["val_balanced_accuracy_drop"] == pytest.approx(full_bal - bal, abs=1e-9)
     front = rep["front"]
@@ -211,7 +216,7 @@ def test_cli_refuses_when_nothing_meets_and_best_effort_writes_the_closest(files
     assert code == 0 and out.is_file() and "best effort" in printed
     rep = IR.from_json(out).report
     assert rep["constraint"] == {"max_roc_auc_drop_points": 0.5, "max_balanced_accuracy_drop_points": 1.0,
-                                 "max_params": 8, "met": False, "best_effort": True}
+                                 "max_params": 8, "max_unsafe_percent": 1.0, "met": False, "best_effort": True}
     assert rep["chosen"]["params"] <= 8
 
 

@@ -14,7 +14,7 @@ import pytest
 from irfixtures import spline_ir
 from travkan_codegen.emit import render
 from travkan_codegen.errors import InputError
-from travkan_codegen.evaluation.threshold import check_operating_point, choose_threshold
+from travkan_codegen.model.threshold import check_operating_point, choose_threshold
 from travkan_codegen.ir import reference
 from travkan_codegen.ir.manifest import IR
 from travkan_codegen.verify import model_parity as parity

@@ -7,6 +7,7 @@ scikit-learn, scipy and sympy, seconds of start-up that ``--help`` and the other
 from __future__ import annotations
 
 import argparse
+import sys
 
 from ..atomic import check_output, staged
 from ..data.shards import labels, open_table
@@ -37,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..evaluation.compare import lite_entry, markdown_table, metric_rows, plot_curves, score_models, write_outputs
+    from ..ir.monitor import warning
     from ..model.files import load_model
 
     paths = [s.strip() for s in args.models.split(",") if s.strip()]
@@ -67,4 +69,12 @@ def run(args: argparse.Namespace) -> int:
             plot_curves(y, entries, s.into(args.plots, "--plots"), title=f"({len(table)} test cells)")
     if not args.quiet:
         print(markdown_table(rows), end="")
+    for e in entries:
+        if e.outside is not None:
+            if not args.quiet:
+                print(f"{e.name}: {int(e.outside.sum())} of {e.outside.size} test cells "
+                      f"({100 * e.outside.mean():.1f} %) outside its domain")
+            message = warning(e.domain_shares, e.name)
+            if message:
+                print(f"travkan-codegen: warning: {message}", file=sys.stderr)
     return 0

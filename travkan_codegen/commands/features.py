@@ -146,6 +146,27 @@ def is_folder_out(out: str) -> bool:
     return out.endswith(("/", "\\")) or Path(out).is_dir()
 
 
+def default_monitor(names: list[str]):
+    """The packaged default model's domain monitor (ir/monitor.py), for tables of its feature set."""
+    from ..emit.inputs import default_model_dir
+    from ..ir.manifest import IR
+    from ..ir.monitor import Monitor
+
+    path = default_model_dir() / "lite.json"
+    if not path.is_file():
+        return None
+    lite = IR.from_json(path, "default manifest")
+    return Monitor.of(lite, "the packaged default model") if list(lite.model.feature_names) == names else None
+
+
+def warn_domain(monitor, shares: dict[str, float]) -> None:
+    from ..ir.monitor import warning
+
+    message = monitor and warning(shares, monitor.label)
+    if message:
+        warn(message)
+
+
 def run(args: argparse.Namespace) -> int:
     check_workers(args)
     if args.scheduler is not None:
@@ -160,9 +181,12 @@ def run(args: argparse.Namespace) -> int:
     with session(args.scheduler) as client, progress_bar(len(files), "features", "file", args.quiet) as bar:
         tables = build_tables(files, settings, args.jobs, progress=bar.update, warn=warn, client=client)
     parts = split_tables(tables, args.split, settings.names, seed=args.seed, warn=warn)
+    monitor = default_monitor(settings.names)
     for part, table in parts.items():
         if not len(table):
             warn(f"{outputs[part]}: empty table (no valid cell)")
+        elif monitor is not None:
+            warn_domain(monitor, monitor.shares(table.X, table.frame_id))
     with staged() as s:
         for part, table in parts.items():
             save_table(table, s.file(outputs[part], "--out"))
@@ -199,15 +223,17 @@ def run_sharded(args: argparse.Namespace) -> int:
         todo += [(part, seq, group) for seq, group in groups.items() if not writers[part].complete(seq)]
     pending = [f for _, _, group in todo for f in group]
     first: list[FeatureTable] = []
+    monitor, shares = default_monitor(settings.names), {}
     with session(args.scheduler) as client, progress_bar(len(files), "features", "file", args.quiet) as bar:
         bar.update(len(files) - len(pending))
         # one stream of every pending file, so the pool or cluster stays busy across sequences; each
         # sequence's shards are written (and the manifest updated) as soon as its last file is in
         with closing(iter_file_tables(pending, settings, args.jobs, client)) as stream:
             for part, seq, group in todo:
-                rows = writers[part].write(seq, _scan_tables(stream, len(group), first, bar))
+                rows = writers[part].write(seq, _scan_tables(stream, len(group), first, bar, monitor, shares))
                 if not args.quiet:
                     tqdm.write(f"{out / part}: sequence {seq}: {rows} cells")
+    warn_domain(monitor, shares)
     if not args.quiet:
         for part, writer in writers.items():
             kept = len(writer.manifest["sequences"])
@@ -216,9 +242,10 @@ def run_sharded(args: argparse.Namespace) -> int:
     return 0
 
 
-def _scan_tables(stream, n_files: int, first: list[FeatureTable], bar):
+def _scan_tables(stream, n_files: int, first: list[FeatureTable], bar, monitor, shares: dict[str, float]):
     """The per-scan tables of the next ``n_files`` results of ``stream``, in order, each at the intensity
-    scale of the run's first scan."""
+    scale of the run's first scan; each scan's share of cells outside the ``monitor``'s domain goes into
+    ``shares``."""
     for _ in range(n_files):
         tables, warnings = next(stream)
         for message in warnings:
@@ -227,5 +254,7 @@ def _scan_tables(stream, n_files: int, first: list[FeatureTable], bar):
             if not first:
                 first.append(table)
             check_build_scales(first[0], table)
+            if monitor is not None and len(table):
+                shares.update(monitor.shares(table.X, table.frame_id))
             yield table
         bar.update(1)

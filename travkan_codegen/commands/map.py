@@ -49,6 +49,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _report(summary: dict, out: Path, seconds: float) -> None:
     rows = summary["scans"]
     print(f"{out}: {len(rows)} scans mapped ({seconds / len(rows):.2f} s a scan), overview {out / 'overview.png'}")
+    outside = sum(r["out_of_domain_cells"] for r in rows)
+    print(f"  outside the model's domain (unknown, not traversable): {outside} of {sum(r['valid_cells'] for r in rows)} "
+          "valid cells")
     if any("wrong_cells" in r for r in rows):
         wrong = sum(r.get("wrong_cells", 0) for r in rows)
         known = sum(r.get("labelled_cells", 0) for r in rows)
@@ -67,6 +70,7 @@ def _report(summary: dict, out: Path, seconds: float) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..maps.predict import ModelSpec
+    from ..ir.monitor import warning as domain_warning
     from ..maps.run import MapSettings, check_out, run_map
 
     if args.every < 1:
@@ -87,4 +91,7 @@ def run(args: argparse.Namespace) -> int:
         summary = run_map(files, settings, out, args.every, args.jobs, progress=bar.update, warn=warn, client=client)
     if not args.quiet:
         _report(summary, out, time.perf_counter() - t0)
+    message = domain_warning({r["frame_id"]: r["out_of_domain_share"] for r in summary["scans"]}, summary["model"])
+    if message:
+        warn(message)
     return 0

@@ -41,6 +41,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-balacc-drop", type=float, default=1.0,
                    help="largest balanced-accuracy drop against the full model, points (default %(default)s)")
     p.add_argument("--max-params", type=int, help="largest number of parameters the Lite may carry")
+    p.add_argument("--max-unsafe", type=float, default=1.0,
+                   help="largest share of probe cells (outside the training domain, and --shift-val rows) where the "
+                   "Lite says traversable and the full model does not, percent (default %(default)s); the Lite's "
+                   "threshold is raised to meet it where its validation rule leaves more")
+    p.add_argument("--shift-val", action="append", default=[], metavar="TABLE",
+                   help="a shifted feature table (.npz or folder: another sensor, another scene; labels unused) whose "
+                   "cells join the probes of --max-unsafe; repeat for several")
     p.add_argument("--best-effort", action="store_true",
                    help="when nothing meets the constraint, write the closest Lite instead of failing")
     p.add_argument("--budget", type=float, default=None,
@@ -80,8 +87,10 @@ def check_args(args: argparse.Namespace):
     check_count(args.jobs, "--jobs")
     if args.max_params is not None and args.max_params < 1:
         raise InputError(f"--max-params {args.max_params}: must be >= 1")
+    if not (math.isfinite(args.max_unsafe) and 0.0 <= args.max_unsafe <= 100.0):
+        raise InputError(f"--max-unsafe {args.max_unsafe}: must be a share of probe cells in 0..100 (percent)")
     return Constraint(_limit(args.max_auc_drop, "--max-auc-drop"), _limit(args.max_balacc_drop, "--max-balacc-drop"),
-                      args.max_params)
+                      args.max_params, args.max_unsafe)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -103,6 +112,14 @@ def run(args: argparse.Namespace) -> int:
             tables[arg] = table_or_sample(path, f"--{arg}")
             check_table(model, tables[arg], f"--{arg} {path}")
             check_table_scales(model, tables[arg].scales, f"--{arg} {path}", f"--model {args.model}")
+    shift = []
+    for path in args.shift_val:  # any intensity scale: probes, compared with the parent's own margins
+        where = f"--shift-val {path}"
+        table = table_or_sample(path, "--shift-val")
+        check_table(model, table, where)
+        if len(table) == 0:
+            raise InputError(f"{where}: no rows")
+        shift.append((where, table))
     n_edges = int(model.layers[0].coef.shape[0] * model.layers[0].coef.shape[1] + model.layers[1].coef.shape[0])
     start = time.perf_counter()
 
@@ -113,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     with progress_bar(n_edges, "edges", "edge", args.quiet, leave=False) as bar:
         ir, outcome = run_pipeline(model, data, f"--data {args.data}", tables.get("val"), tables.get("test"),
                                    constraint, args.budget, args.jobs, bar.update, point, args.best_effort,
-                                   f"--val {args.val}", device)
+                                   f"--val {args.val}", device, shift)
     elapsed = time.perf_counter() - start
     if args.budget is None and not outcome.met and not args.best_effort:
         raise InputError(f"no Lite meets the constraint on {outcome.validation}; closest: {short(outcome.point.row())}; "
@@ -128,14 +145,16 @@ def run(args: argparse.Namespace) -> int:
 
 def short(row: dict) -> str:
     return (f"{row['params']} parameters, validation ROC AUC drop {row['val_roc_auc_drop']:.2f} pt, "
-            f"balanced-accuracy drop {row['val_balanced_accuracy_drop']:.2f} pt")
+            f"balanced-accuracy drop {row['val_balanced_accuracy_drop']:.2f} pt, probe cells Lite-go-parent-stop "
+            f"{row['probe_unsafe_percent']:.2f} %")
 
 
 def point_line(row: dict) -> str:
     return (f"tau {row['tau']:.4g}: {row['params']} parameters, {row['c_ops']} C ops, {row['symbolic_edges']} symbolic "
             f"/ {row['spline_edges']} piecewise / {row['pruned_edges']} pruned edges, validation drop ROC AUC "
-            f"{row['val_roc_auc_drop']:.2f} pt, bal-acc {row['val_balanced_accuracy_drop']:.2f} pt"
-            f"{'  meets' if row['meets'] else ''}")
+            f"{row['val_roc_auc_drop']:.2f} pt, bal-acc {row['val_balanced_accuracy_drop']:.2f} pt, threshold "
+            f"{row['threshold']:+.4g}{' (raised)' if row['threshold_raised'] else ''}, probes unsafe "
+            f"{row['probe_unsafe_percent']:.2f} %{'  meets' if row['meets'] else ''}")
 
 
 def summary(report: dict, elapsed: float | None = None) -> str:
@@ -143,17 +162,23 @@ def summary(report: dict, elapsed: float | None = None) -> str:
     p, ops, c = report["n_params"], report["ops"], report["constraint"]
     lines = [f"chosen: {point_line(report['chosen'])}",
              f"constraint: ROC AUC drop <= {c['max_roc_auc_drop_points']:g} pt, balanced-accuracy drop <= "
-             f"{c['max_balanced_accuracy_drop_points']:g} pt" + (f", <= {c['max_params']} parameters"
-                                                                  if c["max_params"] else "")
+             f"{c['max_balanced_accuracy_drop_points']:g} pt, probe cells Lite-go-parent-stop <= "
+             f"{c['max_unsafe_percent']:g} %" + (f", <= {c['max_params']} parameters" if c["max_params"] else "")
              + f" on {report['validation']['source']} ({report['validation']['rows']} rows): "
              + ("met" if c["met"] else "NOT met"),
              f"families: {fam}",
              f"parameters: {p['total']} (symbolic {p['symbolic_edges']}, piecewise cubic {p['ppoly_edges']}, "
              f"bias {p['bias']})",
-             f"operations: sympy cse {ops['sympy_cse']}, casadi cse {ops['casadi_cse']} -> {ops['kept']}"]
+             f"operations: sympy cse {ops['sympy_cse']}, casadi cse {ops['casadi_cse']} -> {ops['kept']}",
+             f"threshold: Lite {report['threshold']['lite']:+.4g} ({report['threshold']['rule']}"
+             f"{', raised for the probes' if report['threshold']['raised_for_probes'] else ''}), full model "
+             f"{report['threshold']['parent']:+.4g}",
+             "probes (Lite go, full model stop): " + ", ".join(
+                 f"{name} {v['unsafe_percent']:.2f} % of {v['rows']}" for name, v in report["probes"]["sources"].items())]
     cmp_ = report.get("lite_vs_full")
     if cmp_:
         lines.append(f"Lite vs full on {cmp_['split']} ({cmp_['rows']} cells): agreement {100 * cmp_['agreement']:.2f} %, "
+                     f"Lite go where full stop {cmp_['lite_go_full_stop_percent']:.2f} %, "
                      f"margin RMS error {cmp_['margin_rms_error']:.4g}")
         for key, label in (("roc_auc", "ROC AUC"), ("pr_auc", "PR AUC"), ("balanced_accuracy", "balanced accuracy")):
             if key in cmp_:

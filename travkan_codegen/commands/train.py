@@ -21,7 +21,7 @@ from ..data.shards import AnyTable, open_table
 from ..data.shards import labels as table_labels
 from ..data.table import FeatureTable
 from ..errors import InputError
-from ..evaluation.threshold import Choice, check_operating_point, check_two_classes, choose_threshold
+from ..model.threshold import Choice, check_operating_point, check_two_classes, choose_threshold
 from ..model.checkpoint import save_checkpoint
 from ..model.deployment import model_threshold
 from ..model.device import DEVICES, resolve_device
@@ -69,6 +69,7 @@ def set_operating_threshold(model: Model, scores, labels, operating_point: float
     """Choose the threshold on the validation scores and attach it to the model."""
     choice = choose_threshold(labels, scores, operating_point, where)
     model.threshold = choice.threshold
+    model.operating_point = operating_point  # symbolic chooses the Lite's threshold by the same rule
     return choice
 
 

@@ -2,8 +2,10 @@
 
 Each model becomes an ``Entry``: a row name, its scores on the test cells (> 0 predicts
 traversable) and its own operating threshold; a model whose threshold is not 0 gets a second row
-at it. Every entry sees the very same cells, so the rows are comparable. A model meets only a
-table at the intensity scale it was trained at, unless the comparison is ``cross_sensor``.
+at it. Every entry sees the very same cells, so the rows are comparable. A model with a domain
+(a TravKAN, a manifest: ir/monitor.py) also knows which cells lie outside it, and its metrics at
+its threshold come again on the cells inside and outside, where both classes are there. A model
+meets only a table at the intensity scale it was trained at, unless the comparison is ``cross_sensor``.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from ..data.shards import AnyTable, chunks
 from ..data.table import check_feature_names
 from ..errors import InputError
 from ..ir.manifest import IR
+from ..ir.monitor import Monitor
 from ..model.deployment import check_table_scales, model_threshold
 from ..model.metrics import (
     METRIC_KEYS,
@@ -41,10 +44,24 @@ class Entry:
     name: str
     scores: np.ndarray
     threshold: float = 0.0  # the model's operating threshold on the score
+    outside: np.ndarray | None = None  # per cell: outside the model's domain (None: it has no domain)
+    domain_shares: dict[str, float] | None = None  # per scan: share of its cells outside
 
     @property
     def threshold_name(self) -> str:
         return f"{self.name} @ {self.threshold:+.4g}"
+
+
+def domain_of(model, label: str, table: AnyTable) -> tuple[np.ndarray | None, dict[str, float] | None]:
+    """(per cell outside the model's domain, per scan the share outside), or (None, None)."""
+    monitor = Monitor.of(model, label)
+    if monitor is None:
+        return None, None
+    outside, shares = [], {}
+    for part in chunks(table):
+        outside.append(monitor.outside(part.X))
+        shares.update(monitor.shares(part.X, part.frame_id))
+    return np.concatenate(outside), shares
 
 
 def unique_name(name: str, taken: set[str], hint: str) -> str:
@@ -60,7 +77,9 @@ def score_models(table: AnyTable, models: list[tuple[str, object, str]], arg: st
     for name, model, path in models:
         check_feature_names(model.feature_names, table.feature_names, f"{arg} {path}")
         check_table_scales(model, table.scales, table_arg, f"{arg} {path}", cross_sensor)
-        entry = Entry(unique_name(name, taken, Path(path).stem), table_scores(model, table, device)[0], model_threshold(model))
+        row_name = unique_name(name, taken, Path(path).stem)
+        entry = Entry(row_name, table_scores(model, table, device)[0], model_threshold(model),
+                      *domain_of(model, row_name, table))
         taken.add(entry.name)
         entries.append(entry)
     return entries
@@ -75,9 +94,24 @@ def metric_rows(y: np.ndarray, entries: list[Entry], where: str = "--test") -> d
             rows[e.name] = as_percent(compute_metrics(y, e.scores))
             if e.threshold != 0.0:
                 rows[e.threshold_name] = as_percent(compute_metrics(y, e.scores, e.threshold))
+            rows.update(domain_rows(y, e))
         return rows
     except MetricError as exc:
         raise InputError(f"{where}: {exc}") from None
+
+
+def domain_rows(y: np.ndarray, e: Entry) -> dict[str, dict[str, float]]:
+    """The entry's metrics at its threshold on the cells inside and outside its domain, each where
+    both classes are there (rows 'NAME @ t, in domain (n cells)' and '..., out of domain (n cells)'),
+    when the test cells fall on both sides."""
+    rows = {}
+    if e.outside is None or e.outside.all() or not e.outside.any():
+        return rows
+    for label, cells in (("in domain", ~e.outside), ("out of domain", e.outside)):
+        if np.unique(y[cells]).size == 2:
+            rows[f"{e.threshold_name}, {label} ({int(cells.sum())} cells)"] = as_percent(
+                compute_metrics(y[cells], e.scores[cells], e.threshold))
+    return rows
 
 
 def results_json(rows: dict[str, dict[str, float]]) -> str:
@@ -140,8 +174,8 @@ def lite_c_entry(ir: IR, table: AnyTable, taken: set[str], hint: str = "") -> En
     """Score an IR through its generated C, built on the spot (the verify package's cffi build)."""
     model = c_model(ir)
     logits = np.concatenate([np.asarray(model(part.X), dtype=np.float64) for part in chunks(table)])
-    name = "TravKAN-Lite (C)" if ir.form == "lite" else "TravKAN spline (C)"
-    return Entry(unique_name(name, taken, hint), logits[:, 1] - logits[:, 0], ir.threshold)
+    name = unique_name("TravKAN-Lite (C)" if ir.form == "lite" else "TravKAN spline (C)", taken, hint)
+    return Entry(name, logits[:, 1] - logits[:, 0], ir.threshold, *domain_of(ir, name, table))
 
 
 def lite_entry(path: str, table: AnyTable, taken: set[str], table_arg: str = "--test",

@@ -176,7 +176,7 @@ class Domain:
         return {"lo": list(self.lo), "hi": list(self.hi), "margin": self.margin}
 
 
-DEFAULT_DOMAIN_MARGIN = 0.5  # z units (training standard deviations): docs/symbolic.md, "Out of domain"
+DEFAULT_DOMAIN_MARGIN = 0.25  # z units (training standard deviations): docs/symbolic.md, "Out of domain"
 OOD_POLICIES = ("decide", "unknown")  # a cell out of the domain: decided as any other, or not traversable
 DEFAULT_OOD = "unknown"  # docs/symbolic.md, "Out of domain": chosen from the figures there
 

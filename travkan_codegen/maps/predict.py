@@ -1,7 +1,9 @@
 """P(traversable) per valid cell of a scan: by the Python path (features.py, then the torch model or
 the Lite manifest's NumPy reference) or by the generated C (feature extractor + model, built
 through cffi) over the points, as the robot will compute it; and the decision at the model's
-operating threshold on the margin logit1 - logit0 (model/deployment.py; 0 where it carries none).
+operating threshold on the margin logit1 - logit0 (model/deployment.py; 0 where it carries none),
+never traversable for a cell outside the model's domain (ir/monitor.py: unknown, as the generated
+code's default out-of-domain policy decides).
 A scan must be at the intensity scale the model was trained at, unless the map is --cross-sensor."""
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from ..emit.inputs import default_model_dir
 from ..errors import InputError
 from ..ir.lowering import ir_from_model
 from ..ir.manifest import IR
+from ..ir.monitor import Monitor
 from ..ir.reference import forward
 from ..model.checkpoint import load_checkpoint
 from ..model.deployment import check_table_scales, model_scales, model_threshold
@@ -73,6 +76,7 @@ class Predictor:
         self.feature_set, self.eigen = feature_spec(names, self.arg)
         self.threshold = model_threshold(source)
         self.source = source
+        self.monitor = Monitor.of(source, spec.label())  # None: a model without a domain (a baseline)
 
     def check_scan(self, scan: Scan, cross_sensor: bool) -> dict[str, float]:
         """The scan's intensity scales, refused where they differ from the model's (unless ``cross_sensor``)."""
@@ -91,11 +95,14 @@ class Predictor:
                 logits = self.model(torch.from_numpy(np.ascontiguousarray(X, dtype=np.float32))).double().numpy()
         return logits[:, 1] - logits[:, 0]
 
-    def cells(self, scan: Scan, grid: PolarGrid) -> tuple[np.ndarray, np.ndarray, Binning]:
-        """(valid cell ids, margins, the binning) of one scan by the Python path."""
+    def cells(self, scan: Scan, grid: PolarGrid) -> tuple[np.ndarray, np.ndarray, Binning, np.ndarray]:
+        """(valid cell ids, margins, the binning, whether each valid cell is outside the model's
+        domain) of one scan by the Python path."""
         binning = grid.bin(scan.xyz)
         ids, X = compute_features(scan, grid, self.feature_set, eigen=self.eigen, binning=binning)
-        return ids, self.margins(X.astype(np.float32)), binning
+        X = X.astype(np.float32)
+        outside = self.monitor.outside(X) if self.monitor is not None else np.zeros(ids.size, dtype=bool)
+        return ids, self.margins(X), binning, outside
 
     def model_ir(self):
         """The IR the C backend emits: the Lite manifest, or the checkpoint's exact spline form."""

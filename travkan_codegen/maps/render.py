@@ -146,7 +146,7 @@ def scan_figure(path: Path, grid: PolarGrid, title: str, panels: Sequence[tuple[
         _draw_panel(_axes(fig, left, top, PANEL_PX, PANEL_PX), raster(cell_rgba, grid, PANEL_PX), grid, panel_title)
     cax = _axes(fig, cl, ct, cw, ch)
     bar = fig.colorbar(ScalarMappable(Normalize(0.0, 1.0), _cmap()), cax=cax)
-    bar.set_label("P(traversable); grey: unknown (too few points)")
+    bar.set_label("P(traversable); grey: unknown (too few points, or outside the model's domain)")
     cax.axhline(threshold_prob, color="black", lw=1.5)
     handles = [Patch(color=UNKNOWN, label="unknown")]
     if legend:
@@ -158,9 +158,10 @@ def scan_figure(path: Path, grid: PolarGrid, title: str, panels: Sequence[tuple[
 
 
 def overview_figure(path: Path, grid: PolarGrid, title: str, thumbs: Sequence[tuple[str, np.ndarray]],
-                    share: np.ndarray, wrong: np.ndarray | None, columns: int = 6) -> None:
+                    share: np.ndarray, wrong: np.ndarray | None, outside: np.ndarray, columns: int = 6) -> None:
     """All scans on one page: thumbnails of (a sample of) the scans and, below, the share of
-    traversable cells per scan (and of wrong cells, where labels exist) along the recording."""
+    traversable cells per scan, of cells outside the model's domain (and of wrong cells, where labels
+    exist) along the recording."""
     cols = max(1, min(columns, len(thumbs)))
     rows = math.ceil(len(thumbs) / cols)
     cell_w, cell_h = THUMB_PX + 20, THUMB_PX + 30
@@ -175,6 +176,7 @@ def overview_figure(path: Path, grid: PolarGrid, title: str, thumbs: Sequence[tu
     ax = _axes(fig, MARGIN_PX + 50, TOP_PX + rows * cell_h + 20, max(width, 600) - 2 * MARGIN_PX - 70, plot_h - 60)
     scans = np.arange(share.size)
     ax.plot(scans, 100.0 * share, color=_cmap()(0.9), lw=1.2, label="traversable cells")
+    ax.plot(scans, 100.0 * outside, color=UNKNOWN, lw=1.2, ls="--", label="outside the model's domain")
     if wrong is not None:
         ax.plot(scans, 100.0 * wrong, color=FALSE_TRAVERSABLE, lw=1.2, label="wrong cells")
     from matplotlib.ticker import MaxNLocator

@@ -72,16 +72,17 @@ def map_scan(scan: Scan, settings: MapSettings, predictor: Predictor, out: Path,
              c_cells: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
     """Write ``<stem>.npz`` and ``<stem>.png`` for one scan; return its summary row."""
     grid = settings.grid
-    ids, margin, binning = predictor.cells(scan, grid)
+    ids, margin, binning, outside = predictor.cells(scan, grid)
     threshold = predictor.threshold
     p_threshold = float(sigmoid(threshold))
     prob = sigmoid(margin).astype(np.float32)
-    decision = (margin > threshold).astype(np.uint8)
+    decision = ((margin > threshold) & ~outside).astype(np.uint8)  # out of the domain: unknown, not traversable
+    cell_outside = _cell_array(grid.n_cells, ids, outside, False)
     arrays: dict[str, np.ndarray] = {}
     row: dict = {"frame_id": scan.frame_id, "source": scan.source, "points": scan.n_points}
     if c_cells is not None:  # what the robot computes is what the map shows; the Python path is kept beside it
         c_ids, c_prob = c_cells
-        c_decision = (c_prob.astype(np.float64) > p_threshold).astype(np.uint8)
+        c_decision = ((c_prob.astype(np.float64) > p_threshold) & ~cell_outside[c_ids]).astype(np.uint8)
         py_dec = _cell_array(grid.n_cells, ids, decision.astype(np.int8), -1)
         c_dec = _cell_array(grid.n_cells, c_ids, c_decision.astype(np.int8), -1)
         differing = np.flatnonzero(py_dec != c_dec)
@@ -93,10 +94,13 @@ def map_scan(scan: Scan, settings: MapSettings, predictor: Predictor, out: Path,
         row.update(c_differing_cells=int(differing.size), c_differing_cell_ids=differing[:20].tolist(),
                    c_max_abs_prob_diff=float(dp.max()) if dp.size else 0.0)
         ids, prob, decision = c_ids, c_prob, c_decision
-    arrays.update(cell_id=ids.astype(np.int32), prob=prob, decision=decision)
+    arrays.update(cell_id=ids.astype(np.int32), prob=prob, decision=decision, out_of_domain=cell_outside[ids])
     cell_prob = _cell_array(grid.n_cells, ids, prob.astype(np.float64), np.nan)
+    cell_prob[cell_outside] = np.nan  # painted in the unknown colour
     panels = [(f"P(traversable), {'generated C' if c_cells is not None else 'Python'}", render.prob_colours(cell_prob))]
-    row.update(valid_cells=int(ids.size), traversable_cells=int(decision.sum()))
+    n_out = int(cell_outside[ids].sum())
+    row.update(valid_cells=int(ids.size), traversable_cells=int(decision.sum()), out_of_domain_cells=n_out,
+               out_of_domain_share=n_out / max(ids.size, 1))
     if scan.labels is not None:
         y, keep = cell_labels(scan.labels, binning, scan.label_scheme, settings.terrain)
         truth_all = _cell_array(grid.n_cells, binning.cell_ids[keep], y[keep], np.int8(-1))
@@ -114,7 +118,7 @@ def map_scan(scan: Scan, settings: MapSettings, predictor: Predictor, out: Path,
              threshold=np.float64(threshold), grid=np.array(json.dumps(grid.to_dict())), **arrays)
     share = 100.0 * row["traversable_cells"] / max(ids.size, 1)
     title = (f"{scan.frame_id}   {scan.n_points} points, {ids.size} valid cells, {share:.1f} % traversable "
-             f"(margin > {threshold:g})")
+             f"(margin > {threshold:g}), {100 * row['out_of_domain_share']:.1f} % outside the model's domain")
     render.scan_figure(out / f"{stem}.png", grid, title, panels, p_threshold, legend=scan.labels is not None)
     row["files"] = [f"{stem}.png", f"{stem}.npz"]
     return row
@@ -204,14 +208,16 @@ def write_overview(out: Path, rows: list[dict], grid: PolarGrid, label: str) -> 
     thumbs = []
     for i in picks:
         with np.load(out / rows[i]["files"][1]) as z:
-            cell_prob = _cell_array(grid.n_cells, z["cell_id"], z["prob"].astype(np.float64), np.nan)
+            prob = np.where(z["out_of_domain"], np.nan, z["prob"].astype(np.float64))
+            cell_prob = _cell_array(grid.n_cells, z["cell_id"], prob, np.nan)
         thumbs.append((rows[i]["frame_id"], render.prob_colours(cell_prob)))
     share = np.array([r["traversable_cells"] / max(r["valid_cells"], 1) for r in rows])
     wrong = None
     if all("wrong_cells" in r for r in rows):
         wrong = np.array([r["wrong_cells"] / max(r["labelled_cells"], 1) for r in rows])
     title = f"{len(rows)} scans, {label}" + (f" ({len(picks)} shown)" if len(picks) < len(rows) else "")
-    render.overview_figure(out / OVERVIEW, grid, title, thumbs, share, wrong)
+    outside = np.array([r["out_of_domain_share"] for r in rows])
+    render.overview_figure(out / OVERVIEW, grid, title, thumbs, share, wrong, outside)
 
 
 def check_out(out: str | os.PathLike) -> Path:

@@ -16,7 +16,7 @@ from ..data.intensity import Scales, check_same, scales_for
 from ..errors import InputError
 from .limits import F32_MAX
 
-KEYS = ("intensity_scales", "threshold")
+KEYS = ("intensity_scales", "threshold", "operating_point")
 
 
 def model_scales(model: Any) -> Scales:
@@ -31,9 +31,17 @@ def model_threshold(model: Any) -> float:
     return 0.0 if value is None else float(value)
 
 
+def model_operating_point(model: Any) -> float | None:
+    """The untraversable recall its threshold was chosen for (train --operating-point), or None:
+    the threshold maximises balanced accuracy (evaluation/threshold.py)."""
+    return getattr(model, "operating_point", None)
+
+
 def deployment_meta(model: Any) -> dict[str, Any]:
-    """{"intensity_scales": {...}, "threshold": t}, as every model file stores it."""
-    return {"intensity_scales": model_scales(model), "threshold": model_threshold(model)}
+    """{"intensity_scales": {...}, "threshold": t[, "operating_point": r]}, as every model file stores it."""
+    r = model_operating_point(model)
+    return {"intensity_scales": model_scales(model), "threshold": model_threshold(model),
+            **({} if r is None else {"operating_point": float(r)})}
 
 
 def set_deployment(model: Any, meta: Mapping[str, Any] | None, where: str) -> None:
@@ -49,8 +57,12 @@ def set_deployment(model: Any, meta: Mapping[str, Any] | None, where: str) -> No
     scales = meta.get("intensity_scales")
     if scales is not None and not isinstance(scales, dict):
         raise InputError(f"{where}: its intensity_scales is not an object")
+    r = meta.get("operating_point")
+    if r is not None and (isinstance(r, bool) or not isinstance(r, (int, float)) or not 0.0 < r <= 1.0):
+        raise InputError(f"{where}: its operating_point {r!r} is not a recall in (0, 1]")
     model.intensity_scales = scales_for(model.feature_names, scales, where)
     model.threshold = float(threshold)
+    model.operating_point = None if r is None else float(r)
 
 
 def check_table_scales(model: Any, table_scales: Mapping[str, float], where: str, model_arg: str,

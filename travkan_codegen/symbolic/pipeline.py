@@ -15,8 +15,8 @@ import copy
 import multiprocessing as mp
 import os
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
-from typing import Callable
+from dataclasses import dataclass, replace
+from typing import Callable, Sequence
 
 import numpy as np
 import torch
@@ -25,14 +25,16 @@ from ..data.table import FeatureTable, check_feature_names
 from ..errors import InputError
 from ..ir.lowering import extrapolation, generator, model_info, with_deployment
 from ..ir.manifest import IR, Layer, PPolyEdge, PrunedEdge, SymbolicEdge
-from ..ir.reference import normalize
+from ..ir.reference import FLAG_OUT_OF_DOMAIN, normalize, out_of_domain
+from ..model.deployment import model_operating_point, model_threshold
 from ..model.metrics import MetricError, average_precision, balanced_accuracy, roc_auc
 from .assemble import count_ops
 from .fit import EdgeFit, Unit
 from .ladder import EdgeLadder, build_ladders
 from .lite_model import Bounds, Lite, LiteLayer, n_params
 from .model_arrays import LayerArrays, margin_layer, model_arrays
-from .search import Constraint, Point, Rows, Search
+from .probes import PUSH, Probes, pushed
+from .search import Constraint, Decision, Point, Rows, Search
 from .sensitivity import build_units, row_weights
 
 MIN_ROWS = 50
@@ -124,9 +126,11 @@ class Outcome:
 
 def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = None, val_where: str = "--val",
             jobs: int = 1, progress: Callable[[int], None] | None = None,
-            on_point: Callable[[Point], None] | None = None, device: torch.device | None = None) -> tuple[Search, str]:
-    """Everything the search needs: units, ladders, fit/sample/validation rows; and where the
-    validation rows come from."""
+            on_point: Callable[[Point], None] | None = None, device: torch.device | None = None,
+            constraint: Constraint = Constraint(), shift: Sequence[tuple[str, FeatureTable]] = ()) -> tuple[Search, str]:
+    """Everything the search needs: units, ladders, fit/sample/validation rows, how the Lite will
+    decide and the probes it is checked on (``shift``: (name, table) of shifted tables); and where
+    the validation rows come from."""
     check_table(model, data, where)
     layers, norm = model_arrays(model)
     if len(layers) != 2 or layers[1].coef.shape[1] != 2:
@@ -168,8 +172,16 @@ def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = No
     fit_rows = _sample(len(fit_table), FIT_ROWS, SEED + 1)
     zv = normalize(norm, val.X)[0]
     mv = l1.forward(_hidden(l0, zv))[:, 0]
+    domain = extrapolation(model).domain
+    parts = [("validation rows, one input pushed past the domain", pushed(zv, domain, norm.clip))]
+    for name, table in shift:
+        check_table(model, table, name)
+        parts.append((name, normalize(norm, table.X)[0]))
+    probes = Probes.build(parts, lambda zp: l1.forward(_hidden(l0, zp))[:, 0], domain)
+    decision = Decision(model_threshold(model), model_operating_point(model),
+                        np.where(out_of_domain(domain, zv), FLAG_OUT_OF_DOMAIN, 0), probes, constraint.max_unsafe)
     search = Search(template, live, masked, Rows(z[fit_rows], margin[fit_rows], rho[fit_rows]),
-                    Rows(z[rows], margin[rows], rho[rows]), h[rows], Rows(zv, mv, row_weights(mv), val.y),
+                    Rows(z[rows], margin[rows], rho[rows]), h[rows], Rows(zv, mv, row_weights(mv), val.y), decision,
                     progress=on_point, device=device)
     return search, source
 
@@ -177,10 +189,11 @@ def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = No
 def run_search(model, data: FeatureTable, where: str = "--data", val: FeatureTable | None = None,
                constraint: Constraint = Constraint(), budget: float | None = None, jobs: int = 1,
                progress: Callable[[int], None] | None = None, on_point: Callable[[Point], None] | None = None,
-               val_where: str = "--val", device: torch.device | None = None) -> Outcome:
+               val_where: str = "--val", device: torch.device | None = None,
+               shift: Sequence[tuple[str, FeatureTable]] = ()) -> Outcome:
     """The smallest Lite meeting the constraint on validation (or the closest); with ``budget``
     (the expert knob: target RMS margin error of the whole model) one point at tau = budget/sqrt(E)."""
-    search, source = prepare(model, data, where, val, val_where, jobs, progress, on_point, device)
+    search, source = prepare(model, data, where, val, val_where, jobs, progress, on_point, device, constraint, shift)
     if budget is not None:
         tau = budget / np.sqrt(max(len(search.ladders), 1))
         p = search.point(tau, constraint)
@@ -196,7 +209,8 @@ def extract(model, table: FeatureTable, where: str = "--data", val: FeatureTable
 
 
 # -- the IR ------------------------------------------------------------------------------------
-def to_ir(lite: Lite, model, report: dict) -> IR:
+def to_ir(lite: Lite, model, report: dict, threshold: float | None = None) -> IR:
+    """The Lite as a lite manifest; ``threshold``: its own operating threshold (default: the model's)."""
     layers = []
     for layer, bounds in zip(lite.layers, lite.bounds):
         edges = []
@@ -213,22 +227,28 @@ def to_ir(lite: Lite, model, report: dict) -> IR:
                 edges.append(PrunedEdge(f.i, f.j, f.reason, float(f.contribution)))
         layers.append(Layer(layer.in_dim, layer.out_dim, (), tuple(float(b) for b in layer.bias), tuple(edges)))
     widths = [layers[0].in_dim, layers[0].out_dim, 2]
-    return with_deployment(IR("lite", generator(), model_info(model, widths, model.layers[0].k), lite.normalization,
-                              tuple(layers), report, output="margin", domain=extrapolation(model).domain), model)
+    ir = with_deployment(IR("lite", generator(), model_info(model, widths, model.layers[0].k), lite.normalization,
+                            tuple(layers), report, output="margin", domain=extrapolation(model).domain), model)
+    return ir if threshold is None else replace(ir, threshold=threshold)
 
 
 # -- report --------------------------------------------------------------------------------------
-def compare(lite_margin: np.ndarray, full_margin: np.ndarray, y: np.ndarray) -> dict:
-    """Lite vs full on the same cells: decision agreement, margin errors, ROC/PR AUC and balanced
+def compare(lite_margin: np.ndarray, full_margin: np.ndarray, y: np.ndarray, lite_threshold: float = 0.0,
+            full_threshold: float = 0.0) -> dict:
+    """Lite vs full on the same cells, each deciding at its own threshold: decision agreement, the
+    share where the Lite says go and the full model stop, margin errors, ROC/PR AUC and balanced
     accuracy of both and the drops (points)."""
-    out: dict = {"rows": int(y.size), "agreement": float(np.mean((lite_margin > 0) == (full_margin > 0))),
+    lite_go, full_go = lite_margin > lite_threshold, full_margin > full_threshold
+    out: dict = {"rows": int(y.size), "agreement": float(np.mean(lite_go == full_go)),
+                 "lite_go_full_stop_percent": float(100 * np.mean(lite_go & ~full_go)),
                  "margin_rms_error": float(np.sqrt(np.mean((lite_margin - full_margin) ** 2))),
                  "margin_max_error": float(np.max(np.abs(lite_margin - full_margin)))}
     try:
-        for key, fn in (("roc_auc", roc_auc), ("pr_auc", average_precision),
-                        ("balanced_accuracy", lambda t, m: balanced_accuracy(t, m > 0))):
+        for key, fn in (("roc_auc", roc_auc), ("pr_auc", average_precision)):
             full, lt = fn(y, full_margin), fn(y, lite_margin)
             out[key] = {"full": float(full), "lite": float(lt), "drop_points": float(100 * (full - lt))}
+        full, lt = balanced_accuracy(y, full_go), balanced_accuracy(y, lite_go)
+        out["balanced_accuracy"] = {"full": float(full), "lite": float(lt), "drop_points": float(100 * (full - lt))}
     except MetricError as exc:
         out["auc_undefined"] = str(exc)
     return out
@@ -250,6 +270,7 @@ def full_margin(model, X: np.ndarray) -> np.ndarray:
 
 def build_report(outcome: Outcome, constraint: Constraint, ops: dict, test: dict | None, best_effort: bool) -> dict:
     lite, search = outcome.lite, outcome.search
+    d = search.decision
     fits = [f for layer in lite.layers for f in layer.fits]
     families: dict[str, int] = {}
     for f in fits:
@@ -260,10 +281,21 @@ def build_report(outcome: Outcome, constraint: Constraint, ops: dict, test: dict
         "formula_inputs": "normalised features z_i = clamp((x_i - mean_i)/std_i, -clip, clip)",
         "constraint": {"max_roc_auc_drop_points": constraint.max_auc_drop,
                        "max_balanced_accuracy_drop_points": constraint.max_balacc_drop,
-                       "max_params": constraint.max_params, "met": bool(outcome.met),
-                       "best_effort": bool(best_effort and not outcome.met)},
+                       "max_params": constraint.max_params, "max_unsafe_percent": constraint.max_unsafe,
+                       "met": bool(outcome.met), "best_effort": bool(best_effort and not outcome.met)},
         "validation": {"rows": int(search.val.z.shape[0]), "source": outcome.validation,
                        "full_roc_auc_points": search.full_auc, "full_balanced_accuracy_points": search.full_balacc},
+        "threshold": {"lite": outcome.point.threshold, "parent": d.parent_threshold,
+                      "rule": "balanced accuracy" if d.operating_point is None
+                      else f"untraversable recall >= {d.operating_point:g}",
+                      "raised_for_probes": outcome.point.threshold_raised,
+                      "note": "each model decides at its own threshold; the Lite's is chosen on the validation "
+                              "rows by the parent's rule, raised if the probes need it"},
+        "probes": {"policy": d.ood, "push_units": PUSH, "unsafe_percent": outcome.point.unsafe,
+                   "sources": d.probes.shares(d.probes.unsafe(outcome.lite.margin_normalized(d.probes.z),
+                                                               outcome.point.threshold, d.parent_threshold, d.ood)),
+                   "note": "cells where the Lite (its threshold, the default out-of-domain policy) says go and the "
+                           "parent (its threshold) says stop"},
         "front": [p.row() for p in search.points],
         "chosen": outcome.point.row(),
         "families": dict(sorted(families.items())),
@@ -287,16 +319,19 @@ def run_pipeline(model, data: FeatureTable, where: str = "--data", val: FeatureT
                  test: FeatureTable | None = None, constraint: Constraint = Constraint(), budget: float | None = None,
                  jobs: int = 1, progress: Callable[[int], None] | None = None,
                  on_point: Callable[[Point], None] | None = None, best_effort: bool = False,
-                 val_where: str = "--val", device: torch.device | None = None) -> tuple[IR, Outcome]:
+                 val_where: str = "--val", device: torch.device | None = None,
+                 shift: Sequence[tuple[str, FeatureTable]] = ()) -> tuple[IR, Outcome]:
     """search -> IR with the full report (ops counted on the manifest itself); the joint refits on ``device``."""
-    outcome = run_search(model, data, where, val, constraint, budget, jobs, progress, on_point, val_where, device)
+    outcome = run_search(model, data, where, val, constraint, budget, jobs, progress, on_point, val_where, device,
+                         shift)
     lite = outcome.lite
     test_cmp = None
     if test is not None:
-        test_cmp = compare(lite.margin(test.X), full_margin(model, test.X), test.y)
+        test_cmp = compare(lite.margin(test.X), full_margin(model, test.X), test.y, outcome.point.threshold,
+                           model_threshold(model))
         test_cmp["split"] = "--test"
     cse = count_ops(to_ir(lite, model, {}))
     ops = {"sympy_cse": cse.sympy_ops, "casadi_cse": cse.casadi_ops, "casadi_instructions": cse.casadi_instructions,
            "sympy_no_cse": cse.sympy_ops_no_cse, "kept": cse.best,
            "note": "piecewise cubics counted in their if-else form; normalisation not counted"}
-    return to_ir(lite, model, build_report(outcome, constraint, ops, test_cmp, best_effort)), outcome
+    return to_ir(lite, model, build_report(outcome, constraint, ops, test_cmp, best_effort), outcome.point.threshold), outcome

@@ -11,7 +11,13 @@ bisected against the last failing one. Every point is built the same way:
 3. re-selection in context: first-layer sensitivities are recomputed from the Lite's own output
    edges (a hidden node whose output edge was pruned makes its inputs worthless), every edge
    chooses again, and the changed edges are refitted jointly again (at most ROUNDS times);
-4. the Lite is judged on the validation rows only -- never on rows it was fitted on.
+4. the Lite is judged as it will be exported: its own operating threshold is chosen on the
+   validation rows by the rule ``train`` used (best balanced accuracy, or an untraversable recall),
+   raised where needed so that on the probe cells (``probes.py``: cells outside the training
+   domain, shifted tables) it says go where the parent says stop on at most ``max_unsafe`` percent;
+   its ROC AUC and its balanced accuracy at that threshold (the default out-of-domain policy
+   applied) are compared with the parent's at the parent's threshold -- on validation rows only,
+   never on rows it was fitted on.
 
 The result is the smallest passing point by (parameters, C cost); the report lists every point.
 """
@@ -25,11 +31,17 @@ from typing import Callable
 import numpy as np
 import torch
 
+from ..errors import InputError
+from ..ir.manifest import DEFAULT_OOD
+from ..ir.reference import traversable
+from ..model.limits import F32_MAX
 from ..model.metrics import balanced_accuracy, roc_auc
+from ..model.threshold import choose_threshold
 from .families import FAMILIES
 from .fit import EdgeFit, Unit
 from .ladder import C_COST_WEIGHT, EdgeLadder, Rung
 from .lite_model import Lite, LiteLayer, edge_values, n_params
+from .probes import Probes
 from .refit import refit
 from .sensitivity import recompute, slope
 
@@ -42,12 +54,14 @@ MAX_POINTS = 40
 @dataclass(frozen=True)
 class Constraint:
     max_auc_drop: float = 0.5     # ROC AUC points
-    max_balacc_drop: float = 1.0  # balanced-accuracy points
+    max_balacc_drop: float = 1.0  # balanced-accuracy points, each model at its own threshold
     max_params: int | None = None
+    max_unsafe: float = 1.0       # percent of probe cells where the Lite says go and the parent stop
 
     def excess(self, p: "Point") -> float:
-        """How far a point misses the drop limits, in points (0 when it meets them)."""
-        return max(p.auc_drop - self.max_auc_drop, p.balacc_drop - self.max_balacc_drop, 0.0)
+        """How far a point misses the limits, in points (0 when it meets them)."""
+        return max(p.auc_drop - self.max_auc_drop, p.balacc_drop - self.max_balacc_drop,
+                   p.unsafe - self.max_unsafe, 0.0)
 
     def meets(self, p: "Point") -> bool:
         return self.excess(p) == 0.0 and (self.max_params is None or p.params <= self.max_params)
@@ -64,6 +78,9 @@ class Point:
     pruned_edges: int
     auc_drop: float
     balacc_drop: float
+    threshold: float = 0.0          # the Lite's own operating threshold on its margin
+    threshold_raised: bool = False  # above the validation rule's, for the probes' bound
+    unsafe: float = 0.0             # percent of probe cells: Lite go, parent stop
     meets: bool = False
     lite: Lite | None = field(default=None, repr=False)
 
@@ -71,7 +88,8 @@ class Point:
         return {"tau": self.tau, "params": self.params, "c_ops": self.ops, "c_cost": self.cost,
                 "symbolic_edges": self.symbolic_edges, "spline_edges": self.ppoly_edges,
                 "pruned_edges": self.pruned_edges, "val_roc_auc_drop": self.auc_drop,
-                "val_balanced_accuracy_drop": self.balacc_drop, "meets": self.meets}
+                "val_balanced_accuracy_drop": self.balacc_drop, "threshold": self.threshold,
+                "threshold_raised": self.threshold_raised, "probe_unsafe_percent": self.unsafe, "meets": self.meets}
 
 
 @dataclass
@@ -84,22 +102,32 @@ class Rows:
     y: np.ndarray | None = None
 
 
-def scores(y: np.ndarray, margin: np.ndarray) -> tuple[float, float]:
-    """(ROC AUC, balanced accuracy at m > 0), in points."""
-    return 100.0 * roc_auc(y, margin), 100.0 * balanced_accuracy(y, margin > 0)
+@dataclass(frozen=True)
+class Decision:
+    """How the Lite will decide, to judge it as exported: the parent's threshold, the rule its own
+    is chosen by (``operating_point``: None for best balanced accuracy), the validation rows'
+    out-of-domain flags, the probes and their bound (percent), and the out-of-domain policy."""
+
+    parent_threshold: float
+    operating_point: float | None
+    val_flags: np.ndarray
+    probes: Probes
+    max_unsafe: float
+    ood: str = DEFAULT_OOD
 
 
 class Search:
     """Builds and judges Lites on the front; ``masked`` are edges the model itself masks."""
 
     def __init__(self, template: Lite, ladders: list[EdgeLadder], masked: list[EdgeFit], fit: Rows, sample: Rows,
-                 h_sample: np.ndarray, val: Rows, nu: float = C_COST_WEIGHT,
+                 h_sample: np.ndarray, val: Rows, decision: Decision, nu: float = C_COST_WEIGHT,
                  progress: Callable[[Point], None] | None = None, device: torch.device | None = None) -> None:
         self.template, self.ladders, self.masked = template, ladders, masked
         self.device = device  # where the joint refits run (refit.py); None: the CPU
         self.fit, self.sample, self.h_sample, self.val, self.nu = fit, sample, h_sample, val, nu
-        self.progress = progress
-        self.full_auc, self.full_balacc = scores(val.y, val.margin)
+        self.decision, self.progress = decision, progress
+        self.full_auc = 100.0 * roc_auc(val.y, val.margin)
+        self.full_balacc = 100.0 * balanced_accuracy(val.y, val.margin > decision.parent_threshold)
         self.units: list[Unit] = list(template.units.values())
         self.sens_full = {id(u): u.sens2.copy() for u in self.units}
         self.points: list[Point] = []
@@ -161,14 +189,39 @@ class Search:
         return slope(lambda j, x: edge_values(by_input[j], bounds, x), self.h_sample)
 
     def judge(self, tau: float, lite: Lite) -> Point:
-        auc, bal = scores(self.val.y, lite.margin_normalized(self.val.z))
+        d = self.decision
+        mv = lite.margin_normalized(self.val.z)
+        probe_margin = lite.margin_normalized(d.probes.z)
+        t, raised = self.lite_threshold(mv, probe_margin)
+        auc = 100.0 * roc_auc(self.val.y, mv)
+        bal = 100.0 * balanced_accuracy(self.val.y, traversable(mv, d.val_flags, t, d.ood))
+        unsafe = 100.0 * float(d.probes.unsafe(probe_margin, t, d.parent_threshold, d.ood).mean())
         fits = [f for layer in lite.layers for f in layer.fits]
         live = [f for f in fits if f.status != "pruned"]
         p = Point(tau, n_params(lite)["total"], sum(_ops(f) for f in live) + sum(1 for la in lite.layers for b in la.bias),
                   float(sum(_cost(f) for f in live)), sum(f.status == "symbolic" for f in fits),
                   sum(f.status == "ppoly" for f in fits), sum(f.status == "pruned" for f in fits),
-                  self.full_auc - auc, self.full_balacc - bal, lite=lite)
+                  self.full_auc - auc, self.full_balacc - bal, t, raised, unsafe, lite=lite)
         return p
+
+    def lite_threshold(self, val_margin: np.ndarray, probe_margin: np.ndarray) -> tuple[float, bool]:
+        """(threshold, raised): the validation rule's threshold, or the lowest float32 above it at
+        which at most max_unsafe percent of the probe cells are Lite-go-parent-stop. A Lite no
+        threshold of the rule exists for (it calls too few cells traversable) gets the float32
+        maximum: it never says go, and fails on balanced accuracy."""
+        d = self.decision
+        try:
+            t = choose_threshold(self.val.y, val_margin, d.operating_point, "validation").threshold
+        except InputError:
+            return float(np.float32(F32_MAX)), False
+        risky = np.sort(probe_margin[d.probes.unsafe(probe_margin, -np.inf, d.parent_threshold, d.ood)])[::-1]
+        allowed = int(math.floor(d.max_unsafe / 100.0 * probe_margin.size))
+        if risky.size <= allowed or risky[allowed] <= t:
+            return t, False
+        raised = np.float32(risky[allowed])
+        if raised < risky[allowed]:  # the float32 just above, so that "margin > t" leaves that cell out
+            raised = np.nextafter(raised, np.float32(np.inf))
+        return float(raised), True
 
     def point(self, tau: float, constraint: Constraint | None) -> Point:
         p = self.judge(tau, self.build(tau))
