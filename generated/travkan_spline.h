@@ -3,7 +3,7 @@
  * TravKAN traversability classifier, form "spline", widths 29x24x2, spline order k=3
  * (744 spline, 0 symbolic, 0 pruned edges).
  * model-sha256 77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f
- * ir-sha256    984c69d4ac229266f5b301009343b477a04ff6e55a459f0a608069d7e1cade59
+ * ir-sha256    c7e9b36e5ba99d71556e0b45f487e444727e4becd64087300b20a05f25ea050d
  * Numerics: IEEE-754 binary32 (_f32) and binary64 (_f64), round-to-nearest.
  * Build with: -std=c99 -O2 -ffp-contract=off   (-ffast-math and FP contraction void the parity guarantees)
  *
@@ -66,7 +66,7 @@ extern "C" {
 
 #define TRAVKAN_SPLINE_GENERATOR_VERSION "0.1.0"
 #define TRAVKAN_SPLINE_MODEL_SHA256 "77d08cefb5080170d00a7c8a581f67fd54446a293cb2a74400e1dda02721894f"
-#define TRAVKAN_SPLINE_IR_SHA256 "984c69d4ac229266f5b301009343b477a04ff6e55a459f0a608069d7e1cade59"
+#define TRAVKAN_SPLINE_IR_SHA256 "c7e9b36e5ba99d71556e0b45f487e444727e4becd64087300b20a05f25ea050d"
 #define TRAVKAN_SPLINE_FORM "spline"
 /* Operating threshold on the margin logit1 - logit0, a float32 value chosen on validation data by
  * `train` (0: the argmax): travkan_spline_classify_f32_batch calls a cell traversable where margin > it. */
@@ -76,7 +76,7 @@ extern "C" {
  * (the flag still reports it). TRAVKAN_SPLINE_OOD_MARGIN: the margin, in training standard deviations. */
 #define TRAVKAN_SPLINE_OOD_POLICY "unknown"
 #define TRAVKAN_SPLINE_OOD_UNKNOWN 1
-#define TRAVKAN_SPLINE_OOD_MARGIN 0.5f
+#define TRAVKAN_SPLINE_OOD_MARGIN 0.25f
 
 /* TRAVKAN_SPLINE_CDEF_BEGIN (cffi-parsable: integer macros and prototypes only) */
 #define TRAVKAN_SPLINE_N_IN 29

@@ -34,7 +34,12 @@ from travkan_codegen.ir.lowering import ir_from_model  # noqa: E402
 from travkan_codegen.ir.manifest import IR  # noqa: E402
 from travkan_codegen.model.checkpoint import load_checkpoint  # noqa: E402
 from travkan_codegen.symbolic.pipeline import full_margin  # noqa: E402
-from travkan_codegen.symbolic.search import scores  # noqa: E402
+from travkan_codegen.model.metrics import balanced_accuracy, roc_auc  # noqa: E402
+
+def scores(y, margin) -> tuple[float, float]:
+    """(ROC AUC, balanced accuracy at margin > 0), in points."""
+    return 100.0 * roc_auc(y, margin), 100.0 * balanced_accuracy(y, margin > 0)
+
 
 ONE_CORE = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 
@@ -98,7 +103,7 @@ def case(spec: str, ref_model, out: Path, extra: list[str]) -> dict:
     ir = IR.from_json(lite_path)
     test = load_table(f"{prefix}_test.npz")
     y, _ = reference.forward(ir, test.X)
-    lite = scores(test.y, y[:, 1] - y[:, 0])
+    lite = scores(test.y, y[:, 1] - y[:, 0])  # every model at margin 0, as before the models had their own thresholds
     full = scores(test.y, full_margin(model, test.X))
     paper = scores(test.y, full_margin(ref_model, test.X)) if ref_model is not None else None
     frame = runners.frame_of(test)

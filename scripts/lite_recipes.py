@@ -40,7 +40,7 @@ from travkan_codegen.data.table import load_table, save_table  # noqa: E402
 from travkan_codegen.ir.reference import forward as lite_forward  # noqa: E402
 from travkan_codegen.ir.manifest import IR  # noqa: E402
 from travkan_codegen.model.checkpoint import load_checkpoint  # noqa: E402
-from travkan_codegen.symbolic.search import scores as search_scores  # noqa: E402
+from travkan_codegen.model.metrics import balanced_accuracy, roc_auc  # noqa: E402
 
 CLI = [sys.executable, "-m", "travkan_codegen.cli"]
 ONE_CORE = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
@@ -96,8 +96,8 @@ def kitti_tables(work: Path, root: Path, seed: int = 0) -> dict[str, Path] | Non
 
 # -- scoring ---------------------------------------------------------------------------------------
 def scores(margin: np.ndarray, y: np.ndarray) -> dict[str, float]:
-    """The symbolic stage's (ROC AUC, balanced accuracy) in points, by name."""
-    return dict(zip(("roc_auc", "bal_acc"), search_scores(y, margin)))
+    """ROC AUC and balanced accuracy at margin > 0, in points, by name."""
+    return {"roc_auc": 100.0 * roc_auc(y, margin), "bal_acc": 100.0 * balanced_accuracy(y, margin > 0)}
 
 
 def model_margin(model, X: np.ndarray) -> np.ndarray:

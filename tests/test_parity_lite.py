@@ -73,3 +73,31 @@ def test_lite_c_expands_powers_and_uses_precision_libm(lite_case):
     assert "pow(" not in text and "powf(" not in text
     assert any(f + "f(" in f32 for f in ("exp", "tanh", "sin"))
     assert not any(f"{f}(" in f32.replace(f + "f(", "") for f in ("tanh", "sin"))
+
+
+@pytest.mark.parametrize("far", [1e3, 1e30])
+def test_far_outside_the_fitted_ranges_every_path_follows_the_parent_asymptote(lite_case, far):
+    """Inputs far outside every edge's range: raw features at mean +- far * std (clipped to +-clip, so
+    the first layer's inputs leave its fitted ranges) and normalised inputs of +-far handed to the
+    prenormalised entry (both layers then extrapolate, along their tails). C f64 and NumPy equal
+    the reference to 1e-10, C f32 to float32 rounding, and the values grow like the tails, not like
+    the formulas (a cubic at 1e30 would overflow)."""
+    ir, cm, mod = lite_case
+    rng = np.random.default_rng(11)
+    mean, std = np.asarray(ir.normalization.mean), np.asarray(ir.normalization.std)
+    X = mean + std * far * rng.choice([-1.0, 1.0], (64, ir.n_in))
+    ref_y, ref_flags = reference.forward(ir, X)
+    y64, flags = cm.f64_rows(X)
+    np_y, np_flags = mod.predict_logits_and_flags(X)
+    assert np.isfinite(ref_y).all() and (ref_flags & parity.FLAG_OUT_OF_GRID).all()
+    assert parity.rel_err(y64, ref_y) <= 1e-10 and parity.rel_err(np_y, ref_y) <= 1e-10
+    assert np.array_equal(flags, ref_flags) and np.array_equal(np_flags, ref_flags)
+    assert parity.rel_err(cm.f32_rows(X.astype(np.float32))[0], ref_y) <= 1e-3
+    Z = far * rng.choice([-1.0, 1.0], (64, ir.n_in))
+    ref_z, _ = reference.forward_normalized(ir, Z)
+    y64, _ = cm.f64_prenormalized(Z)
+    y32, _ = cm.f32_prenormalized(Z.astype(np.float32))
+    assert np.isfinite(ref_z).all() and np.isfinite(y32).all()
+    assert parity.rel_err(y64, ref_z) <= 1e-10 and np.max(np.abs(y32 - ref_z) / np.maximum(1.0, np.abs(ref_z))) <= 1e-3
+    tails = sum(abs(e.tail) for layer in ir.layers for e in layer.edges if hasattr(e, "tail"))
+    assert np.abs(ref_z).max() <= 10 * far * (1.0 + tails) ** 2  # linear in far: the SiLU asymptotes

@@ -1,4 +1,4 @@
-"""Issue L's safety check in the symbolic stage: the Lite decides at its own threshold, chosen on
+"""The symbolic stage's safety check: the Lite decides at its own threshold, chosen on
 validation by the parent's rule and raised where the probe cells (outside the training domain,
 shifted tables) need it, so that it says go where its parent says stop on at most --max-unsafe
 percent of them; a shifted table sharpens the check."""

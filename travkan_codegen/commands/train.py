@@ -1,6 +1,6 @@
 """``travkan-codegen train``: fit TravKAN (or a baseline) on feature tables with a TOML recipe.
 
-After the fit the operating threshold is chosen on the validation table (evaluation/threshold.py)
+After the fit the operating threshold is chosen on the validation table (model/threshold.py)
 and stored with the model, beside the intensity scales of the training table. A table may be a
 folder of shards (data/shards.py), streamed by the torch families; ``--device`` picks CPU or CUDA.
 

@@ -1,6 +1,6 @@
 """What a trained model carries besides its weights, for use on a robot: the intensity scales its
 training features were built at (data/intensity.py) and its operating threshold on the margin
-logit1 - logit0 (chosen on validation data by ``evaluation/threshold.py``; 0 is the argmax).
+logit1 - logit0 (chosen on validation data by ``model/threshold.py``; 0 is the argmax).
 
 Every family keeps them as the attributes ``intensity_scales`` and ``threshold`` and stores them in
 its file as the JSON object ``deployment_meta`` returns; a model file written before they existed
@@ -33,7 +33,7 @@ def model_threshold(model: Any) -> float:
 
 def model_operating_point(model: Any) -> float | None:
     """The untraversable recall its threshold was chosen for (train --operating-point), or None:
-    the threshold maximises balanced accuracy (evaluation/threshold.py)."""
+    the threshold maximises balanced accuracy (model/threshold.py)."""
     return getattr(model, "operating_point", None)
 
 

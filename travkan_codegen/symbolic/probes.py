@@ -55,14 +55,15 @@ class Probes:
                 for k, name in enumerate(self.names)}
 
 
-def pushed(z: np.ndarray, domain: Domain, clip: float) -> np.ndarray:
+def pushed(z: np.ndarray, domain: Domain, clip: float, dist: float | None = None) -> np.ndarray:
     """Each row of z [n, d] with input (row mod d) pushed past the domain's end, above it for
-    even passes over the inputs and below it for odd ones, by U(0, PUSH], clipped at +-clip."""
+    even passes over the inputs and below it for odd ones, by U(0, PUSH] (or ``dist``), clipped at
+    +-clip."""
     n, d = z.shape
     rows = np.arange(n)
     cols = rows % d
     above = (rows // d) % 2 == 0
-    dist = np.random.default_rng(SEED).uniform(0.0, PUSH, n)
+    dist = np.random.default_rng(SEED).uniform(0.0, PUSH, n) if dist is None else np.full(n, dist)
     lo, hi = np.asarray(domain.lo)[cols], np.asarray(domain.hi)[cols]
     out = z.copy()
     out[rows, cols] = np.clip(np.where(above, hi + dist, lo - dist), -clip, clip)
