@@ -37,6 +37,7 @@ from travkan_codegen.ir.lowering import extrapolation  # noqa: E402
 from travkan_codegen.ir.manifest import IR, SymbolicEdge  # noqa: E402
 from travkan_codegen.model.checkpoint import load_checkpoint  # noqa: E402
 from travkan_codegen.model.metrics import balanced_accuracy, roc_auc  # noqa: E402
+from travkan_codegen.model.threshold import choose_threshold  # noqa: E402
 from travkan_codegen.symbolic.model_arrays import margin_layer, model_arrays  # noqa: E402
 from travkan_codegen.symbolic.probes import pushed  # noqa: E402
 
@@ -163,11 +164,17 @@ def main() -> int:
     ap.add_argument("--lite", default=str(REPO / "train" / "default" / "lite.json"))
     ap.add_argument("--work", default=str(REPO / "build" / "safety"))
     ap.add_argument("--margins", default="0,0.25,0.5", help="comma-separated out-of-domain margins (policies)")
+    ap.add_argument("--at-rule", action="store_true", help="the Lite at the threshold its validation rule gives "
+                    "(best balanced accuracy on build/default-model/sim_val.npz), not the raised one it carries")
     args = ap.parse_args()
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     model = load_checkpoint(args.model)
     ir = IR.from_json(args.lite, parent=extrapolation(model))
+    if args.at_rule:
+        val = np.load(REPO / "build" / "default-model" / "sim_val.npz")
+        y, _ = reference.forward(ir, val["X"].astype(np.float64))
+        ir = replace(ir, threshold=choose_threshold(val["y"], y[:, 1] - y[:, 0]).threshold)
     paths = tables(work)
     print(f"model {args.model} (threshold {model.threshold:+.4g}), Lite {args.lite} (threshold {ir.threshold:+.4g})\n")
     if args.what == "policies":

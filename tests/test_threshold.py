@@ -123,20 +123,26 @@ def test_unknown_policy_never_calls_a_cell_out_of_the_domain_traversable(thresho
     files = {**render(ir, "c", "tk_unk", ood="unknown"), **render(ir, "numpy", "tk_unk_np", ood="unknown")}
     for name, text in files.items():
         (tmp_path / name).write_text(text)
-    assert '#define TK_UNK_OOD_POLICY "unknown"' in files["tk_unk.h"] and "#define TK_UNK_OOD_UNKNOWN 1" in files["tk_unk.h"]
+    macros = dict(re.findall(r"^#define (TK_UNK_OOD_\w+) (.+)$", files["tk_unk.h"], re.M))
+    assert macros["TK_UNK_OOD_POLICY"] == '"unknown"' and macros["TK_UNK_OOD_UNKNOWN"] == "1"
+    assert npm_policy(files["tk_unk_np.py"]) == "unknown"
     cm = parity.build_c_model(tmp_path / "tk_unk.c", tmp_path / "tk_unk.h", "tk_unk")
     npm = parity.load_numpy_source(files["tk_unk_np.py"], "tk_unk_np")
     X32 = X.astype(np.float32)
     decided, _ = cm.classify(X32)
     _, row_flags = cm.f32_rows(X32)
     ood = (row_flags & reference.FLAG_OUT_OF_DOMAIN) != 0
-    assert 0.1 < ood.mean() < 0.9  # both kinds of rows: the test has teeth
+    assert 0.02 < ood.mean() < 0.98 and 20 <= ood.sum() <= ood.size - 20  # both kinds of rows: the test has teeth
     before, _ = decide_c.classify(X32)
     np.testing.assert_array_equal(decided, np.where(ood, 0, before))
     assert before[ood].any()  # "decide" called some of them traversable
     np.testing.assert_array_equal(npm.predict(X), decide_np.predict(X) & ~ood)
     _, ref_flags = reference.forward(ir, X32.astype(np.float64))
     np.testing.assert_array_equal((ref_flags & reference.FLAG_OUT_OF_DOMAIN) != 0, ood)
+
+
+def npm_policy(text: str) -> str:
+    return re.search(r'^OOD_POLICY = "(\w+)"$', text, re.M).group(1)
 
 
 TINY = "hidden = 3\nbatch_size = 2000\ngrid_update_epochs = 1\n[[stages]]\ngrid = 4\nepochs = 3\n"
@@ -170,7 +176,9 @@ def test_train_chooses_and_stores_the_threshold_evaluate_reports_both(tmp_path, 
                  "--json", str(tmp_path / "r.json")]) == 0
     rows = json.loads((tmp_path / "r.json").read_text())["models"]
     at = f"TravKAN @ {safe.threshold:+.4g}"
-    assert list(rows) == ["TravKAN", at] and rows["TravKAN"]["roc_auc"] == rows[at]["roc_auc"]
+    assert list(rows)[:2] == ["TravKAN", at] and rows["TravKAN"]["roc_auc"] == rows[at]["roc_auc"]
+    # then the same model at its threshold on the cells inside and outside its domain (ir/monitor.py)
+    assert all(r.startswith((f"{at}, in domain (", f"{at}, out of domain (")) for r in list(rows)[2:])
     from travkan_codegen.model.metrics import as_percent, compute_metrics
 
     scores = model_scores(safe, tables["te"])
