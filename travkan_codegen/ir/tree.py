@@ -4,21 +4,23 @@ A symbolic edge's formula is built once -- by its family (symbolic/families.py) 
 manifest parser (ir/expr.py) -- as a tree of the frozen node kinds below. Everything else is
 derived from that tree, one visitor each, so no two places can disagree about a formula: its
 text (the manifest's ``expr``), its values (one interpreter over an array namespace, NumPy or
-torch: the fitter, the Lite's forward, the refit, ``explain``, the manifest checks) and its sympy
-form (CSE, the C and NumPy printers, the reference evaluator). A formula is a function of one
-input ``x`` and named parameters; the evaluators take any array (or symbol) for ``x``, so a
-caller may wrap the formula (clamp its input, add a tail) without looking inside.
+torch: the fitter, the Lite's forward, the refit, ``explain``, the manifest checks; over intervals,
+ir/interval.py: the ranges the emitter proves) and its sympy form (CSE, the C and NumPy printers,
+the reference evaluator). A formula is a function of one input ``x`` and named parameters; the
+evaluators take any array (or symbol) for ``x``, so a caller may wrap the formula (clamp its
+input, add a tail) without looking inside.
 
 Adding a node kind means one dataclass and one handler in each visitor (``_Text``, ``Values``,
-``_Sympy``); a new one-argument function is one entry of FUNCTIONS (its NumPy/torch name) --
-the parser's whitelist and the C printer (via sympy) follow.
+``_Sympy``); a new one-argument function is one entry of FUNCTIONS (its NumPy/torch name) and
+its range in ir/interval.py's INTERVALS -- the parser's whitelist and the C printer (via sympy)
+follow.
 """
 
 from __future__ import annotations
 
 import operator
 from dataclasses import dataclass
-from typing import Any, Iterator, Mapping, Union
+from typing import Any, Callable, Iterator, Mapping, Union
 
 import numpy as np
 
@@ -211,6 +213,26 @@ class Values(Visitor):
         return getattr(self.xp, FUNCTIONS[n.fn])(self(n.arg))
 
 
+class _CallArguments(Values):
+    """Values that also keeps the value each call's argument takes, by call node."""
+
+    def __init__(self, x: Any, params: Mapping[str, Any], xp: Any = np) -> None:
+        super().__init__(x, params, xp)
+        self.arguments: dict[Call, Any] = {}
+
+    def _Call(self, n: Call):
+        self.arguments[n] = arg = self(n.arg)
+        return getattr(self.xp, FUNCTIONS[n.fn])(arg)
+
+
+def call_arguments(node: Node, x: Any, params: Mapping[str, Any], xp: Any = np) -> dict[Call, Any]:
+    """Each call of the formula (equal subtrees are one node) -> its argument's value at x; with
+    ``xp=interval.INTERVALS`` and x an interval, the range each function is applied to."""
+    visitor = _CallArguments(x, params, xp)
+    visitor(node)
+    return visitor.arguments
+
+
 def evaluate(node: Node, x: Any, params: Mapping[str, Any], xp: Any = np) -> Any:
     """The formula at x (any shape), shaped like x even where it does not depend on x."""
     out = Values(x, params, xp)(node)
@@ -220,10 +242,10 @@ def evaluate(node: Node, x: Any, params: Mapping[str, Any], xp: Any = np) -> Any
 
 # -- sympy -----------------------------------------------------------------------------------------
 class _Sympy(Visitor):
-    def __init__(self, symbols: Mapping[str, Any]) -> None:
+    def __init__(self, symbols: Mapping[str, Any], calls: Mapping[Call, Callable[[Any], Any]]) -> None:
         import sympy  # ~0.25 s: the CLI reads manifests without it
 
-        self.sympy, self.symbols = sympy, symbols
+        self.sympy, self.symbols, self.calls = sympy, symbols, calls
 
     def _Const(self, n: Const):
         return self.sympy.Integer(n.value) if type(n.value) is int else self.sympy.Float(n.value)
@@ -249,10 +271,12 @@ class _Sympy(Visitor):
         return self.sympy.Pow(self(n.base), self.sympy.Integer(n.exponent))
 
     def _Call(self, n: Call):
-        return getattr(self.sympy, n.fn)(self(n.arg))
+        return self.calls.get(n, getattr(self.sympy, n.fn))(self(n.arg))
 
 
-def to_sympy(node: Node, symbols: Mapping[str, Any]):
+def to_sympy(node: Node, symbols: Mapping[str, Any], calls: Mapping[Call, Callable[[Any], Any]] | None = None):
     """The sympy expression of a formula; ``symbols`` maps ``x`` and the parameter names to sympy
-    objects. Built node by node, never through sympy's string parser (which evaluates Python)."""
-    return _Sympy(symbols)(node)
+    objects (or numbers), ``calls`` gives some call nodes another sympy function than their
+    grammar name's (the emitter's sines with a proven argument range). Built node by node, never
+    through sympy's string parser (which evaluates Python)."""
+    return _Sympy(symbols, calls or {})(node)
