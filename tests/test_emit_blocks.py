@@ -95,12 +95,4 @@ def test_gcc_vectorises_the_default_lites_formula_loops(tmp_path):
     loops = [n + 1 for n, (line, after) in enumerate(zip(lines, lines[1:]))
              if line == "    for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {" and after.startswith("        const float x")]
     assert len(loops) == 2  # one per layer of the [29, 24, 2] default, float32
-    # a loop whose formula calls libm (sinf: no inline float32 sine yet) stays scalar; every other must not
-    pure = [n for n in loops if not re.search(r"\b(sin|cos|tanh|log|sqrt)f\(", body(lines, n))]
-    assert pure and set(pure) <= vectorised, (loops, pure, sorted(vectorised))
-
-
-def body(lines: list[str], start: int) -> str:
-    """The text of the loop opening at 1-based line ``start``, to its closing brace."""
-    end = next(n for n in range(start, len(lines)) if lines[n] == "    }")
-    return "\n".join(lines[start - 1:end + 1])
+    assert set(loops) <= vectorised, (loops, sorted(vectorised))

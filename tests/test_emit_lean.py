@@ -72,7 +72,7 @@ def test_no_spline_edge_no_spline_machinery_in_c_or_numpy():
 @pytest.mark.parametrize("families, libm", [
     (("linear", "quadratic"), set()),
     (("linear", "tanh"), {"exp"}),  # float32 calls the inline e^x of templates/runtime/exp.c, float64 libm's
-    (("quadratic", "exp", "sin"), {"exp", "sin", "sinf"}),
+    (("quadratic", "exp", "sin"), {"exp", "sin"}),  # the f32 sine's argument is bounded: templates/runtime/sin.c
 ])
 def test_object_imports_only_the_libm_the_formula_uses(tmp_path, families, libm):
     assert undefined_symbols(tmp_path, "tk_libm", formula_ir(families)) == libm

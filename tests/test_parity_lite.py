@@ -3,6 +3,7 @@ also in margin form and with piecewise-cubic edges."""
 
 from __future__ import annotations
 
+import re
 import shutil
 
 import numpy as np
@@ -71,8 +72,10 @@ def test_lite_c_expands_powers_and_uses_precision_libm(lite_case):
     text = render(ir, "c", "tk_txt")["tk_txt.c"]
     f32 = text[:text.index("tk_txt_forward_f32")]
     assert "pow(" not in text and "powf(" not in text
-    assert any(f + "f(" in f32 for f in ("exp", "tanh", "sin"))
-    assert not any(f"{f}(" in f32.replace(f + "f(", "") for f in ("tanh", "sin"))
+    # float32 calls no double libm function: exp and the (bounded) sines are the inline fragments'
+    assert "tk_txt_exp_f32(" in f32 and "tk_txt_sin_f32(" in f32
+    assert not re.search(r"\b(exp|tanh|sin|cos)\(", re.sub(r"/\*.*?\*/", "", f32, flags=re.S))
+    assert re.search(r"\bsin\(", text[text.index("tk_txt_forward_f32"):])  # float64 keeps libm's
 
 
 @pytest.mark.parametrize("far", [1e3, 1e30])

@@ -163,6 +163,56 @@ static inline float tk_gold_lite_exp_f32(float x)
     return (p * s.f) * 2.0f;
 }
 
+/* sin(x + q pi/2): sin x for q = 0, cos x for q = 1 (the generated formulas pass a constant) */
+static inline float tk_gold_lite_sin_f32(float x, uint32_t q)
+{
+    union {
+        float f;
+        uint32_t u;
+    } v, s, c, y;
+    uint32_t outside;
+    uint32_t tiny;
+    uint32_t quadrant;
+    uint32_t odd;
+    int32_t k;
+    float n;
+    float a;
+    float b;
+    float h;
+    float l;
+    float t;
+    float h2;
+    float hz;
+    float w;
+    v.f = x;
+    /* |x| > 1024, Inf or NaN: reduced as 0 (the conversion below stays defined), returned as NaN */
+    outside = 0u - (uint32_t)((v.u & 0x7fffffffu) > 0x44800000u);
+    /* sin, |x| < 2^-12: sin x rounds to x, and x keeps the sign of -0 that the reduction's sums lose */
+    tiny = 0u - (uint32_t)((q == 0u) & ((v.u & 0x7fffffffu) < 0x39800000u));
+    v.u &= ~outside;
+    /* k = round(x 2/pi): the sum is positive on [-1024, 1024], so the conversion floors it */
+    k = (int32_t)(v.f * 0.636619772f + 652.5f) - 652;
+    n = (float)k;
+    a = v.f - n * 1.5708008f;
+    b = n * -4.454516e-06f;
+    h = a - b;
+    l = ((a - h) - b) - n * 6.0771006e-11f;
+    t = h + l;
+    l = l - (t - h);
+    h = t;
+    h2 = h * h;
+    s.f = h + (h * (h2 * (-0.16666655f + h2 * (0.008332157f + h2 * -0.00019514647f))) + l);
+    hz = 0.5f * h2;
+    w = 1.0f - hz;
+    c.f = w + (((1.0f - w) - hz) + (h2 * h2 * (0.041666646f + h2 * (-0.001388731f + h2 * 2.4432431e-05f)) - h * l));
+    /* quadrant 0..3 of x + q pi/2: sin r, cos r, -sin r, -cos r */
+    quadrant = (uint32_t)k + q;
+    odd = 0u - (quadrant & 1u);
+    y.u = ((s.u & ~odd) | (c.u & odd)) ^ ((quadrant & 2u) << 30);
+    y.u = (y.u & ~(outside | tiny)) | (0x7fc00000u & outside) | (v.u & tiny);
+    return y.f;
+}
+
 static float tk_gold_lite_silu_f32(float x)
 {
     return x / (1.0f + tk_gold_lite_exp_f32(-x));
@@ -325,7 +375,7 @@ static void tk_gold_lite_l1_f32(float *TK_GOLD_LITE_RESTRICT in, float *TK_GOLD_
         const float x1 = in[1u * TK_GOLD_LITE_BLOCK + c];
         const float x2 = in[2u * TK_GOLD_LITE_BLOCK + c];
         out[0u * TK_GOLD_LITE_BLOCK + c] += -0.92650586f*x1;
-        out[1u * TK_GOLD_LITE_BLOCK + c] += 0.163254f*x0 - 0.19660741f*sinf(0.32687515f*x1 + 1.4358495f) - 1.2310182f*sinf(0.8704238f*x2 - 0.98704594f);
+        out[1u * TK_GOLD_LITE_BLOCK + c] += 0.163254f*x0 + 0.19660741f*tk_gold_lite_sin_f32(-0.32687515f*x1 - 1.4358495f, 0u) - 1.2310182f*tk_gold_lite_sin_f32(0.8704238f*x2 - 0.98704594f, 0u);
     }
 }
 
@@ -739,7 +789,7 @@ static void tk_gold_lite_l1_f64(double *TK_GOLD_LITE_RESTRICT in, double *TK_GOL
         const double x1 = in[1u * TK_GOLD_LITE_BLOCK + c];
         const double x2 = in[2u * TK_GOLD_LITE_BLOCK + c];
         out[0u * TK_GOLD_LITE_BLOCK + c] += -0.926505893123233*x1;
-        out[1u * TK_GOLD_LITE_BLOCK + c] += 0.16325399055826129*x0 - 0.19660740638912477*sin(0.3268751492155726*x1 + 1.4358495683504824) - 1.2310182095560314*sin(0.8704237877887171*x2 - 0.9870459663417148);
+        out[1u * TK_GOLD_LITE_BLOCK + c] += 0.16325399055826129*x0 + 0.19660740638912477*sin(-0.3268751492155726*x1 - 1.4358495683504824) - 1.2310182095560314*sin(0.8704237877887171*x2 - 0.9870459663417148);
     }
 }
 

@@ -107,14 +107,17 @@ def _layer_context(lp: LayerPlan, p: Precision, name: str) -> dict:
     if y is not None:
         names = {input_symbol(i).name: f"x{i}" for i in range(lp.in_dim)}  # loaded per cell by the template
         names.update({t: t for t, _ in y.temps})
-        # float32 calls the inline, vectorisable e^x of templates/runtime/exp.c; float64 keeps libm's
-        printer = KanCPrinter(p.name, names, f"{name}_exp_f32" if p.name == "f32" else None)
+        # float32 calls the inline, vectorisable e^x of templates/runtime/exp.c and, where the argument
+        # is bounded, sin and cos of templates/runtime/sin.c; float64 keeps libm's
+        f32 = p.name == "f32"
+        printer = KanCPrinter(p.name, names, f"{name}_exp_f32" if f32 else None, f"{name}_sin_f32" if f32 else None)
         ctx["symbolic"] = {
             "inputs": list(y.inputs),
             "temps": [(t, printer.doprint(e)) for t, e in y.temps],
             "outputs": [(j, printer.doprint(e)) for j, e in y.outputs],
         }
         ctx["inline_exp"] = printer.used_exp_fn
+        ctx["inline_sin"] = printer.used_sin_fn
     return ctx
 
 
@@ -133,7 +136,8 @@ def _precision_context(ir: IR, plans: tuple[LayerPlan, ...], p: Precision, name:
     return {"name": p.name, "T": p.ctype, "zero": p.lit(0.0), "one": p.lit(1.0), "half": p.lit(0.5),
             "tokens": tokens, "mean": p.lits(ir.normalization.mean), "domain": domain,
             "inv_std": p.lits(ir.normalization.inv_std), "layers": layers, "uses_silu": uses_silu,
-            "inline_exp": any(layer.get("inline_exp", False) for layer in layers) or (p.name == "f32" and uses_silu)}
+            "inline_exp": any(layer.get("inline_exp", False) for layer in layers) or (p.name == "f32" and uses_silu),
+            "inline_sin": any(layer.get("inline_sin", False) for layer in layers)}
 
 
 def search_steps(n: int) -> list[int]:

@@ -7,19 +7,23 @@ symbolic or piecewise-cubic edge with its fitted range, and those edges' nonzero
 outside its range raises OUT_OF_GRID, adds the tails and is clamped before the formulas read it),
 the piecewise-cubic block (each ppoly edge's own breakpoints and pieces, concatenated) and the
 symbolic block (one sympy expression per output node, common subexpressions eliminated over the
-layer). A layer without spline edges has
+layer; a sine or cosine whose argument is bounded over its edge's fitted range is a ``BoundedCall``
+carrying that bound). A layer without spline edges has
 no spline block at all: no knots, no span search, no coefficient slabs.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import sympy
 
 from ..ir.bspline import pad_knots, spline_pieces
-from ..ir.manifest import IR, Layer, PPolyEdge, SplineEdge, SymbolicEdge, parse_expr
+from ..ir.interval import INTERVALS, Interval
+from ..ir.manifest import IR, Layer, PPolyEdge, SplineEdge, SymbolicEdge
+from ..ir.tree import Call, call_arguments, to_sympy
 
 
 @dataclass(frozen=True)
@@ -220,17 +224,47 @@ def ppoly_block(layer: Layer) -> PPolyBlock | None:
                       np.concatenate([np.asarray(e.coef, dtype=np.float64) for e in edges]))
 
 
+class BoundedCall(sympy.Function):
+    """fn(u) with |u| <= bound proven over the edge's fitted range (args: u, bound): a printer may call
+    an implementation valid on that range only (the float32 C: templates/runtime/sin.c)."""
+
+    nargs = 2
+    fn = ""
+
+
+class BoundedSin(BoundedCall):
+    fn = "sin"
+
+
+class BoundedCos(BoundedCall):
+    fn = "cos"
+
+
+BOUNDED_CALLS = {"sin": BoundedSin, "cos": BoundedCos}
+
+
+def bounded_calls(e: SymbolicEdge) -> dict[Call, Callable[[sympy.Expr], BoundedCall]]:
+    """The edge's sin/cos calls with a finite bound on |argument|, each as its BoundedCall builder.
+    The formula reads its input clamped into ``domain`` (the bounds block), so the bound is the
+    argument's range over the domain, by interval arithmetic on the edge's tree: for an affine
+    argument a x + b exactly |a| max(|lo|, |hi|) + |b| (plus float64 rounding outwards)."""
+    lo, hi = e.domain
+    out = {}
+    for call, arg in call_arguments(e.tree, Interval.of(lo, hi), e.params, INTERVALS).items():
+        bound = float(arg.mag)
+        if call.fn in BOUNDED_CALLS and np.isfinite(bound):
+            out[call] = lambda u, f=BOUNDED_CALLS[call.fn], b=sympy.Float(bound): f(u, b)
+    return out
+
+
 def symbolic_block(layer: Layer) -> SymbolicBlock | None:
     edges = [e for e in layer.edges if isinstance(e, SymbolicEdge)]
     if not edges:
         return None
-    x = sympy.Symbol("x")
     per_node: dict[int, sympy.Expr] = {}
     for e in edges:
-        parsed = parse_expr(e.expr, e.params)
-        subs = {sympy.Symbol(p): sympy.Float(v) for p, v in e.params.items()}
-        subs[x] = input_symbol(e.i)  # the input after the bounds block clamped it
-        term = parsed.xreplace(subs)
+        symbols = {"x": input_symbol(e.i), **{p: sympy.Float(v) for p, v in e.params.items()}}  # x: clamped input
+        term = to_sympy(e.tree, symbols, bounded_calls(e))
         per_node[e.j] = per_node.get(e.j, sympy.S.Zero) + term
     nodes = sorted(per_node)
     temps, reduced = sympy.cse([per_node[j] for j in nodes], symbols=sympy.numbered_symbols("t"), order="canonical")

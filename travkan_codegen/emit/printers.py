@@ -2,7 +2,9 @@
 
 The C printer is precision-aware (float32: 'f' literals and expf/sinf/...; float64: plain),
 expands small integer powers into products, and maps symbols to C lvalues given by the
-caller; the NumPy printer does the same for the generated NumPy module.
+caller; the NumPy printer does the same for the generated NumPy module. Both print the plan's
+``BoundedCall`` (a sine or cosine with a proven argument bound) as the plain function, except
+float32 C within SIN_F32_ARG_MAX, which calls templates/runtime/sin.c's.
 """
 
 from __future__ import annotations
@@ -15,6 +17,11 @@ from sympy.printing.numpy import NumPyPrinter
 from . import literals
 
 MAX_EXPANDED_POWER = 8
+# templates/runtime/sin.c holds on |u| <= 1024 (NaN beyond): an argument proven within 1000 in real
+# arithmetic stays inside it after float32 rounding (of the clamped input, the parameters and the
+# argument's few operations: a few float32 ulp, where 1000 leaves 2 %)
+SIN_F32_ARG_MAX = 1000.0
+QUARTER_TURNS = {"sin": 0, "cos": 1}  # cos u = sin(u + pi/2)
 
 
 def _expanded_power(printer, expr) -> str | None:
@@ -31,15 +38,20 @@ def _expanded_power(printer, expr) -> str | None:
 
 class KanCPrinter(C99CodePrinter):
     """C99 for one precision ('f32' or 'f64'); ``symbols`` maps symbol names to C text; ``exp_fn``
-    names an inline e^x to call instead of libm's (``used_exp_fn`` records whether one was printed)."""
+    names an inline e^x to call instead of libm's, ``sin_fn`` an inline sin(u + q pi/2) (q = 0: sin,
+    1: cos) for arguments bounded within SIN_F32_ARG_MAX (``used_exp_fn``, ``used_sin_fn`` record
+    whether one was printed)."""
 
-    def __init__(self, precision: str, symbols: dict[str, str], exp_fn: str | None = None):
+    def __init__(self, precision: str, symbols: dict[str, str], exp_fn: str | None = None,
+                 sin_fn: str | None = None):
         alias = float32 if precision == "f32" else float64
         super().__init__({"type_aliases": {real: alias}})
         self.precision = precision
         self.symbols = symbols
         self.exp_fn = exp_fn
         self.used_exp_fn = False
+        self.sin_fn = sin_fn
+        self.used_sin_fn = False
 
     def _one(self) -> str:
         return literals.c_float(1.0, self.precision)
@@ -82,6 +94,16 @@ class KanCPrinter(C99CodePrinter):
         one, two = self._one(), literals.c_float(2.0, self.precision)
         return f"({one} - {two}/({self._exp(f'{two}*({self._print(expr.args[0])})')} + {one}))"
 
+    def _bounded_call(self, expr) -> str:
+        """plan.BoundedCall (sympy dispatches on the subclass's own name, hence one alias per kind)."""
+        arg = self._print(expr.args[0])
+        if self.sin_fn is not None and float(expr.args[1]) <= SIN_F32_ARG_MAX:
+            self.used_sin_fn = True
+            return f"{self.sin_fn}({arg}, {QUARTER_TURNS[expr.fn]}u)"
+        return f"{self._ns_fn(expr.fn)}({arg})"
+
+    _print_BoundedSin = _print_BoundedCos = _bounded_call
+
     def _ns_fn(self, name: str) -> str:
         return name + ("f" if self.precision == "f32" else "")
 
@@ -118,3 +140,8 @@ class KanNumPyPrinter(NumPyPrinter):
         if expanded is not None:
             return expanded
         return super()._print_Pow(expr, rational=rational)
+
+    def _bounded_call(self, expr) -> str:
+        return f"{self._module_format('numpy.' + expr.fn)}({self._print(expr.args[0])})"
+
+    _print_BoundedSin = _print_BoundedCos = _bounded_call
