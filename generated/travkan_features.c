@@ -20,7 +20,7 @@ static const double travkan_feat_dtheta = 0.04908738521234052;
 static const double travkan_feat_two_pi = 6.283185307179586;
 
 /* Ground area (m^2) of one cell of each ring: (dtheta/2) * (r_out^2 - r_in^2). */
-static const double travkan_feat_ring_area[64] = {
+static const double travkan_feat_ring_area_f64[64] = {
     0.09333913567536965,  /* ring 0 */
     0.10974553957080281,  /* ring 1 */
     0.12615194346623596,  /* ring 2 */
@@ -87,7 +87,75 @@ static const double travkan_feat_ring_area[64] = {
     1.1269425810876579  /* ring 63 */
 };
 
-static const double travkan_feat_norm_mean[29] = {
+/* Ground area (m^2) of one cell of each ring: (dtheta/2) * (r_out^2 - r_in^2). */
+static const float travkan_feat_ring_area_f32[64] = {
+    0.09333914f,  /* ring 0 */
+    0.10974554f,  /* ring 1 */
+    0.12615195f,  /* ring 2 */
+    0.14255835f,  /* ring 3 */
+    0.15896475f,  /* ring 4 */
+    0.17537116f,  /* ring 5 */
+    0.19177756f,  /* ring 6 */
+    0.20818396f,  /* ring 7 */
+    0.22459036f,  /* ring 8 */
+    0.24099678f,  /* ring 9 */
+    0.25740317f,  /* ring 10 */
+    0.27380958f,  /* ring 11 */
+    0.29021597f,  /* ring 12 */
+    0.3066224f,  /* ring 13 */
+    0.3230288f,  /* ring 14 */
+    0.3394352f,  /* ring 15 */
+    0.3558416f,  /* ring 16 */
+    0.372248f,  /* ring 17 */
+    0.3886544f,  /* ring 18 */
+    0.4050608f,  /* ring 19 */
+    0.4214672f,  /* ring 20 */
+    0.43787363f,  /* ring 21 */
+    0.45428002f,  /* ring 22 */
+    0.47068644f,  /* ring 23 */
+    0.48709282f,  /* ring 24 */
+    0.5034992f,  /* ring 25 */
+    0.5199056f,  /* ring 26 */
+    0.53631204f,  /* ring 27 */
+    0.55271846f,  /* ring 28 */
+    0.5691249f,  /* ring 29 */
+    0.58553123f,  /* ring 30 */
+    0.60193765f,  /* ring 31 */
+    0.61834407f,  /* ring 32 */
+    0.6347505f,  /* ring 33 */
+    0.65115684f,  /* ring 34 */
+    0.66756326f,  /* ring 35 */
+    0.6839697f,  /* ring 36 */
+    0.7003761f,  /* ring 37 */
+    0.7167825f,  /* ring 38 */
+    0.73318887f,  /* ring 39 */
+    0.7495953f,  /* ring 40 */
+    0.7660017f,  /* ring 41 */
+    0.7824081f,  /* ring 42 */
+    0.7988145f,  /* ring 43 */
+    0.8152209f,  /* ring 44 */
+    0.8316273f,  /* ring 45 */
+    0.8480337f,  /* ring 46 */
+    0.86444014f,  /* ring 47 */
+    0.8808465f,  /* ring 48 */
+    0.8972529f,  /* ring 49 */
+    0.91365933f,  /* ring 50 */
+    0.93006575f,  /* ring 51 */
+    0.94647217f,  /* ring 52 */
+    0.9628785f,  /* ring 53 */
+    0.97928494f,  /* ring 54 */
+    0.99569136f,  /* ring 55 */
+    1.0120977f,  /* ring 56 */
+    1.0285041f,  /* ring 57 */
+    1.0449106f,  /* ring 58 */
+    1.061317f,  /* ring 59 */
+    1.0777234f,  /* ring 60 */
+    1.0941298f,  /* ring 61 */
+    1.1105362f,  /* ring 62 */
+    1.1269426f  /* ring 63 */
+};
+
+static const double travkan_feat_norm_mean_f64[29] = {
     -0.29450616240501404,  /* linearity */
     -2.5386269092559814,  /* planarity */
     -6.76896858215332,  /* sphericity */
@@ -118,7 +186,7 @@ static const double travkan_feat_norm_mean[29] = {
     0.0017772066639736295,  /* rem_rad_slope */
     -0.0001398780004819855  /* rem_rad_corr */
 };
-static const double travkan_feat_norm_inv_std[29] = {
+static const double travkan_feat_norm_inv_std_f64[29] = {
     2.692289274951136,
     0.5411378139668461,
     0.42601332835507394,
@@ -149,16 +217,332 @@ static const double travkan_feat_norm_inv_std[29] = {
     1.3902717860581824,
     3.06316237271982
 };
-static const double travkan_feat_norm_clip = 5.0;
+static const double travkan_feat_norm_clip_f64 = 5.0;
+
+static const float travkan_feat_norm_mean_f32[29] = {
+    -0.29450616f,  /* linearity */
+    -2.538627f,  /* planarity */
+    -6.7689686f,  /* sphericity */
+    -4.018168f,  /* omnivariance */
+    -0.012642835f,  /* anisotropy */
+    -1.4305599f,  /* eigenentropy */
+    -3.006417f,  /* sum_of_eigenvalues */
+    -6.9248977f,  /* curvature */
+    -2.1039898f,  /* angle */
+    -3.1702778f,  /* goodness_of_fit */
+    -7.1854496f,  /* roughness */
+    -2.8616145f,  /* nvx */
+    -3.0495455f,  /* nvy */
+    -0.6227217f,  /* nvz */
+    -3.081352f,  /* unevenness */
+    4.2005677f,  /* surface_density */
+    -2.9716516f,  /* z_diff */
+    -1.4432693f,  /* z_ave */
+    0.038839582f,  /* z_var */
+    0.08162243f,  /* z_std */
+    -1.570359f,  /* z_min */
+    -1.3134955f,  /* z_max */
+    0.16929986f,  /* rem_min */
+    0.3781011f,  /* rem_max */
+    0.26819816f,  /* rem_mean */
+    0.0037839802f,  /* rem_var */
+    0.22029951f,  /* rem_disp */
+    0.0017772067f,  /* rem_rad_slope */
+    -0.000139878f  /* rem_rad_corr */
+};
+static const float travkan_feat_norm_inv_std_f32[29] = {
+    2.6922894f,
+    0.5411378f,
+    0.42601332f,
+    0.48339596f,
+    29.228106f,
+    0.74418426f,
+    1.0224252f,
+    0.4481362f,
+    0.6664781f,
+    0.32279888f,
+    0.38920176f,
+    0.6575168f,
+    0.56192344f,
+    0.59066975f,
+    1.0793774f,
+    0.7071986f,
+    0.5775379f,
+    1.7789268f,
+    6.8174057f,
+    5.5747423f,
+    2.1365008f,
+    1.3396593f,
+    11.490053f,
+    8.17881f,
+    11.096175f,
+    167.36163f,
+    7.991451f,
+    1.3902718f,
+    3.0631623f
+};
+static const float travkan_feat_norm_clip_f32 = 5.0f;
+
+/* The float32 binning (emit/features.py sector_table, ring_boundaries): the sector at the start of each
+ * of the 65 bins of each quadrant's pseudo-angle and the pseudo-angle of the sector boundary
+ * inside it (2 where none); each sector boundary's direction (cos, sin) and each ring boundary's
+ * squared radius, as float32 head and tail, for the points within float32 error of a boundary. */
+static const uint16_t travkan_feat_sector_base[260] = {
+    0, 0, 0, 0, 1, 1, 1, 2, 2, 3, 3, 3, 4, 4, 5, 5,
+    6, 6, 7, 7, 8, 8, 9, 10, 10, 11, 11, 12, 13, 13, 14, 15,
+    15, 16, 16, 17, 18, 18, 19, 20, 20, 21, 21, 22, 23, 23, 24, 24,
+    25, 25, 26, 26, 27, 27, 28, 28, 28, 29, 29, 30, 30, 30, 31, 31,
+    31, 32, 32, 32, 32, 33, 33, 33, 34, 34, 35, 35, 35, 36, 36, 37,
+    37, 38, 38, 39, 39, 40, 40, 41, 42, 42, 43, 43, 44, 45, 45, 46,
+    47, 47, 48, 48, 49, 50, 50, 51, 52, 52, 53, 53, 54, 55, 55, 56,
+    56, 57, 57, 58, 58, 59, 59, 60, 60, 60, 61, 61, 62, 62, 62, 63,
+    63, 63, 64, 64, 64, 64, 65, 65, 65, 66, 66, 67, 67, 67, 68, 68,
+    69, 69, 70, 70, 71, 71, 72, 72, 73, 74, 74, 75, 75, 76, 77, 77,
+    78, 79, 79, 80, 80, 81, 82, 82, 83, 84, 84, 85, 85, 86, 87, 87,
+    88, 88, 89, 89, 90, 90, 91, 91, 92, 92, 92, 93, 93, 94, 94, 94,
+    95, 95, 95, 96, 96, 96, 96, 97, 97, 97, 98, 98, 99, 99, 99, 100,
+    100, 101, 101, 102, 102, 103, 103, 104, 104, 105, 106, 106, 107, 107, 108, 109,
+    109, 110, 111, 111, 112, 112, 113, 114, 114, 115, 116, 116, 117, 117, 118, 119,
+    119, 120, 120, 121, 121, 122, 122, 123, 123, 124, 124, 124, 125, 125, 126, 126,
+    126, 127, 127, 127
+};
+static const float travkan_feat_sector_edge[260] = {
+2.0f, 2.0f, 2.0f, 0.046826415f, 2.0f, 2.0f, 0.08966061f, 2.0f,
+0.12917472f, 2.0f, 2.0f, 0.16591068f, 2.0f, 0.20031153f, 2.0f, 0.23274443f,
+2.0f, 0.26351762f, 2.0f, 0.29289323f, 2.0f, 0.32109714f, 0.34832665f, 2.0f,
+0.37475652f, 2.0f, 0.4005438f, 0.425832f, 2.0f, 0.45075428f, 0.47543657f, 2.0f,
+0.5f, 2.0f, 0.52456343f, 0.5492457f, 2.0f, 0.57416797f, 0.5994562f, 2.0f,
+0.6252435f, 2.0f, 0.6516733f, 0.67890286f, 2.0f, 0.70710677f, 2.0f, 0.7364824f,
+2.0f, 0.76725554f, 2.0f, 0.79968846f, 2.0f, 0.83408934f, 2.0f, 2.0f,
+0.8708253f, 2.0f, 0.9103394f, 2.0f, 2.0f, 0.9531736f, 2.0f, 2.0f,
+2.0f, 2.0f, 2.0f, 2.0f, 0.046826415f, 2.0f, 2.0f, 0.08966061f,
+2.0f, 0.12917472f, 2.0f, 2.0f, 0.16591068f, 2.0f, 0.20031153f, 2.0f,
+0.23274443f, 2.0f, 0.26351762f, 2.0f, 0.29289323f, 2.0f, 0.32109714f, 0.34832665f,
+2.0f, 0.37475652f, 2.0f, 0.4005438f, 0.425832f, 2.0f, 0.45075428f, 0.47543657f,
+2.0f, 0.5f, 2.0f, 0.52456343f, 0.5492457f, 2.0f, 0.57416797f, 0.5994562f,
+2.0f, 0.6252435f, 2.0f, 0.6516733f, 0.67890286f, 2.0f, 0.70710677f, 2.0f,
+0.7364824f, 2.0f, 0.76725554f, 2.0f, 0.79968846f, 2.0f, 0.83408934f, 2.0f,
+2.0f, 0.8708253f, 2.0f, 0.9103394f, 2.0f, 2.0f, 0.9531736f, 2.0f,
+2.0f, 2.0f, 2.0f, 2.0f, 2.0f, 0.046826415f, 2.0f, 2.0f,
+0.08966061f, 2.0f, 0.12917472f, 2.0f, 2.0f, 0.16591068f, 2.0f, 0.20031153f,
+2.0f, 0.23274443f, 2.0f, 0.26351762f, 2.0f, 0.29289323f, 2.0f, 0.32109714f,
+0.34832665f, 2.0f, 0.37475652f, 2.0f, 0.4005438f, 0.425832f, 2.0f, 0.45075428f,
+0.47543657f, 2.0f, 0.5f, 2.0f, 0.52456343f, 0.5492457f, 2.0f, 0.57416797f,
+0.5994562f, 2.0f, 0.6252435f, 2.0f, 0.6516733f, 0.67890286f, 2.0f, 0.70710677f,
+2.0f, 0.7364824f, 2.0f, 0.76725554f, 2.0f, 0.79968846f, 2.0f, 0.83408934f,
+2.0f, 2.0f, 0.8708253f, 2.0f, 0.9103394f, 2.0f, 2.0f, 0.9531736f,
+2.0f, 2.0f, 2.0f, 2.0f, 2.0f, 2.0f, 0.046826415f, 2.0f,
+2.0f, 0.08966061f, 2.0f, 0.12917472f, 2.0f, 2.0f, 0.16591068f, 2.0f,
+0.20031153f, 2.0f, 0.23274443f, 2.0f, 0.26351762f, 2.0f, 0.29289323f, 2.0f,
+0.32109714f, 0.34832665f, 2.0f, 0.37475652f, 2.0f, 0.4005438f, 0.425832f, 2.0f,
+0.45075428f, 0.47543657f, 2.0f, 0.5f, 2.0f, 0.52456343f, 0.5492457f, 2.0f,
+0.57416797f, 0.5994562f, 2.0f, 0.6252435f, 2.0f, 0.6516733f, 0.67890286f, 2.0f,
+0.70710677f, 2.0f, 0.7364824f, 2.0f, 0.76725554f, 2.0f, 0.79968846f, 2.0f,
+0.83408934f, 2.0f, 2.0f, 0.8708253f, 2.0f, 0.9103394f, 2.0f, 2.0f,
+0.9531736f, 2.0f, 2.0f, 2.0f
+};
+static const float travkan_feat_sector_boundary[512] = {
+1.0f, 0.0f, 0.0f, 0.0f,  /* boundary 0 */
+0.99879545f, 6.471438e-09f, 0.049067676f, -1.7399343e-09f,  /* boundary 1 */
+0.9951847f, 7.109666e-09f, 0.09801714f, -8.933932e-10f,  /* boundary 2 */
+0.9891765f, -1.7997454e-09f, 0.14673047f, 6.7782455e-09f,  /* boundary 3 */
+0.98078525f, 2.9739473e-08f, 0.19509032f, -1.6704714e-09f,  /* boundary 4 */
+0.97003126f, -8.249548e-09f, 0.24298018f, -2.267604e-09f,  /* boundary 5 */
+0.95694035f, -1.7184508e-08f, 0.29028466f, 1.3815665e-08f,  /* boundary 6 */
+0.94154406f, 9.2443e-09f, 0.33688986f, -9.622001e-09f,  /* boundary 7 */
+0.9238795f, 2.830749e-08f, 0.38268343f, 6.2233507e-09f,  /* boundary 8 */
+0.9039893f, -2.1909516e-08f, 0.42755508f, 9.2017665e-09f,  /* boundary 9 */
+0.8819213f, -2.7002963e-08f, 0.47139674f, -7.4252537e-09f,  /* boundary 10 */
+0.8577286f, 9.498258e-09f, 0.51410276f, -1.2783859e-08f,  /* boundary 11 */
+0.8314696f, 1.6870263e-08f, 0.55557024f, -1.1769521e-08f,  /* boundary 12 */
+0.8032075f, 1.4810418e-08f, 0.5956993f, -5.810301e-09f,  /* boundary 13 */
+0.77301043f, 2.0642553e-08f, 0.6343933f, 9.379558e-09f,  /* boundary 14 */
+0.7409511f, 4.501535e-09f, 0.671559f, -2.1326382e-08f,  /* boundary 15 */
+0.70710677f, 1.21016175e-08f, 0.70710677f, 1.21016175e-08f,  /* boundary 16 */
+0.671559f, -2.1326382e-08f, 0.7409511f, 4.501535e-09f,  /* boundary 17 */
+0.6343933f, 9.379558e-09f, 0.77301043f, 2.0642553e-08f,  /* boundary 18 */
+0.5956993f, -5.810301e-09f, 0.8032075f, 1.4810418e-08f,  /* boundary 19 */
+0.55557024f, -1.1769521e-08f, 0.8314696f, 1.6870263e-08f,  /* boundary 20 */
+0.51410276f, -1.2783859e-08f, 0.8577286f, 9.498258e-09f,  /* boundary 21 */
+0.47139674f, -7.4252537e-09f, 0.8819213f, -2.7002963e-08f,  /* boundary 22 */
+0.42755508f, 9.2017665e-09f, 0.9039893f, -2.1909516e-08f,  /* boundary 23 */
+0.38268343f, 6.2233507e-09f, 0.9238795f, 2.830749e-08f,  /* boundary 24 */
+0.33688986f, -9.622001e-09f, 0.94154406f, 9.2443e-09f,  /* boundary 25 */
+0.29028466f, 1.3815665e-08f, 0.95694035f, -1.7184508e-08f,  /* boundary 26 */
+0.24298018f, -2.267604e-09f, 0.97003126f, -8.249548e-09f,  /* boundary 27 */
+0.19509032f, -1.6704714e-09f, 0.98078525f, 2.9739473e-08f,  /* boundary 28 */
+0.14673047f, 6.7782455e-09f, 0.9891765f, -1.7997454e-09f,  /* boundary 29 */
+0.09801714f, -8.933932e-10f, 0.9951847f, 7.109666e-09f,  /* boundary 30 */
+0.049067676f, -1.7399343e-09f, 0.99879545f, 6.471438e-09f,  /* boundary 31 */
+2.07e-43f, -0.0f, 1.0f, 0.0f,  /* boundary 32 */
+-0.049067676f, 1.7399343e-09f, 0.99879545f, 6.471438e-09f,  /* boundary 33 */
+-0.09801714f, 8.933932e-10f, 0.9951847f, 7.109666e-09f,  /* boundary 34 */
+-0.14673047f, -6.7782455e-09f, 0.9891765f, -1.7997454e-09f,  /* boundary 35 */
+-0.19509032f, 1.6704714e-09f, 0.98078525f, 2.9739473e-08f,  /* boundary 36 */
+-0.24298018f, 2.267604e-09f, 0.97003126f, -8.249548e-09f,  /* boundary 37 */
+-0.29028466f, -1.3815665e-08f, 0.95694035f, -1.7184508e-08f,  /* boundary 38 */
+-0.33688986f, 9.622001e-09f, 0.94154406f, 9.2443e-09f,  /* boundary 39 */
+-0.38268343f, -6.2233507e-09f, 0.9238795f, 2.830749e-08f,  /* boundary 40 */
+-0.42755508f, -9.2017665e-09f, 0.9039893f, -2.1909516e-08f,  /* boundary 41 */
+-0.47139674f, 7.4252537e-09f, 0.8819213f, -2.7002963e-08f,  /* boundary 42 */
+-0.51410276f, 1.2783859e-08f, 0.8577286f, 9.498258e-09f,  /* boundary 43 */
+-0.55557024f, 1.1769521e-08f, 0.8314696f, 1.6870263e-08f,  /* boundary 44 */
+-0.5956993f, 5.810301e-09f, 0.8032075f, 1.4810418e-08f,  /* boundary 45 */
+-0.6343933f, -9.379558e-09f, 0.77301043f, 2.0642553e-08f,  /* boundary 46 */
+-0.671559f, 2.1326382e-08f, 0.7409511f, 4.501535e-09f,  /* boundary 47 */
+-0.70710677f, -1.21016175e-08f, 0.70710677f, 1.21016175e-08f,  /* boundary 48 */
+-0.7409511f, -4.501535e-09f, 0.671559f, -2.1326382e-08f,  /* boundary 49 */
+-0.77301043f, -2.0642553e-08f, 0.6343933f, 9.379558e-09f,  /* boundary 50 */
+-0.8032075f, -1.4810418e-08f, 0.5956993f, -5.810301e-09f,  /* boundary 51 */
+-0.8314696f, -1.6870263e-08f, 0.55557024f, -1.1769521e-08f,  /* boundary 52 */
+-0.8577286f, -9.498258e-09f, 0.51410276f, -1.2783859e-08f,  /* boundary 53 */
+-0.8819213f, 2.7002963e-08f, 0.47139674f, -7.4252537e-09f,  /* boundary 54 */
+-0.9039893f, 2.1909516e-08f, 0.42755508f, 9.2017665e-09f,  /* boundary 55 */
+-0.9238795f, -2.830749e-08f, 0.38268343f, 6.2233507e-09f,  /* boundary 56 */
+-0.94154406f, -9.2443e-09f, 0.33688986f, -9.622001e-09f,  /* boundary 57 */
+-0.95694035f, 1.7184508e-08f, 0.29028466f, 1.3815665e-08f,  /* boundary 58 */
+-0.97003126f, 8.249548e-09f, 0.24298018f, -2.267604e-09f,  /* boundary 59 */
+-0.98078525f, -2.9739473e-08f, 0.19509032f, -1.6704714e-09f,  /* boundary 60 */
+-0.9891765f, 1.7997454e-09f, 0.14673047f, 6.7782455e-09f,  /* boundary 61 */
+-0.9951847f, -7.109666e-09f, 0.09801714f, -8.933932e-10f,  /* boundary 62 */
+-0.99879545f, -6.471438e-09f, 0.049067676f, -1.7399343e-09f,  /* boundary 63 */
+-1.0f, 0.0f, 4.13e-43f, 0.0f,  /* boundary 64 */
+-0.99879545f, -6.471438e-09f, -0.049067676f, 1.7399343e-09f,  /* boundary 65 */
+-0.9951847f, -7.109666e-09f, -0.09801714f, 8.933932e-10f,  /* boundary 66 */
+-0.9891765f, 1.7997454e-09f, -0.14673047f, -6.7782455e-09f,  /* boundary 67 */
+-0.98078525f, -2.9739473e-08f, -0.19509032f, 1.6704714e-09f,  /* boundary 68 */
+-0.97003126f, 8.249548e-09f, -0.24298018f, 2.267604e-09f,  /* boundary 69 */
+-0.95694035f, 1.7184508e-08f, -0.29028466f, -1.3815665e-08f,  /* boundary 70 */
+-0.94154406f, -9.2443e-09f, -0.33688986f, 9.622001e-09f,  /* boundary 71 */
+-0.9238795f, -2.830749e-08f, -0.38268343f, -6.2233507e-09f,  /* boundary 72 */
+-0.9039893f, 2.1909516e-08f, -0.42755508f, -9.2017665e-09f,  /* boundary 73 */
+-0.8819213f, 2.7002963e-08f, -0.47139674f, 7.4252537e-09f,  /* boundary 74 */
+-0.8577286f, -9.498258e-09f, -0.51410276f, 1.2783859e-08f,  /* boundary 75 */
+-0.8314696f, -1.6870263e-08f, -0.55557024f, 1.1769521e-08f,  /* boundary 76 */
+-0.8032075f, -1.4810418e-08f, -0.5956993f, 5.810301e-09f,  /* boundary 77 */
+-0.77301043f, -2.0642553e-08f, -0.6343933f, -9.379558e-09f,  /* boundary 78 */
+-0.7409511f, -4.501535e-09f, -0.671559f, 2.1326382e-08f,  /* boundary 79 */
+-0.70710677f, -1.21016175e-08f, -0.70710677f, -1.21016175e-08f,  /* boundary 80 */
+-0.671559f, 2.1326382e-08f, -0.7409511f, -4.501535e-09f,  /* boundary 81 */
+-0.6343933f, -9.379558e-09f, -0.77301043f, -2.0642553e-08f,  /* boundary 82 */
+-0.5956993f, 5.810301e-09f, -0.8032075f, -1.4810418e-08f,  /* boundary 83 */
+-0.55557024f, 1.1769521e-08f, -0.8314696f, -1.6870263e-08f,  /* boundary 84 */
+-0.51410276f, 1.2783859e-08f, -0.8577286f, -9.498258e-09f,  /* boundary 85 */
+-0.47139674f, 7.4252537e-09f, -0.8819213f, 2.7002963e-08f,  /* boundary 86 */
+-0.42755508f, -9.2017665e-09f, -0.9039893f, 2.1909516e-08f,  /* boundary 87 */
+-0.38268343f, -6.2233507e-09f, -0.9238795f, -2.830749e-08f,  /* boundary 88 */
+-0.33688986f, 9.622001e-09f, -0.94154406f, -9.2443e-09f,  /* boundary 89 */
+-0.29028466f, -1.3815665e-08f, -0.95694035f, 1.7184508e-08f,  /* boundary 90 */
+-0.24298018f, 2.267604e-09f, -0.97003126f, 8.249548e-09f,  /* boundary 91 */
+-0.19509032f, 1.6704714e-09f, -0.98078525f, -2.9739473e-08f,  /* boundary 92 */
+-0.14673047f, -6.7782455e-09f, -0.9891765f, 1.7997454e-09f,  /* boundary 93 */
+-0.09801714f, 8.933932e-10f, -0.9951847f, -7.109666e-09f,  /* boundary 94 */
+-0.049067676f, 1.7399343e-09f, -0.99879545f, -6.471438e-09f,  /* boundary 95 */
+2.2338e-41f, 0.0f, -1.0f, 0.0f,  /* boundary 96 */
+0.049067676f, -1.7399343e-09f, -0.99879545f, -6.471438e-09f,  /* boundary 97 */
+0.09801714f, -8.933932e-10f, -0.9951847f, -7.109666e-09f,  /* boundary 98 */
+0.14673047f, 6.7782455e-09f, -0.9891765f, 1.7997454e-09f,  /* boundary 99 */
+0.19509032f, -1.6704714e-09f, -0.98078525f, -2.9739473e-08f,  /* boundary 100 */
+0.24298018f, -2.267604e-09f, -0.97003126f, 8.249548e-09f,  /* boundary 101 */
+0.29028466f, 1.3815665e-08f, -0.95694035f, 1.7184508e-08f,  /* boundary 102 */
+0.33688986f, -9.622001e-09f, -0.94154406f, -9.2443e-09f,  /* boundary 103 */
+0.38268343f, 6.2233507e-09f, -0.9238795f, -2.830749e-08f,  /* boundary 104 */
+0.42755508f, 9.2017665e-09f, -0.9039893f, 2.1909516e-08f,  /* boundary 105 */
+0.47139674f, -7.4252537e-09f, -0.8819213f, 2.7002963e-08f,  /* boundary 106 */
+0.51410276f, -1.2783859e-08f, -0.8577286f, -9.498258e-09f,  /* boundary 107 */
+0.55557024f, -1.1769521e-08f, -0.8314696f, -1.6870263e-08f,  /* boundary 108 */
+0.5956993f, -5.810301e-09f, -0.8032075f, -1.4810418e-08f,  /* boundary 109 */
+0.6343933f, 9.379558e-09f, -0.77301043f, -2.0642553e-08f,  /* boundary 110 */
+0.671559f, -2.1326382e-08f, -0.7409511f, -4.501535e-09f,  /* boundary 111 */
+0.70710677f, 1.21016175e-08f, -0.70710677f, -1.21016175e-08f,  /* boundary 112 */
+0.7409511f, 4.501535e-09f, -0.671559f, 2.1326382e-08f,  /* boundary 113 */
+0.77301043f, 2.0642553e-08f, -0.6343933f, -9.379558e-09f,  /* boundary 114 */
+0.8032075f, 1.4810418e-08f, -0.5956993f, 5.810301e-09f,  /* boundary 115 */
+0.8314696f, 1.6870263e-08f, -0.55557024f, 1.1769521e-08f,  /* boundary 116 */
+0.8577286f, 9.498258e-09f, -0.51410276f, 1.2783859e-08f,  /* boundary 117 */
+0.8819213f, -2.7002963e-08f, -0.47139674f, 7.4252537e-09f,  /* boundary 118 */
+0.9039893f, -2.1909516e-08f, -0.42755508f, -9.2017665e-09f,  /* boundary 119 */
+0.9238795f, 2.830749e-08f, -0.38268343f, -6.2233507e-09f,  /* boundary 120 */
+0.94154406f, 9.2443e-09f, -0.33688986f, 9.622001e-09f,  /* boundary 121 */
+0.95694035f, -1.7184508e-08f, -0.29028466f, -1.3815665e-08f,  /* boundary 122 */
+0.97003126f, -8.249548e-09f, -0.24298018f, 2.267604e-09f,  /* boundary 123 */
+0.98078525f, 2.9739473e-08f, -0.19509032f, 1.6704714e-09f,  /* boundary 124 */
+0.9891765f, -1.7997454e-09f, -0.14673047f, -6.7782455e-09f,  /* boundary 125 */
+0.9951847f, 7.109666e-09f, -0.09801714f, 8.933932e-10f,  /* boundary 126 */
+0.99879545f, 6.471438e-09f, -0.049067676f, 1.7399343e-09f  /* boundary 127 */
+};
+static const float travkan_feat_ring_boundary[130] = {
+9.0f, 0.0f,  /* ring boundary 0 */
+12.8029785f, 0.0f,  /* ring boundary 1 */
+17.274414f, 0.0f,  /* ring boundary 2 */
+22.414307f, 0.0f,  /* ring boundary 3 */
+28.222656f, 0.0f,  /* ring boundary 4 */
+34.699463f, 0.0f,  /* ring boundary 5 */
+41.844727f, 0.0f,  /* ring boundary 6 */
+49.658447f, 0.0f,  /* ring boundary 7 */
+58.140625f, 0.0f,  /* ring boundary 8 */
+67.29126f, 0.0f,  /* ring boundary 9 */
+77.11035f, 0.0f,  /* ring boundary 10 */
+87.5979f, 0.0f,  /* ring boundary 11 */
+98.75391f, 0.0f,  /* ring boundary 12 */
+110.57837f, 0.0f,  /* ring boundary 13 */
+123.07129f, 0.0f,  /* ring boundary 14 */
+136.23267f, 0.0f,  /* ring boundary 15 */
+150.0625f, 0.0f,  /* ring boundary 16 */
+164.56079f, 0.0f,  /* ring boundary 17 */
+179.72754f, 0.0f,  /* ring boundary 18 */
+195.56274f, 0.0f,  /* ring boundary 19 */
+212.0664f, 0.0f,  /* ring boundary 20 */
+229.23853f, 0.0f,  /* ring boundary 21 */
+247.0791f, 0.0f,  /* ring boundary 22 */
+265.58813f, 0.0f,  /* ring boundary 23 */
+284.76562f, 0.0f,  /* ring boundary 24 */
+304.61157f, 0.0f,  /* ring boundary 25 */
+325.12598f, 0.0f,  /* ring boundary 26 */
+346.30884f, 0.0f,  /* ring boundary 27 */
+368.16016f, 0.0f,  /* ring boundary 28 */
+390.67993f, 0.0f,  /* ring boundary 29 */
+413.86816f, 0.0f,  /* ring boundary 30 */
+437.72485f, 0.0f,  /* ring boundary 31 */
+462.25f, 0.0f,  /* ring boundary 32 */
+487.4436f, 0.0f,  /* ring boundary 33 */
+513.30566f, 0.0f,  /* ring boundary 34 */
+539.8362f, 0.0f,  /* ring boundary 35 */
+567.03516f, 0.0f,  /* ring boundary 36 */
+594.9026f, 0.0f,  /* ring boundary 37 */
+623.4385f, 0.0f,  /* ring boundary 38 */
+652.6428f, 0.0f,  /* ring boundary 39 */
+682.5156f, 0.0f,  /* ring boundary 40 */
+713.0569f, 0.0f,  /* ring boundary 41 */
+744.2666f, 0.0f,  /* ring boundary 42 */
+776.1448f, 0.0f,  /* ring boundary 43 */
+808.6914f, 0.0f,  /* ring boundary 44 */
+841.9065f, 0.0f,  /* ring boundary 45 */
+875.79004f, 0.0f,  /* ring boundary 46 */
+910.34204f, 0.0f,  /* ring boundary 47 */
+945.5625f, 0.0f,  /* ring boundary 48 */
+981.4514f, 0.0f,  /* ring boundary 49 */
+1018.0088f, 0.0f,  /* ring boundary 50 */
+1055.2346f, 0.0f,  /* ring boundary 51 */
+1093.1289f, 0.0f,  /* ring boundary 52 */
+1131.6917f, 0.0f,  /* ring boundary 53 */
+1170.9229f, 0.0f,  /* ring boundary 54 */
+1210.8225f, 0.0f,  /* ring boundary 55 */
+1251.3906f, 0.0f,  /* ring boundary 56 */
+1292.6272f, 0.0f,  /* ring boundary 57 */
+1334.5322f, 0.0f,  /* ring boundary 58 */
+1377.1057f, 0.0f,  /* ring boundary 59 */
+1420.3477f, 0.0f,  /* ring boundary 60 */
+1464.258f, 0.0f,  /* ring boundary 61 */
+1508.8369f, 0.0f,  /* ring boundary 62 */
+1554.0842f, 0.0f,  /* ring boundary 63 */
+1600.0f, 0.0f  /* ring boundary 64 */
+};
+/* Bound of each point field in the float32 path, as (magnitude bits << 1): |x|, |y|, |z| < 2^20 m,
+ * a channel < 2^20 of its full scale (emit/features.py field_limits). */
+static const uint32_t travkan_feat_field_limit[4] = { 0x93000000u, 0x93000000u, 0x93000000u, 0x93000000u };
 
 /* Bit tests survive -ffast-math, where isfinite() may be folded to 1 (codegen.md 1.4). */
-static int travkan_feat_finite_f32(float v)
-{
-    union { float f; uint32_t u; } b;
-    b.f = v;
-    return (b.u & 0x7f800000u) != 0x7f800000u;
-}
-
 static int travkan_feat_finite_f64(double v)
 {
     union { double f; uint64_t u; } b;
@@ -166,9 +550,140 @@ static int travkan_feat_finite_f64(double v)
     return (b.u & 0x7ff0000000000000u) != 0x7ff0000000000000u;
 }
 
-static double travkan_feat_clip1(double v)
+static double travkan_feat_clip1_f64(double v)
 {
     return v > 1.0 ? 1.0 : (v < -1.0 ? -1.0 : v);
+}
+
+static float travkan_feat_clip1_f32(float v)
+{
+    return v > 1.0f ? 1.0f : (v < -1.0f ? -1.0f : v);
+}
+
+static double travkan_feat_angle_f64(double nx, double ny, double nz)
+{
+    (void)nx;
+    (void)ny;
+    return acos(travkan_feat_clip1_f64(nz));
+}
+
+static inline float travkan_feat_exp_f32(float x)
+{
+    const union {
+        float f;
+        uint32_t u;
+    } lo = {-88.0f}, hi = {89.0f};
+    union {
+        float f;
+        uint32_t u;
+    } v, s;
+    uint32_t below;
+    uint32_t above;
+    int32_t k;
+    float n;
+    float r;
+    float p;
+    v.f = x;
+    below = 0u - (uint32_t)(x < -88.0f);
+    above = 0u - (uint32_t)(x > 89.0f);
+    v.u = (v.u & ~(below | above)) | (lo.u & below) | (hi.u & above);
+    /* k = round(x / ln2): the sum is positive on [-88, 89], so the conversion floors it */
+    k = (int32_t)(v.f * 1.44269504f + 128.5f) - 128;
+    n = (float)k;
+    r = (v.f - n * 0.693145752f) - n * 1.42860677e-6f;
+    p = 1.0f + r * (1.0f + r * (0.49999988f + r * (0.16666518f + r * (0.041669533f + r * (0.008368916f
+        + r * 0.0013751407f)))));
+    /* 2^(k-1) in the exponent bits (0 for k < -125), times 2: k = 128 stays finite up to FLT_MAX */
+    s.u = ((uint32_t)(k + 126) << 23) & (0u - (uint32_t)(k >= -125));
+    return (p * s.f) * 2.0f;
+}
+
+/* ln v for v > 0 (below FLT_MIN: ln FLT_MIN), within 2 ulp: v = 2^e m with m in [sqrt(1/2),
+ * sqrt(2)), ln m = 2 atanh(s) = s (2 + z P(z)), s = (m - 1) / (m + 1), z = s^2 (|s| <= 0.1716). */
+static float travkan_feat_log_f32(float v)
+{
+    union { float f; uint32_t u; } b, m;
+    uint32_t mant, up;
+    float e, f, s, z, p;
+    b.f = v > 1.17549435e-38f ? v : 1.17549435e-38f;
+    mant = b.u & 0x007fffffu;
+    up = (uint32_t)(mant >= 0x003504f3u);  /* m >= sqrt(2): use m / 2 and e + 1 */
+    m.u = (mant | 0x3f800000u) - (up << 23);
+    e = (float)((int32_t)(b.u >> 23) - 127 + (int32_t)up);
+    f = m.f - 1.0f;
+    s = f / (f + 2.0f);
+    z = s * s;
+    p = (0.2918387f * z + 0.40003362f) * z + 0.6666658f;
+    return (e * 0.693145752f + (2.0f * s + s * (z * p))) + e * 1.42860677e-6f;
+}
+
+/* cbrt v for v >= 0 (0 below 1e-38), within 3e-7 relative: v = 2^(3q + r) m with m in [1, 2) and
+ * r in {0, 1, 2}, cbrt v = 2^q e^(ln(2^r m) / 3), so the e^x and ln work on [0, 2.1) only. */
+static float travkan_feat_cbrt_f32(float v)
+{
+    union { float f; uint32_t u; } b, s;
+    int32_t e, q;
+    if (!(v > 1e-38f)) {
+        return 0.0f;
+    }
+    b.f = v;
+    e = (int32_t)(b.u >> 23) - 127;
+    q = (e >= 0 ? e : e - 2) / 3;  /* floor(e / 3) */
+    b.u = (b.u & 0x007fffffu) | ((uint32_t)(e - 3 * q + 127) << 23);
+    s.u = (uint32_t)(q + 127) << 23;
+    return travkan_feat_exp_f32(travkan_feat_log_f32(b.f) * 0.333333343f) * s.f;
+}
+
+/* The angle between the unit normal (nx, ny, nz >= 0) and the vertical, acos(nz), computed as
+ * atan2(|n_xy|, nz): acos loses half the digits near nz = 1 (a flat cell), this does not.
+ * atan(t) = t P(t^2) on [0, 1], 2e-7 relative. */
+static float travkan_feat_angle_f32(float nx, float ny, float nz)
+{
+    const float h = sqrtf(nx * nx + ny * ny);
+    const int steep = h > nz;
+    const float t = steep ? nz / h : (nz > 0.0f ? h / nz : 0.0f);
+    const float s = t * t;
+    float p = -0.0047433996f;
+    float a;
+    p = p * s + 0.024451163f;
+    p = p * s - 0.05980212f;
+    p = p * s + 0.09939833f;
+    p = p * s - 0.14030507f;
+    p = p * s + 0.19972138f;
+    p = p * s - 0.33332214f;
+    p = p * s + 0.99999994f;
+    a = t * p;
+    return steep ? 1.57079637f - a : a;
+}
+
+/* A float as the double of the same value, by its bits (what (double)v gives; a Cortex-M4F
+ * would call the soft-float __aeabi_f2d for the cast).  NaN and Inf keep their class. */
+static double travkan_feat_widen(float v)
+{
+    union { float f; uint32_t u; } b;
+    union { double f; uint64_t u; } d;
+    uint64_t sign, mant;
+    uint32_t exp;
+    b.f = v;
+    sign = (uint64_t)(b.u >> 31) << 63;
+    exp = (b.u >> 23) & 0xffu;
+    mant = (uint64_t)(b.u & 0x007fffffu);
+    if (exp == 0xffu) {
+        d.u = sign | 0x7ff0000000000000u | (mant << 29);
+    } else if (exp != 0u) {
+        d.u = sign | ((uint64_t)(exp + 896u) << 52) | (mant << 29);
+    } else if (mant == 0u) {
+        d.u = sign;
+    } else {
+        /* subnormal: normalise the mantissa */
+        uint32_t e = 897u;
+        while ((mant & 0x00800000u) == 0u) {
+            mant <<= 1;
+            e -= 1u;
+        }
+        d.u = sign | ((uint64_t)e << 52) | ((mant & 0x007fffffu) << 29);
+    }
+    return d.f;
 }
 
 /* atan(t) ~ t * P(t^2) on [0, 1], |error| <= 2.5e-11 rad (emit/features.py ATAN_POLY). */
@@ -248,18 +763,108 @@ static travkan_feat_cell_t travkan_feat_cell_of(double x, double y)
     return (travkan_feat_cell_t)(sector * 64u + ring);
 }
 
-/* Symmetric 3x3 eigen-solver: cyclic Jacobi, at most JACOBI_SWEEPS sweeps (3x3 converges in
- * 4-6).  A rotation is skipped when |a_pq| is below 3e-17 * sqrt(|a_pp a_qq|), the size at
- * which it cannot change a diagonal entry; this keeps Jacobi's relative accuracy for small
- * eigenvalues.  a: xx, xy, xz, yy, yz, zz.  Out: w ascending (ties keep axis order),
- * v[k][i] = component k of the eigenvector of w[i]. */
-static void travkan_feat_eig3(const double a6[6], double w[3], double v[3][3])
+/* a * b = *hi + *lo exactly (Dekker's product with Veltkamp's split; no FMA needed, |a|, |b| < 2^20) */
+static void travkan_feat_two_product(float a, float b, float *hi, float *lo)
 {
-    double a[3][3];
-    int sweep, p, q, r, k, i, j;
-    a[0][0] = a6[0]; a[0][1] = a6[1]; a[0][2] = a6[2];
-    a[1][0] = a6[1]; a[1][1] = a6[3]; a[1][2] = a6[4];
-    a[2][0] = a6[2]; a[2][1] = a6[4]; a[2][2] = a6[5];
+    const float ca = 4097.0f * a, cb = 4097.0f * b;
+    const float ah = ca - (ca - a), bh = cb - (cb - b);
+    const float al = a - ah, bl = b - bh;
+    *hi = a * b;
+    *lo = ((ah * bh - *hi) + ah * bl + al * bh) + al * bl;
+}
+
+/* x^2 + y^2 >= R_k^2 (ring boundary k; for k = 0, the annulus' open inner edge, >), to ~2^-45 */
+static int travkan_feat_past_ring(float x, float y, int32_t k)
+{
+    const float *r = travkan_feat_ring_boundary + 2 * k;
+    float xh, xl, yh, yl, s, e, d;
+    travkan_feat_two_product(x, x, &xh, &xl);
+    travkan_feat_two_product(y, y, &yh, &yl);
+    s = xh + yh;
+    e = (xh - (s - (s - xh))) + (yh - (s - xh));  /* s + e = xh + yh exactly */
+    d = (s - r[0]) + ((xl + yl + e) - r[1]);
+    return k == 0 ? d > 0.0f : d >= 0.0f;
+}
+
+/* The point is at or past sector boundary k (the angle k * dtheta): cross(b_k, p) >= 0, to ~2^-45 */
+static int travkan_feat_past_sector(float x, float y, uint32_t k)
+{
+    const float *b = travkan_feat_sector_boundary + 4u * k;
+    float p1, e1, p2, e2;
+    travkan_feat_two_product(b[0], y, &p1, &e1);
+    travkan_feat_two_product(b[2], x, &p2, &e2);
+    return (p1 - p2) + ((e1 - e2) + (b[1] * y - b[3] * x)) >= 0.0f;
+}
+
+/* Cell id (sector * rings + ring) of a point with r2 = x^2 + y^2 near the annulus, or OUTSIDE.
+ * Quadrants are half-open (Q0: x > 0, y >= 0; Q1: x <= 0, y > 0; Q2: x < 0, y <= 0; Q3: x >= 0,
+ * y < 0), so an axis belongs to the quadrant it starts; the pseudo-angle |y| / (|x| + |y|) or
+ * |x| / (|x| + |y|) grows from 0 to 1 through each. */
+static uint32_t travkan_feat_cell_of_f32(float x, float y, float r2)
+{
+    const float ax = fabsf(x), ay = fabsf(y);
+    const float u = (sqrtf(r2) - 3.0f) * 1.7297298f;
+    const int32_t k = (int32_t)(u + 0.5f);  /* the nearest ring boundary (u > -0.5) */
+    const float fr = u - (float)k;
+    int32_t ring = fr < 0.0f ? k - 1 : k;
+    uint32_t quadrant, bin, sector;
+    float frac, edge;
+    if (fabsf(fr) < 0.00016001108f) {
+        ring = travkan_feat_past_ring(x, y, k) ? k : k - 1;
+    }
+    if (ring < 0 || ring >= 64) {
+        return TRAVKAN_FEATURES_OUTSIDE;
+    }
+    if (y < 0.0f) {
+        quadrant = x < 0.0f ? 2u : 3u;
+    } else {
+        quadrant = x > 0.0f ? 0u : (y > 0.0f ? 1u : 2u);
+    }
+    frac = ((quadrant & 1u) != 0u ? ax : ay) / (ax + ay);
+    bin = quadrant * (64u + 1u) + (uint32_t)(frac * (float)64u + 0.5f);
+    sector = travkan_feat_sector_base[bin];
+    edge = travkan_feat_sector_edge[bin];
+    if (fabsf(frac - edge) < 1.1920929e-06f) {
+        sector += (uint32_t)travkan_feat_past_sector(x, y, sector + 1u);
+    } else {
+        sector += (uint32_t)(frac >= edge);
+    }
+    return sector * 64u + (uint32_t)ring;
+}
+
+/* 2^e as a normal number, e in [1 - 1023, 1023] (0 below): written into the
+ * exponent bits, so no libm (ldexp) and no soft-float helper. */
+static double travkan_feat_pow2_f64(int e)
+{
+    union { double f; uint64_t u; } b;
+    b.u = e > -1023 ? (uint64_t)(e + 1023) << 52 : (uint64_t)0u;
+    return b.f;
+}
+
+/* Symmetric 3x3 eigen-solver: cyclic Jacobi, at most JACOBI_SWEEPS sweeps (3x3 converges in
+ * 4-6), on the matrix scaled by a power of two to a largest entry in [1, 4): exact, so the
+ * rotations are those of the unscaled matrix, and no product over- or underflows (the single
+ * precision path's cells may hold entries up to 2^82).  A rotation is skipped when a_pq^2 is
+ * below 1e-33 * |a_pp a_qq|, the size at which it cannot change a diagonal entry;
+ * this keeps Jacobi's relative accuracy for small eigenvalues.  a: xx, xy, xz, yy, yz, zz.
+ * Out: w ascending (ties keep axis order), v[k][i] = component k of the eigenvector of w[i]. */
+static void travkan_feat_eig3_f64(const double a6[6], double w[3], double v[3][3])
+{
+    double a[3][3], amax = 0.0, scale, unscale;
+    int sweep, p, q, r, k, i, j, e;
+    union { double f; uint64_t u; } b;
+    for (k = 0; k < 6; ++k) {
+        const double m = fabs(a6[k]);
+        amax = m > amax ? m : amax;
+    }
+    b.f = amax;
+    e = (int)((b.u >> 52) & 0x7ffu) - 1023;
+    e = e < 1023 - 1 ? e : 1023 - 1;
+    scale = travkan_feat_pow2_f64(-e);
+    unscale = travkan_feat_pow2_f64(e);
+    a[0][0] = a6[0] * scale; a[0][1] = a6[1] * scale; a[0][2] = a6[2] * scale;
+    a[1][1] = a6[3] * scale; a[1][2] = a6[4] * scale; a[2][2] = a6[5] * scale;
+    a[1][0] = a[0][1]; a[2][0] = a[0][2]; a[2][1] = a[1][2];
     for (k = 0; k < 3; ++k) {
         for (i = 0; i < 3; ++i) {
             v[k][i] = k == i ? 1.0 : 0.0;
@@ -277,11 +882,11 @@ static void travkan_feat_eig3(const double a6[6], double w[3], double v[3][3])
                     continue;
                 }
                 rotated = 1;
-                theta = (aqq - app) / (2.0 * apq);
-                if (fabs(theta) > 1e8) {
-                    /* late sweeps: t = 1/(2 theta) and c = 1 - t^2/2 are exact to < 1e-16 */
-                    t = 0.5 / theta;
-                    c = 1.0 - 0.5 * (t * t);
+                theta = (aqq - app) / ((double)2 * apq);
+                if (fabs(theta) > 100000000.0) {
+                    /* late sweeps: t = 1/(2 theta) and c = 1 - t^2/2 are exact to the last bit */
+                    t = (double)0.5 / theta;
+                    c = 1.0 - (double)0.5 * (t * t);
                 } else {
                     t = 1.0 / (fabs(theta) + sqrt(theta * theta + 1.0));
                     if (theta < 0.0) {
@@ -314,7 +919,7 @@ static void travkan_feat_eig3(const double a6[6], double w[3], double v[3][3])
         }
     }
     for (i = 0; i < 3; ++i) {
-        w[i] = a[i][i];
+        w[i] = a[i][i] * unscale;
     }
     /* insertion sort, ascending and stable */
     for (i = 1; i < 3; ++i) {
@@ -331,8 +936,8 @@ static void travkan_feat_eig3(const double a6[6], double w[3], double v[3][3])
     }
 }
 
-/* Scene normal from the first and second pass sums (features.scene_normal). */
-static void travkan_feat_scene_normal(const double cov_sum[6], size_t n, double s[3])
+/* Scene normal from the scene's second-moment sums about its mean (features.scene_normal). */
+static void travkan_feat_scene_normal_f64(const double cov_sum[6], size_t n, double s[3])
 {
     double cov[6], w[3], v[3][3];
     int k;
@@ -343,7 +948,127 @@ static void travkan_feat_scene_normal(const double cov_sum[6], size_t n, double 
     for (k = 0; k < 6; ++k) {
         cov[k] = cov_sum[k] / (double)n;
     }
-    travkan_feat_eig3(cov, w, v);
+    travkan_feat_eig3_f64(cov, w, v);
+    s[0] = v[0][0]; s[1] = v[1][0]; s[2] = v[2][0];
+}
+
+/* 2^e as a normal number, e in [1 - 127, 127] (0 below): written into the
+ * exponent bits, so no libm (ldexp) and no soft-float helper. */
+static float travkan_feat_pow2_f32(int e)
+{
+    union { float f; uint32_t u; } b;
+    b.u = e > -127 ? (uint32_t)(e + 127) << 23 : (uint32_t)0u;
+    return b.f;
+}
+
+/* Symmetric 3x3 eigen-solver: cyclic Jacobi, at most JACOBI_SWEEPS sweeps (3x3 converges in
+ * 4-6), on the matrix scaled by a power of two to a largest entry in [1, 4): exact, so the
+ * rotations are those of the unscaled matrix, and no product over- or underflows (the single
+ * precision path's cells may hold entries up to 2^82).  A rotation is skipped when a_pq^2 is
+ * below 3e-16f * |a_pp a_qq|, the size at which it cannot change a diagonal entry;
+ * this keeps Jacobi's relative accuracy for small eigenvalues.  a: xx, xy, xz, yy, yz, zz.
+ * Out: w ascending (ties keep axis order), v[k][i] = component k of the eigenvector of w[i]. */
+static void travkan_feat_eig3_f32(const float a6[6], float w[3], float v[3][3])
+{
+    float a[3][3], amax = 0.0f, scale, unscale;
+    int sweep, p, q, r, k, i, j, e;
+    union { float f; uint32_t u; } b;
+    for (k = 0; k < 6; ++k) {
+        const float m = fabsf(a6[k]);
+        amax = m > amax ? m : amax;
+    }
+    b.f = amax;
+    e = (int)((b.u >> 23) & 0xffu) - 127;
+    e = e < 127 - 1 ? e : 127 - 1;
+    scale = travkan_feat_pow2_f32(-e);
+    unscale = travkan_feat_pow2_f32(e);
+    a[0][0] = a6[0] * scale; a[0][1] = a6[1] * scale; a[0][2] = a6[2] * scale;
+    a[1][1] = a6[3] * scale; a[1][2] = a6[4] * scale; a[2][2] = a6[5] * scale;
+    a[1][0] = a[0][1]; a[2][0] = a[0][2]; a[2][1] = a[1][2];
+    for (k = 0; k < 3; ++k) {
+        for (i = 0; i < 3; ++i) {
+            v[k][i] = k == i ? 1.0f : 0.0f;
+        }
+    }
+    for (sweep = 0; sweep < TRAVKAN_FEATURES_JACOBI_SWEEPS; ++sweep) {
+        int rotated = 0;
+        for (p = 0; p < 2; ++p) {
+            for (q = p + 1; q < 3; ++q) {
+                float apq = a[p][q], app = a[p][p], aqq = a[q][q];
+                float theta, t, c, s;
+                if (apq * apq <= 3e-16f * fabsf(app * aqq)) {
+                    a[p][q] = 0.0f;
+                    a[q][p] = 0.0f;
+                    continue;
+                }
+                rotated = 1;
+                theta = (aqq - app) / ((float)2 * apq);
+                if (fabsf(theta) > 10000.0f) {
+                    /* late sweeps: t = 1/(2 theta) and c = 1 - t^2/2 are exact to the last bit */
+                    t = (float)0.5 / theta;
+                    c = 1.0f - (float)0.5 * (t * t);
+                } else {
+                    t = 1.0f / (fabsf(theta) + sqrtf(theta * theta + 1.0f));
+                    if (theta < 0.0f) {
+                        t = -t;
+                    }
+                    c = 1.0f / sqrtf(t * t + 1.0f);
+                }
+                s = t * c;
+                a[p][p] = app - t * apq;
+                a[q][q] = aqq + t * apq;
+                a[p][q] = 0.0f;
+                a[q][p] = 0.0f;
+                r = 3 - p - q;
+                {
+                    float arp = a[r][p], arq = a[r][q];
+                    a[r][p] = c * arp - s * arq;
+                    a[p][r] = a[r][p];
+                    a[r][q] = s * arp + c * arq;
+                    a[q][r] = a[r][q];
+                }
+                for (k = 0; k < 3; ++k) {
+                    float vkp = v[k][p], vkq = v[k][q];
+                    v[k][p] = c * vkp - s * vkq;
+                    v[k][q] = s * vkp + c * vkq;
+                }
+            }
+        }
+        if (!rotated) {
+            break;
+        }
+    }
+    for (i = 0; i < 3; ++i) {
+        w[i] = a[i][i] * unscale;
+    }
+    /* insertion sort, ascending and stable */
+    for (i = 1; i < 3; ++i) {
+        for (j = i; j > 0 && w[j] < w[j - 1]; --j) {
+            float tw = w[j];
+            w[j] = w[j - 1];
+            w[j - 1] = tw;
+            for (k = 0; k < 3; ++k) {
+                float tv = v[k][j];
+                v[k][j] = v[k][j - 1];
+                v[k][j - 1] = tv;
+            }
+        }
+    }
+}
+
+/* Scene normal from the scene's second-moment sums about its mean (features.scene_normal). */
+static void travkan_feat_scene_normal_f32(const float cov_sum[6], size_t n, float s[3])
+{
+    float cov[6], w[3], v[3][3];
+    int k;
+    if (n == 0) {
+        s[0] = 0.0f; s[1] = 0.0f; s[2] = 1.0f;
+        return;
+    }
+    for (k = 0; k < 6; ++k) {
+        cov[k] = cov_sum[k] / (float)n;
+    }
+    travkan_feat_eig3_f32(cov, w, v);
     s[0] = v[0][0]; s[1] = v[1][0]; s[2] = v[2][0];
 }
 
@@ -409,58 +1134,6 @@ typedef struct {
     int model_flags;
 } travkan_feat_sink;
 
-/* One chunk of cells through the model; P(traversable) = softmax(logits)[1]. */
-static void travkan_feat_flush(travkan_feat_sink *sk)
-{
-    size_t k;
-    if (sk->n == 0u) {
-        return;
-    }
-    if (sk->model_f32 != NULL) {
-#ifdef TRAVKAN_FEATURES_CLASSIFY_NORMALIZE
-        travkan_features_normalize_f32(sk->x_f32, sk->n);
-#endif
-        sk->model_flags |= sk->model_f32(sk->x_f32, sk->logits_f32, sk->n);
-        for (k = 0; k < sk->n; ++k) {
-            const float d = sk->logits_f32[2u * k] - sk->logits_f32[2u * k + 1u];
-            sk->prob_f32[sk->cell[k]] = 1.0f / (1.0f + expf(d));
-        }
-    } else {
-#ifdef TRAVKAN_FEATURES_CLASSIFY_NORMALIZE
-        travkan_features_normalize_f64(sk->x_f64, sk->n);
-#endif
-        sk->model_flags |= sk->model_f64(sk->x_f64, sk->logits_f64, sk->n);
-        for (k = 0; k < sk->n; ++k) {
-            const double d = sk->logits_f64[2u * k] - sk->logits_f64[2u * k + 1u];
-            sk->prob_f64[sk->cell[k]] = 1.0 / (1.0 + exp(d));
-        }
-    }
-    sk->n = 0u;
-}
-
-static void travkan_feat_put(travkan_feat_sink *sk, uint32_t c, const double f[29])
-{
-    size_t k;
-    if (sk->dense != NULL) {
-        for (k = 0; k < 29u; ++k) {
-            sk->dense[(size_t)c * 29u + k] = f[k];
-        }
-        return;
-    }
-    for (k = 0; k < 29u; ++k) {
-        if (sk->model_f32 != NULL) {
-            sk->x_f32[sk->n * 29u + k] = (float)f[k];
-        } else {
-            sk->x_f64[sk->n * 29u + k] = f[k];
-        }
-    }
-    sk->cell[sk->n] = c;
-    sk->n += 1u;
-    if (sk->n == TRAVKAN_FEATURES_CHUNK) {
-        travkan_feat_flush(sk);
-    }
-}
-
 static void travkan_feat_sink_init(travkan_feat_sink *sk)
 {
     sk->dense = NULL;
@@ -477,254 +1150,81 @@ static void travkan_feat_sink_init(travkan_feat_sink *sk)
     sk->model_flags = 0;
 }
 
-/* ---- float points ---------------------------------------------------------------------- */
-
-/* Two O(n) passes: cell id of each point and counts (with the scene mean), then the counting
- * sort of point indices by cell (with the scene's centred second moments).  Returns the
- * scene normal in s. */
-static void travkan_feat_bin_f32(const float *pts, size_t n, travkan_feat_ws w, travkan_features_scan_stats *st, double s[3])
+/* One chunk of cells through the model; P(traversable) = softmax(logits)[1]. */
+static void travkan_feat_flush_f64(travkan_feat_sink *sk)
 {
-    double sum[3] = {0.0, 0.0, 0.0}, mean[3], cov[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
-    size_t i, n_finite = 0;
-    uint32_t c;
-    for (c = 0; c <= 8192u; ++c) {
-        w.start[c] = 0u;
+    size_t k;
+    if (sk->n == 0u) {
+        return;
     }
-    for (i = 0; i < n; ++i) {
-        const float *p = pts + i * 4u;
-        int ok = 1, k;
-        for (k = 0; k < 4; ++k) {
-            ok &= travkan_feat_finite_f32(p[k]);
-        }
-        if (!ok) {
-            w.cell[i] = (travkan_feat_cell_t)TRAVKAN_FEATURES_NONFINITE;
-            st->n_nonfinite += 1u;
-            continue;
-        }
-        n_finite += 1u;
-        sum[0] += (double)p[0];
-        sum[1] += (double)p[1];
-        sum[2] += (double)p[2];
-        w.cell[i] = travkan_feat_cell_of((double)p[0], (double)p[1]);
-        if (w.cell[i] == (travkan_feat_cell_t)TRAVKAN_FEATURES_OUTSIDE) {
-            st->n_outside += 1u;
-        } else {
-            w.start[w.cell[i] + 1u] += 1u;
-        }
+#ifdef TRAVKAN_FEATURES_CLASSIFY_NORMALIZE
+    travkan_features_normalize_f64(sk->x_f64, sk->n);
+#endif
+    sk->model_flags |= sk->model_f64(sk->x_f64, sk->logits_f64, sk->n);
+    for (k = 0; k < sk->n; ++k) {
+        const double d = sk->logits_f64[2u * k] - sk->logits_f64[2u * k + 1u];
+        sk->prob_f64[sk->cell[k]] = 1.0 / (1.0 + exp(d));
     }
-    st->n_binned = n - st->n_nonfinite - st->n_outside;
-    for (c = 1; c <= 8192u; ++c) {
-        w.start[c] += w.start[c - 1u];
-    }
-    for (i = 0; i < 3; ++i) {
-        mean[i] = n_finite > 0 ? sum[i] / (double)n_finite : 0.0;
-    }
-    /* after the scatter, start[c] is the end of cell c (= the start of cell c + 1) */
-    for (i = 0; i < n; ++i) {
-        const float *p = pts + i * 4u;
-        double dx, dy, dz;
-        travkan_feat_cell_t cell = w.cell[i];
-        if (cell == (travkan_feat_cell_t)TRAVKAN_FEATURES_NONFINITE) {
-            continue;
-        }
-        dx = (double)p[0] - mean[0];
-        dy = (double)p[1] - mean[1];
-        dz = (double)p[2] - mean[2];
-        cov[0] += dx * dx;
-        cov[1] += dx * dy;
-        cov[2] += dx * dz;
-        cov[3] += dy * dy;
-        cov[4] += dy * dz;
-        cov[5] += dz * dz;
-        if (cell != (travkan_feat_cell_t)TRAVKAN_FEATURES_OUTSIDE) {
-            w.order[w.start[cell]] = (uint32_t)i;
-            w.start[cell] += 1u;
-        }
-    }
-    travkan_feat_scene_normal(cov, n_finite, s);
+    sk->n = 0u;
 }
 
-/* Features of one valid cell from its points (scan indices idx[0..cnt-1], scan order):
- * pass A sums and extrema, pass B centred second moments, the eigen-solve, pass C the
- * point-to-plane distances.  Same formulas and float64 operation order as features.py; an
- * intensity channel is read times the reciprocal of its full scale (TRAVKAN_FEATURES_*_SCALE). */
-static void travkan_feat_cell_f32(const float *pts, const uint32_t *idx, uint32_t cnt, uint32_t ring,
-                                 const double s[3], double f[29])
+static void travkan_feat_put_f64(travkan_feat_sink *sk, uint32_t c, const double f[29])
 {
-    const double nd = (double)cnt;
-    double sx = 0.0, sy = 0.0, sz = 0.0, zmin = 0.0, zmax = 0.0, hmin = 0.0, hmax = 0.0;
-    double cx, cy, cz, a6[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0}, w[3], v[3][3];
-    double l1, l2, l3, tot, e1, e2, e3, nx, ny, nz, czz, gof = 0.0;
-    double srho = 0.0, crho, var_rho = 0.0;
-    double csum[1], cmin[1], cmax[1];
-    double cmean[1], cvar[1], ccov[1];
-    int rho_ok;
-    uint32_t i;
-    int K;
-    for (K = 0; K < 1; ++K) {
-        csum[K] = 0.0;
-        cvar[K] = 0.0;
-        ccov[K] = 0.0;
-    }
-    {
-        /* extrema start at the first point (cnt >= 1) */
-        const float *p = pts + (size_t)idx[0] * 4u;
-        zmin = (double)p[2];
-        zmax = zmin;
-        hmin = (((double)p[0] * s[0] + (double)p[1] * s[1]) + (double)p[2] * s[2]) * s[2];
-        hmax = hmin;
-        cmin[0] = (double)p[3] * 1.0;
-        cmax[0] = cmin[0];
-    }
-    for (i = 0; i < cnt; ++i) {
-        const float *p = pts + (size_t)idx[i] * 4u;
-        const double x = (double)p[0], y = (double)p[1], z = (double)p[2];
-        const double h = ((x * s[0] + y * s[1]) + z * s[2]) * s[2];
-        sx += x;
-        sy += y;
-        sz += z;
-        zmin = z < zmin ? z : zmin;
-        zmax = z > zmax ? z : zmax;
-        hmin = h < hmin ? h : hmin;
-        hmax = h > hmax ? h : hmax;
-        srho += sqrt(x * x + y * y);
-        {
-            const double I = (double)p[3] * 1.0;
-            csum[0] += I;
-            cmin[0] = I < cmin[0] ? I : cmin[0];
-            cmax[0] = I > cmax[0] ? I : cmax[0];
+    size_t k;
+    if (sk->dense != NULL) {
+        for (k = 0; k < 29u; ++k) {
+            sk->dense[(size_t)c * 29u + k] = (double)(f[k]);
         }
+        return;
     }
-    cx = sx / nd;
-    cy = sy / nd;
-    cz = sz / nd;
-    crho = srho / nd;
-    for (K = 0; K < 1; ++K) {
-        cmean[K] = csum[K] / nd;
+    for (k = 0; k < 29u; ++k) {
+        sk->x_f64[sk->n * 29u + k] = f[k];
     }
-    for (i = 0; i < cnt; ++i) {
-        const float *p = pts + (size_t)idx[i] * 4u;
-        const double dx = (double)p[0] - cx, dy = (double)p[1] - cy, dz = (double)p[2] - cz;
-        a6[0] += dx * dx;
-        a6[1] += dx * dy;
-        a6[2] += dx * dz;
-        a6[3] += dy * dy;
-        a6[4] += dy * dz;
-        a6[5] += dz * dz;
-        {
-            const double x = (double)p[0], y = (double)p[1];
-            const double dr = sqrt(x * x + y * y) - crho;
-            var_rho += dr * dr;
-            {
-                const double dI = (double)p[3] * 1.0 - cmean[0];
-                cvar[0] += dI * dI;
-                ccov[0] += dI * dr;
-            }
-        }
+    sk->cell[sk->n] = c;
+    sk->n += 1u;
+    if (sk->n == TRAVKAN_FEATURES_CHUNK) {
+        travkan_feat_flush_f64(sk);
     }
-    for (i = 0; i < 6u; ++i) {
-        a6[i] /= nd;
-    }
-    var_rho /= nd;
-    for (K = 0; K < 1; ++K) {
-        cvar[K] /= nd;
-        ccov[K] /= nd;
-    }
-    rho_ok = var_rho >= 1e-06;
-    travkan_feat_eig3(a6, w, v);
-    l1 = w[0] > 1e-16 ? w[0] : 1e-16;
-    l2 = w[1] > 1e-16 ? w[1] : 1e-16;
-    l3 = w[2] > 1e-16 ? w[2] : 1e-16;
-    tot = (l1 + l2) + l3;
-    e1 = l1 / tot;
-    e2 = l2 / tot;
-    e3 = l3 / tot;
-    nx = v[0][0];
-    ny = v[1][0];
-    nz = v[2][0];
-    if (nz < 0.0) {
-        nx = -nx;
-        ny = -ny;
-        nz = -nz;
-    }
-    czz = a6[5];
-    for (i = 0; i < cnt; ++i) {
-        const float *p = pts + (size_t)idx[i] * 4u;
-        const double dx = (double)p[0] - cx, dy = (double)p[1] - cy, dz = (double)p[2] - cz;
-        gof += fabs((dx * nx + dy * ny) + dz * nz);
-    }
-    f[0] = log(fabs((l3 - l2) / l3) + 0.0001);  /* linearity */
-    f[1] = log(fabs((l2 - l1) / l3) + 0.0001);  /* planarity */
-    f[2] = log(fabs(l1 / l3) + 0.0001);  /* sphericity */
-    f[3] = log(fabs(cbrt(e1 * e2 * e3)) + 0.0001);  /* omnivariance */
-    f[4] = log(fabs((l3 - l1) / l3) + 0.0001);  /* anisotropy */
-    f[5] = log(fabs(-((e1 * log(e1) + e2 * log(e2)) + e3 * log(e3))) + 0.0001);  /* eigenentropy */
-    f[6] = log(fabs(tot) + 0.0001);  /* sum_of_eigenvalues */
-    f[7] = log(fabs(l1 / tot) + 0.0001);  /* curvature */
-    f[8] = log(fabs(acos(travkan_feat_clip1(nz))) + 0.0001);  /* angle */
-    f[9] = log(fabs(gof) + 0.0001);  /* goodness_of_fit */
-    f[10] = log(fabs(czz) + 0.0001);  /* roughness */
-    f[11] = log(fabs(nx) + 0.0001);  /* nvx */
-    f[12] = log(fabs(ny) + 0.0001);  /* nvy */
-    f[13] = log(fabs(nz) + 0.0001);  /* nvz */
-    f[14] = log(fabs(1.0 / nd) + 0.0001);  /* unevenness */
-    f[15] = log(fabs(nd / travkan_feat_ring_area[ring]) + 0.0001);  /* surface_density */
-    f[16] = log(fabs(hmax - hmin) + 0.0001);  /* z_diff */
-    f[17] = cz;  /* z_ave */
-    f[18] = czz;  /* z_var */
-    f[19] = sqrt(czz);  /* z_std */
-    f[20] = zmin;  /* z_min */
-    f[21] = zmax;  /* z_max */
-    f[22] = cmin[0];  /* rem_min */
-    f[23] = cmax[0];  /* rem_max */
-    f[24] = cmean[0];  /* rem_mean */
-    f[25] = cvar[0];  /* rem_var */
-    f[26] = sqrt(cvar[0]) / (fabs(cmean[0]) + 1e-06);  /* rem_disp */
-    f[27] = (rho_ok ? ccov[0] / var_rho : 0.0);  /* rem_rad_slope */
-    f[28] = travkan_feat_clip1((rho_ok && cvar[0] >= 1e-12) ? ccov[0] / sqrt(cvar[0] * var_rho) : 0.0);  /* rem_rad_corr */
-    (void)e1; (void)e2; (void)e3; (void)l2; (void)ring; (void)gof; (void)cy; (void)cx;
 }
 
-static int travkan_feat_run_f32(const float *points, size_t n_points, void *ws, size_t ws_bytes,
-                              size_t need, travkan_feat_sink *sink, unsigned char *valid,
-                              travkan_features_scan_stats *stats)
+/* One chunk of cells through the model; P(traversable) = softmax(logits)[1]. */
+static void travkan_feat_flush_f32(travkan_feat_sink *sk)
 {
-    travkan_features_scan_stats local;
-    travkan_features_scan_stats *st = stats != NULL ? stats : &local;
-    travkan_feat_ws w;
-    double s[3];
-    uint32_t c, begin = 0u;
-    int rc = travkan_feat_check(points, n_points, ws, ws_bytes, need);
-    travkan_feat_stats_init(st, n_points);
-    if (rc != TRAVKAN_FEATURES_OK) {
-        return rc;
+    size_t k;
+    if (sk->n == 0u) {
+        return;
     }
-    w = travkan_feat_views(ws, n_points);
-    travkan_feat_bin_f32(points, n_points, w, st, s);
-    st->scene_normal[0] = s[0];
-    st->scene_normal[1] = s[1];
-    st->scene_normal[2] = s[2];
-    for (c = 0; c < 8192u; ++c) {
-        const uint32_t end = w.start[c], cnt = end - begin;
-        if (cnt >= TRAVKAN_FEATURES_MIN_POINTS) {
-            double f[29];
-            travkan_feat_cell_f32(points, w.order + begin, cnt, c % 64u, s, f);
-            travkan_feat_put(sink, c, f);
-            valid[c] = 1u;
-            st->n_valid_cells += 1u;
-        }
-        begin = end;
+#ifdef TRAVKAN_FEATURES_CLASSIFY_NORMALIZE
+    travkan_features_normalize_f32(sk->x_f32, sk->n);
+#endif
+    sk->model_flags |= sk->model_f32(sk->x_f32, sk->logits_f32, sk->n);
+    for (k = 0; k < sk->n; ++k) {
+        const float d = sk->logits_f32[2u * k] - sk->logits_f32[2u * k + 1u];
+        sk->prob_f32[sk->cell[k]] = 1.0f / (1.0f + travkan_feat_exp_f32(d));
     }
-    if (st->n_nonfinite > 0u) {
-        rc |= TRAVKAN_FEATURES_WARN_NONFINITE;
-    }
-    if (st->n_valid_cells == 0u) {
-        rc |= TRAVKAN_FEATURES_WARN_NO_VALID_CELL;
-    }
-    return rc;
+    sk->n = 0u;
 }
 
-/* ---- double points ---------------------------------------------------------------------- */
+static void travkan_feat_put_f32(travkan_feat_sink *sk, uint32_t c, const float f[29])
+{
+    size_t k;
+    if (sk->dense != NULL) {
+        for (k = 0; k < 29u; ++k) {
+            sk->dense[(size_t)c * 29u + k] = travkan_feat_widen(f[k]);
+        }
+        return;
+    }
+    for (k = 0; k < 29u; ++k) {
+        sk->x_f32[sk->n * 29u + k] = f[k];
+    }
+    sk->cell[sk->n] = c;
+    sk->n += 1u;
+    if (sk->n == TRAVKAN_FEATURES_CHUNK) {
+        travkan_feat_flush_f32(sk);
+    }
+}
+
+/* ---- double points, float64 arithmetic: the exact reference ------------------------------- */
 
 /* Two O(n) passes: cell id of each point and counts (with the scene mean), then the counting
  * sort of point indices by cell (with the scene's centred second moments).  Returns the
@@ -788,11 +1288,11 @@ static void travkan_feat_bin_f64(const double *pts, size_t n, travkan_feat_ws w,
             w.start[cell] += 1u;
         }
     }
-    travkan_feat_scene_normal(cov, n_finite, s);
+    travkan_feat_scene_normal_f64(cov, n_finite, s);
 }
 
-/* Features of one valid cell from its points (scan indices idx[0..cnt-1], scan order):
- * pass A sums and extrema, pass B centred second moments, the eigen-solve, pass C the
+/* The float64 path's features of one valid cell from its points (scan indices idx[0..cnt-1], scan
+ * order): pass A sums and extrema, pass B centred second moments, the eigen-solve, pass C the
  * point-to-plane distances.  Same formulas and float64 operation order as features.py; an
  * intensity channel is read times the reciprocal of its full scale (TRAVKAN_FEATURES_*_SCALE). */
 static void travkan_feat_cell_f64(const double *pts, const uint32_t *idx, uint32_t cnt, uint32_t ring,
@@ -878,7 +1378,7 @@ static void travkan_feat_cell_f64(const double *pts, const uint32_t *idx, uint32
         ccov[K] /= nd;
     }
     rho_ok = var_rho >= 1e-06;
-    travkan_feat_eig3(a6, w, v);
+    travkan_feat_eig3_f64(a6, w, v);
     l1 = w[0] > 1e-16 ? w[0] : 1e-16;
     l2 = w[1] > 1e-16 ? w[1] : 1e-16;
     l3 = w[2] > 1e-16 ? w[2] : 1e-16;
@@ -908,14 +1408,14 @@ static void travkan_feat_cell_f64(const double *pts, const uint32_t *idx, uint32
     f[5] = log(fabs(-((e1 * log(e1) + e2 * log(e2)) + e3 * log(e3))) + 0.0001);  /* eigenentropy */
     f[6] = log(fabs(tot) + 0.0001);  /* sum_of_eigenvalues */
     f[7] = log(fabs(l1 / tot) + 0.0001);  /* curvature */
-    f[8] = log(fabs(acos(travkan_feat_clip1(nz))) + 0.0001);  /* angle */
+    f[8] = log(fabs(travkan_feat_angle_f64(nx, ny, nz)) + 0.0001);  /* angle */
     f[9] = log(fabs(gof) + 0.0001);  /* goodness_of_fit */
     f[10] = log(fabs(czz) + 0.0001);  /* roughness */
     f[11] = log(fabs(nx) + 0.0001);  /* nvx */
     f[12] = log(fabs(ny) + 0.0001);  /* nvy */
     f[13] = log(fabs(nz) + 0.0001);  /* nvz */
     f[14] = log(fabs(1.0 / nd) + 0.0001);  /* unevenness */
-    f[15] = log(fabs(nd / travkan_feat_ring_area[ring]) + 0.0001);  /* surface_density */
+    f[15] = log(fabs(nd / travkan_feat_ring_area_f64[ring]) + 0.0001);  /* surface_density */
     f[16] = log(fabs(hmax - hmin) + 0.0001);  /* z_diff */
     f[17] = cz;  /* z_ave */
     f[18] = czz;  /* z_var */
@@ -928,7 +1428,7 @@ static void travkan_feat_cell_f64(const double *pts, const uint32_t *idx, uint32
     f[25] = cvar[0];  /* rem_var */
     f[26] = sqrt(cvar[0]) / (fabs(cmean[0]) + 1e-06);  /* rem_disp */
     f[27] = (rho_ok ? ccov[0] / var_rho : 0.0);  /* rem_rad_slope */
-    f[28] = travkan_feat_clip1((rho_ok && cvar[0] >= 1e-12) ? ccov[0] / sqrt(cvar[0] * var_rho) : 0.0);  /* rem_rad_corr */
+    f[28] = travkan_feat_clip1_f64((rho_ok && cvar[0] >= 1e-12) ? ccov[0] / sqrt(cvar[0] * var_rho) : 0.0);  /* rem_rad_corr */
     (void)e1; (void)e2; (void)e3; (void)l2; (void)ring; (void)gof; (void)cy; (void)cx;
 }
 
@@ -948,15 +1448,329 @@ static int travkan_feat_run_f64(const double *points, size_t n_points, void *ws,
     }
     w = travkan_feat_views(ws, n_points);
     travkan_feat_bin_f64(points, n_points, w, st, s);
-    st->scene_normal[0] = s[0];
-    st->scene_normal[1] = s[1];
-    st->scene_normal[2] = s[2];
+    st->scene_normal[0] = (double)(s[0]);
+    st->scene_normal[1] = (double)(s[1]);
+    st->scene_normal[2] = (double)(s[2]);
     for (c = 0; c < 8192u; ++c) {
         const uint32_t end = w.start[c], cnt = end - begin;
         if (cnt >= TRAVKAN_FEATURES_MIN_POINTS) {
             double f[29];
             travkan_feat_cell_f64(points, w.order + begin, cnt, c % 64u, s, f);
-            travkan_feat_put(sink, c, f);
+            travkan_feat_put_f64(sink, c, f);
+            valid[c] = 1u;
+            st->n_valid_cells += 1u;
+        }
+        begin = end;
+    }
+    if (st->n_nonfinite > 0u) {
+        rc |= TRAVKAN_FEATURES_WARN_NONFINITE;
+    }
+    if (st->n_valid_cells == 0u) {
+        rc |= TRAVKAN_FEATURES_WARN_NO_VALID_CELL;
+    }
+    return rc;
+}
+
+/* ---- float points, float32 arithmetic: the single-precision path -------------------------- */
+
+/* 1 when every field of point p is finite and below its single-precision bound (|x|, |y|, |z| <
+ * 2^20 m, a channel < 2^20 of its full scale): an integer test of each field's magnitude bits,
+ * which -ffast-math cannot fold away.  Beyond the bound a point is skipped like a NaN point, so
+ * that no sum of squares, no eigenvalue product and no feature can overflow float32. */
+static int travkan_feat_point_ok_f32(const float *p, int first)
+{
+    int ok = 1, k;
+    for (k = first; k < 4; ++k) {
+        union { float f; uint32_t u; } b;
+        b.f = p[k];
+        ok &= (b.u << 1) < travkan_feat_field_limit[k];
+    }
+    return ok;
+}
+
+/* Two O(n) passes, as bin.c: each point's cell id and the counts, with the scene's first and
+ * second moments about its first usable point (sums of 64u usable points at a time, so
+ * a long scan keeps float32's relative accuracy and the skipped points change no bit); then the
+ * counting sort of the point indices by
+ * cell.  A point in (or a float32 error beyond) the annulus has finite, bounded x and y, so only
+ * its other fields are tested there.  Returns the scene normal in s. */
+static void travkan_feat_bin_f32(const float *pts, size_t n, travkan_feat_ws w, travkan_features_scan_stats *st, float s[3])
+{
+    float total[9] = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f}, cov[6], m[3];
+    float x0 = 0.0f, y0 = 0.0f, z0 = 0.0f;
+    size_t i, n_finite = 0;
+    uint32_t c;
+    for (c = 0; c <= 8192u; ++c) {
+        w.start[c] = 0u;
+    }
+    for (i = 0; i < n; ++i) {
+        if (travkan_feat_point_ok_f32(pts + i * 4u, 0)) {
+            x0 = pts[i * 4u];
+            y0 = pts[i * 4u + 1u];
+            z0 = pts[i * 4u + 2u];
+            break;
+        }
+    }
+    for (i = 0; i < n;) {
+        float sx = 0.0f, sy = 0.0f, sz = 0.0f, sxx = 0.0f, sxy = 0.0f, sxz = 0.0f, syy = 0.0f, syz = 0.0f, szz = 0.0f;
+        uint32_t summed = 0u;
+        for (; i < n && summed < 64u; ++i) {
+            const float *p = pts + i * 4u;
+            const float x = p[0], y = p[1], z = p[2];
+            const float r2 = x * x + y * y;
+            float dx, dy, dz;
+            if (r2 > 8.999966f && r2 < 1600.0061f && travkan_feat_point_ok_f32(p, 2)
+                && (c = travkan_feat_cell_of_f32(x, y, r2)) != TRAVKAN_FEATURES_OUTSIDE) {
+                w.cell[i] = (travkan_feat_cell_t)c;
+                w.start[c + 1u] += 1u;
+            } else if (travkan_feat_point_ok_f32(p, 0)) {
+                w.cell[i] = (travkan_feat_cell_t)TRAVKAN_FEATURES_OUTSIDE;
+                st->n_outside += 1u;
+            } else {
+                w.cell[i] = (travkan_feat_cell_t)TRAVKAN_FEATURES_NONFINITE;
+                st->n_nonfinite += 1u;
+                continue;
+            }
+            summed += 1u;
+            dx = x - x0;
+            dy = y - y0;
+            dz = z - z0;
+            sx += dx;
+            sy += dy;
+            sz += dz;
+            sxx += dx * dx;
+            sxy += dx * dy;
+            sxz += dx * dz;
+            syy += dy * dy;
+            syz += dy * dz;
+            szz += dz * dz;
+        }
+        total[0] += sx; total[1] += sy; total[2] += sz;
+        total[3] += sxx; total[4] += sxy; total[5] += sxz; total[6] += syy; total[7] += syz; total[8] += szz;
+    }
+    n_finite = n - st->n_nonfinite;
+    st->n_binned = n_finite - st->n_outside;
+    for (c = 1; c <= 8192u; ++c) {
+        w.start[c] += w.start[c - 1u];
+    }
+    /* after the scatter, start[c] is the end of cell c (= the start of cell c + 1) */
+    for (i = 0; i < n; ++i) {
+        const travkan_feat_cell_t cell = w.cell[i];
+        if (cell < (travkan_feat_cell_t)TRAVKAN_FEATURES_OUTSIDE) {
+            w.order[w.start[cell]] = (uint32_t)i;
+            w.start[cell] += 1u;
+        }
+    }
+    /* centred sums from the shifted ones: sum d d^T - n m m^T, m the mean offset */
+    for (c = 0; c < 3u; ++c) {
+        m[c] = n_finite > 0u ? total[c] / (float)n_finite : 0.0f;
+    }
+    cov[0] = total[3] - total[0] * m[0];
+    cov[1] = total[4] - total[0] * m[1];
+    cov[2] = total[5] - total[0] * m[2];
+    cov[3] = total[6] - total[1] * m[1];
+    cov[4] = total[7] - total[1] * m[2];
+    cov[5] = total[8] - total[2] * m[2];
+    travkan_feat_scene_normal_f32(cov, n_finite, s);
+}
+
+/* The float32 path's features of one valid cell (docs/c-features.md "Single precision"): pass A
+ * sums the points' offsets from the cell's first point and their products (one pass: with the
+ * shift inside the cell, E[dd] - E[d]^2 loses at most a few bits to cancellation, against the
+ * 40 m of an unshifted sum), in blocks of 64 points so a 1e5-point cell keeps float32's relative
+ * accuracy; the eigen-solve; pass C the point-to-plane distances and the heights along the
+ * scene normal.  The formulas are those of the float64 path, in float32. */
+static void travkan_feat_cell_f32(const float *pts, const uint32_t *idx, uint32_t cnt, uint32_t ring,
+                                 const float s[3], float f[29])
+{
+    const float nd = (float)cnt, inv_n = 1.0f / nd;
+    const float *p0 = pts + (size_t)idx[0] * 4u;
+    const float x0 = p0[0], y0 = p0[1], z0 = p0[2];
+    const float w0 = s[0] * s[2], w1 = s[1] * s[2], w2 = s[2] * s[2];
+    float t[9] = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
+    float zmin = z0, zmax = z0, hmin = 0.0f, hmax = 0.0f, m0, m1, m2, mn, a6[6], w[3], v[3][3];
+    float l1, l2, l3, tot, e1, e2, e3, nx, ny, nz, czz, cz, gof = 0.0f;
+    const float rho0 = sqrtf(x0 * x0 + y0 * y0);
+    float tr[2] = {0.0f, 0.0f}, mr, var_rho;
+    float tc[1][3], c0[1], cmin[1], cmax[1];
+    float cmean[1], cvar[1], ccov[1];
+    int rho_ok, K;
+    uint32_t i;
+    c0[0] = p0[3] * 1.0f;
+    for (K = 0; K < 1; ++K) {
+        tc[K][0] = 0.0f;
+        tc[K][1] = 0.0f;
+        tc[K][2] = 0.0f;
+        cmin[K] = c0[K];
+        cmax[K] = c0[K];
+    }
+    for (i = 0; i < cnt;) {
+        const uint32_t end = cnt - i > 64u ? i + 64u : cnt;
+        float sx = 0.0f, sy = 0.0f, sz = 0.0f, sxx = 0.0f, sxy = 0.0f, sxz = 0.0f, syy = 0.0f, syz = 0.0f, szz = 0.0f;
+        float sr = 0.0f, srr = 0.0f;
+        float sc0 = 0.0f, scc0 = 0.0f, scr0 = 0.0f;
+        for (; i < end; ++i) {
+            const float *p = pts + (size_t)idx[i] * 4u;
+            const float x = p[0], y = p[1], z = p[2];
+            const float dx = x - x0, dy = y - y0, dz = z - z0;
+            sx += dx;
+            sy += dy;
+            sz += dz;
+            sxx += dx * dx;
+            sxy += dx * dy;
+            sxz += dx * dz;
+            syy += dy * dy;
+            syz += dy * dz;
+            szz += dz * dz;
+            zmin = z < zmin ? z : zmin;
+            zmax = z > zmax ? z : zmax;
+            {
+                const float dr = sqrtf(x * x + y * y) - rho0;
+                sr += dr;
+                srr += dr * dr;
+                {
+                    const float I = p[3] * 1.0f, dI = I - c0[0];
+                    sc0 += dI;
+                    scc0 += dI * dI;
+                    scr0 += dI * dr;
+                    cmin[0] = I < cmin[0] ? I : cmin[0];
+                    cmax[0] = I > cmax[0] ? I : cmax[0];
+                }
+            }
+        }
+        t[0] += sx; t[1] += sy; t[2] += sz;
+        t[3] += sxx; t[4] += sxy; t[5] += sxz; t[6] += syy; t[7] += syz; t[8] += szz;
+        tr[0] += sr;
+        tr[1] += srr;
+        tc[0][0] += sc0;
+        tc[0][1] += scc0;
+        tc[0][2] += scr0;
+    }
+    /* moments about the mean from those about the first point; a variance that cancels below 0
+     * in rounding is 0 */
+    m0 = t[0] * inv_n;
+    m1 = t[1] * inv_n;
+    m2 = t[2] * inv_n;
+    a6[0] = t[3] * inv_n - m0 * m0;
+    a6[1] = t[4] * inv_n - m0 * m1;
+    a6[2] = t[5] * inv_n - m0 * m2;
+    a6[3] = t[6] * inv_n - m1 * m1;
+    a6[4] = t[7] * inv_n - m1 * m2;
+    a6[5] = t[8] * inv_n - m2 * m2;
+    a6[0] = a6[0] > 0.0f ? a6[0] : 0.0f;
+    a6[3] = a6[3] > 0.0f ? a6[3] : 0.0f;
+    a6[5] = a6[5] > 0.0f ? a6[5] : 0.0f;
+    cz = z0 + m2;
+    mr = tr[0] * inv_n;
+    var_rho = tr[1] * inv_n - mr * mr;
+    var_rho = var_rho > 0.0f ? var_rho : 0.0f;
+    for (K = 0; K < 1; ++K) {
+        const float mc = tc[K][0] * inv_n;
+        cmean[K] = c0[K] + mc;
+        cvar[K] = tc[K][1] * inv_n - mc * mc;
+        cvar[K] = cvar[K] > 0.0f ? cvar[K] : 0.0f;
+        ccov[K] = tc[K][2] * inv_n - mc * mr;
+    }
+    rho_ok = var_rho >= 1e-06f;
+    travkan_feat_eig3_f32(a6, w, v);
+    l2 = w[1] > 1e-16f ? w[1] : 1e-16f;
+    l3 = w[2] > 1e-16f ? w[2] : 1e-16f;
+    l1 = 0.0f;
+    nx = v[0][0];
+    ny = v[1][0];
+    nz = v[2][0];
+    if (nz < 0.0f) {
+        nx = -nx;
+        ny = -ny;
+        nz = -nz;
+    }
+    czz = a6[5];
+    /* pass C: the distances a = (p - c) . n to the plane, with p - c = (p - p0) - m; their mean
+     * square, the Rayleigh quotient of n, is lambda_1 to second order in n's error (the eigenvalue
+     * from the float32 moments is only good to ~1e-7 lambda_3: omnivariance and the lambda_1
+     * ratios of a flat cell need it); and the height (p - p0) . s s_z */
+    mn = (m0 * nx + m1 * ny) + m2 * nz;
+    for (i = 0; i < cnt;) {
+        const uint32_t end = cnt - i > 64u ? i + 64u : cnt;
+        float sg = 0.0f, sa = 0.0f;
+        for (; i < end; ++i) {
+            const float *p = pts + (size_t)idx[i] * 4u;
+            const float dx = p[0] - x0, dy = p[1] - y0, dz = p[2] - z0;
+            const float h = (dx * w0 + dy * w1) + dz * w2;
+            const float a = ((dx * nx + dy * ny) + dz * nz) - mn;
+            sg += fabsf(a);
+            sa += a * a;
+            hmin = h < hmin ? h : hmin;
+            hmax = h > hmax ? h : hmax;
+        }
+        gof += sg;
+        l1 += sa;
+    }
+    l1 *= inv_n;
+    l1 = l1 < l2 ? l1 : l2;
+    l1 = l1 > 1e-16f ? l1 : 1e-16f;
+    tot = (l1 + l2) + l3;
+    e1 = l1 / tot;
+    e2 = l2 / tot;
+    e3 = l3 / tot;
+    f[0] = travkan_feat_log_f32(fabsf((l3 - l2) / l3) + 1e-04f);  /* linearity */
+    f[1] = travkan_feat_log_f32(fabsf((l2 - l1) / l3) + 1e-04f);  /* planarity */
+    f[2] = travkan_feat_log_f32(fabsf(l1 / l3) + 1e-04f);  /* sphericity */
+    f[3] = travkan_feat_log_f32(fabsf(travkan_feat_cbrt_f32(e1 * e2 * e3)) + 1e-04f);  /* omnivariance */
+    f[4] = travkan_feat_log_f32(fabsf((l3 - l1) / l3) + 1e-04f);  /* anisotropy */
+    f[5] = travkan_feat_log_f32(fabsf(-((e1 * travkan_feat_log_f32(e1) + e2 * travkan_feat_log_f32(e2)) + e3 * travkan_feat_log_f32(e3))) + 1e-04f);  /* eigenentropy */
+    f[6] = travkan_feat_log_f32(fabsf(tot) + 1e-04f);  /* sum_of_eigenvalues */
+    f[7] = travkan_feat_log_f32(fabsf(l1 / tot) + 1e-04f);  /* curvature */
+    f[8] = travkan_feat_log_f32(fabsf(travkan_feat_angle_f32(nx, ny, nz)) + 1e-04f);  /* angle */
+    f[9] = travkan_feat_log_f32(fabsf(gof) + 1e-04f);  /* goodness_of_fit */
+    f[10] = travkan_feat_log_f32(fabsf(czz) + 1e-04f);  /* roughness */
+    f[11] = travkan_feat_log_f32(fabsf(nx) + 1e-04f);  /* nvx */
+    f[12] = travkan_feat_log_f32(fabsf(ny) + 1e-04f);  /* nvy */
+    f[13] = travkan_feat_log_f32(fabsf(nz) + 1e-04f);  /* nvz */
+    f[14] = travkan_feat_log_f32(fabsf(1.0f / nd) + 1e-04f);  /* unevenness */
+    f[15] = travkan_feat_log_f32(fabsf(nd / travkan_feat_ring_area_f32[ring]) + 1e-04f);  /* surface_density */
+    f[16] = travkan_feat_log_f32(fabsf(hmax - hmin) + 1e-04f);  /* z_diff */
+    f[17] = cz;  /* z_ave */
+    f[18] = czz;  /* z_var */
+    f[19] = sqrtf(czz);  /* z_std */
+    f[20] = zmin;  /* z_min */
+    f[21] = zmax;  /* z_max */
+    f[22] = cmin[0];  /* rem_min */
+    f[23] = cmax[0];  /* rem_max */
+    f[24] = cmean[0];  /* rem_mean */
+    f[25] = cvar[0];  /* rem_var */
+    f[26] = sqrtf(cvar[0]) / (fabsf(cmean[0]) + 1e-06f);  /* rem_disp */
+    f[27] = (rho_ok ? ccov[0] / var_rho : 0.0f);  /* rem_rad_slope */
+    f[28] = travkan_feat_clip1_f32((rho_ok && cvar[0] >= 1e-12f) ? ccov[0] / sqrtf(cvar[0] * var_rho) : 0.0f);  /* rem_rad_corr */
+    (void)e1; (void)e2; (void)e3; (void)l2; (void)ring; (void)gof; (void)cz; (void)zmin; (void)zmax;
+    (void)hmin; (void)hmax; (void)nd;
+}
+
+static int travkan_feat_run_f32(const float *points, size_t n_points, void *ws, size_t ws_bytes,
+                              size_t need, travkan_feat_sink *sink, unsigned char *valid,
+                              travkan_features_scan_stats *stats)
+{
+    travkan_features_scan_stats local;
+    travkan_features_scan_stats *st = stats != NULL ? stats : &local;
+    travkan_feat_ws w;
+    float s[3];
+    uint32_t c, begin = 0u;
+    int rc = travkan_feat_check(points, n_points, ws, ws_bytes, need);
+    travkan_feat_stats_init(st, n_points);
+    if (rc != TRAVKAN_FEATURES_OK) {
+        return rc;
+    }
+    w = travkan_feat_views(ws, n_points);
+    travkan_feat_bin_f32(points, n_points, w, st, s);
+    st->scene_normal[0] = travkan_feat_widen(s[0]);
+    st->scene_normal[1] = travkan_feat_widen(s[1]);
+    st->scene_normal[2] = travkan_feat_widen(s[2]);
+    for (c = 0; c < 8192u; ++c) {
+        const uint32_t end = w.start[c], cnt = end - begin;
+        if (cnt >= TRAVKAN_FEATURES_MIN_POINTS) {
+            float f[29];
+            travkan_feat_cell_f32(points, w.order + begin, cnt, c % 64u, s, f);
+            travkan_feat_put_f32(sink, c, f);
             valid[c] = 1u;
             st->n_valid_cells += 1u;
         }
@@ -1027,9 +1841,9 @@ void travkan_features_normalize_f64(double *x, size_t n)
     size_t r, k;
     for (r = 0; r < n; ++r) {
         for (k = 0; k < 29u; ++k) {
-            double z = (x[r * 29u + k] - travkan_feat_norm_mean[k]) * travkan_feat_norm_inv_std[k];
-            z = z > travkan_feat_norm_clip ? travkan_feat_norm_clip : z;
-            z = z < -travkan_feat_norm_clip ? -travkan_feat_norm_clip : z;
+            double z = (x[r * 29u + k] - travkan_feat_norm_mean_f64[k]) * travkan_feat_norm_inv_std_f64[k];
+            z = z > travkan_feat_norm_clip_f64 ? travkan_feat_norm_clip_f64 : z;
+            z = z < -travkan_feat_norm_clip_f64 ? -travkan_feat_norm_clip_f64 : z;
             x[r * 29u + k] = z;
         }
     }
@@ -1040,10 +1854,10 @@ void travkan_features_normalize_f32(float *x, size_t n)
     size_t r, k;
     for (r = 0; r < n; ++r) {
         for (k = 0; k < 29u; ++k) {
-            double z = ((double)x[r * 29u + k] - travkan_feat_norm_mean[k]) * travkan_feat_norm_inv_std[k];
-            z = z > travkan_feat_norm_clip ? travkan_feat_norm_clip : z;
-            z = z < -travkan_feat_norm_clip ? -travkan_feat_norm_clip : z;
-            x[r * 29u + k] = (float)z;
+            float z = (x[r * 29u + k] - travkan_feat_norm_mean_f32[k]) * travkan_feat_norm_inv_std_f32[k];
+            z = z > travkan_feat_norm_clip_f32 ? travkan_feat_norm_clip_f32 : z;
+            z = z < -travkan_feat_norm_clip_f32 ? -travkan_feat_norm_clip_f32 : z;
+            x[r * 29u + k] = z;
         }
     }
 }
@@ -1083,7 +1897,7 @@ int travkan_features_classify_scan(const float *TRAVKAN_FEATURES_RESTRICT points
     if (rc < 0) {
         return rc;
     }
-    travkan_feat_flush(&sink);
+    travkan_feat_flush_f32(&sink);
     if (sink.model_flags != 0) {
         rc |= TRAVKAN_FEATURES_WARN_MODEL;
     }
@@ -1125,7 +1939,7 @@ int travkan_features_classify_scan_f64(const double *TRAVKAN_FEATURES_RESTRICT p
     if (rc < 0) {
         return rc;
     }
-    travkan_feat_flush(&sink);
+    travkan_feat_flush_f64(&sink);
     if (sink.model_flags != 0) {
         rc |= TRAVKAN_FEATURES_WARN_MODEL;
     }
@@ -1396,6 +2210,15 @@ static const float travkan_feat_st_points[1024] = {
 };
 static const uint32_t travkan_feat_st_cells[6] = { 707u, 2023u, 3084u, 4400u, 5461u, 7838u };
 static const uint32_t travkan_feat_st_counts[6] = { 32u, 32u, 32u, 32u, 32u, 32u };
+/* The float32 path's tolerance of each golden value (emit/features.py F32_BOUND for these cells). */
+static const double travkan_feat_st_f32_tol[6][29] = {
+    { 4.14e-05, 0.000161, 0.000528, 0.000219, 1.81e-05, 4.99e-05, 0.000337, 0.000539, 0.000159, 8.38e-05, 0.0147, 0.000549, 0.000584, 0.000152, 3.93e-05, 5.97e-06, 0.000261, 8.15e-06, 5.98e-06, 7.01e-06, 1.87e-11, 1.8e-11, 2.19e-12, 1.1e-11, 2.87e-06, 2.11e-06, 3.06e-05, 0.00114, 6.4e-05 },
+    { 4.26e-05, 0.000152, 0.00376, 0.000435, 1.79e-05, 5.07e-05, 7.1e-05, 0.00433, 6.55e-05, 7.29e-05, 0.000133, 0.00161, 0.00015, 0.00621, 3.93e-05, 5.99e-06, 2.55e-05, 3.56e-06, 3.22e-05, 4.55e-05, 1.79e-11, 7.89e-12, 1.21e-12, 1.1e-11, 2.82e-06, 2.14e-06, 3.21e-05, 0.03, 0.000626 },
+    { 8.02e-05, 0.00013, 0.0008, 0.000228, 1.8e-05, 4.11e-05, 0.000222, 0.00115, 8.94e-05, 7.82e-05, 0.00447, 0.000262, 0.0003, 0.000146, 3.93e-05, 5.98e-06, 0.000171, 7.99e-06, 6.04e-06, 8.09e-06, 1.84e-11, 1.71e-11, 1.32e-12, 1.1e-11, 2.9e-06, 2.22e-06, 3.19e-05, 0.00105, 6.23e-05 },
+    { 4.54e-05, 0.000209, 0.000153, 0.000103, 2.05e-05, 3.86e-05, 0.000102, 0.000108, 8.72e-05, 6.41e-05, 0.000379, 0.00022, 0.000255, 0.000168, 3.93e-05, 6e-06, 4.86e-05, 7.3e-06, 7.33e-06, 1.5e-05, 1.88e-11, 1.29e-11, 1.06e-12, 1.07e-11, 2.49e-06, 2.25e-06, 4.21e-05, 0.000987, 6.01e-05 },
+    { 9.86e-05, 0.00013, 0.000198, 0.000119, 1.89e-05, 3.84e-05, 0.000163, 0.000197, 7.76e-05, 6.47e-05, 0.000984, 0.000196, 0.000271, 0.000148, 3.93e-05, 5.98e-06, 9.44e-05, 7.94e-06, 6.37e-06, 1.09e-05, 1.87e-11, 1.64e-11, 1.3e-12, 1.1e-11, 2.59e-06, 2.04e-06, 3.52e-05, 0.000925, 5.99e-05 },
+    { 3.92e-05, 0.000197, 0.000354, 0.000202, 1.82e-05, 5.3e-05, 6.94e-05, 0.000325, 6.85e-05, 6.41e-05, 0.000131, 0.00016, 0.000318, 0.00197, 3.93e-05, 5.99e-06, 2.52e-05, 5.11e-06, 3.78e-05, 4.96e-05, 1.81e-11, 8.46e-12, 1.08e-12, 1.1e-11, 2.57e-06, 2.18e-06, 3.83e-05, 0.00151, 7.09e-05 },
+};
 static const double travkan_feat_st_expected[6][29] = {
     { -0.170586661448, -1.94788418805, -4.22985035361, -2.18686207376, -0.0144585919163, -0.779418712128, -3.83959354412, -4.38685994258, -2.27993411014, -0.866580050518, -7.80275220917, -2.59042815844, -2.66828479251, -0.00513008877848, -3.4625410119, 5.4137402562, -2.60841327721, -1.73284681514, 0.000308608852992, 0.0175672665202, -1.76541042328, -1.69346392155, 0.118620246649, 0.992597401142, 0.560492220335, 0.0762537042862, 0.492674527962, 0.10878388912, 0.0531318109613 },
     { -0.205936758052, -1.68860346217, -6.41424193667, -2.8896246267, -0.00143909619409, -0.811763292369, -0.643477329386, -6.574908912, 0.448539840191, -0.365691143778, -0.823324644473, -3.89462480408, -0.000116952369698, -5.30384513929, -3.4625410119, 3.77609011318, 0.860208484354, -0.191704343073, 0.438869807248, 0.662472495465, -1.68018519878, 0.688976764679, 0.0207407530397, 0.99055826664, 0.544093631848, 0.079490563243, 0.518183220774, 2.8367977272, 0.263206672901 },
@@ -1409,8 +2232,9 @@ int travkan_features_selftest(double *max_rel_err)
 {
     const float *pts = travkan_feat_st_points;
     double sum[3] = {0.0, 0.0, 0.0}, mean[3], cov[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0}, s[3];
-    double f[29], worst = 0.0;
-    uint32_t idx[256], i, k, j, cnt;
+    double f[29], wide[32 * 4], worst = 0.0;
+    float s32[3], f32[29];
+    uint32_t idx[256], seq[32], i, k, j, cnt;
     int fails = 0;
     for (i = 0; i < 256u; ++i) {
         for (j = 0; j < 3u; ++j) {
@@ -1431,8 +2255,12 @@ int travkan_features_selftest(double *max_rel_err)
         cov[4] += dy * dz;
         cov[5] += dz * dz;
     }
-    travkan_feat_scene_normal(cov, 256u, s);
+    travkan_feat_scene_normal_f64(cov, 256u, s);
+    for (j = 0; j < 3u; ++j) {
+        s32[j] = (float)s[j];
+    }
     for (k = 0; k < 6u; ++k) {
+        const uint32_t ring = travkan_feat_st_cells[k] % 64u;
         cnt = 0u;
         for (i = 0; i < 256u; ++i) {
             if (travkan_feat_cell_of((double)pts[i * 4u], (double)pts[i * 4u + 1u]) == travkan_feat_st_cells[k]) {
@@ -1444,12 +2272,23 @@ int travkan_features_selftest(double *max_rel_err)
             fails += 1;
             continue;
         }
-        travkan_feat_cell_f32(pts, idx, cnt, travkan_feat_st_cells[k] % 64u, s, f);
+        /* the float64 path reads double points: this cell's, widened, in scan order */
+        for (i = 0; i < cnt; ++i) {
+            for (j = 0; j < 4u; ++j) {
+                wide[i * 4u + j] = (double)pts[idx[i] * 4u + j];
+            }
+            seq[i] = i;
+        }
+        travkan_feat_cell_f64(wide, seq, cnt, ring, s, f);
+        travkan_feat_cell_f32(pts, idx, cnt, ring, s32, f32);
         for (j = 0; j < 29u; ++j) {
             const double e = travkan_feat_st_expected[k][j], err = fabs(f[j] - e);
             const double rel = err / (fabs(e) > 1e-6 ? fabs(e) : 1e-6);
             worst = rel > worst ? rel : worst;
             if (!(err <= 1e-6 * fabs(e) + 1e-12)) {
+                fails += 1;
+            }
+            if (!(fabs((double)f32[j] - e) <= travkan_feat_st_f32_tol[k][j])) {
                 fails += 1;
             }
         }

@@ -161,9 +161,10 @@ def test_cfeatures_degenerate_cells_are_defined(c):
     extra += [[-25.0, -3.0, -1.5 + 0.01 * k, 0.1] for k in range(8)]  # a vertical line (a pole)
     extra += [[0.0, -25.0 - 0.01 * k, -1.5, 0.1] for k in range(3)]  # 3 points: invalid cell
     pts = np.concatenate([base, np.array(extra, dtype=np.float32)])
-    r = c.features(pts)
-    assert r.rc == OK
-    assert np.isfinite(r.features).all()
+    r32, r = c.features(pts), c.features(pts.astype(np.float64))  # the float32 path, the exact one
+    assert r.rc == r32.rc == OK
+    assert np.isfinite(r.features).all() and np.isfinite(r32.features).all()
+    np.testing.assert_array_equal(r32.valid, r.valid)
     ids, X = F.compute_features(as_scan(pts))
     np.testing.assert_array_equal(r.cell_ids(), ids)
     # repeated eigenvalues: Jacobi keeps axis order on ties, as LAPACK does for these exact cases
@@ -174,7 +175,7 @@ def test_cfeatures_degenerate_cells_are_defined(c):
     cell_same = int(grid.cell_of(np.array([[30.0, 0.3, -1.7]]))[0])
     assert r.valid[cell_same]
     # zero covariance: every eigenvalue clamps to 1e-16, so the shape features are those of a sphere
-    row = r.features[cell_same]
     names = F.feature_names()
-    assert row[names.index("sum_of_eigenvalues")] == pytest.approx(np.log(3e-16 + 1e-4))
-    assert row[names.index("z_var")] == 0.0 and row[names.index("goodness_of_fit")] == pytest.approx(np.log(1e-4))
+    for row in (r.features[cell_same], r32.features[cell_same]):
+        assert row[names.index("sum_of_eigenvalues")] == pytest.approx(np.log(3e-16 + 1e-4))
+        assert row[names.index("z_var")] == 0.0 and row[names.index("goodness_of_fit")] == pytest.approx(np.log(1e-4))

@@ -66,7 +66,8 @@ def test_cfeatures_symbols_no_heap_no_mutable_data(tmp_path):
     exported = {s for s, t in defined.items() if t.isupper()}
     assert exported and all(s.startswith("tkdef_") for s in exported), exported
     assert not undefined & {"malloc", "calloc", "realloc", "free", "alloca"}
-    assert undefined <= {"sqrt", "atan2", "floor", "log", "acos", "cbrt", "exp", "expf", "__stack_chk_fail",
+    # libm's double functions for the float64 path; the float32 path calls sqrtf only
+    assert undefined <= {"sqrt", "atan2", "floor", "log", "acos", "cbrt", "exp", "sqrtf", "__stack_chk_fail",
                          "memset", "memcpy"}, undefined  # the compiler may call memset/memcpy for loops
     assert not {s for s, t in defined.items() if t in "DdBbGgSs"}, "writable data in the object"
 
@@ -91,7 +92,7 @@ def test_cfeatures_emission_is_deterministic_and_checked(tmp_path):
     with pytest.raises(InputError, match="trained on 22 features"):
         render_features("tk", PolarGrid(), F.DEFAULT_FEATURE_SET, FakeIR())
     text = render_features("tk", PolarGrid(), None, FakeIR())["tk_features.c"]
-    assert "tk_feat_norm_mean[22]" in text and "model-sha256 ab" in text
+    assert "tk_feat_norm_mean_f64[22]" in text and "tk_feat_norm_mean_f32[22]" in text and "model-sha256 ab" in text
 
 
 def _sanitizer_supported(tmp_path: Path) -> bool:
@@ -145,9 +146,44 @@ def test_cfeatures_cortex_m4f_size_and_stack(tmp_path):
     size = run(["arm-none-eabi-size", str(obj)]).stdout.splitlines()[1].split()
     text, data, bss = (int(v) for v in size[:3])
     assert data == 0 and bss == 0
-    assert text < 16 * 1024
+    assert text < 24 * 1024  # both paths, every entry point, the float32 binning tables
     frames = [int(ln.split("\t")[1]) for ln in (tmp_path / "tkm4.su").read_text().splitlines()]
     assert max(frames) < 1024
+
+
+M4F = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-Os", "-ffunction-sections",
+       "-fdata-sections", *FLAGS_PARITY[:1], "-ffp-contract=off"]
+# soft-float double helpers and double libm functions (scripts/firmware/fwcheck.py SOFT_DOUBLE spells the same)
+SOFT_DOUBLE = re.compile(r"^(__aeabi_(d\w+|cd\w+|f2d|[iu]?l?2d)|__\w+df\d?|exp|expm1|log|log1p|sqrt|cbrt|pow|"
+                         r"acos|asin|atan|atan2|sin|cos|tan|tanh|floor|ceil|fmod|__ieee754_\w*[^f])$")
+
+
+@pytest.mark.firmware
+def test_cfeatures_m4f_classify_scan_image_is_single_precision(tmp_path):
+    """A Cortex-M4F image that calls only NAME_features_classify_scan with the Lite's float32 batch,
+    linked with --gc-sections, holds no soft-float double helper and no double libm function (the
+    float64 extractor's linked 51 by this pattern); of float libm, the extractor adds only sqrtf (on
+    the FPU) to what the Lite alone links (an image calling only its batch)."""
+    if shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("arm-none-eabi-gcc not installed")
+    gen = Path(__file__).resolve().parents[1] / "generated"
+
+    def linked_by(*defines: str) -> set[str]:
+        elf = tmp_path / f"scan{len(defines)}.elf"
+        r = run(["arm-none-eabi-gcc", *M4F, *STRICT, *defines, "-I", str(gen), str(DRIVER.parent / "m4_classify_scan.c"),
+                 str(gen / "travkan_features.c"), str(gen / "travkan_lite.c"), "--specs=nosys.specs",
+                 "-Wl,--gc-sections", "-lm", "-o", str(elf)])
+        assert r.returncode == 0, r.stderr
+        return {ln.split()[-1] for ln in run(["arm-none-eabi-nm", str(elf)]).stdout.splitlines()
+                if ln.split()[-2:-1] != ["U"]}
+
+    linked, lite = linked_by(), linked_by("-DLITE_ONLY")
+    assert {"travkan_features_classify_scan", "travkan_feat_run_f32"} <= linked
+    assert not {"travkan_feat_run_f64", "travkan_features_classify_scan_f64", "travkan_features_f64"} & linked
+    assert not sorted(s for s in linked if SOFT_DOUBLE.match(s)), "soft-float double code linked"
+    assert "travkan_features_classify_scan" not in lite and "travkan_lite_f32_batch" in lite
+    float_libm = re.compile(r"[a-z]+f")
+    assert {s for s in linked if float_libm.fullmatch(s)} <= {"sqrtf"} | {s for s in lite if float_libm.fullmatch(s)}
 
 
 @pytest.mark.parametrize("name", ["tkdef", "tkfullref"])

@@ -1,8 +1,9 @@
 """C feature extractor vs the NumPy reference (features.py) on real and simulated scans.
 
-Same valid cells, every feature within 1e-6 relative (float64), float32 input points giving
-the same results as their float64 widening, and the traversability of a generated KAN model
-(emit/c.py) run from C agreeing with the NumPy model reference on the NumPy features.
+The float64 path: same valid cells, every feature within 1e-6 relative; and the traversability of
+a generated KAN model (emit/c.py) run from C, in both precisions, agreeing with the NumPy model
+reference on the NumPy features.  (The float32 path against the float64 one:
+tests/test_cfeatures_f32.py.)
 """
 
 from __future__ import annotations
@@ -34,8 +35,9 @@ def kitti_scan(root: Path, frame: int) -> tuple[Scan, np.ndarray]:
 
 
 def assert_parity(c, scan: Scan, points: np.ndarray, feature_set: str, eigen: str = F.DEFAULT_EIGEN, grid=PolarGrid()):
+    """The float64 path (points widened to double) against features.py."""
     ids, X = F.compute_features(scan, grid, feature_set, eigen=eigen)
-    r = c.features(points)
+    r = c.features(np.asarray(points, dtype=np.float64))
     assert r.rc >= 0
     np.testing.assert_array_equal(r.cell_ids(), ids)
     assert r.stats["n_valid_cells"] == ids.size > 0
@@ -74,21 +76,12 @@ def test_cfeatures_kitti_parity_f64(cdefault, kitti_root, frame):
     assert abs(abs(float(r.stats["scene_normal"] @ s_ref)) - 1.0) < 1e-12
 
 
-def test_cfeatures_kitti_f32_input_equals_widened(cdefault, kitti_root):
-    """float32 points are widened exactly, so the f32 entry point is bit-identical to f64."""
-    _, raw = kitti_scan(kitti_root, 0)
-    a = cdefault.features(raw)
-    b = cdefault.features(raw.astype(np.float64))
-    assert a.rc == b.rc == 0
-    np.testing.assert_array_equal(a.valid, b.valid)
-    np.testing.assert_array_equal(a.features, b.features)
-
-
 def test_cfeatures_kitti_f32_features_bound(cdefault, kitti_root):
-    """What the f32 model sees: C features rounded to float32 vs the float32 NumPy table."""
+    """The float64 path's features rounded to float32 vs the float32 NumPy table (the single-precision
+    path's own bound is tests/test_cfeatures_f32.py's)."""
     scan, raw = kitti_scan(kitti_root, 1)
     ids, X = F.compute_features(scan)
-    c32 = cdefault.features(raw).features[ids].astype(np.float32)
+    c32 = cdefault.features(raw.astype(np.float64)).features[ids].astype(np.float32)
     rel = np.abs(c32.astype(np.float64) - X.astype(np.float32)) / np.maximum(np.abs(X), 1e-30)
     assert rel.max() <= 2.0**-23  # at most one float32 rounding step apart
 
@@ -172,7 +165,11 @@ def test_cfeatures_classify_scan_matches_numpy_model(kan_path, kitti_root, frame
     decided = np.abs(margin) > 1e-3  # near ties may go either way in float32
     assert decided.mean() > 0.95
     np.testing.assert_array_equal((prob[ids] > 0.5)[decided], (margin > 0)[decided])
-    assert np.abs(prob[ids] - p_ref).max() < 1e-4
+    # the float32 path's probabilities: those of the model on its own features (chunking, the model
+    # call and the inline e^x), and near NumPy's on all but the ill-conditioned cells (F32_BOUND)
+    own, _ = forward(ir, c.features(raw).features[ids].astype(np.float32))
+    np.testing.assert_allclose(prob[ids], 1.0 / (1.0 + np.exp(own[:, 0] - own[:, 1])), rtol=0, atol=2e-6)
+    assert np.quantile(np.abs(prob[ids] - p_ref), 0.999) < 1e-4 and np.abs(prob[ids] - p_ref).max() < 1e-3
 
     rc64, prob64, valid64, _ = c.classify(raw.astype(np.float64), "tkm_f64_batch")
     assert rc64 >= 0
@@ -181,19 +178,6 @@ def test_cfeatures_classify_scan_matches_numpy_model(kan_path, kitti_root, frame
     logits64, _ = forward(ir, X)
     p64 = 1.0 / (1.0 + np.exp(logits64[:, 0] - logits64[:, 1]))
     assert np.abs(prob64[ids] - p64).max() < 1e-6
-
-
-def _c_point_cells(c, points: np.ndarray) -> np.ndarray:
-    """Per-point cell ids as the C extractor binned them (read back from its workspace)."""
-    n = points.shape[0]
-    need = c.workspace_bytes(n)
-    ws = np.zeros(need // 8 + 1, dtype=np.uint64)
-    r = c.features(points, ws=ws, ws_bytes=need)
-    assert r.rc >= 0
-    off = (c.n_cells + 1) * 4 + n * 4
-    cells = np.frombuffer(ws.tobytes()[off:off + 2 * n], dtype=np.uint16).astype(np.int64)
-    cells[cells >= 0xFFFE] = -1  # OUTSIDE / NONFINITE sentinels
-    return cells
 
 
 def _libm_cell(grid: PolarGrid, x: float, y: float) -> int:
@@ -228,12 +212,12 @@ def test_cfeatures_binning_matches_grid_on_cell_boundaries(cdefault):
     # within an ulp of a boundary the libm decides: C calls atan2 there, as math.atan2 does
     # (NumPy's SIMD arctan2 differs from glibc's by 1 ulp on ~9% of exact boundary angles)
     libm_rule = np.array([_libm_cell(grid, px, py) for px, py in xy])
-    np.testing.assert_array_equal(_c_point_cells(cdefault, points), libm_rule)
+    np.testing.assert_array_equal(cdefault.point_cells(points), libm_rule)
     # and on a real scan, point by point
     rng = np.random.default_rng(0)
     r, a = rng.uniform(0.0, 45.0, 200_000), rng.uniform(-np.pi, np.pi, 200_000)
     xyz = np.stack([r * np.cos(a), r * np.sin(a), np.zeros_like(r)], 1)
-    np.testing.assert_array_equal(_c_point_cells(cdefault, np.concatenate([xyz, xyz[:, :1]], 1)), grid.cell_of(xyz))
+    np.testing.assert_array_equal(cdefault.point_cells(np.concatenate([xyz, xyz[:, :1]], 1)), grid.cell_of(xyz))
 
 
 def test_cfeatures_atan_polynomial_error_bound():

@@ -59,7 +59,8 @@ def test_256x_channel_gives_the_same_features_with_intensity_scale_256(roots, tm
 
 
 def test_generated_extractor_bakes_the_scale(roots):
-    """The C extractor emitted at scale 256 and fed the 256x points computes KITTI's features."""
+    """The C extractor emitted at scale 256 and fed the 256x points computes KITTI's features: bit for
+    bit the scale-1 extractor's in both paths, and the float64 path's intensity columns features.py's."""
     if shutil.which("gcc") is None:
         pytest.skip("gcc not installed")
     from travkan_codegen.verify.feature_parity import build
@@ -69,10 +70,11 @@ def test_generated_extractor_bakes_the_scale(roots):
     scan_wide = read_scan("semantickitti", next(iter(sorted(wide.glob("sequences/00/velodyne/*.bin")))))
     one = build("tkscale1", PolarGrid(), "geom+remission")
     wide_c = build("tkscale256", PolarGrid(), "geom+remission", intensity_scales={"rem": FACTOR})
-    r1 = one.features(one.points(scan.xyz, scan.remission))
-    r256 = wide_c.features(wide_c.points(scan_wide.xyz, scan_wide.remission))
-    np.testing.assert_array_equal(r1.valid, r256.valid)
-    np.testing.assert_array_equal(r1.features, r256.features)
+    for dtype in (np.float32, np.float64):
+        r1 = one.features(one.points(scan.xyz, scan.remission, dtype=dtype))
+        r256 = wide_c.features(wide_c.points(scan_wide.xyz, scan_wide.remission, dtype=dtype))
+        np.testing.assert_array_equal(r1.valid, r256.valid)
+        np.testing.assert_array_equal(r1.features, r256.features)
     ids, ref = compute_features(scan)
     rem = slice(22, 29)  # the intensity columns: the same float64 operations as features.py
     np.testing.assert_allclose(r256.features[ids][:, rem], ref[:, rem], rtol=1e-9, atol=1e-12)

@@ -1,23 +1,18 @@
-/* Fixed C of every generated feature extractor, once per precision of the points: the two O(n)
- * passes that bin the points into cells (counting sort) and give the scene normal.
- * Placeholders: see contract.h.
+/* Fixed C of every generated feature extractor: the float64 path's two O(n) passes that bin the
+ * points into cells (counting sort) and give the scene normal, bit-for-bit grid.py's binning
+ * (the float32 path's are f32/bin.c).  Placeholders: see contract.h.
  *
  * Needs: workspace.c (tk_feat_ws), finite.c, cell_of.c and eig3.c (their functions).
  */
 #include "workspace.c"
-#ifdef LINT_F64
-#define tk_feat_finite_fp tk_feat_finite_f64
-#else
-#define tk_feat_finite_fp tk_feat_finite_f32
-#endif
-int tk_feat_finite_fp(fp_real v);
+int tk_feat_finite_f64(double v);
 tk_feat_cell_t tk_feat_cell_of(double x, double y);
-void tk_feat_scene_normal(const double cov_sum[6], size_t n, double s[3]);
+void tk_feat_scene_normal_f64(const double cov_sum[6], size_t n, double s[3]);
 /* ---- copied into the generated file from here on ---- */
 /* Two O(n) passes: cell id of each point and counts (with the scene mean), then the counting
  * sort of point indices by cell (with the scene's centred second moments).  Returns the
  * scene normal in s. */
-static void tk_feat_bin_fp(const fp_real *pts, size_t n, tk_feat_ws w, tk_features_scan_stats *st, double s[3])
+static void tk_feat_bin_f64(const double *pts, size_t n, tk_feat_ws w, tk_features_scan_stats *st, double s[3])
 {
     double sum[3] = {0.0, 0.0, 0.0}, mean[3], cov[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     size_t i, n_finite = 0;
@@ -26,10 +21,10 @@ static void tk_feat_bin_fp(const fp_real *pts, size_t n, tk_feat_ws w, tk_featur
         w.start[c] = 0u;
     }
     for (i = 0; i < n; ++i) {
-        const fp_real *p = pts + i * GEN_STRIDE_U;
+        const double *p = pts + i * GEN_STRIDE_U;
         int ok = 1, k;
         for (k = 0; k < GEN_STRIDE; ++k) {
-            ok &= tk_feat_finite_fp(p[k]);
+            ok &= tk_feat_finite_f64(p[k]);
         }
         if (!ok) {
             w.cell[i] = (tk_feat_cell_t)TK_FEATURES_NONFINITE;
@@ -56,7 +51,7 @@ static void tk_feat_bin_fp(const fp_real *pts, size_t n, tk_feat_ws w, tk_featur
     }
     /* after the scatter, start[c] is the end of cell c (= the start of cell c + 1) */
     for (i = 0; i < n; ++i) {
-        const fp_real *p = pts + i * GEN_STRIDE_U;
+        const double *p = pts + i * GEN_STRIDE_U;
         double dx, dy, dz;
         tk_feat_cell_t cell = w.cell[i];
         if (cell == (tk_feat_cell_t)TK_FEATURES_NONFINITE) {
@@ -76,5 +71,5 @@ static void tk_feat_bin_fp(const fp_real *pts, size_t n, tk_feat_ws w, tk_featur
             w.start[cell] += 1u;
         }
     }
-    tk_feat_scene_normal(cov, n_finite, s);
+    tk_feat_scene_normal_f64(cov, n_finite, s);
 }

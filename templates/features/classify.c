@@ -2,7 +2,7 @@
  * cell, the valid cells going through the caller's model in chunks.  Placeholders: see contract.h.
  * (tk_features_classify_scan_fp is tk_features_classify_scan for f32 and ..._f64 for f64.)
  *
- * Needs: workspace.c and sink.c, zero.c and run.c (their functions).
+ * Needs: workspace.c and sink.c, zero.c, chunk.c and run.c (their functions).
  */
 #include "workspace.c"
 #include "sink.c"
@@ -20,6 +20,7 @@
 #define model_fp model_f32
 #endif
 void tk_feat_zero(double *features, unsigned char *valid);
+void tk_feat_flush_fp(tk_feat_sink *sk);
 int tk_feat_run_fp(const fp_real *points, size_t n_points, void *ws, size_t ws_bytes, size_t need,
                    tk_feat_sink *sink, unsigned char *valid, tk_features_scan_stats *stats);
 int tk_features_classify_scan_fp(const fp_real *TK_FEATURES_RESTRICT points, size_t n_points,
@@ -63,7 +64,7 @@ int tk_features_classify_scan_fp(const fp_real *TK_FEATURES_RESTRICT points, siz
     if (rc < 0) {
         return rc;
     }
-    tk_feat_flush(&sink);
+    tk_feat_flush_fp(&sink);
     if (sink.model_flags != 0) {
         rc |= TK_FEATURES_WARN_MODEL;
     }

@@ -21,58 +21,6 @@ typedef struct {
     int model_flags;
 } tk_feat_sink;
 
-/* One chunk of cells through the model; P(traversable) = softmax(logits)[1]. */
-static void tk_feat_flush(tk_feat_sink *sk)
-{
-    size_t k;
-    if (sk->n == 0u) {
-        return;
-    }
-    if (sk->model_f32 != NULL) {
-#ifdef TK_FEATURES_CLASSIFY_NORMALIZE
-        tk_features_normalize_f32(sk->x_f32, sk->n);
-#endif
-        sk->model_flags |= sk->model_f32(sk->x_f32, sk->logits_f32, sk->n);
-        for (k = 0; k < sk->n; ++k) {
-            const float d = sk->logits_f32[2u * k] - sk->logits_f32[2u * k + 1u];
-            sk->prob_f32[sk->cell[k]] = 1.0f / (1.0f + expf(d));
-        }
-    } else {
-#ifdef TK_FEATURES_CLASSIFY_NORMALIZE
-        tk_features_normalize_f64(sk->x_f64, sk->n);
-#endif
-        sk->model_flags |= sk->model_f64(sk->x_f64, sk->logits_f64, sk->n);
-        for (k = 0; k < sk->n; ++k) {
-            const double d = sk->logits_f64[2u * k] - sk->logits_f64[2u * k + 1u];
-            sk->prob_f64[sk->cell[k]] = 1.0 / (1.0 + exp(d));
-        }
-    }
-    sk->n = 0u;
-}
-
-static void tk_feat_put(tk_feat_sink *sk, uint32_t c, const double f[GEN_DIM])
-{
-    size_t k;
-    if (sk->dense != NULL) {
-        for (k = 0; k < GEN_DIM_U; ++k) {
-            sk->dense[(size_t)c * GEN_DIM_U + k] = f[k];
-        }
-        return;
-    }
-    for (k = 0; k < GEN_DIM_U; ++k) {
-        if (sk->model_f32 != NULL) {
-            sk->x_f32[sk->n * GEN_DIM_U + k] = (float)f[k];
-        } else {
-            sk->x_f64[sk->n * GEN_DIM_U + k] = f[k];
-        }
-    }
-    sk->cell[sk->n] = c;
-    sk->n += 1u;
-    if (sk->n == TK_FEATURES_CHUNK) {
-        tk_feat_flush(sk);
-    }
-}
-
 static void tk_feat_sink_init(tk_feat_sink *sk)
 {
     sk->dense = NULL;

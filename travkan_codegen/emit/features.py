@@ -29,6 +29,66 @@ from . import write_files
 from .env import FLAGS_PARITY, PRECISION, check_c_identifier, expand, render, templates_dir
 from .literals import c_float
 
+F32_BOUND_EXP = 20  # the float32 path skips points with a field >= 2^20 (m, or channel full scales)
+F32_SUM_BLOCK = 64  # points per partial sum of the float32 path's moments
+MAX_F32_SECTORS = 4096  # the float32 binning's sector tables grow with the sectors
+# The float32 path against the float64 one (features.py's values), per column (a base name, the
+# _ref name of the reference convention, or a channel's statistic): with u = 2^-24,
+#   |f32 - f64| <= s u (A + R |v| + C k)
+# where v is the column's value before ln(|v| + 1e-4) (so s = 1 / (|v| + 1e-4), the derivative of
+# that log, for columns 0-16; v = f64 and s = 1 for the others) and k the cell's conditioning of the
+# column's underlying quantity: "normal", the eigenvector, lambda_3 / (lambda_2 - lambda_1);
+# "radial", the planar range's variance, dr^2 / var(rho); "lambda1", a ratio to the smallest
+# eigenvalue, u (lambda_3 / lambda_1) |v| (lambda_1 is a Rayleigh quotient, good to u^2 lambda_3).
+# Fitted (linear programming) on the shared KITTI frames, simulated HDL-64 and OS-128 scans and the
+# near-degenerate, far and 1e5-point cells of tests/test_cfeatures_f32.py, then 4x, rounded up
+# (docs/c-features.md "Single precision").  z and channel extrema are exact.
+F32_BOUND: dict[str, tuple[float, float, float, str | None]] = {
+    "linearity": (500, 100, 0, None), "planarity": (100, 2000, 0, None), "sphericity": (100, 2000, 0, None),
+    "omnivariance": (400, 100, 0, None), "anisotropy": (200, 100, 0, None), "eigenentropy": (200, 400, 0, None),
+    "sum_of_eigenvalues": (100, 1000, 0, None), "curvature": (100, 1000, 0, None),
+    "angle": (100, 1000, 10, "normal"), "goodness_of_fit": (100, 1000, 10, "normal"),
+    "roughness": (100, 2000, 0, None), "nvx": (400, 2000, 20, "normal"), "nvy": (400, 2000, 20, "normal"),
+    "nvz": (400, 2000, 20, "normal"), "unevenness": (20, 20, 0, None), "surface_density": (20, 100, 0, None),
+    "z_diff": (300, 300, 0, None), "z_ave": (50, 50, 0, None), "z_var": (100, 1000, 0, None),
+    "z_std": (100, 1000, 0, None), "z_min": (0, 0, 0, None), "z_max": (0, 0, 0, None),
+    "min": (0, 0, 0, None), "max": (0, 0, 0, None), "mean": (20, 50, 0, None), "var": (20, 200, 0, None),
+    "disp": (20, 1000, 0, None), "rad_slope": (100, 5000, 1000, "radial"), "rad_corr": (700, 100, 20, "radial"),
+    "linearity_ref": (600, 600, 400000, "lambda1"), "planarity_ref": (10000, 600, 20000, "lambda1"),
+    "sphericity_ref": (100, 600, 20000, "lambda1"), "anisotropy_ref": (100, 600, 20000, "lambda1"),
+    "omnivariance_ref": (100, 200, 0, None), "eigenentropy_ref": (600, 400, 0, None),
+    "curvature_ref": (100, 100, 0, None),
+}
+F32_U = 2.0**-24
+
+
+def f32_bound_key(column: str) -> str:
+    """The F32_BOUND entry of a column: itself, or a channel column's statistic (rem_var -> var)."""
+    return column if column in F32_BOUND else column.split("_", 1)[1]
+
+
+def f32_tolerance(columns: Sequence[str], f64: np.ndarray, eigenvalues: np.ndarray, var_rho: np.ndarray,
+                  grid: PolarGrid) -> np.ndarray:
+    """The F32_BOUND tolerance of every value of ``f64`` ([m, d] table-form features of m cells):
+    ``eigenvalues`` [m, 3] (ascending) and ``var_rho`` [m] are each cell's float64 covariance
+    eigenvalues and variance of planar range (``verify.feature_parity.cell_conditioning``)."""
+    f64 = np.asarray(f64, dtype=np.float64)
+    lam = np.maximum(np.asarray(eigenvalues, dtype=np.float64), F.EIG_FLOOR)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kappa = {
+            "normal": lam[:, 2] / np.maximum(lam[:, 1] - lam[:, 0], np.finfo(float).tiny),
+            "radial": grid.dr**2 / np.maximum(np.asarray(var_rho, dtype=np.float64), np.finfo(float).tiny),
+            "lambda1": F32_U * lam[:, 2] / lam[:, 0],
+        }
+    tol = np.empty_like(f64)
+    for j, name in enumerate(columns):
+        A, R, C, kind = F32_BOUND[f32_bound_key(name)]
+        logged = name.removesuffix("_ref") in F.GEOMETRIC
+        v = np.abs(np.exp(f64[:, j]) - F.LOG_EPS) if logged else np.abs(f64[:, j])
+        k = np.zeros_like(v) if kind is None else kappa[kind] * (v if kind == "lambda1" else 1.0)
+        tol[:, j] = F32_U * (A + R * v + C * k) * (np.exp(-f64[:, j]) if logged else 1.0)
+    return tol
+
 MAX_POINTS = 0xFFFFFFFE  # point indices and counts are uint32 in the workspace
 # atan(t) ~ t * sum_k ATAN_POLY[k] t^(2k) on [0, 1]: a least-squares fit on 40001 Chebyshev
 # nodes (fit_atan_poly); fixed here so emission does not depend on the machine's LAPACK.
@@ -127,6 +187,80 @@ def _margins(grid: PolarGrid) -> tuple[float, float]:
     return 8.0 * ring_err, 8.0 * sector_err
 
 
+def _f32_pair(v: Any) -> tuple[float, float]:
+    """A high-precision value as float32 head + tail (hi + lo to ~2^-48 relative)."""
+    hi = float(np.float32(float(v)))
+    return hi, float(np.float32(float(v - hi)))
+
+
+def f32_tolerances(grid: PolarGrid) -> tuple[float, float]:
+    """(ring, sector) distances within which the float32 binning decides a boundary exactly
+    (templates/features/f32/cell_of.c): 8x the worst float32 error of u = (sqrtf(r2) - r_min) / dr
+    in ring units (r2, sqrtf, the subtraction and 1/dr: 3 ulp of rho, 2 of u) and of the
+    pseudo-angle |y| / (|x| + |y|) against its float32 boundary (2 ulp + half an ulp)."""
+    eps = 2.0**-24
+    ring = 8.0 * eps * (3.0 * grid.r_max / grid.dr + 2.0 * grid.rings)
+    return ring, 8.0 * 2.5 * eps
+
+
+@lru_cache(maxsize=8)
+def sector_table(grid: PolarGrid) -> dict[str, Any]:
+    """The float32 binning's tables (templates/features/f32/cell_of.c).  In quadrant q the
+    pseudo-angle f = tan(a) / (1 + tan(a)) of the angle a past q * pi/2 grows from 0 to 1, at least
+    half as fast as a; bins of width 1/K centred on b/K (b = 0..K: bin = (int)(f K + 0.5)) hold at most
+    one sector boundary each when K >= 2 / dtheta, and K, a power of two, is doubled until no
+    boundary lies within 4x the sector tolerance of a bin edge (there, a point could fall in either
+    bin).  Returns K, per bin the sector at its start ("base") and the float32 pseudo-angle of the
+    boundary inside it ("edge", 2 where none), and per sector boundary k its direction
+    (cos, sin)(k dtheta) as float32 head and tail ("boundary": cos_hi, cos_lo, sin_hi, sin_lo)."""
+    import mpmath
+
+    if grid.sectors > MAX_F32_SECTORS:
+        raise InputError(f"--grid: {grid.sectors} sectors; the float32 binning tables support at most {MAX_F32_SECTORS}")
+    tol = f32_tolerances(grid)[1]
+    with mpmath.workdps(40):
+        theta = [2 * mpmath.pi * k / grid.sectors for k in range(grid.sectors)]
+        fracs = []
+        for q in range(4):
+            ks = range(q * grid.sectors // 4 + 1, -(-(q + 1) * grid.sectors // 4))
+            fracs.append([(k, float(np.float32(float(mpmath.sin(theta[k] - q * mpmath.pi / 2) / (
+                mpmath.sin(theta[k] - q * mpmath.pi / 2) + mpmath.cos(theta[k] - q * mpmath.pi / 2)))))) for k in ks])
+        boundary = [v for t in theta for v in (*_f32_pair(mpmath.cos(t)), *_f32_pair(mpmath.sin(t)))]
+    bins = 1 << max(2, math.ceil(math.log2(2.0 / grid.dtheta)))
+    while any(abs(f * bins - math.floor(f * bins) - 0.5) * 1.0 / bins < 4 * tol for q in fracs for _, f in q):
+        bins *= 2
+    base: list[int] = []
+    edge: list[float] = []
+    for q in range(4):
+        first = q * grid.sectors // 4  # the sector holding the angle q * pi/2
+        for b in range(bins + 1):
+            lo, hi = (b - 0.5) / bins, (b + 0.5) / bins
+            inside = [f for _, f in fracs[q] if lo < f < hi]
+            if len(inside) > 1:
+                raise AssertionError(f"sector_table: bin {b} of quadrant {q} holds {len(inside)} boundaries")
+            base.append(first + sum(f <= lo for _, f in fracs[q]))
+            edge.append(inside[0] if inside else 2.0)
+    return {"bins": bins, "base": base, "edge": edge, "boundary": boundary}
+
+
+def ring_boundaries(grid: PolarGrid) -> list[float]:
+    """The squared radius of every ring boundary as float32 head and tail: r_min, r_min + k dr as
+    grid.py's floor((rho - r_min) / dr) places them, and r_max (the annulus ends, both exclusive)."""
+    from fractions import Fraction
+
+    radii = [Fraction(grid.r_min)] + [Fraction(grid.r_min) + k * Fraction(grid.dr) for k in range(1, grid.rings)]
+    radii.append(Fraction(grid.r_max))
+    return [v for r in radii for v in _f32_pair(Fraction(r * r))]
+
+
+def field_limits(stride: int, channel_inv: Sequence[float]) -> list[str]:
+    """The float32 path's bound of each point field, as the C tests it: (bits of 2^E) << 1, the
+    magnitude bits shifted out of the sign.  Coordinates: E = F32_BOUND_EXP; a channel read times
+    the reciprocal of its full scale gets E lowered so that the scaled value stays below 2^F32_BOUND_EXP."""
+    exps = [F32_BOUND_EXP] * 3 + [F32_BOUND_EXP - max(0, math.ceil(math.log2(inv))) for inv in channel_inv]
+    return [f"0x{((127 + max(e, -126)) << 24) & 0xFFFFFFFF:08x}u" for e in exps[:stride]]
+
+
 def resolve_scales(feats: list[str], model_scales: Mapping[str, float], override: Mapping[str, float] | None) -> dict:
     """The full scale of each channel the features use: the override's, else the model's, else 1."""
     return scales_for(feats, {**model_scales, **(override or {})}, "--intensity-scale")
@@ -164,6 +298,30 @@ def _selftest_cloud(grid: PolarGrid, stride: int) -> np.ndarray:
     return np.concatenate([xyz, channels], axis=1).astype(np.float32)
 
 
+def _round_up(v: float, digits: int = 3) -> float:
+    """v rounded up to ``digits`` significant digits (a tolerance printed short, never tighter)."""
+    e = math.floor(math.log10(v)) - digits + 1
+    r = float(f"{math.ceil(v / 10.0**e)}e{e}")
+    return r if r >= v else float(f"{math.ceil(v / 10.0**e) + 1}e{e}")
+
+
+def cell_conditioning(points: np.ndarray, grid: PolarGrid, cell_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each listed cell's float64 covariance eigenvalues [m, 3] and variance of planar range [m]
+    (the conditioning F32_BOUND refers to), from points [n, >= 3]."""
+    xyz = np.ascontiguousarray(np.asarray(points, dtype=np.float64)[:, :3])
+    b = grid.bin(xyz)
+    keep = np.isin(b.cell_ids, cell_ids)
+    seg = b.segment_of_points()
+    p = xyz[b.order]
+    mean = np.add.reduceat(p, b.starts, axis=0) / b.counts[:, None]
+    d = p - mean[seg]
+    cov = np.add.reduceat(d[:, :, None] * d[:, None, :], b.starts, axis=0) / b.counts[:, None, None]
+    rho = np.hypot(p[:, 0], p[:, 1])
+    dr = rho - (np.add.reduceat(rho, b.starts) / b.counts)[seg]
+    var_rho = np.add.reduceat(dr * dr, b.starts) / b.counts
+    return np.linalg.eigvalsh(cov)[keep], var_rho[keep]
+
+
 def selftest_context(grid: PolarGrid, feats: list[str], stride: int, scales: Mapping[str, float]) -> dict[str, Any]:
     """Golden vectors for NAME_features_selftest: the cloud, its valid cells and their features
     by features.py at the baked intensity scales (rounded to 12 significant digits so the literals
@@ -187,6 +345,10 @@ def selftest_context(grid: PolarGrid, feats: list[str], stride: int, scales: Map
         "cells": [int(c) for c in ids],
         "counts": [int(counts[c]) for c in ids],
         "expected": [[float(f"{v:.12g}") for v in row] for row in expected],
+        # plus the goldens' own 12-digit rounding; 3 significant digits, rounded up
+        "f32_tol": [[_round_up(t + 1e-11 * abs(e) + 1e-12) for t, e in zip(trow, erow)]
+                    for trow, erow in zip(f32_tolerance(feats, expected, *cell_conditioning(wide, grid, ids), grid),
+                                          expected)],
     }
 
 
@@ -220,6 +382,9 @@ def features_context(
     )
     selftest = selftest_context(grid, feats, stride, scales)
     tokens = _generation_tokens(grid, len(feats), stride, selftest)
+    slots = {p: i for i, p in enumerate(prefixes)}
+    channel_inv = [inverse(scales)[p] for p in prefixes]
+    sectors = sector_table(grid)
     return {
         "name": name,
         "NAME": name.upper(),
@@ -240,10 +405,10 @@ def features_context(
         "ring_area": [float(a) for a in grid.ring_area(range(grid.rings))],
         "features": feats,
         "log_features": log_features,
-        "needs_clip1": any(f == "angle" or f.endswith("_rad_corr") for f in feats),
         "channels": channels,
         "channel_scales": [{"name": CHANNELS[p], "macro": CHANNELS[p].upper(), "scale": scales[p],
-                            "inv": inverse(scales)[p]} for p in prefixes],
+                            "inv": inverse(scales)[p], "mul_f32": f" * {c_float(inverse(scales)[p], 'f32')}"}
+                           for p in prefixes],
         "channels_doc": "x, y, z, remission" + (", reflectivity" if stride == 5 else ""),
         "stride": stride,
         "cell_type": "uint16_t" if small else "uint32_t",
@@ -262,21 +427,70 @@ def features_context(
         "flags": " ".join(FLAGS_PARITY),
         "selftest": selftest,
         "c_tokens": tokens,
-        "formulas": _expand_formulas(name, feats, {p: i for i, p in enumerate(prefixes)}, tokens),
-        "precisions": [{"name": p, "T": T, "tokens": {
-            PRECISION: p, "fp_real": T, "REAL_ZERO": "0.0f" if p == "f32" else "0.0",
-            "tk_features_classify_scan_fp": f"{name}_features_classify_scan{'' if p == 'f32' else '_f64'}"}}
-            for p, T in (("f32", "float"), ("f64", "double"))],
+        "f64": _precision_context(name, "f64", feats, slots, tokens, log_features),
+        "f32": _precision_context(name, "f32", feats, slots, tokens, log_features),
+        "sector_bins": sectors["bins"],
+        "sector_base": sectors["base"],
+        "sector_edge": sectors["edge"],
+        "sector_boundary": sectors["boundary"],
+        "ring_boundary": ring_boundaries(grid),
+        "field_limits": field_limits(stride, channel_inv),
+        "bound_exp": F32_BOUND_EXP,
+        "sum_block": F32_SUM_BLOCK,
+    }
+
+
+def _precision_tokens(name: str, p: str) -> dict[str, str]:
+    """Values of the precision placeholders of templates/features/*.c (see features/contract.h):
+    libm's functions in float64, the extractor's own in float32 (features/f32/)."""
+    f32 = p == "f32"
+
+    def lit(v: float) -> str:
+        return c_float(v, p)
+
+    return {
+        PRECISION: p, "fp_real": "float" if f32 else "double", "fp_bits": "uint32_t" if f32 else "uint64_t",
+        "REAL_ZERO": lit(0.0), "REAL_ONE": lit(1.0),
+        "REAL_EXP_SHIFT": "23" if f32 else "52", "REAL_EXP_FIELD": "0xffu" if f32 else "0x7ffu",
+        "REAL_EXP_BIAS": "127" if f32 else "1023",
+        "REAL_JACOBI_TINY": lit(3e-16 if f32 else 1e-33), "REAL_THETA_BIG": lit(1e4 if f32 else 1e8),
+        "REAL_DISP_EPS": lit(F.DISP_EPS), "REAL_CHANNEL_VAR_EPS": lit(F.CHANNEL_VAR_EPS),
+        "fp_sqrt": "sqrtf" if f32 else "sqrt", "fp_fabs": "fabsf" if f32 else "fabs",
+        "fp_log": f"{name}_feat_log_f32" if f32 else "log", "fp_cbrt": f"{name}_feat_cbrt_f32" if f32 else "cbrt",
+        "fp_widen": f"{name}_feat_widen" if f32 else "(double)",
+        "tk_feat_exp_fp": f"{name}_feat_exp_f32" if f32 else "exp",
+        "tk_features_classify_scan_fp": f"{name}_features_classify_scan{'' if f32 else '_f64'}",
+    }
+
+
+def _precision_context(name: str, p: str, feats: list[str], slots: dict[str, int], gen: dict[str, str],
+                       log_features: list[str]) -> dict[str, Any]:
+    """One precision's part of the template context: its tokens, its expanded formulas and which of
+    the optional functions they call (an unused static function would not compile -Werror)."""
+    tokens = _precision_tokens(name, p)
+    formulas = _expand_formulas(name, feats, slots, {**gen, **tokens})
+    text = " ".join(formulas)
+    angle = f"{name}_feat_angle_{p}" in text
+    return {
+        "name": p, "T": tokens["fp_real"], "tokens": tokens, "formulas": formulas, "log": tokens["fp_log"],
+        "needs": {"angle": angle, "clip1": f"{name}_feat_clip1_{p}" in text or (angle and p == "f64"),
+                  "log": bool(log_features) or tokens["fp_log"] + "(" in text,
+                  "cbrt": tokens["fp_cbrt"] + "(" in text},
     }
 
 
 def _generation_tokens(grid: PolarGrid, dim: int, stride: int, selftest: dict[str, Any]) -> dict[str, str]:
     """Values of the GEN_ placeholders of templates/features/*.c (see features/contract.h)."""
     ring_margin, sector_margin = _margins(grid)
+    ring_tol, sector_tol = f32_tolerances(grid)
+    bins = sector_table(grid)["bins"]
     n_points, n_cells = selftest["n_points"], len(selftest["cells"])
 
     def f64(v: float) -> str:
         return c_float(v, "f64")
+
+    def f32(v: float) -> str:
+        return c_float(v, "f32")
 
     return {
         "GEN_RINGS_U": f"{grid.rings}u", "GEN_LAST_RING_U": f"{grid.rings - 1}u", "GEN_SECTORS_U": f"{grid.sectors}u",
@@ -288,9 +502,12 @@ def _generation_tokens(grid: PolarGrid, dim: int, stride: int, selftest: dict[st
         "GEN_RING_MARGIN_LO": f64(ring_margin), "GEN_RING_MARGIN_HI": f64(1.0 - ring_margin),
         "GEN_SECTOR_MARGIN_LO": f64(sector_margin), "GEN_SECTOR_MARGIN_HI": f64(1.0 - sector_margin),
         "GEN_PI": f64(math.pi), "GEN_HALF_PI": f64(0.5 * math.pi),
-        "GEN_DISP_EPS": f64(F.DISP_EPS), "GEN_CHANNEL_VAR_EPS": f64(F.CHANNEL_VAR_EPS),
+        "GEN_INV_DR_F32": f32(1.0 / grid.dr), "GEN_R_MIN_F32": f32(grid.r_min),
+        "GEN_SECTOR_BINS_U": f"{bins}u", "GEN_SUM_BLOCK_U": f"{F32_SUM_BLOCK}u", "GEN_RINGS_I": str(grid.rings),
+        "GEN_RING_TOL_F32": f32(ring_tol), "GEN_SECTOR_TOL_F32": f32(sector_tol),
+        "GEN_R_LO2_F32": f32(grid.r_min**2 * (1 - 2.0**-18)), "GEN_R_HI2_F32": f32(grid.r_max**2 * (1 + 2.0**-18)),
         "GEN_ST_POINTS": str(n_points), "GEN_ST_POINTS_U": f"{n_points}u", "GEN_ST_POINTS_F64": f"{n_points}.0",
-        "GEN_ST_CELLS": str(n_cells), "GEN_ST_CELLS_U": f"{n_cells}u",
+        "GEN_ST_CELLS": str(n_cells), "GEN_ST_CELLS_U": f"{n_cells}u", "GEN_ST_MAX_COUNT": str(max(selftest["counts"])),
     }
 
 

@@ -95,6 +95,22 @@ class CFeatures:
             raise AssertionError("the extractor wrote past the declared workspace size")
         return CResult(int(rc), feats, valid.astype(bool) if valid.max(initial=0) <= 1 else valid, self._stats(st))
 
+    def point_cells(self, points: np.ndarray) -> np.ndarray:
+        """Each point's cell id as the extractor binned it (read back from its workspace), -1 for a
+        point outside the annulus or skipped."""
+        n = points.shape[0]
+        need = self.workspace_bytes(n)
+        ws = np.zeros(need // 8 + 1, dtype=np.uint64)
+        r = self.features(points, ws=ws, ws_bytes=need)
+        if r.rc < 0:
+            raise AssertionError(f"extractor returned {r.rc}")
+        small = self.ctx["cell_bytes"] == 2
+        off = (self.n_cells + 1) * 4 + n * 4
+        cells = np.frombuffer(ws.tobytes()[off:off + self.ctx["cell_bytes"] * n],
+                              dtype=np.uint16 if small else np.uint32).astype(np.int64)
+        cells[cells >= self.n_cells] = -1  # the OUTSIDE / NONFINITE sentinels
+        return cells
+
     def classify(self, points: np.ndarray, model: str, ws_bytes: int | None = None) -> tuple[int, np.ndarray, np.ndarray, dict]:
         """NAME_classify_scan[_f64] with a model compiled into the module (by its C name)."""
         pts = np.ascontiguousarray(points)
