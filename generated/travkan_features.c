@@ -803,13 +803,13 @@ static int travkan_feat_past_sector(float x, float y, uint32_t k)
 static uint32_t travkan_feat_cell_of_f32(float x, float y, float r2)
 {
     const float ax = fabsf(x), ay = fabsf(y);
-    const float u = (sqrtf(r2) - 3.0f) * 1.7297298f;
-    const int32_t k = (int32_t)(u + 0.5f);  /* the nearest ring boundary (u > -0.5) */
-    const float fr = u - (float)k;
-    int32_t ring = fr < 0.0f ? k - 1 : k;
+    const float u = (sqrtf(r2) - 3.0f) * 1.7297298f;  /* > -1/2: r2 is near the annulus */
+    int32_t ring = (int32_t)u;
     uint32_t quadrant, bin, sector;
-    float frac, edge;
-    if (fabsf(fr) < 0.00016001108f) {
+    float frac, d;
+    if (fabsf((u - (float)ring) - 0.5f) > 0.5f - 0.00016001108f) {
+        /* within the tolerance of boundary k (below u: ring; above: ring + 1; u < 0 truncates to 0) */
+        const int32_t k = u - (float)ring > 0.5f ? ring + 1 : (u < 0.0f ? 0 : ring);
         ring = travkan_feat_past_ring(x, y, k) ? k : k - 1;
     }
     if (ring < 0 || ring >= 64) {
@@ -823,11 +823,11 @@ static uint32_t travkan_feat_cell_of_f32(float x, float y, float r2)
     frac = ((quadrant & 1u) != 0u ? ax : ay) / (ax + ay);
     bin = quadrant * (64u + 1u) + (uint32_t)(frac * (float)64u + 0.5f);
     sector = travkan_feat_sector_base[bin];
-    edge = travkan_feat_sector_edge[bin];
-    if (fabsf(frac - edge) < 1.1920929e-06f) {
+    d = frac - travkan_feat_sector_edge[bin];
+    if (fabsf(d) < 1.1920929e-06f) {
         sector += (uint32_t)travkan_feat_past_sector(x, y, sector + 1u);
     } else {
-        sector += (uint32_t)(frac >= edge);
+        sector += (uint32_t)(d >= 0.0f);
     }
     return sector * 64u + (uint32_t)ring;
 }
@@ -841,17 +841,76 @@ static double travkan_feat_pow2_f64(int e)
     return b.f;
 }
 
+/* One Jacobi rotation zeroing a_pq (r the third index), accumulated into v; 0 when a_pq is below
+ * 1e-33 * |a_pp a_qq|, the size at which it cannot change a diagonal entry (so small
+ * eigenvalues keep Jacobi's relative accuracy).  Called with constant indices, so that the
+ * compiler keeps a and v in registers. */
+static inline int travkan_feat_rotate_f64(double a[3][3], double v[3][3], int p, int q, int r)
+{
+    const double apq = a[p][q], app = a[p][p], aqq = a[q][q];
+    double theta, t, c, s, arp, arq;
+    int k;
+    if (apq * apq <= 1e-33 * fabs(app * aqq)) {
+        a[p][q] = 0.0;
+        a[q][p] = 0.0;
+        return 0;
+    }
+    theta = (aqq - app) / ((double)2 * apq);
+    if (fabs(theta) > 100000000.0) {
+        /* late sweeps: t = 1/(2 theta) and c = 1 - t^2/2 are exact to the last bit */
+        t = (double)0.5 / theta;
+        c = 1.0 - (double)0.5 * (t * t);
+    } else {
+        t = 1.0 / (fabs(theta) + sqrt(theta * theta + 1.0));
+        if (theta < 0.0) {
+            t = -t;
+        }
+        c = 1.0 / sqrt(t * t + 1.0);
+    }
+    s = t * c;
+    a[p][p] = app - t * apq;
+    a[q][q] = aqq + t * apq;
+    a[p][q] = 0.0;
+    a[q][p] = 0.0;
+    arp = a[r][p];
+    arq = a[r][q];
+    a[r][p] = c * arp - s * arq;
+    a[p][r] = a[r][p];
+    a[r][q] = s * arp + c * arq;
+    a[q][r] = a[r][q];
+    for (k = 0; k < 3; ++k) {
+        const double vkp = v[k][p], vkq = v[k][q];
+        v[k][p] = c * vkp - s * vkq;
+        v[k][q] = s * vkp + c * vkq;
+    }
+    return 1;
+}
+
+/* Swap eigenpairs i and i + 1 when w[i + 1] < w[i]: three of them sort ascending, stably. */
+static inline void travkan_feat_order_f64(double w[3], double v[3][3], int i)
+{
+    int k;
+    if (w[i + 1] < w[i]) {
+        const double tw = w[i];
+        w[i] = w[i + 1];
+        w[i + 1] = tw;
+        for (k = 0; k < 3; ++k) {
+            const double tv = v[k][i];
+            v[k][i] = v[k][i + 1];
+            v[k][i + 1] = tv;
+        }
+    }
+}
+
 /* Symmetric 3x3 eigen-solver: cyclic Jacobi, at most JACOBI_SWEEPS sweeps (3x3 converges in
  * 4-6), on the matrix scaled by a power of two to a largest entry in [1, 4): exact, so the
  * rotations are those of the unscaled matrix, and no product over- or underflows (the single
- * precision path's cells may hold entries up to 2^82).  A rotation is skipped when a_pq^2 is
- * below 1e-33 * |a_pp a_qq|, the size at which it cannot change a diagonal entry;
- * this keeps Jacobi's relative accuracy for small eigenvalues.  a: xx, xy, xz, yy, yz, zz.
- * Out: w ascending (ties keep axis order), v[k][i] = component k of the eigenvector of w[i]. */
+ * precision path's cells may hold entries up to 2^42).  a: xx, xy, xz, yy, yz, zz.  Out: w
+ * ascending (ties keep axis order), v[k][i] = component k of the eigenvector of w[i]. */
 static void travkan_feat_eig3_f64(const double a6[6], double w[3], double v[3][3])
 {
-    double a[3][3], amax = 0.0, scale, unscale;
-    int sweep, p, q, r, k, i, j, e;
+    double a[3][3], u[3][3], amax = 0.0, scale, unscale;
+    int sweep, k, i, e;
     union { double f; uint64_t u; } b;
     for (k = 0; k < 6; ++k) {
         const double m = fabs(a6[k]);
@@ -867,71 +926,26 @@ static void travkan_feat_eig3_f64(const double a6[6], double w[3], double v[3][3
     a[1][0] = a[0][1]; a[2][0] = a[0][2]; a[2][1] = a[1][2];
     for (k = 0; k < 3; ++k) {
         for (i = 0; i < 3; ++i) {
-            v[k][i] = k == i ? 1.0 : 0.0;
+            u[k][i] = k == i ? 1.0 : 0.0;
         }
     }
     for (sweep = 0; sweep < TRAVKAN_FEATURES_JACOBI_SWEEPS; ++sweep) {
-        int rotated = 0;
-        for (p = 0; p < 2; ++p) {
-            for (q = p + 1; q < 3; ++q) {
-                double apq = a[p][q], app = a[p][p], aqq = a[q][q];
-                double theta, t, c, s;
-                if (apq * apq <= 1e-33 * fabs(app * aqq)) {
-                    a[p][q] = 0.0;
-                    a[q][p] = 0.0;
-                    continue;
-                }
-                rotated = 1;
-                theta = (aqq - app) / ((double)2 * apq);
-                if (fabs(theta) > 100000000.0) {
-                    /* late sweeps: t = 1/(2 theta) and c = 1 - t^2/2 are exact to the last bit */
-                    t = (double)0.5 / theta;
-                    c = 1.0 - (double)0.5 * (t * t);
-                } else {
-                    t = 1.0 / (fabs(theta) + sqrt(theta * theta + 1.0));
-                    if (theta < 0.0) {
-                        t = -t;
-                    }
-                    c = 1.0 / sqrt(t * t + 1.0);
-                }
-                s = t * c;
-                a[p][p] = app - t * apq;
-                a[q][q] = aqq + t * apq;
-                a[p][q] = 0.0;
-                a[q][p] = 0.0;
-                r = 3 - p - q;
-                {
-                    double arp = a[r][p], arq = a[r][q];
-                    a[r][p] = c * arp - s * arq;
-                    a[p][r] = a[r][p];
-                    a[r][q] = s * arp + c * arq;
-                    a[q][r] = a[r][q];
-                }
-                for (k = 0; k < 3; ++k) {
-                    double vkp = v[k][p], vkq = v[k][q];
-                    v[k][p] = c * vkp - s * vkq;
-                    v[k][q] = s * vkp + c * vkq;
-                }
-            }
-        }
+        int rotated = travkan_feat_rotate_f64(a, u, 0, 1, 2);
+        rotated |= travkan_feat_rotate_f64(a, u, 0, 2, 1);
+        rotated |= travkan_feat_rotate_f64(a, u, 1, 2, 0);
         if (!rotated) {
             break;
         }
     }
-    for (i = 0; i < 3; ++i) {
-        w[i] = a[i][i] * unscale;
-    }
-    /* insertion sort, ascending and stable */
-    for (i = 1; i < 3; ++i) {
-        for (j = i; j > 0 && w[j] < w[j - 1]; --j) {
-            double tw = w[j];
-            w[j] = w[j - 1];
-            w[j - 1] = tw;
-            for (k = 0; k < 3; ++k) {
-                double tv = v[k][j];
-                v[k][j] = v[k][j - 1];
-                v[k][j - 1] = tv;
-            }
+    w[0] = a[0][0] * unscale;
+    w[1] = a[1][1] * unscale;
+    w[2] = a[2][2] * unscale;
+    travkan_feat_order_f64(w, u, 0);
+    travkan_feat_order_f64(w, u, 1);
+    travkan_feat_order_f64(w, u, 0);
+    for (k = 0; k < 3; ++k) {
+        for (i = 0; i < 3; ++i) {
+            v[k][i] = u[k][i];
         }
     }
 }
@@ -961,17 +975,76 @@ static float travkan_feat_pow2_f32(int e)
     return b.f;
 }
 
+/* One Jacobi rotation zeroing a_pq (r the third index), accumulated into v; 0 when a_pq is below
+ * 3e-16f * |a_pp a_qq|, the size at which it cannot change a diagonal entry (so small
+ * eigenvalues keep Jacobi's relative accuracy).  Called with constant indices, so that the
+ * compiler keeps a and v in registers. */
+static inline int travkan_feat_rotate_f32(float a[3][3], float v[3][3], int p, int q, int r)
+{
+    const float apq = a[p][q], app = a[p][p], aqq = a[q][q];
+    float theta, t, c, s, arp, arq;
+    int k;
+    if (apq * apq <= 3e-16f * fabsf(app * aqq)) {
+        a[p][q] = 0.0f;
+        a[q][p] = 0.0f;
+        return 0;
+    }
+    theta = (aqq - app) / ((float)2 * apq);
+    if (fabsf(theta) > 10000.0f) {
+        /* late sweeps: t = 1/(2 theta) and c = 1 - t^2/2 are exact to the last bit */
+        t = (float)0.5 / theta;
+        c = 1.0f - (float)0.5 * (t * t);
+    } else {
+        t = 1.0f / (fabsf(theta) + sqrtf(theta * theta + 1.0f));
+        if (theta < 0.0f) {
+            t = -t;
+        }
+        c = 1.0f / sqrtf(t * t + 1.0f);
+    }
+    s = t * c;
+    a[p][p] = app - t * apq;
+    a[q][q] = aqq + t * apq;
+    a[p][q] = 0.0f;
+    a[q][p] = 0.0f;
+    arp = a[r][p];
+    arq = a[r][q];
+    a[r][p] = c * arp - s * arq;
+    a[p][r] = a[r][p];
+    a[r][q] = s * arp + c * arq;
+    a[q][r] = a[r][q];
+    for (k = 0; k < 3; ++k) {
+        const float vkp = v[k][p], vkq = v[k][q];
+        v[k][p] = c * vkp - s * vkq;
+        v[k][q] = s * vkp + c * vkq;
+    }
+    return 1;
+}
+
+/* Swap eigenpairs i and i + 1 when w[i + 1] < w[i]: three of them sort ascending, stably. */
+static inline void travkan_feat_order_f32(float w[3], float v[3][3], int i)
+{
+    int k;
+    if (w[i + 1] < w[i]) {
+        const float tw = w[i];
+        w[i] = w[i + 1];
+        w[i + 1] = tw;
+        for (k = 0; k < 3; ++k) {
+            const float tv = v[k][i];
+            v[k][i] = v[k][i + 1];
+            v[k][i + 1] = tv;
+        }
+    }
+}
+
 /* Symmetric 3x3 eigen-solver: cyclic Jacobi, at most JACOBI_SWEEPS sweeps (3x3 converges in
  * 4-6), on the matrix scaled by a power of two to a largest entry in [1, 4): exact, so the
  * rotations are those of the unscaled matrix, and no product over- or underflows (the single
- * precision path's cells may hold entries up to 2^82).  A rotation is skipped when a_pq^2 is
- * below 3e-16f * |a_pp a_qq|, the size at which it cannot change a diagonal entry;
- * this keeps Jacobi's relative accuracy for small eigenvalues.  a: xx, xy, xz, yy, yz, zz.
- * Out: w ascending (ties keep axis order), v[k][i] = component k of the eigenvector of w[i]. */
+ * precision path's cells may hold entries up to 2^42).  a: xx, xy, xz, yy, yz, zz.  Out: w
+ * ascending (ties keep axis order), v[k][i] = component k of the eigenvector of w[i]. */
 static void travkan_feat_eig3_f32(const float a6[6], float w[3], float v[3][3])
 {
-    float a[3][3], amax = 0.0f, scale, unscale;
-    int sweep, p, q, r, k, i, j, e;
+    float a[3][3], u[3][3], amax = 0.0f, scale, unscale;
+    int sweep, k, i, e;
     union { float f; uint32_t u; } b;
     for (k = 0; k < 6; ++k) {
         const float m = fabsf(a6[k]);
@@ -987,71 +1060,26 @@ static void travkan_feat_eig3_f32(const float a6[6], float w[3], float v[3][3])
     a[1][0] = a[0][1]; a[2][0] = a[0][2]; a[2][1] = a[1][2];
     for (k = 0; k < 3; ++k) {
         for (i = 0; i < 3; ++i) {
-            v[k][i] = k == i ? 1.0f : 0.0f;
+            u[k][i] = k == i ? 1.0f : 0.0f;
         }
     }
     for (sweep = 0; sweep < TRAVKAN_FEATURES_JACOBI_SWEEPS; ++sweep) {
-        int rotated = 0;
-        for (p = 0; p < 2; ++p) {
-            for (q = p + 1; q < 3; ++q) {
-                float apq = a[p][q], app = a[p][p], aqq = a[q][q];
-                float theta, t, c, s;
-                if (apq * apq <= 3e-16f * fabsf(app * aqq)) {
-                    a[p][q] = 0.0f;
-                    a[q][p] = 0.0f;
-                    continue;
-                }
-                rotated = 1;
-                theta = (aqq - app) / ((float)2 * apq);
-                if (fabsf(theta) > 10000.0f) {
-                    /* late sweeps: t = 1/(2 theta) and c = 1 - t^2/2 are exact to the last bit */
-                    t = (float)0.5 / theta;
-                    c = 1.0f - (float)0.5 * (t * t);
-                } else {
-                    t = 1.0f / (fabsf(theta) + sqrtf(theta * theta + 1.0f));
-                    if (theta < 0.0f) {
-                        t = -t;
-                    }
-                    c = 1.0f / sqrtf(t * t + 1.0f);
-                }
-                s = t * c;
-                a[p][p] = app - t * apq;
-                a[q][q] = aqq + t * apq;
-                a[p][q] = 0.0f;
-                a[q][p] = 0.0f;
-                r = 3 - p - q;
-                {
-                    float arp = a[r][p], arq = a[r][q];
-                    a[r][p] = c * arp - s * arq;
-                    a[p][r] = a[r][p];
-                    a[r][q] = s * arp + c * arq;
-                    a[q][r] = a[r][q];
-                }
-                for (k = 0; k < 3; ++k) {
-                    float vkp = v[k][p], vkq = v[k][q];
-                    v[k][p] = c * vkp - s * vkq;
-                    v[k][q] = s * vkp + c * vkq;
-                }
-            }
-        }
+        int rotated = travkan_feat_rotate_f32(a, u, 0, 1, 2);
+        rotated |= travkan_feat_rotate_f32(a, u, 0, 2, 1);
+        rotated |= travkan_feat_rotate_f32(a, u, 1, 2, 0);
         if (!rotated) {
             break;
         }
     }
-    for (i = 0; i < 3; ++i) {
-        w[i] = a[i][i] * unscale;
-    }
-    /* insertion sort, ascending and stable */
-    for (i = 1; i < 3; ++i) {
-        for (j = i; j > 0 && w[j] < w[j - 1]; --j) {
-            float tw = w[j];
-            w[j] = w[j - 1];
-            w[j - 1] = tw;
-            for (k = 0; k < 3; ++k) {
-                float tv = v[k][j];
-                v[k][j] = v[k][j - 1];
-                v[k][j - 1] = tv;
-            }
+    w[0] = a[0][0] * unscale;
+    w[1] = a[1][1] * unscale;
+    w[2] = a[2][2] * unscale;
+    travkan_feat_order_f32(w, u, 0);
+    travkan_feat_order_f32(w, u, 1);
+    travkan_feat_order_f32(w, u, 0);
+    for (k = 0; k < 3; ++k) {
+        for (i = 0; i < 3; ++i) {
+            v[k][i] = u[k][i];
         }
     }
 }

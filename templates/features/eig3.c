@@ -12,17 +12,76 @@ static fp_real tk_feat_pow2_fp(int e)
     return b.f;
 }
 
+/* One Jacobi rotation zeroing a_pq (r the third index), accumulated into v; 0 when a_pq is below
+ * REAL_JACOBI_TINY * |a_pp a_qq|, the size at which it cannot change a diagonal entry (so small
+ * eigenvalues keep Jacobi's relative accuracy).  Called with constant indices, so that the
+ * compiler keeps a and v in registers. */
+static inline int tk_feat_rotate_fp(fp_real a[3][3], fp_real v[3][3], int p, int q, int r)
+{
+    const fp_real apq = a[p][q], app = a[p][p], aqq = a[q][q];
+    fp_real theta, t, c, s, arp, arq;
+    int k;
+    if (apq * apq <= REAL_JACOBI_TINY * fp_fabs(app * aqq)) {
+        a[p][q] = REAL_ZERO;
+        a[q][p] = REAL_ZERO;
+        return 0;
+    }
+    theta = (aqq - app) / ((fp_real)2 * apq);
+    if (fp_fabs(theta) > REAL_THETA_BIG) {
+        /* late sweeps: t = 1/(2 theta) and c = 1 - t^2/2 are exact to the last bit */
+        t = (fp_real)0.5 / theta;
+        c = REAL_ONE - (fp_real)0.5 * (t * t);
+    } else {
+        t = REAL_ONE / (fp_fabs(theta) + fp_sqrt(theta * theta + REAL_ONE));
+        if (theta < REAL_ZERO) {
+            t = -t;
+        }
+        c = REAL_ONE / fp_sqrt(t * t + REAL_ONE);
+    }
+    s = t * c;
+    a[p][p] = app - t * apq;
+    a[q][q] = aqq + t * apq;
+    a[p][q] = REAL_ZERO;
+    a[q][p] = REAL_ZERO;
+    arp = a[r][p];
+    arq = a[r][q];
+    a[r][p] = c * arp - s * arq;
+    a[p][r] = a[r][p];
+    a[r][q] = s * arp + c * arq;
+    a[q][r] = a[r][q];
+    for (k = 0; k < 3; ++k) {
+        const fp_real vkp = v[k][p], vkq = v[k][q];
+        v[k][p] = c * vkp - s * vkq;
+        v[k][q] = s * vkp + c * vkq;
+    }
+    return 1;
+}
+
+/* Swap eigenpairs i and i + 1 when w[i + 1] < w[i]: three of them sort ascending, stably. */
+static inline void tk_feat_order_fp(fp_real w[3], fp_real v[3][3], int i)
+{
+    int k;
+    if (w[i + 1] < w[i]) {
+        const fp_real tw = w[i];
+        w[i] = w[i + 1];
+        w[i + 1] = tw;
+        for (k = 0; k < 3; ++k) {
+            const fp_real tv = v[k][i];
+            v[k][i] = v[k][i + 1];
+            v[k][i + 1] = tv;
+        }
+    }
+}
+
 /* Symmetric 3x3 eigen-solver: cyclic Jacobi, at most JACOBI_SWEEPS sweeps (3x3 converges in
  * 4-6), on the matrix scaled by a power of two to a largest entry in [1, 4): exact, so the
  * rotations are those of the unscaled matrix, and no product over- or underflows (the single
- * precision path's cells may hold entries up to 2^82).  A rotation is skipped when a_pq^2 is
- * below REAL_JACOBI_TINY * |a_pp a_qq|, the size at which it cannot change a diagonal entry;
- * this keeps Jacobi's relative accuracy for small eigenvalues.  a: xx, xy, xz, yy, yz, zz.
- * Out: w ascending (ties keep axis order), v[k][i] = component k of the eigenvector of w[i]. */
+ * precision path's cells may hold entries up to 2^42).  a: xx, xy, xz, yy, yz, zz.  Out: w
+ * ascending (ties keep axis order), v[k][i] = component k of the eigenvector of w[i]. */
 static void tk_feat_eig3_fp(const fp_real a6[6], fp_real w[3], fp_real v[3][3])
 {
-    fp_real a[3][3], amax = REAL_ZERO, scale, unscale;
-    int sweep, p, q, r, k, i, j, e;
+    fp_real a[3][3], u[3][3], amax = REAL_ZERO, scale, unscale;
+    int sweep, k, i, e;
     union { fp_real f; fp_bits u; } b;
     for (k = 0; k < 6; ++k) {
         const fp_real m = fp_fabs(a6[k]);
@@ -38,71 +97,26 @@ static void tk_feat_eig3_fp(const fp_real a6[6], fp_real w[3], fp_real v[3][3])
     a[1][0] = a[0][1]; a[2][0] = a[0][2]; a[2][1] = a[1][2];
     for (k = 0; k < 3; ++k) {
         for (i = 0; i < 3; ++i) {
-            v[k][i] = k == i ? REAL_ONE : REAL_ZERO;
+            u[k][i] = k == i ? REAL_ONE : REAL_ZERO;
         }
     }
     for (sweep = 0; sweep < TK_FEATURES_JACOBI_SWEEPS; ++sweep) {
-        int rotated = 0;
-        for (p = 0; p < 2; ++p) {
-            for (q = p + 1; q < 3; ++q) {
-                fp_real apq = a[p][q], app = a[p][p], aqq = a[q][q];
-                fp_real theta, t, c, s;
-                if (apq * apq <= REAL_JACOBI_TINY * fp_fabs(app * aqq)) {
-                    a[p][q] = REAL_ZERO;
-                    a[q][p] = REAL_ZERO;
-                    continue;
-                }
-                rotated = 1;
-                theta = (aqq - app) / ((fp_real)2 * apq);
-                if (fp_fabs(theta) > REAL_THETA_BIG) {
-                    /* late sweeps: t = 1/(2 theta) and c = 1 - t^2/2 are exact to the last bit */
-                    t = (fp_real)0.5 / theta;
-                    c = REAL_ONE - (fp_real)0.5 * (t * t);
-                } else {
-                    t = REAL_ONE / (fp_fabs(theta) + fp_sqrt(theta * theta + REAL_ONE));
-                    if (theta < REAL_ZERO) {
-                        t = -t;
-                    }
-                    c = REAL_ONE / fp_sqrt(t * t + REAL_ONE);
-                }
-                s = t * c;
-                a[p][p] = app - t * apq;
-                a[q][q] = aqq + t * apq;
-                a[p][q] = REAL_ZERO;
-                a[q][p] = REAL_ZERO;
-                r = 3 - p - q;
-                {
-                    fp_real arp = a[r][p], arq = a[r][q];
-                    a[r][p] = c * arp - s * arq;
-                    a[p][r] = a[r][p];
-                    a[r][q] = s * arp + c * arq;
-                    a[q][r] = a[r][q];
-                }
-                for (k = 0; k < 3; ++k) {
-                    fp_real vkp = v[k][p], vkq = v[k][q];
-                    v[k][p] = c * vkp - s * vkq;
-                    v[k][q] = s * vkp + c * vkq;
-                }
-            }
-        }
+        int rotated = tk_feat_rotate_fp(a, u, 0, 1, 2);
+        rotated |= tk_feat_rotate_fp(a, u, 0, 2, 1);
+        rotated |= tk_feat_rotate_fp(a, u, 1, 2, 0);
         if (!rotated) {
             break;
         }
     }
-    for (i = 0; i < 3; ++i) {
-        w[i] = a[i][i] * unscale;
-    }
-    /* insertion sort, ascending and stable */
-    for (i = 1; i < 3; ++i) {
-        for (j = i; j > 0 && w[j] < w[j - 1]; --j) {
-            fp_real tw = w[j];
-            w[j] = w[j - 1];
-            w[j - 1] = tw;
-            for (k = 0; k < 3; ++k) {
-                fp_real tv = v[k][j];
-                v[k][j] = v[k][j - 1];
-                v[k][j - 1] = tv;
-            }
+    w[0] = a[0][0] * unscale;
+    w[1] = a[1][1] * unscale;
+    w[2] = a[2][2] * unscale;
+    tk_feat_order_fp(w, u, 0);
+    tk_feat_order_fp(w, u, 1);
+    tk_feat_order_fp(w, u, 0);
+    for (k = 0; k < 3; ++k) {
+        for (i = 0; i < 3; ++i) {
+            v[k][i] = u[k][i];
         }
     }
 }

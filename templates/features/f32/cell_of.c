@@ -55,13 +55,13 @@ static int tk_feat_past_sector(float x, float y, uint32_t k)
 static uint32_t tk_feat_cell_of_f32(float x, float y, float r2)
 {
     const float ax = fabsf(x), ay = fabsf(y);
-    const float u = (sqrtf(r2) - GEN_R_MIN_F32) * GEN_INV_DR_F32;
-    const int32_t k = (int32_t)(u + 0.5f);  /* the nearest ring boundary (u > -0.5) */
-    const float fr = u - (float)k;
-    int32_t ring = fr < 0.0f ? k - 1 : k;
+    const float u = (sqrtf(r2) - GEN_R_MIN_F32) * GEN_INV_DR_F32;  /* > -1/2: r2 is near the annulus */
+    int32_t ring = (int32_t)u;
     uint32_t quadrant, bin, sector;
-    float frac, edge;
-    if (fabsf(fr) < GEN_RING_TOL_F32) {
+    float frac, d;
+    if (fabsf((u - (float)ring) - 0.5f) > 0.5f - GEN_RING_TOL_F32) {
+        /* within the tolerance of boundary k (below u: ring; above: ring + 1; u < 0 truncates to 0) */
+        const int32_t k = u - (float)ring > 0.5f ? ring + 1 : (u < 0.0f ? 0 : ring);
         ring = tk_feat_past_ring(x, y, k) ? k : k - 1;
     }
     if (ring < 0 || ring >= GEN_RINGS_I) {
@@ -75,11 +75,11 @@ static uint32_t tk_feat_cell_of_f32(float x, float y, float r2)
     frac = ((quadrant & 1u) != 0u ? ax : ay) / (ax + ay);
     bin = quadrant * (GEN_SECTOR_BINS_U + 1u) + (uint32_t)(frac * (float)GEN_SECTOR_BINS_U + 0.5f);
     sector = tk_feat_sector_base[bin];
-    edge = tk_feat_sector_edge[bin];
-    if (fabsf(frac - edge) < GEN_SECTOR_TOL_F32) {
+    d = frac - tk_feat_sector_edge[bin];
+    if (fabsf(d) < GEN_SECTOR_TOL_F32) {
         sector += (uint32_t)tk_feat_past_sector(x, y, sector + 1u);
     } else {
-        sector += (uint32_t)(frac >= edge);
+        sector += (uint32_t)(d >= 0.0f);
     }
     return sector * GEN_RINGS_U + (uint32_t)ring;
 }
