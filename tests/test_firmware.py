@@ -160,9 +160,9 @@ def test_cortex_m4f_build_sizes_stack(reports, aid):
     assert result(rep, "Cortex-M4F build + link").status == fw.PASS, result(rep, "Cortex-M4F build + link").detail
     a = rep.artifact
     single = result(rep, "M4F f32 path single precision")
-    if a.kind == "model":
+    if a.kind == "model" or a.name == "travkan_features":  # the extractor's non-_f64 functions are float32 throughout
         assert single.status == fw.PASS, single.detail
-    else:  # a float64 library (the feature extractor) links soft-double code: flagged, by design
+    else:  # a float64 library (the fwlib stand-in) links soft-double code: flagged, by design
         assert single.status == fw.FLAG and "soft-double code linked" in single.detail, single.detail
     # size and stack targets: the verdict follows the figures (FLAG when missed, no FAIL without --strict-size)
     f = rep.figures
@@ -398,7 +398,7 @@ def test_script_host_checks_fail_on_heap(tmp_path):
 
 @pytest.mark.firmware
 def test_script_full_run_json(tmp_path):
-    need("gcc", "clang", "g++", "arm-none-eabi-gcc", "aarch64-linux-gnu-gcc", "qemu-aarch64")
+    need("gcc", "clang", "g++", "arm-none-eabi-gcc", "aarch64-linux-gnu-gcc", "qemu-aarch64", "qemu-system-arm")
     out = tmp_path / "fw.json"
     proc = run_script("--json", str(out), str(FIXTURES))
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -407,10 +407,87 @@ def test_script_full_run_json(tmp_path):
     (art,) = data["artifacts"]
     assert art["name"] == "fwstub" and art["form"] == "lite"
     assert {c["status"] for c in art["checks"]} == {"PASS"}
-    assert len(art["checks"]) == 16
+    assert len(art["checks"]) == 16 + 2 * len(fw.cortexm.BOARDS)  # + self-test and model run per board
     head = art["summary"]
     assert head["flash_fw"] == art["m4"]["model_linked"]["flash"] > head["flash_own"] > 0
     assert head["stack_fw"] >= head["stack_own"] > 0 and head["ram_object"] == 0
     assert head["flash_target"] == 8192 and head["flash_target_met"] and head["stack_target_met"]
     table = proc.stdout.split("\nartifact ", 1)[1]  # the figures table
     assert table.splitlines()[1].split()[:2] == ["fwstub", "lite"]
+
+
+# ---------------------------------------------------------------- the Cortex-M boards (qemu-system-arm)
+
+CORTEX_M = ("arm-none-eabi-gcc", "qemu-system-arm", "gcc")
+
+
+def float32_libm_calls(c_file: Path) -> set[str]:
+    """The libm functions a generated model's float32 part calls, but the exactly rounded fabsf/sqrtf."""
+    text = c_file.read_text()
+    f32, sep, _ = text.partition("/* ---- f64 (double) tables")
+    assert sep, f"{c_file.name}: no f64 section marker"
+    return set(re.findall(r"\b([a-z]+f)\(", f32)) - {"fabsf", "sqrtf"}
+
+
+@pytest.fixture(scope="session")
+def cortex_m_generated(tmp_path_factory):
+    """`--only cortex-m --json` on generated/, every board, as firmware_check.sh runs it."""
+    need(*CORTEX_M)
+    out = tmp_path_factory.mktemp("cortex_m") / "cm.json"
+    rc = fw.main(["--only", "cortex-m", "--json", str(out), str(REPO / "generated")])
+    return rc, json.loads(out.read_text())
+
+
+@pytest.mark.firmware
+def test_cortex_m_runs_every_generated_artifact_on_every_board(cortex_m_generated):
+    rc, data = cortex_m_generated
+    assert rc == 0 and data["ok"]
+    runs = {(f["artifact"], f["board"]): f for f in data["cortex_m"]}
+    assert set(runs) == {(a, b.machine) for a in ("travkan_features", "travkan_lite", "travkan_spline")
+                         for b in fw.cortexm.BOARDS}
+    for f in runs.values():
+        assert f["selftest"] == "pass" and f["hostile"] == "pass" and f["equal_host"], f
+        assert f["flash"] > 0 and f["instructions_per_cell"] > 0
+    # equal_host covers the extractor's feature bits (its libm is sqrtf, correctly rounded); a model
+    # whose float32 path calls no libm function (e^x is inline) gives the same raw outputs too
+    for model in ("travkan_lite", "travkan_spline"):
+        if not float32_libm_calls(REPO / "generated" / f"{model}.c"):
+            assert all(runs[(model, b.machine)]["bits_equal_host"] for b in fw.cortexm.BOARDS), model
+    for b in fw.cortexm.BOARDS:
+        scan = runs[("travkan_features", b.machine)]
+        assert scan["model"] == "travkan_lite" and scan["valid_cells"] > 1000
+        assert scan["frame_instructions"] > scan["features_instructions"] * 0.5 > 0
+        assert scan["ram_workspace"] > scan["points"] * 6 and scan["ram_points"] == scan["points"] * 16
+    m4 = runs[("travkan_features", "mps2-an386")]
+    # a deterministic count (not a timing): the float64 extractor took 1,689 M on this frame
+    assert m4["frame_instructions"] < 60e6 and runs[("travkan_lite", "mps2-an386")]["cells"] == m4["valid_cells"]
+
+
+@pytest.mark.firmware
+def test_cortex_m_stand_in_gets_synthetic_cells(tmp_path):
+    need(*CORTEX_M)
+    a = fw.Artifact(STUB_C, STUB_H)
+    ctx = fw.cortexm.Context([a], None, tmp_path, fw, fw.cortexm.BOARDS[:1])
+    results, figures = fw.cortexm.check(a, tmp_path, ctx)
+    assert [r.status for r in results] == [fw.PASS, fw.PASS], [r.detail for r in results]
+    (f,) = figures
+    assert f["cells_source"] == "4096 synthetic cells" and f["equal_host"] and f["hostile"] == "pass"
+
+
+@pytest.mark.firmware
+def test_cortex_m_catches_a_defect_only_the_core_shows(tmp_path):
+    need(*CORTEX_M)
+    a = variant(tmp_path, "arm_only_decisions")
+    assert fw.check_selftest_native(a, tmp_path).status == fw.PASS  # the host sees nothing
+    ctx = fw.cortexm.Context([a], None, tmp_path, fw, fw.cortexm.BOARDS[:1])
+    results = by_check(fw.cortexm.check(a, tmp_path, ctx)[0])
+    model = results["cortex-m mps2-an386 (Cortex-M4F) model"]
+    assert model.status == fw.FAIL and "DIFFER from the host build" in model.detail
+
+
+def test_cortex_m_bad_arguments_exit_2(tmp_path):
+    assert fw.main(["--only", "cortex-m", "--boards", "an999", str(STUB_C)]) == 2
+    odd = tmp_path / "odd.bin"
+    odd.write_bytes(b"12345")
+    assert fw.main(["--only", "cortex-m", "--scan", str(odd), str(STUB_C)]) == 2
+    assert fw.main(["--only", "cortex-m", "--scan", str(tmp_path / "missing.bin"), str(STUB_C)]) == 2

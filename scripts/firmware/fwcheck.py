@@ -23,6 +23,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 PROBES = Path(__file__).resolve().parent / "probes"  # the C programs the checks build around an artifact
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import cortexm  # noqa: E402
 from toolparse import (  # noqa: E402
     deepest_chain,
     link_map_origins,
@@ -114,6 +115,10 @@ class Artifact:
         text = "\n".join(ln for ln in text.splitlines() if not ln.lstrip().startswith("#"))
         return list(dict.fromkeys(re.findall(rf"\b({self.name}_\w+)\s*\(", text)))
 
+    def single_precision(self) -> list[str]:
+        """The declared functions a single-precision firmware links: all but the float64 ones (_f64)."""
+        return [f for f in self.declared(selftest=False) if not re.search(r"_f64(_|$)", f)]
+
     @property
     def kind(self) -> str:
         """model (the NAME_f32_batch API: probed through it) or library (e.g. the feature extractor)."""
@@ -129,6 +134,7 @@ class Report:
     artifact: Artifact
     results: list[Result] = field(default_factory=list)
     figures: dict = field(default_factory=dict)
+    cortex_m: list[dict] = field(default_factory=list)  # one dict per board and run (cortexm.check)
 
     @property
     def ok(self) -> bool:
@@ -437,7 +443,7 @@ def m4_build(a: Artifact, m4: Path) -> tuple[Path, dict[str, Path]] | str:
     proc = compile_obj(ARM["cc"], a, obj, [*STRICT_WARNINGS, *PARITY_FLAGS, *M4_FLAGS, "-fstack-usage", *callgraph])
     if proc.returncode != 0:
         return f"cross-compile: {tail(proc)}"
-    defines = probe_defines(a, a.declared(selftest=False))
+    defines = probe_defines(a, a.single_precision())
     if isinstance(defines, str):
         return defines
     main_c = PROBES / ("link_model.c" if a.kind == "model" else "link_library.c")
@@ -466,7 +472,7 @@ def m4_stack(a: Artifact, obj: Path, elf: Path) -> dict:
     """Own-code chain from .su/.ci, libm-inclusive chain from the linked ELF's disassembly; raises on recursion."""
     su_path, ci_path = obj.with_suffix(".su"), obj.with_suffix(".ci")
     su = parse_stack_usage(su_path.read_text()) if su_path.is_file() else {}
-    roots = [f"{a.name}_f32_batch"] if a.kind == "model" else a.declared(selftest=False)
+    roots = [f"{a.name}_f32_batch"] if a.kind == "model" else a.single_precision()
     stack: dict = {"per_function": {f: b for f, (b, _) in sorted(su.items())},
                    "dynamic": sorted(f for f, (_, kind) in su.items() if not kind.startswith("static")),
                    "declared": a.header_int("STACK_BYTES")}
@@ -513,7 +519,7 @@ def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list
     figures.update(kind=a.kind, stack=stack, targets={"flash": target, "stack": STACK_TARGET}, form=a.form,
                    libm_linked=sorted(s for s in new_syms if re.match(r"^[a-z]\w*f$", s) and not s.startswith(a.name)))
     model, flag = figures["model_linked"], FAIL if strict_size else FLAG
-    probe = "f32_batch" if a.kind == "model" else "every declared function"
+    probe = "f32_batch" if a.kind == "model" else "every declared function but the _f64 ones"
     results = [Result(names[0], PASS, f"obj flash {figures['object']['flash']} B (all entry points); linked {probe}:"
                       f" +{model['flash']} B flash, +{model['ram']} B RAM over an empty main"
                       f" ({figures['linked']['flash']} B total)")]
@@ -556,10 +562,12 @@ def _supports(cc: str, flag: str, work: Path) -> bool:
 
 # ---------------------------------------------------------------- driver
 
-CHECKS = ("strict", "cxx", "symbols", "stack", "selftest", "sanitizers", "m4", "aarch64")
+CHECKS = ("strict", "cxx", "symbols", "stack", "selftest", "sanitizers", "m4", "aarch64", "cortex-m")
 
 
-def check_artifact(a: Artifact, work: Path, only: tuple[str, ...] = CHECKS, strict_size: bool = False) -> Report:
+def check_artifact(a: Artifact, work: Path, only: tuple[str, ...] = CHECKS, strict_size: bool = False,
+                   cm: "cortexm.Context | None" = None) -> Report:
+    """Every check in `only`; `cm` (the other artifacts, the scan) for the Cortex-M runs."""
     rep = Report(a)
     if "strict" in only:
         rep.results += [check_strict(a, work, cc, opt) for cc in ("gcc", "clang") for opt in ("-O0", "-O2")]
@@ -578,6 +586,9 @@ def check_artifact(a: Artifact, work: Path, only: tuple[str, ...] = CHECKS, stri
         rep.results += results
     if "aarch64" in only:
         rep.results.append(check_aarch64(a, work))
+    if "cortex-m" in only:
+        results, rep.cortex_m = cortexm.check(a, work, cm or cortexm.Context([a], None, work, sys.modules[__name__]))
+        rep.results += results
     return rep
 
 
@@ -612,8 +623,15 @@ def summary(reports: list[Report]) -> str:
                      f" {origin.get('model', 0):>7} {origin.get('libm.a', 0):>6} {m['ram']:>6}"
                      f" {s['total']:>6}  {f'flash <= {tgt} B' if tgt else 'no flash target'}, stack <= {STACK_TARGET} B")
     lines.append("(bytes. obj: the whole object, f64 too. fw: a linked main calling only NAME_f32_batch (a library: all its"
-                 " functions)\n minus an empty main, -Os --gc-sections; own/libm: its flash from NAME.o / libm.a (link map);"
-                 " stack: deepest\n call chain from NAME_f32_batch (a library: from any function), libm included)")
+                 " functions\n but the _f64 ones) minus an empty main, -Os --gc-sections; own/libm: its flash from NAME.o /"
+                 " libm.a (link map);\n stack: deepest call chain from NAME_f32_batch (a library: from any of those), libm"
+                 " included)")
+    cm = [f for rep in reports for f in rep.cortex_m]
+    if cm:
+        lines.append("")
+        lines.append("Cortex-M boards under qemu-system-arm -icount shift=0 (instruction counts, a proxy for cycles;"
+                     " flash: the artifacts' code and data with the libraries they pull in):")
+        lines += cortexm.summary_lines(cm)
     return "\n".join(lines)
 
 
@@ -649,7 +667,9 @@ def to_json(reports: list[Report], ok: bool) -> dict:
             "checks": [asdict(x) for x in r.results],
             "summary": headline(r),
             "m4": r.figures,
+            "cortex_m": r.cortex_m,
         } for r in reports],
+        "cortex_m": [f for r in reports for f in r.cortex_m],
     }
 
 
@@ -677,10 +697,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--allow-missing", action="store_true", help="a missing tool skips its check instead of failing")
     ap.add_argument("--only", default=",".join(CHECKS), help=f"comma-separated subset of {','.join(CHECKS)}")
     ap.add_argument("--keep", type=Path, help="keep build products under this directory")
+    ap.add_argument("--scan", type=Path, help="cortex-m: the scan its runs embed (KITTI .bin, x y z remission "
+                    "float32; default: the shared KITTI frame 0 where present, else a synthetic scan)")
+    ap.add_argument("--boards", default=",".join(b.key for b in cortexm.BOARDS),
+                    help=f"cortex-m: comma-separated subset of {','.join(b.key for b in cortexm.BOARDS)}")
     args = ap.parse_args(argv)
     only = tuple(s for s in args.only.split(",") if s)
     if bad := [s for s in only if s not in CHECKS]:
         print(f"firmware_check: error: --only: unknown check(s) {', '.join(bad)}", file=sys.stderr)
+        return 2
+    boards = tuple(b for b in cortexm.BOARDS if b.key in args.boards.split(","))
+    if bad := [k for k in args.boards.split(",") if k not in {b.key for b in cortexm.BOARDS}]:
+        print(f"firmware_check: error: --boards: unknown board(s) {', '.join(bad)}", file=sys.stderr)
+        return 2
+    scan = args.scan if args.scan is not None else (cortexm.DEFAULT_SCAN if cortexm.DEFAULT_SCAN.is_file() else None)
+    if scan is not None and (not scan.is_file() or scan.stat().st_size == 0 or scan.stat().st_size % 16):
+        print(f"firmware_check: error: --scan {scan}: not a file of float32 x, y, z, remission records", file=sys.stderr)
         return 2
     try:
         artifacts = find_artifacts(args.paths)
@@ -690,10 +722,11 @@ def main(argv: list[str] | None = None) -> int:
     root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="tk-firmware-"))
     try:
         reports = []
+        cm = cortexm.Context(artifacts, scan, root, sys.modules[__name__], boards)
         for a in artifacts:
             work = root / a.name
             work.mkdir(parents=True, exist_ok=True)
-            reports.append(check_artifact(a, work, only, args.strict_size))
+            reports.append(check_artifact(a, work, only, args.strict_size, cm))
     finally:
         if not args.keep:
             shutil.rmtree(root, ignore_errors=True)
