@@ -8,8 +8,8 @@ it, built from scripts/firmware/probes/cortex_m/ and the board support of
 examples/firmware/cortex-m/board/: a model's batch call over the cells of a real scan (its feature
 table, embedded), the feature extractor's whole-scan path on the real scan and its hostile scans.
 Each run is also built for the host, and its result bits (hashes of every output) must equal the
-emulated core's.  A new artifact kind (issue N's fixed-point entry points, a build-only board) adds
-a Bench to BENCHES or a Board to BOARDS.
+emulated core's.  A new artifact kind (fixed-point entry points with int16 inputs, say, or a
+build-only board for flash and stack) adds a Bench to BENCHES or a Board to BOARDS.
 
 Standard library only, like fwcheck.py.
 """
@@ -284,7 +284,7 @@ def summarize_scan(out: dict, prep: Prepared, board: Board) -> tuple[bool, str, 
     return not failed, detail, figures
 
 
-# Issue N plugs its fixed-point runs in here: a Bench whose `applies` looks for NAME_q_batch.
+# A fixed-point model plugs in here: a Bench whose `applies` looks for NAME_q_batch, with its own probe.
 BENCHES = (
     Bench("model", "bench_model.c", is_model, prepare_model, summarize_model),
     Bench("scan", "bench_scan.c", is_extractor, prepare_scan, summarize_scan),
