@@ -18,6 +18,16 @@
 #define TRAVKAN_SPLINE_BLOCK 4u
 /* a row with a NaN (internal, beside the public flags): its logits are 0, its flags only NONFINITE */
 #define TRAVKAN_SPLINE_ROW_NAN 256
+/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): range tests
+ * and e^x's clamps as branches, fewer instructions there; 0 elsewhere: branch-free, so the
+ * compiler vectorises them.  Both give the same bits.  Defining TRAVKAN_SPLINE_SCALAR_CORE to 0 or 1 overrides. */
+#ifndef TRAVKAN_SPLINE_SCALAR_CORE
+#if defined(__ARM_ARCH_PROFILE) && __ARM_ARCH_PROFILE == 'M' && !defined(__ARM_FEATURE_MVE)
+#define TRAVKAN_SPLINE_SCALAR_CORE 1
+#else
+#define TRAVKAN_SPLINE_SCALAR_CORE 0
+#endif
+#endif
 #define TRAVKAN_SPLINE_OUTSIDE ((size_t)-1)
 
 /* ---- f32 (float) tables, laid out in read order ---- */
@@ -3343,10 +3353,17 @@ static inline float travkan_spline_exp_f32(float x)
     float n;
     float r;
     float p;
+#if TRAVKAN_SPLINE_SCALAR_CORE
+    /* the same clamps as a branch, fewer instructions on an in-order core (NaN stays NaN) */
+    v.f = x < -88.0f ? lo.f : (x > 89.0f ? hi.f : x);
+    (void)below;
+    (void)above;
+#else
     v.f = x;
     below = 0u - (uint32_t)(x < -88.0f);
     above = 0u - (uint32_t)(x > 89.0f);
     v.u = (v.u & ~(below | above)) | (lo.u & below) | (hi.u & above);
+#endif
     /* k = round(x / ln2): the sum is positive on [-88, 89], so the conversion floors it */
     k = (int32_t)(v.f * 1.44269504f + 128.5f) - 128;
     n = (float)k;

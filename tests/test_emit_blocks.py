@@ -96,3 +96,33 @@ def test_gcc_vectorises_the_default_lites_formula_loops(tmp_path):
              if line == "    for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {" and after.startswith("        const float x")]
     assert len(loops) == 2  # one per layer of the [29, 24, 2] default, float32
     assert set(loops) <= vectorised, (loops, sorted(vectorised))
+
+
+SCALAR_CASES = {**{n: (n, None) for n in CASES}, "travkan_lite": ("travkan_lite", Path(__file__).resolve().parents[1] / "generated")}
+
+
+@pytest.mark.parametrize("which", sorted(SCALAR_CASES))
+def test_scalar_core_form_gives_the_same_bits(tmp_path, which):
+    """NAME_SCALAR_CORE=1, what a Cortex-M build picks (templates/runtime/scalar_core.h): the range
+    tests and e^x's clamps as branches; every logit and flag is the branch-free form's, bit for bit,
+    on rows in and far outside the model's domain (NaN, +-Inf, 1e6)."""
+    name, folder = SCALAR_CASES[which]
+    if folder is None:
+        ir = CASES[name][0]()
+        folder = tmp_path / "src"
+        folder.mkdir()
+        for fname, text in render(ir, "c", name).items():
+            (folder / fname).write_text(text)
+    else:
+        from travkan_codegen.emit.inputs import resolve
+
+        ir = resolve(None, None, "lite").lite_ir()
+    X = hostile_rows(ir, 203, seed=5)
+    X[::7] *= 40.0  # far outside the symbolic edges' fit domains
+    forms = [parity.build_c_model(folder / f"{name}.c", folder / f"{name}.h", name,
+                                  extra_flags=(f"-D{name.upper()}_SCALAR_CORE={v}",)) for v in (0, 1)]
+    for precision in ("f32", "f64"):
+        (ya, fa), (yb, fb) = (getattr(m, f"{precision}_rows")(X) for m in forms)
+        np.testing.assert_array_equal(ya.view(np.uint8), yb.view(np.uint8))
+        np.testing.assert_array_equal(fa, fb)
+    assert np.bitwise_or.reduce(fa) & 2  # OUT_OF_GRID raised: the tests ran on both sides of the domains

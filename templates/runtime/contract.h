@@ -59,5 +59,8 @@ typedef uint32_t fp_bits;
 #define TK_CLIPPED_OR_NONFINITE (TK_NONFINITE_INPUT | TK_INPUT_CLIPPED)
 #define TK_BLOCK 4u
 #define TK_ROW_NAN 256
+#ifndef TK_SCALAR_CORE
+#define TK_SCALAR_CORE 0
+#endif
 
 #endif

@@ -6,7 +6,8 @@
  * [-86.6, 88.7] (tests/test_exp_f32.py), +Inf above (as libm), 0 below (where libm's result is
  * under 2^-125), NaN for NaN.  The clamps are bit selects and k comes from a conversion, not from
  * the 1.5 * 2^23 rounding trick: a float ternary keeps gcc -ftrapping-math from vectorising, and
- * the trick would not survive reassociation.  Placeholders: see contract.h.
+ * the trick would not survive reassociation; on a core without SIMD (TK_SCALAR_CORE, model.c.j2)
+ * the ternary is what runs, the same bits in fewer instructions.  Placeholders: see contract.h.
  */
 #include "contract.h"
 /* ---- copied into the generated file from here on ---- */
@@ -26,10 +27,17 @@ static inline float tk_exp_f32(float x)
     float n;
     float r;
     float p;
+#if TK_SCALAR_CORE
+    /* the same clamps as a branch, fewer instructions on an in-order core (NaN stays NaN) */
+    v.f = x < -88.0f ? lo.f : (x > 89.0f ? hi.f : x);
+    (void)below;
+    (void)above;
+#else
     v.f = x;
     below = 0u - (uint32_t)(x < -88.0f);
     above = 0u - (uint32_t)(x > 89.0f);
     v.u = (v.u & ~(below | above)) | (lo.u & below) | (hi.u & above);
+#endif
     /* k = round(x / ln2): the sum is positive on [-88, 89], so the conversion floors it */
     k = (int32_t)(v.f * 1.44269504f + 128.5f) - 128;
     n = (float)k;
