@@ -18,9 +18,9 @@
 #define TRAVKAN_LITE_BLOCK 8u
 /* a row with a NaN (internal, beside the public flags): its logits are 0, its flags only NONFINITE */
 #define TRAVKAN_LITE_ROW_NAN 256
-/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): range tests
- * and e^x's clamps as branches, fewer instructions there; 0 elsewhere: branch-free, so the
- * compiler vectorises them.  Both give the same bits.  Defining TRAVKAN_LITE_SCALAR_CORE to 0 or 1 overrides. */
+/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): e^x's clamps
+ * and the normalisation pass's row test as branches, fewer instructions there; 0 elsewhere:
+ * branch-free, so the compiler vectorises them.  Both give the same bits.  Defining TRAVKAN_LITE_SCALAR_CORE to 0 or 1 overrides. */
 #ifndef TRAVKAN_LITE_SCALAR_CORE
 #if defined(__ARM_ARCH_PROFILE) && __ARM_ARCH_PROFILE == 'M' && !defined(__ARM_FEATURE_MVE)
 #define TRAVKAN_LITE_SCALAR_CORE 1
@@ -573,7 +573,13 @@ static void travkan_lite_block_f32(const float *TRAVKAN_LITE_RESTRICT x, size_t 
                     uint32_t bits;
                 } v;
                 v.value = (x[c * TRAVKAN_LITE_N_IN + i] - mean) * inv_std;
+#if TRAVKAN_LITE_SCALAR_CORE
+                if ((v.bits & 0x7fffffffu) > 0x40a00000u) {
+                    flags[c] = 1;
+                }
+#else
                 flags[c] |= (int)((v.bits & 0x7fffffffu) > 0x40a00000u);
+#endif
                 z[i * TRAVKAN_LITE_BLOCK + c] = v.value;
             }
         }
@@ -1061,7 +1067,13 @@ static void travkan_lite_block_f64(const double *TRAVKAN_LITE_RESTRICT x, size_t
                     uint64_t bits;
                 } v;
                 v.value = (x[c * TRAVKAN_LITE_N_IN + i] - mean) * inv_std;
+#if TRAVKAN_LITE_SCALAR_CORE
+                if ((v.bits & 0x7fffffffffffffffu) > 0x4014000000000000u) {
+                    flags[c] = 1;
+                }
+#else
                 flags[c] |= (int)((v.bits & 0x7fffffffffffffffu) > 0x4014000000000000u);
+#endif
                 z[i * TRAVKAN_LITE_BLOCK + c] = v.value;
             }
         }

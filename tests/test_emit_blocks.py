@@ -103,9 +103,10 @@ SCALAR_CASES = {**{n: (n, None) for n in CASES}, "travkan_lite": ("travkan_lite"
 
 @pytest.mark.parametrize("which", sorted(SCALAR_CASES))
 def test_scalar_core_form_gives_the_same_bits(tmp_path, which):
-    """NAME_SCALAR_CORE=1, what a Cortex-M build picks (templates/runtime/scalar_core.h): the range
-    tests and e^x's clamps as branches; every logit and flag is the branch-free form's, bit for bit,
-    on rows in and far outside the model's domain (NaN, +-Inf, 1e6)."""
+    """NAME_SCALAR_CORE=1, what a Cortex-M build picks (templates/runtime/scalar_core.h): e^x's clamps
+    and the normalisation pass's row test as branches; every logit and flag is the branch-free
+    form's, bit for bit, one row at a time and in full blocks, on rows in and far outside the model's
+    domain (NaN, +-Inf, 1e6)."""
     name, folder = SCALAR_CASES[which]
     if folder is None:
         ir = CASES[name][0]()
@@ -122,7 +123,9 @@ def test_scalar_core_form_gives_the_same_bits(tmp_path, which):
     forms = [parity.build_c_model(folder / f"{name}.c", folder / f"{name}.h", name,
                                   extra_flags=(f"-D{name.upper()}_SCALAR_CORE={v}",)) for v in (0, 1)]
     for precision in ("f32", "f64"):
-        (ya, fa), (yb, fb) = (getattr(m, f"{precision}_rows")(X) for m in forms)
-        np.testing.assert_array_equal(ya.view(np.uint8), yb.view(np.uint8))
-        np.testing.assert_array_equal(fa, fb)
-    assert np.bitwise_or.reduce(fa) & 2  # OUT_OF_GRID raised: the tests ran on both sides of the domains
+        for call in (f"{precision}_rows", precision):  # the per-row policy, then full blocks' fast pass
+            (ya, fa), (yb, fb) = (getattr(m, call)(X) for m in forms)
+            np.testing.assert_array_equal(ya.view(np.uint8), yb.view(np.uint8))
+            np.testing.assert_array_equal(fa, fb)
+    _, flags = forms[0].f32_rows(X)
+    assert np.bitwise_or.reduce(flags) & 6 == 6  # out of domain and clipped: both sides of every test ran

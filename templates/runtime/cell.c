@@ -87,7 +87,13 @@ static void tk_block_fp(const fp_real *TK_RESTRICT x, size_t n, fp_real *TK_REST
                     fp_bits bits;
                 } v;
                 v.value = (x[c * TK_N_IN + i] - mean) * inv_std;
+#if TK_SCALAR_CORE
+                if ((v.bits & REAL_ABS_MASK) > REAL_CLIP_BITS) {
+                    flags[c] = 1;
+                }
+#else
                 flags[c] |= (int)((v.bits & REAL_ABS_MASK) > REAL_CLIP_BITS);
+#endif
                 z[i * TK_BLOCK + c] = v.value;
             }
         }

@@ -6,7 +6,7 @@
  * [-86.6, 88.7] (tests/test_exp_f32.py), +Inf above (as libm), 0 below (where libm's result is
  * under 2^-125), NaN for NaN.  The clamps are bit selects and k comes from a conversion, not from
  * the 1.5 * 2^23 rounding trick: a float ternary keeps gcc -ftrapping-math from vectorising, and
- * the trick would not survive reassociation; on a core without SIMD (TK_SCALAR_CORE, model.c.j2)
+ * the trick would not survive reassociation; on a core without SIMD (TK_SCALAR_CORE, scalar_core.h)
  * the ternary is what runs, the same bits in fewer instructions.  Placeholders: see contract.h.
  */
 #include "contract.h"

@@ -18,9 +18,9 @@
 #define TK_GOLD_LITE_BLOCK 4u
 /* a row with a NaN (internal, beside the public flags): its logits are 0, its flags only NONFINITE */
 #define TK_GOLD_LITE_ROW_NAN 256
-/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): range tests
- * and e^x's clamps as branches, fewer instructions there; 0 elsewhere: branch-free, so the
- * compiler vectorises them.  Both give the same bits.  Defining TK_GOLD_LITE_SCALAR_CORE to 0 or 1 overrides. */
+/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): e^x's clamps
+ * and the normalisation pass's row test as branches, fewer instructions there; 0 elsewhere:
+ * branch-free, so the compiler vectorises them.  Both give the same bits.  Defining TK_GOLD_LITE_SCALAR_CORE to 0 or 1 overrides. */
 #ifndef TK_GOLD_LITE_SCALAR_CORE
 #if defined(__ARM_ARCH_PROFILE) && __ARM_ARCH_PROFILE == 'M' && !defined(__ARM_FEATURE_MVE)
 #define TK_GOLD_LITE_SCALAR_CORE 1
@@ -476,7 +476,13 @@ static void tk_gold_lite_block_f32(const float *TK_GOLD_LITE_RESTRICT x, size_t 
                     uint32_t bits;
                 } v;
                 v.value = (x[c * TK_GOLD_LITE_N_IN + i] - mean) * inv_std;
+#if TK_GOLD_LITE_SCALAR_CORE
+                if ((v.bits & 0x7fffffffu) > 0x40a00000u) {
+                    flags[c] = 1;
+                }
+#else
                 flags[c] |= (int)((v.bits & 0x7fffffffu) > 0x40a00000u);
+#endif
                 z[i * TK_GOLD_LITE_BLOCK + c] = v.value;
             }
         }
@@ -890,7 +896,13 @@ static void tk_gold_lite_block_f64(const double *TK_GOLD_LITE_RESTRICT x, size_t
                     uint64_t bits;
                 } v;
                 v.value = (x[c * TK_GOLD_LITE_N_IN + i] - mean) * inv_std;
+#if TK_GOLD_LITE_SCALAR_CORE
+                if ((v.bits & 0x7fffffffffffffffu) > 0x4014000000000000u) {
+                    flags[c] = 1;
+                }
+#else
                 flags[c] |= (int)((v.bits & 0x7fffffffffffffffu) > 0x4014000000000000u);
+#endif
                 z[i * TK_GOLD_LITE_BLOCK + c] = v.value;
             }
         }
