@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 from dataclasses import replace
+from pathlib import Path
 
 from travkan_codegen.cli import main
 from travkan_codegen.evaluation.results import (
@@ -39,16 +40,37 @@ def _table(section: str) -> dict[str, list[str]]:
     return {cells[0]: cells[1:] for cells in ([c.strip() for c in ln.strip("|").split("|")] for ln in lines[2:])}
 
 
+def _fake_firmware(path: Path) -> None:
+    """The shape of `firmware_check.sh --only cortex-m --json`: a scan run and a Lite run per board."""
+    runs = []
+    for board, core, frame in (("mps2-an386", "Cortex-M4F", 44_358_480), ("mps2-an385", "Cortex-M3", 925_172_120)):
+        runs.append({"board": board, "core": core, "artifact": "travkan_features", "bench": "scan", "selftest": "pass",
+                     "frame_instructions": frame, "features_instructions": frame // 2, "points": 124_668,
+                     "valid_cells": 3_361, "flash": 23_981, "ram_workspace": 797_168, "ram_points": 1_994_688,
+                     "instructions_per_cell": frame / 3_361, "equal_host": True, "bits_equal_host": True,
+                     "scan": "000000.bin", "model": "travkan_lite"})
+        runs.append({"board": board, "core": core, "artifact": "travkan_lite", "bench": "model", "selftest": "pass",
+                     "instructions_per_cell": 2_831.7, "cells": 3_361, "flash": 10_476, "equal_host": True,
+                     "bits_equal_host": False})
+    path.write_text(json.dumps({"format": "travkan-codegen/firmware-check/1", "ok": True, "cortex_m": runs}))
+
+
 def test_report_quick_writes_every_section(tmp_path, capsys):
-    bench = tmp_path / "bench.json"
+    bench, firmware = tmp_path / "bench.json", tmp_path / "fw.json"
     _fake_bench(bench)
+    _fake_firmware(firmware)
     out = tmp_path / "RESULTS.md"
-    assert main(["report", "--quick", "--quiet", "--out", str(out), "--bench-json", str(bench)]) == 0
+    assert main(["report", "--quick", "--quiet", "--out", str(out), "--bench-json", str(bench),
+                 "--firmware-json", str(firmware)]) == 0
     text = out.read_text()
     for heading in ("## 1. Metrics on simulated scans", "## 2. Metrics on real scans", "## 3. Complexity",
                     "## 4. Ablations", "### Hidden width x initial grid", "### Feature groups",
-                    "## 5. Benchmark suite"):
+                    "## 5. Benchmark suite", "## 6. Microcontrollers"):
         assert heading in text
+    boards = _table(text.split("## 6.")[1])
+    assert list(boards) == ["mps2-an386 (Cortex-M4F)", "mps2-an385 (Cortex-M3)"]
+    assert boards["mps2-an386 (Cortex-M4F)"][:3] == ["44.4 M", "22.2 M (178 a point)", "2,832"]
+    assert boards["mps2-an385 (Cortex-M3)"][-2:] == ["797,168 + 1,994,688 B", "every bit"]
     assert "do not edit by hand" in text
     plan = quick_plan()
     kan = travkan_rows(plan)
@@ -142,3 +164,12 @@ def test_report_bad_bench_json_fails_first(tmp_path, capsys):
     out = tmp_path / "R.md"
     assert main(["report", "--quick", "--out", str(out), "--bench-json", str(bad)]) == 2
     assert "--bench-json" in capsys.readouterr().err and not out.exists()
+
+
+def test_report_bad_firmware_json_fails_first(tmp_path, capsys):
+    out = tmp_path / "R.md"
+    for text in ("[1, 2]", '{"format": "travkan-codegen/firmware-check/1", "cortex_m": [{"board": 1}]}', "{"):
+        bad = tmp_path / "f.json"
+        bad.write_text(text)
+        assert main(["report", "--quick", "--out", str(out), "--firmware-json", str(bad)]) == 2
+        assert "--firmware-json" in capsys.readouterr().err and not out.exists()

@@ -22,6 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="RESULTS.md", help="output Markdown (default RESULTS.md)")
     p.add_argument("--quick", action="store_true", help="tiny data and recipes: a smoke test (minutes -> seconds)")
     p.add_argument("--bench-json", help="pytest-benchmark JSON of tests/bench (per-frame group) to include")
+    p.add_argument("--firmware-json", help="JSON of scripts/firmware_check.sh --only cortex-m --json (the per-board "
+                   "table) to include")
     p.add_argument("--data", help="real-scan folder (default ../shared/data or $TRAVKAN_SHARED_DATA)")
     p.add_argument("--seed", type=int, default=0, help="simulator and sampling seed (default 0)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -34,16 +36,20 @@ def default_data_dir() -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..evaluation.firmware import read_firmware_json
     from ..evaluation.results import ResultsPlan, quick_plan, read_bench, results_document, stderr_progress
 
     check_output(args.out, "--out")
     if args.bench_json:
         read_bench(args.bench_json)  # a bad file fails before minutes of training
+    if args.firmware_json:
+        read_firmware_json(args.firmware_json)
     data = Path(args.data) if args.data else default_data_dir()
     if args.data and not data.is_dir():
         raise InputError(f"--data {data}: no such folder")
     plan = quick_plan(args.seed) if args.quick else ResultsPlan(quick=False, seed=args.seed)
-    text = results_document(plan, data if data.is_dir() else None, args.bench_json, stderr_progress(args.quiet))
+    text = results_document(plan, data if data.is_dir() else None, args.bench_json, stderr_progress(args.quiet),
+                            args.firmware_json)
     write_text_atomic(args.out, text)
     if not args.quiet:
         print(f"wrote {args.out}")
