@@ -24,19 +24,27 @@ def _number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
 
 
-def read_firmware_json(path: str | Path) -> list[dict]:
-    """The `cortex_m` runs of a firmware-check JSON (one dict per board and artifact run)."""
+def read_json_dict(path: str | Path, where: str, max_bytes: int, what: str) -> dict:
+    """A JSON object from a file of at most `max_bytes`; anything else one InputError: "WHERE: not WHAT"."""
     p = Path(path)
-    where = f"--firmware-json {p}"
     try:
-        if not p.is_file() or p.stat().st_size > MAX_BYTES:
+        if not p.is_file() or p.stat().st_size > max_bytes:
             raise ValueError
         data = json.loads(p.read_text())
-        runs = data["cortex_m"]
-        if data.get("format") != FORMAT or not isinstance(runs, list):
+        if not isinstance(data, dict):
             raise TypeError
-    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
-        raise InputError(f"{where}: not the JSON of scripts/firmware_check.sh --only cortex-m --json") from None
+    except (OSError, ValueError, TypeError, RecursionError):
+        raise InputError(f"{where}: not {what}") from None
+    return data
+
+
+def read_firmware_json(path: str | Path) -> list[dict]:
+    """The `cortex_m` runs of a firmware-check JSON (one dict per board and artifact run)."""
+    where, what = f"--firmware-json {path}", "the JSON of scripts/firmware_check.sh --only cortex-m --json"
+    data = read_json_dict(path, where, MAX_BYTES, what)
+    runs = data.get("cortex_m")
+    if data.get("format") != FORMAT or not isinstance(runs, list):
+        raise InputError(f"{where}: not {what}")
     for n, r in enumerate(runs):
         need = _SCAN_KEYS if isinstance(r, dict) and r.get("bench") == "scan" else ("instructions_per_cell", "flash")
         if not (isinstance(r, dict) and all(isinstance(r.get(k), str) for k in ("board", "core", "artifact", "bench"))

@@ -13,7 +13,6 @@ beside them where the optional extra is installed. ``ResultsPlan`` holds every s
 from __future__ import annotations
 
 import datetime
-import json
 import math
 import os
 import platform
@@ -42,7 +41,7 @@ from ..sim.lidar import simulate_scan
 from . import peers
 from .ablations import feature_groups, feature_groups_markdown, hidden_grid, hidden_grid_markdown
 from .compare import Entry, lite_c_entry, markdown_table, metric_rows
-from .firmware import board_table, read_firmware_json
+from .firmware import board_table, read_firmware_json, read_json_dict
 from .runners import (
     FRAME_CELLS,
     LABELS,
@@ -386,17 +385,11 @@ MAX_BENCH_BYTES = 64 * 2**20
 def read_bench(path: str | os.PathLike) -> tuple[dict, dict]:
     """{model: {"median_ms", "iqr_ms", "min_ms", "rounds"}} of group per-frame, and the machine info;
     anything else than what pytest-benchmark writes is one InputError naming the file."""
-    p = Path(path)
-    where = f"--bench-json {p}"
-    try:
-        if not p.is_file() or p.stat().st_size > MAX_BENCH_BYTES:
-            raise ValueError
-        data = json.loads(p.read_text())
-        benches, machine = data["benchmarks"], data.get("machine_info", {})
-        if not isinstance(benches, list) or not isinstance(machine, dict):
-            raise TypeError
-    except (OSError, ValueError, KeyError, TypeError, RecursionError):
-        raise InputError(f"{where}: not a pytest-benchmark JSON file") from None
+    where = f"--bench-json {Path(path)}"
+    data = read_json_dict(path, where, MAX_BENCH_BYTES, "a pytest-benchmark JSON file")
+    benches, machine = data.get("benchmarks"), data.get("machine_info", {})
+    if not isinstance(benches, list) or not isinstance(machine, dict):
+        raise InputError(f"{where}: not a pytest-benchmark JSON file")
     out = {}
     for n, b in enumerate(benches):
         if not isinstance(b, dict) or b.get("group") != "per-frame":
