@@ -1,14 +1,15 @@
 """Where one frame's instructions go: generated/travkan_features.c + travkan_lite.c on a scan, by
 stage of the C (binning, the cell passes, the eigen-solver, ln, the Lite, ...).
 
-    .venv/bin/python scripts/profile_frame.py [--scan 000000.bin] [--machine x86,m4f] [--c DIR]
+    .venv/bin/python scripts/profile_frame.py [--scan 000000.bin] [--machine x86,m4f] [--c DIR] [--lines N]
 
 x86-64: the Cortex-M example's main (examples/firmware/cortex-m/src/main.c, the host board of
 scripts/firmware/probes/cortex_m) built with gcc -O2 -ffp-contract=off and run under valgrind
 --tool=callgrind; Cortex-M4F: the same program for mps2-an386 under qemu-system-arm -icount shift=0
 with a translation-block trace (-d in_asm,exec,nochain).  Both counts are deterministic.  A stage
 is the generated function a source line belongs to (static functions are inlined, so counts are
-taken by line); the cell function's passes are split at their comments.  Prints Markdown.
+taken by line); the cell function's passes are split at their comments.  Prints Markdown; --lines N
+adds the N source lines of the generated C that run the most instructions.
 """
 
 from __future__ import annotations
@@ -60,6 +61,19 @@ def attribute(counts: dict[tuple[str, int], int], c_files: list[Path]) -> collec
         i = bisect.bisect_right([a for a, _ in table], line) - 1
         out[table[i][1] if i >= 0 else f"({fname})"] += n
     return out
+
+
+def hot_lines(counts: dict[tuple[str, int], int], c_files: list[Path], n: int) -> str:
+    """The n lines of the generated C with the most instructions, with their text."""
+    text = {c.name: c.read_text().splitlines() for c in c_files}
+    total = sum(counts.values())
+    top = sorted(((k, v) for k, v in counts.items() if k[0] in text), key=lambda kv: -kv[1])[:n]
+    lines = ["| line | instructions | share | source |", "|---|---:|---:|---|"]
+    for (fname, line), v in top:
+        src = text[fname][line - 1].strip() if 0 < line <= len(text[fname]) else ""
+        src = (src[:70] + " ...") if len(src) > 70 else src
+        lines.append(f"| {fname}:{line} | {v:,} | {100 * v / total:.1f} % | `{src.replace('|', '/')}` |")
+    return "\n".join(lines) + "\n"
 
 
 def run(cmd: list[str], **kw) -> subprocess.CompletedProcess:
@@ -171,6 +185,7 @@ def main() -> int:
                     / "velodyne" / "000000.bin", help="a SemanticKITTI .bin (default: the shared frame 0)")
     ap.add_argument("--machine", default="x86,m4f", help="x86, m4f or both (default)")
     ap.add_argument("--c", type=Path, default=REPO / "generated", help="folder of travkan_features.c and travkan_lite.c")
+    ap.add_argument("--lines", type=int, default=0, metavar="N", help="also the N hottest source lines")
     args = ap.parse_args()
     if not args.scan.is_file():
         print(f"profile_frame: error: --scan {args.scan}: no such file", file=sys.stderr)
@@ -188,6 +203,8 @@ def main() -> int:
                 print(f"profile_frame: error: --machine: unknown {machine!r} (x86, m4f)", file=sys.stderr)
                 return 2
             print(markdown(f"{title}, {args.scan.name}", attribute(counts, c_files)))
+            if args.lines > 0:
+                print(hot_lines(counts, c_files, args.lines))
     return 0
 
 
