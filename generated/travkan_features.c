@@ -567,9 +567,10 @@ static double travkan_feat_angle_f64(double nx, double ny, double nz)
     return acos(travkan_feat_clip1_f64(nz));
 }
 
-/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): e^x's clamps
- * and the normalisation pass's row test as branches, fewer instructions there; 0 elsewhere:
- * branch-free, so the compiler vectorises them.  Both give the same bits.  Defining TRAVKAN_FEAT_SCALAR_CORE to 0 or 1 overrides. */
+/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): e^x's clamps,
+ * the normalisation pass's row test, the model-domain test and the fitted-range test and clamp as
+ * branches, fewer instructions there; 0 elsewhere: branch-free, so the compiler vectorises them.
+ * Both give the same bits.  Defining TRAVKAN_FEAT_SCALAR_CORE to 0 or 1 overrides. */
 #ifndef TRAVKAN_FEAT_SCALAR_CORE
 #if defined(__ARM_ARCH_PROFILE) && __ARM_ARCH_PROFILE == 'M' && !defined(__ARM_FEATURE_MVE)
 #define TRAVKAN_FEAT_SCALAR_CORE 1

@@ -18,9 +18,10 @@
 #define TRAVKAN_LITE_BLOCK 8u
 /* a row with a NaN (internal, beside the public flags): its logits are 0, its flags only NONFINITE */
 #define TRAVKAN_LITE_ROW_NAN 256
-/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): e^x's clamps
- * and the normalisation pass's row test as branches, fewer instructions there; 0 elsewhere:
- * branch-free, so the compiler vectorises them.  Both give the same bits.  Defining TRAVKAN_LITE_SCALAR_CORE to 0 or 1 overrides. */
+/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): e^x's clamps,
+ * the normalisation pass's row test, the model-domain test and the fitted-range test and clamp as
+ * branches, fewer instructions there; 0 elsewhere: branch-free, so the compiler vectorises them.
+ * Both give the same bits.  Defining TRAVKAN_LITE_SCALAR_CORE to 0 or 1 overrides. */
 #ifndef TRAVKAN_LITE_SCALAR_CORE
 #if defined(__ARM_ARCH_PROFILE) && __ARM_ARCH_PROFILE == 'M' && !defined(__ARM_FEATURE_MVE)
 #define TRAVKAN_LITE_SCALAR_CORE 1
@@ -322,6 +323,30 @@ static void travkan_lite_l0_f32(float *TRAVKAN_LITE_RESTRICT in, float *TRAVKAN_
         }
     }
     {
+#if TRAVKAN_LITE_SCALAR_CORE
+        /* an in-order core: one pass, a branch a value (the same flags, clamps and tails in the same
+         * order as the two passes below, in fewer instructions) */
+        for (a = 0; a < 29u; ++a) {
+            const float lo = travkan_lite_l0_lo_f32[a];
+            const float hi = travkan_lite_l0_hi_f32[a];
+            float *x = &in[travkan_lite_l0_b_in[a] * TRAVKAN_LITE_BLOCK];
+            for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+                const float v = x[c];
+                if (!(v >= lo && v <= hi)) {
+                    const float end = v < lo ? lo : v > hi ? hi : v;
+                    flags[c] |= TRAVKAN_LITE_OUT_OF_GRID;
+                    if (end != v) {
+                        const float d = travkan_lite_silu_f32(v) - travkan_lite_silu_f32(end);
+                        size_t t;
+                        for (t = travkan_lite_l0_tail_first[a]; t < travkan_lite_l0_tail_first[a + 1u]; ++t) {
+                            out[travkan_lite_l0_tail_node[t] * TRAVKAN_LITE_BLOCK + c] += travkan_lite_l0_tail_f32[t] * d;
+                        }
+                    }
+                    x[c] = end;
+                }
+            }
+        }
+#else
         /* branch-free (& not &&), so the test vectorises across the block */
         int outside = 0;
         for (a = 0; a < 29u; ++a) {
@@ -355,6 +380,7 @@ static void travkan_lite_l0_f32(float *TRAVKAN_LITE_RESTRICT in, float *TRAVKAN_
                 }
             }
         }
+#endif
     }
     for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
         const float x0 = in[0u * TRAVKAN_LITE_BLOCK + c];
@@ -425,6 +451,30 @@ static void travkan_lite_l1_f32(float *TRAVKAN_LITE_RESTRICT in, float *TRAVKAN_
         }
     }
     {
+#if TRAVKAN_LITE_SCALAR_CORE
+        /* an in-order core: one pass, a branch a value (the same flags, clamps and tails in the same
+         * order as the two passes below, in fewer instructions) */
+        for (a = 0; a < 24u; ++a) {
+            const float lo = travkan_lite_l1_lo_f32[a];
+            const float hi = travkan_lite_l1_hi_f32[a];
+            float *x = &in[travkan_lite_l1_b_in[a] * TRAVKAN_LITE_BLOCK];
+            for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+                const float v = x[c];
+                if (!(v >= lo && v <= hi)) {
+                    const float end = v < lo ? lo : v > hi ? hi : v;
+                    flags[c] |= TRAVKAN_LITE_OUT_OF_GRID;
+                    if (end != v) {
+                        const float d = travkan_lite_silu_f32(v) - travkan_lite_silu_f32(end);
+                        size_t t;
+                        for (t = travkan_lite_l1_tail_first[a]; t < travkan_lite_l1_tail_first[a + 1u]; ++t) {
+                            out[travkan_lite_l1_tail_node[t] * TRAVKAN_LITE_BLOCK + c] += travkan_lite_l1_tail_f32[t] * d;
+                        }
+                    }
+                    x[c] = end;
+                }
+            }
+        }
+#else
         /* branch-free (& not &&), so the test vectorises across the block */
         int outside = 0;
         for (a = 0; a < 24u; ++a) {
@@ -458,6 +508,7 @@ static void travkan_lite_l1_f32(float *TRAVKAN_LITE_RESTRICT in, float *TRAVKAN_
                 }
             }
         }
+#endif
     }
     for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
         const float x0 = in[0u * TRAVKAN_LITE_BLOCK + c];
@@ -495,6 +546,18 @@ static void travkan_lite_forward_f32(float *TRAVKAN_LITE_RESTRICT z, float *TRAV
     float h1[24u * TRAVKAN_LITE_BLOCK];
     size_t c;
     size_t i;
+#if TRAVKAN_LITE_SCALAR_CORE
+    /* an in-order core: a branch a value, and a cell's test ends at its first value outside */
+    for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+        for (i = 0; i < 29u; ++i) {
+            const float v = z[i * TRAVKAN_LITE_BLOCK + c];
+            if (!(v >= travkan_lite_dom_lo_f32[i] && v <= travkan_lite_dom_hi_f32[i])) {
+                flags[c] |= TRAVKAN_LITE_OUT_OF_DOMAIN;
+                break;
+            }
+        }
+    }
+#else
     for (i = 0; i < 29u; ++i) {
         /* branch-free, so the test vectorises across the block */
         const float lo = travkan_lite_dom_lo_f32[i];
@@ -503,6 +566,7 @@ static void travkan_lite_forward_f32(float *TRAVKAN_LITE_RESTRICT z, float *TRAV
             flags[c] |= TRAVKAN_LITE_OUT_OF_DOMAIN * (int)!((z[i * TRAVKAN_LITE_BLOCK + c] >= lo) & (z[i * TRAVKAN_LITE_BLOCK + c] <= hi));
         }
     }
+#endif
     travkan_lite_l0_f32(z, h1, flags);
     travkan_lite_l1_f32(h1, y + TRAVKAN_LITE_BLOCK, flags);
     /* the margin m = logit1 - logit0, written into the second row, as the logits (-m/2, m/2) */
@@ -816,6 +880,30 @@ static void travkan_lite_l0_f64(double *TRAVKAN_LITE_RESTRICT in, double *TRAVKA
         }
     }
     {
+#if TRAVKAN_LITE_SCALAR_CORE
+        /* an in-order core: one pass, a branch a value (the same flags, clamps and tails in the same
+         * order as the two passes below, in fewer instructions) */
+        for (a = 0; a < 29u; ++a) {
+            const double lo = travkan_lite_l0_lo_f64[a];
+            const double hi = travkan_lite_l0_hi_f64[a];
+            double *x = &in[travkan_lite_l0_b_in[a] * TRAVKAN_LITE_BLOCK];
+            for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+                const double v = x[c];
+                if (!(v >= lo && v <= hi)) {
+                    const double end = v < lo ? lo : v > hi ? hi : v;
+                    flags[c] |= TRAVKAN_LITE_OUT_OF_GRID;
+                    if (end != v) {
+                        const double d = travkan_lite_silu_f64(v) - travkan_lite_silu_f64(end);
+                        size_t t;
+                        for (t = travkan_lite_l0_tail_first[a]; t < travkan_lite_l0_tail_first[a + 1u]; ++t) {
+                            out[travkan_lite_l0_tail_node[t] * TRAVKAN_LITE_BLOCK + c] += travkan_lite_l0_tail_f64[t] * d;
+                        }
+                    }
+                    x[c] = end;
+                }
+            }
+        }
+#else
         /* branch-free (& not &&), so the test vectorises across the block */
         int outside = 0;
         for (a = 0; a < 29u; ++a) {
@@ -849,6 +937,7 @@ static void travkan_lite_l0_f64(double *TRAVKAN_LITE_RESTRICT in, double *TRAVKA
                 }
             }
         }
+#endif
     }
     for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
         const double x0 = in[0u * TRAVKAN_LITE_BLOCK + c];
@@ -919,6 +1008,30 @@ static void travkan_lite_l1_f64(double *TRAVKAN_LITE_RESTRICT in, double *TRAVKA
         }
     }
     {
+#if TRAVKAN_LITE_SCALAR_CORE
+        /* an in-order core: one pass, a branch a value (the same flags, clamps and tails in the same
+         * order as the two passes below, in fewer instructions) */
+        for (a = 0; a < 24u; ++a) {
+            const double lo = travkan_lite_l1_lo_f64[a];
+            const double hi = travkan_lite_l1_hi_f64[a];
+            double *x = &in[travkan_lite_l1_b_in[a] * TRAVKAN_LITE_BLOCK];
+            for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+                const double v = x[c];
+                if (!(v >= lo && v <= hi)) {
+                    const double end = v < lo ? lo : v > hi ? hi : v;
+                    flags[c] |= TRAVKAN_LITE_OUT_OF_GRID;
+                    if (end != v) {
+                        const double d = travkan_lite_silu_f64(v) - travkan_lite_silu_f64(end);
+                        size_t t;
+                        for (t = travkan_lite_l1_tail_first[a]; t < travkan_lite_l1_tail_first[a + 1u]; ++t) {
+                            out[travkan_lite_l1_tail_node[t] * TRAVKAN_LITE_BLOCK + c] += travkan_lite_l1_tail_f64[t] * d;
+                        }
+                    }
+                    x[c] = end;
+                }
+            }
+        }
+#else
         /* branch-free (& not &&), so the test vectorises across the block */
         int outside = 0;
         for (a = 0; a < 24u; ++a) {
@@ -952,6 +1065,7 @@ static void travkan_lite_l1_f64(double *TRAVKAN_LITE_RESTRICT in, double *TRAVKA
                 }
             }
         }
+#endif
     }
     for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
         const double x0 = in[0u * TRAVKAN_LITE_BLOCK + c];
@@ -989,6 +1103,18 @@ static void travkan_lite_forward_f64(double *TRAVKAN_LITE_RESTRICT z, double *TR
     double h1[24u * TRAVKAN_LITE_BLOCK];
     size_t c;
     size_t i;
+#if TRAVKAN_LITE_SCALAR_CORE
+    /* an in-order core: a branch a value, and a cell's test ends at its first value outside */
+    for (c = 0; c < TRAVKAN_LITE_BLOCK; ++c) {
+        for (i = 0; i < 29u; ++i) {
+            const double v = z[i * TRAVKAN_LITE_BLOCK + c];
+            if (!(v >= travkan_lite_dom_lo_f64[i] && v <= travkan_lite_dom_hi_f64[i])) {
+                flags[c] |= TRAVKAN_LITE_OUT_OF_DOMAIN;
+                break;
+            }
+        }
+    }
+#else
     for (i = 0; i < 29u; ++i) {
         /* branch-free, so the test vectorises across the block */
         const double lo = travkan_lite_dom_lo_f64[i];
@@ -997,6 +1123,7 @@ static void travkan_lite_forward_f64(double *TRAVKAN_LITE_RESTRICT z, double *TR
             flags[c] |= TRAVKAN_LITE_OUT_OF_DOMAIN * (int)!((z[i * TRAVKAN_LITE_BLOCK + c] >= lo) & (z[i * TRAVKAN_LITE_BLOCK + c] <= hi));
         }
     }
+#endif
     travkan_lite_l0_f64(z, h1, flags);
     travkan_lite_l1_f64(h1, y + TRAVKAN_LITE_BLOCK, flags);
     /* the margin m = logit1 - logit0, written into the second row, as the logits (-m/2, m/2) */

@@ -18,9 +18,10 @@
 #define TRAVKAN_SPLINE_BLOCK 4u
 /* a row with a NaN (internal, beside the public flags): its logits are 0, its flags only NONFINITE */
 #define TRAVKAN_SPLINE_ROW_NAN 256
-/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): e^x's clamps
- * and the normalisation pass's row test as branches, fewer instructions there; 0 elsewhere:
- * branch-free, so the compiler vectorises them.  Both give the same bits.  Defining TRAVKAN_SPLINE_SCALAR_CORE to 0 or 1 overrides. */
+/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): e^x's clamps,
+ * the normalisation pass's row test, the model-domain test and the fitted-range test and clamp as
+ * branches, fewer instructions there; 0 elsewhere: branch-free, so the compiler vectorises them.
+ * Both give the same bits.  Defining TRAVKAN_SPLINE_SCALAR_CORE to 0 or 1 overrides. */
 #ifndef TRAVKAN_SPLINE_SCALAR_CORE
 #if defined(__ARM_ARCH_PROFILE) && __ARM_ARCH_PROFILE == 'M' && !defined(__ARM_FEATURE_MVE)
 #define TRAVKAN_SPLINE_SCALAR_CORE 1
@@ -3563,6 +3564,18 @@ static void travkan_spline_forward_f32(float *TRAVKAN_SPLINE_RESTRICT z, float *
     float h1[24u * TRAVKAN_SPLINE_BLOCK];
     size_t c;
     size_t i;
+#if TRAVKAN_SPLINE_SCALAR_CORE
+    /* an in-order core: a branch a value, and a cell's test ends at its first value outside */
+    for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+        for (i = 0; i < 29u; ++i) {
+            const float v = z[i * TRAVKAN_SPLINE_BLOCK + c];
+            if (!(v >= travkan_spline_dom_lo_f32[i] && v <= travkan_spline_dom_hi_f32[i])) {
+                flags[c] |= TRAVKAN_SPLINE_OUT_OF_DOMAIN;
+                break;
+            }
+        }
+    }
+#else
     for (i = 0; i < 29u; ++i) {
         /* branch-free, so the test vectorises across the block */
         const float lo = travkan_spline_dom_lo_f32[i];
@@ -3571,6 +3584,7 @@ static void travkan_spline_forward_f32(float *TRAVKAN_SPLINE_RESTRICT z, float *
             flags[c] |= TRAVKAN_SPLINE_OUT_OF_DOMAIN * (int)!((z[i * TRAVKAN_SPLINE_BLOCK + c] >= lo) & (z[i * TRAVKAN_SPLINE_BLOCK + c] <= hi));
         }
     }
+#endif
     travkan_spline_l0_f32(z, h1, flags);
     travkan_spline_l1_f32(h1, y, flags);
 }
@@ -7050,6 +7064,18 @@ static void travkan_spline_forward_f64(double *TRAVKAN_SPLINE_RESTRICT z, double
     double h1[24u * TRAVKAN_SPLINE_BLOCK];
     size_t c;
     size_t i;
+#if TRAVKAN_SPLINE_SCALAR_CORE
+    /* an in-order core: a branch a value, and a cell's test ends at its first value outside */
+    for (c = 0; c < TRAVKAN_SPLINE_BLOCK; ++c) {
+        for (i = 0; i < 29u; ++i) {
+            const double v = z[i * TRAVKAN_SPLINE_BLOCK + c];
+            if (!(v >= travkan_spline_dom_lo_f64[i] && v <= travkan_spline_dom_hi_f64[i])) {
+                flags[c] |= TRAVKAN_SPLINE_OUT_OF_DOMAIN;
+                break;
+            }
+        }
+    }
+#else
     for (i = 0; i < 29u; ++i) {
         /* branch-free, so the test vectorises across the block */
         const double lo = travkan_spline_dom_lo_f64[i];
@@ -7058,6 +7084,7 @@ static void travkan_spline_forward_f64(double *TRAVKAN_SPLINE_RESTRICT z, double
             flags[c] |= TRAVKAN_SPLINE_OUT_OF_DOMAIN * (int)!((z[i * TRAVKAN_SPLINE_BLOCK + c] >= lo) & (z[i * TRAVKAN_SPLINE_BLOCK + c] <= hi));
         }
     }
+#endif
     travkan_spline_l0_f64(z, h1, flags);
     travkan_spline_l1_f64(h1, y, flags);
 }

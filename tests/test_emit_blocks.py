@@ -103,10 +103,10 @@ SCALAR_CASES = {**{n: (n, None) for n in CASES}, "travkan_lite": ("travkan_lite"
 
 @pytest.mark.parametrize("which", sorted(SCALAR_CASES))
 def test_scalar_core_form_gives_the_same_bits(tmp_path, which):
-    """NAME_SCALAR_CORE=1, what a Cortex-M build picks (templates/runtime/scalar_core.h): e^x's clamps
-    and the normalisation pass's row test as branches; every logit and flag is the branch-free
-    form's, bit for bit, one row at a time and in full blocks, on rows in and far outside the model's
-    domain (NaN, +-Inf, 1e6)."""
+    """NAME_SCALAR_CORE=1, what a Cortex-M build picks (templates/runtime/scalar_core.h): e^x's clamps,
+    the normalisation pass's row test, the model-domain test and the fitted-range test and clamp as
+    branches; every logit and flag is the branch-free form's, bit for bit, one row at a time and in
+    full blocks, on rows in and far outside the model's domain (NaN, +-Inf, 1e6)."""
     name, folder = SCALAR_CASES[which]
     if folder is None:
         ir = CASES[name][0]()
@@ -128,4 +128,7 @@ def test_scalar_core_form_gives_the_same_bits(tmp_path, which):
             np.testing.assert_array_equal(ya.view(np.uint8), yb.view(np.uint8))
             np.testing.assert_array_equal(fa, fb)
     _, flags = forms[0].f32_rows(X)
-    assert np.bitwise_or.reduce(flags) & 6 == 6  # out of domain and clipped: both sides of every test ran
+    # outside the fitted ranges and clipped (and outside the model's domain where it states one):
+    # both sides of every test ran
+    want = 6 | (8 if f"{name}_dom_lo_f32" in (folder / f"{name}.c").read_text() else 0)
+    assert np.bitwise_or.reduce(flags) & want == want

@@ -18,9 +18,10 @@
 #define TK_GOLD_LITE_BLOCK 4u
 /* a row with a NaN (internal, beside the public flags): its logits are 0, its flags only NONFINITE */
 #define TK_GOLD_LITE_ROW_NAN 256
-/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): e^x's clamps
- * and the normalisation pass's row test as branches, fewer instructions there; 0 elsewhere:
- * branch-free, so the compiler vectorises them.  Both give the same bits.  Defining TK_GOLD_LITE_SCALAR_CORE to 0 or 1 overrides. */
+/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): e^x's clamps,
+ * the normalisation pass's row test, the model-domain test and the fitted-range test and clamp as
+ * branches, fewer instructions there; 0 elsewhere: branch-free, so the compiler vectorises them.
+ * Both give the same bits.  Defining TK_GOLD_LITE_SCALAR_CORE to 0 or 1 overrides. */
 #ifndef TK_GOLD_LITE_SCALAR_CORE
 #if defined(__ARM_ARCH_PROFILE) && __ARM_ARCH_PROFILE == 'M' && !defined(__ARM_FEATURE_MVE)
 #define TK_GOLD_LITE_SCALAR_CORE 1
@@ -248,6 +249,30 @@ static void tk_gold_lite_l0_f32(float *TK_GOLD_LITE_RESTRICT in, float *TK_GOLD_
         }
     }
     {
+#if TK_GOLD_LITE_SCALAR_CORE
+        /* an in-order core: one pass, a branch a value (the same flags, clamps and tails in the same
+         * order as the two passes below, in fewer instructions) */
+        for (a = 0; a < 2u; ++a) {
+            const float lo = tk_gold_lite_l0_lo_f32[a];
+            const float hi = tk_gold_lite_l0_hi_f32[a];
+            float *x = &in[tk_gold_lite_l0_b_in[a] * TK_GOLD_LITE_BLOCK];
+            for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+                const float v = x[c];
+                if (!(v >= lo && v <= hi)) {
+                    const float end = v < lo ? lo : v > hi ? hi : v;
+                    flags[c] |= TK_GOLD_LITE_OUT_OF_GRID;
+                    if (end != v) {
+                        const float d = tk_gold_lite_silu_f32(v) - tk_gold_lite_silu_f32(end);
+                        size_t t;
+                        for (t = tk_gold_lite_l0_tail_first[a]; t < tk_gold_lite_l0_tail_first[a + 1u]; ++t) {
+                            out[tk_gold_lite_l0_tail_node[t] * TK_GOLD_LITE_BLOCK + c] += tk_gold_lite_l0_tail_f32[t] * d;
+                        }
+                    }
+                    x[c] = end;
+                }
+            }
+        }
+#else
         /* branch-free (& not &&), so the test vectorises across the block */
         int outside = 0;
         for (a = 0; a < 2u; ++a) {
@@ -281,6 +306,7 @@ static void tk_gold_lite_l0_f32(float *TK_GOLD_LITE_RESTRICT in, float *TK_GOLD_
                 }
             }
         }
+#endif
     }
     for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
         const float x0 = in[0u * TK_GOLD_LITE_BLOCK + c];
@@ -353,6 +379,30 @@ static void tk_gold_lite_l1_f32(float *TK_GOLD_LITE_RESTRICT in, float *TK_GOLD_
         }
     }
     {
+#if TK_GOLD_LITE_SCALAR_CORE
+        /* an in-order core: one pass, a branch a value (the same flags, clamps and tails in the same
+         * order as the two passes below, in fewer instructions) */
+        for (a = 0; a < 3u; ++a) {
+            const float lo = tk_gold_lite_l1_lo_f32[a];
+            const float hi = tk_gold_lite_l1_hi_f32[a];
+            float *x = &in[tk_gold_lite_l1_b_in[a] * TK_GOLD_LITE_BLOCK];
+            for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+                const float v = x[c];
+                if (!(v >= lo && v <= hi)) {
+                    const float end = v < lo ? lo : v > hi ? hi : v;
+                    flags[c] |= TK_GOLD_LITE_OUT_OF_GRID;
+                    if (end != v) {
+                        const float d = tk_gold_lite_silu_f32(v) - tk_gold_lite_silu_f32(end);
+                        size_t t;
+                        for (t = tk_gold_lite_l1_tail_first[a]; t < tk_gold_lite_l1_tail_first[a + 1u]; ++t) {
+                            out[tk_gold_lite_l1_tail_node[t] * TK_GOLD_LITE_BLOCK + c] += tk_gold_lite_l1_tail_f32[t] * d;
+                        }
+                    }
+                    x[c] = end;
+                }
+            }
+        }
+#else
         /* branch-free (& not &&), so the test vectorises across the block */
         int outside = 0;
         for (a = 0; a < 3u; ++a) {
@@ -386,6 +436,7 @@ static void tk_gold_lite_l1_f32(float *TK_GOLD_LITE_RESTRICT in, float *TK_GOLD_
                 }
             }
         }
+#endif
     }
     for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
         const float x0 = in[0u * TK_GOLD_LITE_BLOCK + c];
@@ -403,6 +454,18 @@ static void tk_gold_lite_forward_f32(float *TK_GOLD_LITE_RESTRICT z, float *TK_G
     float h1[3u * TK_GOLD_LITE_BLOCK];
     size_t c;
     size_t i;
+#if TK_GOLD_LITE_SCALAR_CORE
+    /* an in-order core: a branch a value, and a cell's test ends at its first value outside */
+    for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+        for (i = 0; i < 2u; ++i) {
+            const float v = z[i * TK_GOLD_LITE_BLOCK + c];
+            if (!(v >= tk_gold_lite_dom_lo_f32[i] && v <= tk_gold_lite_dom_hi_f32[i])) {
+                flags[c] |= TK_GOLD_LITE_OUT_OF_DOMAIN;
+                break;
+            }
+        }
+    }
+#else
     for (i = 0; i < 2u; ++i) {
         /* branch-free, so the test vectorises across the block */
         const float lo = tk_gold_lite_dom_lo_f32[i];
@@ -411,6 +474,7 @@ static void tk_gold_lite_forward_f32(float *TK_GOLD_LITE_RESTRICT z, float *TK_G
             flags[c] |= TK_GOLD_LITE_OUT_OF_DOMAIN * (int)!((z[i * TK_GOLD_LITE_BLOCK + c] >= lo) & (z[i * TK_GOLD_LITE_BLOCK + c] <= hi));
         }
     }
+#endif
     tk_gold_lite_l0_f32(z, h1, flags);
     tk_gold_lite_l1_f32(h1, y, flags);
 }
@@ -668,6 +732,30 @@ static void tk_gold_lite_l0_f64(double *TK_GOLD_LITE_RESTRICT in, double *TK_GOL
         }
     }
     {
+#if TK_GOLD_LITE_SCALAR_CORE
+        /* an in-order core: one pass, a branch a value (the same flags, clamps and tails in the same
+         * order as the two passes below, in fewer instructions) */
+        for (a = 0; a < 2u; ++a) {
+            const double lo = tk_gold_lite_l0_lo_f64[a];
+            const double hi = tk_gold_lite_l0_hi_f64[a];
+            double *x = &in[tk_gold_lite_l0_b_in[a] * TK_GOLD_LITE_BLOCK];
+            for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+                const double v = x[c];
+                if (!(v >= lo && v <= hi)) {
+                    const double end = v < lo ? lo : v > hi ? hi : v;
+                    flags[c] |= TK_GOLD_LITE_OUT_OF_GRID;
+                    if (end != v) {
+                        const double d = tk_gold_lite_silu_f64(v) - tk_gold_lite_silu_f64(end);
+                        size_t t;
+                        for (t = tk_gold_lite_l0_tail_first[a]; t < tk_gold_lite_l0_tail_first[a + 1u]; ++t) {
+                            out[tk_gold_lite_l0_tail_node[t] * TK_GOLD_LITE_BLOCK + c] += tk_gold_lite_l0_tail_f64[t] * d;
+                        }
+                    }
+                    x[c] = end;
+                }
+            }
+        }
+#else
         /* branch-free (& not &&), so the test vectorises across the block */
         int outside = 0;
         for (a = 0; a < 2u; ++a) {
@@ -701,6 +789,7 @@ static void tk_gold_lite_l0_f64(double *TK_GOLD_LITE_RESTRICT in, double *TK_GOL
                 }
             }
         }
+#endif
     }
     for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
         const double x0 = in[0u * TK_GOLD_LITE_BLOCK + c];
@@ -773,6 +862,30 @@ static void tk_gold_lite_l1_f64(double *TK_GOLD_LITE_RESTRICT in, double *TK_GOL
         }
     }
     {
+#if TK_GOLD_LITE_SCALAR_CORE
+        /* an in-order core: one pass, a branch a value (the same flags, clamps and tails in the same
+         * order as the two passes below, in fewer instructions) */
+        for (a = 0; a < 3u; ++a) {
+            const double lo = tk_gold_lite_l1_lo_f64[a];
+            const double hi = tk_gold_lite_l1_hi_f64[a];
+            double *x = &in[tk_gold_lite_l1_b_in[a] * TK_GOLD_LITE_BLOCK];
+            for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+                const double v = x[c];
+                if (!(v >= lo && v <= hi)) {
+                    const double end = v < lo ? lo : v > hi ? hi : v;
+                    flags[c] |= TK_GOLD_LITE_OUT_OF_GRID;
+                    if (end != v) {
+                        const double d = tk_gold_lite_silu_f64(v) - tk_gold_lite_silu_f64(end);
+                        size_t t;
+                        for (t = tk_gold_lite_l1_tail_first[a]; t < tk_gold_lite_l1_tail_first[a + 1u]; ++t) {
+                            out[tk_gold_lite_l1_tail_node[t] * TK_GOLD_LITE_BLOCK + c] += tk_gold_lite_l1_tail_f64[t] * d;
+                        }
+                    }
+                    x[c] = end;
+                }
+            }
+        }
+#else
         /* branch-free (& not &&), so the test vectorises across the block */
         int outside = 0;
         for (a = 0; a < 3u; ++a) {
@@ -806,6 +919,7 @@ static void tk_gold_lite_l1_f64(double *TK_GOLD_LITE_RESTRICT in, double *TK_GOL
                 }
             }
         }
+#endif
     }
     for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
         const double x0 = in[0u * TK_GOLD_LITE_BLOCK + c];
@@ -823,6 +937,18 @@ static void tk_gold_lite_forward_f64(double *TK_GOLD_LITE_RESTRICT z, double *TK
     double h1[3u * TK_GOLD_LITE_BLOCK];
     size_t c;
     size_t i;
+#if TK_GOLD_LITE_SCALAR_CORE
+    /* an in-order core: a branch a value, and a cell's test ends at its first value outside */
+    for (c = 0; c < TK_GOLD_LITE_BLOCK; ++c) {
+        for (i = 0; i < 2u; ++i) {
+            const double v = z[i * TK_GOLD_LITE_BLOCK + c];
+            if (!(v >= tk_gold_lite_dom_lo_f64[i] && v <= tk_gold_lite_dom_hi_f64[i])) {
+                flags[c] |= TK_GOLD_LITE_OUT_OF_DOMAIN;
+                break;
+            }
+        }
+    }
+#else
     for (i = 0; i < 2u; ++i) {
         /* branch-free, so the test vectorises across the block */
         const double lo = tk_gold_lite_dom_lo_f64[i];
@@ -831,6 +957,7 @@ static void tk_gold_lite_forward_f64(double *TK_GOLD_LITE_RESTRICT z, double *TK
             flags[c] |= TK_GOLD_LITE_OUT_OF_DOMAIN * (int)!((z[i * TK_GOLD_LITE_BLOCK + c] >= lo) & (z[i * TK_GOLD_LITE_BLOCK + c] <= hi));
         }
     }
+#endif
     tk_gold_lite_l0_f64(z, h1, flags);
     tk_gold_lite_l1_f64(h1, y, flags);
 }

@@ -18,9 +18,10 @@
 #define TK_GOLD_SPLINE_BLOCK 4u
 /* a row with a NaN (internal, beside the public flags): its logits are 0, its flags only NONFINITE */
 #define TK_GOLD_SPLINE_ROW_NAN 256
-/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): e^x's clamps
- * and the normalisation pass's row test as branches, fewer instructions there; 0 elsewhere:
- * branch-free, so the compiler vectorises them.  Both give the same bits.  Defining TK_GOLD_SPLINE_SCALAR_CORE to 0 or 1 overrides. */
+/* 1 on an in-order core without SIMD (Cortex-M, but the M-profile vector extension): e^x's clamps,
+ * the normalisation pass's row test, the model-domain test and the fitted-range test and clamp as
+ * branches, fewer instructions there; 0 elsewhere: branch-free, so the compiler vectorises them.
+ * Both give the same bits.  Defining TK_GOLD_SPLINE_SCALAR_CORE to 0 or 1 overrides. */
 #ifndef TK_GOLD_SPLINE_SCALAR_CORE
 #if defined(__ARM_ARCH_PROFILE) && __ARM_ARCH_PROFILE == 'M' && !defined(__ARM_FEATURE_MVE)
 #define TK_GOLD_SPLINE_SCALAR_CORE 1
@@ -327,6 +328,18 @@ static void tk_gold_spline_forward_f32(float *TK_GOLD_SPLINE_RESTRICT z, float *
     float h1[3u * TK_GOLD_SPLINE_BLOCK];
     size_t c;
     size_t i;
+#if TK_GOLD_SPLINE_SCALAR_CORE
+    /* an in-order core: a branch a value, and a cell's test ends at its first value outside */
+    for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+        for (i = 0; i < 2u; ++i) {
+            const float v = z[i * TK_GOLD_SPLINE_BLOCK + c];
+            if (!(v >= tk_gold_spline_dom_lo_f32[i] && v <= tk_gold_spline_dom_hi_f32[i])) {
+                flags[c] |= TK_GOLD_SPLINE_OUT_OF_DOMAIN;
+                break;
+            }
+        }
+    }
+#else
     for (i = 0; i < 2u; ++i) {
         /* branch-free, so the test vectorises across the block */
         const float lo = tk_gold_spline_dom_lo_f32[i];
@@ -335,6 +348,7 @@ static void tk_gold_spline_forward_f32(float *TK_GOLD_SPLINE_RESTRICT z, float *
             flags[c] |= TK_GOLD_SPLINE_OUT_OF_DOMAIN * (int)!((z[i * TK_GOLD_SPLINE_BLOCK + c] >= lo) & (z[i * TK_GOLD_SPLINE_BLOCK + c] <= hi));
         }
     }
+#endif
     tk_gold_spline_l0_f32(z, h1, flags);
     tk_gold_spline_l1_f32(h1, y, flags);
 }
@@ -738,6 +752,18 @@ static void tk_gold_spline_forward_f64(double *TK_GOLD_SPLINE_RESTRICT z, double
     double h1[3u * TK_GOLD_SPLINE_BLOCK];
     size_t c;
     size_t i;
+#if TK_GOLD_SPLINE_SCALAR_CORE
+    /* an in-order core: a branch a value, and a cell's test ends at its first value outside */
+    for (c = 0; c < TK_GOLD_SPLINE_BLOCK; ++c) {
+        for (i = 0; i < 2u; ++i) {
+            const double v = z[i * TK_GOLD_SPLINE_BLOCK + c];
+            if (!(v >= tk_gold_spline_dom_lo_f64[i] && v <= tk_gold_spline_dom_hi_f64[i])) {
+                flags[c] |= TK_GOLD_SPLINE_OUT_OF_DOMAIN;
+                break;
+            }
+        }
+    }
+#else
     for (i = 0; i < 2u; ++i) {
         /* branch-free, so the test vectorises across the block */
         const double lo = tk_gold_spline_dom_lo_f64[i];
@@ -746,6 +772,7 @@ static void tk_gold_spline_forward_f64(double *TK_GOLD_SPLINE_RESTRICT z, double
             flags[c] |= TK_GOLD_SPLINE_OUT_OF_DOMAIN * (int)!((z[i * TK_GOLD_SPLINE_BLOCK + c] >= lo) & (z[i * TK_GOLD_SPLINE_BLOCK + c] <= hi));
         }
     }
+#endif
     tk_gold_spline_l0_f64(z, h1, flags);
     tk_gold_spline_l1_f64(h1, y, flags);
 }
