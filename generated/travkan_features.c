@@ -283,6 +283,134 @@ static const float travkan_feat_norm_inv_std_f32[29] = {
 };
 static const float travkan_feat_norm_clip_f32 = 5.0f;
 
+/* the model's domain (its NAME_dom_lo/hi tables): normalised inputs outside are NAME_OUT_OF_DOMAIN */
+static const double travkan_feat_dom_lo_f64[29] = {
+    -5.25,  /* linearity */
+    -3.8509726524353027,  /* planarity */
+    -1.2900570631027222,  /* sphericity */
+    -2.758331298828125,  /* omnivariance */
+    -5.25,  /* anisotropy */
+    -5.25,  /* eigenentropy */
+    -5.25,  /* sum_of_eigenvalues */
+    -1.274189829826355,  /* curvature */
+    -4.419024467468262,  /* angle */
+    -2.199723958969116,  /* goodness_of_fit */
+    -1.0380903482437134,  /* roughness */
+    -4.350710868835449,  /* nvx */
+    -3.688194751739502,  /* nvy */
+    -5.25,  /* nvz */
+    -4.201559543609619,  /* unevenness */
+    -2.3247463703155518,  /* surface_density */
+    -3.1537463665008545,  /* z_diff */
+    -3.3318541049957275,  /* z_ave */
+    -0.5147852003574371,  /* z_var */
+    -0.7049430906772614,  /* z_std */
+    -3.838134765625,  /* z_min */
+    -2.7192492485046387,  /* z_max */
+    -2.195264458656311,  /* rem_min */
+    -2.8516886234283447,  /* rem_max */
+    -2.9177467823028564,  /* rem_mean */
+    -0.8801551461219788,  /* rem_var */
+    -1.8997803926467896,  /* rem_disp */
+    -5.25,  /* rem_rad_slope */
+    -3.3120474815368652  /* rem_rad_corr */
+};
+static const double travkan_feat_dom_hi_f64[29] = {
+    1.043160319328308,
+    1.614626169204712,
+    2.961120128631592,
+    1.6542823314666748,
+    0.6224488019943237,
+    1.374363899230957,
+    4.612006664276123,
+    2.7765066623687744,
+    1.9532755613327026,
+    2.538048267364502,
+    3.499340534210205,
+    2.131625175476074,
+    1.9636672735214233,
+    0.6178818941116333,
+    2.080038547515869,
+    3.574239730834961,
+    2.7825610637664795,
+    5.1378493309021,
+    5.25,
+    5.25,
+    5.25,
+    3.9162793159484863,
+    4.164663076400757,
+    4.2731475830078125,
+    4.244344472885132,
+    5.25,
+    5.25,
+    5.25,
+    3.3108322620391846
+};
+
+/* the model's domain (its NAME_dom_lo/hi tables): normalised inputs outside are NAME_OUT_OF_DOMAIN */
+static const float travkan_feat_dom_lo_f32[29] = {
+    -5.25f,  /* linearity */
+    -3.8509727f,  /* planarity */
+    -1.2900571f,  /* sphericity */
+    -2.7583313f,  /* omnivariance */
+    -5.25f,  /* anisotropy */
+    -5.25f,  /* eigenentropy */
+    -5.25f,  /* sum_of_eigenvalues */
+    -1.2741898f,  /* curvature */
+    -4.4190245f,  /* angle */
+    -2.199724f,  /* goodness_of_fit */
+    -1.0380903f,  /* roughness */
+    -4.350711f,  /* nvx */
+    -3.6881948f,  /* nvy */
+    -5.25f,  /* nvz */
+    -4.2015595f,  /* unevenness */
+    -2.3247464f,  /* surface_density */
+    -3.1537464f,  /* z_diff */
+    -3.331854f,  /* z_ave */
+    -0.5147852f,  /* z_var */
+    -0.70494306f,  /* z_std */
+    -3.8381348f,  /* z_min */
+    -2.7192492f,  /* z_max */
+    -2.1952643f,  /* rem_min */
+    -2.8516886f,  /* rem_max */
+    -2.9177468f,  /* rem_mean */
+    -0.88015515f,  /* rem_var */
+    -1.8997804f,  /* rem_disp */
+    -5.25f,  /* rem_rad_slope */
+    -3.3120475f  /* rem_rad_corr */
+};
+static const float travkan_feat_dom_hi_f32[29] = {
+    1.0431603f,
+    1.6146262f,
+    2.9611201f,
+    1.6542823f,
+    0.6224488f,
+    1.3743639f,
+    4.6120067f,
+    2.7765067f,
+    1.9532756f,
+    2.5380483f,
+    3.4993405f,
+    2.1316252f,
+    1.9636673f,
+    0.6178819f,
+    2.0800385f,
+    3.5742397f,
+    2.782561f,
+    5.1378493f,
+    5.25f,
+    5.25f,
+    5.25f,
+    3.9162793f,
+    4.1646633f,
+    4.2731476f,
+    4.2443447f,
+    5.25f,
+    5.25f,
+    5.25f,
+    3.3108323f
+};
+
 /* The float32 binning (emit/features.py sector_table, ring_boundaries): the sector at the start of each
  * of the 65 bins of each quadrant's pseudo-angle and the pseudo-angle of the sector boundary
  * inside it (2 where none); each sector boundary's direction (cos, sin) and each ring boundary's
@@ -1162,6 +1290,7 @@ static void travkan_feat_stats_init(travkan_features_scan_stats *st, size_t n_po
     st->scene_normal[0] = 0.0;
     st->scene_normal[1] = 0.0;
     st->scene_normal[2] = 1.0;
+    st->n_out_of_domain = 0;
 }
 
 /* Where a valid cell's feature vector goes: a dense double row per cell, or the next row of a
@@ -1179,6 +1308,7 @@ typedef struct {
     uint32_t *cell;
     size_t n;
     int model_flags;
+    size_t n_out_of_domain;
 } travkan_feat_sink;
 
 static void travkan_feat_sink_init(travkan_feat_sink *sk)
@@ -1195,22 +1325,63 @@ static void travkan_feat_sink_init(travkan_feat_sink *sk)
     sk->cell = NULL;
     sk->n = 0u;
     sk->model_flags = 0;
+    sk->n_out_of_domain = 0u;
 }
 
-/* One chunk of cells through the model; P(traversable) = softmax(logits)[1]. */
+/* 1 if some feature of the cell x [29] (normalised already under TRAVKAN_FEATURES_CLASSIFY_NORMALIZE)
+ * lies outside the model's domain. */
+static int travkan_feat_out_of_domain_f64(const double *x)
+{
+    size_t k;
+    for (k = 0; k < 29u; ++k) {
+#ifdef TRAVKAN_FEATURES_CLASSIFY_NORMALIZE
+        const double z = x[k];
+#else
+        double z = (x[k] - travkan_feat_norm_mean_f64[k]) * travkan_feat_norm_inv_std_f64[k];
+        z = z > travkan_feat_norm_clip_f64 ? travkan_feat_norm_clip_f64 : z;
+        z = z < -travkan_feat_norm_clip_f64 ? -travkan_feat_norm_clip_f64 : z;
+#endif
+        if (!(z >= travkan_feat_dom_lo_f64[k] && z <= travkan_feat_dom_hi_f64[k])) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* One chunk of cells through the model; P(traversable) = softmax(logits)[1] (0 for a cell outside
+ * the model's domain under TRAVKAN_FEATURES_OOD_UNKNOWN). */
 static void travkan_feat_flush_f64(travkan_feat_sink *sk)
 {
     size_t k;
+    int flags;
     if (sk->n == 0u) {
         return;
     }
 #ifdef TRAVKAN_FEATURES_CLASSIFY_NORMALIZE
     travkan_features_normalize_f64(sk->x_f64, sk->n);
 #endif
-    sk->model_flags |= sk->model_f64(sk->x_f64, sk->logits_f64, sk->n);
+    flags = sk->model_f64(sk->x_f64, sk->logits_f64, sk->n);
+    sk->model_flags |= flags;
     for (k = 0; k < sk->n; ++k) {
         const double d = sk->logits_f64[2u * k] - sk->logits_f64[2u * k + 1u];
         sk->prob_f64[sk->cell[k]] = 1.0 / (1.0 + exp(d));
+    }
+    if ((flags & TRAVKAN_FEATURES_MODEL_OUT_OF_DOMAIN) != 0) {
+        /* some cell of the chunk lies outside the model's domain; which: by the model's own test where
+         * the extractor was emitted with the model, else by one model call a cell */
+        for (k = 0; k < sk->n; ++k) {
+#if 1
+            if (travkan_feat_out_of_domain_f64(sk->x_f64 + k * 29u)) {
+#else
+            double logits[2];
+            if ((sk->model_f64(sk->x_f64 + k * 29u, logits, 1u) & TRAVKAN_FEATURES_MODEL_OUT_OF_DOMAIN) != 0) {
+#endif
+                sk->n_out_of_domain += 1u;
+#if TRAVKAN_FEATURES_OOD_UNKNOWN
+                sk->prob_f64[sk->cell[k]] = 0.0;
+#endif
+            }
+        }
     }
     sk->n = 0u;
 }
@@ -1234,20 +1405,60 @@ static void travkan_feat_put_f64(travkan_feat_sink *sk, uint32_t c, const double
     }
 }
 
-/* One chunk of cells through the model; P(traversable) = softmax(logits)[1]. */
+/* 1 if some feature of the cell x [29] (normalised already under TRAVKAN_FEATURES_CLASSIFY_NORMALIZE)
+ * lies outside the model's domain. */
+static int travkan_feat_out_of_domain_f32(const float *x)
+{
+    size_t k;
+    for (k = 0; k < 29u; ++k) {
+#ifdef TRAVKAN_FEATURES_CLASSIFY_NORMALIZE
+        const float z = x[k];
+#else
+        float z = (x[k] - travkan_feat_norm_mean_f32[k]) * travkan_feat_norm_inv_std_f32[k];
+        z = z > travkan_feat_norm_clip_f32 ? travkan_feat_norm_clip_f32 : z;
+        z = z < -travkan_feat_norm_clip_f32 ? -travkan_feat_norm_clip_f32 : z;
+#endif
+        if (!(z >= travkan_feat_dom_lo_f32[k] && z <= travkan_feat_dom_hi_f32[k])) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* One chunk of cells through the model; P(traversable) = softmax(logits)[1] (0 for a cell outside
+ * the model's domain under TRAVKAN_FEATURES_OOD_UNKNOWN). */
 static void travkan_feat_flush_f32(travkan_feat_sink *sk)
 {
     size_t k;
+    int flags;
     if (sk->n == 0u) {
         return;
     }
 #ifdef TRAVKAN_FEATURES_CLASSIFY_NORMALIZE
     travkan_features_normalize_f32(sk->x_f32, sk->n);
 #endif
-    sk->model_flags |= sk->model_f32(sk->x_f32, sk->logits_f32, sk->n);
+    flags = sk->model_f32(sk->x_f32, sk->logits_f32, sk->n);
+    sk->model_flags |= flags;
     for (k = 0; k < sk->n; ++k) {
         const float d = sk->logits_f32[2u * k] - sk->logits_f32[2u * k + 1u];
         sk->prob_f32[sk->cell[k]] = 1.0f / (1.0f + travkan_feat_exp_f32(d));
+    }
+    if ((flags & TRAVKAN_FEATURES_MODEL_OUT_OF_DOMAIN) != 0) {
+        /* some cell of the chunk lies outside the model's domain; which: by the model's own test where
+         * the extractor was emitted with the model, else by one model call a cell */
+        for (k = 0; k < sk->n; ++k) {
+#if 1
+            if (travkan_feat_out_of_domain_f32(sk->x_f32 + k * 29u)) {
+#else
+            float logits[2];
+            if ((sk->model_f32(sk->x_f32 + k * 29u, logits, 1u) & TRAVKAN_FEATURES_MODEL_OUT_OF_DOMAIN) != 0) {
+#endif
+                sk->n_out_of_domain += 1u;
+#if TRAVKAN_FEATURES_OOD_UNKNOWN
+                sk->prob_f32[sk->cell[k]] = 0.0f;
+#endif
+            }
+        }
     }
     sk->n = 0u;
 }
@@ -1945,6 +2156,9 @@ int travkan_features_classify_scan(const float *TRAVKAN_FEATURES_RESTRICT points
         return rc;
     }
     travkan_feat_flush_f32(&sink);
+    if (stats != NULL) {
+        stats->n_out_of_domain = sink.n_out_of_domain;
+    }
     if (sink.model_flags != 0) {
         rc |= TRAVKAN_FEATURES_WARN_MODEL;
     }
@@ -1987,6 +2201,9 @@ int travkan_features_classify_scan_f64(const double *TRAVKAN_FEATURES_RESTRICT p
         return rc;
     }
     travkan_feat_flush_f64(&sink);
+    if (stats != NULL) {
+        stats->n_out_of_domain = sink.n_out_of_domain;
+    }
     if (sink.model_flags != 0) {
         rc |= TRAVKAN_FEATURES_WARN_MODEL;
     }

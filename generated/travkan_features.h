@@ -44,6 +44,11 @@ extern "C" {
 #define TRAVKAN_FEATURES_WARN_NONFINITE     1  /* points with NaN/Inf in any field were skipped */
 #define TRAVKAN_FEATURES_WARN_NO_VALID_CELL 2  /* no cell reached the minimum point count */
 #define TRAVKAN_FEATURES_WARN_MODEL         4  /* the model's batch call returned a non-zero flag */
+/* The generated model's NAME_OUT_OF_DOMAIN flag: a cell beyond the model's training domain. When a
+ * chunk's batch call raises it, classify_scan asks the model cell by cell which ones, counts them
+ * (scan_stats.n_out_of_domain) and, under TRAVKAN_FEATURES_OOD_UNKNOWN 1, reports P = 0 for them: unknown,
+ * so not traversable, as for an invalid cell. */
+#define TRAVKAN_FEATURES_MODEL_OUT_OF_DOMAIN 8
 #define TRAVKAN_FEATURES_ERR_NULL        (-1) /* a required pointer is NULL */
 #define TRAVKAN_FEATURES_ERR_WORKSPACE   (-2) /* ws_bytes is smaller than the *_WORKSPACE_BYTES macro */
 #define TRAVKAN_FEATURES_ERR_ALIGN       (-3) /* the workspace is not 8-byte aligned */
@@ -56,6 +61,11 @@ extern "C" {
     ((((size_t)8193u * 4u) + (size_t)(n_points) * 6u + 7u) & ~(size_t)7u)
 /* Valid cells go through the model in chunks of this many (one batch call per chunk). */
 #define TRAVKAN_FEATURES_CHUNK 64u
+/* A valid cell the model flags outside its training domain: counted in scan_stats.n_out_of_domain and,
+ * with 1 ("unknown", export --ood; override with -D), given P(traversable) = 0 by classify_scan. */
+#ifndef TRAVKAN_FEATURES_OOD_UNKNOWN
+#define TRAVKAN_FEATURES_OOD_UNKNOWN 1
+#endif
 /* Workspace of travkan_features_classify_scan[_f64]: the extractor's plus one chunk of model input
  * (29 values a cell), its two logits (8 bytes each) and cell indices. */
 #define TRAVKAN_FEATURES_CLASSIFY_WORKSPACE_BYTES(n_points) \
@@ -69,6 +79,7 @@ typedef struct {
     size_t n_binned;       /* in some cell (valid or not) */
     size_t n_valid_cells;  /* cells with >= 4 points */
     double scene_normal[3]; /* smallest-eigenvalue eigenvector of all finite points' covariance */
+    size_t n_out_of_domain; /* classify_scan: valid cells the model flagged outside its domain */
 } travkan_features_scan_stats;
 
 /* Points -> per-cell features.  points: n_points x 4 (x, y, z, remission), row-major.

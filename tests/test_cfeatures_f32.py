@@ -196,7 +196,9 @@ def test_f32_hostile_points_are_skipped_and_features_stay_finite(c32):
     assert np.isfinite(r.features).all() and r.valid.sum() == 1
     np.testing.assert_array_equal(r.features, c32.features(good).features)
     rc, prob, valid, st = c32.classify(pts, "travkan_lite_f32_batch")
-    assert rc & 1 and st["n_nonfinite"] == bad.shape[0] and np.isfinite(prob).all() and 0 < prob[valid].max() < 1
+    assert rc & 1 and st["n_nonfinite"] == bad.shape[0] and np.isfinite(prob).all()
+    # the one synthetic cell lies outside the Lite's domain: unknown (P = 0) by the default policy
+    assert st["n_out_of_domain"] == 1 and prob[valid].max() == 0
     one = np.tile(good[:1], (5000, 1))
     r = c32.features(one)
     assert r.rc == 0 and r.valid.sum() == 1 and np.isfinite(r.features).all()
@@ -271,3 +273,36 @@ def test_f32_widen_is_the_exact_cast(f32_math):
     np.testing.assert_array_equal(got[finite].view(np.uint64), x[finite].astype(np.float64).view(np.uint64))
     np.testing.assert_array_equal(np.isnan(got), np.isnan(x))
     np.testing.assert_array_equal(got[np.isinf(x)], x[np.isinf(x)].astype(np.float64))
+
+
+# -- cells outside the model's domain ---------------------------------------------------------------
+
+
+def test_classify_scan_counts_out_of_domain_cells_and_reports_them_unknown(c32):
+    """classify_scan counts the valid cells the Lite flags NAME_OUT_OF_DOMAIN -- the cells the domain
+    monitor (ir/monitor.py) finds outside the packaged Lite's domain, from the same float32 features --
+    and, under the default "unknown" policy, gives exactly those P = 0; with
+    NAME_FEATURES_OOD_UNKNOWN 0 ("decide") it counts the same cells and decides them. The first
+    extractor has no model (it asks the Lite cell by cell), the second is emitted with the Lite (its
+    own copy of the domain test)."""
+    from travkan_codegen.ir.manifest import IR
+    from travkan_codegen.ir.monitor import Monitor
+
+    lite = IR.from_json(REPO / "train" / "default" / "lite.json")
+    monitor = Monitor.of(lite, "lite")
+    raw = np.concatenate([simulated_test_scan(3), hard_scan("far_high")])
+    r = c32.features(raw)
+    outside = np.zeros(r.valid.shape, dtype=bool)
+    outside[r.valid] = monitor.outside(r.features[r.valid].astype(np.float64))
+    assert 0 < outside.sum() < r.valid.sum()
+    rc, prob, valid, st = c32.classify(raw, "travkan_lite_f32_batch")
+    np.testing.assert_array_equal(valid, r.valid)
+    assert rc & 4 and st["n_out_of_domain"] == outside.sum()
+    assert (prob[outside] == 0).all() and (prob[valid & ~outside] > 0).all()
+    sources = {f"{m}{ext}": (GENERATED / f"{m}{ext}").read_text() for m in MODELS for ext in (".c", ".h")}
+    decide = build("tkdecide", GRID, None, lite, model_sources=sources,
+                   model_functions=("travkan_lite_f32_batch",), defines=("TKDECIDE_FEATURES_OOD_UNKNOWN=0",))
+    rc0, prob0, _, st0 = decide.classify(raw, "travkan_lite_f32_batch")
+    assert rc0 == rc and st0["n_out_of_domain"] == st["n_out_of_domain"]
+    assert (prob0[outside] > 0).all()
+    np.testing.assert_array_equal(prob0[valid & ~outside], prob[valid & ~outside])

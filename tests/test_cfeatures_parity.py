@@ -127,7 +127,9 @@ def test_cfeatures_other_grid_and_geom_set():
 @pytest.fixture(scope="module")
 def kan_path(kitti_root):
     """A TravKAN (seeded, normalised on frame 0's cells) lowered to the IR, emitted as C by the
-    model emitter, and compiled with the features; classify_scan reaches it as a pointer."""
+    model emitter, and compiled with the features; classify_scan reaches it as a pointer. Untrained,
+    its grid spans few cells of the frames, so it decides the cells outside its domain too (policy
+    "decide"; the default "unknown" is test_cfeatures_f32's on the default Lite)."""
     import torch
 
     from travkan_codegen.emit.c import emit_c
@@ -143,18 +145,19 @@ def kan_path(kitti_root):
     ir = ir_from_model(model)
     model_c = emit_c(ir, "tkm")
     c = build("tkcls", PolarGrid(), None, ir, model_sources=model_c,
-              model_functions=("tkm_f32_batch", "tkm_f64_batch"))
+              model_functions=("tkm_f32_batch", "tkm_f64_batch"), defines=("TKCLS_FEATURES_OOD_UNKNOWN=0",))
     return c, ir
 
 
 @pytest.mark.parametrize("frame", [1, 2])
 def test_cfeatures_classify_scan_matches_numpy_model(kan_path, kitti_root, frame):
-    from travkan_codegen.ir.reference import forward
+    from travkan_codegen.ir.reference import FLAG_OUT_OF_DOMAIN, forward
 
     c, ir = kan_path
     scan, raw = kitti_scan(kitti_root, frame)
     ids, X = F.compute_features(scan)
     logits, _ = forward(ir, X.astype(np.float32))
+    _, flags = forward(ir, X)
     margin = logits[:, 1] - logits[:, 0]
     p_ref = 1.0 / (1.0 + np.exp(-margin))
 
@@ -167,12 +170,13 @@ def test_cfeatures_classify_scan_matches_numpy_model(kan_path, kitti_root, frame
     np.testing.assert_array_equal((prob[ids] > 0.5)[decided], (margin > 0)[decided])
     # the float32 path's probabilities: those of the model on its own features (chunking, the model
     # call and the inline e^x), and near NumPy's on all but the ill-conditioned cells (F32_BOUND)
-    own, _ = forward(ir, c.features(raw).features[ids].astype(np.float32))
+    own, own_flags = forward(ir, c.features(raw).features[ids].astype(np.float32))
+    assert st["n_out_of_domain"] == ((own_flags & FLAG_OUT_OF_DOMAIN) != 0).sum() > 0  # counted, by the model's test
     np.testing.assert_allclose(prob[ids], 1.0 / (1.0 + np.exp(own[:, 0] - own[:, 1])), rtol=0, atol=2e-6)
     assert np.quantile(np.abs(prob[ids] - p_ref), 0.999) < 1e-4 and np.abs(prob[ids] - p_ref).max() < 1e-3
 
-    rc64, prob64, valid64, _ = c.classify(raw.astype(np.float64), "tkm_f64_batch")
-    assert rc64 >= 0
+    rc64, prob64, valid64, st64 = c.classify(raw.astype(np.float64), "tkm_f64_batch")
+    assert rc64 >= 0 and st64["n_out_of_domain"] == ((flags & FLAG_OUT_OF_DOMAIN) != 0).sum()
     np.testing.assert_array_equal(valid64, valid)
     # f64: C features (1e-6 of NumPy's) through the f64 model, against the same model on NumPy's features
     logits64, _ = forward(ir, X)
@@ -244,9 +248,11 @@ def test_cfeatures_baked_normalisation_matches_model_reference(kan_path, kitti_r
 
     wrapper = (Path(__file__).parent / "c" / "prenormalized_batch.c").read_text()
     c2 = build("tkcls", PolarGrid(), None, ir, model_sources={**emit_c(ir, "tkm"), "tkw.c": wrapper},
-               model_functions=("tkw_f64_batch",), defines=("TKCLS_FEATURES_CLASSIFY_NORMALIZE",))
-    rc, prob, valid, _ = c2.classify(raw.astype(np.float64), "tkw_f64_batch")
-    rc_raw, prob_raw, valid_raw, _ = c.classify(raw.astype(np.float64), "tkm_f64_batch")
+               model_functions=("tkw_f64_batch",),
+               defines=("TKCLS_FEATURES_CLASSIFY_NORMALIZE", "TKCLS_FEATURES_OOD_UNKNOWN=0"))
+    rc, prob, valid, st = c2.classify(raw.astype(np.float64), "tkw_f64_batch")
+    rc_raw, prob_raw, valid_raw, st_raw = c.classify(raw.astype(np.float64), "tkm_f64_batch")
     assert rc >= 0 and rc_raw >= 0
+    assert st["n_out_of_domain"] == st_raw["n_out_of_domain"] > 0  # the domain test on z as on raw features
     np.testing.assert_array_equal(valid, valid_raw)
     np.testing.assert_allclose(prob, prob_raw, rtol=0, atol=1e-14)

@@ -65,6 +65,9 @@ int tk_features_classify_scan_fp(const fp_real *TK_FEATURES_RESTRICT points, siz
         return rc;
     }
     tk_feat_flush_fp(&sink);
+    if (stats != NULL) {
+        stats->n_out_of_domain = sink.n_out_of_domain;
+    }
     if (sink.model_flags != 0) {
         rc |= TK_FEATURES_WARN_MODEL;
     }

@@ -101,12 +101,14 @@ typedef uint32_t fp_bits;
 #define GEN_ST_CELLS 6
 #define GEN_ST_CELLS_U 6u
 #define GEN_ST_MAX_COUNT 32
+#define GEN_HAS_DOMAIN 1
 
 /* from the generated NAME_features.h */
 #define TK_FEATURES_RESTRICT restrict
 #define TK_FEATURES_MIN_POINTS 4u
 #define TK_FEATURES_MAX_POINTS 4294967294u
 #define TK_FEATURES_CHUNK 64u
+#define TK_FEATURES_OOD_UNKNOWN 1
 #define TK_FEATURES_WORKSPACE_BYTES(n_points) \
     ((((size_t)GEN_STARTS_U * 4u) + (size_t)(n_points) * 6u + 7u) & ~(size_t)7u)
 #define TK_FEATURES_CLASSIFY_WORKSPACE_BYTES(n_points) \

@@ -11,4 +11,5 @@ typedef struct {
     size_t n_binned;       /* in some cell (valid or not) */
     size_t n_valid_cells;  /* cells with >= GEN_MIN_POINTS points */
     double scene_normal[3]; /* smallest-eigenvalue eigenvector of all finite points' covariance */
+    size_t n_out_of_domain; /* classify_scan: valid cells the model flagged outside its domain */
 } tk_features_scan_stats;

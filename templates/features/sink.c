@@ -19,6 +19,7 @@ typedef struct {
     uint32_t *cell;
     size_t n;
     int model_flags;
+    size_t n_out_of_domain;
 } tk_feat_sink;
 
 static void tk_feat_sink_init(tk_feat_sink *sk)
@@ -35,4 +36,5 @@ static void tk_feat_sink_init(tk_feat_sink *sk)
     sk->cell = NULL;
     sk->n = 0u;
     sk->model_flags = 0;
+    sk->n_out_of_domain = 0u;
 }

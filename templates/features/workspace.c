@@ -47,4 +47,5 @@ static void tk_feat_stats_init(tk_features_scan_stats *st, size_t n_points)
     st->scene_normal[0] = 0.0;
     st->scene_normal[1] = 0.0;
     st->scene_normal[2] = 1.0;
+    st->n_out_of_domain = 0;
 }

@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{FLAGS[next(iter(overrides))]}: only with --with-features (the model itself has no scale)")
     files = render(ir, args.target, name, args.selftest_vectors, args.spline_eval, args.ood)
     if args.with_features:
-        files.update(render_features(features_name, PolarGrid(), None, ir, overrides))
+        files.update(render_features(features_name, PolarGrid(), None, ir, overrides, args.ood))
     paths = write_files(files, args.out)
     if not args.quiet:
         for p in paths:

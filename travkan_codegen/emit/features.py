@@ -25,6 +25,8 @@ from ..data.grid import PolarGrid
 from ..data.scan import Scan
 from ..data.intensity import CHANNELS, describe, inverse, scales_for
 from ..errors import InputError
+from ..ir.manifest import DEFAULT_OOD, Domain
+from ..ir.reference import domain_bounds
 from . import write_files
 from .env import FLAGS_PARITY, PRECISION, check_c_identifier, expand, render, templates_dir
 from .literals import c_float
@@ -122,13 +124,16 @@ def known_features() -> set[str]:
     return set(columns) | {f"{p}_{s}" for p in _CHANNEL_COLUMN for s in stats}
 
 
-def _model_parts(model_ir: Any) -> tuple[list[str], dict | None, str, dict]:
-    """(feature names, normalisation dict, model sha256, intensity scales) from an ir.IR or its to_dict()."""
+def _model_parts(model_ir: Any) -> tuple[list[str], dict | None, str, dict, Domain | None]:
+    """(feature names, normalisation dict, model sha256, intensity scales, domain) from an ir.IR or its
+    to_dict()."""
     d = model_ir.to_dict() if hasattr(model_ir, "to_dict") else dict(model_ir)
     names = [str(n) for n in d["model"]["feature_names"]]
     norm = d.get("normalization")
     scales = dict(d.get("deployment", {}).get("intensity_scales", {}))
-    return names, norm, str(d["model"].get("sha256", "")), scales
+    dom = d.get("domain")
+    domain = None if dom is None else Domain(tuple(map(float, dom["lo"])), tuple(map(float, dom["hi"])), float(dom["margin"]))
+    return names, norm, str(d["model"].get("sha256", "")), scales, domain
 
 
 def resolve_features(feature_set: str | Sequence[str] | None, model_names: list[str] | None) -> list[str]:
@@ -354,12 +359,14 @@ def selftest_context(grid: PolarGrid, feats: list[str], stride: int, scales: Map
 
 def features_context(
     name: str, grid: PolarGrid, feature_set: str | Sequence[str] | None, model_ir: Any | None = None,
-    intensity_scales: Mapping[str, float] | None = None,
+    intensity_scales: Mapping[str, float] | None = None, ood: str = DEFAULT_OOD,
 ) -> dict[str, Any]:
     """The typed template context (everything the templates print). ``intensity_scales`` overrides
-    the model's full scales (a sensor other than the training one)."""
+    the model's full scales (a sensor other than the training one); ``ood``: classify_scan's answer for
+    a cell the model flags outside its domain (manifest.OOD_POLICIES)."""
     check_c_identifier(name, "--name")
-    model_names, norm, sha, model_scales = _model_parts(model_ir) if model_ir is not None else (None, None, "", {})
+    model_names, norm, sha, model_scales, domain = (_model_parts(model_ir) if model_ir is not None
+                                                    else (None, None, "", {}, None))
     feats = resolve_features(feature_set, model_names)
     scales = resolve_scales(feats, model_scales, intensity_scales)
     prefixes = [p for p in _CHANNEL_COLUMN if any(f.startswith(p + "_") for f in feats)]
@@ -381,7 +388,7 @@ def features_context(
         f"flags {' '.join(FLAGS_PARITY)}"
     )
     selftest = selftest_context(grid, feats, stride, scales)
-    tokens = _generation_tokens(grid, len(feats), stride, selftest)
+    tokens = {**_generation_tokens(grid, len(feats), stride, selftest), "GEN_HAS_DOMAIN": "1" if domain else "0"}
     slots = {p: i for i, p in enumerate(prefixes)}
     channel_inv = [inverse(scales)[p] for p in prefixes]
     sectors = sector_table(grid)
@@ -422,6 +429,7 @@ def features_context(
         "norm_mean": [float(v) for v in norm["mean"]] if norm is not None else [],
         "norm_inv_std": [float(v) for v in 1.0 / np.asarray(norm["std"], dtype=np.float64)] if norm is not None else [],
         "norm_clip": float(norm["clip"]) if norm is not None else 0.0,
+        "domain": None if domain is None else dict(zip(("lo", "hi"), (v.tolist() for v in domain_bounds(domain)))),
         "model_sha256": sha,
         "info": info,
         "flags": " ".join(FLAGS_PARITY),
@@ -437,6 +445,7 @@ def features_context(
         "field_limits": field_limits(stride, channel_inv),
         "bound_exp": F32_BOUND_EXP,
         "sum_block": F32_SUM_BLOCK,
+        "ood": ood,
     }
 
 
@@ -526,10 +535,10 @@ def _expand_formulas(name: str, feats: list[str], slots: dict[str, int], tokens:
 
 def render_features(
     name: str, grid: PolarGrid, feature_set: str | Sequence[str] | None, model_ir: Any | None = None,
-    intensity_scales: Mapping[str, float] | None = None,
+    intensity_scales: Mapping[str, float] | None = None, ood: str = DEFAULT_OOD,
 ) -> dict[str, str]:
     """{file name: text} for NAME_features.h and NAME_features.c (byte-deterministic)."""
-    ctx = features_context(name, grid, feature_set, model_ir, intensity_scales)
+    ctx = features_context(name, grid, feature_set, model_ir, intensity_scales, ood)
     return {
         f"{name}_features.h": render("features.h.j2", **ctx),
         f"{name}_features.c": render("features.c.j2", **ctx),

@@ -71,6 +71,7 @@ class CFeatures:
             "n_points": int(st.n_points), "n_nonfinite": int(st.n_nonfinite), "n_outside": int(st.n_outside),
             "n_binned": int(st.n_binned), "n_valid_cells": int(st.n_valid_cells),
             "scene_normal": np.array([st.scene_normal[k] for k in range(3)]),
+            "n_out_of_domain": int(st.n_out_of_domain),
         }
 
     # -- calls ---------------------------------------------------------------------------------
