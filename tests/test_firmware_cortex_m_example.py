@@ -80,7 +80,8 @@ def test_image_on_qemu_counts_like_the_host(tmp_path, kitti_root, board):
     proc = make("run", f"BOARD={board}", f"BUILD={tmp_path}", f"SCAN={scan}")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     text = proc.stdout + proc.stderr
-    m = re.search(r"travkan: (\d+) points, (\d+) skipped, (\d+) valid cells, (\d+) traversable; rc (\d+)", text)
+    m = re.search(r"travkan: (\d+) points, (\d+) skipped, (\d+) valid cells \((\d+) outside the model's domain: "
+                  r"unknown\), (\d+) traversable; rc (\d+)", text)
     assert m, text
     sources = {f"travkan_lite{ext}": (GENERATED / f"travkan_lite{ext}").read_text() for ext in (".c", ".h")}
     c = build("travkan", PolarGrid(), F.DEFAULT_FEATURE_SET, model_sources=sources, model_functions=("travkan_lite_f32_batch",))
@@ -88,6 +89,7 @@ def test_image_on_qemu_counts_like_the_host(tmp_path, kitti_root, board):
     rc, prob, valid, st = c.classify(raw, "travkan_lite_f32_batch")
     threshold = float(re.search(r"#define TRAVKAN_LITE_THRESHOLD (\S+)f", sources["travkan_lite.h"]).group(1))
     p_go = np.float32(1.0 / (1.0 + np.exp(-threshold)))
-    assert [int(v) for v in m.groups()] == [raw.shape[0], 0, st["n_valid_cells"], int((valid & (prob > p_go)).sum()), rc]
+    assert [int(v) for v in m.groups()] == [raw.shape[0], 0, st["n_valid_cells"], st["n_out_of_domain"],
+                                            int((valid & (prob > p_go)).sum()), rc]
     assert re.search(r"travkan: frame \d+ core cycles", text)
     assert len([ln for ln in text.splitlines() if re.fullmatch(r"[.# ]{64}", ln)]) == 16  # the map

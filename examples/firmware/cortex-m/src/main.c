@@ -69,7 +69,9 @@ int main(void)
     board_put_u64(st.n_nonfinite);
     board_puts(" skipped, ");
     board_put_u64(st.n_valid_cells);
-    board_puts(" valid cells, ");
+    board_puts(" valid cells (");
+    board_put_u64(st.n_out_of_domain);
+    board_puts(" outside the model's domain: unknown), ");
     board_put_u64(go);
     board_puts(" traversable; rc ");
     board_put_u64((uint64_t)(rc < 0 ? 0 : rc));
