@@ -36,7 +36,7 @@ def scan_map(kitti_root, tmp_path_factory):
     ir = ir_from_model(model)
     for fname, text in emit_c(ir, "tkm").items():
         (out / fname).write_text(text)
-    emit_features(out, "travkan", None, None, ir)
+    emit_features(out, "travkan", None, None, ir, ood="decide")  # untrained: its grid spans few cells
     r = subprocess.run(["make", "-s", "-C", str(EXAMPLE), "scan", f"MODEL_DIR={out}", "NAME=tkm", f"BUILD={out / 'build'}"],
                        capture_output=True, text=True, timeout=180)
     assert r.returncode == 0, r.stdout + r.stderr

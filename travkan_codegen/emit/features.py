@@ -552,15 +552,17 @@ def emit_features(
     feature_set: str | Sequence[str] | None = F.DEFAULT_FEATURE_SET,
     model_ir: Any | None = None,
     intensity_scales: Mapping[str, float] | None = None,
+    ood: str = DEFAULT_OOD,
 ) -> list[Path]:
     """Write NAME_features.{h,c} into ``out_dir`` (atomically) and return their paths.
 
     ``feature_set``: a features.FEATURE_SETS key, an explicit list of column names, or None to
     take the columns from ``model_ir`` (an ir.IR or its dict), whose normalisation is then baked
     in for NAME_features_normalize_* and -DNAME_CLASSIFY_NORMALIZE. ``intensity_scales`` overrides
-    the model's channel scales.
+    the model's channel scales; ``ood``: classify_scan's answer for a cell outside the model's domain.
     """
-    return write_files(render_features(name, grid or PolarGrid(), feature_set, model_ir, intensity_scales), out_dir)
+    return write_files(render_features(name, grid or PolarGrid(), feature_set, model_ir, intensity_scales, ood),
+                       out_dir)
 
 
 def source_sha256(texts: dict[str, str]) -> str:
