@@ -44,7 +44,8 @@ def main() -> int:
                      *args, **kwargs)
 
     search.refit = on_probes_too  # the search's only refit call site
-    ir, outcome = pipeline.run_pipeline(model, tables["train"], val=tables["val"], test=tables["test"], jobs=2)
+    ir, outcome = pipeline.run_pipeline(model, tables["train"], pipeline.SymbolicOptions(jobs=2), tables["val"],
+                                        tables["test"])
     ir.save(out)
     p = outcome.point
     print(f"{p.params} parameters, threshold {p.threshold:+.4g}{' (raised)' if p.threshold_raised else ''}, "

@@ -26,7 +26,7 @@ from travkan_codegen.model.metrics import balanced_accuracy, roc_auc
 from travkan_codegen.symbolic import assemble
 from travkan_codegen.symbolic.explain import grouped_formula
 from travkan_codegen.symbolic.model_arrays import margin_layer, model_arrays
-from travkan_codegen.symbolic.pipeline import extract, full_margin, run_pipeline, to_ir
+from travkan_codegen.symbolic.pipeline import SymbolicOptions, extract, full_margin, run_pipeline, to_ir
 from travkan_codegen.symbolic.search import Constraint
 
 
@@ -39,7 +39,7 @@ def kan():
 @pytest.fixture(scope="module")
 def result(kan):
     model, train, val, test = kan
-    return run_pipeline(model, train, "--data", val, test)
+    return run_pipeline(model, train, SymbolicOptions(), val, test)
 
 
 @pytest.fixture(scope="module")
@@ -94,8 +94,8 @@ def test_constraint_holds_on_validation_and_the_front_is_reported(kan, result):
 
 def test_a_looser_constraint_gives_a_smaller_lite(kan, lite_ir):
     model, train, val, _ = kan
-    loose = extract(model, train, "--data", val, Constraint(5.0, 10.0))
-    tight = run_pipeline(model, train, "--data", val, constraint=Constraint(0.05, 0.1), best_effort=True)[0]
+    loose = extract(model, train, SymbolicOptions(Constraint(5.0, 10.0)), val)
+    tight = run_pipeline(model, train, SymbolicOptions(Constraint(0.05, 0.1), best_effort=True), val)[0]
     sizes = [sum(len(f.params) + (f.ppoly.n_params if f.ppoly else 0) for la in loose.layers for f in la.fits),
              lite_ir.report["n_params"]["total"], tight.report["n_params"]["total"]]
     assert sizes[0] < sizes[1] <= sizes[2]
@@ -117,7 +117,7 @@ def test_lite_forward_equals_its_manifest(kan):
     """The in-memory Lite's NumPy forward (families in groups, piecewise cubics padded) and the IR
     evaluator on the manifest written from it are two evaluations of one model."""
     model, train, val, test = kan
-    lite = extract(model, train, "--data", val, budget=0.05)
+    lite = extract(model, train, SymbolicOptions(budget=0.05), val)
     ir = to_ir(lite, model, {})
     n = ir.normalization
     far = np.asarray(n.mean) + np.random.default_rng(4).uniform(-n.clip - 1, n.clip + 1, (100, ir.n_in)) * np.asarray(n.std)
@@ -143,7 +143,7 @@ def test_every_edge_accounted_for(lite_ir):
 
 def test_same_inputs_give_identical_bytes_for_any_number_of_workers(kan, lite_ir):
     model, train, val, test = kan
-    again = run_pipeline(model, train, "--data", val, test, jobs=2)[0]
+    again = run_pipeline(model, train, SymbolicOptions(jobs=2), val, test)[0]
     assert again.to_json() == lite_ir.to_json()
 
 

@@ -17,7 +17,7 @@ from travkan_codegen.ir.manifest import IR
 from travkan_codegen.model.checkpoint import save_checkpoint
 from travkan_codegen.model.deployment import model_threshold
 from travkan_codegen.model.threshold import choose_threshold
-from travkan_codegen.symbolic.pipeline import full_margin, run_pipeline
+from travkan_codegen.symbolic.pipeline import SymbolicOptions, full_margin, run_pipeline
 from travkan_codegen.symbolic.probes import PUSH, Probes, pushed
 from travkan_codegen.symbolic.search import Constraint
 
@@ -60,7 +60,7 @@ def test_the_lite_is_never_less_safe_than_its_parent_on_the_probes(kan):
     model, train, val, test = kan
     shift = shifted(2000, 7)
     constraint = Constraint(max_auc_drop=2.0, max_balacc_drop=3.0, max_unsafe=1.0)
-    ir, outcome = run_pipeline(model, train, val=val, constraint=constraint, shift=[("shifted", shift)])
+    ir, outcome = run_pipeline(model, train, SymbolicOptions(constraint, shift=(("shifted", shift),)), val)
     rep = ir.report
     assert ir.threshold == rep["threshold"]["lite"] == outcome.point.threshold
     assert rep["threshold"]["parent"] == model_threshold(model)
@@ -99,15 +99,15 @@ def test_a_tighter_bound_raises_the_threshold_or_grows_the_lite(kan):
     """--max-unsafe 0 leaves no probe cell Lite-go-parent-stop: the search pays for it with a higher
     threshold (or a larger Lite) than the default bound of 1 %."""
     model, train, val, _ = kan
-    loose = run_pipeline(model, train, val=val, constraint=Constraint(2.0, 3.0, max_unsafe=100.0))[1].point
-    tight = run_pipeline(model, train, val=val, constraint=Constraint(2.0, 3.0, max_unsafe=0.0))[1].point
+    loose = run_pipeline(model, train, SymbolicOptions(Constraint(2.0, 3.0, max_unsafe=100.0)), val)[1].point
+    tight = run_pipeline(model, train, SymbolicOptions(Constraint(2.0, 3.0, max_unsafe=0.0)), val)[1].point
     assert tight.unsafe == 0.0 <= loose.unsafe
     assert tight.threshold > loose.threshold or tight.params > loose.params
 
 
 def test_lite_vs_full_at_their_own_thresholds(kan):
     model, train, val, test = kan
-    ir, outcome = run_pipeline(model, train, val=val, test=test, constraint=Constraint(2.0, 3.0))
+    ir, outcome = run_pipeline(model, train, SymbolicOptions(Constraint(2.0, 3.0)), val, test)
     cmp_ = ir.report["lite_vs_full"]
     y, _ = reference.forward(ir, test.X.astype(np.float64))
     lite_go = y[:, 1] - y[:, 0] > ir.threshold

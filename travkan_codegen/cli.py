@@ -9,7 +9,7 @@ import sys
 from typing import Sequence
 
 from . import __version__, commands
-from .errors import InputError, Parser, one_line
+from .errors import FLAGS, InputError, Parser, one_line, spelled
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,7 +33,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with spelled(FLAGS):  # the verbs' messages name their flags (errors.param)
+            return int(args.func(args) or 0)
     except InputError as exc:
         print(f"travkan-codegen: error: {one_line(str(exc))}", file=sys.stderr)
         return 2

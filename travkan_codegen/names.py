@@ -6,7 +6,7 @@ Python literals. Every stage that reads them applies this rule, so what ``train`
 punctuation mark, no two alike. The emitters still escape every string they print
 (``emit.literals``); the rule makes the escaping a no-op for every name that gets that far.
 
->>> check_names(["z_max", "rem_mean"], "--train t.npz")
+>>> check_names(["z_max", "rem_mean"], "train t.npz")
 ['z_max', 'rem_mean']
 """
 

@@ -31,3 +31,15 @@ def progress_bar(total: int | None, desc: str | None = None, unit: str = "it", q
         bar.close()
         raise
     bar.close()
+
+
+def reporter(bar: tqdm):
+    """The API's progress callback ``(steps done, total)`` drawn on ``bar`` (the total may come late)."""
+
+    def report(n: int, total: int | None) -> None:
+        if total is not None and bar.total != total:
+            bar.total = total
+            bar.refresh()
+        bar.update(n)
+
+    return report

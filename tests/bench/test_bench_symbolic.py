@@ -37,7 +37,7 @@ def _tables(which: str, bench_data, travkan_model):
 def test_symbolic_search(benchmark, travkan_model, bench_data, provenance, which):
     model, train, val = _tables(which, bench_data, travkan_model)
     widths = [int(model.layers[0].coef.shape[0])] + [int(la.coef.shape[1]) for la in model.layers]
-    outcome = benchmark.pedantic(run_search, args=(model, train, "--data", val), rounds=1, iterations=1)
+    outcome = benchmark.pedantic(run_search, args=(model, train, None, val), rounds=1, iterations=1)
     fits = [f for layer in outcome.lite.layers for f in layer.fits]
     assert len(fits) == widths[0] * widths[1] + widths[1]  # margin form: one output edge per hidden node
     benchmark.extra_info.update(provenance)

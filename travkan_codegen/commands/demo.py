@@ -26,7 +26,7 @@ from ..ir.manifest import IR
 from ..model.checkpoint import load_checkpoint
 from ..model.metrics import as_percent, compute_metrics
 from ..model.training import check_size, load_config
-from ..sim.lidar import SIMULATION_INFO
+from ..sim.lidar import MAX_SCANS, SIMULATION_INFO
 from . import export, features, simulate, symbolic, train, verify
 
 DEMO_CONFIG = Path(__file__).resolve().parents[2] / "train" / "configs" / "demo.toml"
@@ -135,7 +135,7 @@ def _plan(args: argparse.Namespace, out: Path) -> list[tuple[str, str, list[str]
 def _check_plan(args: argparse.Namespace, out: Path, plan: list[tuple[str, str, list[str]]]) -> None:
     """Everything a stage would refuse minutes later, refused now in one line: the numbers, the
     recipe, every output path, and each stage's arguments as its verb parses them."""
-    check_count(args.scans, "--scans", 1, simulate.MAX_SCANS)
+    check_count(args.scans, "--scans", 1, MAX_SCANS)
     check_count(args.jobs, "--jobs")
     if args.seed < 0:
         raise InputError(f"--seed {args.seed}: must be >= 0")

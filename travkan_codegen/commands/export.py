@@ -4,14 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from ..atomic import check_output
-from ..data.grid import PolarGrid
-from ..data.intensity import FLAGS, check_scale
-from ..emit import DEFAULT_NAMES, TARGETS, render, write_files
-from ..emit.env import check_c_identifier
-from ..emit.features import render_features
+from .. import api
+from ..emit import TARGETS
 from ..emit.inputs import resolve
-from ..errors import InputError
 from ..ir.manifest import DEFAULT_OOD, OOD_POLICIES
 
 
@@ -45,23 +40,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    name = check_c_identifier(DEFAULT_NAMES[args.form] if args.name is None else args.name, "--name")
-    if not 0 <= args.selftest_vectors <= 4096:
-        raise InputError(f"--selftest-vectors {args.selftest_vectors}: must be in 0..4096")
-    if args.with_features and args.target != "c":
-        raise InputError("--with-features: the feature extractor exists for --target c only")
-    features_name = check_c_identifier(args.features_name, "--features-name")
-    check_output(args.out, "--out", "into")
     src = resolve(args.model, args.lite, args.form)
     ir = src.spline_ir() if args.form == "spline" else src.lite_ir()
-    overrides = {p: check_scale(v, FLAGS[p]) for p, v in (("rem", args.intensity_scale), ("refl", args.reflectivity_scale))
-                 if v is not None}
-    if overrides and not args.with_features:
-        raise InputError(f"{FLAGS[next(iter(overrides))]}: only with --with-features (the model itself has no scale)")
-    files = render(ir, args.target, name, args.selftest_vectors, args.spline_eval, args.ood)
-    if args.with_features:
-        files.update(render_features(features_name, PolarGrid(), None, ir, overrides, args.ood))
-    paths = write_files(files, args.out)
+    paths = api.export(ir, args.target, args.out, args.name, with_features=args.with_features,
+                       features_name=args.features_name, selftest_vectors=args.selftest_vectors,
+                       spline_eval=args.spline_eval, intensity_scale=args.intensity_scale,
+                       reflectivity_scale=args.reflectivity_scale, ood=args.ood)
     if not args.quiet:
         for p in paths:
             print(p)

@@ -6,24 +6,21 @@ from __future__ import annotations
 
 import argparse
 import sys
-from contextlib import closing
 from pathlib import Path
 
 from tqdm import tqdm
 
-from ..atomic import check_output, staged
-from ..data.cluster import check_address, session
-from ..data.dataset import (SPLITS, BuildSettings, build_tables, check_build_scales, file_sequence, iter_file_tables,
-                            split_parts, split_tables)
+from .. import api
+from ..api.pipeline import ScanOptions, output_paths
+from ..data.dataset import SPLITS
 from ..data.features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, EIGEN_CONVENTIONS, FEATURE_SETS
 from ..data.grid import PolarGrid
-from ..data.intensity import check_scale, describe
+from ..data.intensity import describe
 from ..data.labels import TERRAIN_POLICIES
-from ..data.readers import DATASETS, NAMED_CHANNELS, ReaderOptions, ScanFile, list_scan_files
-from ..data.shards import DEFAULT_MAX_ROWS, ShardWriter
-from ..data.table import FeatureTable, save_table
-from ..errors import InputError, check_count
-from ..progress import progress_bar
+from ..data.readers import DATASETS
+from ..data.shards import DEFAULT_MAX_ROWS
+from ..errors import InputError
+from ..progress import progress_bar, reporter
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -64,12 +61,6 @@ def add_worker_arguments(p: argparse.ArgumentParser, jobs_help: str) -> None:
                    "the workers read --root by the same path; pip install 'travkan-codegen[cluster]')")
 
 
-def check_workers(args: argparse.Namespace) -> None:
-    check_count(args.jobs, "--jobs")
-    if args.scheduler is not None and args.jobs != 1:
-        raise InputError("--jobs/--scheduler: give one (the cluster's workers are the jobs)")
-
-
 def add_source_arguments(p: argparse.ArgumentParser) -> None:
     """Where the scans come from (shared with the map verb)."""
     p.add_argument("--dataset", required=True, choices=DATASETS, help="on-disk layout of --root")
@@ -94,31 +85,10 @@ def add_grid_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--min-points", type=int, default=PolarGrid.min_points, help="points for a valid cell (default 4)")
 
 
-def source_files(args: argparse.Namespace) -> list[ScanFile]:
-    """The scan files named by --dataset/--root/--sequences and the reader options."""
-    if not Path(args.root).exists():
-        raise InputError(f"--root {args.root}: no such folder or file")
-    for flag, value, datasets in (("--topic", args.topic, ("rosbag",)), ("--skip-bad", args.skip_bad, ("rosbag",)),
-                                  ("--intensity-field", args.intensity_field, NAMED_CHANNELS)):
-        if value and args.dataset not in datasets:
-            raise InputError(f"{flag}: only for --dataset {' or '.join(datasets)}")
-    options = ReaderOptions(topic=args.topic, intensity_field=args.intensity_field, skip_bad=args.skip_bad,
-                            intensity_scale=_scale(args.intensity_scale, "--intensity-scale"),
-                            reflectivity_scale=_scale(args.reflectivity_scale, "--reflectivity-scale"))
-    return list_scan_files(args.dataset, args.root, _sequences(args.sequences), options)
-
-
-def _scale(value: float | None, arg: str) -> float | None:
-    return None if value is None else check_scale(value, arg)
-
-
-def _sequences(text: str | None) -> list[str] | None:
-    if text is None:
-        return None
-    seqs = [s.strip() for s in text.split(",")]
-    if not all(seqs):
-        raise InputError(f"--sequences {text!r}: expected a comma-separated list such as 00,01")
-    return seqs
+def scan_options(args: argparse.Namespace) -> ScanOptions:
+    """Where the scans come from, as the source arguments name it (shared with the map verb)."""
+    return ScanOptions(args.dataset, args.root, args.sequences, args.topic, args.intensity_field, args.skip_bad,
+                       args.intensity_scale, args.reflectivity_scale)
 
 
 def grid_of(args: argparse.Namespace) -> PolarGrid:
@@ -126,16 +96,6 @@ def grid_of(args: argparse.Namespace) -> PolarGrid:
         return PolarGrid(args.rings, args.sectors, args.r_min, args.r_max, args.min_points)
     except ValueError as exc:
         raise InputError(f"--rings/--sectors/--r-min/--r-max/--min-points: {exc}") from None
-
-
-def output_paths(out: str, split: str) -> dict[str, Path]:
-    """Where each part goes: {"": OUT} or {"train": OUT_train.npz, "val": ..., "test": ...}."""
-    path = check_output(out, "--out")
-    if path.suffix != ".npz":
-        raise InputError(f"--out {out}: must end in .npz")
-    if split == "none":
-        return {"": path}
-    return {part: path.with_name(f"{path.stem}_{part}.npz") for part in ("train", "val", "test")}
 
 
 def warn(message: str) -> None:
@@ -146,51 +106,24 @@ def is_folder_out(out: str) -> bool:
     return out.endswith(("/", "\\")) or Path(out).is_dir()
 
 
-def default_monitor(names: list[str]):
-    """The packaged default model's domain monitor (ir/monitor.py), for tables of its feature set."""
-    from ..emit.inputs import default_model_dir
-    from ..ir.manifest import IR
-    from ..ir.monitor import Monitor
-
-    path = default_model_dir() / "lite.json"
-    if not path.is_file():
-        return None
-    lite = IR.from_json(path, "default manifest")
-    return Monitor.of(lite, "the packaged default model") if list(lite.model.feature_names) == names else None
-
-
-def warn_domain(monitor, shares: dict[str, float]) -> None:
-    from ..ir.monitor import warning
-
-    message = monitor and warning(shares, monitor.label)
-    if message:
-        warn(message)
+def _source(args: argparse.Namespace) -> dict:
+    """The keyword arguments of ``api.features`` / ``api.feature_shards`` the flags give."""
+    return {"sequences": args.sequences, "features": args.features, "eigen": args.eigen, "terrain": args.terrain,
+            "unlabelled": args.unlabelled, "split": args.split, "seed": args.seed, "jobs": args.jobs,
+            "topic": args.topic, "intensity_field": args.intensity_field, "skip_bad": args.skip_bad,
+            "intensity_scale": args.intensity_scale, "reflectivity_scale": args.reflectivity_scale,
+            "scheduler": args.scheduler, "warn": warn}
 
 
 def run(args: argparse.Namespace) -> int:
-    check_workers(args)
-    if args.scheduler is not None:
-        check_address(args.scheduler)  # a malformed address before any scan is listed
     if is_folder_out(args.out):
         return run_sharded(args)
-    outputs = output_paths(args.out, args.split)
-    for path in outputs.values():
-        check_output(path, "--out")
-    settings = BuildSettings(grid_of(args), args.features, args.eigen, args.terrain, args.unlabelled)
-    files = source_files(args)
-    with session(args.scheduler) as client, progress_bar(len(files), "features", "file", args.quiet) as bar:
-        tables = build_tables(files, settings, args.jobs, progress=bar.update, warn=warn, client=client)
-    parts = split_tables(tables, args.split, settings.names, seed=args.seed, warn=warn)
-    monitor = default_monitor(settings.names)
-    for part, table in parts.items():
-        if not len(table):
-            warn(f"{outputs[part]}: empty table (no valid cell)")
-        elif monitor is not None:
-            warn_domain(monitor, monitor.shares(table.X, table.frame_id))
-    with staged() as s:
-        for part, table in parts.items():
-            save_table(table, s.file(outputs[part], "--out"))
+    grid = grid_of(args)
+    with progress_bar(None, "features", "file", args.quiet) as bar:
+        parts = api.features(args.dataset, args.root, args.out, grid=grid, progress=reporter(bar), **_source(args))
     if not args.quiet:
+        parts = {"": parts} if args.split == "none" else parts
+        outputs = output_paths(args.out, args.split)
         for part, table in parts.items():
             share = 100.0 * float(table.y.mean()) if len(table) else 0.0
             print(f"{outputs[part]}: {len(table)} cells x {table.n_features} features from "
@@ -201,60 +134,16 @@ def run(args: argparse.Namespace) -> int:
 def run_sharded(args: argparse.Namespace) -> int:
     """--out DIR/: each sequence's scans -> its shards, one sequence at a time (memory: one shard), into
     DIR/ (DIR/train/, val/, test/ with --split); sequences a previous run completed are kept."""
-    if args.shard_rows < 1:
-        raise InputError(f"--shard-rows {args.shard_rows}: must be at least 1")
-    settings = BuildSettings(grid_of(args), args.features, args.eigen, args.terrain, args.unlabelled)
-    files = source_files(args)
-    out = check_output(args.out, "--out", "into")  # shards are added sequence by sequence (resumable)
-    key = {"dataset": args.dataset, "features": args.features, "eigen": args.eigen, "terrain": args.terrain,
-           "unlabelled": args.unlabelled, "grid": settings.grid.to_dict(), "split": args.split, "seed": args.seed,
-           "intensity_scale": args.intensity_scale, "reflectivity_scale": args.reflectivity_scale,
-           "topic": args.topic, "intensity_field": args.intensity_field, "shard_rows": args.shard_rows}
-    if args.split == "none":
-        parts = {"": list(range(len(files)))}
-    else:
-        parts = split_parts([f"{file_sequence(f)}/{f.frame_id}" for f in files], args.split, args.seed, warn)
-    writers = {part: ShardWriter(out / part, {**key, "part": part}, args.shard_rows) for part in parts}
-    todo: list[tuple[str, str, list[ScanFile]]] = []  # (part, sequence, its files) not complete yet
-    for part, idx in parts.items():
-        groups: dict[str, list[ScanFile]] = {}
-        for i in idx:
-            groups.setdefault(file_sequence(files[i]), []).append(files[i])
-        todo += [(part, seq, group) for seq, group in groups.items() if not writers[part].complete(seq)]
-    pending = [f for _, _, group in todo for f in group]
-    first: list[FeatureTable] = []
-    monitor, shares = default_monitor(settings.names), {}
-    with session(args.scheduler) as client, progress_bar(len(files), "features", "file", args.quiet) as bar:
-        bar.update(len(files) - len(pending))
-        # one stream of every pending file, so the pool or cluster stays busy across sequences; each
-        # sequence's shards are written (and the manifest updated) as soon as its last file is in
-        with closing(iter_file_tables(pending, settings, args.jobs, client)) as stream:
-            for part, seq, group in todo:
-                rows = writers[part].write(seq, _scan_tables(stream, len(group), first, bar, monitor, shares))
-                if not args.quiet:
-                    tqdm.write(f"{out / part}: sequence {seq}: {rows} cells")
-    warn_domain(monitor, shares)
+
+    def done(folder: Path, seq: str, rows: int) -> None:
+        if not args.quiet:
+            tqdm.write(f"{folder}: sequence {seq}: {rows} cells")
+
+    grid = grid_of(args)
+    with progress_bar(None, "features", "file", args.quiet) as bar:
+        folders = api.feature_shards(args.dataset, args.root, args.out, grid=grid, shard_rows=args.shard_rows,
+                                     progress=reporter(bar), on_sequence=done, **_source(args))
     if not args.quiet:
-        for part, writer in writers.items():
-            kept = len(writer.manifest["sequences"])
-            rows = sum(i["rows"] for i in writer.manifest["shards"].values())
-            print(f"{out / part}: {rows} cells in {len(writer.manifest['shards'])} shards of {kept} sequences")
+        for f in folders.values():
+            print(f"{f.path}: {f.rows} cells in {f.shards} shards of {f.sequences} sequences")
     return 0
-
-
-def _scan_tables(stream, n_files: int, first: list[FeatureTable], bar, monitor, shares: dict[str, float]):
-    """The per-scan tables of the next ``n_files`` results of ``stream``, in order, each at the intensity
-    scale of the run's first scan; each scan's share of cells outside the ``monitor``'s domain goes into
-    ``shares``."""
-    for _ in range(n_files):
-        tables, warnings = next(stream)
-        for message in warnings:
-            warn(message)
-        for table in tables:
-            if not first:
-                first.append(table)
-            check_build_scales(first[0], table)
-            if monitor is not None and len(table):
-                shares.update(monitor.shares(table.X, table.frame_id))
-            yield table
-        bar.update(1)

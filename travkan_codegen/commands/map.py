@@ -10,12 +10,13 @@ import argparse
 import time
 from pathlib import Path
 
+from ..api.pipeline import check_workers
+from ..data.cluster import session
 from ..data.labels import TERRAIN_POLICIES
 from ..data.readers import count_scans
-from ..data.cluster import check_address, session
 from ..errors import InputError
 from ..progress import progress_bar
-from .features import add_grid_arguments, add_source_arguments, add_worker_arguments, check_workers, grid_of, source_files, warn
+from .features import add_grid_arguments, add_source_arguments, add_worker_arguments, grid_of, scan_options, warn
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -75,15 +76,13 @@ def run(args: argparse.Namespace) -> int:
 
     if args.every < 1:
         raise InputError(f"--every {args.every}: must be at least 1")
-    check_workers(args)
-    if args.scheduler is not None:
-        check_address(args.scheduler)
+    check_workers(args.jobs, args.scheduler)
     if args.model is not None and args.lite is not None:
         raise InputError("--model/--lite: give one of them, not both")
     out = check_out(args.out)
     settings = MapSettings(ModelSpec(args.model, args.lite), grid_of(args), args.backend, args.terrain,
                            args.cross_sensor)
-    files = source_files(args)
+    files = scan_options(args).files()
     counts = [count_scans(f) for f in files]
     total = None if None in counts else -(-sum(counts) // args.every)
     t0 = time.perf_counter()

@@ -4,14 +4,11 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
-from ..atomic import check_output, staged
-from ..errors import InputError, check_count
-from ..progress import progress_bar
-from ..sim.lidar import SENSORS, SIMULATION_INFO, check_sequences, sensor, write_dataset
-
-
-MAX_SCANS = 100_000  # per sequence: some 200 GB of hdl64 scans
+from .. import api
+from ..progress import progress_bar, reporter
+from ..sim.lidar import SENSORS, sensor
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,20 +30,23 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    s = sensor(args.sensor)
-    check_count(args.scans, "--scans", 1, MAX_SCANS)
-    if args.seed < 0:
-        raise InputError(f"--seed {args.seed}: must be >= 0")
-    sequences = [x.strip() for x in args.sequences.split(",")]
-    check_sequences(sequences)
-    out = check_output(args.out, "--out", "whole", SIMULATION_INFO, "an earlier simulate output")
-    earlier = out.is_dir() and any(out.iterdir())
+    earlier = _has_entries(args.out)
     start = time.perf_counter()
-    with staged() as st, progress_bar(args.scans * len(sequences), None, "scan", args.quiet) as bar:
-        written = write_dataset(st.whole(out, "--out"), args.scans, args.seed, s.name, sequences, progress=bar.update)
+    with progress_bar(None, None, "scan", args.quiet) as bar:
+        api.simulate(args.out, args.scans, args.seed, args.sensor, args.sequences, progress=reporter(bar))
     if not args.quiet:
+        s = sensor(args.sensor)
         layout = "kitti5" if s.reflectivity else "semantickitti"
         replaced = ", replacing the earlier simulation there" if earlier else ""
-        print(f"wrote {len(written)} {s.name} scans to {args.out} (--dataset {layout}) "
+        n = args.scans * len(args.sequences.split(","))
+        print(f"wrote {n} {s.name} scans to {args.out} (--dataset {layout}) "
               f"in {time.perf_counter() - start:.1f} s{replaced}")
     return 0
+
+
+def _has_entries(folder: str) -> bool:
+    """Whether ``folder`` holds anything now (an earlier simulation the verb is about to replace)."""
+    try:
+        return Path(folder).is_dir() and any(Path(folder).iterdir())
+    except OSError:
+        return False

@@ -2,26 +2,18 @@
 
 The symbolic pipeline is imported when the verb runs: it pulls in sympy and scipy, a second or
 more of start-up that ``--help`` does without. A table folder (data/shards.py) is read once for a
-uniform sample of ``FOLDER_SAMPLE_ROWS`` rows, which the stage then uses as it would a file.
+uniform sample of ``api.pipeline.FOLDER_SAMPLE_ROWS`` rows, which the stage then uses as it would a file.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
-import numpy as np
-
-from ..atomic import check_output, write_text_atomic
-from ..data.shards import open_table, sample
-from ..data.table import FeatureTable
-from ..errors import InputError, check_count
-from ..model.checkpoint import load_checkpoint
-from ..model.deployment import check_table_scales
-from ..model.device import DEVICES, resolve_device
-from ..model.kan import TravKAN
-from ..progress import progress_bar
+from .. import api
+from ..api.pipeline import short
+from ..model.device import DEVICES
+from ..progress import progress_bar, reporter
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -61,92 +53,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-FOLDER_SAMPLE_ROWS = 100_000  # the edge fits use 20,000 of them; the stage's memory grows with rows x edges
-
-
-def table_or_sample(path: str, arg: str) -> FeatureTable:
-    """The table of a file, or a uniform row sample of a table folder (read shard by shard)."""
-    table = open_table(path, arg)
-    if isinstance(table, FeatureTable):
-        return table
-    return sample(table, FOLDER_SAMPLE_ROWS, np.random.default_rng(0))
-
-
-def _limit(value: float, arg: str) -> float:
-    if not (math.isfinite(value) and value >= 0):
-        raise InputError(f"{arg} {value}: must be a finite number >= 0 (points)")
-    return value
-
-
-def check_args(args: argparse.Namespace):
-    """The constraint from the arguments; every bad value is one line naming its argument."""
-    from ..symbolic.search import Constraint
-
-    if args.budget is not None and not (math.isfinite(args.budget) and args.budget > 0):
-        raise InputError(f"--budget {args.budget}: must be a positive number")
-    check_count(args.jobs, "--jobs")
-    if args.max_params is not None and args.max_params < 1:
-        raise InputError(f"--max-params {args.max_params}: must be >= 1")
-    if not (math.isfinite(args.max_unsafe) and 0.0 <= args.max_unsafe <= 100.0):
-        raise InputError(f"--max-unsafe {args.max_unsafe}: must be a share of probe cells in 0..100 (percent)")
-    return Constraint(_limit(args.max_auc_drop, "--max-auc-drop"), _limit(args.max_balacc_drop, "--max-balacc-drop"),
-                      args.max_params, args.max_unsafe)
-
-
 def run(args: argparse.Namespace) -> int:
-    from ..symbolic.pipeline import check_table, run_pipeline
-
-    constraint = check_args(args)
-    device = resolve_device(args.device)
-    check_output(args.out, "--out")
-    model = load_checkpoint(args.model, "--model")
-    if not isinstance(model, TravKAN):
-        raise InputError(f"--model {args.model}: not a TravKAN checkpoint")
-    data = table_or_sample(args.data, "--data")
-    check_table(model, data, f"--data {args.data}")
-    check_table_scales(model, data.scales, f"--data {args.data}", f"--model {args.model}")
-    tables = {}
-    for arg in ("val", "test"):
-        path = getattr(args, arg)
-        if path:
-            tables[arg] = table_or_sample(path, f"--{arg}")
-            check_table(model, tables[arg], f"--{arg} {path}")
-            check_table_scales(model, tables[arg].scales, f"--{arg} {path}", f"--model {args.model}")
-    shift = []
-    for path in args.shift_val:  # any intensity scale: probes, compared with the parent's own margins
-        where = f"--shift-val {path}"
-        table = table_or_sample(path, "--shift-val")
-        check_table(model, table, where)
-        if len(table) == 0:
-            raise InputError(f"{where}: no rows")
-        shift.append((where, table))
-    n_edges = int(model.layers[0].coef.shape[0] * model.layers[0].coef.shape[1] + model.layers[1].coef.shape[0])
     start = time.perf_counter()
 
-    def point(p) -> None:
+    def point(row: dict) -> None:
         if not args.quiet:
-            print(point_line(p.row()), flush=True)
+            print(point_line(row), flush=True)
 
-    with progress_bar(n_edges, "edges", "edge", args.quiet, leave=False) as bar:
-        ir, outcome = run_pipeline(model, data, f"--data {args.data}", tables.get("val"), tables.get("test"),
-                                   constraint, args.budget, args.jobs, bar.update, point, args.best_effort,
-                                   f"--val {args.val}", device, shift)
-    elapsed = time.perf_counter() - start
-    if args.budget is None and not outcome.met and not args.best_effort:
-        raise InputError(f"no Lite meets the constraint on {outcome.validation}; closest: {short(outcome.point.row())}; "
-                         f"nothing written to --out {args.out} (--best-effort writes it)")
-    write_text_atomic(args.out, ir.to_json())
-    print(summary(ir.report, elapsed))
-    if args.budget is None and not outcome.met:
-        print(f"best effort: no Lite meets the constraint; wrote the closest ({short(outcome.point.row())})")
+    with progress_bar(None, "edges", "edge", args.quiet, leave=False) as bar:
+        lite = api.symbolic(args.model, args.data, args.val, args.max_auc_drop, args.max_balacc_drop, args.max_params,
+                            max_unsafe=args.max_unsafe, shift_val=args.shift_val, test=args.test, budget=args.budget, best_effort=args.best_effort, jobs=args.jobs,
+                            device=args.device, out=args.out, progress=reporter(bar), on_point=point)
+    print(summary(lite.report, time.perf_counter() - start))
+    if args.budget is None and not lite.met:
+        print(f"best effort: no Lite meets the constraint; wrote the closest ({short(lite.report['chosen'])})")
     print(f"wrote {args.out}")
     return 0
-
-
-def short(row: dict) -> str:
-    return (f"{row['params']} parameters, validation ROC AUC drop {row['val_roc_auc_drop']:.2f} pt, "
-            f"balanced-accuracy drop {row['val_balanced_accuracy_drop']:.2f} pt, probe cells Lite-go-parent-stop "
-            f"{row['probe_unsafe_percent']:.2f} %")
 
 
 def point_line(row: dict) -> str:

@@ -12,23 +12,12 @@ TravKAN training do without.
 from __future__ import annotations
 
 import argparse
-import math
-from pathlib import Path
 
-from ..atomic import check_output
-from ..data.intensity import check_same, describe
-from ..data.shards import AnyTable, open_table
-from ..data.shards import labels as table_labels
-from ..data.table import FeatureTable
-from ..errors import InputError
-from ..model.threshold import Choice, check_operating_point, check_two_classes, choose_threshold
-from ..model.checkpoint import save_checkpoint
-from ..model.deployment import model_threshold
-from ..model.device import DEVICES, resolve_device
-from ..model.metrics import MetricError, as_percent, compute_metrics
-from ..model.registry import DISPLAY_NAMES, MODEL_TYPES, SUFFIX, Model
-from ..model.scores import table_scores
-from ..model.training import DEFAULT_CONFIG, build_travkan, check_size, fit, load_config
+from .. import api
+from ..data.intensity import describe
+from ..model.device import DEVICES
+from ..model.metrics import as_percent
+from ..model.registry import DISPLAY_NAMES, MODEL_TYPES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -53,84 +42,31 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def validation_summary(model: Model, scores, labels) -> str:
+def validation_summary(model: api.Model) -> str:
     """Balanced accuracy at logit 0 and at the model's threshold, and ROC AUC, on the validation table."""
-    try:
-        m = as_percent(compute_metrics(labels, scores))
-        t = model_threshold(model)
-        at_t = as_percent(compute_metrics(labels, scores, t))
-    except MetricError as exc:
-        return f"validation metrics undefined ({exc})"
-    return (f"val bal.acc {m['bal_acc']:.1f} % at 0, {at_t['bal_acc']:.1f} % at threshold {t:+.4g}; "
+    t = model.training
+    if t.metrics_undefined is not None:
+        return f"validation metrics undefined ({t.metrics_undefined})"
+    m, at_t = as_percent(t.at_zero), as_percent(t.at_threshold)
+    return (f"val bal.acc {m['bal_acc']:.1f} % at 0, {at_t['bal_acc']:.1f} % at threshold {model.threshold:+.4g}; "
             f"ROC AUC {m['roc_auc']:.1f} %")
 
 
-def set_operating_threshold(model: Model, scores, labels, operating_point: float | None, where: str) -> Choice:
-    """Choose the threshold on the validation scores and attach it to the model."""
-    choice = choose_threshold(labels, scores, operating_point, where)
-    model.threshold = choice.threshold
-    model.operating_point = operating_point  # symbolic chooses the Lite's threshold by the same rule
-    return choice
-
-
-IN_MEMORY_FAMILIES = ("psvm", "xgboost")  # their fits take arrays, not a stream of batches
-
-
-def train_baseline(args: argparse.Namespace, cfg, train: AnyTable, val: AnyTable, device):
-    from ..model.baselines.training import BASELINES
-
-    if Path(args.out).suffix != SUFFIX[args.model]:  # before minutes of training
-        raise InputError(f"--out {args.out}: a {args.model} model is saved as a {SUFFIX[args.model]} file")
-    for arg, table in (("--train", train), ("--val", val)):
-        if args.model in IN_MEMORY_FAMILIES and not isinstance(table, FeatureTable):
-            raise InputError(f"{arg} {getattr(args, arg[2:])}: {DISPLAY_NAMES[args.model]} trains on a table in "
-                             "memory, not a folder of shards (the torch families stream one)")
-    return BASELINES[args.model](train, val, cfg, args.quiet, None, device)
-
-
 def run(args: argparse.Namespace) -> int:
-    check_output(args.out, "--out")
-    operating_point = check_operating_point(args.operating_point)
-    cfg = load_config(args.config).with_overrides("--hidden/--seed", hidden=args.hidden, seed=args.seed,
-                                                  model=args.model)
-    auto_cpu = args.model == "psvm" and args.device == "auto"  # libsvm runs on the CPU only
-    device = resolve_device("cpu" if auto_cpu else args.device)
-    train = open_table(args.train, "--train")
-    val = open_table(args.val, "--val")
-    if val.feature_names != train.feature_names:
-        raise InputError(f"--val {args.val}: feature set differs from --train {args.train}")
-    check_same(train.scales, val.scales, f"--val {args.val}", f"--train {args.train}")
-    if isinstance(val, FeatureTable):  # before training (a folder's labels are read once, after it)
-        check_two_classes(val.y, f"--val {args.val}")
-    if args.model != "travkan":
-        model = train_baseline(args, cfg, train, val, device)
-    else:
-        recipe = args.config or DEFAULT_CONFIG
-        check_size(cfg, train.n_features, f"--config {recipe}")
-        model = build_travkan(train.feature_names, cfg)
-        result = fit(model, train, val, cfg, quiet=args.quiet, device=device)
-        if not math.isfinite(result.best_val_loss):
-            raise InputError(f"--config {recipe}: training diverged (the validation loss was never finite); lower lr")
-    model.intensity_scales = dict(train.scales)
-    if args.model == "travkan" and result.val_margins is not None:  # the best epoch scored the table already
-        scores, labels = result.val_margins.double().numpy(), table_labels(val)
-    else:
-        scores, labels = table_scores(model, val, device)
-    choice = set_operating_threshold(model, scores, labels, operating_point, f"--val {args.val}")
+    model = api.train(args.train, args.val, args.config, args.model, args.device, hidden=args.hidden, seed=args.seed,
+                      operating_point=args.operating_point, out=args.out, quiet=args.quiet)
+    t = model.training
     if args.model != "travkan":
         from ..evaluation.sizes import n_parameters
-        from ..model.files import save_model
 
-        save_model(model, args.out, cfg.to_dict())
-        what = f"{DISPLAY_NAMES[args.model]} ({n_parameters(model)} parameters):"
+        what = f"{DISPLAY_NAMES[args.model]} ({n_parameters(model.module)} parameters):"
     else:
-        save_checkpoint(model, args.out, cfg.to_dict())
-        pruned = ""
-        if result.pruned is not None:
-            p = result.pruned
+        module, pruned = model.module, ""
+        if t.pruned is not None:
+            p = t.pruned
             pruned = (f", pruned to {p['inputs_kept']} inputs, {p['hidden_kept']} hidden nodes, "
                       f"{p['edges_kept'][0]} + {p['edges_kept'][1]} edges")
-        what = f"TravKAN {model.widths} G={model.grid_size}{pruned}: best val loss {result.best_val_loss:.4f},"
-    print(f"trained {what} {validation_summary(model, scores, labels)} ({choice.rule}; intensity "
-          f"{describe(train.scales)}; {device.type}) -> {args.out}")
+        what = f"TravKAN {module.widths} G={module.grid_size}{pruned}: best val loss {t.best_val_loss:.4f},"
+    print(f"trained {what} {validation_summary(model)} ({t.rule}; intensity "
+          f"{describe(model.module.intensity_scales)}; {t.device}) -> {args.out}")
     return 0

@@ -17,9 +17,8 @@ from collections import deque
 from contextlib import contextmanager
 from typing import Any, Callable, Iterable, Iterator
 
-from ..errors import InputError
+from ..errors import InputError, given, param
 
-ARG = "--scheduler"
 CONNECT_TIMEOUT = "10s"  # how long connect() waits for a scheduler to answer
 RETRIES = 2  # extra tries of a task that raised
 IN_FLIGHT_PER_THREAD = 2  # tasks submitted ahead of the results, per worker thread: memory stays bounded
@@ -31,7 +30,7 @@ def check_address(address: str) -> str:
     """``tcp://HOST:PORT`` (or ``tls://``; a bare ``HOST:PORT`` means tcp), or an InputError naming it."""
     m = _ADDRESS.fullmatch(address)
     if m is None or not 1 <= int(m.group(3)) <= 65535:
-        raise InputError(f"{ARG} {address!r}: not a scheduler address (tcp://HOST:PORT, as `dask scheduler` prints)")
+        raise InputError(f"{given('scheduler', repr(address))}: not a scheduler address (tcp://HOST:PORT, as `dask scheduler` prints)")
     return address if m.group(1) else f"tcp://{address}"
 
 
@@ -42,12 +41,12 @@ def connect(address: str) -> Iterator[Any]:
     try:
         from dask.distributed import Client
     except ImportError:
-        raise InputError(f"{ARG}: needs Dask (the optional extra: pip install 'travkan-codegen[cluster]')") from None
+        raise InputError(f"{param('scheduler')}: needs Dask (the optional extra: pip install 'travkan-codegen[cluster]')") from None
     try:
         client = Client(url, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError) as exc:  # refused, unresolvable, silent past the timeout
         why = str(exc).splitlines()[0][:160] if str(exc) else exc.__class__.__name__
-        raise InputError(f"{ARG} {address}: no Dask scheduler answers there ({why})") from None
+        raise InputError(f"{given('scheduler', address)}: no Dask scheduler answers there ({why})") from None
     try:
         yield client
     finally:
@@ -93,12 +92,12 @@ def _result(name: str, future):
     try:
         return future.result()
     except KilledWorker:
-        raise InputError(f"{ARG}: {name}: the worker running it died (KilledWorker: Dask gave up after its "
+        raise InputError(f"{param('scheduler')}: {name}: the worker running it died (KilledWorker: Dask gave up after its "
                          f"allowed failures); {RERUN}") from None
     except (FutureCancelledError, OSError, TimeoutError) as exc:  # CommClosedError is an OSError
-        raise InputError(f"{ARG}: {name}: lost the scheduler or its workers ({exc.__class__.__name__}); {RERUN}") from None
+        raise InputError(f"{param('scheduler')}: {name}: lost the scheduler or its workers ({exc.__class__.__name__}); {RERUN}") from None
     except (ImportError, AttributeError) as exc:
         if "travkan_codegen" not in str(exc):
             raise
-        raise InputError(f"{ARG}: {name}: the workers cannot run travkan-codegen's tasks ({exc.__class__.__name__}: "
+        raise InputError(f"{param('scheduler')}: {name}: the workers cannot run travkan-codegen's tasks ({exc.__class__.__name__}: "
                          f"{exc}); install the same version on them") from None

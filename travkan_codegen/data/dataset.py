@@ -18,10 +18,10 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 
 from .cluster import ordered
-from ..errors import InputError
+from ..errors import InputError, param, spelling, use_spelling
 from .features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, compute_features, feature_names, scan_scales
 from .grid import PolarGrid
-from .intensity import CHANNELS, FLAGS, Scales, describe
+from .intensity import CHANNELS, PARAMS, Scales, describe
 from .labels import cell_labels
 from .readers import ScanFile, iter_scan_file
 from .scan import Scan
@@ -70,7 +70,7 @@ def scan_table(scan: Scan, settings: BuildSettings) -> FeatureTable:
     cells matching no rule) are left out.
     """
     if scan.labels is None and not settings.unlabelled:
-        raise InputError(f"{scan.source}: scan has no labels; pass --unlabelled to build a table with y = 0")
+        raise InputError(f"{scan.source}: scan has no labels; pass {param('unlabelled')} to build a table with y = 0")
     binning = settings.grid.bin(scan.xyz)
     cells, X = compute_features(scan, settings.grid, settings.feature_set, eigen=settings.eigen, binning=binning)
     if settings.unlabelled:
@@ -115,7 +115,7 @@ def scale_warning(scan: Scan, feature_set: str) -> str | None:
         if top > scale * (1.0 + 1e-6) or (values.size >= 1000 and top < 0.01 * scale):
             where = "above" if top > scale else "below 1 % of"
             return (f"{scan.source}: {CHANNELS[prefix]} reaches {top:g}, {where} its full scale {scale:g}; "
-                    f"is {FLAGS[prefix]} right for this sensor? (README: a new sensor)")
+                    f"is {param(PARAMS[prefix])} right for this sensor? (README: a new sensor)")
     return None
 
 
@@ -135,7 +135,8 @@ def iter_file_tables(
         for item in files:
             yield file_tables(item, settings)
         return
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=use_spelling, initargs=(spelling(),))  # messages name parameters alike
     pending: deque[Future] = deque()
     try:
         for item in files:
@@ -176,7 +177,7 @@ def _stderr(message: str) -> None:
 def check_build_scales(first: FeatureTable, table: FeatureTable) -> None:
     """One table holds one intensity scale: refuse a scan whose reader declared another than the first's."""
     if table.scales != first.scales:
-        flags = " / ".join(FLAGS[p] for p in table.scales)
+        flags = " / ".join(param(PARAMS[p]) for p in table.scales)
         frame = str(table.frame_id[0]) if len(table) else "a scan"
         raise InputError(f"{flags}: scan {frame} has intensity scale {describe(table.scales)}, earlier scans "
                          f"{describe(first.scales)}; give the scale to use for all")
@@ -231,7 +232,7 @@ def split_parts(frames: Sequence[str | None], split: str, seed: int = 0,
             else:
                 (warn or _stderr)(f"frame {frames[i]}: sequence {s} is in no part of the eastpark split; left out")
     else:
-        raise InputError(f"--split: unknown split {split!r} (choose {', '.join(SPLITS)})")
+        raise InputError(f"{param('split')}: unknown split {split!r} (choose {', '.join(SPLITS)})")
     return parts
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, param
 from .grid import Binning, PolarGrid
 from .intensity import channels_of
 from .scan import Scan
@@ -60,9 +60,9 @@ CHANNEL_VAR_EPS = 1e-12  # channel units^2: below this variance of the channel, 
 def feature_names(feature_set: str = DEFAULT_FEATURE_SET, eigen: str = DEFAULT_EIGEN) -> list[str]:
     """Column names in table order for a feature set under an eigenvalue convention."""
     if feature_set not in FEATURE_SETS:
-        raise InputError(f"--features: unknown feature set {feature_set!r} (choose {', '.join(FEATURE_SETS)})")
+        raise InputError(f"{param('features')}: unknown feature set {feature_set!r} (choose {', '.join(FEATURE_SETS)})")
     if eigen not in EIGEN_CONVENTIONS:
-        raise InputError(f"--eigen: unknown convention {eigen!r} (choose {', '.join(EIGEN_CONVENTIONS)})")
+        raise InputError(f"{param('eigen')}: unknown convention {eigen!r} (choose {', '.join(EIGEN_CONVENTIONS)})")
     suffix = "_ref" if eigen == "reference" else ""
     return [n + suffix if n in _CONVENTION_DEPENDENT else n for n in FEATURE_SETS[feature_set]]
 
@@ -149,7 +149,7 @@ def shape_features(eigenvalues: np.ndarray, eigen: str = DEFAULT_EIGEN) -> dict[
             "sum_of_eigenvalues": total,
             "curvature": l3 / total,
         }
-    raise InputError(f"--eigen: unknown convention {eigen!r} (choose {', '.join(EIGEN_CONVENTIONS)})")
+    raise InputError(f"{param('eigen')}: unknown convention {eigen!r} (choose {', '.join(EIGEN_CONVENTIONS)})")
 
 
 def _geometry(seg: _Segments, p: np.ndarray, grid: PolarGrid, binning: Binning, s: np.ndarray, eigen: str) -> dict[str, np.ndarray]:
@@ -218,7 +218,8 @@ def _channels_needed(scan: Scan, feature_set: str) -> dict[str, np.ndarray]:
         channels["rem"] = scan.remission * (1.0 / scan.remission_scale)
     if feature_set == "full":
         if scan.reflectivity is None:
-            raise InputError(f"{scan.source or 'scan'}: --features full needs a reflectivity channel, which this scan lacks")
+            raise InputError(f"{scan.source or 'scan'}: {param('features')} full needs a reflectivity channel, which this "
+                             "scan lacks")
         channels["refl"] = scan.reflectivity * (1.0 / scan.reflectivity_scale)
     return channels
 

@@ -18,7 +18,7 @@ from typing import Mapping, Sequence
 from ..errors import InputError
 
 CHANNELS = {"rem": "remission", "refl": "reflectivity"}  # feature prefix -> Scan attribute
-FLAGS = {"rem": "--intensity-scale", "refl": "--reflectivity-scale"}
+PARAMS = {"rem": "intensity_scale", "refl": "reflectivity_scale"}  # the parameter that overrides each one
 LEGACY_SCALE = 1.0
 
 Scales = dict[str, float]

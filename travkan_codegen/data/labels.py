@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, param
 from .grid import Binning
 
 TERRAIN_POLICIES = ("reference", "traversable", "non-traversable")
@@ -53,7 +53,7 @@ def traversable_set(scheme: str, terrain: str = "reference") -> frozenset[int]:
     if scheme not in RULES:
         raise InputError(f"label scheme {scheme!r} is unknown (choose {', '.join(RULES)})")
     if terrain not in TERRAIN_POLICIES:
-        raise InputError(f"--terrain: unknown policy {terrain!r} (choose {', '.join(TERRAIN_POLICIES)})")
+        raise InputError(f"{param('terrain')}: unknown policy {terrain!r} (choose {', '.join(TERRAIN_POLICIES)})")
     rule = RULES[scheme]
     if terrain == "traversable":
         return rule.traversable | {rule.terrain}

@@ -23,7 +23,7 @@ from typing import Iterable, Iterator, Union
 import numpy as np
 
 from ..atomic import write_text_atomic
-from ..errors import InputError
+from ..errors import InputError, param
 from ..names import check_names
 from .intensity import Scales, check_same, scales_for
 from .table import FeatureTable, check_feature_names, load_table, recorded_scales, save_table
@@ -105,7 +105,10 @@ def sample(table: AnyTable, size: int, rng: np.random.Generator) -> FeatureTable
 
 
 def open_table(path: str | Path, arg: str = "table") -> AnyTable:
-    """A ``.npz`` file as a FeatureTable, a folder as a ShardedTable; InputError naming ``arg`` and the path."""
+    """A ``.npz`` file as a FeatureTable, a folder as a ShardedTable; InputError naming ``arg`` and the path.
+
+    >>> tk.open_table("tables/train")       # a folder of shards: streamed by train, sampled by symbolic  # doctest: +SKIP
+    """
     p = Path(path)
     if not p.is_dir():
         return load_table(p, arg)
@@ -184,7 +187,8 @@ class ShardWriter:
     """Writes a table folder sequence by sequence; ``settings`` (what decides the content) must match a
     folder being resumed."""
 
-    def __init__(self, folder: Path, settings: dict, max_rows: int = DEFAULT_MAX_ROWS, arg: str = "--out"):
+    def __init__(self, folder: Path, settings: dict, max_rows: int = DEFAULT_MAX_ROWS, arg: str | None = None):
+        arg = arg or param("out")
         self.folder, self.settings, self.max_rows, self.arg = Path(folder), settings, max_rows, arg
         self.manifest = {"format": FORMAT, "settings": settings, "sequences": {}, "shards": {}}
         if (self.folder / MANIFEST).is_file():

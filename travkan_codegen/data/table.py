@@ -32,6 +32,11 @@ REQUIRED = ("X", "y", "feature_names", "frame_id", "cell_id")
 
 @dataclass
 class FeatureTable:
+    """Feature rows of polar-grid cells with their labels: what every stage reads (see the module doc).
+
+    >>> table = tk.FeatureTable.load("t.npz"); table.X.shape, table.y.mean()    # doctest: +SKIP
+    """
+
     X: np.ndarray
     y: np.ndarray
     feature_names: list[str]
@@ -47,14 +52,26 @@ class FeatureTable:
 
     @property
     def n_features(self) -> int:
+        """The number of columns of X."""
         return int(self.X.shape[1])
 
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "FeatureTable":
+        """Read a ``.npz`` table, every array checked (``load_table``)."""
+        return load_table(path)
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the table as ``.npz``, atomically."""
+        save_table(self, path)
+
     def subset(self, idx: np.ndarray) -> "FeatureTable":
+        """The rows ``idx``, in that order."""
         return FeatureTable(self.X[idx], self.y[idx], list(self.feature_names), self.frame_id[idx], self.cell_id[idx],
                             dict(self.scales))
 
     @classmethod
     def concat(cls, tables: list["FeatureTable"]) -> "FeatureTable":
+        """One table of several with the same columns and scales, rows in order."""
         if not tables:
             raise ValueError("concat needs at least one table")
         names, scales = tables[0].feature_names, tables[0].scales

@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 
 from ..atomic import check_output, staged
-from ..errors import InputError
+from ..errors import InputError, given, param
 from ..ir.manifest import DEFAULT_OOD, OOD_POLICIES, validate
 from .env import check_c_identifier
 from .literals import LiteralError
@@ -28,9 +28,9 @@ def render(ir, target: str, name: str, selftest_vectors: int = 8, spline_eval: s
     decision for a cell out of the model's domain, "unknown" (not traversable) or "decide"."""
     check_c_identifier(name)
     if target not in TARGETS:
-        raise InputError(f"--target {target!r}: must be one of {', '.join(TARGETS)}")
+        raise InputError(f"{given('target', repr(target))}: must be one of {', '.join(TARGETS)}")
     if ood not in OOD_POLICIES:
-        raise InputError(f"--ood {ood!r}: must be one of {', '.join(OOD_POLICIES)}")
+        raise InputError(f"{given('ood', repr(ood))}: must be one of {', '.join(OOD_POLICIES)}")
     problem = validate(ir)  # an IR built in memory has not met the manifest checks yet
     if problem:
         raise InputError(f"model: invalid IR: {problem}")
@@ -46,8 +46,9 @@ def render(ir, target: str, name: str, selftest_vectors: int = 8, spline_eval: s
         raise InputError(f"model: a generated constant has no literal ({exc})") from None
 
 
-def write_files(files: dict[str, str], out_dir: str | os.PathLike, arg: str = "--out") -> list[Path]:
+def write_files(files: dict[str, str], out_dir: str | os.PathLike, arg: str | None = None) -> list[Path]:
     """Write {file name: text} into ``out_dir`` all-or-nothing: every file is staged, then all are moved."""
+    arg = arg or param("out")
     out = check_output(out_dir, arg, "into")
     with staged() as s:
         folder = s.into(out, arg)

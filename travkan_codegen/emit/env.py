@@ -17,7 +17,7 @@ from typing import Mapping
 
 import jinja2
 
-from ..errors import InputError
+from ..errors import InputError, param
 from . import literals
 
 C_KEYWORDS = frozenset(
@@ -43,12 +43,14 @@ PRECISION = "@fp"  # token-table key of the precision name (not an identifier, s
 _PRECISION_PART = re.compile(r"(?<=_)fp(?=_|\Z)")
 
 
-def check_c_identifier(name: str, arg: str = "--name") -> str:
-    """Return ``name`` if it can prefix every generated symbol, else raise InputError.
+def check_c_identifier(name: str, arg: str | None = None) -> str:
+    """Return ``name`` if it can prefix every generated symbol, else raise InputError naming ``arg``
+    (default: the ``name`` parameter).
 
     >>> check_c_identifier("travkan_lite")
     'travkan_lite'
     """
+    arg = arg or param("name")
     if not isinstance(name, str) or not _IDENT.match(name):
         raise InputError(f"{arg} {name!r}: not a C identifier (letters, digits, '_', starting with a letter)")
     if name in C_KEYWORDS or name in RESERVED_EXTRA:

@@ -24,7 +24,7 @@ from ..data import features as F
 from ..data.grid import PolarGrid
 from ..data.scan import Scan
 from ..data.intensity import CHANNELS, describe, inverse, scales_for
-from ..errors import InputError
+from ..errors import InputError, param
 from ..ir.manifest import DEFAULT_OOD, Domain
 from ..ir.reference import domain_bounds
 from . import write_files
@@ -150,18 +150,18 @@ def resolve_features(feature_set: str | Sequence[str] | None, model_names: list[
     if model_names is not None:
         if names is not None and names != model_names:
             raise InputError(
-                f"--features: the model was trained on {len(model_names)} features "
+                f"{param('features')}: the model was trained on {len(model_names)} features "
                 f"({', '.join(model_names[:3])}, ...), not on the {len(names)} of this feature set"
             )
         names = model_names
     if not names:
-        raise InputError("--features: no feature set given and no model to take it from")
+        raise InputError(f"{param('features')}: no feature set given and no model to take it from")
     known = known_features()
     unknown = [n for n in names if n not in known]
     if unknown:
-        raise InputError(f"--features: the C extractor has no formula for {', '.join(unknown)}")
+        raise InputError(f"{param('features')}: the C extractor has no formula for {', '.join(unknown)}")
     if len(set(names)) != len(names):
-        raise InputError("--features: a feature name is repeated")
+        raise InputError(f"{param('features')}: a feature name is repeated")
     return names
 
 
@@ -221,7 +221,8 @@ def sector_table(grid: PolarGrid) -> dict[str, Any]:
     import mpmath
 
     if grid.sectors > MAX_F32_SECTORS:
-        raise InputError(f"--grid: {grid.sectors} sectors; the float32 binning tables support at most {MAX_F32_SECTORS}")
+        raise InputError(f"{param('grid')}: {grid.sectors} sectors; the float32 binning tables support at most "
+                         f"{MAX_F32_SECTORS}")
     tol = f32_tolerances(grid)[1]
     with mpmath.workdps(40):
         theta = [2 * mpmath.pi * k / grid.sectors for k in range(grid.sectors)]
@@ -268,7 +269,7 @@ def field_limits(stride: int, channel_inv: Sequence[float]) -> list[str]:
 
 def resolve_scales(feats: list[str], model_scales: Mapping[str, float], override: Mapping[str, float] | None) -> dict:
     """The full scale of each channel the features use: the override's, else the model's, else 1."""
-    return scales_for(feats, {**model_scales, **(override or {})}, "--intensity-scale")
+    return scales_for(feats, {**model_scales, **(override or {})}, param("intensity_scale"))
 
 
 def _selftest_cloud(grid: PolarGrid, stride: int) -> np.ndarray:
@@ -364,7 +365,7 @@ def features_context(
     """The typed template context (everything the templates print). ``intensity_scales`` overrides
     the model's full scales (a sensor other than the training one); ``ood``: classify_scan's answer for
     a cell the model flags outside its domain (manifest.OOD_POLICIES)."""
-    check_c_identifier(name, "--name")
+    check_c_identifier(name, param("name"))
     model_names, norm, sha, model_scales, domain = (_model_parts(model_ir) if model_ir is not None
                                                     else (None, None, "", {}, None))
     feats = resolve_features(feature_set, model_names)
@@ -373,13 +374,13 @@ def features_context(
     channels = [_CHANNEL_COLUMN[p] for p in prefixes]
     stride = 5 if "refl" in prefixes else 4
     if grid.n_cells > 0xFFFFFFFD:
-        raise InputError(f"--grid: {grid.n_cells} cells do not fit the uint32 cell ids")
+        raise InputError(f"{param('grid')}: {grid.n_cells} cells do not fit the uint32 cell ids")
     small = grid.n_cells <= 0xFFFD
     log_features = [f for f in feats if f.removesuffix("_ref") in F.GEOMETRIC]
     if norm is not None:
         std = [float(v) for v in norm["std"]]
         if len(std) != len(feats) or not all(math.isfinite(v) and v > 0.0 for v in std):
-            raise InputError("--model: normalisation std must be finite and > 0 for every feature")
+            raise InputError(f"{param('model')}: normalisation std must be finite and > 0 for every feature")
     info = (
         f"{name}_features travkan-codegen {__version__}; grid {grid.rings}x{grid.sectors} "
         f"{grid.r_min!r}..{grid.r_max!r} m min_points {grid.min_points}; points x,y,z,rem"

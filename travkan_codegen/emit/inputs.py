@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, given, param
 from ..ir.lowering import check_model_hash, extrapolation, ir_from_model
 from ..ir.manifest import IR
 from ..model.checkpoint import load_checkpoint
@@ -46,26 +46,26 @@ def resolve(model_path: str | None, lite_path: str | None, need: str) -> Sources
     """
     defaults = default_model_dir()
     model = lite = None
-    model_arg = f"--model {model_path}" if model_path else f"default model {defaults / 'model.pt'}"
-    lite_arg = f"--lite {lite_path}" if lite_path else f"default manifest {defaults / 'lite.json'}"
+    model_arg = given("model", model_path) if model_path else f"default model {defaults / 'model.pt'}"
+    lite_arg = given("lite", lite_path) if lite_path else f"default manifest {defaults / 'lite.json'}"
     use_default_model = model_path is None and (need != "lite" or lite_path is None)
     if model_path is not None:
-        model = load_checkpoint(model_path, arg="--model")
+        model = load_checkpoint(model_path, arg=param("model"))
     elif use_default_model:
         if not (defaults / "model.pt").is_file():
-            raise InputError(f"--model: not given and no default model is packaged ({defaults / 'model.pt'} is "
-                             "absent); train one (train/make_default.sh) or pass --model")
+            raise InputError(f"{param('model')}: not given and no default model is packaged ({defaults / 'model.pt'} "
+                             f"is absent); train one (train/make_default.sh) or pass {param('model')}")
         model = load_checkpoint(defaults / "model.pt", arg="default model")
     if model is not None and not hasattr(model, "layers"):
         raise InputError(f"{model_arg}: not a TravKAN checkpoint (model_type {model.meta().get('model_type')!r})")
     parent = None if model is None else extrapolation(model)  # migrates a format-1/2 manifest of this model
     if need in ("lite", "both"):
         if lite_path is not None:
-            lite = IR.from_json(lite_path, arg="--lite", parent=parent)
+            lite = IR.from_json(lite_path, arg=param("lite"), parent=parent)
         elif (defaults / "lite.json").is_file():
             lite = IR.from_json(defaults / "lite.json", arg="default manifest", parent=parent)
         elif need == "lite":
-            raise InputError(f"--lite: not given and no default manifest is packaged ({defaults / 'lite.json'} is absent)")
+            raise InputError(f"{param('lite')}: not given and no default manifest is packaged ({defaults / 'lite.json'} is absent)")
     if model is not None and lite is not None:
         check_model_hash(lite, model, arg=lite_arg)
     return Sources(model, lite, model_arg, lite_arg)

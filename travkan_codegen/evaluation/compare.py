@@ -21,7 +21,7 @@ import numpy as np
 from ..atomic import atomic_path, write_text_atomic
 from ..data.shards import AnyTable, chunks
 from ..data.table import check_feature_names
-from ..errors import InputError
+from ..errors import InputError, given, param
 from ..ir.manifest import IR
 from ..ir.monitor import Monitor
 from ..model.deployment import check_table_scales, model_threshold
@@ -69,10 +69,11 @@ def unique_name(name: str, taken: set[str], hint: str) -> str:
     return name if name not in taken else f"{name} ({hint})"
 
 
-def score_models(table: AnyTable, models: list[tuple[str, object, str]], arg: str = "--models",
-                 table_arg: str = "--test", cross_sensor: bool = False, device=None) -> list[Entry]:
+def score_models(table: AnyTable, models: list[tuple[str, object, str]], arg: str | None = None,
+                 table_arg: str | None = None, cross_sensor: bool = False, device=None) -> list[Entry]:
     """Score (row name, model, file path) triples from ``model.files.load_model`` on ``table`` (a
     folder shard by shard; the torch families on ``device``, default the CPU)."""
+    arg, table_arg = arg or param("models"), table_arg or param("test")
     entries, taken = [], set()
     for name, model, path in models:
         check_feature_names(model.feature_names, table.feature_names, f"{arg} {path}")
@@ -85,7 +86,7 @@ def score_models(table: AnyTable, models: list[tuple[str, object, str]], arg: st
     return entries
 
 
-def metric_rows(y: np.ndarray, entries: list[Entry], where: str = "--test") -> dict[str, dict[str, float]]:
+def metric_rows(y: np.ndarray, entries: list[Entry], where: str | None = None) -> dict[str, dict[str, float]]:
     """{name: metrics in percent (one decimal)}, at logit 0 and, for an entry with a threshold, at it
     (row ``Entry.threshold_name``); a single-class test table is an InputError."""
     try:
@@ -97,7 +98,7 @@ def metric_rows(y: np.ndarray, entries: list[Entry], where: str = "--test") -> d
             rows.update(domain_rows(y, e))
         return rows
     except MetricError as exc:
-        raise InputError(f"{where}: {exc}") from None
+        raise InputError(f"{where or param('test')}: {exc}") from None
 
 
 def domain_rows(y: np.ndarray, e: Entry) -> dict[str, dict[str, float]]:
@@ -178,11 +179,11 @@ def lite_c_entry(ir: IR, table: AnyTable, taken: set[str], hint: str = "") -> En
     return Entry(name, logits[:, 1] - logits[:, 0], ir.threshold, *domain_of(ir, name, table))
 
 
-def lite_entry(path: str, table: AnyTable, taken: set[str], table_arg: str = "--test",
+def lite_entry(path: str, table: AnyTable, taken: set[str], table_arg: str | None = None,
                cross_sensor: bool = False) -> Entry:
     """Score a Lite (or spline) IR manifest file through its generated C."""
-    ir = IR.from_json(path, "--lite")
-    check_feature_names(ir.model.feature_names, table.feature_names, f"--lite {path}")
-    check_table_scales(ir, table.scales, table_arg, f"--lite {path}", cross_sensor)
+    ir = IR.from_json(path, param("lite"))
+    check_feature_names(ir.model.feature_names, table.feature_names, given("lite", path))
+    check_table_scales(ir, table.scales, table_arg or param("test"), given("lite", path), cross_sensor)
     require_compiler()
     return lite_c_entry(ir, table, taken, Path(path).stem)

@@ -12,7 +12,7 @@ import json
 import math
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, given
 
 FORMAT = "travkan-codegen/firmware-check/1"
 MAX_BYTES = 16 * 2**20
@@ -40,7 +40,7 @@ def read_json_dict(path: str | Path, where: str, max_bytes: int, what: str) -> d
 
 def read_firmware_json(path: str | Path) -> list[dict]:
     """The `cortex_m` runs of a firmware-check JSON (one dict per board and artifact run)."""
-    where, what = f"--firmware-json {path}", "the JSON of scripts/firmware_check.sh --only cortex-m --json"
+    where, what = given("firmware_json", path), "the JSON of scripts/firmware_check.sh --only cortex-m --json"
     data = read_json_dict(path, where, MAX_BYTES, what)
     runs = data.get("cortex_m")
     if data.get("format") != FORMAT or not isinstance(runs, list):

@@ -30,7 +30,7 @@ from .. import __version__
 from ..data.dataset import BuildSettings, concat_tables, scan_table
 from ..data.readers import iter_scans
 from ..data.table import FeatureTable
-from ..errors import InputError
+from ..errors import InputError, given
 from ..ir.manifest import IR
 from ..model.baselines.training import BASELINES
 from ..model.metrics import as_percent, compute_metrics
@@ -385,7 +385,7 @@ MAX_BENCH_BYTES = 64 * 2**20
 def read_bench(path: str | os.PathLike) -> tuple[dict, dict]:
     """{model: {"median_ms", "iqr_ms", "min_ms", "rounds"}} of group per-frame, and the machine info;
     anything else than what pytest-benchmark writes is one InputError naming the file."""
-    where = f"--bench-json {Path(path)}"
+    where = given("bench_json", Path(path))
     data = read_json_dict(path, where, MAX_BENCH_BYTES, "a pytest-benchmark JSON file")
     benches, machine = data.get("benchmarks"), data.get("machine_info", {})
     if not isinstance(benches, list) or not isinstance(machine, dict):

@@ -194,7 +194,7 @@ def single_thread() -> dict:
 def lite_ir(model: nn.Module, table: FeatureTable, val: FeatureTable | None = None):
     """The TravKAN-Lite IR of ``model``: the symbolic stage's search at its default constraint, on
     ``val`` (else whole frames of ``table`` held out); the closest Lite when none meets it."""
-    return pipeline.to_ir(pipeline.extract(model, table, "--data", val), model, {})
+    return pipeline.to_ir(pipeline.extract(model, table, val=val), model, {})
 
 
 def c_runner(bench: str, ir, frame: FeatureTable) -> Runner:

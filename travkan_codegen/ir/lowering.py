@@ -13,7 +13,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .. import __version__
-from ..errors import InputError
+from ..errors import InputError, param
 from ..model.checkpoint import model_sha256
 from ..model.deployment import model_scales, model_threshold
 from .manifest import IR, Extrapolation, Layer, ModelInfo, Normalization, SplineEdge, grid_domain, validate
@@ -98,8 +98,9 @@ def with_deployment(ir: IR, model) -> IR:
     return replace(ir, threshold=model_threshold(model), intensity_scales=model_scales(model))
 
 
-def check_model_hash(ir: IR, model, arg: str = "--lite") -> None:
+def check_model_hash(ir: IR, model, arg: str | None = None) -> None:
     """Refuse a manifest produced from a different model than the one given."""
+    arg = arg or param("lite")
     actual = model_sha256(model)
     if ir.model.sha256 != actual:
         raise InputError(f"{arg}: manifest is from another model (model sha256 {ir.model.sha256[:12]}..., "

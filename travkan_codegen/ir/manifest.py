@@ -38,7 +38,7 @@ import numpy as np
 
 from ..atomic import write_text_atomic
 from ..data.intensity import MAX_SCALE, MIN_SCALE, channels_of, scale_ok
-from ..errors import InputError
+from ..errors import InputError, param
 from ..model.limits import F32_MAX, MAX_EDGES
 from ..names import name_problem
 from . import expr as grammar
@@ -261,8 +261,10 @@ class IR:
         write_text_atomic(path, self.to_json())
 
     @classmethod
-    def from_json(cls, path: str | os.PathLike, arg: str = "--lite", parent: Extrapolation | None = None) -> "IR":
-        p = Path(path)
+    def from_json(cls, path: str | os.PathLike, arg: str | None = None, parent: Extrapolation | None = None) -> "IR":
+        """Read and validate a manifest file; every problem is an InputError naming ``arg`` (default
+        the ``lite`` parameter) and the path."""
+        p, arg = Path(path), arg or param("lite")
         if not p.is_file():
             raise InputError(f"{arg} {p}: no such file")
         try:
@@ -289,7 +291,7 @@ class IR:
         if legacy and parent is None:
             raise InputError(f"{source}: a {data['format']} lite manifest has no extrapolation tails or input "
                              f"domain ({FORMAT}): re-run `travkan-codegen symbolic`, or give the model it came from "
-                             "(--model) to migrate it")
+                             f"({param('model')}) to migrate it")
         problem = validate(ir)
         if problem:
             raise InputError(f"{source}: invalid IR manifest: {problem}")

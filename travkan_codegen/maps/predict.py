@@ -19,7 +19,7 @@ from ..data.grid import Binning, PolarGrid
 from ..data.scan import Scan
 from ..emit.c import emit_c
 from ..emit.inputs import default_model_dir
-from ..errors import InputError
+from ..errors import InputError, given, param
 from ..ir.lowering import ir_from_model
 from ..ir.manifest import IR
 from ..ir.monitor import Monitor
@@ -59,19 +59,19 @@ class Predictor:
 
     def __init__(self, spec: ModelSpec):
         if spec.model is not None and spec.lite is not None:
-            raise InputError("--model/--lite: give one of them, not both")
+            raise InputError(f"{param('model')}/{param('lite')}: give one of them, not both")
         self.spec = spec
         self.model = self.ir = None
         if spec.lite is not None:
-            self.arg = f"--lite {spec.lite}"
-            self.ir = IR.from_json(spec.lite, arg="--lite")
+            self.arg = given("lite", spec.lite)
+            self.ir = IR.from_json(spec.lite, arg=param("lite"))
             names, source = list(self.ir.model.feature_names), self.ir
         else:
             path = spec.model if spec.model is not None else default_model_dir() / "model.pt"
-            self.arg = f"--model {path}" if spec.model is not None else f"default model {path}"
+            self.arg = given("model", path) if spec.model is not None else f"default model {path}"
             if spec.model is None and not Path(path).is_file():
-                raise InputError(f"--model: not given and no default model is packaged ({path} is absent)")
-            self.model = load_checkpoint(path, arg="--model")
+                raise InputError(f"{param('model')}: not given and no default model is packaged ({path} is absent)")
+            self.model = load_checkpoint(path, arg=param("model"))
             names, source = list(self.model.feature_names), self.model
         self.feature_set, self.eigen = feature_spec(names, self.arg)
         self.threshold = model_threshold(source)
@@ -109,8 +109,8 @@ class Predictor:
         if self.ir is not None:
             return self.ir
         if not hasattr(self.model, "layers"):
-            raise InputError(f"--backend c: {self.arg} is not a TravKAN (no C emitter for model_type "
-                             f"{self.model.meta().get('model_type')!r}); use --backend torch")
+            raise InputError(f"{given('backend', 'c')}: {self.arg} is not a TravKAN (no C emitter for model_type "
+                             f"{self.model.meta().get('model_type')!r}); use {given('backend', 'torch')}")
         return ir_from_model(self.model)
 
 

@@ -27,7 +27,7 @@ from ..data.grid import PolarGrid
 from ..data.labels import cell_labels
 from ..data.readers import ScanFile, iter_scan_file
 from ..data.scan import Scan
-from ..errors import InputError
+from ..errors import InputError, param, spelling, use_spelling
 from . import render
 from .predict import CBackend, ModelSpec, Predictor, sigmoid
 
@@ -127,7 +127,8 @@ def map_scan(scan: Scan, settings: MapSettings, predictor: Predictor, out: Path,
 _WORKER: dict = {}
 
 
-def _init_worker(settings: MapSettings, out: Path) -> None:
+def _init_worker(settings: MapSettings, out: Path, names: str) -> None:
+    use_spelling(names)
     _WORKER.update(settings=settings, predictor=Predictor(settings.spec), out=out)
 
 
@@ -165,7 +166,7 @@ def map_scans(scans: Iterator[Scan], settings: MapSettings, out: Path, jobs: int
                 c = CBackend(predictor, settings.grid, scales)
             if c is not None and scales != c.scales:
                 raise InputError(f"{scan.source}: intensity scale differs from the earlier scans' (the C extractor "
-                                 "bakes one in); give --intensity-scale")
+                                 f"bakes one in); give {param('intensity_scale')}")
             yield scan, c.cells(scan) if c is not None else None
 
     if client is not None:
@@ -184,7 +185,7 @@ def map_scans(scans: Iterator[Scan], settings: MapSettings, out: Path, jobs: int
                 progress(1)
         return rows
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_init_worker, initargs=(settings, out))
+                               initializer=_init_worker, initargs=(settings, out, spelling()))
     pending: deque[Future] = deque()
     try:
         for scan, c_cells in jobs_of():
@@ -222,7 +223,7 @@ def write_overview(out: Path, rows: list[dict], grid: PolarGrid, label: str) -> 
 
 def check_out(out: str | os.PathLike) -> Path:
     """Refuse an --out that is a file, or a non-empty folder this verb did not write (no SUMMARY)."""
-    return check_output(out, "--out", "whole", SUMMARY, "a map folder")
+    return check_output(out, param("out"), "whole", SUMMARY, "a map folder")
 
 
 def run_map(files: Sequence[ScanFile], settings: MapSettings, out: Path, every: int = 1, jobs: int = 1,
@@ -231,7 +232,7 @@ def run_map(files: Sequence[ScanFile], settings: MapSettings, out: Path, every: 
     """Map the files into ``out`` (replaced as a whole at the end); return the summary."""
     out = check_out(out)
     with staged() as st:
-        tmp = st.whole(out, "--out")
+        tmp = st.whole(out, param("out"))
         rows = map_scans(iter_selected(files, every, warn or (lambda m: None)), settings, tmp, jobs, progress, client)
         write_overview(tmp, rows, settings.grid, settings.spec.label())
         summary = {"format": FORMAT, "model": settings.spec.label(), "model_files": asdict(settings.spec),

@@ -18,7 +18,7 @@ from torch import nn
 
 from .. import __version__
 from ..atomic import atomic_path
-from ..errors import InputError
+from ..errors import InputError, param
 from ..names import check_names
 from .deployment import deployment_meta, set_deployment
 from .registry import MODEL_TYPES
@@ -55,10 +55,11 @@ def _empty_model(meta: dict, where: str) -> nn.Module:
     return family.from_meta(meta)
 
 
-def load_checkpoint(path: str | os.PathLike, arg: str = "--model") -> nn.Module:
-    """Rebuild the model in eval mode; every failure is an InputError naming the file."""
+def load_checkpoint(path: str | os.PathLike, arg: str | None = None) -> nn.Module:
+    """Rebuild the model in eval mode; every failure is an InputError naming the file (and ``arg``,
+    default the ``model`` parameter)."""
     p = Path(path)
-    where = f"{arg} {p}"
+    where = f"{arg or param('model')} {p}"
     if not p.is_file():
         raise InputError(f"{where}: no such file")
     try:

@@ -13,7 +13,7 @@ import math
 from typing import Any, Mapping
 
 from ..data.intensity import Scales, check_same, scales_for
-from ..errors import InputError
+from ..errors import InputError, param
 from .limits import F32_MAX
 
 KEYS = ("intensity_scales", "threshold", "operating_point")
@@ -72,6 +72,6 @@ def check_table_scales(model: Any, table_scales: Mapping[str, float], where: str
     [0, 1] features compare); None: the command has no such flag."""
     if cross_sensor:
         return
-    hint = " (rebuild it with the model's scale" + (", or pass --cross-sensor if both scales are right)"
+    hint = " (rebuild it with the model's scale" + (f", or pass {param('cross_sensor')} if both scales are right)"
                                                     if cross_sensor is not None else ")")
     check_same(model_scales(model), table_scales, where, model_arg, hint)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, given, param
 
 
 @dataclass(frozen=True)
@@ -31,12 +31,12 @@ class Choice:
                 "val_untraversable_recall": self.untraversable_recall}
 
 
-def check_operating_point(value: float | None, arg: str = "--operating-point") -> float | None:
+def check_operating_point(value: float | None, arg: str | None = None) -> float | None:
     """An untraversable recall in (0, 1], or None."""
     if value is None:
         return None
     if not (0.0 < value <= 1.0):
-        raise InputError(f"{arg} {value!r}: must be a recall of untraversable cells in (0, 1], e.g. 0.99")
+        raise InputError(f"{arg or param('operating_point')} {value!r}: must be a recall of untraversable cells in (0, 1], e.g. 0.99")
     return float(value)
 
 
@@ -56,8 +56,9 @@ def candidates(scores: np.ndarray) -> np.ndarray:
     return np.concatenate([[below], values]).astype(np.float64)
 
 
-def check_two_classes(y: np.ndarray, where: str = "--val") -> np.ndarray:
+def check_two_classes(y: np.ndarray, where: str | None = None) -> np.ndarray:
     """``y`` flat if it holds both classes (a threshold needs both), else the InputError naming ``where``."""
+    where = where or param("val")
     y = np.asarray(y).reshape(-1)
     n_pos = int(np.count_nonzero(y == 1))
     if n_pos in (0, y.size):
@@ -67,9 +68,10 @@ def check_two_classes(y: np.ndarray, where: str = "--val") -> np.ndarray:
 
 
 def choose_threshold(y: np.ndarray, scores: np.ndarray, operating_point: float | None = None,
-                     where: str = "--val") -> Choice:
+                     where: str | None = None) -> Choice:
     """The operating threshold on validation labels ``y`` (0/1) and scores; InputError where the
     table holds one class or no threshold meets the operating point."""
+    where = where or param("val")
     y = check_two_classes(y, where)
     s = np.asarray(scores, dtype=np.float64).reshape(-1)
     if not np.isfinite(s).all():
@@ -84,7 +86,7 @@ def choose_threshold(y: np.ndarray, scores: np.ndarray, operating_point: float |
     else:
         feasible = np.flatnonzero((tnr >= operating_point) & (tpr > 0))
         if feasible.size == 0:
-            raise InputError(f"--operating-point {operating_point:g}: no threshold on {where.split(' ', 1)[-1]} "
+            raise InputError(f"{given('operating_point', f'{operating_point:g}')}: no threshold on {where.split(' ', 1)[-1]} "
                              f"keeps {100 * operating_point:g} % of the untraversable cells while calling any "
                              f"cell traversable (best: {100 * float(tnr[tpr > 0].max()):.2f} %)")
         i = int(feasible[0])

@@ -24,7 +24,7 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from ..data.shards import AnyTable
-from ..errors import InputError
+from ..errors import InputError, given, param
 from ..progress import hidden
 from .limits import MAX_EDGES
 from .meta import MAX_PARAMETERS
@@ -59,6 +59,8 @@ class PruneConfig:
 
 @dataclass(frozen=True)
 class TrainConfig:
+    """A training recipe: the keys of a TOML recipe (docs/training.md), each typed and bounded when read."""
+
     model: str = "travkan"
     hidden: int = 24
     k: int = 3
@@ -183,20 +185,21 @@ def load_config(path: str | Path | None = None) -> TrainConfig:
     """Read a TOML recipe (default: travkan-coarse.toml): top-level keys are TrainConfig fields, plus
     [[stages]] and [prune] tables. ``PAPER_CONFIG`` is the paper's protocol."""
     p = Path(path) if path is not None else DEFAULT_CONFIG
+    where = given("config", p)
     if not p.is_file():  # a folder, a device (/dev/zero would be read forever), nothing at all
-        raise InputError(f"--config {p}: {'no such file' if not p.exists() else 'not a regular file'}")
+        raise InputError(f"{where}: {'no such file' if not p.exists() else 'not a regular file'}")
     try:
         with open(p, "rb") as fh:
             data = fh.read(MAX_RECIPE_BYTES + 1)
         if len(data) > MAX_RECIPE_BYTES:
-            raise InputError(f"--config {p}: larger than {MAX_RECIPE_BYTES // 1024} KiB, not a training recipe")
+            raise InputError(f"{where}: larger than {MAX_RECIPE_BYTES // 1024} KiB, not a training recipe")
         raw = tomllib.loads(data.decode("utf-8"))
     except OSError as exc:
-        raise InputError(f"--config {p}: cannot read ({exc.strerror or exc.__class__.__name__})") from None
+        raise InputError(f"{where}: cannot read ({exc.strerror or exc.__class__.__name__})") from None
     except (ValueError, RecursionError) as exc:  # TOMLDecodeError, UnicodeDecodeError, a 5000-digit integer
         why = "nested too deeply" if isinstance(exc, RecursionError) else exc
-        raise InputError(f"--config {p}: not valid TOML ({why})") from None
-    return config_from_dict(raw, f"--config {p}")
+        raise InputError(f"{where}: not valid TOML ({why})") from None
+    return config_from_dict(raw, where)
 
 
 @dataclass
@@ -318,7 +321,7 @@ def fit(
     of shards, streamed (model/streaming.py). Each stage keeps its best-validation state, the last
     stage's best is final."""
     if len(train) == 0 or len(val) == 0:
-        raise InputError("training needs non-empty --train and --val tables")
+        raise InputError(f"training needs non-empty {param('train')} and {param('val')} tables")
     device = device or torch.device("cpu")
     torch.manual_seed(cfg.seed)
     model.to(device)

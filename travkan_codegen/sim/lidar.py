@@ -24,7 +24,7 @@ import numpy as np
 
 from ..atomic import atomic_path, write_text_atomic
 from ..data.scan import Scan
-from ..errors import InputError
+from ..errors import InputError, given
 from .scene import GROUND_RANGE, LANE_MARKING, Obstacle, Scene, random_scene
 
 BISECTIONS = 7
@@ -57,7 +57,7 @@ SENSORS = {
 
 def sensor(name: str) -> Sensor:
     if name not in SENSORS:
-        raise InputError(f"--sensor {name}: unknown sensor; choose one of {', '.join(SENSORS)}")
+        raise InputError(f"{given('sensor', name)}: unknown sensor; choose one of {', '.join(SENSORS)}")
     return SENSORS[name]
 
 
@@ -264,7 +264,7 @@ def simulate_points(
 
 def _sequence_number(sequence: str) -> int:
     if not (sequence.isdigit() and sequence.isascii()):
-        raise InputError(f"--sequences {sequence}: sequence names are digits, e.g. 00 or 08")
+        raise InputError(f"{given('sequences', sequence)}: sequence names are digits, e.g. 00 or 08")
     return int(sequence)
 
 
@@ -309,6 +309,7 @@ def simulate_scan(seed: int, index: int, sensor_name: str = "hdl64", sequence: s
 
 
 SIMULATION_INFO = "simulation.json"  # written last: marks a folder as a complete simulate output
+MAX_SCANS = 100_000  # per sequence: some 200 GB of hdl64 scans
 
 
 def check_sequences(sequences: Sequence[str]) -> None:
@@ -325,7 +326,7 @@ def prepare_dataset(out: Path, sequences: Sequence[str]) -> None:
             for sub in ("velodyne", "labels"):
                 (Path(out) / "sequences" / seq / sub).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise InputError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
+        raise InputError(f"{given('out', out)}: cannot write there ({exc.strerror or exc})") from None
 
 
 def write_dataset(
@@ -342,7 +343,7 @@ def write_dataset(
     """
     s = sensor(sensor_name)
     if n_scans < 1:
-        raise InputError(f"--scans {n_scans}: must be at least 1")
+        raise InputError(f"{given('scans', n_scans)}: must be at least 1")
     out = Path(out)
     prepare_dataset(out, sequences)
     written = []
@@ -364,5 +365,5 @@ def write_dataset(
                 "sensor_height_m": s.height}
         write_text_atomic(out / SIMULATION_INFO, json.dumps(info, indent=1, sort_keys=True) + "\n")
     except OSError as exc:
-        raise InputError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
+        raise InputError(f"{given('out', out)}: cannot write there ({exc.strerror or exc})") from None
     return written

@@ -15,14 +15,14 @@ import copy
 import multiprocessing as mp
 import os
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
 import torch
 
 from ..data.table import FeatureTable, check_feature_names
-from ..errors import InputError
+from ..errors import InputError, param, spelling, use_spelling
 from ..ir.lowering import extrapolation, generator, model_info, with_deployment
 from ..ir.manifest import IR, Layer, PPolyEdge, PrunedEdge, SymbolicEdge
 from ..ir.reference import FLAG_OUT_OF_DOMAIN, normalize, out_of_domain
@@ -65,7 +65,7 @@ def hold_out_frames(table: FeatureTable, where: str) -> tuple[FeatureTable, Feat
     """(fit rows, validation rows, validation frames): every 5th frame (sorted ids) held out whole."""
     frames = sorted(set(str(f) for f in table.frame_id))
     if len(frames) < 2:
-        raise InputError(f"{where}: all rows come from one frame; pass --val with held-out frames")
+        raise InputError(f"{where}: all rows come from one frame; pass {param('val')} with held-out frames")
     step = max(2, int(round(1 / VAL_SHARE)))
     held = frames[step - 1::step] or frames[-1:]
     mask = np.isin(table.frame_id.astype(str), held)
@@ -100,7 +100,8 @@ def all_ladders(units: list[Unit], grids: list[np.ndarray], jobs: int = 1,
             if progress:
                 progress(len(res))
         return out
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_single_thread) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_setup,
+                             initargs=(spelling(),)) as pool:
         for res in pool.map(_ladders_of, list(zip(units, grids))):
             out.extend(res)
             if progress:
@@ -108,7 +109,8 @@ def all_ladders(units: list[Unit], grids: list[np.ndarray], jobs: int = 1,
     return out
 
 
-def _single_thread() -> None:
+def _worker_setup(names: str) -> None:
+    use_spelling(names)
     os.environ["OMP_NUM_THREADS"] = "1"
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
@@ -124,7 +126,22 @@ class Outcome:
     budget: float | None = None
 
 
-def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = None, val_where: str = "--val",
+@dataclass(frozen=True)
+class SymbolicOptions:
+    """How the symbolic stage searches, and how its messages and report name the tables."""
+
+    constraint: Constraint = Constraint()
+    budget: float | None = None  # the expert knob: one Lite at this RMS margin error, no search
+    jobs: int = 1
+    best_effort: bool = False  # recorded in the report: the closest Lite was written although none met it
+    data_where: str = field(default_factory=lambda: param("data"))
+    val_where: str = field(default_factory=lambda: param("val"))
+    test_where: str = field(default_factory=lambda: param("test"))
+    device: torch.device | None = None  # where the joint refits run (default the CPU)
+    shift: tuple[tuple[str, FeatureTable], ...] = ()  # (name, table): shifted tables whose cells join the probes
+
+
+def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = None, val_where: str | None = None,
             jobs: int = 1, progress: Callable[[int], None] | None = None,
             on_point: Callable[[Point], None] | None = None, device: torch.device | None = None,
             constraint: Constraint = Constraint(), shift: Sequence[tuple[str, FeatureTable]] = ()) -> tuple[Search, str]:
@@ -139,6 +156,7 @@ def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = No
         fit_table, val, held = hold_out_frames(data, where)
         source = f"{where}: {len(held)} of {len(set(data.frame_id.astype(str)))} frames held out"
     else:
+        val_where = val_where or param("val")
         check_table(model, val, val_where)
         check_validation(val, val_where)
         fit_table, source = data, val_where
@@ -186,26 +204,26 @@ def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = No
     return search, source
 
 
-def run_search(model, data: FeatureTable, where: str = "--data", val: FeatureTable | None = None,
-               constraint: Constraint = Constraint(), budget: float | None = None, jobs: int = 1,
-               progress: Callable[[int], None] | None = None, on_point: Callable[[Point], None] | None = None,
-               val_where: str = "--val", device: torch.device | None = None,
-               shift: Sequence[tuple[str, FeatureTable]] = ()) -> Outcome:
-    """The smallest Lite meeting the constraint on validation (or the closest); with ``budget``
+def run_search(model, data: FeatureTable, options: SymbolicOptions | None = None, val: FeatureTable | None = None,
+               progress: Callable[[int], None] | None = None,
+               on_point: Callable[[Point], None] | None = None) -> Outcome:
+    """The smallest Lite meeting the constraint on validation (or the closest); with ``options.budget``
     (the expert knob: target RMS margin error of the whole model) one point at tau = budget/sqrt(E)."""
-    search, source = prepare(model, data, where, val, val_where, jobs, progress, on_point, device, constraint, shift)
-    if budget is not None:
-        tau = budget / np.sqrt(max(len(search.ladders), 1))
-        p = search.point(tau, constraint)
-        return Outcome(p.lite, p, p.meets, search, source, budget)
-    p, met = search.run(constraint)
+    o = options or SymbolicOptions()
+    search, source = prepare(model, data, o.data_where, val, o.val_where, o.jobs, progress, on_point, o.device,
+                             o.constraint, o.shift)
+    if o.budget is not None:
+        tau = o.budget / np.sqrt(max(len(search.ladders), 1))
+        p = search.point(tau, o.constraint)
+        return Outcome(p.lite, p, p.meets, search, source, o.budget)
+    p, met = search.run(o.constraint)
     return Outcome(p.lite, p, met, search, source)
 
 
-def extract(model, table: FeatureTable, where: str = "--data", val: FeatureTable | None = None,
-            constraint: Constraint = Constraint(), budget: float | None = None) -> Lite:
+def extract(model, table: FeatureTable, options: SymbolicOptions | None = None,
+            val: FeatureTable | None = None) -> Lite:
     """The Lite the search picks (the closest one when nothing meets the constraint)."""
-    return run_search(model, table, where, val, constraint, budget).lite
+    return run_search(model, table, options, val).lite
 
 
 # -- the IR ------------------------------------------------------------------------------------
@@ -315,23 +333,22 @@ def build_report(outcome: Outcome, constraint: Constraint, ops: dict, test: dict
     return report
 
 
-def run_pipeline(model, data: FeatureTable, where: str = "--data", val: FeatureTable | None = None,
-                 test: FeatureTable | None = None, constraint: Constraint = Constraint(), budget: float | None = None,
-                 jobs: int = 1, progress: Callable[[int], None] | None = None,
-                 on_point: Callable[[Point], None] | None = None, best_effort: bool = False,
-                 val_where: str = "--val", device: torch.device | None = None,
-                 shift: Sequence[tuple[str, FeatureTable]] = ()) -> tuple[IR, Outcome]:
-    """search -> IR with the full report (ops counted on the manifest itself); the joint refits on ``device``."""
-    outcome = run_search(model, data, where, val, constraint, budget, jobs, progress, on_point, val_where, device,
-                         shift)
+def run_pipeline(model, data: FeatureTable, options: SymbolicOptions | None = None, val: FeatureTable | None = None,
+                 test: FeatureTable | None = None, progress: Callable[[int], None] | None = None,
+                 on_point: Callable[[Point], None] | None = None) -> tuple[IR, Outcome]:
+    """search -> IR with the full report (ops counted on the manifest itself); the joint refits on
+    ``options.device``."""
+    o = options or SymbolicOptions()
+    outcome = run_search(model, data, o, val, progress, on_point)
     lite = outcome.lite
     test_cmp = None
     if test is not None:
         test_cmp = compare(lite.margin(test.X), full_margin(model, test.X), test.y, outcome.point.threshold,
                            model_threshold(model))
-        test_cmp["split"] = "--test"
+        test_cmp["split"] = o.test_where
     cse = count_ops(to_ir(lite, model, {}))
     ops = {"sympy_cse": cse.sympy_ops, "casadi_cse": cse.casadi_ops, "casadi_instructions": cse.casadi_instructions,
            "sympy_no_cse": cse.sympy_ops_no_cse, "kept": cse.best,
            "note": "piecewise cubics counted in their if-else form; normalisation not counted"}
-    return to_ir(lite, model, build_report(outcome, constraint, ops, test_cmp, best_effort), outcome.point.threshold), outcome
+    return (to_ir(lite, model, build_report(outcome, o.constraint, ops, test_cmp, o.best_effort), outcome.point.threshold),
+            outcome)

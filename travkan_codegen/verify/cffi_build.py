@@ -188,7 +188,5 @@ def compiler_version(cc: str = "cc") -> str:
 
 
 def require_compiler() -> None:
-    try:
-        subprocess.run(["gcc", "--version"], capture_output=True, check=True)
-    except (OSError, subprocess.CalledProcessError):
-        raise InputError("gcc: not found; parity checks need a C compiler") from None
+    if compiler_version("gcc") == "unknown":
+        raise InputError("gcc: not found; parity checks need a C compiler")

@@ -261,6 +261,35 @@ def lite_parity(cm: CModel, ir, numpy_module, X: np.ndarray) -> list[ParityRow]:
     ]
 
 
+def parity_rows(model, spline_ir, lite_ir, X: np.ndarray, folder: Path) -> list[ParityRow]:
+    """The whole matrix of ``travkan-codegen verify``: the spline form of ``model`` (``spline_ir``) built in
+    ``folder`` against torch, its self-test, the ABI build and its symbols; with ``lite_ir`` the Lite's
+    C and NumPy against the IR's reference."""
+    from ..emit import render
+    from .cffi_build import exported_symbols
+
+    rows = []
+    for fname, text in render(spline_ir, "c", "travkan_spline").items():
+        (folder / fname).write_text(text)
+    c, h = folder / "travkan_spline.c", folder / "travkan_spline.h"
+    cm = build_c_model(c, h, "travkan_spline", selftest=True)
+    rows += spline_parity(model, cm, spline_ir, X)
+    failures, _ = cm.selftest()
+    rows.append(ParityRow("spline C self-test (embedded goldens)", 8, failures, 0, "failures"))
+    abi = load_c_abi(c, h, "travkan_spline")
+    same = float(np.max(np.abs(abi(X.astype(np.float32)) - cm(X.astype(np.float32))))) if len(X) else 0.0
+    rows.append(ParityRow("ABI dlopen of the shipped .c vs API build (f32)", len(X), same, 0.0, "abs"))
+    foreign = [s for s in exported_symbols(abi.path) if not s.startswith("travkan_spline_")]
+    rows.append(ParityRow("exported symbols without the NAME_ prefix", 1, len(foreign), 0, "symbols"))
+    if lite_ir is not None:
+        for fname, text in render(lite_ir, "c", "travkan_lite").items():
+            (folder / fname).write_text(text)
+        lm = build_c_model(folder / "travkan_lite.c", folder / "travkan_lite.h", "travkan_lite")
+        lite_numpy = load_numpy_source(render(lite_ir, "numpy", "travkan_lite")["travkan_lite.py"], "travkan_lite")
+        rows += lite_parity(lm, lite_ir, lite_numpy, X)
+    return rows
+
+
 def load_numpy_source(text: str, name: str):
     """A generated NumPy module from the text the emitter just returned, never from a file: what
     runs is what was rendered from checked inputs (a file could be swapped between write and import)."""
@@ -273,5 +302,5 @@ def load_numpy_source(text: str, name: str):
 
 
 __all__ = ["CModel", "build_c_model", "load_c_abi", "torch_logits", "rel_err", "ulp_err", "argmax_mismatches",
-           "spline_parity", "lite_parity", "ParityRow", "format_table", "load_numpy_source", "FLAG_NONFINITE",
+           "spline_parity", "lite_parity", "parity_rows", "ParityRow", "format_table", "load_numpy_source", "FLAG_NONFINITE",
            "FLAG_OUT_OF_GRID", "FLAG_CLIPPED"]

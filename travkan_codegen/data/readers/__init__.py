@@ -14,7 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
 
-from ...errors import InputError
+from ...errors import InputError, given
 from ..scan import Scan
 from . import kitti5, nuscenes, ouster, pcd, rosbag, semantickitti
 from .scanfile import ReaderOptions, ScanFile
@@ -29,7 +29,7 @@ __all__ = ["DATASETS", "NAMED_CHANNELS", "ReaderOptions", "ScanFile", "count_sca
 
 def _reader(dataset: str):
     if dataset not in READERS:
-        raise InputError(f"--dataset {dataset}: unknown; choose one of {', '.join(DATASETS)}")
+        raise InputError(f"{given('dataset', dataset)}: unknown; choose one of {', '.join(DATASETS)}")
     return READERS[dataset]
 
 

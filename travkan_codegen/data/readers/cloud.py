@@ -21,8 +21,8 @@ from typing import Sequence
 
 import numpy as np
 
-from ...errors import InputError
-from ..intensity import FLAGS
+from ...errors import InputError, given, param
+from ..intensity import PARAMS
 from ..scan import Scan
 from .binary import finite_scan, read_labels
 from .pointcloud2 import CloudError
@@ -36,14 +36,14 @@ def channel_fields(names: Sequence[str], options: ReaderOptions) -> tuple[str, s
     available = ", ".join(names) or "none"
     if options.intensity_field is not None:
         if options.intensity_field not in names:
-            raise CloudError(f"--intensity-field {options.intensity_field}: the cloud has no such field "
+            raise CloudError(f"{given('intensity_field', options.intensity_field)}: the cloud has no such field "
                              f"(fields: {available})")
         intensity = options.intensity_field
     else:
         intensity = next((n for n in INTENSITY_FIELDS if n in names), None)
         if intensity is None:
             raise CloudError(f"no intensity field (looked for {', '.join(INTENSITY_FIELDS)}; fields: {available}); "
-                             "name one with --intensity-field")
+                             f"name one with {param('intensity_field')}")
     reflectivity = "reflectivity" if "reflectivity" in names and intensity != "reflectivity" else None
     return intensity, reflectivity
 
@@ -55,7 +55,7 @@ def field_scale(field: str | None, override: float | None, prefix: str) -> float
     if field is None:
         return 1.0  # no such channel in the cloud: nothing is divided
     if field not in FIELD_SCALES:
-        raise InputError(f"{FLAGS[prefix]}: the field {field!r} has no declared full scale; give its full-scale "
+        raise InputError(f"{param(PARAMS[prefix])}: the field {field!r} has no declared full scale; give its full-scale "
                          "value (255 for 8-bit, 65535 for 16-bit counts, 1 for 0..1 floats)")
     return FIELD_SCALES[field]
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ...errors import InputError
+from ...errors import InputError, param
 from ..scan import Scan
 from .binary import finite_scan, read_labels, read_records
 from .scanfile import ScanFile
@@ -53,7 +53,7 @@ def list_files(root: Path, sequences: list[str] | None) -> list[ScanFile]:
     """Every ``samples/LIDAR_TOP/*.pcd.bin``, sorted (nuScenes has no sequence folders)."""
     root = Path(root)
     if sequences:
-        raise InputError("--sequences: nuScenes has no sequence folders; leave it out")
+        raise InputError(f"{param('sequences')}: nuScenes has no sequence folders; leave it out")
     lidar = root / "samples" / "LIDAR_TOP"
     if not lidar.is_dir():
         raise InputError(f"{lidar}: missing folder")

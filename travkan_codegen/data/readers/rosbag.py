@@ -21,7 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from ...errors import InputError
+from ...errors import InputError, given, param
 from ..scan import Scan
 from .cloud import channel_fields, cloud_scan, sidecar_labels
 from .pointcloud2 import CloudError, decode, field_names
@@ -76,15 +76,15 @@ def choose_topic(reader: Any, bag: Path, topic: str | None) -> str:
     listed = ", ".join(_shown(t) for t in clouds) or "none"
     if topic is not None:
         if topic not in types:
-            raise InputError(f"--topic {_shown(topic)}: not in {bag} (PointCloud2 topics: {listed})")
+            raise InputError(f"{given('topic', _shown(topic))}: not in {bag} (PointCloud2 topics: {listed})")
         if types[topic] != POINTCLOUD2:
-            raise InputError(f"--topic {_shown(topic)}: is {_shown(types[topic])} in {bag}, not {POINTCLOUD2}")
+            raise InputError(f"{given('topic', _shown(topic))}: is {_shown(types[topic])} in {bag}, not {POINTCLOUD2}")
         return topic
     if not clouds:
         others = ", ".join(f"{_shown(t)} [{_shown(m)}]" for t, m in sorted(types.items())) or "none"
         raise InputError(f"{bag}: no {POINTCLOUD2} topic (topics: {others})")
     if len(clouds) > 1:
-        raise InputError(f"{bag}: several PointCloud2 topics ({listed}); choose one with --topic")
+        raise InputError(f"{bag}: several PointCloud2 topics ({listed}); choose one with {param('topic')}")
     return clouds[0]
 
 
@@ -109,7 +109,7 @@ def list_files(root: Path, sequences: list[str] | None, options: ReaderOptions =
         by_name = {bag_name(b): b for b in bags}
         missing = [s for s in sequences if s not in by_name]
         if missing:
-            raise InputError(f"--sequences: no bag named {', '.join(missing)} under {root} (bags: {', '.join(by_name)})")
+            raise InputError(f"{param('sequences')}: no bag named {', '.join(missing)} under {root} (bags: {', '.join(by_name)})")
         bags = [by_name[s] for s in sequences]
     files = []
     for bag in bags:
@@ -185,7 +185,7 @@ def iter_file(item: ScanFile, warn: Callable[[str], None] | None = None) -> Iter
                 scan = _message_scan(msg, stamp, item)
             except (CloudError, InputError) as exc:
                 if not item.options.skip_bad:
-                    raise InputError(f"{where}: {exc} (--skip-bad skips such messages)") from None
+                    raise InputError(f"{where}: {exc} ({param('skip_bad')} skips such messages)") from None
                 n_bad += 1
                 (warn or _stderr)(f"{where}: {exc}; skipped")
                 continue

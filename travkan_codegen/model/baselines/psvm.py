@@ -32,7 +32,7 @@ import numpy as np
 
 from ...atomic import atomic_path
 from ...data.table import FeatureTable
-from ...errors import InputError
+from ...errors import InputError, param
 from ...names import check_names
 from ..deployment import deployment_meta, set_deployment
 
@@ -119,7 +119,7 @@ class PSVM:
         from sklearn.svm import NuSVR  # fitting only: loading and scoring a P-SVM need NumPy alone (~1 s saved)
 
         if len(train) == 0:
-            raise InputError("--train: P-SVM needs a non-empty training table")
+            raise InputError(f"{param('train')}: P-SVM needs a non-empty training table")
         rings_f, sectors_f = cfg.levels[-1]
         if any(rings_f % r or sectors_f % s for r, s in cfg.levels):
             raise ValueError(f"P-SVM levels {cfg.levels} do not nest in the {rings_f}x{sectors_f} grid")
@@ -163,9 +163,9 @@ class PSVM:
                          deployment_json=np.asarray(json.dumps(deployment_meta(self), sort_keys=True)), **arrays)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, arg: str = "--model") -> "PSVM":
+    def load(cls, path: str | os.PathLike, arg: str | None = None) -> "PSVM":
         p = Path(path)
-        where = f"{arg} {p}"
+        where = f"{arg or param('model')} {p}"
         if not p.is_file():
             raise InputError(f"{where}: no such file")
         try:

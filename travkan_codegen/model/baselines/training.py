@@ -15,7 +15,7 @@ import torch
 from torch import nn
 
 from ...data.table import FeatureTable
-from ...errors import InputError
+from ...errors import InputError, given, param
 from ..registry import Model
 from ..training import TrainConfig, fit
 from .mlp import MLP
@@ -32,7 +32,7 @@ def _config(cls, options: dict | None, seed: int):
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(options) - known)
         if unknown:
-            raise InputError(f"--options: unknown option(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+            raise InputError(f"{param('options')}: unknown option(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
         cfg = replace(cfg, **options)
     return cfg
 
@@ -72,8 +72,8 @@ def train_psvm(train: FeatureTable, val: FeatureTable, cfg=None, quiet: bool = F
                device: torch.device | None = None):
     """``val`` is unused: the recipe has no early stopping (its hyper-parameters are fixed)."""
     if device is not None and device.type != "cpu":
-        raise InputError(f"--device {device.type}: P-SVM fits with libsvm (scikit-learn), which runs on the CPU only; "
-                         "use --device cpu")
+        raise InputError(f"{given('device', device.type)}: P-SVM fits with libsvm (scikit-learn), which runs on the "
+                         f"CPU only; use {given('device', 'cpu')}")
     return PSVM.fit(train, _config(PSVMConfig, options, _seed(cfg)))
 
 

@@ -18,7 +18,7 @@ import xgboost as xgb
 
 from ...atomic import write_text_atomic
 from ...data.table import FeatureTable
-from ...errors import InputError
+from ...errors import InputError, param
 from ...names import check_names
 from ..deployment import deployment_meta, set_deployment
 
@@ -79,9 +79,9 @@ class XGBModel:
         write_text_atomic(path, self.to_json())
 
     @classmethod
-    def load(cls, path: str | os.PathLike, arg: str = "--model") -> "XGBModel":
+    def load(cls, path: str | os.PathLike, arg: str | None = None) -> "XGBModel":
         p = Path(path)
-        where = f"{arg} {p}"
+        where = f"{arg or param('model')} {p}"
         if not p.is_file():
             raise InputError(f"{where}: no such file")
         try:
@@ -89,7 +89,7 @@ class XGBModel:
         except (UnicodeDecodeError, json.JSONDecodeError):
             raise InputError(f"{where}: not a JSON file") from None
         if isinstance(obj, dict) and str(obj.get("format", "")).startswith("travkan-ir/"):
-            raise InputError(f"{where}: is an IR manifest, not a model; pass it with --lite")
+            raise InputError(f"{where}: is an IR manifest, not a model; pass it with {param('lite')}")
         if not isinstance(obj, dict) or obj.get("format") != FORMAT:
             raise InputError(f"{where}: not a travkan-codegen XGBoost model (missing format {FORMAT!r})")
         try:
