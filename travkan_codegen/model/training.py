@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Annotated, Callable
 
 import tomllib
 import torch
+from pydantic import AllowInfNan, ConfigDict, Field, Strict, TypeAdapter, ValidationError
+from pydantic.dataclasses import dataclass as recipe_dataclass
 from torch import nn
 from torch.nn import functional as F
 from tqdm import tqdm
@@ -38,48 +40,58 @@ PAPER_CONFIG = CONFIG_DIR / "travkan.toml"
 DEFAULT_CONFIG = CONFIG_DIR / "travkan-coarse.toml"  # what `train` uses without --config
 
 
-@dataclass(frozen=True)
+MAX_COUNT = 100_000  # epochs and patiences: far beyond any real run
+# A recipe is untrusted input: every key typed (an integer is not a bool or 2.5; a real number is finite,
+# an integer taken as one) and bounded, unknown keys refused (pydantic, ``config_from_dict``). The upper
+# bounds are what the rest of the toolchain takes: the IR's widths, spline orders and knot counts
+# (ir/manifest.py), a float32 clip, a seed every RNG accepts.
+Int = Annotated[int, Strict()]
+Real = Annotated[float, Strict(), AllowInfNan(False)]
+_RECIPE = ConfigDict(extra="forbid")
+
+
+@recipe_dataclass(frozen=True, config=_RECIPE)
 class Stage:
-    grid: int
-    epochs: int
+    grid: Annotated[Int, Field(ge=1, le=1024)]
+    epochs: Annotated[Int, Field(ge=0, le=MAX_COUNT)]
 
 
-@dataclass(frozen=True)
+@recipe_dataclass(frozen=True, config=_RECIPE)
 class PruneConfig:
     """Prune after the last grid stage, then fine-tune (thresholds: pykan's defaults)."""
 
-    input_threshold: float = 1e-2
-    node_threshold: float = 1e-2
-    edge_threshold: float = 3e-2
-    grid: int = 0  # > 0: refit the pruned model on this many grid intervals before the fine-tune
-    epochs: int = 30
-    lr_scale: float = 1.0  # fine-tune learning rate = the last stage's initial one x lr_scale
-    distill: float = 0.0  # weight of mean((m - m_dense)^2) beside the cross-entropy; m = logit1 - logit0
+    input_threshold: Annotated[Real, Field(ge=0)] = 1e-2
+    node_threshold: Annotated[Real, Field(ge=0)] = 1e-2
+    edge_threshold: Annotated[Real, Field(ge=0)] = 3e-2
+    grid: Annotated[Int, Field(ge=0, le=1024)] = 0  # > 0: refit the pruned model on this many grid intervals first
+    epochs: Annotated[Int, Field(ge=0, le=MAX_COUNT)] = 30
+    lr_scale: Annotated[Real, Field(gt=0)] = 1.0  # fine-tune learning rate = the last stage's initial one x lr_scale
+    distill: Annotated[Real, Field(ge=0)] = 0.0  # weight of mean((m - m_dense)^2) beside the cross-entropy
 
 
-@dataclass(frozen=True)
+@recipe_dataclass(frozen=True, config=_RECIPE)
 class TrainConfig:
-    """A training recipe: the keys of a TOML recipe (docs/training.md), each typed and bounded when read."""
+    """A training recipe: the keys of a TOML recipe (docs/training.md), each typed and bounded."""
 
-    model: str = "travkan"
-    hidden: int = 24
-    k: int = 3
-    norm_clip: float = 5.0
-    grid_eps: float = 0.02
-    lr: float = 0.005
-    weight_decay: float = 1e-5
-    batch_size: int = 30000
-    plateau_factor: float = 0.5
-    plateau_patience: int = 5
-    early_stop_patience: int = 10
-    refine_lr_scale: float = 0.125
-    seed: int = 0
-    grid_update_epochs: int = 5
-    grid_sample_size: int = 20000
-    sparsity: float = 0.0  # pykan's lamb: loss = CE + sparsity * regulariser (0 = the paper's protocol)
-    sparsity_l1: float = 1.0  # pykan's lamb_l1
-    sparsity_entropy: float = 2.0  # pykan's lamb_entropy
-    stages: tuple[Stage, ...] = field(default=(Stage(8, 50), Stage(40, 30), Stage(48, 20)))
+    model: Annotated[str, Strict()] = "travkan"
+    hidden: Annotated[Int, Field(ge=1, le=4096)] = 24
+    k: Annotated[Int, Field(ge=1, le=5)] = 3
+    norm_clip: Annotated[Real, Field(gt=0, le=1e6)] = 5.0
+    grid_eps: Annotated[Real, Field(ge=0, le=1)] = 0.02
+    lr: Annotated[Real, Field(ge=0)] = 0.005
+    weight_decay: Annotated[Real, Field(ge=0)] = 1e-5
+    batch_size: Annotated[Int, Field(ge=1, le=2**31 - 1)] = 30000
+    plateau_factor: Annotated[Real, Field(gt=0, le=1 - 1e-12)] = 0.5  # shown as "< 1"
+    plateau_patience: Annotated[Int, Field(ge=0, le=MAX_COUNT)] = 5
+    early_stop_patience: Annotated[Int, Field(ge=1, le=MAX_COUNT)] = 10
+    refine_lr_scale: Annotated[Real, Field(gt=0)] = 0.125
+    seed: Annotated[Int, Field(ge=0, le=2**32 - 1)] = 0
+    grid_update_epochs: Annotated[Int, Field(ge=0, le=MAX_COUNT)] = 5
+    grid_sample_size: Annotated[Int, Field(ge=1, le=2**31 - 1)] = 20000
+    sparsity: Annotated[Real, Field(ge=0)] = 0.0  # pykan's lamb: loss = CE + sparsity * regulariser (0 = the paper's)
+    sparsity_l1: Annotated[Real, Field(ge=0)] = 1.0  # pykan's lamb_l1
+    sparsity_entropy: Annotated[Real, Field(ge=0)] = 2.0  # pykan's lamb_entropy
+    stages: Annotated[tuple[Stage, ...], Field(min_length=1)] = (Stage(8, 50), Stage(40, 30), Stage(48, 20))
     prune: PruneConfig | None = None
 
     def to_dict(self) -> dict:
@@ -91,91 +103,74 @@ class TrainConfig:
         return config_from_dict(d, where)
 
 
-# key -> (type, lower bound, lower bound inclusive, upper bound or None); floats must be finite. The upper
-# bounds are what the rest of the toolchain takes: the IR's widths, spline orders and knot counts
-# (ir/manifest.py), a float32 clip, a seed every RNG accepts, and counts far beyond any real run.
-MAX_COUNT = 100_000
-_RANGES: dict[str, tuple[type, float | None, bool, float | None]] = {
-    "hidden": (int, 1, True, 4096), "k": (int, 1, True, 5), "norm_clip": (float, 0, False, 1e6),
-    "grid_eps": (float, 0, True, 1), "lr": (float, 0, True, None), "weight_decay": (float, 0, True, None),
-    "batch_size": (int, 1, True, 2**31 - 1), "plateau_factor": (float, 0, False, 1 - 1e-12),
-    "plateau_patience": (int, 0, True, MAX_COUNT), "early_stop_patience": (int, 1, True, MAX_COUNT),
-    "refine_lr_scale": (float, 0, False, None), "seed": (int, 0, True, 2**32 - 1),
-    "grid_update_epochs": (int, 0, True, MAX_COUNT), "grid_sample_size": (int, 1, True, 2**31 - 1),
-    "sparsity": (float, 0, True, None), "sparsity_l1": (float, 0, True, None),
-    "sparsity_entropy": (float, 0, True, None),
-    "grid": (int, 1, True, 1024), "epochs": (int, 0, True, MAX_COUNT),
-    "input_threshold": (float, 0, True, None), "node_threshold": (float, 0, True, None),
-    "edge_threshold": (float, 0, True, None), "lr_scale": (float, 0, False, None), "distill": (float, 0, True, None),
-}
-_PRUNE_RANGES = {**_RANGES, "grid": (int, 0, True, 1024)}  # 0 keeps the last stage's grid
-
-
 def _shown(value) -> str:
     text = repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
 
 
-def _checked(where: str, key: str, value, ranges=_RANGES):
-    """The value of one recipe key, typed and in range, or an InputError naming key and file."""
-    kind, low, inclusive, high = ranges[key]
-    is_int = isinstance(value, int) and not isinstance(value, bool)
-    if kind is int and not is_int:
-        raise InputError(f"{where}: {key} = {_shown(value)} must be an integer")
-    if kind is float:
-        finite = (isinstance(value, float) and math.isfinite(value)) or (is_int and abs(value) <= 2**1023)
-        if not finite:  # (a 400-digit TOML integer does not fit a float)
-            raise InputError(f"{where}: {key} = {_shown(value)} must be a finite number")
-        value = float(value)
-    if low is not None and (value < low or (value == low and not inclusive)):
-        raise InputError(f"{where}: {key} = {_shown(value)} must be {'>=' if inclusive else '>'} {low}")
-    if high is not None and value > high:
-        bound = f"<= {high}" if kind is int else f"<= {high:g}" if float(f"{high:g}") == high else f"< {high:g}"
-        raise InputError(f"{where}: {key} = {_shown(value)} must be {bound}")  # plateau_factor: "< 1"
-    return value
+_BOUNDS = {"greater_than_equal": (">=", "ge"), "greater_than": (">", "gt"), "less_than_equal": ("<=", "le")}
+_STRUCTURE = ("missing", "unexpected_keyword_argument", "dataclass_type", "dataclass_args_type")
 
 
-def _unknown(d: dict, cls, where: str, what: str) -> None:
-    unknown = sorted(set(d) - {f.name for f in fields(cls)})
+def _problem(err: dict) -> tuple[int, str]:
+    """(0 for the shape of a table, else 1; the words) of one pydantic error, as the recipe's reader
+    words it: ``key = value must be ...`` (a real number's value shown as the float it is)."""
+    loc, kind, value = err["loc"], err["type"], err["input"]
+    if loc[0] == "stages" and (len(loc) == 1 or kind in _STRUCTURE):
+        if len(loc) == 1:
+            return 0, "stages must be a non-empty list of [[stages]] tables"
+        return 0, "each [[stages]] needs integer 'grid' and 'epochs' (and nothing else)"
+    if loc[0] == "prune" and len(loc) == 1:
+        return 0, "prune must be a [prune] table"
+    key = str(loc[-1])
+    if kind == "string_type":
+        return 1, f"{key} = {_shown(value)} must be a string"
+    if kind == "int_type":
+        return 1, f"{key} = {_shown(value)} must be an integer"
+    if kind in ("float_type", "finite_number"):
+        return 1, f"{key} = {_shown(value)} must be a finite number"
+    real = not isinstance(value, int) or isinstance(err["ctx"][_BOUNDS[kind][1]], float)
+    shown = float(value) if real else value
+    op, name = _BOUNDS[kind]
+    bound = err["ctx"][name]
+    if real:
+        text = f"{bound:g}"
+        op, bound = ("<", text) if op == "<=" and float(text) != bound else (op, text)
+    return 1, f"{key} = {_shown(shown)} must be {op} {bound}"
+
+
+def config_from_dict(d: dict, where: str) -> TrainConfig:
+    """The recipe of a TOML document's keys, validated; one InputError naming ``where`` for the first
+    problem: unknown keys, else the first wrong key in the document's order (``_place``)."""
+    try:
+        return TypeAdapter(TrainConfig).validate_python(d)
+    except ValidationError as exc:
+        errors = exc.errors(include_url=False)
+    unknown = sorted(str(e["loc"][0]) for e in errors if len(e["loc"]) == 1 and e["type"] == "unexpected_keyword_argument")
     if unknown:
-        raise InputError(f"{where}: unknown {what} {', '.join(unknown)}")
+        raise InputError(f"{where}: unknown training option(s) {', '.join(unknown)}")
+    keys = list(d)
+    key = min((e["loc"][0] for e in errors), key=keys.index)
+    mine = [e for e in errors if e["loc"][0] == key]
+    mine = [e for e in mine if e["type"] != "too_short" or len(mine) == 1]  # too short once a bad stage is dropped
+    if key == "prune" and isinstance(d["prune"], dict):
+        extra = sorted(str(e["loc"][1]) for e in mine if e["type"] == "unexpected_keyword_argument")
+        if extra:
+            raise InputError(f"{where}: unknown [prune] option(s) {', '.join(extra)}")
+    raise InputError(f"{where}: {_problem(min(mine, key=lambda e: _place(d, e)))[1]}")
 
 
-def _stages(raw, where: str) -> tuple[Stage, ...]:
-    if not isinstance(raw, (list, tuple)) or not raw:
-        raise InputError(f"{where}: stages must be a non-empty list of [[stages]] tables")
-    out = []
-    for s in raw:
-        if not isinstance(s, dict) or set(s) != {"grid", "epochs"}:
-            raise InputError(f"{where}: each [[stages]] needs integer 'grid' and 'epochs' (and nothing else)")
-        out.append(Stage(_checked(where, "grid", s["grid"]), _checked(where, "epochs", s["epochs"])))
-    return tuple(out)
-
-
-def _prune(raw, where: str) -> PruneConfig | None:
-    if raw is None:
-        return None
-    if not isinstance(raw, dict):
-        raise InputError(f"{where}: prune must be a [prune] table")
-    _unknown(raw, PruneConfig, where, "[prune] option(s)")
-    return PruneConfig(**{k: _checked(where, k, v, _PRUNE_RANGES) for k, v in raw.items()})
-
-
-def config_from_dict(d: dict, where: str) -> "TrainConfig":
-    _unknown(d, TrainConfig, where, "training option(s)")
-    out = {}
-    for key, value in d.items():
-        if key == "stages":
-            out[key] = _stages(value, where)
-        elif key == "prune":
-            out[key] = _prune(value, where)
-        elif key == "model":
-            if not isinstance(value, str):
-                raise InputError(f"{where}: model = {_shown(value)} must be a string")
-            out[key] = value
-        else:
-            out[key] = _checked(where, key, value)
-    return TrainConfig(**out)
+def _place(d: dict, err: dict) -> tuple[int, int, int]:
+    """An error's place among its key's: the stages in order, a table's shape before its values, a
+    stage's grid before its epochs, the [prune] keys in the document's order."""
+    loc = err["loc"]
+    if loc[0] == "stages":
+        stage = ("grid", "epochs")
+        return (loc[1] if len(loc) > 1 else -1, _problem(err)[0],
+                stage.index(loc[2]) if len(loc) > 2 and loc[2] in stage else -1)
+    if loc[0] == "prune" and len(loc) > 1:
+        return 0, 1, list(d["prune"]).index(loc[1])
+    return 0, 0, 0
 
 
 MAX_RECIPE_BYTES = 1 << 20
@@ -330,19 +325,20 @@ def fit(
     is_kan = isinstance(model, TravKAN)
     if hasattr(model, "set_normalization"):
         model.set_normalization(run.train.norm_rows())
-    stages = cfg.stages if is_kan else (Stage(0, sum(s.epochs for s in cfg.stages)),)
+    # (grid, epochs) per stage; any other module: one run of all the epochs, no grid
+    stages = [(s.grid, s.epochs) for s in cfg.stages] if is_kan else [(0, sum(s.epochs for s in cfg.stages))]
     lr = cfg.lr
     best = math.inf
     loss = _protocol_loss(run)
-    for si, stage in enumerate(stages):
+    for si, (grid, epochs) in enumerate(stages):
         if is_kan and si > 0:
-            model.refine(stage.grid, run.train.sample(cfg.grid_sample_size, run.gen))
+            model.refine(grid, run.train.sample(cfg.grid_sample_size, run.gen))
             lr *= cfg.refine_lr_scale
-        elif is_kan and model.grid_size != stage.grid:
-            raise InputError(f"first stage grid {stage.grid} differs from the model's grid {model.grid_size}")
-        desc = f"stage {si + 1}/{len(stages)}" + (f" G={stage.grid}" if is_kan else "")
+        elif is_kan and model.grid_size != grid:
+            raise InputError(f"first stage grid {grid} differs from the model's grid {model.grid_size}")
+        desc = f"stage {si + 1}/{len(stages)}" + (f" G={grid}" if is_kan else "")
         updates = cfg.grid_update_epochs if is_kan and si == 0 else 0
-        best = _stage(model, run, lr, stage.epochs, loss, {"stage": si, "grid": stage.grid}, desc, updates)
+        best = _stage(model, run, lr, epochs, loss, {"stage": si, "grid": grid}, desc, updates)
     pruned = None
     if is_kan and cfg.prune is not None:
         best, pruned = _prune_and_fine_tune(model, run, lr, len(stages))
