@@ -1,4 +1,6 @@
-"""The NumPy metrics agree with scikit-learn on fixed arrays, ties and edge cases included."""
+"""The metrics (scikit-learn's, behind checks that refuse undefined cases) against counts computed
+here in NumPy, on fixed arrays, ties and edge cases included: within 1e-12 of the hand-written
+implementation they replaced."""
 
 from __future__ import annotations
 
@@ -20,25 +22,51 @@ S_FIXED = np.array([0.9, 0.8, 0.8, -0.1, 0.3, -0.5, 0.8, -0.9, 0.0, 0.3])
 CASES = [(Y_RAND, S_RAND), (Y_RAND, S_TIED), (Y_FIXED, S_FIXED)]
 
 
-@pytest.mark.parametrize("y,s", CASES)
-def test_metrics_ranking_match_sklearn(y, s):
-    assert m.roc_auc(y, s) == pytest.approx(skm.roc_auc_score(y, s), abs=1e-12)
-    assert m.average_precision(y, s) == pytest.approx(skm.average_precision_score(y, s), abs=1e-12)
+def _counts(y, s):
+    """Cumulative true/false positives at each distinct score, highest first (tied scores one step)."""
+    order = np.argsort(-s, kind="mergesort")
+    s_sorted, y_sorted = s[order], y[order].astype(bool)
+    last = np.r_[np.flatnonzero(np.diff(s_sorted)), y.size - 1]
+    tps = np.cumsum(y_sorted)[last].astype(float)
+    return tps, (last + 1) - tps, s_sorted[last]
 
 
 @pytest.mark.parametrize("y,s", CASES)
-def test_metrics_label_metrics_match_sklearn(y, s):
-    pred = (s > 0).astype(int)
-    assert m.balanced_accuracy(y, pred) == pytest.approx(skm.balanced_accuracy_score(y, pred), abs=1e-12)
-    assert m.f1_traversable(y, pred) == pytest.approx(skm.f1_score(y, pred), abs=1e-12)
-    assert m.mean_iou(y, pred) == pytest.approx(skm.jaccard_score(y, pred, average="macro"), abs=1e-12)
+def test_ranking_metrics_are_the_trapezoid_and_the_step_sum(y, s):
+    tps, fps, _ = _counts(y, s)
+    tpr, fpr = np.r_[0.0, tps / tps[-1]], np.r_[0.0, fps / fps[-1]]
+    auc = np.sum(np.diff(fpr) * (tpr[1:] + tpr[:-1]) * 0.5)
+    ap = np.sum(np.diff(np.r_[0.0, tps / tps[-1]]) * tps / (tps + fps))
+    assert m.roc_auc(y, s) == pytest.approx(auc, abs=1e-12)
+    assert m.average_precision(y, s) == pytest.approx(ap, abs=1e-12)
 
 
-def test_metrics_curves_match_sklearn():
-    fpr, tpr, _ = m.roc_curve(Y_RAND, S_TIED)
-    sk_fpr, sk_tpr, _ = skm.roc_curve(Y_RAND, S_TIED, drop_intermediate=False)
-    np.testing.assert_allclose(fpr, sk_fpr)
-    np.testing.assert_allclose(tpr, sk_tpr)
+@pytest.mark.parametrize("y,s", CASES)
+def test_label_metrics_are_the_confusion_counts(y, s):
+    p = s > 0
+    tp, fp, fn, tn = (np.sum(y & p), np.sum(~y.astype(bool) & p), np.sum(y & ~p), np.sum(~y.astype(bool) & ~p))
+    assert m.confusion(y, p) == (tp, fp, fn, tn)
+    assert m.balanced_accuracy(y, p) == pytest.approx(0.5 * (tp / (tp + fn) + tn / (tn + fp)), abs=1e-12)
+    assert m.f1_traversable(y, p) == pytest.approx(2 * tp / (2 * tp + fp + fn), abs=1e-12)
+    assert m.mean_iou(y, p) == pytest.approx(0.5 * (tp / (tp + fp + fn) + tn / (tn + fn + fp)), abs=1e-12)
+
+
+def test_curves_hold_every_distinct_threshold_highest_score_first():
+    tps, fps, thr = _counts(Y_RAND, S_TIED)
+    fpr, tpr, t = m.roc_curve(Y_RAND, S_TIED)
+    np.testing.assert_allclose(fpr, np.r_[0.0, fps / fps[-1]])
+    np.testing.assert_allclose(tpr, np.r_[0.0, tps / tps[-1]])
+    assert t[0] == np.inf and np.array_equal(t[1:], thr)
+    precision, recall, t = m.precision_recall_curve(Y_RAND, S_TIED)
+    np.testing.assert_allclose(precision, tps / (tps + fps))
+    np.testing.assert_allclose(recall, tps / tps[-1])
+    assert np.array_equal(t, thr)
+
+
+def test_nothing_predicted_traversable_gives_f1_zero():
+    y = np.array([0, 1, 0, 1])
+    assert m.f1_traversable(y, np.zeros(4, bool)) == 0.0
+    assert m.mean_iou(y, np.zeros(4, bool)) == pytest.approx(0.25)
 
 
 def test_metrics_hand_computed_fixed_case():
