@@ -64,10 +64,11 @@ def test_readme_block_simulates_trains_extracts_exports_and_compiles(readme):
     assert np.abs(p - lite.predict_proba(X)).max() < 1e-10
     f32 = tk.compile(lite, precision="f32").predict_proba(X)
     assert 0 < np.abs(f32 - p).max() < 1e-3  # the float32 entry point: close, not the same bits
-    decided = compiled.predict(X)
     margin = lite.scores(X)
-    clear = np.abs(margin - lite.threshold) > 1e-4
-    assert (decided[clear] == (margin > lite.threshold)[clear]).all()
+    clear = np.abs(margin - lite.threshold) > 1e-4  # float32 C against the float64 reference
+    for ood in ("unknown", "decide"):
+        assert (tk.compile(lite, ood=ood).predict(X)[clear] == lite.predict(X, ood)[clear]).all()
+    assert (lite.predict(X, "decide") == (margin > lite.threshold)).all()
 
 
 def test_model_and_lite_probabilities_are_their_margins(readme):
@@ -76,7 +77,7 @@ def test_model_and_lite_probabilities_are_their_margins(readme):
     for obj in (model, lite):
         p = obj.predict_proba(X)
         assert np.allclose(p[:, 1], 1.0 / (1.0 + np.exp(-obj.scores(X))), rtol=0, atol=1e-12)
-        assert (obj.predict(X) == (obj.scores(X) > obj.threshold)).all()
+    assert (model.predict(X) == (model.scores(X) > model.threshold)).all()
     agree = np.mean((model.scores(X) > 0) == (lite.scores(X) > 0))
     assert agree > 0.9, agree
     with pytest.raises(tk.InputError, match=r"^X: expected feature rows of shape \[n, 29\]"):

@@ -143,6 +143,7 @@ def test_margin_form_and_ppoly_edges():
     (lambda d: _ppoly(d)["coef"].pop(), "one piece per interval"),
     (lambda d: _ppoly(d)["coef"][0].pop(), "4 coefficients"),
     (lambda d: _ppoly(d).update(coef="1, 2"), "list of pieces"),
+    (lambda d: _ppoly(d).update(breaks=[], coef=[]), "2..2048 breaks"),  # no domain: refused, not a traceback
     (lambda d: d["layers"][0].update(grids=[[0.0, 1.0]]), "grids"),
 ])
 def test_margin_and_ppoly_validation(tmp_path, mutate, needle):

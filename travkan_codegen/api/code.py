@@ -18,7 +18,7 @@ import numpy as np
 
 from ..atomic import check_output
 from ..errors import InputError, given, param, public
-from ..ir.manifest import IR
+from ..ir.manifest import DEFAULT_OOD, IR
 from .objects import Compiled, Lite, Model
 
 PathLike = Union[str, os.PathLike]
@@ -91,13 +91,14 @@ def _ir(model_or_lite, what: str = "model_or_lite") -> IR:
 @public
 def export(model_or_lite: Model | Lite | IR, target: str = "c", out: PathLike = "generated", name: str | None = None,
            *, with_features: bool = False, features_name: str = "travkan", selftest_vectors: int = 8,
-           spline_eval: str = "auto", intensity_scale: float | None = None,
+           spline_eval: str = "auto", ood: str = DEFAULT_OOD, intensity_scale: float | None = None,
            reflectivity_scale: float | None = None) -> list[Path]:
     """Write dependency-free code into the folder ``out``: ``target`` c (NAME.c, NAME.h) or numpy (NAME.py).
 
     A Lite is emitted in its symbolic form, a TravKAN Model in its exact spline form; ``name``
     prefixes every C symbol (default travkan_lite / travkan_spline). The C holds float32 and
-    float64 entry points both. ``with_features`` adds the C feature extractor
+    float64 entry points both; ``ood`` decides a cell beyond the model's input domain: "unknown" (never
+    traversable, the default) or "decide" (flagged either way). ``with_features`` adds the C feature extractor
     FEATURES_NAME_features.c/.h (``features_name``; ``intensity_scale``/``reflectivity_scale`` bake
     another sensor's full scales into it). Returns the written paths; nothing is written on error.
 
@@ -123,19 +124,20 @@ def export(model_or_lite: Model | Lite | IR, target: str = "c", out: PathLike = 
     if overrides and not with_features:
         raise InputError(f"{param(PARAMS[next(iter(overrides))])}: only with {param('with_features')} (the model "
                          "itself has no scale)")
-    files = render(ir, target, name, selftest_vectors, spline_eval)
+    files = render(ir, target, name, selftest_vectors, spline_eval, ood)
     if with_features:
         files.update(render_features(features_name, PolarGrid(), None, ir, overrides, ood))
     return write_files(files, out, param("out"))
 
 
 @public
-def compile(model_or_lite: Model | Lite | IR, name: str | None = None, precision: str = "f64") -> Compiled:
+def compile(model_or_lite: Model | Lite | IR, name: str | None = None, precision: str = "f64",
+            ood: str = DEFAULT_OOD) -> Compiled:
     """Build the generated C of ``model_or_lite`` (C99, the parity flags) and load it through cffi.
 
     ``Compiled.predict_proba(X)`` runs one ``NAME_f64_batch`` call (``precision="f32"``: the
     float32 entry point the robot runs); ``.predict(X)`` the C's own classifier at the model's
-    threshold; ``.save(folder)`` writes the sources. Needs gcc.
+    threshold and the ``ood`` policy (``export``); ``.save(folder)`` writes the sources. Needs gcc.
 
     >>> c = tk.compile(lite); c.predict_proba(X)                            # doctest: +SKIP
     """
@@ -149,7 +151,7 @@ def compile(model_or_lite: Model | Lite | IR, name: str | None = None, precision
     ir = _ir(model_or_lite)
     name = check_c_identifier(DEFAULT_NAMES[ir.form] if name is None else name, param("name"))
     require_compiler()
-    files = render(ir, "c", name)
+    files = render(ir, "c", name, ood=ood)
     folder = stage_sources(files)
     return Compiled(name, files, build_c_model(folder / f"{name}.c", folder / f"{name}.h", name), precision)
 

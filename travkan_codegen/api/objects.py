@@ -17,7 +17,7 @@ import numpy as np
 
 from ..data.table import FeatureTable
 from ..errors import InputError, param, public
-from ..ir.manifest import IR
+from ..ir.manifest import DEFAULT_OOD, IR
 
 
 def probabilities(margin: np.ndarray) -> np.ndarray:
@@ -183,9 +183,13 @@ class Lite:
         """float64 [n, 2] from the NumPy reference: what generated C and NumPy are checked against."""
         return probabilities(self.scores(X))
 
-    def predict(self, X) -> np.ndarray:
-        """bool [n]: traversable where the margin exceeds the operating threshold."""
-        return self.scores(X) > self.threshold
+    def predict(self, X, ood: str = DEFAULT_OOD) -> np.ndarray:
+        """bool [n]: traversable where the margin exceeds the operating threshold, as the generated code
+        decides (a non-finite row never; a row beyond the input domain not under ``ood`` "unknown")."""
+        from ..ir.reference import forward, traversable
+
+        logits, flags = forward(self.ir, _rows(X, self.ir.n_in))
+        return traversable(logits[:, 1] - logits[:, 0], flags, self.threshold, ood)
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the manifest (byte-deterministic JSON), atomically."""
@@ -233,7 +237,8 @@ class Compiled:
         return probabilities(logits[:, 1] - logits[:, 0])
 
     def predict(self, X) -> np.ndarray:
-        """bool [n]: the C's ``NAME_classify_f32_batch`` (margin > ``NAME_THRESHOLD``, float32)."""
+        """bool [n]: the C's ``NAME_classify_f32_batch`` (margin > ``NAME_THRESHOLD`` in float32, under the
+        out-of-domain policy it was compiled with)."""
         return self.c_model.classify(_rows(X, self.c_model.n_in).astype(np.float32))[0].astype(bool)
 
     def save(self, out: str | os.PathLike) -> list[Path]:

@@ -35,28 +35,25 @@ from pathlib import Path
 from typing import Any, Union
 
 import numpy as np
+from pydantic import ValidationError
 
 from ..atomic import write_text_atomic
 from ..data.intensity import MAX_SCALE, MIN_SCALE, channels_of, scale_ok
 from ..errors import InputError, param
-from ..model.limits import F32_MAX, MAX_EDGES
+from ..model.limits import F32_MAX
 from ..names import name_problem
 from . import expr as grammar
+from .document import FORMAT, MAX_LAYERS, MAX_WIDTH, READABLE_FORMATS, described, document
 from .tree import Node, to_sympy
 
-FORMAT = "travkan-ir/3"
-READABLE_FORMATS = ("travkan-ir/1", "travkan-ir/2", FORMAT)
 FORMS = ("spline", "lite")
 OUTPUTS = ("logits", "margin")
 PPOLY_DEGREE = 3
 # Bounds that keep reading any file fast (far below a second) and every emitted constant printable.
 MAX_BYTES = 8 * 2**20
 MAX_JSON_DEPTH = 12
-MAX_WIDTH = 4096
-MAX_LAYERS = 8
 MAX_KNOTS = 2048
 MAX_EXPR_CHARS_TOTAL = 200_000
-MAX_LABEL = 200
 _SHA256 = re.compile(r"[0-9a-f]{64}\Z")
 _FAMILY = re.compile(r"[A-Za-z0-9_+-]{1,40}\Z")
 
@@ -285,9 +282,10 @@ class IR:
             ir, legacy = _parse(data)
             if legacy and parent is not None:
                 ir = migrate(ir, parent)
-        except (KeyError, TypeError, ValueError, IndexError) as exc:
-            msg = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
-            raise InputError(f"{source}: invalid IR manifest: {msg}") from None
+        except ValidationError as exc:
+            raise InputError(f"{source}: invalid IR manifest: {described(exc)}") from None
+        except ValueError as exc:
+            raise InputError(f"{source}: invalid IR manifest: {exc}") from None
         if legacy and parent is None:
             raise InputError(f"{source}: a {data['format']} lite manifest has no extrapolation tails or input "
                              f"domain ({FORMAT}): re-run `travkan-codegen symbolic`, or give the model it came from "
@@ -333,13 +331,6 @@ def _check_depth(data: Any) -> None:
                          if isinstance(v, (dict, list)))
 
 
-def _label(v: Any, what: str) -> str:
-    """A short free-text field (reasons, generator entries): printable, bounded."""
-    if not isinstance(v, str) or len(v) > MAX_LABEL or not v.isprintable():
-        raise ValueError(f"{what} must be printable text of at most {MAX_LABEL} characters")
-    return v
-
-
 def _edge_to_dict(e: Edge) -> dict[str, Any]:
     if isinstance(e, SplineEdge):
         return {"i": e.i, "j": e.j, "kind": "spline", "coef": list(e.coef),
@@ -353,117 +344,41 @@ def _edge_to_dict(e: Edge) -> dict[str, Any]:
     return {"i": e.i, "j": e.j, "kind": "pruned", "reason": e.reason, "contribution": e.contribution}
 
 
-def _floats(values: Any, what: str) -> tuple[float, ...]:
-    if not isinstance(values, (list, tuple)):
-        raise TypeError(f"{what} must be a list of numbers")
-    return tuple(_float(v, what) for v in values)
-
-
-def _float(v: Any, what: str) -> float:
-    """A finite float64 from a JSON number or an in-memory one (NumPy's too); a bool is not a number
-    and a 400-digit integer does not fit."""
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{what} must hold numbers, got {type(v).__name__}")
-    try:
-        f = float(v)
-    except OverflowError:
-        raise ValueError(f"{what}: {str(v)[:20]}... does not fit a float64") from None
-    if not math.isfinite(f):
-        raise ValueError(f"{what} must be finite")
-    return f
-
-
-def _int(v: Any, what: str) -> int:
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise TypeError(f"{what} must be an integer")
-    return v
-
-
-def _parse_edge(d: dict[str, Any], where: str, tails: bool) -> Edge:
-    """One edge; ``tails``: the format has them (3), so a kept edge without one is refused."""
-    i, j, kind = _int(d["i"], f"{where}.i"), _int(d["j"], f"{where}.j"), d["kind"]
-    tail = _float(d["tail"], f"{where}.tail") if tails and kind in ("symbolic", "ppoly") else 0.0
-    if kind == "spline":
-        return SplineEdge(i, j, _floats(d["coef"], f"{where}.coef"),
-                          _float(d["scale_base"], f"{where}.scale_base"), _float(d["scale_sp"], f"{where}.scale_sp"))
-    if kind == "symbolic":
-        params = {_label(k, f"{where}.params key"): _float(v, f"{where}.params.{k}") for k, v in dict(d["params"]).items()}
-        fit = {_label(k, f"{where}.fit_error key"): _float(v, f"{where}.fit_error.{k}")
-               for k, v in dict(d.get("fit_error", {})).items()}
-        dom = _floats(d["domain"], f"{where}.domain")
-        if len(dom) != 2:
-            raise ValueError(f"{where}.domain must be [lo, hi]")
-        if not isinstance(d["expr"], str) or not isinstance(d["family"], str):
-            raise TypeError(f"{where}: expr and family must be strings")
-        return SymbolicEdge(i, j, d["family"], d["expr"], params, (dom[0], dom[1]), fit, tail)
-    if kind == "ppoly":
-        pieces = d["coef"]
-        if isinstance(pieces, (str, bytes, dict)) or not hasattr(pieces, "__iter__"):
-            raise TypeError(f"{where}.coef must be a list of pieces")
-        return PPolyEdge(i, j, _floats(d["breaks"], f"{where}.breaks"),
-                         tuple(_floats(c, f"{where}.coef[{n}]") for n, c in enumerate(pieces)), tail)
-    if kind == "pruned":
-        return PrunedEdge(i, j, _label(d.get("reason", ""), f"{where}.reason"),
-                          _float(d.get("contribution", 0.0), f"{where}.contribution"))
-    raise ValueError(f"{where}.kind {kind!r} is not spline, symbolic, ppoly or pruned")
-
-
-TOP_LEVEL_KEYS = ("format", "form", "output", "generator", "model", "normalization", "layers", "report", "deployment",
-                  "domain")
-
-
 def _parse(data: Any) -> tuple[IR, bool]:
-    """The IR, and whether it is a format-1/2 lite manifest (no tails, no domain: ``migrate``)."""
-    if not isinstance(data, dict):
-        raise TypeError("top level must be an object")
-    unknown = sorted(str(k) for k in data if k not in TOP_LEVEL_KEYS)
-    if unknown:  # a misspelt key (say "deploymnet") must not silently fall back to a default
-        raise ValueError(f"unknown top-level key {_label(unknown[0], 'key')!r} (known: {', '.join(TOP_LEVEL_KEYS)})")
-    if data.get("format") not in READABLE_FORMATS:
-        raise ValueError(f"format must be one of {READABLE_FORMATS}, got {data.get('format')!r}")
-    current = data["format"] == FORMAT
-    output = data["output"] if data["format"] != READABLE_FORMATS[0] else "logits"
+    """The IR, and whether it is a format-1/2 lite manifest (no tails, no domain: ``migrate``). Pydantic
+    checks what each key holds (ir/document.py); this builds the dataclasses."""
+    doc = document(data)
+    output = doc.output if doc.format != READABLE_FORMATS[0] else "logits"
     if not isinstance(output, str):
-        raise TypeError("output must be a string")
-    m, nrm = data["model"], data["normalization"]
-    if not isinstance(m["feature_names"], list) or len(m["feature_names"]) > MAX_WIDTH:
-        raise TypeError(f"model.feature_names must be a list of at most {MAX_WIDTH} names")
-    if not isinstance(m["widths"], list) or len(m["widths"]) > MAX_LAYERS + 1:
-        raise TypeError(f"model.widths must be a list of at most {MAX_LAYERS + 1} numbers")
-    model = ModelInfo(str(m["sha256"]), tuple(m["feature_names"]),
-                      tuple(_int(w, "model.widths") for w in m["widths"]), _int(m["k"], "model.k"))
-    norm = Normalization(_floats(nrm["mean"], "normalization.mean"), _floats(nrm["std"], "normalization.std"),
-                         _float(nrm["clip"], "normalization.clip"))
-    if not isinstance(data["layers"], list) or len(data["layers"]) > MAX_LAYERS:
-        raise TypeError(f"layers must be a list of at most {MAX_LAYERS} layers")
-    if sum(len(ld["edges"]) for ld in data["layers"]) > MAX_EDGES:
-        raise ValueError(f"more than {MAX_EDGES} edges in all")
-    layers = []
-    for li, ld in enumerate(data["layers"]):
-        where = f"layers[{li}]"
-        layers.append(Layer(
-            _int(ld["in_dim"], f"{where}.in_dim"), _int(ld["out_dim"], f"{where}.out_dim"),
-            tuple(_floats(g, f"{where}.grids") for g in ld["grids"]),
-            _floats(ld["bias"], f"{where}.bias"),
-            tuple(_parse_edge(e, f"{where}.edges[{n}]", current) for n, e in enumerate(ld["edges"])),
-        ))
-    gen = {_label(k, "generator key"): _label(v, f"generator.{k}") for k, v in dict(data.get("generator", {})).items()}
-    report = data.get("report", {})
-    if not isinstance(report, dict):
-        raise TypeError("report must be an object")
-    threshold, scales = _deployment(data.get("deployment", {}))
-    ir = IR(str(data["form"]), gen, model, norm, tuple(layers), report, threshold, scales, output)
-    if current:  # a manifest may state no domain: then no cell is ever out of it
-        return replace(ir, domain=_domain(data["domain"]) if "domain" in data else None), False
+        raise ValueError("output must be a string")
+    m, nrm, d = doc.model, doc.normalization, doc.deployment
+    ir = IR(str(doc.form), dict(doc.generator), ModelInfo(str(m.sha256), tuple(m.feature_names), tuple(m.widths), m.k),
+            Normalization(tuple(nrm.mean), tuple(nrm.std), nrm.clip),
+            tuple(Layer(ld.in_dim, ld.out_dim, tuple(tuple(g) for g in ld.grids), tuple(ld.bias),
+                        tuple(_edge(e, f"layers[{li}].edges[{n}]") for n, e in enumerate(ld.edges)))
+                  for li, ld in enumerate(doc.layers)),
+            doc.report, d.threshold, dict(d.intensity_scales), output)
+    if doc.format == FORMAT:  # a manifest may state no domain: then no cell is ever out of it
+        dom = doc.domain
+        return replace(ir, domain=None if dom is None else Domain(tuple(dom.lo), tuple(dom.hi), dom.margin)), False
     if ir.form == "spline":  # its edges extrapolate by their own semantics; its domain is its grid range
         return replace(ir, domain=grid_domain(ir.layers[0].grids, ir.model.k)), False
     return ir, ir.form == "lite"
 
 
-def _domain(d: Any) -> Domain:
-    if not isinstance(d, dict):
-        raise TypeError("domain must be an object")
-    return Domain(_floats(d["lo"], "domain.lo"), _floats(d["hi"], "domain.hi"), _float(d["margin"], "domain.margin"))
+def _edge(e, where: str) -> Edge:
+    """One edge's dataclass from its document (a format-1/2 edge has no tail: 0 until ``migrate``)."""
+    tail = getattr(e, "tail", 0.0)
+    if e.kind == "spline":
+        return SplineEdge(e.i, e.j, tuple(e.coef), e.scale_base, e.scale_sp)
+    if e.kind == "symbolic":
+        if len(e.domain) != 2:
+            raise ValueError(f"{where}.domain must be [lo, hi]")
+        return SymbolicEdge(e.i, e.j, e.family, e.expr, dict(e.params), (e.domain[0], e.domain[1]), dict(e.fit_error),
+                            tail)
+    if e.kind == "ppoly":
+        return PPolyEdge(e.i, e.j, tuple(e.breaks), tuple(tuple(c) for c in e.coef), tail)
+    return PrunedEdge(e.i, e.j, e.reason, e.contribution)
 
 
 def grid_domain(grids: Any, k: int, margin: float = DEFAULT_DOMAIN_MARGIN) -> Domain:
@@ -489,16 +404,6 @@ def migrate(ir: IR, parent: Extrapolation) -> IR:
                       for e in layer.edges)
         layers.append(replace(layer, edges=edges))
     return replace(ir, layers=tuple(layers), domain=parent.domain)
-
-
-def _deployment(d: Any) -> tuple[float, dict[str, float]]:
-    if not isinstance(d, dict):
-        raise TypeError("deployment must be an object")
-    scales = d.get("intensity_scales", {})
-    if not isinstance(scales, dict):
-        raise TypeError("deployment.intensity_scales must be an object")
-    return (_float(d.get("threshold", 0.0), "deployment.threshold"),
-            {str(k): _float(v, f"deployment.intensity_scales.{k}") for k, v in scales.items()})
 
 
 def validate(ir: IR) -> str | None:
@@ -604,6 +509,8 @@ def _validate_layer(layer: Layer, n_in: int, n_out: int, k: int, form: str) -> s
         if isinstance(e, (SymbolicEdge, PPolyEdge)):
             if not (math.isfinite(e.tail) and abs(e.tail) <= F32_MAX):
                 return f"edge ({e.i}, {e.j}) has a tail outside the float32 range"
+            if isinstance(e, PPolyEdge) and len(e.breaks) < 2:  # it has no domain to compare
+                return f"edge ({e.i}, {e.j}): {_validate_ppoly(e)}"
             if kept.setdefault(e.i, e.domain) != e.domain:  # the generated code clamps each input once
                 return (f"edge ({e.i}, {e.j}): domain {list(e.domain)} differs from input {e.i}'s other "
                         f"edges' {list(kept[e.i])} (the kept edges of one input share its fitted range)")
