@@ -24,7 +24,7 @@ from ..data.features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET
 from ..data.grid import PolarGrid
 from ..data.intensity import check_same, check_scale
 from ..data.readers import NAMED_CHANNELS, ReaderOptions, ScanFile, list_scan_files
-from ..data.shards import DEFAULT_MAX_ROWS, AnyTable, ShardWriter, open_table, sample
+from ..data.shards import DEFAULT_MAX_ROWS, AnyTable, ShardedTable, ShardWriter, open_table, sample
 from ..data.shards import labels as table_labels
 from ..data.table import FeatureTable, save_table
 from ..errors import InputError, check_count, given, param, public
@@ -307,7 +307,7 @@ IN_MEMORY_FAMILIES = ("psvm", "xgboost")  # their fits take arrays, not a stream
 
 def _table(value, name: str) -> AnyTable:
     """A table given as an object, or opened from its path (a file, or a folder of shards)."""
-    if isinstance(value, FeatureTable) or hasattr(value, "shards"):
+    if isinstance(value, (FeatureTable, ShardedTable)):
         return value
     return open_table(value, param(name))
 
