@@ -172,11 +172,11 @@ def test_symbolic_refit_tensors_follow_the_device():
     name the refit's device, or the CPU refit below would meet a 'meta' tensor and fail."""
     from _symbolic_model import trained
 
-    from travkan_codegen.symbolic.pipeline import run_search
+    from travkan_codegen.symbolic.pipeline import SymbolicOptions, run_search
     from travkan_codegen.symbolic.refit import refit
 
     model, train, _ = trained()
-    outcome = run_search(model, train, "--data", budget=0.05)
+    outcome = run_search(model, train, SymbolicOptions(budget=0.05))
     rows = outcome.search.fit
     with torch.device("meta"):
         info = refit(outcome.lite, rows.z, rows.margin, rows.rho, torch.device("cpu"))
