@@ -2,7 +2,7 @@
 """The pydantic readers and the sklearn metrics against the hand-written code they replaced.
 
 Loads ``model/training.py``'s recipe reader, ``ir/manifest.py``'s manifest reader and
-``model/metrics.py`` as they were at git revision REV (default f32e211, the last main before the
+``model/metrics.py`` as they were at git revision REV (default e8a942e, the last main before the
 replacement) and compares them with this checkout's: the recipe reader on random TOML key sets, the
 manifest reader on randomly mutated goldens (tests/golden/tiny_*.json), the metrics on random score
 sets (values, then ROC AUC + balanced accuracy timed side by side on one core).
@@ -141,7 +141,7 @@ def metrics(rev: str) -> None:
 
 
 if __name__ == "__main__":
-    rev = sys.argv[1] if len(sys.argv) > 1 else "f32e211"
+    rev = sys.argv[1] if len(sys.argv) > 1 else "e8a942e"
     recipes(rev)
     manifests(rev)
     metrics(rev)

@@ -78,7 +78,7 @@ def test_model_and_lite_probabilities_are_their_margins(readme):
         p = obj.predict_proba(X)
         assert np.allclose(p[:, 1], 1.0 / (1.0 + np.exp(-obj.scores(X))), rtol=0, atol=1e-12)
     assert (model.predict(X) == (model.scores(X) > model.threshold)).all()
-    agree = np.mean((model.scores(X) > 0) == (lite.scores(X) > 0))
+    agree = np.mean(model.predict(X) == lite.predict(X, "decide"))  # each at its own threshold
     assert agree > 0.9, agree
     with pytest.raises(tk.InputError, match=r"^X: expected feature rows of shape \[n, 29\]"):
         lite.predict_proba(X[:, :5])
