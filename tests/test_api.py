@@ -160,19 +160,22 @@ def test_a_refusal_names_the_parameter_in_python_and_the_flag_in_the_cli(tmp_pat
     assert capsys.readouterr().err == "travkan-codegen: error: --train missing.npz: no such file\n"
     assert main(["symbolic", "--model", "m.pt", "--data", "t.npz", "--out", "l.json", "--max-auc-drop", "-1"]) == 2
     assert "error: --max-auc-drop -1.0: must be a finite number >= 0" in capsys.readouterr().err
-    # the deep modules, called directly, keep the flags' spelling (what the CLI verbs and scripts see)
+    # the deep modules, called directly, name the parameter too: only the CLI spells flags
     from travkan_codegen.model.training import load_config
 
-    with pytest.raises(tk.InputError, match="^--config "):
+    with pytest.raises(tk.InputError, match="^config "):
         load_config(missing)
 
 
-def test_a_worker_process_names_parameters_as_its_parent_does(tmp_path):
+def test_a_worker_process_names_parameters_as_its_parent_does(tmp_path, capsys):
     """features with jobs=2 reads scans in spawned workers: their refusal spells the parameter as the caller."""
     tk.simulate(tmp_path / "s", scans=2, seed=0)
     shutil.rmtree(tmp_path / "s" / "sequences" / "00" / "labels")
     with pytest.raises(tk.InputError, match="pass unlabelled to build a table with y = 0"):
         tk.features("semantickitti", tmp_path / "s", jobs=2)
+    assert main(["features", "--dataset", "semantickitti", "--root", str(tmp_path / "s"), "--jobs", "2",
+                 "--out", str(tmp_path / "t.npz"), "--quiet"]) == 2
+    assert "pass --unlabelled to build a table with y = 0" in capsys.readouterr().err  # the workers' flag
     table = tk.features("semantickitti", tmp_path / "s", jobs=2, unlabelled=True)
     assert len(table) > 0 and not table.y.any()
 

@@ -79,9 +79,9 @@ def test_cfeatures_emission_is_deterministic_and_checked(tmp_path):
     paths = emit_features(tmp_path, "travkan", PolarGrid(), F.DEFAULT_FEATURE_SET)
     assert [p.read_text() for p in paths] == [a[p.name] for p in paths]
     assert "TRAVKAN_FEATURES_WORKSPACE_BYTES(n_points)" in a["travkan_features.h"]
-    with pytest.raises(InputError, match="--name"):
+    with pytest.raises(InputError, match="^name "):
         render_features("9lives", PolarGrid(), "geom")
-    with pytest.raises(InputError, match="--features"):
+    with pytest.raises(InputError, match="^features"):
         render_features("tk", PolarGrid(), ["z_ave", "no_such_feature"])
 
     class FakeIR:

@@ -27,9 +27,9 @@ def test_auto_picks_cuda_only_where_torch_sees_it():
     assert resolve_device("auto", lambda: True) == torch.device("cuda")
     assert resolve_device("cuda", lambda: True) == torch.device("cuda")
     assert resolve_device("cpu", lambda: True) == torch.device("cpu")
-    with pytest.raises(InputError, match="^--device cuda: no CUDA device here"):
+    with pytest.raises(InputError, match="^device cuda: no CUDA device here"):
         resolve_device("cuda", lambda: False)
-    with pytest.raises(InputError, match="--device tpu"):
+    with pytest.raises(InputError, match="^device tpu"):
         resolve_device("tpu", lambda: True)
 
 
@@ -63,7 +63,7 @@ def test_psvm_refuses_a_gpu():
     from travkan_codegen.model.baselines.training import train_psvm
 
     t = synthetic_table()
-    with pytest.raises(InputError, match="--device cuda: P-SVM"):
+    with pytest.raises(InputError, match="^device cuda: P-SVM"):
         train_psvm(t, t, None, True, None, torch.device("cuda"))
 
 

@@ -50,7 +50,7 @@ def test_warning_names_the_share_the_worst_scan_and_the_remedy():
     assert warning({"a": WARN_SHARE, "b": 0.0}, "M") is None
     line = warning({"a": 0.9, "b": 0.5, "c": 0.1}, "M")
     assert "\n" not in line and "2 of 3 scans" in line and "worst: a, 90.0 %" in line
-    assert "--intensity-scale" in line and "A new sensor" in line
+    assert "(features intensity_scale)" in line and "A new sensor" in line
 
 
 def test_features_warns_for_scans_at_a_wrong_intensity_scale(scan_dir, capsys):
@@ -63,6 +63,7 @@ def test_features_warns_for_scans_at_a_wrong_intensity_scale(scan_dir, capsys):
                  str(scan_dir / "shifted.npz"), "--quiet", "--intensity-scale", "0.01"]) == 0
     err = capsys.readouterr().err
     assert err.count(WARNING) == 1 and "2 of 2 scans" in err and "the packaged default model" in err
+    assert "(features --intensity-scale)" in err  # the CLI names the remedy's flag
 
 
 def test_evaluate_reports_metrics_inside_and_outside_the_domain(scan_dir, capsys):

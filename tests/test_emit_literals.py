@@ -52,7 +52,7 @@ def test_c_string_escapes():
 @pytest.mark.parametrize("name", ["int", "double", "restrict", "9lives", "a-b", "", "a b", "_x", "x" * 41, "main",
                                   "class", "ünïcode"])
 def test_bad_identifiers_refused(name):
-    with pytest.raises(InputError, match="--name"):
+    with pytest.raises(InputError, match="^name "):
         env.check_c_identifier(name)
 
 

@@ -128,9 +128,9 @@ def test_feature_sets_layout():
     assert full[22] == "rem_min" and full[28] == "rem_rad_corr" and full[29] == "refl_min" and full[35] == "refl_rad_corr"
     ref = feature_names("geom+remission", "reference")
     assert ref[0] == "linearity_ref" and ref[6] == "sum_of_eigenvalues" and ref[7] == "curvature_ref" and ref[8:] == list(full[8:29])
-    with pytest.raises(InputError, match="--features"):
+    with pytest.raises(InputError, match="^features: unknown feature set"):
         feature_names("geom+color")
-    with pytest.raises(InputError, match="--eigen"):
+    with pytest.raises(InputError, match="^eigen"):
         feature_names("geom", "weinmann")
 
 

@@ -94,7 +94,7 @@ def test_unknown_scheme_or_policy():
     labels, b = binning_of([[40] * 4])
     with pytest.raises(InputError, match="scheme"):
         cell_labels(labels, b, "pandaset")
-    with pytest.raises(InputError, match="--terrain"):
+    with pytest.raises(InputError, match="^terrain: unknown policy"):
         cell_labels(labels, b, "semantickitti", "maybe")
 
 

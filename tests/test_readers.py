@@ -254,5 +254,5 @@ def test_readers_missing_files_and_folders(tmp_path: Path) -> None:
 
 def test_readers_unknown_dataset() -> None:
     assert set(DATASETS) == {"semantickitti", "nuscenes", "ouster", "kitti5", "rosbag", "pcd"}
-    with pytest.raises(InputError, match="--dataset pandaset: unknown"):
+    with pytest.raises(InputError, match="^dataset pandaset: unknown"):
         list_scan_files("pandaset", ".")

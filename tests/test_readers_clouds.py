@@ -258,13 +258,13 @@ def two_topic_bag(tmp_path, kitti, stores):
 
 
 def test_topic_choice(two_topic_bag):
-    with pytest.raises(InputError, match=r"several PointCloud2 topics \(/front/points, /rear/points\); choose one with --topic"):
+    with pytest.raises(InputError, match=r"several PointCloud2 topics \(/front/points, /rear/points\); choose one with topic$"):
         list_scan_files("rosbag", two_topic_bag)
     (item,) = list_scan_files("rosbag", two_topic_bag, None, ReaderOptions(topic="/rear/points"))
     assert read_scan_file(item)[0].meta["topic"] == "/rear/points"
-    with pytest.raises(InputError, match=r"--topic /side: not in .*two \(PointCloud2 topics: /front/points, /rear/points\)"):
+    with pytest.raises(InputError, match=r"^topic /side: not in .*two \(PointCloud2 topics: /front/points, /rear/points\)"):
         list_scan_files("rosbag", two_topic_bag, None, ReaderOptions(topic="/side"))
-    with pytest.raises(InputError, match=r"--topic /note: is std_msgs/msg/String in .*, not sensor_msgs/msg/PointCloud2"):
+    with pytest.raises(InputError, match=r"^topic /note: is std_msgs/msg/String in .*, not sensor_msgs/msg/PointCloud2"):
         list_scan_files("rosbag", two_topic_bag, None, ReaderOptions(topic="/note"))
 
 

@@ -143,11 +143,11 @@ def test_simulator_written_scan_reads_back_as_simulate_scan(tmp_path: Path) -> N
 
 
 def test_simulator_bad_arguments(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="--sensor vlp16: unknown sensor"):
+    with pytest.raises(InputError, match="^sensor vlp16: unknown sensor"):
         simulate_points(0, 0, "vlp16")
-    with pytest.raises(InputError, match="--scans 0"):
+    with pytest.raises(InputError, match="^scans 0"):
         write_dataset(tmp_path, 0, 0, "hdl64")
-    with pytest.raises(InputError, match="--sequences x1"):
+    with pytest.raises(InputError, match="^sequences x1"):
         write_dataset(tmp_path, 1, 0, "hdl64", sequences=("x1",))
     assert set(SENSORS) == {"hdl64", "os128"}
 

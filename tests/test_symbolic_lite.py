@@ -88,8 +88,8 @@ def test_constraint_holds_on_validation_and_the_front_is_reported(kan, result):
     assert len(front) >= 3 and chosen in front and front[0]["pruned_edges"] == sum(len(la.edges) for la in ir.layers)
     assert all(not p["meets"] or (p["params"], p["c_cost"]) >= (chosen["params"], chosen["c_cost"]) for p in front)
     assert {"params", "c_ops", "spline_edges", "val_roc_auc_drop", "val_balanced_accuracy_drop"} <= set(chosen)
-    assert rep["n_params"]["total"] == chosen["params"] and rep["lite_vs_full"]["split"] == "--test"
-    assert rep["validation"]["source"] == "--val" and rep["validation"]["rows"] == len(val)
+    assert rep["n_params"]["total"] == chosen["params"] and rep["lite_vs_full"]["split"] == "test"
+    assert rep["validation"]["source"] == "val" and rep["validation"]["rows"] == len(val)
 
 
 def test_a_looser_constraint_gives_a_smaller_lite(kan, lite_ir):

@@ -61,12 +61,12 @@ def test_operating_point_keeps_untraversable_recall():
 def test_operating_point_no_threshold_can_meet():
     y = np.array([0, 0, 1, 1], dtype=np.int8)
     s = np.array([2.0, 2.0, 1.0, 1.0])  # every traversable cell scores below every obstacle
-    with pytest.raises(InputError, match="--operating-point 0.5: no threshold"):
+    with pytest.raises(InputError, match="^operating_point 0.5: no threshold"):
         choose_threshold(y, s, 0.5, "--val v.npz")
     with pytest.raises(InputError, match="single class"):
         choose_threshold(np.ones(4, dtype=np.int8), s)
     for bad in (0.0, -0.1, 1.5, float("nan")):
-        with pytest.raises(InputError, match="--operating-point"):
+        with pytest.raises(InputError, match="^operating_point"):
             check_operating_point(bad)
 
 

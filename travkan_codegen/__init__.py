@@ -18,7 +18,7 @@
     tk.InputError                           every refusal; the message names the parameter
 
 The command line (``travkan-codegen VERB``) runs the same functions, its flags named after their
-parameters (``max_auc_drop`` is ``--max-auc-drop``).
+parameters: ``max_auc_drop`` is the flag max-auc-drop.
 """
 
 import sys

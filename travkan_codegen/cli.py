@@ -9,7 +9,8 @@ import sys
 from typing import Sequence
 
 from . import __version__, commands
-from .errors import FLAGS, InputError, Parser, one_line, spelled
+from .commands import Parser, flag_spelling
+from .errors import InputError, one_line, spelled
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,7 +34,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        with spelled(FLAGS):  # the verbs' messages name their flags (errors.param)
+        with spelled(flag_spelling(parser, args.command)):  # the verbs' messages name their flags
             return int(args.func(args) or 0)
     except InputError as exc:
         print(f"travkan-codegen: error: {one_line(str(exc))}", file=sys.stderr)

@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 
 def hidden(quiet: bool) -> bool:
-    """No bar under --quiet or off a terminal."""
+    """No bar when quiet or off a terminal."""
     return quiet or not sys.stderr.isatty()
 
 

@@ -17,7 +17,7 @@ from typing import Union
 import numpy as np
 
 from ..atomic import check_output
-from ..errors import InputError, given, param, public
+from ..errors import InputError, given, param
 from ..ir.manifest import DEFAULT_OOD, IR
 from .objects import Compiled, Lite, Model
 
@@ -28,7 +28,6 @@ def _is_path(value) -> bool:
     return isinstance(value, (str, os.PathLike))
 
 
-@public
 def load(path: PathLike) -> Model | Lite:
     """A saved model (TravKAN or baseline checkpoint, XGBoost JSON, P-SVM .npz) or a Lite manifest,
     told apart by content, not by suffix. Every check of the stage readers applies.
@@ -88,7 +87,6 @@ def _ir(model_or_lite, what: str = "model_or_lite") -> IR:
     return ir_from_model(module, arg=param(what))
 
 
-@public
 def export(model_or_lite: Model | Lite | IR, target: str = "c", out: PathLike = "generated", name: str | None = None,
            *, with_features: bool = False, features_name: str = "travkan", selftest_vectors: int = 8,
            spline_eval: str = "auto", ood: str = DEFAULT_OOD, intensity_scale: float | None = None,
@@ -130,7 +128,6 @@ def export(model_or_lite: Model | Lite | IR, target: str = "c", out: PathLike = 
     return write_files(files, out, param("out"))
 
 
-@public
 def compile(model_or_lite: Model | Lite | IR, name: str | None = None, precision: str = "f64",
             ood: str = DEFAULT_OOD) -> Compiled:
     """Build the generated C of ``model_or_lite`` (C99, the parity flags) and load it through cffi.
@@ -196,7 +193,6 @@ def _sources(model, lite):
     return Sources(module, ir, param("model"), param("lite"))
 
 
-@public
 def verify(model: Model | PathLike | None = None, lite: Lite | PathLike | None = None, data=None,
            max_cells: int = 5000) -> ParityReport:
     """Compile the generated C (cffi) and check parity with torch; the report as data (``.ok``, ``.rows``).

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..data.table import FeatureTable
-from ..errors import InputError, param, public
+from ..errors import InputError, param
 from ..ir.manifest import DEFAULT_OOD, IR
 
 
@@ -54,7 +54,6 @@ class Training:
     pruned: dict | None = None
 
 
-@public
 class Model:
     """A trained model of any family (``family``: travkan, mlp, mlp++, transformer, psvm, xgboost).
 
@@ -69,7 +68,7 @@ class Model:
 
     @property
     def family(self) -> str:
-        """The family name files and the CLI use (``train --model``)."""
+        """The family name files and the CLI use (``train``'s ``model`` option)."""
         from ..model.registry import model_type
 
         return model_type(self.module)
@@ -122,7 +121,6 @@ class Model:
         return f"<Model {self.family} on {len(self.feature_names)} features>"
 
 
-@public
 class Lite:
     """TravKAN-Lite: every edge of a trained TravKAN a small formula, as its lite IR manifest (``ir``).
 
@@ -212,7 +210,6 @@ def lite_params(ir: IR) -> int:
     return count
 
 
-@public
 @dataclass
 class Compiled:
     """Generated C built with the parity flags and loaded through cffi (as emlearn's converted models).

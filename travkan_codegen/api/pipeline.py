@@ -27,7 +27,7 @@ from ..data.readers import NAMED_CHANNELS, ReaderOptions, ScanFile, list_scan_fi
 from ..data.shards import DEFAULT_MAX_ROWS, AnyTable, ShardedTable, ShardWriter, open_table, sample
 from ..data.shards import labels as table_labels
 from ..data.table import FeatureTable, save_table
-from ..errors import InputError, check_count, given, param, public
+from ..errors import InputError, check_count, given, param
 from .objects import Lite, Model, Training
 
 PathLike = Union[str, os.PathLike]
@@ -55,7 +55,6 @@ def check_workers(jobs: int, scheduler: str | None) -> None:
 
 
 # -- simulate ------------------------------------------------------------------------------------------
-@public
 def simulate(out: PathLike, scans: int = 10, seed: int = 0, sensor: str = "hdl64",
              sequences: Sequence[str] | str = ("00",), progress: Progress | None = None) -> Path:
     """Simulate labelled LiDAR scans of procedural street scenes into the dataset root ``out``.
@@ -141,7 +140,6 @@ class ScanOptions:
                           intensity_scale=self.intensity_scale, reflectivity_scale=self.reflectivity_scale)
 
 
-@public
 def features(dataset: str, root: PathLike, out: PathLike | None = None, *, sequences: Sequence[str] | str | None = None,
              features: str = DEFAULT_FEATURE_SET, eigen: str = DEFAULT_EIGEN, terrain: str = "reference",
              unlabelled: bool = False, split: str = "none", seed: int = 0, grid: PolarGrid | None = None,
@@ -224,7 +222,6 @@ class ShardFolder:
     sequences: int
 
 
-@public
 def feature_shards(dataset: str, root: PathLike, out: PathLike, *, sequences: Sequence[str] | str | None = None,
                    features: str = DEFAULT_FEATURE_SET, eigen: str = DEFAULT_EIGEN, terrain: str = "reference",
                    unlabelled: bool = False, split: str = "none", seed: int = 0, grid: PolarGrid | None = None,
@@ -325,7 +322,6 @@ def _config(config, hidden: int | None, seed: int | None, model: str):
     return cfg.with_overrides(f"{param('hidden')}/{param('seed')}", hidden=hidden, seed=seed, model=model)
 
 
-@public
 def train(train: FeatureTable | PathLike, val: FeatureTable | PathLike, config=None, model: str = "travkan",
           device: str = "auto", *, hidden: int | None = None, seed: int | None = None,
           operating_point: float | None = None, out: PathLike | None = None, quiet: bool = True) -> Model:
@@ -441,7 +437,6 @@ def _travkan(value, name: str = "model"):
     return module
 
 
-@public
 def symbolic(model: Model | PathLike, data: FeatureTable | PathLike, val: FeatureTable | PathLike | None = None,
              max_auc_drop: float = 0.5, max_balacc_drop: float = 1.0, max_params: int | None = None, *,
              max_unsafe: float = 1.0, shift_val: Sequence[FeatureTable | PathLike] = (),

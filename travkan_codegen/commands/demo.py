@@ -19,7 +19,7 @@ import torch
 from ..atomic import check_output
 from ..data.features import DEFAULT_FEATURE_SET, feature_names
 from ..data.table import FeatureTable, load_table
-from ..errors import InputError, Parser, check_count
+from ..errors import InputError, check_count, spelled
 from ..evaluation.sizes import human_bytes
 from ..ir.lowering import ir_from_model
 from ..ir.manifest import IR
@@ -27,7 +27,7 @@ from ..model.checkpoint import load_checkpoint
 from ..model.metrics import as_percent, compute_metrics
 from ..model.training import check_size, load_config
 from ..sim.lidar import MAX_SCANS, SIMULATION_INFO
-from . import export, features, simulate, symbolic, train, verify
+from . import Parser, export, features, flag_spelling, simulate, symbolic, train, verify
 
 DEMO_CONFIG = Path(__file__).resolve().parents[2] / "train" / "configs" / "demo.toml"
 
@@ -54,10 +54,12 @@ def _stage_verbs() -> argparse.ArgumentParser:
 
 def _stage(title: str, argv: list[str]) -> float:
     print(f"\n== {title}: travkan-codegen {' '.join(argv)}", flush=True)
-    args = _stage_verbs().parse_args(argv)
+    parser = _stage_verbs()
+    args = parser.parse_args(argv)
     t0 = time.perf_counter()
     try:
-        rc = int(args.func(args) or 0)
+        with spelled(flag_spelling(parser, args.command)):
+            rc = int(args.func(args) or 0)
     except InputError as exc:
         raise InputError(f"demo stage '{title}': {exc}") from None
     if rc != 0:

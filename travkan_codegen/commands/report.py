@@ -36,8 +36,8 @@ def default_data_dir() -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..evaluation.firmware import read_firmware_json
-    from ..evaluation.results import ResultsPlan, quick_plan, read_bench, results_document, stderr_progress
+    from ..evaluation.firmware import FIRMWARE_CHECK, read_firmware_json
+    from ..evaluation.results import Provenance, ResultsPlan, quick_plan, read_bench, results_document, stderr_progress
 
     check_output(args.out, "--out")
     if args.bench_json:
@@ -48,8 +48,12 @@ def run(args: argparse.Namespace) -> int:
     if args.data and not data.is_dir():
         raise InputError(f"--data {data}: no such folder")
     plan = quick_plan(args.seed) if args.quick else ResultsPlan(quick=False, seed=args.seed)
+    made_by = "travkan-codegen report --out RESULTS.md" + (" --quick" if args.quick else "")
+    provenance = Provenance(made_by, "run `make bench` with `--benchmark-json=bench.json`, then "
+                            "`travkan-codegen report --bench-json bench.json`",
+                            f"run `{FIRMWARE_CHECK} fw.json`, then `travkan-codegen report --firmware-json fw.json`")
     text = results_document(plan, data if data.is_dir() else None, args.bench_json, stderr_progress(args.quiet),
-                            args.firmware_json)
+                            provenance, args.firmware_json)
     write_text_atomic(args.out, text)
     if not args.quiet:
         print(f"wrote {args.out}")

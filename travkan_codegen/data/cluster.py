@@ -1,9 +1,9 @@
-"""Tasks on a Dask distributed cluster (``--scheduler ADDRESS``; the optional ``cluster`` extra).
+"""Tasks on a Dask distributed cluster (``scheduler``, an address; the optional ``cluster`` extra).
 
 ``connect(address)`` checks the address and reaches the scheduler; ``ordered(client, fn, items, names,
 *args)`` runs ``fn(item, *args)`` for every item as a cluster task, a few per worker thread in flight,
 and yields the results in item order, so a caller writes its outputs exactly as with its local
-process pool (``--jobs``). A task that raises is retried (``RETRIES``); the scheduler reruns the tasks
+process pool (``jobs``). A task that raises is retried (``RETRIES``); the scheduler reruns the tasks
 of a worker that dies (Dask's ``distributed.scheduler.allowed-failures``); what still fails is one
 line naming the item (an InputError), and the caller's output stays resumable. The workers read the
 inputs by the paths the client gives (a shared file system) and run the same travkan-codegen.

@@ -17,7 +17,7 @@ class Scan:
     for SemanticKITTI, lidarseg ids for nuScenes); label_scheme names which rule maps them
     to cell labels ("semantickitti" or "nuscenes"). ``source`` names the file for messages.
     remission_scale / reflectivity_scale: each channel's full-scale value as stored (the reader's
-    declaration, or the user's --intensity-scale / --reflectivity-scale); the features divide by it
+    declaration, or the user's ``intensity_scale`` / ``reflectivity_scale``); the features divide by it
     (data/intensity.py).
     """
 

@@ -1,6 +1,6 @@
 """Feature tables larger than memory: a folder of ``.npz`` shards with the same columns and scales.
 
-``features --out DIR/`` writes one shard per sequence (a sequence larger than ``max_rows`` cells
+``features`` with ``out`` a folder writes one shard per sequence (a sequence larger than ``max_rows`` cells
 is cut into parts at scan boundaries, ``SS-000.npz``, ``SS-001.npz``, ...), each atomically, and
 after every sequence the folder's ``manifest.json`` (atomically too) listing the complete
 sequences with each shard's rows and bytes. A rerun with the same settings keeps the sequences

@@ -92,7 +92,7 @@ def expand(text: str, where: str, name: str, *tokens: Mapping[str, str]) -> str:
             return table[w]
         if w.startswith(("fp_", "REAL_", "GEN_")):
             raise KeyError(f"{where}: no value for the placeholder {w}")
-        if _PRECISION_PART.search(w):  # before the prefix: a --name may contain "_fp" itself
+        if _PRECISION_PART.search(w):  # before the prefix: a name may contain "_fp" itself
             if PRECISION not in table:
                 raise KeyError(f"{where}: {w} needs a precision")
             w = _PRECISION_PART.sub(table[PRECISION], w)

@@ -1,7 +1,7 @@
 """Emit the C99 feature extractor ``NAME_features.{c,h}`` from templates/features.*.j2.
 
 The grid, the feature list (order and eigenvalue convention), the intensity channels' full
-scales (the model's, or the export's --intensity-scale for another sensor; data/intensity.py) and,
+scales (the model's, or the export's ``intensity_scale`` for another sensor; data/intensity.py) and,
 when a model is given, its normalisation are baked in as constants around the fixed C of
 templates/features/; the
 formulas (templates/features/formulas.h) mirror travkan_codegen/data/features.py, which is the

@@ -41,7 +41,7 @@ class Sources:
 def resolve(model_path: str | None, lite_path: str | None, need: str) -> Sources:
     """Load what ``need`` ('spline', 'lite' or 'both') requires; refuse a manifest from another model.
 
-    Without --model (and, for lite, without --lite) the packaged default model is used; the hash
+    Without ``model`` (and, for lite, without ``lite``) the packaged default model is used; the hash
     check runs whenever both a model and a manifest are known.
     """
     defaults = default_model_dir()

@@ -128,7 +128,7 @@ def markdown_table(rows: dict[str, dict[str, float]], first: str = "Model") -> s
 
 def plot_curves(y: np.ndarray, entries: list[Entry], out_dir: str | os.PathLike, title: str = "") -> list[Path]:
     """roc.png and pr.png in ``out_dir`` (matplotlib Agg, each written atomically)."""
-    import matplotlib  # only --plots needs it: importing it costs most of a second
+    import matplotlib  # only ``plots`` needs it: importing it costs most of a second
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -1,4 +1,4 @@
-"""The Cortex-M figures of the firmware check (`scripts/firmware_check.sh --only cortex-m --json`) as
+"""The Cortex-M figures of the firmware check (``FIRMWARE_CHECK``) as
 the per-board table of docs/firmware.md and RESULTS.md: the whole frame, the extractor, the Lite per
 cell, flash and RAM, per QEMU board.
 
@@ -15,6 +15,7 @@ from pathlib import Path
 from ..errors import InputError, given
 
 FORMAT = "travkan-codegen/firmware-check/1"
+FIRMWARE_CHECK = "bash scripts/firmware_check.sh --only cortex-m --json"  # the command that writes the JSON
 MAX_BYTES = 16 * 2**20
 _SCAN_KEYS = ("frame_instructions", "features_instructions", "points", "valid_cells", "flash", "ram_workspace",
               "ram_points")
@@ -40,7 +41,7 @@ def read_json_dict(path: str | Path, where: str, max_bytes: int, what: str) -> d
 
 def read_firmware_json(path: str | Path) -> list[dict]:
     """The `cortex_m` runs of a firmware-check JSON (one dict per board and artifact run)."""
-    where, what = given("firmware_json", path), "the JSON of scripts/firmware_check.sh --only cortex-m --json"
+    where, what = given("firmware_json", path), f"the JSON of {FIRMWARE_CHECK}"
     data = read_json_dict(path, where, MAX_BYTES, what)
     runs = data.get("cortex_m")
     if data.get("format") != FORMAT or not isinstance(runs, list):

@@ -17,12 +17,11 @@ from typing import Mapping
 
 import numpy as np
 
+from ..errors import param
 from .manifest import Domain, Normalization
 from .reference import normalize, out_of_domain
 
 WARN_SHARE = 0.2
-REMEDY = ("declare the sensor's intensity scale (features --intensity-scale) or retrain on this sensor "
-          "(README, \"A new sensor\")")
 
 
 @dataclass(frozen=True)
@@ -65,4 +64,5 @@ def warning(shares: Mapping[str, float], label: str) -> str | None:
     worst = max(over, key=over.get)
     return (f"{len(over)} of {len(shares)} scans have more than {100 * WARN_SHARE:g} % of their cells outside the "
             f"domain of {label} (worst: {worst}, {100 * over[worst]:.1f} %): its decisions there are extrapolation; "
-            f"{REMEDY}")
+            f"declare the sensor's intensity scale (features {param('intensity_scale')}) or retrain on this sensor "
+            f"(README, \"A new sensor\")")

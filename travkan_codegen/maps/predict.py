@@ -4,7 +4,7 @@ through cffi) over the points, as the robot will compute it; and the decision at
 operating threshold on the margin logit1 - logit0 (model/deployment.py; 0 where it carries none),
 never traversable for a cell outside the model's domain (ir/monitor.py: unknown, as the generated
 code's default out-of-domain policy decides).
-A scan must be at the intensity scale the model was trained at, unless the map is --cross-sensor."""
+A scan must be at the intensity scale the model was trained at, unless the map is ``cross_sensor``."""
 
 from __future__ import annotations
 

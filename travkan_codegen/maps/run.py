@@ -1,5 +1,5 @@
 """Map a recording: per scan a PNG and an .npz, one overview, a summary.json; all into a fresh
-folder that replaces ``--out`` only once every scan is done (a failure leaves ``--out`` as it was).
+folder that replaces ``out`` only once every scan is done (a failure leaves ``out`` as it was).
 
 The main process reads the scans in order (one in memory at a time per worker in flight) and, with
 the C backend, runs the compiled extractor and model on each; the Python path, the comparison and
@@ -27,7 +27,7 @@ from ..data.grid import PolarGrid
 from ..data.labels import cell_labels
 from ..data.readers import ScanFile, iter_scan_file
 from ..data.scan import Scan
-from ..errors import InputError, param, spelling, use_spelling
+from ..errors import InputError, Spelling, param, spelling, use_spelling
 from . import render
 from .predict import CBackend, ModelSpec, Predictor, sigmoid
 
@@ -127,7 +127,7 @@ def map_scan(scan: Scan, settings: MapSettings, predictor: Predictor, out: Path,
 _WORKER: dict = {}
 
 
-def _init_worker(settings: MapSettings, out: Path, names: str) -> None:
+def _init_worker(settings: MapSettings, out: Path, names: Spelling) -> None:
     use_spelling(names)
     _WORKER.update(settings=settings, predictor=Predictor(settings.spec), out=out)
 
@@ -138,7 +138,7 @@ def _worker_map(scan: Scan, c_cells) -> dict:
 
 def _cluster_map(job: tuple[Scan, tuple | None], settings: MapSettings, predictor: Predictor) -> tuple[dict, dict]:
     """One scan's map on a cluster worker, into a folder of its own: (summary row, {file name: bytes}),
-    so the client writes the files and the workers need no access to --out."""
+    so the client writes the files and the workers need no access to ``out``."""
     scan, c_cells = job
     with tempfile.TemporaryDirectory() as tmp:
         row = map_scan(scan, settings, predictor, Path(tmp), c_cells)
@@ -222,7 +222,7 @@ def write_overview(out: Path, rows: list[dict], grid: PolarGrid, label: str) -> 
 
 
 def check_out(out: str | os.PathLike) -> Path:
-    """Refuse an --out that is a file, or a non-empty folder this verb did not write (no SUMMARY)."""
+    """Refuse an ``out`` that is a file, or a non-empty folder this verb did not write (no SUMMARY)."""
     return check_output(out, param("out"), "whole", SUMMARY, "a map folder")
 
 

@@ -32,7 +32,7 @@ def model_threshold(model: Any) -> float:
 
 
 def model_operating_point(model: Any) -> float | None:
-    """The untraversable recall its threshold was chosen for (train --operating-point), or None:
+    """The untraversable recall its threshold was chosen for (``train``'s ``operating_point``), or None:
     the threshold maximises balanced accuracy (model/threshold.py)."""
     return getattr(model, "operating_point", None)
 
@@ -68,7 +68,7 @@ def set_deployment(model: Any, meta: Mapping[str, Any] | None, where: str) -> No
 def check_table_scales(model: Any, table_scales: Mapping[str, float], where: str, model_arg: str,
                        cross_sensor: bool | None = None) -> None:
     """Refuse a table (or scans) at another intensity scale than the model was trained at, unless
-    ``cross_sensor`` (the command's --cross-sensor: the user asserts both scales are right, so the
+    ``cross_sensor`` (``cross_sensor``: the user asserts both scales are right, so the
     [0, 1] features compare); None: the command has no such flag."""
     if cross_sensor:
         return

@@ -1,4 +1,4 @@
-"""Where training runs: ``--device auto|cpu|cuda`` (auto: CUDA when torch sees a GPU)."""
+"""Where training runs: ``device`` auto, cpu or cuda (auto: CUDA when torch sees a GPU)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ DEVICES = ("auto", "cpu", "cuda")
 
 def resolve_device(requested: str, cuda_available: Callable[[], bool] | None = None,
                    arg: str | None = None) -> torch.device:
-    """The torch device for a ``--device`` choice; CUDA asked for where there is none is an InputError.
+    """The torch device for a ``device`` choice; CUDA asked for where there is none is an InputError.
     ``cuda_available`` defaults to torch's check, looked up at the call (so a test can patch it)."""
     cuda_available = cuda_available or torch.cuda.is_available
     arg = arg or param("device")

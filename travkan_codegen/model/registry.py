@@ -1,7 +1,7 @@
 """Every model family this package trains, saves and loads, under the name files and the CLI use.
 
-A family's name is its ``meta()["model_type"]`` (stored in checkpoints) and its ``train --model``
-choice. Torch families name the builder that rebuilds an empty module from checkpoint metadata
+A family's name is its ``meta()["model_type"]`` (stored in checkpoints) and its choice for the ``model``
+option of ``train``. Torch families name the builder that rebuilds an empty module from checkpoint metadata
 (the stored state dict then loads into it); P-SVM and XGBoost keep their own file formats
 (``model.files``), so they have no builder.
 """

@@ -37,7 +37,7 @@ from .streaming import MemoryData, ShardData, training_data
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "train" / "configs"
 PAPER_CONFIG = CONFIG_DIR / "travkan.toml"
-DEFAULT_CONFIG = CONFIG_DIR / "travkan-coarse.toml"  # what `train` uses without --config
+DEFAULT_CONFIG = CONFIG_DIR / "travkan-coarse.toml"  # what `train` uses without ``config``
 
 
 MAX_COUNT = 100_000  # epochs and patiences: far beyond any real run

@@ -3,8 +3,8 @@
 Steps: the output layer in margin form (one edge g_j = phi_j1 - phi_j0 per hidden node); float64
 layer inputs of the table; per-input sample sets with margin sensitivities and row weights; every
 edge's ladder of rungs (ladder.py); the constraint search (search.py) on validation rows -- the
---val table, or whole frames of --data held out, never rows the Lite is fitted on; the chosen Lite
-written in margin form with its report (the front walked, the chosen point, the --test figures).
+``val`` table, or whole frames of ``data`` held out, never rows the Lite is fitted on; the chosen Lite
+written in margin form with its report (the front walked, the chosen point, the ``test`` figures).
 Same model + tables + options -> identical manifest bytes: every choice is deterministic and the
 report holds no timings.
 """
@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from ..data.table import FeatureTable, check_feature_names
-from ..errors import InputError, param, spelling, use_spelling
+from ..errors import InputError, Spelling, param, spelling, use_spelling
 from ..ir.lowering import extrapolation, generator, model_info, with_deployment
 from ..ir.manifest import IR, Layer, PPolyEdge, PrunedEdge, SymbolicEdge
 from ..ir.reference import FLAG_OUT_OF_DOMAIN, normalize, out_of_domain
@@ -40,7 +40,7 @@ from .sensitivity import build_units, row_weights
 MIN_ROWS = 50
 MAX_SAMPLE_ROWS = 20000
 FIT_ROWS = 8192
-VAL_SHARE = 0.2  # without --val: every 5th frame of --data validates
+VAL_SHARE = 0.2  # without ``val``: every 5th frame of ``data`` validates
 SEED = 0
 
 
@@ -109,7 +109,7 @@ def all_ladders(units: list[Unit], grids: list[np.ndarray], jobs: int = 1,
     return out
 
 
-def _worker_setup(names: str) -> None:
+def _worker_setup(names: Spelling) -> None:
     use_spelling(names)
     os.environ["OMP_NUM_THREADS"] = "1"
     os.environ["OPENBLAS_NUM_THREADS"] = "1"

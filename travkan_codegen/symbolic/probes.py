@@ -4,7 +4,7 @@ The Lite replaces its parent in firmware, so it must not say "traversable" where
 "not" on cells unlike the training ones. Probes are such cells, each with its parent's margin:
 every validation row copied with one input pushed past the model's domain (the inputs in turn,
 alternating sides, uniformly up to ``PUSH`` normalised units beyond the domain's end, clipped at
-the normalisation's clip), and the rows of the shifted tables the user gives (``--shift-val``:
+the normalisation's clip), and the rows of the shifted tables the user gives (``shift_val``:
 another sensor's or another scene's cells, labelled or not). The share that counts is the probe
 cells where the Lite as exported by default (its own threshold, the default out-of-domain policy)
 says go and the parent, at its threshold, says stop.

@@ -46,7 +46,7 @@ def list_scan_files(
 
 
 def iter_scan_file(item: ScanFile, warn: Callable[[str], None] | None = None) -> Iterator[Scan]:
-    """Every scan in one listed file, one at a time; ``warn`` hears of skipped messages (--skip-bad)."""
+    """Every scan in one listed file, one at a time; ``warn`` hears of skipped messages (``skip_bad``)."""
     for scan in _read_file(item, warn):
         yield _with_scales(scan, item.options)
 

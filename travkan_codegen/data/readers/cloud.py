@@ -1,11 +1,11 @@
 """Named point columns (a PointCloud2 message, a PCD file) -> ``Scan``.
 
-Such clouds name their channels, so the intensity is chosen by name: ``--intensity-field`` or
+Such clouds name their channels, so the intensity is chosen by name: ``intensity_field`` or
 else the first of intensity, reflectivity, remission the cloud has; it becomes ``Scan.remission``,
 and a separate ``reflectivity`` field, where there is one, becomes ``Scan.reflectivity`` (the
 Ouster driver publishes both). Each field's full scale is declared by its name (``FIELD_SCALES``:
 the ROS drivers of Velodyne, Ouster, Hesai and Livox publish 8-bit intensity and reflectivity;
-a "remission" field is KITTI's 0..1) unless ``--intensity-scale`` / ``--reflectivity-scale`` set it;
+a "remission" field is KITTI's 0..1) unless ``intensity_scale`` / ``reflectivity_scale`` set it;
 a field of another name needs the flag. The fields and scales are recorded in ``Scan.meta``.
 
 In an organised cloud (height > 1) a point whose x, y and z are all NaN is a pixel without a return:

@@ -18,7 +18,7 @@ from ..scan import Scan
 from .scanfile import ScanFile, sequence_dirs
 
 DATASET = "ouster"
-# SIGNAL / NEAR_IR are 16-bit photon counts (uncalibrated: set --intensity-scale for your sensor and
+# SIGNAL / NEAR_IR are 16-bit photon counts (uncalibrated: set ``intensity_scale`` for your sensor and
 # range of use); REFLECTIVITY is the calibrated 0..255 channel
 SCALES = (65535.0, 255.0)
 

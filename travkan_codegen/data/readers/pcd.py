@@ -7,7 +7,7 @@ against the file, before anything is allocated; LZF (binary_compressed) goes thr
 ``lzf`` C extension with the exact decompressed size as its bound. (The tests write their files
 with pypcd4.)
 
-``--root`` is one ``.pcd`` file, a folder of them (frame ids ``<stem>``) or, with ``--sequences``,
+``root`` is one ``.pcd`` file, a folder of them (frame ids ``<stem>``) or, with ``sequences``,
 sequence folders ``root/SS/*.pcd`` (frame ids ``SS/<stem>``). Labels: a ``<stem>.label`` file beside
 the cloud (SemanticKITTI uint32 ids, one per point in file order). Channels are chosen by name as
 for ROS clouds (``cloud.py``); an organised cloud (HEIGHT > 1) drops its no-return (NaN) points.

@@ -1,10 +1,10 @@
 """ROS bags: rosbag2 recordings (a folder with ``metadata.yaml`` and ``.db3`` or ``.mcap`` storage)
 and ROS 1 ``.bag`` files, read with the pure-Python ``rosbags`` library (no ROS install).
 
-``--root`` is one bag or a folder of bags; ``--sequences`` picks bags by name (the ``.bag`` file's
+``root`` is one bag or a folder of bags; ``sequences`` picks bags by name (the ``.bag`` file's
 stem, the rosbag2 folder's name), which is also the sequence part of the frame ids
 ``<bag name>/<sec>.<nanosec>`` (each message's header stamp; the bag's log time where the stamp is
-0). One ``Scan`` per ``sensor_msgs/PointCloud2`` message of the chosen topic (``--topic``; default
+0). One ``Scan`` per ``sensor_msgs/PointCloud2`` message of the chosen topic (``topic``; default
 the bag's only PointCloud2 topic), decoded by ``pointcloud2.decode`` and turned into a Scan by
 ``cloud.cloud_scan``. Labels, where a folder ``<bag name>.labels/`` sits beside the bag, come from
 its ``<sec>.<nanosec>.label`` files (SemanticKITTI uint32 ids, one per point of the message).
