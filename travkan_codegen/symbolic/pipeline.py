@@ -16,7 +16,7 @@ import multiprocessing as mp
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 import torch
@@ -141,13 +141,13 @@ class SymbolicOptions:
     shift: tuple[tuple[str, FeatureTable], ...] = ()  # (name, table): shifted tables whose cells join the probes
 
 
-def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = None, val_where: str | None = None,
-            jobs: int = 1, progress: Callable[[int], None] | None = None,
-            on_point: Callable[[Point], None] | None = None, device: torch.device | None = None,
-            constraint: Constraint = Constraint(), shift: Sequence[tuple[str, FeatureTable]] = ()) -> tuple[Search, str]:
+def prepare(model, data: FeatureTable, options: SymbolicOptions, val: FeatureTable | None = None,
+            progress: Callable[[int], None] | None = None,
+            on_point: Callable[[Point], None] | None = None) -> tuple[Search, str]:
     """Everything the search needs: units, ladders, fit/sample/validation rows, how the Lite will
-    decide and the probes it is checked on (``shift``: (name, table) of shifted tables); and where
-    the validation rows come from."""
+    decide and the probes it is checked on (``options.shift``: (name, table) of shifted tables); and
+    where the validation rows come from."""
+    where = options.data_where
     check_table(model, data, where)
     layers, norm = model_arrays(model)
     if len(layers) != 2 or layers[1].coef.shape[1] != 2:
@@ -156,7 +156,7 @@ def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = No
         fit_table, val, held = hold_out_frames(data, where)
         source = f"{where}: {len(held)} of {len(set(data.frame_id.astype(str)))} frames held out"
     else:
-        val_where = val_where or param("val")
+        val_where = options.val_where
         check_table(model, val, val_where)
         check_validation(val, val_where)
         fit_table, source = data, val_where
@@ -180,8 +180,8 @@ def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = No
         if not (np.isfinite(u.y).all() and np.isfinite(u.sens2).all()):
             raise InputError(f"{where}: non-finite edge samples on layer {u.layer} input {u.i}")
     grids = [(l0 if u.layer == 0 else l1).grid[u.i] for u in units]
-    ladders = all_ladders(units, grids, jobs, progress)
-    units = list({id(lad.unit): lad.unit for lad in ladders}.values()) if jobs > 1 else units
+    ladders = all_ladders(units, grids, options.jobs, progress)
+    units = list({id(lad.unit): lad.unit for lad in ladders}.values()) if options.jobs > 1 else units
     template.units = {(u.layer, u.i): u for u in units}
     masks = (l0.mask, l1.mask)
     live = [lad for lad in ladders if masks[lad.layer][lad.i, lad.j] != 0.0]
@@ -192,15 +192,15 @@ def prepare(model, data: FeatureTable, where: str, val: FeatureTable | None = No
     mv = l1.forward(_hidden(l0, zv))[:, 0]
     domain = extrapolation(model).domain
     parts = [("validation rows, one input pushed past the domain", pushed(zv, domain, norm.clip))]
-    for name, table in shift:
+    for name, table in options.shift:
         check_table(model, table, name)
         parts.append((name, normalize(norm, table.X)[0]))
     probes = Probes.build(parts, lambda zp: l1.forward(_hidden(l0, zp))[:, 0], domain)
     decision = Decision(model_threshold(model), model_operating_point(model),
-                        np.where(out_of_domain(domain, zv), FLAG_OUT_OF_DOMAIN, 0), probes, constraint.max_unsafe)
+                        np.where(out_of_domain(domain, zv), FLAG_OUT_OF_DOMAIN, 0), probes, options.constraint.max_unsafe)
     search = Search(template, live, masked, Rows(z[fit_rows], margin[fit_rows], rho[fit_rows]),
                     Rows(z[rows], margin[rows], rho[rows]), h[rows], Rows(zv, mv, row_weights(mv), val.y), decision,
-                    progress=on_point, device=device)
+                    progress=on_point, device=options.device)
     return search, source
 
 
@@ -210,8 +210,7 @@ def run_search(model, data: FeatureTable, options: SymbolicOptions | None = None
     """The smallest Lite meeting the constraint on validation (or the closest); with ``options.budget``
     (the expert knob: target RMS margin error of the whole model) one point at tau = budget/sqrt(E)."""
     o = options or SymbolicOptions()
-    search, source = prepare(model, data, o.data_where, val, o.val_where, o.jobs, progress, on_point, o.device,
-                             o.constraint, o.shift)
+    search, source = prepare(model, data, o, val, progress, on_point)
     if o.budget is not None:
         tau = o.budget / np.sqrt(max(len(search.ladders), 1))
         p = search.point(tau, o.constraint)
