@@ -25,6 +25,9 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "tests"))  # the hostile suite's JSON walker
+
+from _hostile import json_paths  # noqa: E402
 
 from travkan_codegen.errors import InputError  # noqa: E402
 from travkan_codegen.ir.manifest import IR  # noqa: E402
@@ -76,16 +79,6 @@ def recipes(rev: str, n: int = 30000) -> None:
     print(f"recipes: {differ} of {n} random documents read differently")
 
 
-def _paths(node, prefix=()):
-    yield prefix
-    if isinstance(node, dict):
-        for k, v in node.items():
-            yield from _paths(v, prefix + (k,))
-    elif isinstance(node, list):
-        for i, v in enumerate(node):
-            yield from _paths(v, prefix + (i,))
-
-
 def manifests(rev: str, per_golden: int = 4000) -> None:
     old = old_module(rev, "travkan_codegen/ir/manifest.py", "old_manifest", "travkan_codegen.ir")
     rng = random.Random(1)
@@ -94,7 +87,7 @@ def manifests(rev: str, per_golden: int = 4000) -> None:
     counts: dict[str, int] = {}
     for name in ("tiny_lite", "tiny_spline", "tiny_margin"):
         base = json.loads((REPO / "tests" / "golden" / f"{name}.json").read_text())
-        paths = list(_paths(base))[1:]
+        paths = list(json_paths(base))[1:]
         for _ in range(per_golden):
             doc = copy.deepcopy(base)
             for _ in range(rng.choice([1, 1, 2])):

@@ -5,7 +5,7 @@
 error, naming the file or argument), no traceback, and no file created, changed or removed in
 ``folder`` (``before`` = ``tree(folder)`` taken before the run). Small valid inputs for the
 verbs come from ``write_model`` (with its Lite: ``write_model_and_lite``), ``write_table`` and
-``write_recipe``.
+``write_recipe``; ``json_paths`` walks a JSON document for mutation tests.
 """
 
 from __future__ import annotations
@@ -151,3 +151,14 @@ def unwritable(tmp_path: Path) -> Path:
         folder.chmod(0o555)
         return folder
     return Path("/proc/self")
+
+
+def json_paths(node, prefix: tuple = ()):
+    """Every path (keys and indices) in a JSON document, the root's ``()`` first: where to mutate it."""
+    yield prefix
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from json_paths(v, prefix + (k,))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from json_paths(v, prefix + (i,))

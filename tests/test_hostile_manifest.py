@@ -13,7 +13,7 @@ import warnings
 from pathlib import Path
 
 import pytest
-from _hostile import cli, refused, tree
+from _hostile import cli, json_paths, refused, tree
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -162,17 +162,7 @@ JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_
                     max_leaves=12)
 
 
-def _paths(node, prefix=()):
-    yield prefix
-    if isinstance(node, dict):
-        for k, v in node.items():
-            yield from _paths(v, prefix + (k,))
-    elif isinstance(node, list):
-        for i, v in enumerate(node):
-            yield from _paths(v, prefix + (i,))
-
-
-PATHS = list(_paths(BASE))[1:]
+PATHS = list(json_paths(BASE))[1:]
 
 
 def _mutated(path, value) -> dict:
