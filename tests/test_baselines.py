@@ -127,11 +127,11 @@ def test_baselines_xgboost_without_early_stopping_keeps_all_trees(tables):
 @pytest.mark.parametrize("suffix,content,match", [
     (".json", "{not json", "not a JSON file"),
     (".json", json.dumps({"format": "something-else"}), "not a travkan-codegen XGBoost"),
-    (".json", json.dumps({"format": "travkan-ir/1"}), "pass it with --lite"),
+    (".json", json.dumps({"format": "travkan-ir/1"}), "pass it with lite"),
     (".json", json.dumps({"format": "travkan-codegen/xgboost/1", "feature_names": ["a"], "n_trees": 1,
                           "booster": {"learner": 3}}), "incomplete or corrupt"),
     (".npz", "garbage", "incomplete or corrupt"),
-    (".pt", "garbage", r"--models .*model\.pt: "),
+    (".pt", "garbage", r"^models .*model\.pt: "),
     (".pkl", "x", "unknown model file type"),
 ])
 def test_baselines_bad_model_files_are_input_errors(tmp_path, suffix, content, match):

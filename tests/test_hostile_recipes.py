@@ -97,7 +97,7 @@ def test_recipe_values_the_toolchain_cannot_take_are_refused(tmp_path, text, nee
     (tmp_path / "r.toml").write_bytes(text.encode("utf-8", "surrogateescape"))
     with pytest.raises(InputError) as exc:
         load_config(tmp_path / "r.toml")
-    assert str(exc.value).startswith(f"--config {tmp_path / 'r.toml'}: ") and needle in str(exc.value), str(exc.value)
+    assert str(exc.value).startswith(f"config {tmp_path / 'r.toml'}: ") and needle in str(exc.value), str(exc.value)
 
 
 def test_an_oversized_recipe_is_refused_unread(tmp_path):
@@ -139,7 +139,7 @@ def test_any_generated_recipe_loads_in_range_or_is_one_line(tmp_path_factory, te
         cfg = load_config(path)
         check_size(cfg, 36, "--config prop.toml")
     except InputError as exc:
-        assert str(exc).startswith(f"--config {path}: ") or str(exc).startswith("--config prop.toml: ")
+        assert str(exc).startswith(f"config {path}: ") or str(exc).startswith("--config prop.toml: ")
     else:  # what train accepts, the IR can describe and the C can print
         assert 1 <= cfg.k <= 5 and 1 <= cfg.hidden <= MAX_WIDTH and 0 < cfg.norm_clip <= F32_MAX
         assert all(s.grid + 2 * cfg.k + 1 <= MAX_KNOTS for s in cfg.stages) and 0 <= cfg.seed < 2**32

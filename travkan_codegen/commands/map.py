@@ -62,7 +62,7 @@ def _report(summary: dict, out: Path, seconds: float) -> None:
         total = sum(r["c_differing_cells"] for r in rows)
         worst = max(r["c_max_abs_prob_diff"] for r in rows)
         print(f"  generated C vs Python: {total} differing cells over {sum(r['valid_cells'] for r in rows)} "
-              f"(validity or decision), max |dP| {worst:.2e}")
+              f"(validity or decision), max |dP| {worst:.2e} inside the domain")
         for r in differing:
             ids = ", ".join(str(c) for c in r["c_differing_cell_ids"])
             print(f"  {r['frame_id']}: {r['c_differing_cells']} cells differ (cell ids {ids}"
