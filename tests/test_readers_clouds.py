@@ -376,7 +376,7 @@ def _pcd_cases(kitti) -> dict[str, tuple[bytes, str]]:
         "no DATA": (b"VERSION .7\nFIELDS x\n" + b"\x00" * 70000, "no DATA line"),
         "garbage": (bytes(range(256)) * 10, "unknown header line"),
         "ascii columns": (PCD_HEADER.format(w=2, n=2, d="ascii").encode() + b"1 2 3 4\n1 2 3\n", "ascii"),
-        "huge width": (PCD_HEADER.format(w=10**15, n=10**15, d="binary").encode() + pts.tobytes(), "need"),
+        "huge width": (PCD_HEADER.format(w=10**15, n=10**15, d="binary").encode() + pts.tobytes(), "points exceed"),
     }
 
 

@@ -10,7 +10,8 @@ a field of another name needs the flag. The fields and scales are recorded in ``
 
 In an organised cloud (height > 1) a point whose x, y and z are all NaN is a pixel without a return:
 it is dropped and counted in ``meta["no_return"]``; any other non-finite point is dropped and
-counted in ``dropped_nonfinite``, as by every reader. Labels (a sidecar, one per point of the
+counted in ``dropped_nonfinite``, as by every reader. The columns stay in the cloud's own types
+until ``finite_scan`` converts each to float64, once. Labels (a sidecar, one per point of the
 cloud, in its point order) are dropped with their points.
 """
 
@@ -24,8 +25,7 @@ import numpy as np
 from ...errors import InputError
 from ..intensity import FLAGS
 from ..scan import Scan
-from .binary import finite_scan, read_labels
-from .pointcloud2 import CloudError
+from .binary import CloudError, finite_scan, read_labels
 from .scanfile import INTENSITY_FIELDS, ReaderOptions
 
 FIELD_SCALES = {"intensity": 255.0, "reflectivity": 255.0, "remission": 1.0}
@@ -77,22 +77,19 @@ def cloud_scan(
     labels: np.ndarray | None = None,
     meta: dict | None = None,
 ) -> Scan:
-    """A Scan from decoded columns (float64 [height * width] each, x/y/z and the chosen ``fields``)."""
+    """A Scan from decoded columns ([height * width] each in the cloud's own types, x/y/z and the
+    chosen ``fields``), converted to float64 once (``finite_scan``)."""
     intensity, reflectivity = fields
     x, y, z = columns["x"], columns["y"], columns["z"]
-    keep = ~(np.isnan(x) & np.isnan(y) & np.isnan(z)) if shape[0] > 1 else np.ones(x.shape, dtype=bool)
-    n_returns = int(np.count_nonzero(keep))
+    returns = ~(np.isnan(x) & np.isnan(y) & np.isnan(z)) if shape[0] > 1 else None
+    n_returns = x.size if returns is None else int(np.count_nonzero(returns))
     if n_returns == 0:
         raise CloudError(f"no point has a return (all {x.size} are NaN)")
     names = ["x", "y", "z", intensity] + ([reflectivity] if reflectivity else [])
-    points = np.stack([columns[n] for n in names], axis=1)
-    if n_returns < x.size:
-        points = points[keep]
-        labels = labels[keep] if labels is not None else None
     scales = (field_scale(intensity, options.intensity_scale, "rem"),
               field_scale(reflectivity, options.reflectivity_scale, "refl"))
     info = {"intensity_field": intensity, "intensity_scale": scales[0],
             "reflectivity_field": reflectivity, "reflectivity_scale": scales[1] if reflectivity else None,
             "height": shape[0], "width": shape[1], "no_return": int(x.size - n_returns), **(meta or {})}
-    return finite_scan(points, source, frame_id, reflectivity_column=4 if reflectivity else None,
-                       labels=labels, meta=info, scales=scales)
+    return finite_scan([columns[n] for n in names], source, frame_id, labels=labels, meta=info, scales=scales,
+                       returns=returns)

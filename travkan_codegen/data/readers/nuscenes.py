@@ -29,7 +29,8 @@ def read(path: Path, label_path: Path | None = None, frame_id: str = "") -> Scan
     points = read_records(path, N_FIELDS, LAYOUT)
     labels = read_labels(Path(label_path), "u1", points.shape[0], path) if label_path is not None else None
     name = path.name[: -len(SUFFIX)] if path.name.endswith(SUFFIX) else path.stem
-    return finite_scan(points, path, frame_id or name, labels=labels, label_scheme=DATASET, scales=SCALES)
+    return finite_scan([points[:, i] for i in range(4)], path, frame_id or name, labels=labels, label_scheme=DATASET,
+                       scales=SCALES)
 
 
 def _table_pairs(root: Path) -> dict[str, Path]:

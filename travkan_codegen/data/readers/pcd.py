@@ -3,9 +3,10 @@
 Read by a checked decoder rather than pypcd4's reader, which on hostile input allocates whatever a
 forged binary_compressed header claims, returns a silently shortened cloud from a truncated binary
 file and takes POINTS != WIDTH x HEIGHT. Here the header is checked line by line, and its sizes
-against the file, before anything is allocated; LZF (binary_compressed) goes through the
-``lzf`` C extension with the exact decompressed size as its bound. (The tests write their files
-with pypcd4.)
+against the file and the readers' budget (``binary.check_budget``), before anything is allocated;
+LZF (binary_compressed) goes through the ``lzf`` C extension with the exact decompressed size as its
+bound. The columns stay in the file's types (ascii values are checked against them) until the Scan
+converts each once. (The tests write their files with pypcd4.)
 
 ``--root`` is one ``.pcd`` file, a folder of them (frame ids ``<stem>``) or, with ``--sequences``,
 sequence folders ``root/SS/*.pcd`` (frame ids ``SS/<stem>``). Labels: a ``<stem>.label`` file beside
@@ -26,7 +27,7 @@ import numpy as np
 from ...errors import InputError
 from ..scan import Scan
 from .cloud import channel_fields, cloud_scan, sidecar_labels
-from .pointcloud2 import CloudError
+from .binary import MAX_CLOUD_BYTES, CloudError, check_budget
 from .scanfile import ReaderOptions, ScanFile, sequence_dirs
 
 DATASET = "pcd"
@@ -59,6 +60,11 @@ class Header:
     @property
     def point_bytes(self) -> int:
         return sum(np.dtype(c).itemsize * n for c, n in zip(self.codes, self.counts))
+
+    @property
+    def decoded_bytes(self) -> int:
+        """Bytes of one decoded point: its record, or for ascii the float64 values it is parsed into."""
+        return 8 * sum(self.counts) if self.data == "ascii" else self.point_bytes
 
 
 def _ints(values: list[str], key: str, lo: int) -> list[int]:
@@ -131,10 +137,10 @@ def _binary(blob: bytes, h: Header) -> dict[str, np.ndarray]:
     if have != need:
         raise CloudError(f"holds {have} data bytes, the header's {h.points} points of {h.point_bytes} bytes need {need}"
                          f"{'; truncated file' if have < need else ''}")
-    names = [f if f != "_" else f"_pad{i}" for i, f in enumerate(h.fields)]
-    dtype = np.dtype([(n, c, (k,)) if k > 1 else (n, c) for n, c, k in zip(names, h.codes, h.counts)])
+    # positional names: padding fields ("_") may repeat, and a field may be called anything
+    dtype = np.dtype([(f"f{i}", c, (k,)) if k > 1 else (f"f{i}", c) for i, (c, k) in enumerate(zip(h.codes, h.counts))])
     records = np.frombuffer(blob, dtype=dtype, count=h.points, offset=h.data_offset)
-    return {f: records[f] for f in h.fields if f != "_"}
+    return {f: records[f"f{i}"] for i, f in enumerate(h.fields) if f != "_"}
 
 
 def _compressed(blob: bytes, h: Header) -> dict[str, np.ndarray]:
@@ -167,7 +173,8 @@ def _compressed(blob: bytes, h: Header) -> dict[str, np.ndarray]:
 
 
 def _ascii(blob: bytes, h: Header) -> dict[str, np.ndarray]:
-    """One line of numbers per point; F4 values are rounded to float32, as a binary file holds them."""
+    """One line of numbers per point, each column checked against and stored in its field's type
+    (F4 rounded to float32, as a binary file holds it; an integer field holds integers in its range)."""
     width = sum(h.counts)
     try:
         text = blob[h.data_offset:].decode("ascii")
@@ -184,14 +191,32 @@ def _ascii(blob: bytes, h: Header) -> dict[str, np.ndarray]:
     for f, c, k in zip(h.fields, h.codes, h.counts):
         values = table[:, col:col + k] if k > 1 else table[:, col]
         col += k
+        _check_type(values, f, np.dtype(c))
         if f != "_":
-            columns[f] = values.astype(np.float32) if c == "<f4" else values
+            columns[f] = values.astype(c)
     return columns
+
+
+def _check_type(values: np.ndarray, field: str, dtype: np.dtype) -> None:
+    """CloudError where an ascii value does not fit its field's declared type: an integer field holds
+    integers in its range, a float field numbers in its range, NaN or Inf."""
+    v = values.reshape(values.shape[0], -1)
+    if dtype.kind == "f":
+        lo, hi, what = -float(np.finfo(dtype).max), float(np.finfo(dtype).max), "numbers"
+        ok = ~np.isfinite(v) | (np.abs(v) <= hi)
+    else:
+        lo, hi, what = int(np.iinfo(dtype).min), int(np.iinfo(dtype).max), "integers"
+        ok = (v >= lo) & (v <= hi) & (v == np.floor(v))
+    if not ok.all():
+        row, col = np.argwhere(~ok)[0]
+        raise CloudError(f"field {field!r} ({dtype.kind.upper()} {dtype.itemsize}) holds {v[row, col]:g} on data line "
+                         f"{row + 1}, outside its type's {what} {lo:g}..{hi:g}")
 
 
 def decode(blob: bytes) -> tuple[Header, dict[str, np.ndarray]]:
     """(header, raw columns by field name) of a PCD file's bytes."""
     h = parse_header(blob)
+    check_budget(h.points, h.decoded_bytes)
     reader = {"ascii": _ascii, "binary": _binary, "binary_compressed": _compressed}[h.data]
     return h, reader(blob, h)
 
@@ -201,6 +226,9 @@ def read_cloud(path: Path, label_path: Path | None, frame_id: str, options: Read
     if not path.is_file():
         raise InputError(f"{path}: PCD file not found")
     try:
+        if path.stat().st_size > HEADER_MAX_BYTES + 8 + MAX_CLOUD_BYTES:
+            raise CloudError(f"a file of {path.stat().st_size / 2**30:.1f} GiB exceeds the {MAX_CLOUD_BYTES >> 30} GiB "
+                             "a cloud may take (README: memory limits)")
         h, raw = decode(path.read_bytes())
         if h.points == 0:
             raise CloudError("the cloud has no points (WIDTH x HEIGHT = 0)")
@@ -210,9 +238,8 @@ def read_cloud(path: Path, label_path: Path | None, frame_id: str, options: Read
                 raise CloudError(f"the cloud has no {name!r} field (fields: {', '.join(raw)})")
             if raw[name].ndim != 1:
                 raise CloudError(f"field {name!r} has COUNT {raw[name].shape[1]}; a scalar (COUNT 1) is needed")
-        columns = {n: raw[n].astype(np.float64) for n in ("x", "y", "z", *[f for f in fields if f])}
         labels = sidecar_labels(label_path, h.points, str(path))
-        return cloud_scan(columns, (h.height, h.width), fields, options, str(path), frame_id or path.stem, labels,
+        return cloud_scan(raw, (h.height, h.width), fields, options, str(path), frame_id or path.stem, labels,
                           meta={"pcd_data": h.data})
     except CloudError as exc:
         raise InputError(f"{path}: {exc}") from None

@@ -1,4 +1,4 @@
-"""``sensor_msgs/PointCloud2`` bytes -> named float64 point columns, vectorised.
+"""``sensor_msgs/PointCloud2`` bytes -> named point columns in the message's own types, vectorised.
 
 The message layout is data, not a convention: fields come in any order at any offset, a point may
 carry padding (``point_step`` larger than its fields), rows may carry padding (``row_step`` larger
@@ -17,17 +17,20 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .binary import CloudError, check_budget
+
 # sensor_msgs/PointField datatype constants -> NumPy type codes (without byte order)
 DATATYPES = {1: "i1", 2: "u1", 3: "i2", 4: "u2", 5: "i4", 6: "u4", 7: "f4", 8: "f8"}
 XYZ = ("x", "y", "z")
 
 
-class CloudError(ValueError):
-    """A message that is not a readable point cloud (the text says what is wrong, not where)."""
-
-
 def field_names(msg: Any) -> list[str]:
-    return [str(f.name) for f in msg.fields]
+    """The message's field names; CloudError for a name given twice (which of the two would be read?)."""
+    names = [str(f.name) for f in msg.fields]
+    twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
+    if twice is not None:
+        raise CloudError(f"field {twice!r} appears twice (fields: {', '.join(names)})")
+    return names
 
 
 def _layout(msg: Any) -> tuple[int, int, int, int, bool]:
@@ -42,6 +45,7 @@ def _layout(msg: Any) -> tuple[int, int, int, int, bool]:
         raise CloudError(f"point_step {point_step} must be positive")
     if row_step < width * point_step:
         raise CloudError(f"row_step {row_step} is less than width {width} x point_step {point_step}")
+    check_budget(height * width, point_step)
     need = (height - 1) * row_step + width * point_step
     size = len(msg.data)
     if size < need:
@@ -61,16 +65,17 @@ def _field_formats(msg: Any, point_step: int, order: str) -> dict[str, tuple[str
         if offset < 0 or count < 0 or offset + np.dtype(code).itemsize * count > point_step:
             raise CloudError(f"field {name!r} (offset {offset}, count {count}, {DATATYPES[datatype]}) "
                              f"does not fit in point_step {point_step}")
-        if name in formats:
-            raise CloudError(f"field {name!r} appears twice")
         formats[name] = (code, offset, count)
     return formats
 
 
 def decode(msg: Any, wanted: Sequence[str]) -> tuple[dict[str, np.ndarray], tuple[int, int]]:
-    """The ``wanted`` fields (x, y, z always) as float64 [height * width] in row-major point order,
-    and the cloud's (height, width). CloudError for a layout that does not describe the buffer, an
-    unknown field type, or a missing wanted field."""
+    """The ``wanted`` fields (x, y, z always) as [height * width] arrays of their own types in
+    row-major point order (views of the message where its rows are unpadded), and the cloud's
+    (height, width). CloudError for a layout that does not describe the buffer or exceeds the
+    readers' budget (binary.check_budget), an unknown field type, a field given twice, or a
+    missing wanted field."""
+    field_names(msg)
     height, width, point_step, row_step, big = _layout(msg)
     formats = _field_formats(msg, point_step, ">" if big else "<")
     names = list(dict.fromkeys([*XYZ, *wanted]))
@@ -83,4 +88,4 @@ def decode(msg: Any, wanted: Sequence[str]) -> tuple[dict[str, np.ndarray], tupl
                       "offsets": [formats[n][1] for n in names], "itemsize": point_step})
     data = np.ascontiguousarray(msg.data, dtype=np.uint8)  # no copy for the deserialised uint8 array
     grid = np.ndarray((height, width), dtype=dtype, buffer=data, strides=(row_step, point_step))
-    return {n: grid[n].astype(np.float64).reshape(-1) for n in names}, (height, width)
+    return {n: grid[n].reshape(-1) for n in names}, (height, width)

@@ -23,8 +23,9 @@ from typing import Any, Callable, Iterator
 
 from ...errors import InputError
 from ..scan import Scan
+from .binary import CloudError
 from .cloud import channel_fields, cloud_scan, sidecar_labels
-from .pointcloud2 import CloudError, decode, field_names
+from .pointcloud2 import decode, field_names
 from .scanfile import ReaderOptions, ScanFile
 
 DATASET = "rosbag"

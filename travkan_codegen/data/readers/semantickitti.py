@@ -31,9 +31,9 @@ def read_kitti_layout(
     labels = None
     if label_path is not None:
         labels = read_labels(Path(label_path), "<u4", points.shape[0], path) & 0xFFFF
-    return finite_scan(
-        points, path, frame_id or path.stem, reflectivity_column=reflectivity_column, labels=labels, scales=scales
-    )
+    channels = (3,) if reflectivity_column is None else (3, reflectivity_column)
+    columns = [points[:, i] for i in (0, 1, 2, *channels)]
+    return finite_scan(columns, path, frame_id or path.stem, labels=labels, scales=scales)
 
 
 def list_files(root: Path, sequences: list[str] | None, dataset: str = DATASET) -> list[ScanFile]:
