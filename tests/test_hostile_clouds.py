@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import re
 import tracemalloc
+import warnings
 
 import lzf
 import numpy as np
@@ -14,9 +15,13 @@ import pytest
 from _clouds import PC2, Field, cloud_message, typestores, write_rosbag2
 from _hostile import cli, refused, tree
 
+from travkan_codegen.data.features import CHANNEL_MAX, compute_features, usable_points
+from travkan_codegen.data.grid import COORD_MAX, PolarGrid
 from travkan_codegen.data.readers import pcd
 from travkan_codegen.data.readers.binary import MAX_CLOUD_BYTES, MAX_POINT_BYTES, MAX_POINTS
 from travkan_codegen.data.readers.scanfile import ReaderOptions
+from travkan_codegen.data.scan import Scan
+from travkan_codegen.data.table import load_table
 from travkan_codegen.errors import InputError
 
 FEATURES = ["features", "--quiet", "--unlabelled", "--out", "t.npz"]
@@ -188,3 +193,94 @@ def test_ascii_nan_and_inf_in_float_fields_are_points_to_drop(tmp_path):
     (tmp_path / "a.pcd").write_bytes(header(6, "ascii") + ("\n".join(lines) + "\n").encode())
     scan = pcd.read_cloud(tmp_path / "a.pcd", None, "", ReaderOptions())
     assert scan.n_points == 4 and scan.dropped_nonfinite == 2
+
+
+# -- row 4: finite input, finite features ------------------------------------------------------------
+def _half_huge(kind: str) -> tuple[bytes, bytes]:
+    """A 20k-point cloud whose even points are finite but huge (z = 3e38 in float32, 1e300 in float64),
+    and the cloud of its odd points only."""
+    pts = annulus(20_000)
+    pts[::2, 2] = 3e38 if kind == "F4 z 3e38" else 1e300
+    code, size = ("<f4", "4 4 4 4") if kind == "F4 z 3e38" else ("<f8", "8 8 8 8")
+    return (header(20_000, "binary", size=size) + pts.astype(code).tobytes(),
+            header(10_000, "binary", size=size) + pts[1::2].astype(code).tobytes())
+
+
+@pytest.mark.parametrize("kind", ["F4 z 3e38", "F8 z 1e300"])
+def test_points_beyond_the_coordinate_bound_are_dropped_and_counted_not_inf_features(tmp_path, kind):
+    """The issue's scan: exit 0 with a numpy overflow warning and 3,358 of 3,361 rows Inf before; now
+    the huge points are dropped and counted like NaN points, and the table is that of the other half."""
+    huge, half = _half_huge(kind)
+    (tmp_path / "c.pcd").write_bytes(huge)
+    (tmp_path / "half.pcd").write_bytes(half)
+    r = cli(tmp_path, *FEATURES[:-1], "c.npz", "--dataset", "pcd", "--root", "c.pcd", "--intensity-scale", "255")
+    assert r.rc == 0 and r.lines == [f"travkan-codegen: warning: c.pcd: dropped 10000 points with NaN/Inf values or "
+                                     "beyond +-1e+06 m or +-1e+06 full scales"], r.err
+    r = cli(tmp_path, *FEATURES[:-1], "half.npz", "--dataset", "pcd", "--root", "half.pcd", "--intensity-scale", "255")
+    assert r.rc == 0 and not r.lines, r.err
+    got, want = load_table(tmp_path / "c.npz", "t"), load_table(tmp_path / "half.npz", "t")
+    assert np.isfinite(got.X).all() and len(got) > 100
+    np.testing.assert_array_equal(got.cell_id, want.cell_id)
+    np.testing.assert_array_equal(got.X, want.X)
+
+
+def test_pointcloud2_with_flipped_endianness_gives_a_finite_table(tmp_path):
+    """Little-endian bytes declared big-endian: every value is garbage (huge, tiny, NaN), the table finite."""
+    ts2, _ = typestores()
+    pts = annulus(20_000)
+    fields = [Field(n, pts[:, i]) for i, n in enumerate(("x", "y", "z", "intensity"))]
+    msg = cloud_message(ts2, fields)
+    msg.is_bigendian = True
+    write_rosbag2(tmp_path / "flip", [("/points", 1, msg, PC2)])
+    r = cli(tmp_path, *FEATURES, "--dataset", "rosbag", "--root", "flip")
+    assert r.rc == 0 and "Traceback" not in r.err and "RuntimeWarning" not in r.err, r.err
+    table = load_table(tmp_path / "t.npz", "t", min_rows=0)
+    assert np.isfinite(table.X).all()
+
+
+@pytest.mark.parametrize("feature_set, eigen", [("geom+remission", "textbook"), ("full", "reference")])
+def test_points_at_the_bounds_give_features_finite_in_float32(feature_set, eigen):
+    """The worst cells the bounds allow: z at +-COORD_MAX, x and y across a 1e6 m grid, channels at
+    +-CHANNEL_MAX full scales; every feature is finite in float32, with no numpy warning."""
+    rng = np.random.default_rng(1)
+    n = 4000
+    grid = PolarGrid(rings=4, sectors=4, r_min=0.0, r_max=COORD_MAX)
+    rho, phi = rng.uniform(1, COORD_MAX * 0.999, n), rng.uniform(0, 2 * np.pi, n)
+    xyz = np.stack([rho * np.cos(phi), rho * np.sin(phi), np.where(rng.random(n) < 0.5, COORD_MAX, -COORD_MAX)], 1)
+    scale = 255.0
+    channel = np.where(rng.random(n) < 0.5, CHANNEL_MAX * scale, -CHANNEL_MAX * scale)
+    scan = Scan(xyz=xyz, remission=channel, reflectivity=channel[::-1].copy(), remission_scale=scale,
+                reflectivity_scale=scale)
+    assert usable_points(scan, feature_set) is scan
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ids, X = compute_features(scan, grid, feature_set, eigen=eigen)
+        assert ids.size == grid.n_cells and np.isfinite(X.astype(np.float32)).all()
+
+
+def test_channel_beyond_its_bound_is_dropped_only_where_the_features_read_it():
+    """A reflectivity of 1e300 drops the point for --features full, not for geom+remission (which never
+    reads it: the C extractor of that set does not see the field either)."""
+    pts = annulus(100)
+    refl = np.full(100, 10.0)
+    refl[:7] = 1e300
+    scan = Scan(xyz=pts[:, :3], remission=pts[:, 3], reflectivity=refl, remission_scale=255.0, reflectivity_scale=255.0)
+    assert usable_points(scan, "geom+remission") is scan
+    full = usable_points(scan, "full")
+    assert full.n_points == 93 and full.dropped_nonfinite == 7
+    with pytest.raises(InputError, match="out-of-bounds values in the points"):
+        compute_features(scan, feature_set="full")
+
+
+def test_map_does_not_paint_cells_of_huge_points(tmp_path):
+    """map reads the half-huge cloud as the clean half: the same cells and probabilities."""
+    huge, half = _half_huge("F4 z 3e38")
+    (tmp_path / "c.pcd").write_bytes(huge)
+    (tmp_path / "half.pcd").write_bytes(half)
+    for name in ("c", "half"):
+        r = cli(tmp_path, "map", "--quiet", "--dataset", "pcd", "--root", f"{name}.pcd", "--out", f"m_{name}",
+                "--intensity-scale", "255", "--cross-sensor")
+        assert r.rc == 0, r.err
+    with np.load(tmp_path / "m_c" / "c.npz") as got, np.load(tmp_path / "m_half" / "half.npz") as want:
+        np.testing.assert_array_equal(got["cell_id"], want["cell_id"])
+        np.testing.assert_allclose(got["prob"], want["prob"], atol=1e-6)

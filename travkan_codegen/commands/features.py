@@ -16,7 +16,7 @@ from ..data.cluster import check_address, session
 from ..data.dataset import (SPLITS, BuildSettings, build_tables, check_build_scales, file_sequence, iter_file_tables,
                             split_parts, split_tables)
 from ..data.features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, EIGEN_CONVENTIONS, FEATURE_SETS
-from ..data.grid import PolarGrid
+from ..data.grid import GridError, PolarGrid
 from ..data.intensity import check_scale, describe
 from ..data.labels import TERRAIN_POLICIES
 from ..data.readers import DATASETS, NAMED_CHANNELS, ReaderOptions, ScanFile, list_scan_files
@@ -124,8 +124,8 @@ def _sequences(text: str | None) -> list[str] | None:
 def grid_of(args: argparse.Namespace) -> PolarGrid:
     try:
         return PolarGrid(args.rings, args.sectors, args.r_min, args.r_max, args.min_points)
-    except ValueError as exc:
-        raise InputError(f"--rings/--sectors/--r-min/--r-max/--min-points: {exc}") from None
+    except GridError as exc:
+        raise InputError(f"--{exc.setting.replace('_', '-')} {getattr(args, exc.setting)}: {exc}") from None
 
 
 def output_paths(out: str, split: str) -> dict[str, Path]:

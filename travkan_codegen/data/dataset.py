@@ -19,7 +19,8 @@ import numpy as np
 
 from .cluster import ordered
 from ..errors import InputError
-from .features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, compute_features, feature_names, scan_scales
+from .features import (DEFAULT_EIGEN, DEFAULT_FEATURE_SET, compute_features, dropped_warning, feature_names, scan_scales,
+                       usable_points)
 from .grid import PolarGrid
 from .intensity import CHANNELS, FLAGS, Scales, describe
 from .labels import cell_labels
@@ -91,8 +92,10 @@ def file_tables(item: ScanFile, settings: BuildSettings) -> tuple[list[FeatureTa
     warnings: list[str] = []
     over_scale: str | None = None
     for scan in iter_scan_file(item, warn=warnings.append):
-        if scan.dropped_nonfinite:
-            warnings.append(f"{scan.source}: dropped {scan.dropped_nonfinite} points with NaN/Inf values")
+        scan = usable_points(scan, settings.feature_set)
+        dropped = dropped_warning(scan)
+        if dropped:
+            warnings.append(dropped)
         over_scale = over_scale or scale_warning(scan, settings.feature_set)
         table = scan_table(scan, settings)
         if not len(table):

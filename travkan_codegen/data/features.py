@@ -13,14 +13,21 @@ All maths is float64: per-cell population covariance from two centred passes (ne
 E[xx] - E[x]^2 shortcut, which cancels at 40 m range), a batched ``np.linalg.eigh``, eigenvalues
 clamped at 1e-16.  Cells are reduced with ``np.add.reduceat`` over the points sorted by cell
 (see grid.Binning); no Python loop runs over cells.
+
+Finite input, finite features: the features read only *usable* points, finite with coordinates
+within +-COORD_MAX m and the channels they read within +-CHANNEL_MAX full scales; those bounds keep
+every feature (and every intermediate of the C extractor) finite in float32, so a table never holds
+an Inf. ``usable_points`` drops the others, counted with the non-finite ones (docs/features.md).
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..errors import InputError
-from .grid import Binning, PolarGrid
+from .grid import COORD_MAX, Binning, PolarGrid
 from .intensity import channels_of
 from .scan import Scan
 
@@ -55,6 +62,7 @@ LOG_EPS = 1e-4  # features 0-16 are stored as ln(|f| + LOG_EPS)
 DISP_EPS = 1e-6  # rem_disp = std / (|mean| + DISP_EPS)
 RHO_VAR_EPS = 1e-6  # m^2: below this variance of planar range in a cell, slope and corr are 0
 CHANNEL_VAR_EPS = 1e-12  # channel units^2: below this variance of the channel, corr is 0
+CHANNEL_MAX = 1e6  # |channel| of a usable point, in full scales (COORD_MAX: the coordinates' bound)
 
 
 def feature_names(feature_set: str = DEFAULT_FEATURE_SET, eigen: str = DEFAULT_EIGEN) -> list[str]:
@@ -213,14 +221,51 @@ def _channel(seg: _Segments, values: np.ndarray, d_rho: np.ndarray, var_rho: np.
 def _channels_needed(scan: Scan, feature_set: str) -> dict[str, np.ndarray]:
     """The intensity channels a feature set reads, by prefix, in [0, 1] units (channel * (1 / its
     full scale)); InputError if the scan lacks one."""
-    channels: dict[str, np.ndarray] = {}
-    if feature_set in ("geom+remission", "full"):
-        channels["rem"] = scan.remission * (1.0 / scan.remission_scale)
-    if feature_set == "full":
-        if scan.reflectivity is None:
-            raise InputError(f"{scan.source or 'scan'}: --features full needs a reflectivity channel, which this scan lacks")
-        channels["refl"] = scan.reflectivity * (1.0 / scan.reflectivity_scale)
-    return channels
+    return {p: values * (1.0 / scale) for p, (values, scale) in _raw_channels(scan, feature_set).items()}
+
+
+def _raw_channels(scan: Scan, feature_set: str) -> dict[str, tuple[np.ndarray, float]]:
+    """{prefix: (the channel as stored, its full scale)} of the channels a feature set reads."""
+    stored = {"rem": (scan.remission, scan.remission_scale), "refl": (scan.reflectivity, scan.reflectivity_scale)}
+    out = {p: stored[p] for p in channels_of(FEATURE_SETS[feature_set])}
+    if any(values is None for values, _ in out.values()):
+        raise InputError(f"{scan.source or 'scan'}: --features full needs a reflectivity channel, which this scan lacks")
+    return out
+
+
+def usable_mask(scan: Scan, feature_set: str) -> np.ndarray:
+    """Which points the features may read: finite, every coordinate within +-COORD_MAX m, every channel
+    the set reads within +-CHANNEL_MAX x its full scale (the bound computed in float64, compared with
+    the value as stored, as the C extractor does)."""
+    ok = np.all(np.abs(scan.xyz) <= COORD_MAX, axis=1)  # NaN compares false
+    for values, scale in _raw_channels(scan, feature_set).values():
+        ok &= np.abs(values) <= CHANNEL_MAX * scale
+    return ok
+
+
+def usable_points(scan: Scan, feature_set: str = DEFAULT_FEATURE_SET) -> Scan:
+    """The scan without the points the features may not read (``usable_mask``), which are added to its
+    ``dropped_nonfinite`` count, as the C extractor counts them in ``n_nonfinite``; the scan itself
+    where every point is usable. InputError where none is."""
+    ok = usable_mask(scan, feature_set)
+    n_bad = int(ok.size - np.count_nonzero(ok))
+    if n_bad == 0:
+        return scan
+    if n_bad == ok.size:
+        raise InputError(f"{scan.source or 'scan'}: no usable point (all {n_bad} are NaN/Inf or beyond "
+                         f"+-{COORD_MAX:g} m or +-{CHANNEL_MAX:g} full scales)")
+    def keep(a):
+        return None if a is None else a[ok]
+    return dataclasses.replace(scan, xyz=scan.xyz[ok], remission=scan.remission[ok], reflectivity=keep(scan.reflectivity),
+                               labels=keep(scan.labels), dropped_nonfinite=scan.dropped_nonfinite + n_bad)
+
+
+def dropped_warning(scan: Scan) -> str | None:
+    """The warning for a scan whose reader or ``usable_points`` dropped points, else None."""
+    if not scan.dropped_nonfinite:
+        return None
+    return (f"{scan.source}: dropped {scan.dropped_nonfinite} points with NaN/Inf values or beyond +-{COORD_MAX:g} m "
+            f"or +-{CHANNEL_MAX:g} full scales")
 
 
 def scan_scales(scan: Scan, feature_set: str) -> dict[str, float]:
@@ -249,8 +294,9 @@ def compute_features(
     channels = _channels_needed(scan, feature_set)
     if scan.n_points == 0:
         return np.empty(0, dtype=np.int64), np.empty((0, len(names)))
-    if not np.isfinite(scan.xyz.sum()) or any(not np.isfinite(v.sum()) for v in channels.values()):
-        raise InputError(f"{scan.source or 'scan'}: NaN or Inf in the points (readers must drop them)")
+    if not usable_mask(scan, feature_set).all():
+        raise InputError(f"{scan.source or 'scan'}: NaN, Inf or out-of-bounds values in the points (usable_points "
+                         "drops them)")
     xyz_t = np.ascontiguousarray(scan.xyz.T)  # [3, n]: contiguous coordinate rows for every pass below
     b = binning if binning is not None else grid.bin(xyz_t.T)
     if b.n_cells == 0:

@@ -25,6 +25,18 @@ import numpy as np
 
 
 MAX_CELLS = 2**20  # 128x the default grid; per-cell arrays of a scan stay a few MB
+# |x|, |y|, |z| of a point the features use, in metres (docs/features.md, "Finite input, finite
+# features"): a bound that keeps every feature finite in float32; the grid lies within it too.
+COORD_MAX = 1e6
+MIN_RING_WIDTH = 1e-3  # m: keeps the smallest cell's area, and so surface_density, finite in float32
+
+
+class GridError(ValueError):
+    """A grid setting out of range; ``setting`` names the PolarGrid field."""
+
+    def __init__(self, setting: str, message: str):
+        super().__init__(message)
+        self.setting = setting
 
 
 @dataclass(frozen=True)
@@ -38,14 +50,21 @@ class PolarGrid:
     min_points: int = 4
 
     def __post_init__(self) -> None:
-        if self.rings < 1 or self.sectors < 1:
-            raise ValueError(f"grid needs rings >= 1 and sectors >= 1, got {self.rings} x {self.sectors}")
+        for setting in ("rings", "sectors"):
+            if getattr(self, setting) < 1:
+                raise GridError(setting, f"grid needs rings >= 1 and sectors >= 1, got {self.rings} x {self.sectors}")
         if self.n_cells > MAX_CELLS:
-            raise ValueError(f"grid of {self.rings} x {self.sectors} cells exceeds {MAX_CELLS} cells")
-        if not (0.0 <= self.r_min < self.r_max and math.isfinite(self.r_max)):
-            raise ValueError(f"grid needs 0 <= r_min < r_max < inf, got {self.r_min}..{self.r_max}")
+            raise GridError("sectors", f"grid of {self.rings} x {self.sectors} cells exceeds {MAX_CELLS} cells")
+        if not 0.0 <= self.r_min < COORD_MAX:
+            raise GridError("r_min", f"grid needs 0 <= r_min < r_max <= {COORD_MAX:g} m, got r_min {self.r_min}")
+        if not self.r_min < self.r_max <= COORD_MAX:
+            raise GridError("r_max", f"grid needs r_min < r_max <= {COORD_MAX:g} m (the coordinate bound of the "
+                            f"features), got {self.r_min}..{self.r_max}")
+        if not self.dr >= MIN_RING_WIDTH:
+            raise GridError("rings", f"rings of (r_max - r_min) / rings = {self.dr:g} m are narrower than "
+                            f"{MIN_RING_WIDTH:g} m")
         if self.min_points < 1:
-            raise ValueError(f"grid needs min_points >= 1, got {self.min_points}")
+            raise GridError("min_points", f"grid needs min_points >= 1, got {self.min_points}")
 
     @property
     def n_cells(self) -> int:

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..atomic import check_output, staged
 from ..data.cluster import ordered
+from ..data.features import usable_points
 from ..data.grid import PolarGrid
 from ..data.labels import cell_labels
 from ..data.readers import ScanFile, iter_scan_file
@@ -156,6 +157,7 @@ def map_scans(scans: Iterator[Scan], settings: MapSettings, out: Path, jobs: int
     def jobs_of() -> Iterator[tuple[Scan, tuple | None]]:
         nonlocal c
         for scan in scans:
+            scan = usable_points(scan, predictor.feature_set)
             stem = stem_of(scan.frame_id)
             if stem in stems:
                 raise InputError(f"{scan.source}: frame id {scan.frame_id!r} gives the file name {stem} twice")
