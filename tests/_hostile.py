@@ -128,18 +128,19 @@ def write_recipe(path: Path, text: str = TINY_RECIPE) -> Path:
     return path
 
 
-def write_scans(root: Path, n: int = 2, seed: int = 0) -> Path:
-    """A SemanticKITTI-layout folder of ``n`` random ground-plane scans with road/wall labels."""
+def write_scans(root: Path, n: int = 2, seed: int = 0, sequences: tuple[str, ...] = ("00",)) -> Path:
+    """A SemanticKITTI-layout folder of ``n`` random ground-plane scans with road/wall labels per sequence."""
     rng = np.random.default_rng(seed)
-    for sub in ("velodyne", "labels"):
-        (root / "sequences" / "00" / sub).mkdir(parents=True, exist_ok=True)
-    for i in range(n):
-        rho, phi = rng.uniform(3, 40, 40000), rng.uniform(0, 2 * np.pi, 40000)
-        wall = rng.random(40000) < 0.2
-        z = np.where(wall, rng.uniform(-1.7, 1.0, 40000), -1.73 + 0.02 * rng.normal(size=40000))
-        pts = np.stack([rho * np.cos(phi), rho * np.sin(phi), z, rng.random(40000)], axis=1).astype("<f4")
-        pts.tofile(root / "sequences" / "00" / "velodyne" / f"{i:06d}.bin")
-        np.where(wall, 50, 40).astype("<u4").tofile(root / "sequences" / "00" / "labels" / f"{i:06d}.label")
+    for seq in sequences:
+        for sub in ("velodyne", "labels"):
+            (root / "sequences" / seq / sub).mkdir(parents=True, exist_ok=True)
+        for i in range(n):
+            rho, phi = rng.uniform(3, 40, 40000), rng.uniform(0, 2 * np.pi, 40000)
+            wall = rng.random(40000) < 0.2
+            z = np.where(wall, rng.uniform(-1.7, 1.0, 40000), -1.73 + 0.02 * rng.normal(size=40000))
+            pts = np.stack([rho * np.cos(phi), rho * np.sin(phi), z, rng.random(40000)], axis=1).astype("<f4")
+            pts.tofile(root / "sequences" / seq / "velodyne" / f"{i:06d}.bin")
+            np.where(wall, 50, 40).astype("<u4").tofile(root / "sequences" / seq / "labels" / f"{i:06d}.label")
     return root
 
 

@@ -66,9 +66,9 @@ def read_refused(path, needle: str) -> int:
     return peak_bytes(read)[1]
 
 
-# -- row 1: the budget, before anything is allocated -------------------------------------------------
+# -- the budget, before anything is allocated -------------------------------------------------
 def test_compressed_cloud_of_too_many_points_is_refused_before_decoding(tmp_path):
-    """The issue's bomb: a small LZF stream, within LZF's 88x ratio, that declares more points than a scan
+    """A memory bomb: a small LZF stream, within LZF's 88x ratio, that declares more points than a scan
     may hold; refused from the header, before the stream is decompressed."""
     n = MAX_POINTS + 1
     unpacked = 4 * n
@@ -122,7 +122,7 @@ def test_decoders_keep_the_clouds_types_until_one_conversion(tmp_path, kind):
     assert peak < len(blob) + records + 1.3 * 32 * n, peak / n
 
 
-# -- row 5: headers that broke the decoder ------------------------------------------------------------
+# -- headers that broke the decoder ------------------------------------------------------------
 def test_empty_cloud_with_a_huge_count_is_one_line(tmp_path):
     (tmp_path / "w0.pcd").write_bytes(header(0, "binary", count="1 1 1 1000000000000"))
     before = tree(tmp_path)
@@ -154,7 +154,7 @@ def test_padding_fields_of_one_name_are_skipped(tmp_path, data, fields):
     np.testing.assert_array_equal(scan.remission, pts[:, 3].astype(np.float32))
 
 
-# -- row 14: a PointCloud2 field given twice ---------------------------------------------------------
+# -- a PointCloud2 field given twice ---------------------------------------------------------
 def test_pointcloud2_with_a_duplicated_field_names_it(tmp_path):
     ts2, _ = typestores()
     pts = annulus(100)
@@ -167,7 +167,7 @@ def test_pointcloud2_with_a_duplicated_field_names_it(tmp_path):
             "field 'x' appears twice (fields: x, y, z, x)", tmp_path, before)
 
 
-# -- row 15: ascii values that do not fit their field's type -----------------------------------------
+# -- ascii values that do not fit their field's type -----------------------------------------
 @pytest.mark.parametrize("value, field, needle", [
     ("10000000000", "U 1", "field 'intensity' (U 1) holds 1e+10 on data line 3, outside its type's integers 0..255"),
     ("-1", "U 2", "field 'intensity' (U 2) holds -1 on data line 3, outside its type's integers 0..65535"),
@@ -195,7 +195,7 @@ def test_ascii_nan_and_inf_in_float_fields_are_points_to_drop(tmp_path):
     assert scan.n_points == 4 and scan.dropped_nonfinite == 2
 
 
-# -- row 4: finite input, finite features ------------------------------------------------------------
+# -- finite input, finite features ------------------------------------------------------------
 def _half_huge(kind: str) -> tuple[bytes, bytes]:
     """A 20k-point cloud whose even points are finite but huge (z = 3e38 in float32, 1e300 in float64),
     and the cloud of its odd points only."""
@@ -208,7 +208,7 @@ def _half_huge(kind: str) -> tuple[bytes, bytes]:
 
 @pytest.mark.parametrize("kind", ["F4 z 3e38", "F8 z 1e300"])
 def test_points_beyond_the_coordinate_bound_are_dropped_and_counted_not_inf_features(tmp_path, kind):
-    """The issue's scan: exit 0 with a numpy overflow warning and 3,358 of 3,361 rows Inf before; now
+    """Half a scan at z = 3e38 gave exit 0 with a numpy overflow warning and 3,358 of 3,361 rows Inf before; now
     the huge points are dropped and counted like NaN points, and the table is that of the other half."""
     huge, half = _half_huge(kind)
     (tmp_path / "c.pcd").write_bytes(huge)

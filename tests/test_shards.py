@@ -12,7 +12,7 @@ import pytest
 
 from _synthetic import synthetic_table
 from travkan_codegen.cli import main
-from travkan_codegen.data.shards import MANIFEST, ShardedTable, open_table, sample
+from travkan_codegen.data.shards import FORMAT, MANIFEST, ShardedTable, open_table, sample
 from travkan_codegen.data.table import FeatureTable, load_table, save_table
 from travkan_codegen.model.streaming import MIX, ShardData
 
@@ -93,12 +93,13 @@ def test_shards_that_disagree_are_refused(tmp_path, capsys):
         assert len(err) == 1 and "s1.npz" in err[0] and needle in err[0] and not (tmp_path / "m.pt").exists()
     # a manifest naming a shard that is missing or cut short
     folder = write_shards(tmp_path / "m", [a])
-    (folder / MANIFEST).write_text(json.dumps({"format": "travkan-codegen/table-shards/1", "settings": {},
-                                               "sequences": {"00": ["s0.npz"]},
-                                               "shards": {"s0.npz": {"rows": len(a), "bytes": 12}}}))
+    (folder / "s0.npz").rename(folder / "00-000.npz")
+    (folder / MANIFEST).write_text(json.dumps({"format": FORMAT, "settings": {}, "planned": ["00"],
+                                               "sequences": {"00": ["00-000.npz"]},
+                                               "shards": {"00-000.npz": {"rows": len(a), "bytes": 12}}}))
     capsys.readouterr()
     assert main(["evaluate", "--test", str(folder), "--models", "x.pt"]) == 2
-    assert "s0.npz: missing or not the shard the manifest lists" in capsys.readouterr().err
+    assert "00-000.npz: missing or not the shard the manifest lists" in capsys.readouterr().err
 
 
 def test_sample_is_uniform_across_shards(tmp_path):

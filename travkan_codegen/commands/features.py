@@ -214,13 +214,14 @@ def run_sharded(args: argparse.Namespace) -> int:
         parts = {"": list(range(len(files)))}
     else:
         parts = split_parts([f"{file_sequence(f)}/{f.frame_id}" for f in files], args.split, args.seed, warn)
-    writers = {part: ShardWriter(out / part, {**key, "part": part}, args.shard_rows) for part in parts}
-    todo: list[tuple[str, str, list[ScanFile]]] = []  # (part, sequence, its files) not complete yet
+    groups: dict[str, dict[str, list[ScanFile]]] = {part: {} for part in parts}
     for part, idx in parts.items():
-        groups: dict[str, list[ScanFile]] = {}
         for i in idx:
-            groups.setdefault(file_sequence(files[i]), []).append(files[i])
-        todo += [(part, seq, group) for seq, group in groups.items() if not writers[part].complete(seq)]
+            groups[part].setdefault(file_sequence(files[i]), []).append(files[i])
+    writers = {part: ShardWriter(out / part, {**key, "part": part}, list(groups[part]), args.shard_rows)
+               for part in parts}
+    todo = [(part, seq, group) for part in parts for seq, group in groups[part].items()  # not complete yet
+            if not writers[part].complete(seq)]
     pending = [f for _, _, group in todo for f in group]
     first: list[FeatureTable] = []
     monitor, shares = default_monitor(settings.names), {}

@@ -2,35 +2,45 @@
 
 ``features --out DIR/`` writes one shard per sequence (a sequence larger than ``max_rows`` cells
 is cut into parts at scan boundaries, ``SS-000.npz``, ``SS-001.npz``, ...), each atomically, and
-after every sequence the folder's ``manifest.json`` (atomically too) listing the complete
-sequences with each shard's rows and bytes. A rerun with the same settings keeps the sequences
-the manifest lists whose shards are intact and rebuilds the rest: an interrupted run resumes.
+the folder's ``manifest.json`` (atomically too): first the sequences the run will write
+(``planned``), then after every sequence the complete ones with each shard's rows and bytes. A
+rerun with the same settings keeps the sequences the manifest lists whose shards are intact and
+builds the rest: an interrupted run resumes. Shard names escape the sequence name injectively
+(``shard_stem``), so two sequences never share a shard.
 
 ``open_table(path)`` reads a file as a ``FeatureTable`` or a folder as a ``ShardedTable`` (with a
-manifest: its shards, checked for presence and size; without: every ``*.npz`` in it, sorted). Every
-shard must have the folder's columns and intensity scales; a stage streams a folder shard by shard
-(``chunks``) or draws a uniform sample of its rows (``sample``), so memory stays bounded by a shard.
+manifest: its shards, checked for presence and size, and refused while a planned sequence is
+missing, i.e. until the interrupted run is resumed; without: every ``*.npz`` in it, sorted). The
+manifest is untrusted input: bounded in size and depth, its keys closed, every count in range and
+every shard listed once, under the name the writer gives it. Every shard must have the folder's
+columns and intensity scales; a stage streams a folder shard by shard (``chunks``) or draws a
+uniform sample of its rows (``sample``), so memory stays bounded by a shard.
 """
 
 from __future__ import annotations
 
 import json
-import zipfile
+import urllib.parse
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Iterator, Union
+from typing import Any, Iterable, Iterator, Sequence, Union
 
 import numpy as np
 
 from ..atomic import write_text_atomic
-from ..errors import InputError
-from ..names import check_names
-from .intensity import Scales, check_same, scales_for
-from .table import FeatureTable, check_feature_names, load_table, recorded_scales, save_table
+from ..errors import InputError, one_line
+from .jsonfile import read_json
+from .intensity import Scales, check_same
+from .table import FeatureTable, check_feature_names, load_table, peek_table, save_table
 
-FORMAT = "travkan-codegen/table-shards/1"
+FORMAT = "travkan-codegen/table-shards/2"  # /1 had no plan, so an interrupted folder looked complete
 MANIFEST = "manifest.json"
+MANIFEST_KEYS = ("format", "planned", "sequences", "settings", "shards")
 DEFAULT_MAX_ROWS = 500_000  # ~58 MB of float32 features at d = 29: the unit of memory when streaming
+MAX_MANIFEST_BYTES = 64 * 2**20  # ~500,000 shards
+MAX_MANIFEST_DEPTH = 4  # settings.grid is the deepest: 3
+MAX_SHARD_ROWS = 2**31 - 1  # cell ids and row counts are int32
+MAX_SHARD_BYTES = 2**40
 
 
 @dataclass(frozen=True)
@@ -112,9 +122,9 @@ def open_table(path: str | Path, arg: str = "table") -> AnyTable:
     shards = _manifest_shards(p, arg) if (p / MANIFEST).is_file() else _loose_shards(p, arg)
     if not shards:
         raise InputError(f"{arg} {p}: a table folder without shards")
-    names, scales = _peek(shards[0].path, arg)
+    _, names, scales = peek_table(shards[0].path, arg)
     for shard in shards[1:]:
-        other_names, other_scales = _peek(shard.path, arg)
+        _, other_names, other_scales = peek_table(shard.path, arg)
         if other_names != names:
             check_feature_names(names, other_names, f"{arg} {shard.path}")
         check_same(scales, other_scales, f"{arg} {shard.path}", f"{shards[0].path.name}, the folder's first shard")
@@ -122,14 +132,22 @@ def open_table(path: str | Path, arg: str = "table") -> AnyTable:
 
 
 def _loose_shards(folder: Path, arg: str) -> list[Shard]:
-    return [Shard(f, _peek_rows(f, arg)) for f in sorted(folder.glob("*.npz"))]
+    """Every visible ``*.npz`` (a writer's temporaries start with a dot), sorted."""
+    paths = sorted(f for f in folder.glob("*.npz") if not f.name.startswith("."))
+    return [Shard(f, peek_table(f, arg)[0]) for f in paths]
 
 
 def _manifest_shards(folder: Path, arg: str) -> list[Shard]:
+    """The shards of a complete folder, in the order its sequences were planned."""
     manifest = read_manifest(folder, arg)
+    missing = [s for s in manifest["planned"] if s not in manifest["sequences"]]
+    if missing:
+        shown = ", ".join(repr(one_line(s)) for s in missing[:5]) + (", ..." if len(missing) > 5 else "")
+        raise InputError(f"{arg} {folder}: an interrupted features run: {len(missing)} of {len(manifest['planned'])} "
+                         f"sequences missing ({shown}); rerun the features command to complete the folder")
     shards = []
-    for seq in manifest["sequences"].values():
-        for name in seq:
+    for seq in manifest["planned"]:
+        for name in manifest["sequences"][seq]:
             info = manifest["shards"][name]
             path = folder / name
             if not path.is_file() or path.stat().st_size != info["bytes"]:
@@ -139,96 +157,130 @@ def _manifest_shards(folder: Path, arg: str) -> list[Shard]:
     return shards
 
 
-def _peek(path: Path, arg: str) -> tuple[list[str], Scales]:
-    """(feature names, scales) of a shard without reading its features."""
-    where = f"{arg} {path}"
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            names = z["feature_names"].tolist()
-            recorded = recorded_scales(z, where)
-    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError) as exc:
-        raise InputError(f"{where}: not a readable .npz feature table ({exc.__class__.__name__})") from None
-    return check_names(names, where), scales_for(names, recorded, where)
+# -- the manifest ---------------------------------------------------------------------------------
 
 
-def _peek_rows(path: Path, arg: str) -> int:
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return int(z["y"].shape[0])
-    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError) as exc:
-        raise InputError(f"{arg} {path}: not a readable .npz feature table ({exc.__class__.__name__})") from None
+def shard_stem(sequence: str) -> str:
+    """The file-name form of a sequence name, injective so that two sequences never share a shard:
+    letters, digits and ``_ - . ~`` stay (a leading dot is escaped: no hidden files), every other
+    character becomes %XX of its UTF-8 bytes, ``%`` itself too ("a b" -> "a%20b", "a_b" stays)."""
+    stem = urllib.parse.quote(sequence, safe="")
+    return "%2E" + stem[1:] if stem.startswith(".") else stem
 
 
-# -- writing -------------------------------------------------------------------------------------
+def shard_names(sequence: str, parts: int) -> list[str]:
+    return [f"{shard_stem(sequence)}-{part:03d}.npz" for part in range(parts)]
+
+
+def _is_count(v: Any, lo: int, hi: int) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi
+
+
+def _manifest_problem(m: Any) -> str | None:
+    """What makes ``m`` not a manifest this writer could have written, or None."""
+    if not isinstance(m, dict) or m.get("format") != FORMAT:
+        return f"not a {FORMAT} manifest"
+    if sorted(m) != sorted(MANIFEST_KEYS):
+        return f"its keys must be {', '.join(MANIFEST_KEYS)}"
+    planned, sequences, shards = m["planned"], m["sequences"], m["shards"]
+    if not isinstance(m["settings"], dict) or not isinstance(sequences, dict) or not isinstance(shards, dict):
+        return "settings, sequences and shards must be objects"
+    if not isinstance(planned, list) or not all(isinstance(s, str) for s in planned) or len(set(planned)) != len(planned):
+        return "planned must be a list of distinct sequence names"
+    if not set(sequences) <= set(planned):
+        return "a sequence it lists is not planned"
+    listed = []
+    for seq, names in sequences.items():
+        if not isinstance(names, list) or names != shard_names(seq, len(names)):
+            return f"sequence {one_line(seq)!r} does not list its shards {shard_stem(seq)}-000.npz, -001.npz, ... once each"
+        listed += names
+    if sorted(listed) != sorted(shards):
+        return "its shards are not those its sequences list, each once"
+    for name, info in shards.items():
+        if not (isinstance(info, dict) and sorted(info) == ["bytes", "rows"] and _is_count(info["rows"], 1, MAX_SHARD_ROWS)
+                and _is_count(info["bytes"], 1, MAX_SHARD_BYTES)):
+            return f"shard {one_line(name)!r} must have rows in 1..{MAX_SHARD_ROWS} and bytes in 1..{MAX_SHARD_BYTES}"
+    return None
 
 
 def read_manifest(folder: Path, arg: str) -> dict:
-    """The folder's manifest, checked for shape (every listed shard has integer rows and bytes)."""
+    """The folder's manifest, checked (``_manifest_problem``) before any of it is used."""
     path = folder / MANIFEST
-    try:
-        m = json.loads(path.read_text(encoding="utf-8"))
-        ok = (isinstance(m, dict) and m.get("format") == FORMAT and isinstance(m.get("sequences"), dict)
-              and isinstance(m.get("shards"), dict) and isinstance(m.get("settings"), dict)
-              and all(isinstance(v, list) and all(isinstance(n, str) and n in m["shards"] for n in v)
-                      for v in m["sequences"].values())
-              and all(isinstance(i, dict) and isinstance(i.get("rows"), int) and isinstance(i.get("bytes"), int)
-                      and "/" not in n and n.endswith(".npz") for n, i in m["shards"].items()))
-    except (OSError, UnicodeDecodeError, ValueError):
-        ok = False
-    if not ok:
-        raise InputError(f"{arg} {path}: not a {FORMAT} manifest")
+    where = f"{arg} {path}"
+    m = read_json(path, where, "table-folder manifest", MAX_MANIFEST_BYTES, MAX_MANIFEST_DEPTH)
+    problem = _manifest_problem(m)
+    if problem:
+        raise InputError(f"{where}: {problem}")
     return m
 
 
 class ShardWriter:
-    """Writes a table folder sequence by sequence; ``settings`` (what decides the content) must match a
-    folder being resumed."""
+    """Writes a table folder sequence by sequence. ``settings`` (what decides the content) must match a
+    folder being resumed; ``sequences``: every sequence the run will write, recorded as planned before
+    the first is written, so that the folder reads as complete only once all are (a resumed run may
+    plan more: the folder then needs those too)."""
 
-    def __init__(self, folder: Path, settings: dict, max_rows: int = DEFAULT_MAX_ROWS, arg: str = "--out"):
+    def __init__(self, folder: Path, settings: dict, sequences: Sequence[str], max_rows: int = DEFAULT_MAX_ROWS,
+                 arg: str = "--out"):
         self.folder, self.settings, self.max_rows, self.arg = Path(folder), settings, max_rows, arg
-        self.manifest = {"format": FORMAT, "settings": settings, "sequences": {}, "shards": {}}
+        self.manifest: dict = {"format": FORMAT, "settings": settings, "planned": [], "sequences": {}, "shards": {}}
         if (self.folder / MANIFEST).is_file():
             old = read_manifest(self.folder, arg)
             if old["settings"] != settings:
                 raise InputError(f"{arg} {self.folder}: holds shards built with other settings "
                                  f"({_difference(old['settings'], settings)}); give another folder")
+            self.manifest["planned"] = old["planned"]
             self.manifest["sequences"] = {s: v for s, v in old["sequences"].items() if self._intact(old, v)}
             self.manifest["shards"] = {n: old["shards"][n] for v in self.manifest["sequences"].values() for n in v}
+        self.manifest["planned"] = list(dict.fromkeys([*self.manifest["planned"], *sequences]))
+        _check_distinct_on_disk(self.manifest["planned"], f"{arg} {self.folder}")
+        self._save()
 
     def _intact(self, manifest: dict, names: list[str]) -> bool:
         return all((self.folder / n).is_file() and (self.folder / n).stat().st_size == manifest["shards"][n]["bytes"]
                    for n in names)
+
+    def _save(self) -> None:
+        write_text_atomic(self.folder / MANIFEST, json.dumps(self.manifest, indent=1, sort_keys=True) + "\n")
 
     def complete(self, sequence: str) -> bool:
         return sequence in self.manifest["sequences"]
 
     def write(self, sequence: str, tables: Iterable[FeatureTable]) -> int:
         """The sequence's per-scan tables as shards of at most ``max_rows`` rows (cut between scans),
-        then the manifest; returns the rows written."""
-        names, pending, rows, part = [], [], 0, 0
+        then the manifest; returns the rows written. Only planned sequences are written."""
+        if sequence not in self.manifest["planned"]:
+            raise ValueError(f"sequence {sequence!r} was not planned for {self.folder}")
+        names, pending, rows = [], [], 0
         for table in tables:
             if pending and rows + len(table) > self.max_rows:
-                names.append(self._flush(sequence, part, pending))
-                part, pending, rows = part + 1, [], 0
+                names.append(self._flush(sequence, len(names), pending))
+                pending, rows = [], 0
             if len(table):
                 pending.append(table)
                 rows += len(table)
         if pending:
-            names.append(self._flush(sequence, part, pending))
+            names.append(self._flush(sequence, len(names), pending))
         self.manifest["sequences"][sequence] = names
-        write_text_atomic(self.folder / MANIFEST, json.dumps(self.manifest, indent=1, sort_keys=True) + "\n")
+        self._save()
         return sum(self.manifest["shards"][n]["rows"] for n in names)
 
     def _flush(self, sequence: str, part: int, tables: list[FeatureTable]) -> str:
-        name = f"{_safe(sequence)}-{part:03d}.npz"
+        name = shard_names(sequence, part + 1)[part]
         table = FeatureTable.concat(tables)
         save_table(table, self.folder / name)
         self.manifest["shards"][name] = {"rows": len(table), "bytes": (self.folder / name).stat().st_size}
         return name
 
 
-def _safe(sequence: str) -> str:
-    return "".join(c if c.isalnum() or c in "._-" else "_" for c in sequence) or "all"
+def _check_distinct_on_disk(sequences: Sequence[str], where: str) -> None:
+    """Refuse two sequences whose shard names differ only in case: one file on a case-insensitive file system."""
+    seen: dict[str, str] = {}
+    for seq in sequences:
+        other = seen.setdefault(shard_stem(seq).casefold(), seq)
+        if other != seq:
+            raise InputError(f"{where}: sequences {one_line(other)!r} and {one_line(seq)!r} differ only in case, so "
+                             "their shards would be one file on a case-insensitive file system; rename one")
 
 
 def _difference(old: dict, new: dict) -> str:

@@ -4,7 +4,7 @@ A table is an ``.npz`` with:
   X             float32 [n, d]   one row per valid polar-grid cell
   y             int8    [n]      1 = traversable, 0 = not
   feature_names str     [d]      names in column order (see features.FEATURE_SETS)
-  frame_id      str     [n]      which scan the cell came from
+  frame_id      str     [n]      which scan the cell came from (integers are read as their decimal strings)
   cell_id       int32   [n]      flat cell index in the grid (sector * rings + ring)
 and, where the features use an intensity channel, the full scales they were divided by
 (data/intensity.py):
@@ -14,18 +14,19 @@ and, where the features use an intensity channel, the full scales they were divi
 
 from __future__ import annotations
 
+import contextlib
 import os
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import numpy as np
 
 from ..atomic import atomic_path
 from ..errors import InputError
-from ..names import check_names
-from .intensity import Scales, scales_for
+from ..names import MAX_FEATURES, MAX_NAME_LENGTH, check_names
+from .intensity import CHANNELS, Scales, scales_for
 
 REQUIRED = ("X", "y", "feature_names", "frame_id", "cell_id")
 
@@ -100,17 +101,27 @@ def save_table(table: FeatureTable, path: str | os.PathLike) -> None:
             )
 
 
-# What each array may hold (numpy dtype kinds): X real numbers, y integers or booleans, the rest as written.
-KINDS = {"X": "fiu", "y": "biu", "feature_names": "U", "frame_id": "U", "cell_id": "iu"}
+# What each array may hold (numpy dtype kinds): X real numbers, y integers or booleans, frame ids strings
+# or integers (read as their decimal strings), names strings, scales floats.
+KINDS = {"X": "fiu", "y": "biu", "feature_names": "U", "frame_id": "Uiu", "cell_id": "iu",
+         "intensity_channels": "U", "intensity_scales": "f"}
+OPTIONAL = ("intensity_channels", "intensity_scales")
 MAX_TEXT = 1024  # characters of one frame id
 MAX_BYTES = 8 * 2**30  # all arrays together, decompressed: a third of a 24 GB machine
 
+Headers = dict[str, tuple[tuple[int, ...], np.dtype]]
 
-def _headers(z: np.lib.npyio.NpzFile, where: str) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
-    """Shape and dtype of every required array from its .npy header, before any data is read
-    (a 1 KB file can declare terabytes; a string X would only fail deep inside training)."""
-    out = {}
-    for key in REQUIRED:
+
+def _headers(z: np.lib.npyio.NpzFile, where: str) -> Headers:
+    """Shape and dtype of every array the loader reads, from its .npy header, checked before any data
+    is read: a 1 KB file can declare terabytes in any member, and a string X would only fail deep
+    inside training. Shapes must agree: X [n, d], y / frame_id / cell_id [n], feature_names [d] of at
+    most MAX_FEATURES names of MAX_NAME_LENGTH characters, intensity_channels / _scales one per channel."""
+    out: Headers = {}
+    members = z.zip.namelist()
+    for key in REQUIRED + OPTIONAL:
+        if f"{key}.npy" not in members:
+            continue
         with z.zip.open(f"{key}.npy") as fh:
             version = np.lib.format.read_magic(fh)
             read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
@@ -121,8 +132,19 @@ def _headers(z: np.lib.npyio.NpzFile, where: str) -> dict[str, tuple[tuple[int, 
     total = sum(int(np.prod(shape, dtype=np.float64)) * dtype.itemsize for shape, dtype in out.values())
     if total > MAX_BYTES:
         raise InputError(f"{where}: its arrays take {total / 2**30:.1f} GiB (at most {MAX_BYTES >> 30})")
+    x, names = out["X"][0], out["feature_names"][0]
+    if len(x) != 2 or len(names) != 1 or x[1] != names[0]:
+        raise InputError(f"{where}: X has shape {x} but {names} feature names")
+    if names[0] > MAX_FEATURES or out["feature_names"][1].itemsize > 4 * MAX_NAME_LENGTH:
+        raise InputError(f"{where}: more than {MAX_FEATURES} feature names or names longer than {MAX_NAME_LENGTH} "
+                         "characters")
+    if any(out[k][0] != (x[0],) for k in ("y", "frame_id", "cell_id")):
+        raise InputError(f"{where}: y/frame_id/cell_id must have {x[0]} rows")
     if out["frame_id"][1].itemsize > 4 * MAX_TEXT:
         raise InputError(f"{where}: frame ids longer than {MAX_TEXT} characters")
+    if any(k in out and (len(out[k][0]) > 1 or int(np.prod(out[k][0])) > len(CHANNELS)) for k in OPTIONAL):
+        raise InputError(f"{where}: intensity_channels and intensity_scales must be matching 1-D lists of at most "
+                         f"{len(CHANNELS)} channels")
     return out
 
 
@@ -131,9 +153,9 @@ def _kind_words(kinds: str) -> str:
     return " or ".join(dict.fromkeys(words[k] for k in kinds))
 
 
-def load_table(path: str | os.PathLike, arg: str = "table", min_rows: int = 1) -> FeatureTable:
-    """Read and validate a table; every problem is an InputError naming the file. A table with
-    fewer than ``min_rows`` rows is refused before any work is done on it."""
+@contextlib.contextmanager
+def _archive(path: str | os.PathLike, arg: str) -> Iterator[tuple[np.lib.npyio.NpzFile, Headers, str]]:
+    """The open table archive with its checked headers; every problem is an InputError naming the file."""
     p = Path(path)
     where = f"{arg} {p}"
     if not p.is_file():
@@ -146,21 +168,32 @@ def load_table(path: str | os.PathLike, arg: str = "table", min_rows: int = 1) -
             missing = [k for k in REQUIRED if f"{k}.npy" not in z.zip.namelist()]
             if missing:
                 raise InputError(f"{where}: not a feature table (missing {', '.join(missing)})")
-            _headers(z, where)
-            X, y = z["X"], z["y"]
-            names = z["feature_names"].tolist()
-            frame_id, cell_id = z["frame_id"], z["cell_id"]
-            recorded = recorded_scales(z, where)
+            yield z, _headers(z, where), where
     except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError, RuntimeError) as exc:
         raise InputError(f"{where}: not a readable .npz feature table ({exc.__class__.__name__})") from None
-    if X.ndim != 2 or np.ndim(names) != 1 or X.shape[1] != len(names):
-        raise InputError(f"{where}: X has shape {X.shape} but {np.shape(names)} feature names")
-    check_names(names, where)
-    n = X.shape[0]
-    if y.shape != (n,) or frame_id.shape != (n,) or cell_id.shape != (n,):
-        raise InputError(f"{where}: y/frame_id/cell_id must have {n} rows")
-    if n < min_rows:
-        raise InputError(f"{where}: the table is empty" if n == 0 else f"{where}: {n} rows, fewer than {min_rows}")
+
+
+def _names_and_scales(z: np.lib.npyio.NpzFile, where: str) -> tuple[list[str], Scales]:
+    names = check_names(z["feature_names"].tolist(), where)
+    return names, scales_for(names, recorded_scales(z, where), where)
+
+
+def peek_table(path: str | os.PathLike, arg: str = "table") -> tuple[int, list[str], Scales]:
+    """(rows, feature names, intensity scales) of a table, from its headers and small members only."""
+    with _archive(path, arg) as (z, headers, where):
+        names, scales = _names_and_scales(z, where)
+        return headers["y"][0][0], names, scales
+
+
+def load_table(path: str | os.PathLike, arg: str = "table", min_rows: int = 1) -> FeatureTable:
+    """Read and validate a table; every problem is an InputError naming the file. A table with
+    fewer than ``min_rows`` rows is refused before any work is done on it."""
+    with _archive(path, arg) as (z, headers, where):
+        n = headers["X"][0][0]
+        if n < min_rows:
+            raise InputError(f"{where}: the table is empty" if n == 0 else f"{where}: {n} rows, fewer than {min_rows}")
+        names, scales = _names_and_scales(z, where)
+        X, y, frame_id, cell_id = z["X"], z["y"], z["frame_id"], z["cell_id"]
     if n and not np.isfinite(X).all():
         raise InputError(f"{where}: X contains NaN or Inf")
     if n and not np.isin(y, (0, 1)).all():
@@ -172,7 +205,7 @@ def load_table(path: str | os.PathLike, arg: str = "table", min_rows: int = 1) -
     if np.issubdtype(cell_id.dtype, np.integer) and n and (cell_id.min() < 0 or cell_id.max() > np.iinfo(np.int32).max):
         raise InputError(f"{where}: cell_id must be in 0..{np.iinfo(np.int32).max}")
     return FeatureTable(X32, y.astype(np.int8, copy=False), names, frame_id.astype(str, copy=False),
-                        cell_id.astype(np.int32, copy=False), scales_for(names, recorded, where))
+                        cell_id.astype(np.int32, copy=False), scales)
 
 
 def recorded_scales(z, where: str) -> dict[str, float]:

@@ -39,6 +39,7 @@ import numpy as np
 from ..atomic import write_text_atomic
 from ..data.intensity import MAX_SCALE, MIN_SCALE, channels_of, scale_ok
 from ..errors import InputError
+from ..data.jsonfile import check_depth, read_json
 from ..model.limits import F32_MAX, MAX_EDGES
 from ..names import name_problem
 from . import expr as grammar
@@ -262,24 +263,16 @@ class IR:
 
     @classmethod
     def from_json(cls, path: str | os.PathLike, arg: str = "--lite", parent: Extrapolation | None = None) -> "IR":
-        p = Path(path)
-        if not p.is_file():
-            raise InputError(f"{arg} {p}: no such file")
-        try:
-            if p.stat().st_size > MAX_BYTES:
-                raise InputError(f"{arg} {p}: larger than {MAX_BYTES >> 20} MiB, not an IR manifest")
-            data = json.loads(p.read_text(encoding="utf-8"), parse_constant=_reject_constant)
-        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
-            why = "nested too deeply" if isinstance(exc, RecursionError) else exc
-            raise InputError(f"{arg} {p}: not a readable JSON IR manifest ({why})") from None
-        return cls.from_dict(data, source=f"{arg} {p}", parent=parent)
+        where = f"{arg} {Path(path)}"
+        data = read_json(path, where, "IR manifest", MAX_BYTES, MAX_JSON_DEPTH)
+        return cls.from_dict(data, source=where, parent=parent)
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "IR", parent: Extrapolation | None = None) -> "IR":
         """Build and validate; any schema problem is an InputError naming ``source``. A format-1/2
         lite manifest is migrated with ``parent`` (its model's domain and base scales), or refused."""
         try:
-            _check_depth(data)
+            check_depth(data, MAX_JSON_DEPTH)
             ir, legacy = _parse(data)
             if legacy and parent is not None:
                 ir = migrate(ir, parent)
@@ -313,22 +306,6 @@ class IR:
         """Node counts per layer boundary: the model's widths, with one margin node last in margin form."""
         w = tuple(self.model.widths)
         return w[:-1] + (1,) if self.margin else w
-
-
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"non-finite number {name} in manifest")
-
-
-def _check_depth(data: Any) -> None:
-    """No container nested deeper than MAX_JSON_DEPTH (the schema needs 6), checked without recursion."""
-    stack = [(data, 1)]
-    while stack:
-        node, depth = stack.pop()
-        if isinstance(node, (dict, list)):
-            if depth > MAX_JSON_DEPTH:
-                raise ValueError(f"nested deeper than {MAX_JSON_DEPTH} levels")
-            stack.extend((v, depth + 1) for v in (node.values() if isinstance(node, dict) else node)
-                         if isinstance(v, (dict, list)))
 
 
 def _label(v: Any, what: str) -> str:
