@@ -15,7 +15,7 @@ import zipfile
 import numpy as np
 import pytest
 import torch
-from _hostile import cli, refused, rewrite_checkpoint, tree, write_model_and_lite, write_recipe, write_table
+from _hostile import cli, refused, rewrite_checkpoint, tree, write_model_and_lite, write_recipe, write_scans, write_table
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -66,6 +66,7 @@ def test_checkpoint_with_nan_weights_or_zero_std_is_one_line(tmp_path, files, st
     (None, {"layers.1.scale_sp": torch.full((3, 2), float("-inf"))}, "NaN or Inf"),
     ({"deployment": {"threshold": 1e300}}, None, "threshold 1e[+]300 is not a finite number inside the float32"),
     ({"deployment": {"threshold": "0"}}, None, "threshold '0' is not a finite number"),
+    ({"deployment": {"threshold": 3e38}}, None, "threshold 3e[+]38 is not a float32 value"),
     ({"deployment": []}, None, "deployment metadata is not an object"),
 ])
 def test_checkpoint_metadata_and_values_are_checked_before_anything_is_built(tmp_path, files, meta, state, needle):
@@ -75,6 +76,22 @@ def test_checkpoint_metadata_and_values_are_checked_before_anything_is_built(tmp
     with pytest.raises(InputError, match=needle) as exc:
         load_checkpoint(tmp_path / "model.pt")
     assert time.process_time() - t0 < 5 and str(tmp_path / "model.pt") in str(exc.value)
+
+
+@pytest.mark.parametrize("verb", ["export", "evaluate", "map"])
+def test_threshold_that_is_not_a_float32_value_is_refused_naming_the_model(tmp_path, files, verb):
+    """export said "manifest: threshold ... not a float32 value" for a .pt, without its path; evaluate
+    and map used the same file. Now all three refuse it on loading, naming --model and the file."""
+    _copy(files, tmp_path, "model.pt", "t.npz")
+    rewrite_checkpoint(tmp_path / "model.pt", meta={"deployment": {"threshold": 3e38}})
+    argv = {"export": ["export", "--target", "c", "--form", "spline", "--model", "model.pt", "--out", "gen"],
+            "evaluate": ["evaluate", "--test", "t.npz", "--models", "model.pt"],
+            "map": ["map", "--dataset", "semantickitti", "--root", "scans", "--model", "model.pt", "--out", "m"]}[verb]
+    if verb == "map":
+        write_scans(tmp_path / "scans", n=1)
+    before = tree(tmp_path)
+    flag = "--models" if verb == "evaluate" else "--model"
+    refused(cli(tmp_path, *argv), f"{flag} model.pt: its threshold 3e+38 is not a float32 value", tmp_path, before)
 
 
 def test_tiny_std_that_float32_cannot_invert_is_one_line(tmp_path, files):

@@ -57,6 +57,8 @@ CLI_CASES = {  # the failures seen in the field: each once through the CLI
     "inverted domain": (_set_edge(domain=[5.0, -5.0]), "edge (1, 0): domain"),
     "huge grid": (lambda d: d["layers"][0]["grids"].__setitem__(0, [float(i) for i in range(400_000)]), "knots"),
     "deep nesting": (_deep, "nested"),
+    "threshold 3e38": (lambda d: d.update(deployment={"threshold": 3e38}),
+                       "invalid IR manifest: deployment.threshold 3e+38 is not a float32 value"),
 }
 
 

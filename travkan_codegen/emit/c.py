@@ -16,6 +16,7 @@ from .. import __version__
 from ..errors import InputError
 from ..ir import reference
 from ..ir.manifest import DEFAULT_OOD, IR
+from ..model.deployment import threshold_problem
 from . import literals
 from .env import FLAGS_PARITY, PRECISION, check_c_identifier, render
 from .plan import LayerPlan, input_symbol, plan
@@ -215,8 +216,9 @@ def threshold_context(ir: IR) -> dict:
     """NAME_THRESHOLD as a float32 literal: train stores float32-representable thresholds, and another
     is refused, since a float and a double comparison of a float margin could then disagree."""
     t = float(ir.threshold)
-    if float(np.float32(t)) != t:
-        raise InputError(f"manifest: threshold {t!r} is not a float32 value (train writes float32 thresholds)")
+    problem = threshold_problem(t)
+    if problem:  # a manifest or model file was refused on reading; this is an IR built in memory
+        raise InputError(f"manifest: threshold {t!r} {problem}")
     return {"threshold_f32": literals.c_float(t, "f32")}
 
 

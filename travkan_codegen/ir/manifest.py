@@ -40,6 +40,7 @@ from ..atomic import write_text_atomic
 from ..data.intensity import MAX_SCALE, MIN_SCALE, channels_of, scale_ok
 from ..errors import InputError
 from ..data.jsonfile import check_depth, read_json
+from ..model.deployment import threshold_problem
 from ..model.limits import F32_MAX, MAX_EDGES
 from ..names import name_problem
 from . import expr as grammar
@@ -535,9 +536,9 @@ def _validate_normalization(nrm: Normalization, d: int) -> str | None:
 
 def _validate_deployment(ir: "IR") -> str | None:
     """The threshold and each intensity scale's reciprocal are float32 constants in the generated code."""
-    if not (math.isfinite(ir.threshold) and abs(ir.threshold) <= F32_MAX
-            and float(np.float32(ir.threshold)) == ir.threshold):  # the code compares a float margin with it
-        return f"deployment.threshold {ir.threshold!r} is not a float32 value (train writes float32 thresholds)"
+    problem = threshold_problem(ir.threshold)
+    if problem:
+        return f"deployment.threshold {ir.threshold!r} {problem}"
     used = channels_of(ir.model.feature_names)
     if sorted(ir.intensity_scales) != sorted(used) and ir.intensity_scales:
         return f"deployment.intensity_scales must name the channels {used} the features use"

@@ -12,11 +12,24 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
+import numpy as np
+
 from ..data.intensity import Scales, check_same, scales_for
 from ..errors import InputError
 from .limits import F32_MAX
 
 KEYS = ("intensity_scales", "threshold", "operating_point")
+
+
+def threshold_problem(t: Any) -> str | None:
+    """Why ``t`` cannot be a model's operating threshold, or None. The generated C compares the float
+    margin with a float32 constant: the threshold must be a float32 value (train writes those), else
+    a float and a double comparison of one margin could disagree. Model files and manifests alike."""
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or abs(t) > F32_MAX:
+        return "is not a finite number inside the float32 range"
+    if float(np.float32(t)) != float(t):
+        return "is not a float32 value (train writes float32 thresholds)"
+    return None
 
 
 def model_scales(model: Any) -> Scales:
@@ -51,9 +64,9 @@ def set_deployment(model: Any, meta: Mapping[str, Any] | None, where: str) -> No
         raise InputError(f"{where}: its deployment metadata is not an object")
     meta = dict(meta or {})
     threshold = meta.get("threshold", 0.0)
-    if (isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not math.isfinite(threshold)
-            or abs(threshold) > F32_MAX):  # the generated code holds it as a float32 constant
-        raise InputError(f"{where}: its threshold {threshold!r} is not a finite number inside the float32 range")
+    problem = threshold_problem(threshold)
+    if problem:
+        raise InputError(f"{where}: its threshold {threshold!r} {problem}")
     scales = meta.get("intensity_scales")
     if scales is not None and not isinstance(scales, dict):
         raise InputError(f"{where}: its intensity_scales is not an object")
