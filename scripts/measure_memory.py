@@ -4,7 +4,8 @@ Runs the command, samples its process tree every 50 ms from /proc (Linux) and pr
 object: the peak of the tree's summed RSS and PSS (PSS shares a page among the processes mapping
 it, so it does not count the libraries every spawned worker maps twice), the peak RSS of the largest
 worker (sampled) and of the largest process (exact: getrusage of the waited-for tree, the figure
-/usr/bin/time -v prints), how many processes ran, the exit code and the wall time:
+/usr/bin/time -v prints), how many processes ran, the exit code, the wall time and the CPU time of
+the whole tree (user + system; on a shared machine the steadier figure):
 
     .venv/bin/python scripts/measure_memory.py -- .venv/bin/travkan-codegen map --jobs 4 ...
 
@@ -99,8 +100,9 @@ def main() -> int:
         peak["worker_rss_mb"] = max([peak["worker_rss_mb"], *(v / 1024 for v in workers)])
         time.sleep(INTERVAL)
     wall = time.perf_counter() - t0
-    main_peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    print(json.dumps({"rc": proc.returncode, "wall_s": round(wall, 2), "largest_rss_mb": round(main_peak, 1),
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    print(json.dumps({"rc": proc.returncode, "wall_s": round(wall, 2), "cpu_s": round(usage.ru_utime + usage.ru_stime, 2),
+                      "largest_rss_mb": round(usage.ru_maxrss / 1024, 1),
                       **{k: round(v, 1) for k, v in peak.items()}, "processes": len(seen)}))
     return proc.returncode
 

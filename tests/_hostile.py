@@ -152,3 +152,4 @@ def unwritable(tmp_path: Path) -> Path:
         folder.chmod(0o555)
         return folder
     return Path("/proc/self")
+

@@ -7,12 +7,17 @@ folders replaced as a whole (``whole``). Only when the verb's work succeeded are
 place; on any error the temporaries are removed and the targets are untouched. A folder is
 replaced as a whole only if it is absent, empty or an earlier output of the same verb (its marker
 file); anything else is refused, so a typo cannot delete a user's data.
+
+A temporary's name holds its process id (``.NAME.tkstage<pid>-...``): a verb killed before it could
+remove its temporaries (kill -9) leaves them behind, and the next verb that stages the same target
+removes those whose process is gone.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -22,6 +27,38 @@ from typing import Iterator
 from .errors import InputError
 
 KINDS = ("file", "into", "whole")
+STAGE_TAG = ".tkstage"
+
+
+def _stage_prefix(name: str, what: str = "") -> str:
+    return f".{name}{STAGE_TAG}{os.getpid()}-{what}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(folder: Path, name: str) -> None:
+    """Remove the temporaries of target ``name`` in ``folder`` that a killed process left (its pid is gone)."""
+    pattern = re.compile(rf"\.{re.escape(name)}{re.escape(STAGE_TAG)}(\d+)-")
+    try:
+        entries = list(folder.iterdir())
+    except OSError:
+        return
+    for entry in entries:
+        m = pattern.match(entry.name)
+        if m and int(m.group(1)) != os.getpid() and not _alive(int(m.group(1))):
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry, ignore_errors=True)
+            else:
+                with contextlib.suppress(OSError):
+                    entry.unlink()
 
 
 def _why(exc: OSError) -> str:
@@ -85,12 +122,13 @@ class Staging:
     def _add(self, kind: str, target: str | os.PathLike, arg: str) -> Path:
         target = Path(target)
         anc = _existing_ancestor(target)
+        remove_stale_temporaries(anc, target.name)
         try:
             if kind == "file":
-                fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix or ".tmp", dir=anc)
+                fd, tmp = tempfile.mkstemp(prefix=_stage_prefix(target.name), suffix=target.suffix or ".tmp", dir=anc)
                 os.close(fd)
             else:
-                tmp = tempfile.mkdtemp(prefix=f".{target.name}.", dir=anc)
+                tmp = tempfile.mkdtemp(prefix=_stage_prefix(target.name), dir=anc)
         except OSError as exc:
             raise InputError(f"{arg} {target}: cannot write in {anc} ({_why(exc)})") from None
         self.entries.append(_Entry(kind, target, Path(tmp), arg))
@@ -131,7 +169,7 @@ class Staging:
                 dst.parent.mkdir(parents=True, exist_ok=True)
                 os.chmod(src, (0o777 if src.is_dir() else 0o666) & ~umask)  # mkstemp/mkdtemp made it private
                 if e.kind == "whole" and dst.exists():
-                    old = Path(tempfile.mkdtemp(prefix=f".{dst.name}.old.", dir=dst.parent))
+                    old = Path(tempfile.mkdtemp(prefix=_stage_prefix(dst.name, "old-"), dir=dst.parent))
                     os.replace(dst, old / dst.name)
                     os.replace(src, dst)
                     shutil.rmtree(old, ignore_errors=True)

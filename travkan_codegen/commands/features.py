@@ -13,8 +13,8 @@ from tqdm import tqdm
 
 from ..atomic import check_output, staged
 from ..data.cluster import check_address, session
-from ..data.dataset import (SPLITS, BuildSettings, build_tables, check_build_scales, file_sequence, iter_file_tables,
-                            split_parts, split_tables)
+from ..data.dataset import (SPLITS, WORKER_BYTES, BuildSettings, build_tables, check_build_scales, file_sequence,
+                            iter_file_tables, split_parts, split_tables)
 from ..data.features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, EIGEN_CONVENTIONS, FEATURE_SETS
 from ..data.grid import GridError, PolarGrid
 from ..data.intensity import check_scale, describe
@@ -22,8 +22,9 @@ from ..data.labels import TERRAIN_POLICIES
 from ..data.readers import DATASETS, NAMED_CHANNELS, ReaderOptions, ScanFile, list_scan_files
 from ..data.shards import DEFAULT_MAX_ROWS, ShardWriter
 from ..data.table import FeatureTable, save_table
-from ..errors import InputError, check_count
+from ..errors import InputError
 from ..progress import progress_bar
+from ..workers import check_jobs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -51,7 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "or a folder DIR/ of shards (tables larger than memory; resumable)")
     p.add_argument("--shard-rows", type=int, default=DEFAULT_MAX_ROWS,
                    help=f"--out DIR/: cut a sequence into shards of at most this many cells (default {DEFAULT_MAX_ROWS})")
-    add_worker_arguments(p, "worker processes across scan files (default 1)")
+    add_worker_arguments(p, "worker processes across scan files (default 1; bounded by the memory available at "
+                         "128 MiB a worker)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=run)
 
@@ -64,8 +66,9 @@ def add_worker_arguments(p: argparse.ArgumentParser, jobs_help: str) -> None:
                    "the workers read --root by the same path; pip install 'travkan-codegen[cluster]')")
 
 
-def check_workers(args: argparse.Namespace) -> None:
-    check_count(args.jobs, "--jobs")
+def check_workers(args: argparse.Namespace, worker_bytes: int) -> None:
+    """--jobs within count and memory (``worker_bytes`` a worker), or --scheduler instead."""
+    check_jobs(args.jobs, "--jobs", worker_bytes)
     if args.scheduler is not None and args.jobs != 1:
         raise InputError("--jobs/--scheduler: give one (the cluster's workers are the jobs)")
 
@@ -168,7 +171,7 @@ def warn_domain(monitor, shares: dict[str, float]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_workers(args)
+    check_workers(args, WORKER_BYTES)
     if args.scheduler is not None:
         check_address(args.scheduler)  # a malformed address before any scan is listed
     if is_folder_out(args.out):

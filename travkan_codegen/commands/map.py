@@ -41,7 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="map scans at another intensity scale than the model was trained at (both scales right: "
                    "the features are channel / scale in [0, 1] for both sensors)")
     add_grid_arguments(p)
-    add_worker_arguments(p, "worker processes (default 1)")
+    add_worker_arguments(p, "worker processes drawing the pictures (default 1; about 200 MB each, and --jobs is "
+                         "bounded by the memory available at 256 MiB a worker)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=run)
 
@@ -71,11 +72,11 @@ def _report(summary: dict, out: Path, seconds: float) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..maps.predict import ModelSpec
     from ..ir.monitor import warning as domain_warning
-    from ..maps.run import MapSettings, check_out, run_map
+    from ..maps.run import WORKER_BYTES, MapSettings, check_out, run_map
 
     if args.every < 1:
         raise InputError(f"--every {args.every}: must be at least 1")
-    check_workers(args)
+    check_workers(args, WORKER_BYTES)
     if args.scheduler is not None:
         check_address(args.scheduler)
     if args.model is not None and args.lite is not None:

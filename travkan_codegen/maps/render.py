@@ -80,8 +80,9 @@ def error_colours(decision: np.ndarray, truth: np.ndarray) -> np.ndarray:
 
 
 def raster(cell_rgba: np.ndarray, grid: PolarGrid, px: int) -> np.ndarray:
-    """The px-square RGBA picture of per-cell colours."""
-    table = np.concatenate([np.asarray([OUTSIDE]), cell_rgba])
+    """The px-square RGBA picture (uint8 [px, px, 4]) of per-cell colours. Bytes, as matplotlib would
+    make them (x * 255, truncated: the same pixels), a quarter of a float64 picture's 16 MB."""
+    table = (np.concatenate([np.asarray([OUTSIDE]), cell_rgba]) * 255).astype(np.uint8)
     return table[pixel_cells(grid, px) + 1]
 
 
@@ -126,6 +127,15 @@ def _draw_panel(ax, picture: np.ndarray, grid: PolarGrid, title: str, labels: bo
     ax.set_title(title, fontsize=11 if labels else 7)
 
 
+def _save(fig, path: Path) -> None:
+    """Write the PNG, then drop the figure's pixel buffers (its axes' images and the Agg renderer): a
+    Figure is a reference cycle, so without this each one's ~30 MB waits for the cyclic collector,
+    and a map process grew by that much a scan (a full collection there costs 0.15 s)."""
+    fig.savefig(path, dpi=DPI, format="png")
+    fig.clear()
+    fig.canvas.__dict__.pop("renderer", None)
+
+
 def _figure(width: int, height: int):
     from matplotlib.figure import Figure
 
@@ -154,7 +164,7 @@ def scan_figure(path: Path, grid: PolarGrid, title: str, panels: Sequence[tuple[
                     Patch(color=FALSE_OBSTACLE, label="called obstacle, is traversable")]
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False, fontsize=9)
     fig.suptitle(title, fontsize=12)
-    fig.savefig(path, dpi=DPI, format="png")
+    _save(fig, path)
 
 
 def overview_figure(path: Path, grid: PolarGrid, title: str, thumbs: Sequence[tuple[str, np.ndarray]],
@@ -187,4 +197,4 @@ def overview_figure(path: Path, grid: PolarGrid, title: str, thumbs: Sequence[tu
     ax.set_ylim(0, 100)
     ax.legend(fontsize=8, loc="upper right")
     fig.suptitle(title, fontsize=12)
-    fig.savefig(path, dpi=DPI, format="png")
+    _save(fig, path)

@@ -1,20 +1,20 @@
 """Map a recording: per scan a PNG and an .npz, one overview, a summary.json; all into a fresh
 folder that replaces ``--out`` only once every scan is done (a failure leaves ``--out`` as it was).
 
-The main process reads the scans in order (one in memory at a time per worker in flight) and, with
-the C backend, runs the compiled extractor and model on each; the Python path, the comparison and
-the pictures run in a process pool (``jobs``) whose workers load the model once.
+The main process reads the scans in order and runs the model on each (the Python path, and with the
+C backend the compiled extractor and model beside it); with ``jobs`` > 1 a pool of workers draws
+and writes each scan's files (``outputs.write_scan``), so a worker holds no model (at most 2 * jobs
+scans' per-cell arrays are in flight). On a Dask cluster (``client``) each task maps a whole scan.
 """
 
 from __future__ import annotations
 
 import json
-import multiprocessing
 import os
 import re
 import tempfile
 from collections import deque
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
@@ -23,13 +23,15 @@ import numpy as np
 
 from ..atomic import check_output, staged
 from ..data.cluster import ordered
-from ..data.features import usable_points
+from ..data.features import dropped_warning, usable_points
 from ..data.grid import PolarGrid
 from ..data.labels import cell_labels
 from ..data.readers import ScanFile, iter_scan_file
 from ..data.scan import Scan
 from ..errors import InputError
+from ..workers import worker_pool
 from . import render
+from .outputs import ScanOutput, write_scan
 from .predict import CBackend, ModelSpec, Predictor, sigmoid
 
 SUMMARY = "summary.json"
@@ -69,9 +71,9 @@ def _cell_array(n_cells: int, ids: np.ndarray, values: np.ndarray, fill) -> np.n
     return out
 
 
-def map_scan(scan: Scan, settings: MapSettings, predictor: Predictor, out: Path,
-             c_cells: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
-    """Write ``<stem>.npz`` and ``<stem>.png`` for one scan; return its summary row."""
+def scan_output(scan: Scan, settings: MapSettings, predictor: Predictor,
+                c_cells: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[ScanOutput, dict]:
+    """One scan's files to write (``outputs.write_scan``) and its summary row."""
     grid = settings.grid
     ids, margin, binning, outside = predictor.cells(scan, grid)
     threshold = predictor.threshold
@@ -98,10 +100,11 @@ def map_scan(scan: Scan, settings: MapSettings, predictor: Predictor, out: Path,
     arrays.update(cell_id=ids.astype(np.int32), prob=prob, decision=decision, out_of_domain=cell_outside[ids])
     cell_prob = _cell_array(grid.n_cells, ids, prob.astype(np.float64), np.nan)
     cell_prob[cell_outside] = np.nan  # painted in the unknown colour
-    panels = [(f"P(traversable), {'generated C' if c_cells is not None else 'Python'}", render.prob_colours(cell_prob))]
     n_out = int(cell_outside[ids].sum())
     row.update(valid_cells=int(ids.size), traversable_cells=int(decision.sum()), out_of_domain_cells=n_out,
                out_of_domain_share=n_out / max(ids.size, 1))
+    cell_dec = _cell_array(grid.n_cells, ids, decision.astype(np.int8), np.int8(-1))
+    truth_all, wrong_title = None, ""
     if scan.labels is not None:
         y, keep = cell_labels(scan.labels, binning, scan.label_scheme, settings.terrain)
         truth_all = _cell_array(grid.n_cells, binning.cell_ids[keep], y[keep], np.int8(-1))
@@ -109,31 +112,31 @@ def map_scan(scan: Scan, settings: MapSettings, predictor: Predictor, out: Path,
         known = truth >= 0
         wrong = known & (decision != truth)
         arrays["truth"] = truth
-        cell_dec = _cell_array(grid.n_cells, ids, decision.astype(np.int8), np.int8(-1))
-        panels += [("ground truth", render.truth_colours(truth_all)),
-                   (f"wrong cells: {int(wrong.sum())} of {int(known.sum())}", render.error_colours(cell_dec, truth_all))]
+        wrong_title = f"wrong cells: {int(wrong.sum())} of {int(known.sum())}"
         row.update(labelled_cells=int(known.sum()), wrong_cells=int(wrong.sum()),
                    false_traversable=int((wrong & (decision == 1)).sum()))
     stem = stem_of(scan.frame_id)
-    np.savez(out / f"{stem}.npz", frame_id=np.array(scan.frame_id), source=np.array(scan.source),
-             threshold=np.float64(threshold), grid=np.array(json.dumps(grid.to_dict())), **arrays)
+    arrays.update(frame_id=np.array(scan.frame_id), source=np.array(scan.source), threshold=np.float64(threshold))
     share = 100.0 * row["traversable_cells"] / max(ids.size, 1)
     title = (f"{scan.frame_id}   {scan.n_points} points, {ids.size} valid cells, {share:.1f} % traversable "
              f"(margin > {threshold:g}), {100 * row['out_of_domain_share']:.1f} % outside the model's domain")
-    render.scan_figure(out / f"{stem}.png", grid, title, panels, p_threshold, legend=scan.labels is not None)
     row["files"] = [f"{stem}.png", f"{stem}.npz"]
+    output = ScanOutput(stem, arrays, title, "generated C" if c_cells is not None else "Python", cell_prob, truth_all,
+                        cell_dec, wrong_title, p_threshold)
+    return output, row
+
+
+def map_scan(scan: Scan, settings: MapSettings, predictor: Predictor, out: Path,
+             c_cells: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
+    """Write ``<stem>.npz`` and ``<stem>.png`` for one scan; return its summary row."""
+    output, row = scan_output(scan, settings, predictor, c_cells)
+    write_scan(output, settings.grid, out)
     return row
 
 
-_WORKER: dict = {}
-
-
-def _init_worker(settings: MapSettings, out: Path) -> None:
-    _WORKER.update(settings=settings, predictor=Predictor(settings.spec), out=out)
-
-
-def _worker_map(scan: Scan, c_cells) -> dict:
-    return map_scan(scan, _WORKER["settings"], _WORKER["predictor"], _WORKER["out"], c_cells)
+# A worker holds matplotlib and one figure at a time: 165-193 MB RSS measured over 24 KITTI scans
+# (docs/readers-and-maps.md, "Memory and --jobs"); --jobs is bounded by the memory at this much a worker.
+WORKER_BYTES = 256 * 2**20
 
 
 def _cluster_map(job: tuple[Scan, tuple | None], settings: MapSettings, predictor: Predictor) -> tuple[dict, dict]:
@@ -146,9 +149,11 @@ def _cluster_map(job: tuple[Scan, tuple | None], settings: MapSettings, predicto
 
 
 def map_scans(scans: Iterator[Scan], settings: MapSettings, out: Path, jobs: int = 1,
-              progress: Callable[[int], None] | None = None, client=None) -> list[dict]:
-    """Summary rows of every scan in order; ``jobs`` > 1 maps them in a process pool, a Dask ``client``
-    as tasks on its cluster (the model sent to every worker once)."""
+              progress: Callable[[int], None] | None = None, client=None,
+              warn: Callable[[str], None] | None = None) -> list[dict]:
+    """Summary rows of every scan in order. The model runs here, and with ``jobs`` > 1 a pool of workers
+    draws and writes the files (``outputs.write_scan``; at most 2 * jobs scans in flight); a Dask
+    ``client`` maps whole scans as tasks on its cluster (the model sent to every worker once)."""
     predictor = Predictor(settings.spec)
     rows: list[dict] = []
     stems: set[str] = set()
@@ -158,6 +163,9 @@ def map_scans(scans: Iterator[Scan], settings: MapSettings, out: Path, jobs: int
         nonlocal c
         for scan in scans:
             scan = usable_points(scan, predictor.feature_set)
+            dropped = dropped_warning(scan)
+            if dropped and warn:
+                warn(dropped)
             stem = stem_of(scan.frame_id)
             if stem in stems:
                 raise InputError(f"{scan.source}: frame id {scan.frame_id!r} gives the file name {stem} twice")
@@ -170,35 +178,38 @@ def map_scans(scans: Iterator[Scan], settings: MapSettings, out: Path, jobs: int
                                  "bakes one in); give --intensity-scale")
             yield scan, c.cells(scan) if c is not None else None
 
+    def done(row: dict) -> None:
+        rows.append(row)
+        if progress:
+            progress(1)
+
     if client is not None:
         shared = client.scatter(predictor, broadcast=True)
         for row, files in ordered(client, _cluster_map, jobs_of(), lambda job: job[0].source, settings, shared):
             for name, data in files.items():
                 (out / name).write_bytes(data)
-            rows.append(row)
-            if progress:
-                progress(1)
+            done(row)
         return rows
     if jobs <= 1:
         for scan, c_cells in jobs_of():
-            rows.append(map_scan(scan, settings, predictor, out, c_cells))
-            if progress:
-                progress(1)
+            done(map_scan(scan, settings, predictor, out, c_cells))
         return rows
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_init_worker, initargs=(settings, out))
-    pending: deque[Future] = deque()
+    pool = worker_pool(jobs)
+    pending: deque[tuple[Future, dict]] = deque()
+
+    def collect() -> None:
+        future, row = pending.popleft()
+        future.result()
+        done(row)
+
     try:
         for scan, c_cells in jobs_of():
-            pending.append(pool.submit(_worker_map, scan, c_cells))
-            while len(pending) >= 2 * jobs or (pending and pending[0].done()):
-                rows.append(pending.popleft().result())
-                if progress:
-                    progress(1)
+            output, row = scan_output(scan, settings, predictor, c_cells)
+            pending.append((pool.submit(write_scan, output, settings.grid, out), row))
+            while len(pending) >= 2 * jobs or (pending and pending[0][0].done()):
+                collect()
         while pending:
-            rows.append(pending.popleft().result())
-            if progress:
-                progress(1)
+            collect()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
     return rows
@@ -234,7 +245,8 @@ def run_map(files: Sequence[ScanFile], settings: MapSettings, out: Path, every: 
     out = check_out(out)
     with staged() as st:
         tmp = st.whole(out, "--out")
-        rows = map_scans(iter_selected(files, every, warn or (lambda m: None)), settings, tmp, jobs, progress, client)
+        rows = map_scans(iter_selected(files, every, warn or (lambda m: None)), settings, tmp, jobs, progress, client,
+                         warn)
         write_overview(tmp, rows, settings.grid, settings.spec.label())
         summary = {"format": FORMAT, "model": settings.spec.label(), "model_files": asdict(settings.spec),
                    "backend": settings.backend, "grid": settings.grid.to_dict(), "every": every, "scans": rows}

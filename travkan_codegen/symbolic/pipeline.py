@@ -12,9 +12,7 @@ report holds no timings.
 from __future__ import annotations
 
 import copy
-import multiprocessing as mp
 import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
@@ -28,6 +26,7 @@ from ..ir.manifest import IR, Layer, PPolyEdge, PrunedEdge, SymbolicEdge
 from ..ir.reference import FLAG_OUT_OF_DOMAIN, normalize, out_of_domain
 from ..model.deployment import model_operating_point, model_threshold
 from ..model.metrics import MetricError, average_precision, balanced_accuracy, roc_auc
+from ..workers import worker_pool
 from .assemble import count_ops
 from .fit import EdgeFit, Unit
 from .ladder import EdgeLadder, build_ladders
@@ -100,7 +99,7 @@ def all_ladders(units: list[Unit], grids: list[np.ndarray], jobs: int = 1,
             if progress:
                 progress(len(res))
         return out
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_single_thread) as pool:
+    with worker_pool(jobs, initializer=_single_thread) as pool:
         for res in pool.map(_ladders_of, list(zip(units, grids))):
             out.extend(res)
             if progress:
