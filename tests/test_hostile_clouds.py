@@ -15,8 +15,8 @@ import pytest
 from _clouds import PC2, Field, cloud_message, typestores, write_rosbag2
 from _hostile import cli, refused, tree
 
-from travkan_codegen.data.features import CHANNEL_MAX, compute_features, usable_points
-from travkan_codegen.data.grid import COORD_MAX, PolarGrid
+from travkan_codegen.data.features import channel_bound, compute_features, usable_points
+from travkan_codegen.data.grid import COORD_BOUND, PolarGrid
 from travkan_codegen.data.readers import pcd
 from travkan_codegen.data.readers.binary import MAX_CLOUD_BYTES, MAX_POINT_BYTES, MAX_POINTS
 from travkan_codegen.data.readers.scanfile import ReaderOptions
@@ -215,7 +215,7 @@ def test_points_beyond_the_coordinate_bound_are_dropped_and_counted_not_inf_feat
     (tmp_path / "half.pcd").write_bytes(half)
     r = cli(tmp_path, *FEATURES[:-1], "c.npz", "--dataset", "pcd", "--root", "c.pcd", "--intensity-scale", "255")
     assert r.rc == 0 and r.lines == [f"travkan-codegen: warning: c.pcd: dropped 10000 points with NaN/Inf values or "
-                                     "beyond +-1e+06 m or +-1e+06 full scales"], r.err
+                                     "beyond 2^20 m or 2^20 full scales"], r.err
     r = cli(tmp_path, *FEATURES[:-1], "half.npz", "--dataset", "pcd", "--root", "half.pcd", "--intensity-scale", "255")
     assert r.rc == 0 and not r.lines, r.err
     got, want = load_table(tmp_path / "c.npz", "t"), load_table(tmp_path / "half.npz", "t")
@@ -239,16 +239,19 @@ def test_pointcloud2_with_flipped_endianness_gives_a_finite_table(tmp_path):
 
 
 @pytest.mark.parametrize("feature_set, eigen", [("geom+remission", "textbook"), ("full", "reference")])
-def test_points_at_the_bounds_give_features_finite_in_float32(feature_set, eigen):
-    """The worst cells the bounds allow: z at +-COORD_MAX, x and y across a 1e6 m grid, channels at
-    +-CHANNEL_MAX full scales; every feature is finite in float32, with no numpy warning."""
+@pytest.mark.parametrize("scale", [255.0, 1e-3])
+def test_points_at_the_bounds_give_features_finite_in_float32(feature_set, eigen, scale):
+    """The worst cells the bounds allow: z at the largest float32 below 2^20 m (either sign), x and y
+    across a grid of that radius, channels just below their bound; every feature is finite in float32,
+    with no numpy warning. A point at the bound itself is not usable."""
     rng = np.random.default_rng(1)
     n = 4000
-    grid = PolarGrid(rings=4, sectors=4, r_min=0.0, r_max=COORD_MAX)
-    rho, phi = rng.uniform(1, COORD_MAX * 0.999, n), rng.uniform(0, 2 * np.pi, n)
-    xyz = np.stack([rho * np.cos(phi), rho * np.sin(phi), np.where(rng.random(n) < 0.5, COORD_MAX, -COORD_MAX)], 1)
-    scale = 255.0
-    channel = np.where(rng.random(n) < 0.5, CHANNEL_MAX * scale, -CHANNEL_MAX * scale)
+    below = float(np.nextafter(np.float32(COORD_BOUND), np.float32(0)))
+    grid = PolarGrid(rings=4, sectors=4, r_min=0.0, r_max=COORD_BOUND)
+    rho, phi = rng.uniform(1, below, n), rng.uniform(0, 2 * np.pi, n)
+    xyz = np.stack([rho * np.cos(phi), rho * np.sin(phi), np.where(rng.random(n) < 0.5, below, -below)], 1)
+    top = float(np.nextafter(np.float32(channel_bound(scale)), np.float32(0)))
+    channel = np.where(rng.random(n) < 0.5, top, -top)
     scan = Scan(xyz=xyz, remission=channel, reflectivity=channel[::-1].copy(), remission_scale=scale,
                 reflectivity_scale=scale)
     assert usable_points(scan, feature_set) is scan
@@ -256,6 +259,16 @@ def test_points_at_the_bounds_give_features_finite_in_float32(feature_set, eigen
         warnings.simplefilter("error")
         ids, X = compute_features(scan, grid, feature_set, eigen=eigen)
         assert ids.size == grid.n_cells and np.isfinite(X.astype(np.float32)).all()
+    at = Scan(xyz=np.array([[1.0, 1.0, COORD_BOUND], [1.0, 1.0, 0.0]]), remission=np.array([0.0, channel_bound(scale)]),
+              remission_scale=scale)
+    with pytest.raises(InputError, match="no usable point"):
+        usable_points(at, "geom+remission")
+
+
+@pytest.mark.parametrize("scale, bound", [(1.0, 2.0**20), (255.0, 2.0**20), (0.5, 2.0**19), (1e-3, 2.0**10),
+                                          (2**-20, 1.0)])
+def test_channel_bound_keeps_the_scaled_value_below_2_to_the_20(scale, bound):
+    assert channel_bound(scale) == bound and bound / scale <= 2.0**20
 
 
 def test_channel_beyond_its_bound_is_dropped_only_where_the_features_read_it():

@@ -14,20 +14,21 @@ E[xx] - E[x]^2 shortcut, which cancels at 40 m range), a batched ``np.linalg.eig
 clamped at 1e-16.  Cells are reduced with ``np.add.reduceat`` over the points sorted by cell
 (see grid.Binning); no Python loop runs over cells.
 
-Finite input, finite features: the features read only *usable* points, finite with coordinates
-within +-COORD_MAX m and the channels they read within +-CHANNEL_MAX full scales; those bounds keep
-every feature (and every intermediate of the C extractor) finite in float32, so a table never holds
-an Inf. ``usable_points`` drops the others, counted with the non-finite ones (docs/features.md).
+Finite input, finite features: the features read only *usable* points, finite with |x|, |y|, |z| <
+2^20 m and each channel they read below 2^20 full scales (``channel_bound``); those bounds keep every
+feature (and every intermediate of the C extractor) finite in float32, so a table never holds an
+Inf. ``usable_points`` drops the others, counted with the non-finite ones (docs/features.md 2.4).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
 from ..errors import InputError
-from .grid import COORD_MAX, Binning, PolarGrid
+from .grid import BOUND_EXP, COORD_BOUND, Binning, PolarGrid
 from .intensity import channels_of
 from .scan import Scan
 
@@ -62,7 +63,6 @@ LOG_EPS = 1e-4  # features 0-16 are stored as ln(|f| + LOG_EPS)
 DISP_EPS = 1e-6  # rem_disp = std / (|mean| + DISP_EPS)
 RHO_VAR_EPS = 1e-6  # m^2: below this variance of planar range in a cell, slope and corr are 0
 CHANNEL_VAR_EPS = 1e-12  # channel units^2: below this variance of the channel, corr is 0
-CHANNEL_MAX = 1e6  # |channel| of a usable point, in full scales (COORD_MAX: the coordinates' bound)
 
 
 def feature_names(feature_set: str = DEFAULT_FEATURE_SET, eigen: str = DEFAULT_EIGEN) -> list[str]:
@@ -233,13 +233,19 @@ def _raw_channels(scan: Scan, feature_set: str) -> dict[str, tuple[np.ndarray, f
     return out
 
 
+def channel_bound(scale: float) -> float:
+    """The bound of a channel's stored value I (full scale ``scale``): |I| < 2^(BOUND_EXP - max(0,
+    ceil(log2(1 / scale)))), so that I / scale < 2^BOUND_EXP. A power of two: exact in float32 and
+    float64, tested on the bits by the C extractor."""
+    return 2.0 ** (BOUND_EXP - max(0, math.ceil(math.log2(1.0 / scale))))
+
+
 def usable_mask(scan: Scan, feature_set: str) -> np.ndarray:
-    """Which points the features may read: finite, every coordinate within +-COORD_MAX m, every channel
-    the set reads within +-CHANNEL_MAX x its full scale (the bound computed in float64, compared with
-    the value as stored, as the C extractor does)."""
-    ok = np.all(np.abs(scan.xyz) <= COORD_MAX, axis=1)  # NaN compares false
+    """Which points the features may read: every coordinate finite with |v| < COORD_BOUND (2^20 m),
+    every channel the set reads finite with |v| < ``channel_bound`` of its full scale (values as stored)."""
+    ok = np.all(np.abs(scan.xyz) < COORD_BOUND, axis=1)  # NaN compares false
     for values, scale in _raw_channels(scan, feature_set).values():
-        ok &= np.abs(values) <= CHANNEL_MAX * scale
+        ok &= np.abs(values) < channel_bound(scale)
     return ok
 
 
@@ -253,7 +259,7 @@ def usable_points(scan: Scan, feature_set: str = DEFAULT_FEATURE_SET) -> Scan:
         return scan
     if n_bad == ok.size:
         raise InputError(f"{scan.source or 'scan'}: no usable point (all {n_bad} are NaN/Inf or beyond "
-                         f"+-{COORD_MAX:g} m or +-{CHANNEL_MAX:g} full scales)")
+                         f"2^{BOUND_EXP} m or 2^{BOUND_EXP} full scales)")
     def keep(a):
         return None if a is None else a[ok]
     return dataclasses.replace(scan, xyz=scan.xyz[ok], remission=scan.remission[ok], reflectivity=keep(scan.reflectivity),
@@ -264,8 +270,8 @@ def dropped_warning(scan: Scan) -> str | None:
     """The warning for a scan whose reader or ``usable_points`` dropped points, else None."""
     if not scan.dropped_nonfinite:
         return None
-    return (f"{scan.source}: dropped {scan.dropped_nonfinite} points with NaN/Inf values or beyond +-{COORD_MAX:g} m "
-            f"or +-{CHANNEL_MAX:g} full scales")
+    return (f"{scan.source}: dropped {scan.dropped_nonfinite} points with NaN/Inf values or beyond 2^{BOUND_EXP} m "
+            f"or 2^{BOUND_EXP} full scales")
 
 
 def scan_scales(scan: Scan, feature_set: str) -> dict[str, float]:

@@ -25,9 +25,11 @@ import numpy as np
 
 
 MAX_CELLS = 2**20  # 128x the default grid; per-cell arrays of a scan stay a few MB
-# |x|, |y|, |z| of a point the features use, in metres (docs/features.md, "Finite input, finite
-# features"): a bound that keeps every feature finite in float32; the grid lies within it too.
-COORD_MAX = 1e6
+# A point the features use has |x|, |y|, |z| < 2^BOUND_EXP m (and each intensity it is read for below
+# 2^BOUND_EXP full scales, features.channel_bound): bounds that keep every feature finite in float32,
+# powers of two so that the C tests them on the bits (docs/features.md 2.4); the grid lies within.
+BOUND_EXP = 20
+COORD_BOUND = 2.0**BOUND_EXP
 MIN_RING_WIDTH = 1e-3  # m: keeps the smallest cell's area, and so surface_density, finite in float32
 
 
@@ -55,11 +57,11 @@ class PolarGrid:
                 raise GridError(setting, f"grid needs rings >= 1 and sectors >= 1, got {self.rings} x {self.sectors}")
         if self.n_cells > MAX_CELLS:
             raise GridError("sectors", f"grid of {self.rings} x {self.sectors} cells exceeds {MAX_CELLS} cells")
-        if not 0.0 <= self.r_min < COORD_MAX:
-            raise GridError("r_min", f"grid needs 0 <= r_min < r_max <= {COORD_MAX:g} m, got r_min {self.r_min}")
-        if not self.r_min < self.r_max <= COORD_MAX:
-            raise GridError("r_max", f"grid needs r_min < r_max <= {COORD_MAX:g} m (the coordinate bound of the "
-                            f"features), got {self.r_min}..{self.r_max}")
+        if not 0.0 <= self.r_min < COORD_BOUND:
+            raise GridError("r_min", f"grid needs 0 <= r_min < r_max <= {COORD_BOUND:.0f} m, got r_min {self.r_min}")
+        if not self.r_min < self.r_max <= COORD_BOUND:
+            raise GridError("r_max", f"grid needs r_min < r_max <= {COORD_BOUND:.0f} m (2^{BOUND_EXP}, the coordinate "
+                            f"bound of the features), got {self.r_min}..{self.r_max}")
         if not self.dr >= MIN_RING_WIDTH:
             raise GridError("rings", f"rings of (r_max - r_min) / rings = {self.dr:g} m are narrower than "
                             f"{MIN_RING_WIDTH:g} m")
