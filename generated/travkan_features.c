@@ -669,6 +669,13 @@ static const float travkan_feat_ring_boundary[130] = {
 /* Bound of each point field in the float32 path, as (magnitude bits << 1): |x|, |y|, |z| < 2^20 m,
  * a channel < 2^20 of its full scale (emit/features.py field_limits). */
 static const uint32_t travkan_feat_field_limit[4] = { 0x93000000u, 0x93000000u, 0x93000000u, 0x93000000u };
+/* The same bounds for the float64 path, compared in double (a field without one: finite is enough). */
+static const double travkan_feat_field_bound[4] = {
+    1048576.0,
+    1048576.0,
+    1048576.0,
+    1048576.0
+};
 
 /* Bit tests survive -ffast-math, where isfinite() may be folded to 1 (codegen.md 1.4). */
 static int travkan_feat_finite_f64(double v)
@@ -1498,8 +1505,8 @@ static void travkan_feat_bin_f64(const double *pts, size_t n, travkan_feat_ws w,
     for (i = 0; i < n; ++i) {
         const double *p = pts + i * 4u;
         int ok = 1, k;
-        for (k = 0; k < 4; ++k) {
-            ok &= travkan_feat_finite_f64(p[k]);
+        for (k = 0; k < 4; ++k) {  /* finite and below the field's bound (docs/features.md 2.4) */
+            ok &= travkan_feat_finite_f64(p[k]) & (p[k] < travkan_feat_field_bound[k]) & (p[k] > -travkan_feat_field_bound[k]);
         }
         if (!ok) {
             w.cell[i] = (travkan_feat_cell_t)TRAVKAN_FEATURES_NONFINITE;

@@ -18,6 +18,7 @@ from travkan_codegen.data import features as F
 from travkan_codegen.data.grid import PolarGrid
 from travkan_codegen.data.readers import semantickitti
 from travkan_codegen.data.scan import Scan
+from travkan_codegen.emit.features import cell_conditioning, f32_tolerance
 from travkan_codegen.verify.feature_parity import build, compare, precise_reference
 
 RTOL = 1e-6  # the C extractor's contract with features.py (docs/c-features.md)
@@ -256,3 +257,60 @@ def test_cfeatures_baked_normalisation_matches_model_reference(kan_path, kitti_r
     assert st["n_out_of_domain"] == st_raw["n_out_of_domain"] > 0  # the domain test on z as on raw features
     np.testing.assert_array_equal(valid, valid_raw)
     np.testing.assert_allclose(prob, prob_raw, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_cfeatures_points_beyond_the_bounds_are_skipped_as_features_py_drops_them(cdefault, dtype):
+    """docs/features.md 2.4 in every implementation: a field at or beyond its bound (2^20 m, 2^20 full
+    scales) or non-finite skips the point and counts it in n_nonfinite; just below the bound it is
+    kept. The float64 path gives features.py's cells and counts on usable_points of the same scan and
+    its values to 1e-6 on the cells without a kept near-bound point (ill-conditioned by design); the
+    float32 path (float32 points) the same cells and counts, and values within F32_BOUND; all finite."""
+    rng = np.random.default_rng(5)
+    n = 8000
+    r, a = rng.uniform(4.0, 12.0, n), rng.uniform(-0.6, 0.6, n)
+    pts = np.stack([r * np.cos(a), r * np.sin(a), -1.7 + 0.05 * rng.standard_normal(n), rng.uniform(0, 1, n)], 1)
+    below = float(np.nextafter(np.float32(2.0**20), np.float32(0)))
+    pts[0::97, 2] = 2.0**20  # at the bound: skipped
+    pts[1::97, 2] = -below  # just inside: kept
+    pts[2::97, 3] = 2.0**20  # the remission at its bound (full scale 1): skipped
+    pts[3::97, 3] = below
+    pts[4::97, 1] = 3e38 if dtype == np.float32 else 1e300  # finite, far beyond: skipped
+    pts[5::97, 0] = -np.inf
+    points = pts.astype(dtype)
+    wide = points.astype(np.float64)
+    scan = Scan(xyz=np.ascontiguousarray(wide[:, :3]), remission=np.ascontiguousarray(wide[:, 3]))
+    usable = F.usable_points(scan, F.DEFAULT_FEATURE_SET)
+    assert usable.dropped_nonfinite == 4 * len(range(0, n, 97))
+    ids, X = F.compute_features(usable)
+    res = cdefault.features(wide)  # the float64 path
+    assert res.rc & 1 and res.stats["n_nonfinite"] == usable.dropped_nonfinite
+    np.testing.assert_array_equal(res.cell_ids(), ids)
+    assert np.isfinite(X.astype(np.float32)).all() and np.isfinite(res.features.astype(np.float32)).all()
+    huge = (np.abs(usable.xyz[:, 2]) > 1e3) | (usable.remission > 1e3)
+    plain = ~np.isin(ids, PolarGrid().cell_of(usable.xyz)[huge])
+    assert 20 < plain.sum() < ids.size
+    cmp = compare(res.features[ids][plain], X[plain], RTOL, ATOL)
+    assert cmp["n_fail"] == 0, cmp["max_rel"]
+    if dtype == np.float32:
+        r32 = cdefault.features(points)
+        assert r32.rc == res.rc and r32.stats["n_nonfinite"] == res.stats["n_nonfinite"]
+        np.testing.assert_array_equal(r32.valid, res.valid)
+        assert np.isfinite(r32.features).all()
+        names = F.feature_names()
+        tol = f32_tolerance(names, res.features[ids][plain], *cell_conditioning(usable.xyz, PolarGrid(), ids[plain]),
+                            PolarGrid())
+        assert (np.abs(r32.features[ids][plain] - res.features[ids][plain]) <= tol).all()
+
+
+def test_cfeatures_geom_set_does_not_bound_the_remission_it_never_reads():
+    """The geom set reads no channel: a huge (finite) remission keeps its point, in C as in features.py."""
+    c = build("tkgeomb", PolarGrid(), "geom")
+    rng = np.random.default_rng(6)
+    r, a = rng.uniform(4.0, 12.0, 3000), rng.uniform(-0.6, 0.6, 3000)
+    pts = np.stack([r * np.cos(a), r * np.sin(a), -1.7 + 0.05 * rng.standard_normal(3000), np.full(3000, 3e38)], 1)
+    scan = Scan(xyz=pts[:, :3].astype(np.float32).astype(np.float64), remission=pts[:, 3].astype(np.float32).astype(float))
+    assert F.usable_points(scan, "geom") is scan
+    res = c.features(pts.astype(np.float32))
+    assert res.stats["n_nonfinite"] == 0 and res.rc == 0
+    np.testing.assert_array_equal(res.cell_ids(), F.compute_features(scan, feature_set="geom")[0])

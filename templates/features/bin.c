@@ -2,10 +2,12 @@
  * points into cells (counting sort) and give the scene normal, bit-for-bit grid.py's binning
  * (the float32 path's are f32/bin.c).  Placeholders: see contract.h.
  *
- * Needs: workspace.c (tk_feat_ws), finite.c, cell_of.c and eig3.c (their functions).
+ * Needs: workspace.c (tk_feat_ws), finite.c, cell_of.c and eig3.c (their functions), and from the
+ * generated file tk_feat_field_bound (each field's bound, emit/features.py field_bounds).
  */
 #include "workspace.c"
 int tk_feat_finite_f64(double v);
+extern const double tk_feat_field_bound[GEN_STRIDE];
 tk_feat_cell_t tk_feat_cell_of(double x, double y);
 void tk_feat_scene_normal_f64(const double cov_sum[6], size_t n, double s[3]);
 /* ---- copied into the generated file from here on ---- */
@@ -23,8 +25,8 @@ static void tk_feat_bin_f64(const double *pts, size_t n, tk_feat_ws w, tk_featur
     for (i = 0; i < n; ++i) {
         const double *p = pts + i * GEN_STRIDE_U;
         int ok = 1, k;
-        for (k = 0; k < GEN_STRIDE; ++k) {
-            ok &= tk_feat_finite_f64(p[k]);
+        for (k = 0; k < GEN_STRIDE; ++k) {  /* finite and below the field's bound (docs/features.md 2.4) */
+            ok &= tk_feat_finite_f64(p[k]) & (p[k] < tk_feat_field_bound[k]) & (p[k] > -tk_feat_field_bound[k]);
         }
         if (!ok) {
             w.cell[i] = (tk_feat_cell_t)TK_FEATURES_NONFINITE;

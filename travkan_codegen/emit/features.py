@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import __version__
 from ..data import features as F
-from ..data.grid import PolarGrid
+from ..data.grid import BOUND_EXP, COORD_BOUND, PolarGrid
 from ..data.scan import Scan
 from ..data.intensity import CHANNELS, describe, inverse, scales_for
 from ..errors import InputError
@@ -31,7 +31,6 @@ from . import write_files
 from .env import FLAGS_PARITY, PRECISION, check_c_identifier, expand, render, templates_dir
 from .literals import c_float
 
-F32_BOUND_EXP = 20  # the float32 path skips points with a field >= 2^20 (m, or channel full scales)
 F32_SUM_BLOCK = 64  # points per partial sum of the float32 path's moments
 MAX_F32_SECTORS = 4096  # the float32 binning's sector tables grow with the sectors
 # The float32 path against the float64 one (features.py's values), per column (a base name, the
@@ -258,12 +257,19 @@ def ring_boundaries(grid: PolarGrid) -> list[float]:
     return [v for r in radii for v in _f32_pair(Fraction(r * r))]
 
 
-def field_limits(stride: int, channel_inv: Sequence[float]) -> list[str]:
-    """The float32 path's bound of each point field, as the C tests it: (bits of 2^E) << 1, the
-    magnitude bits shifted out of the sign.  Coordinates: E = F32_BOUND_EXP; a channel read times
-    the reciprocal of its full scale gets E lowered so that the scaled value stays below 2^F32_BOUND_EXP."""
-    exps = [F32_BOUND_EXP] * 3 + [F32_BOUND_EXP - max(0, math.ceil(math.log2(inv))) for inv in channel_inv]
-    return [f"0x{((127 + max(e, -126)) << 24) & 0xFFFFFFFF:08x}u" for e in exps[:stride]]
+def field_bounds(stride: int, prefixes: Sequence[str], scales: Mapping[str, float]) -> list[float | None]:
+    """Each point field's bound (docs/features.md 2.4): a usable point has |field| below it. x, y, z:
+    2^20 m; a channel the features read: data/features.channel_bound of its full scale; the
+    remission field of a set that reads none: None (finite is enough)."""
+    read = [F.channel_bound(scales[p]) for p in prefixes]
+    return ([COORD_BOUND] * 3 + read + [None] * stride)[:stride]
+
+
+def field_limits(bounds: Sequence[float | None]) -> list[str]:
+    """The float32 path's test of each field's bound (``field_bounds``), as the C makes it: the float32
+    bits of the bound (a power of two) shifted left by one, out of the sign, so that |v| < bound is
+    (bits(v) << 1) < limit; a field without a bound gets infinity's (finite is enough)."""
+    return [f"0x{(int(np.float32(np.inf if b is None else b).view(np.uint32)) << 1) & 0xFFFFFFFF:08x}u" for b in bounds]
 
 
 def resolve_scales(feats: list[str], model_scales: Mapping[str, float], override: Mapping[str, float] | None) -> dict:
@@ -390,7 +396,7 @@ def features_context(
     selftest = selftest_context(grid, feats, stride, scales)
     tokens = {**_generation_tokens(grid, len(feats), stride, selftest), "GEN_HAS_DOMAIN": "1" if domain else "0"}
     slots = {p: i for i, p in enumerate(prefixes)}
-    channel_inv = [inverse(scales)[p] for p in prefixes]
+    bounds = field_bounds(stride, prefixes, scales)
     sectors = sector_table(grid)
     return {
         "name": name,
@@ -418,6 +424,7 @@ def features_context(
                            for p in prefixes],
         "channels_doc": "x, y, z, remission" + (", reflectivity" if stride == 5 else ""),
         "stride": stride,
+        "field_bound": bounds,
         "cell_type": "uint16_t" if small else "uint32_t",
         "cell_bytes": 2 if small else 4,
         "cell_none": 0xFFFF if small else 0xFFFFFFFF,
@@ -442,8 +449,8 @@ def features_context(
         "sector_edge": sectors["edge"],
         "sector_boundary": sectors["boundary"],
         "ring_boundary": ring_boundaries(grid),
-        "field_limits": field_limits(stride, channel_inv),
-        "bound_exp": F32_BOUND_EXP,
+        "field_limits": field_limits(bounds),
+        "bound_exp": BOUND_EXP,
         "sum_block": F32_SUM_BLOCK,
         "ood": ood,
     }
