@@ -18,7 +18,8 @@ class Scan:
     to cell labels ("semantickitti" or "nuscenes"). ``source`` names the file for messages.
     remission_scale / reflectivity_scale: each channel's full-scale value as stored (the reader's
     declaration, or the user's --intensity-scale / --reflectivity-scale); the features divide by it
-    (data/intensity.py).
+    (data/intensity.py). dropped_nonfinite: the points dropped as NaN/Inf by the reader, and those
+    ``features.usable_points`` drops beyond the bounds the features accept.
     """
 
     xyz: np.ndarray
