@@ -110,7 +110,7 @@ def test_integer_frame_ids_read_as_their_decimal_strings(tmp_path, dtype):
 
 
 # -- shard names that cannot collide ----------------------------------------------------------
-@pytest.mark.parametrize("names", [("a b", "a_b"), ("run 1", "run_1"), ("r:1", "r_1"), ("%41", "A")])
+@pytest.mark.parametrize("names", [("a b", "a_b"), ("%41", "A")])
 def test_sequences_that_differ_in_sanitised_characters_get_their_own_shards(tmp_path, names):
     """Before: one shard a_b-000.npz, the cells of "a b" lost and those of "a_b" read twice."""
     pts = np.random.default_rng(0).uniform(-30, 30, size=(4000, 4)).astype("<f4")
@@ -131,7 +131,8 @@ def test_sequences_that_differ_in_sanitised_characters_get_their_own_shards(tmp_
     assert sorted(got.tolist()) == sorted(one.frame_id.tolist())
 
 
-@pytest.mark.parametrize("a, b", [("a b", "a_b"), ("x", ".x"), ("a%", "a%25"), ("é", "%C3%A9"), ("", "all")])
+@pytest.mark.parametrize("a, b", [("a b", "a_b"), ("run 1", "run_1"), ("r:1", "r_1"), ("x", ".x"), ("a%", "a%25"),
+                                  ("é", "%C3%A9"), ("", "all")])
 def test_shard_stem_is_injective_and_visible(a, b):
     assert shard_stem(a) != shard_stem(b) and not shard_stem(a).startswith(".") and "/" not in shard_stem(a)
 
@@ -153,7 +154,7 @@ def _deep(folder):
     (folder / "dir" / MANIFEST).write_text("[" * 200_000)
 
 
-@pytest.mark.parametrize("case, corrupt, needle", [
+LIES = [
     ("rows 1e20", lambda f: edit_manifest(f, lambda m: m["shards"]["00-000.npz"].update(rows=10**20)),
      "shard '00-000.npz' must have rows in 1..2147483647"),
     ("rows -1", lambda f: edit_manifest(f, lambda m: m["shards"]["00-000.npz"].update(rows=-1)), "shard '00-000.npz' must have rows"),
@@ -171,8 +172,21 @@ def _deep(folder):
     ("an unknown key", lambda f: edit_manifest(f, lambda m: m.update(extra=1)), "its keys must be"),
     ("the old format", lambda f: edit_manifest(f, lambda m: m.update(format="travkan-codegen/table-shards/1")),
      "not a travkan-codegen/table-shards/2 manifest"),
-])
-def test_manifest_that_lies_is_one_line(work, case, corrupt, needle):
+]
+
+
+@pytest.mark.parametrize("case, corrupt, needle", LIES)
+def test_manifest_that_lies_is_refused_naming_it(work, case, corrupt, needle):
+    corrupt(work)
+    with pytest.raises(InputError) as exc:
+        open_table(work / "dir", "--test")
+    assert str(exc.value).startswith(f"--test {work / 'dir' / MANIFEST}: {needle}") and "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("case", ["rows 1e20", "200,000 nested ["])
+def test_manifest_that_lies_is_one_line_through_the_cli(work, case):
+    """Before: an OverflowError and a RecursionError traceback."""
+    _, corrupt, needle = next(c for c in LIES if c[0] == case)
     corrupt(work)
     before = tree(work)
     refused(evaluate(work), f"--test dir/{MANIFEST}: {needle}", work, before)
