@@ -86,7 +86,8 @@ def test_worker_dying_mid_task_is_one_line_and_a_rerun_completes(scans, local_cl
     for manifest in (tmp_path / "dask").rglob("manifest.json"):  # what was written lists complete sequences only
         listed = json.loads(manifest.read_text())
         assert all((manifest.parent / n).is_file() for names in listed["sequences"].values() for n in names)
-    assert not (tmp_path / "dask" / "test" / "manifest.json").exists()  # the test part (last) was never reached
+    test_part = json.loads((tmp_path / "dask" / "test" / "manifest.json").read_text())
+    assert test_part["planned"] and not test_part["sequences"]  # the test part (last): planned, never reached
     client.wait_for_workers(2, timeout=60)  # the nanny restarts the killed worker
     assert main(features(scans, tmp_path / "dask", "--scheduler", lc.scheduler_address)) == 0
     assert_same_folders(tmp_path / "jobs", tmp_path / "dask")

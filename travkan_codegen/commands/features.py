@@ -221,22 +221,23 @@ def run_sharded(args: argparse.Namespace) -> int:
     for part, idx in parts.items():
         for i in idx:
             groups[part].setdefault(file_sequence(files[i]), []).append(files[i])
-    writers = {part: ShardWriter(out / part, {**key, "part": part}, list(groups[part]), args.shard_rows)
-               for part in parts}
-    todo = [(part, seq, group) for part in parts for seq, group in groups[part].items()  # not complete yet
-            if not writers[part].complete(seq)]
-    pending = [f for _, _, group in todo for f in group]
     first: list[FeatureTable] = []
     monitor, shares = default_monitor(settings.names), {}
-    with session(args.scheduler) as client, progress_bar(len(files), "features", "file", args.quiet) as bar:
-        bar.update(len(files) - len(pending))
-        # one stream of every pending file, so the pool or cluster stays busy across sequences; each
-        # sequence's shards are written (and the manifest updated) as soon as its last file is in
-        with closing(iter_file_tables(pending, settings, args.jobs, client)) as stream:
-            for part, seq, group in todo:
-                rows = writers[part].write(seq, _scan_tables(stream, len(group), first, bar, monitor, shares))
-                if not args.quiet:
-                    tqdm.write(f"{out / part}: sequence {seq}: {rows} cells")
+    with session(args.scheduler) as client:  # connected before the writers record their plan in --out
+        writers = {part: ShardWriter(out / part, {**key, "part": part}, list(groups[part]), args.shard_rows)
+                   for part in parts}
+        todo = [(part, seq, group) for part in parts for seq, group in groups[part].items()  # not complete yet
+                if not writers[part].complete(seq)]
+        pending = [f for _, _, group in todo for f in group]
+        with progress_bar(len(files), "features", "file", args.quiet) as bar:
+            bar.update(len(files) - len(pending))
+            # one stream of every pending file, so the pool or cluster stays busy across sequences; each
+            # sequence's shards are written (and the manifest updated) as soon as its last file is in
+            with closing(iter_file_tables(pending, settings, args.jobs, client)) as stream:
+                for part, seq, group in todo:
+                    rows = writers[part].write(seq, _scan_tables(stream, len(group), first, bar, monitor, shares))
+                    if not args.quiet:
+                        tqdm.write(f"{out / part}: sequence {seq}: {rows} cells")
     warn_domain(monitor, shares)
     if not args.quiet:
         for part, writer in writers.items():
