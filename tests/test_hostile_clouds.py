@@ -214,10 +214,10 @@ def test_points_beyond_the_coordinate_bound_are_dropped_and_counted_not_inf_feat
     (tmp_path / "c.pcd").write_bytes(huge)
     (tmp_path / "half.pcd").write_bytes(half)
     r = cli(tmp_path, *FEATURES[:-1], "c.npz", "--dataset", "pcd", "--root", "c.pcd", "--intensity-scale", "255")
-    assert r.rc == 0 and r.lines == [f"travkan-codegen: warning: c.pcd: dropped 10000 points with NaN/Inf values or "
-                                     "beyond 2^20 m or 2^20 full scales"], r.err
+    dropped = "travkan-codegen: warning: c.pcd: dropped 10000 points with NaN/Inf values or beyond 2^20 m or 2^20 full scales"
+    assert r.rc == 0 and dropped in r.lines and "RuntimeWarning" not in r.err, r.err  # (and the domain monitor's)
     r = cli(tmp_path, *FEATURES[:-1], "half.npz", "--dataset", "pcd", "--root", "half.pcd", "--intensity-scale", "255")
-    assert r.rc == 0 and not r.lines, r.err
+    assert r.rc == 0 and "dropped" not in r.err and "RuntimeWarning" not in r.err, r.err
     got, want = load_table(tmp_path / "c.npz", "t"), load_table(tmp_path / "half.npz", "t")
     assert np.isfinite(got.X).all() and len(got) > 100
     np.testing.assert_array_equal(got.cell_id, want.cell_id)

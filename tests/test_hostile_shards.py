@@ -137,7 +137,7 @@ def test_shard_stem_is_injective_and_visible(a, b):
     assert shard_stem(a) != shard_stem(b) and not shard_stem(a).startswith(".") and "/" not in shard_stem(a)
 
 
-def test_bags_whose_names_differ_only_in_case_are_refused_naming_both(tmp_path):
+def test_sequences_whose_names_differ_only_in_case_are_refused_naming_both(tmp_path):
     pts = np.random.default_rng(0).uniform(-30, 30, size=(100, 4)).astype("<f4")
     head = ("VERSION .7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 100\nHEIGHT 1\n"
             "POINTS 100\nDATA binary\n").encode()
