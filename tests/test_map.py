@@ -226,7 +226,9 @@ def test_map_c_backend(tmp_path, frame1_pcd, small_model):
     a[z["cell_id"]], b[z["python_cell_id"]] = z["decision"], z["python_decision"]
     np.testing.assert_array_equal(z["differing_cell_id"], np.flatnonzero(a != b))
     assert row["c_differing_cells"] == z["differing_cell_id"].size <= z["cell_id"].size // 200
-    assert 0.0 < row["c_max_abs_prob_diff"] < 1e-4
+    assert 0.0 < row["c_max_abs_prob_diff"] < 1e-4  # over the cells inside the domain
+    outside = z["out_of_domain"]  # the untrained model's few-cell domain: many cells outside, where C says P = 0
+    assert outside.any() and (z["prob"][outside] == 0).all() and not z["decision"][outside].any()
     assert f"generated C vs Python: {row['c_differing_cells']} differing cells over {z['cell_id'].size}" in proc.stdout
     from matplotlib.image import imread
 

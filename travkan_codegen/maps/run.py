@@ -90,6 +90,7 @@ def scan_output(scan: Scan, settings: MapSettings, predictor: Predictor,
         c_dec = _cell_array(grid.n_cells, c_ids, c_decision.astype(np.int8), -1)
         differing = np.flatnonzero(py_dec != c_dec)
         common = np.intersect1d(ids, c_ids)
+        common = common[~cell_outside[common]]  # outside the domain the C says P = 0 (export --ood unknown)
         dp = np.abs(_cell_array(grid.n_cells, c_ids, c_prob, np.nan)[common]
                     - _cell_array(grid.n_cells, ids, prob, np.nan)[common])
         arrays.update(python_cell_id=ids.astype(np.int32), python_prob=prob, python_decision=decision,
