@@ -1,4 +1,4 @@
-"""The default Lite against its parent on scans of sensors it was not trained on (issue L's targets,
+"""The default Lite against its parent on scans of sensors it was not trained on (the out-of-domain targets,
 tested where they hold; docs/symbolic.md "Out of domain" has the figures and what is missed), through
 the artifacts users run: the `features` command and the generated NumPy modules, each model at its
 own threshold under the exported out-of-domain policy.
