@@ -18,8 +18,8 @@ import numpy as np
 
 from ..atomic import check_output, staged, write_text_atomic
 from ..data.cluster import check_address, session
-from ..data.dataset import BuildSettings, build_tables, check_build_scales, file_sequence, iter_file_tables, \
-    split_parts, split_tables
+from ..data.dataset import WORKER_BYTES, BuildSettings, build_tables, check_build_scales, file_sequence, \
+    iter_file_tables, split_parts, split_tables
 from ..data.features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET
 from ..data.grid import PolarGrid
 from ..data.intensity import check_same, check_scale
@@ -28,6 +28,7 @@ from ..data.shards import DEFAULT_MAX_ROWS, AnyTable, ShardedTable, ShardWriter,
 from ..data.shards import labels as table_labels
 from ..data.table import FeatureTable, save_table
 from ..errors import InputError, check_count, given, param
+from ..workers import check_jobs
 from .objects import Lite, Model, Training
 
 PathLike = Union[str, os.PathLike]
@@ -44,10 +45,11 @@ def _step(progress: Progress | None, total: int | None) -> Callable[[int], None]
     return None if progress is None else (lambda n: progress(n, total))
 
 
-def check_workers(jobs: int, scheduler: str | None) -> None:
-    """Local worker processes (``jobs``) or a Dask cluster (``scheduler``), not both; a malformed address is
-    refused before any scan is listed (shared with the map verb)."""
-    check_count(jobs, param("jobs"))
+def check_workers(jobs: int, scheduler: str | None, worker_bytes: int = WORKER_BYTES) -> None:
+    """Local worker processes (``jobs``, as many as fit in memory at ``worker_bytes`` each) or a Dask
+    cluster (``scheduler``), not both; a malformed address is refused before any scan is listed (shared
+    with the map verb)."""
+    check_jobs(jobs, param("jobs"), worker_bytes)
     if scheduler is not None:
         if jobs != 1:
             raise InputError(f"{param('jobs')}/{param('scheduler')}: give one (the cluster's workers are the jobs)")
@@ -253,19 +255,20 @@ def feature_shards(dataset: str, root: PathLike, out: PathLike, *, sequences: Se
         parts = {"": list(range(len(files)))}
     else:
         parts = split_parts([f"{file_sequence(f)}/{f.frame_id}" for f in files], split, seed, warn)
-    writers = {part: ShardWriter(folder / part, {**key, "part": part}, shard_rows, param("out")) for part in parts}
-    todo: list[tuple[str, str, list[ScanFile]]] = []  # (part, sequence, its files) not complete yet
+    groups: dict[str, dict[str, list[ScanFile]]] = {part: {} for part in parts}
     for part, idx in parts.items():
-        groups: dict[str, list[ScanFile]] = {}
         for i in idx:
-            groups.setdefault(file_sequence(files[i]), []).append(files[i])
-        todo += [(part, seq, group) for seq, group in groups.items() if not writers[part].complete(seq)]
-    pending = [f for _, _, group in todo for f in group]
+            groups[part].setdefault(file_sequence(files[i]), []).append(files[i])
     first: list[FeatureTable] = []
     monitor, shares = _default_monitor(settings.names), {}
     step = _step(progress, len(files)) or (lambda n: None)
-    step(len(files) - len(pending))
-    with session(scheduler) as client:
+    with session(scheduler) as client:  # connected before the writers record their plan in ``out``
+        writers = {part: ShardWriter(folder / part, {**key, "part": part}, list(groups[part]), shard_rows, param("out"))
+                   for part in parts}
+        todo = [(part, seq, group) for part in parts for seq, group in groups[part].items()  # not complete yet
+                if not writers[part].complete(seq)]
+        pending = [f for _, _, group in todo for f in group]
+        step(len(files) - len(pending))
         # one stream of every pending file, so the pool or cluster stays busy across sequences; each
         # sequence's shards are written (and the manifest updated) as soon as its last file is in
         with closing(iter_file_tables(pending, settings, jobs, client)) as stream:

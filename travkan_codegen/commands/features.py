@@ -14,7 +14,7 @@ from .. import api
 from ..api.pipeline import ScanOptions, output_paths
 from ..data.dataset import SPLITS
 from ..data.features import DEFAULT_EIGEN, DEFAULT_FEATURE_SET, EIGEN_CONVENTIONS, FEATURE_SETS
-from ..data.grid import PolarGrid
+from ..data.grid import GridError, PolarGrid
 from ..data.intensity import describe
 from ..data.labels import TERRAIN_POLICIES
 from ..data.readers import DATASETS
@@ -48,7 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "or a folder DIR/ of shards (tables larger than memory; resumable)")
     p.add_argument("--shard-rows", type=int, default=DEFAULT_MAX_ROWS,
                    help=f"--out DIR/: cut a sequence into shards of at most this many cells (default {DEFAULT_MAX_ROWS})")
-    add_worker_arguments(p, "worker processes across scan files (default 1)")
+    add_worker_arguments(p, "worker processes across scan files (default 1; bounded by the memory available at "
+                         "128 MiB a worker)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=run)
 
@@ -94,8 +95,8 @@ def scan_options(args: argparse.Namespace) -> ScanOptions:
 def grid_of(args: argparse.Namespace) -> PolarGrid:
     try:
         return PolarGrid(args.rings, args.sectors, args.r_min, args.r_max, args.min_points)
-    except ValueError as exc:
-        raise InputError(f"--rings/--sectors/--r-min/--r-max/--min-points: {exc}") from None
+    except GridError as exc:
+        raise InputError(f"--{exc.setting.replace('_', '-')} {getattr(args, exc.setting)}: {exc}") from None
 
 
 def warn(message: str) -> None:

@@ -40,6 +40,8 @@ from pydantic import ValidationError
 from ..atomic import write_text_atomic
 from ..data.intensity import MAX_SCALE, MIN_SCALE, channels_of, scale_ok
 from ..errors import InputError, param
+from ..data.jsonfile import check_depth, read_json
+from ..model.deployment import threshold_problem
 from ..model.limits import F32_MAX
 from ..names import name_problem
 from . import expr as grammar
@@ -261,24 +263,16 @@ class IR:
     def from_json(cls, path: str | os.PathLike, arg: str | None = None, parent: Extrapolation | None = None) -> "IR":
         """Read and validate a manifest file; every problem is an InputError naming ``arg`` (default
         the ``lite`` parameter) and the path."""
-        p, arg = Path(path), arg or param("lite")
-        if not p.is_file():
-            raise InputError(f"{arg} {p}: no such file")
-        try:
-            if p.stat().st_size > MAX_BYTES:
-                raise InputError(f"{arg} {p}: larger than {MAX_BYTES >> 20} MiB, not an IR manifest")
-            data = json.loads(p.read_text(encoding="utf-8"), parse_constant=_reject_constant)
-        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
-            why = "nested too deeply" if isinstance(exc, RecursionError) else exc
-            raise InputError(f"{arg} {p}: not a readable JSON IR manifest ({why})") from None
-        return cls.from_dict(data, source=f"{arg} {p}", parent=parent)
+        where = f"{arg or param('lite')} {Path(path)}"
+        data = read_json(path, where, "IR manifest", MAX_BYTES, MAX_JSON_DEPTH)
+        return cls.from_dict(data, source=where, parent=parent)
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "IR", parent: Extrapolation | None = None) -> "IR":
         """Build and validate; any schema problem is an InputError naming ``source``. A format-1/2
         lite manifest is migrated with ``parent`` (its model's domain and base scales), or refused."""
         try:
-            _check_depth(data)
+            check_depth(data, MAX_JSON_DEPTH)
             ir, legacy = _parse(data)
             if legacy and parent is not None:
                 ir = migrate(ir, parent)
@@ -314,21 +308,6 @@ class IR:
         w = tuple(self.model.widths)
         return w[:-1] + (1,) if self.margin else w
 
-
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"non-finite number {name} in manifest")
-
-
-def _check_depth(data: Any) -> None:
-    """No container nested deeper than MAX_JSON_DEPTH (the schema needs 6), checked without recursion."""
-    stack = [(data, 1)]
-    while stack:
-        node, depth = stack.pop()
-        if isinstance(node, (dict, list)):
-            if depth > MAX_JSON_DEPTH:
-                raise ValueError(f"nested deeper than {MAX_JSON_DEPTH} levels")
-            stack.extend((v, depth + 1) for v in (node.values() if isinstance(node, dict) else node)
-                         if isinstance(v, (dict, list)))
 
 
 def _edge_to_dict(e: Edge) -> dict[str, Any]:
@@ -465,9 +444,9 @@ def _validate_normalization(nrm: Normalization, d: int) -> str | None:
 
 def _validate_deployment(ir: "IR") -> str | None:
     """The threshold and each intensity scale's reciprocal are float32 constants in the generated code."""
-    if not (math.isfinite(ir.threshold) and abs(ir.threshold) <= F32_MAX
-            and float(np.float32(ir.threshold)) == ir.threshold):  # the code compares a float margin with it
-        return f"deployment.threshold {ir.threshold!r} is not a float32 value (train writes float32 thresholds)"
+    problem = threshold_problem(ir.threshold)
+    if problem:
+        return f"deployment.threshold {ir.threshold!r} {problem}"
     used = channels_of(ir.model.feature_names)
     if sorted(ir.intensity_scales) != sorted(used) and ir.intensity_scales:
         return f"deployment.intensity_scales must name the channels {used} the features use"

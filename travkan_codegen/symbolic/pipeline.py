@@ -12,9 +12,7 @@ report holds no timings.
 from __future__ import annotations
 
 import copy
-import multiprocessing as mp
 import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -22,12 +20,13 @@ import numpy as np
 import torch
 
 from ..data.table import FeatureTable, check_feature_names
-from ..errors import InputError, Spelling, param, spelling, use_spelling
+from ..errors import InputError, param
 from ..ir.lowering import extrapolation, generator, model_info, with_deployment
 from ..ir.manifest import IR, Layer, PPolyEdge, PrunedEdge, SymbolicEdge
 from ..ir.reference import FLAG_OUT_OF_DOMAIN, normalize, out_of_domain
 from ..model.deployment import model_operating_point, model_threshold
 from ..model.metrics import MetricError, average_precision, balanced_accuracy, roc_auc
+from ..workers import worker_pool
 from .assemble import count_ops
 from .fit import EdgeFit, Unit
 from .ladder import EdgeLadder, build_ladders
@@ -100,8 +99,7 @@ def all_ladders(units: list[Unit], grids: list[np.ndarray], jobs: int = 1,
             if progress:
                 progress(len(res))
         return out
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_setup,
-                             initargs=(spelling(),)) as pool:
+    with worker_pool(jobs, initializer=_single_thread) as pool:
         for res in pool.map(_ladders_of, list(zip(units, grids))):
             out.extend(res)
             if progress:
@@ -109,8 +107,7 @@ def all_ladders(units: list[Unit], grids: list[np.ndarray], jobs: int = 1,
     return out
 
 
-def _worker_setup(names: Spelling) -> None:
-    use_spelling(names)
+def _single_thread() -> None:
     os.environ["OMP_NUM_THREADS"] = "1"
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
