@@ -19,7 +19,7 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "travkan_codegen"
 DOC = REPO / "docs" / "architecture.md"
 # pipeline order; "(top)" is the package's own folder: entry points and shared plumbing
-STAGES = ("data", "sim", "model", "symbolic", "ir", "emit", "verify", "evaluation", "maps", "commands", "(top)")
+STAGES = ("data", "sim", "model", "symbolic", "ir", "quant", "emit", "verify", "evaluation", "maps", "commands", "(top)")
 BEGIN, END = "<!-- module table: begin -->", "<!-- module table: end -->"
 
 

@@ -47,7 +47,7 @@ def _artifact_ids() -> list[str]:
 
 def test_every_generated_c_artifact_is_checked():
     assert [a for a in ARTS if a.startswith("generated:")] == [
-        "generated:travkan_features", "generated:travkan_lite", "generated:travkan_spline"]
+        "generated:travkan_features", "generated:travkan_lite", "generated:travkan_lite_fixed", "generated:travkan_spline"]
 
 
 @pytest.fixture(scope="session")

@@ -25,7 +25,7 @@ from travkan_codegen.verify.cffi_build import WARN_FLAGS
 REPO = Path(__file__).resolve().parents[1]
 TEMPLATES = REPO / "templates"
 FIXED = sorted(p for d in ("runtime", "features") for p in (TEMPLATES / d).rglob("*") if p.suffix in (".c", ".h"))
-LINT_ONLY = {"runtime/contract.h", "features/contract.h", "features/formulas.h"}  # never copied verbatim
+LINT_ONLY = {"runtime/contract.h", "runtime/contract_q.h", "features/contract.h", "features/formulas.h"}  # never copied verbatim
 
 
 def rel(p: Path) -> str:

@@ -62,9 +62,12 @@ def assert_same_files(got: dict[str, bytes], want: dict[str, bytes], what: str) 
     assert not stale, f"{what}: {stale} differ from generated/; re-export (see {RECIPE.name})"
 
 
-def test_recipe_covers_every_target_and_form():
-    pairs = {(a[a.index("--target") + 1], a[a.index("--form") + 1]) for a in EXPORTS}
-    assert pairs == {("c", "lite"), ("c", "spline"), ("numpy", "lite"), ("numpy", "spline")}
+def test_recipe_covers_every_target_form_and_precision():
+    def precision(a):
+        return a[a.index("--precision") + 1] if "--precision" in a else "float"
+    kinds = {(a[a.index("--target") + 1], a[a.index("--form") + 1], precision(a)) for a in EXPORTS}
+    assert kinds == {("c", "lite", "float"), ("c", "spline", "float"), ("numpy", "lite", "float"),
+                     ("numpy", "spline", "float"), ("c", "lite", "fixed"), ("numpy", "lite", "fixed")}
     assert any("--with-features" in a for a in EXPORTS)
 
 

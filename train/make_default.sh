@@ -19,4 +19,6 @@ mkdir -p "$WORK"
 "$BIN/travkan-codegen" export --target c --form spline --quiet
 "$BIN/travkan-codegen" export --target numpy --form lite --quiet
 "$BIN/travkan-codegen" export --target numpy --form spline --quiet
+"$BIN/travkan-codegen" export --target c --form lite --precision fixed --quiet
+"$BIN/travkan-codegen" export --target numpy --form lite --precision fixed --quiet
 "$BIN/python" scripts/readme_formula.py --write

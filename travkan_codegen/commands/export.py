@@ -7,7 +7,7 @@ import argparse
 from ..atomic import check_output
 from ..data.grid import PolarGrid
 from ..data.intensity import FLAGS, check_scale
-from ..emit import DEFAULT_NAMES, TARGETS, render, write_files
+from ..emit import PRECISIONS, TARGETS, default_name, render, write_files
 from ..emit.env import check_c_identifier
 from ..emit.features import render_features
 from ..emit.inputs import resolve
@@ -23,7 +23,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--form", choices=("lite", "spline"), default="lite", help="lite (symbolic, default) or spline (exact)")
     p.add_argument("--model", help="trained checkpoint (.pt); default: the packaged default model")
     p.add_argument("--lite", help="symbolic IR manifest (lite.json); default: the packaged one")
-    p.add_argument("--name", help="C identifier prefixing every symbol (default travkan_lite / travkan_spline)")
+    p.add_argument("--name", help="C identifier prefixing every symbol (default travkan_lite / travkan_spline; "
+                   "travkan_lite_fixed with --precision fixed)")
+    p.add_argument("--precision", choices=PRECISIONS, default="float",
+                   help="float: float32 and float64 entry points (default); fixed: integer arithmetic only "
+                   "(int16 inputs, NAME_q_batch; the lite form; docs/fixed-point.md)")
     p.add_argument("--out", default="generated", help="output directory (default: generated/)")
     p.add_argument("--selftest-vectors", type=int, default=8, help="golden vectors embedded for NAME_selftest (default 8)")
     p.add_argument("--spline-eval", choices=("auto", "basis", "ppoly"), default="auto",
@@ -45,7 +49,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    name = check_c_identifier(DEFAULT_NAMES[args.form] if args.name is None else args.name, "--name")
+    if args.precision == "fixed" and args.form == "spline":
+        raise InputError("--precision fixed: takes the lite form only (--form lite); the spline form has no integer target")
+    if args.precision == "fixed" and args.with_features:
+        raise InputError("--with-features: its scan classifier calls a float model's logits; export the extractor "
+                         "with --precision float (its features feed NAME_quantize_f32 of the fixed model)")
+    name = check_c_identifier(default_name(args.form, args.precision) if args.name is None else args.name, "--name")
     if not 0 <= args.selftest_vectors <= 4096:
         raise InputError(f"--selftest-vectors {args.selftest_vectors}: must be in 0..4096")
     if args.with_features and args.target != "c":
@@ -58,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
                  if v is not None}
     if overrides and not args.with_features:
         raise InputError(f"{FLAGS[next(iter(overrides))]}: only with --with-features (the model itself has no scale)")
-    files = render(ir, args.target, name, args.selftest_vectors, args.spline_eval, args.ood)
+    files = render(ir, args.target, name, args.selftest_vectors, args.spline_eval, args.ood, args.precision)
     if args.with_features:
         files.update(render_features(features_name, PolarGrid(), None, ir, overrides, args.ood))
     paths = write_files(files, args.out)

@@ -3,9 +3,11 @@
 An ``Interval`` holds NumPy arrays ``lo <= hi`` (one enclosure per element, so many sub-intervals
 evaluate at once); every operation rounds its result one float64 ulp outwards, so an enclosure
 computed in float64 contains the exact real range (NumPy's exp, sin and tanh are within an ulp).
-It plugs into the expression tree's one interpreter, ``ir.tree.Values``, through the namespace
-``INTERVALS`` (what NumPy is to it for numbers): the emitter bounds a sine's argument over an edge's
-fitted range with the same visitor that computes the edge's values (emit/plan.py).
+A ``Dual`` carries a value enclosure and a derivative enclosure (forward-mode differentiation).
+Both plug into the expression tree's one interpreter, ``ir.tree.Values``, through the namespaces
+``INTERVALS`` and ``DUALS`` (what NumPy is to it for numbers): the emitter bounds a sine's argument over
+an edge's fitted range (emit/plan.py), and the integer model's error bound evaluates an edge's formula and
+its slope over sub-intervals (quant/bound.py), with the same visitor that computes the edge's values.
 """
 
 from __future__ import annotations
@@ -151,3 +153,88 @@ INTERVALS = SimpleNamespace(
     exp=lambda x: _monotone(np.exp, x), tanh=lambda x: _monotone(np.tanh, x), sin=_sin, cos=_cos,
     sqrt=_sqrt, log=_log, abs=_abs,
 )
+
+
+@dataclass(frozen=True)
+class Dual:
+    """A value enclosure and its derivative's enclosure, d/dx of the expression at every point of the value's x."""
+
+    v: Interval
+    d: Interval
+
+    @staticmethod
+    def variable(x: Interval) -> "Dual":
+        return Dual(x, Interval.of(np.ones_like(x.lo)))
+
+    def _lift(self, other: Any) -> "Dual":
+        return other if isinstance(other, Dual) else Dual(Interval.of(other), Interval.of(0.0))
+
+    def __add__(self, other):
+        o = self._lift(other)
+        return Dual(self.v + o.v, self.d + o.d)
+
+    __radd__ = __add__
+
+    def __neg__(self):
+        return Dual(-self.v, -self.d)
+
+    def __sub__(self, other):
+        return self + (-self._lift(other))
+
+    def __rsub__(self, other):
+        return self._lift(other) + (-self)
+
+    def __mul__(self, other):
+        o = self._lift(other)
+        return Dual(self.v * o.v, self.d * o.v + self.v * o.d)
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, other):
+        o = self._lift(other)
+        r = o.v.reciprocal()
+        return Dual(self.v * r, (self.d * o.v - self.v * o.d) * (r * r))
+
+    def __rtruediv__(self, other):
+        return self._lift(other) / self
+
+    def __pow__(self, n: int):
+        if n == 0:
+            return Dual(self.v ** 0, Interval.of(0.0))
+        return Dual(self.v ** n, n * (self.v ** (n - 1)) * self.d)
+
+
+def _dual_exp(x: Dual) -> Dual:
+    e = INTERVALS.exp(x.v)
+    return Dual(e, e * x.d)
+
+
+def _dual_tanh(x: Dual) -> Dual:
+    t = INTERVALS.tanh(x.v)
+    return Dual(t, (1.0 - t ** 2) * x.d)
+
+
+def _dual_abs(x: Dual) -> Dual:
+    sign = Interval(np.where(x.v.hi < 0, -1.0, np.where(x.v.lo > 0, 1.0, -1.0)),
+                    np.where(x.v.lo > 0, 1.0, np.where(x.v.hi < 0, -1.0, 1.0)))
+    return Dual(_abs(x.v), sign * x.d)
+
+
+def _dual_sqrt(x: Dual) -> Dual:
+    s = _sqrt(x.v)
+    return Dual(s, x.d / (2.0 * s))
+
+
+DUALS = SimpleNamespace(
+    float64=np.float64, asarray=lambda v, dtype=None: Dual(Interval.of(v), Interval.of(0.0)),
+    exp=_dual_exp, tanh=_dual_tanh, abs=_dual_abs, sqrt=_dual_sqrt,
+    sin=lambda x: Dual(_sin(x.v), _cos(x.v) * x.d), cos=lambda x: Dual(_cos(x.v), -_sin(x.v) * x.d),
+    log=lambda x: Dual(_log(x.v), x.d / x.v),
+)
+
+
+def subintervals(lo: float, hi: float, n: int) -> Interval:
+    """[lo, hi] cut into n equal pieces (their ends computed in float64, then widened by an ulp)."""
+    edges = np.linspace(lo, hi, n + 1)
+    edges[0], edges[-1] = lo, hi
+    return Interval.outward(edges[:-1], edges[1:])

@@ -73,19 +73,21 @@ def stage_sources(texts: dict[str, str]) -> Path:
     return out
 
 
-def cdef_of(header: str, name: str, selftest: bool = False) -> str:
+def cdef_of(header: str, name: str, selftest: bool = False, also: Sequence[str] = ()) -> str:
     """The cffi-parsable block a generated NAME.h carries between its CDEF markers (plus, with
-    ``selftest``, the NAME_selftest prototype the header declares under NAME_WITH_SELFTEST)."""
+    ``selftest``, the NAME_selftest prototype the header declares under NAME_WITH_SELFTEST, and the
+    one-line prototypes of the functions NAME_<f> for f in ``also``, declared under other macros)."""
     P = name.upper()
     m = re.search(rf"/\* {P}_CDEF_BEGIN[^\n]*\*/\n(.*?)/\* {P}_CDEF_END \*/", header, re.S)
     if not m:
         raise ValueError(f"{name}.h has no {P}_CDEF_BEGIN/END block")
-    if not selftest:
-        return m.group(1)
-    proto = re.search(rf"^int {name}_selftest\([^)]*\);$", header, re.M)
-    if not proto:
-        raise ValueError(f"{name}.h declares no {name}_selftest")
-    return m.group(1) + proto.group(0) + "\n"
+    out = m.group(1)
+    for fn in (["selftest"] if selftest else []) + list(also):
+        proto = re.search(rf"^int {name}_{fn}\([^)]*\);$", header, re.M)
+        if not proto:
+            raise ValueError(f"{name}.h declares no {name}_{fn}")
+        out += proto.group(0) + "\n"
+    return out
 
 
 def build_cffi(c_files: Sequence[str | Path], headers: Sequence[str | Path], cdef: str, *,
