@@ -2,15 +2,16 @@
 # Firmware checks for the generated C artifacts.
 #
 #   scripts/firmware_check.sh [--install] [--json OUT] [--strict-size] [--allow-missing] [--keep DIR]
-#                             [--only strict,cxx,symbols,stack,selftest,sanitizers,m4,aarch64,cortex-m]
+#                             [--only strict,cxx,symbols,stack,selftest,sanitizers,m4,m0plus,aarch64,cortex-m]
 #                             [--scan KITTI.bin] [--boards an386,an500,an385] [DIR_OR_C_FILES...]
 #
 # Default input: every generated/*.c with a matching .h. Per artifact: strict warnings (gcc, clang,
 # -O0/-O2), header as C++, nm (no heap, NAME_ prefixes, no writable data), self-test natively and
-# under ASan+UBSan, Cortex-M4F cross-compile with flash/RAM/stack figures, aarch64 self-test under
-# qemu, and (cortex-m) bare-metal images for the QEMU MPS2 boards run under qemu-system-arm: the
-# self-test, a model's batch call over a real scan's cells, the extractor's whole-scan path and
-# hostile scans, counted in instructions (-icount shift=0) and compared bit for bit with the host.
+# under ASan+UBSan, Cortex-M4F cross-compile with flash/RAM/stack figures, a fixed-point model's
+# Cortex-M0+ build (m0plus: flash, no float code, stack), aarch64 self-test under qemu, and
+# (cortex-m) bare-metal images for the QEMU MPS2 boards run under qemu-system-arm: the self-test, a
+# model's batch call (float or fixed point) over a real scan's cells, the extractor's whole-scan path
+# and hostile scans, counted in instructions (-icount shift=0) and compared bit for bit with the host.
 # Exit 0 when every check passes, 1 on a failure (or a missing tool without --allow-missing),
 # 2 on bad arguments. --install first apt-installs the tools that are missing.
 set -euo pipefail
@@ -48,7 +49,7 @@ args=()
 for a in "$@"; do
     case "$a" in
         --install) install_tools ;;
-        -h|--help) sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) args+=("$a") ;;
     esac
 done

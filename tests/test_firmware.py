@@ -37,7 +37,7 @@ def _load_fwcheck():
 fw = _load_fwcheck()
 
 HOST = ("strict", "cxx", "symbols", "stack", "selftest")
-DEVICE = ("sanitizers", "m4", "aarch64")
+DEVICE = ("sanitizers", "m4", "m0plus", "aarch64")
 
 
 def _artifact_ids() -> list[str]:
@@ -160,7 +160,7 @@ def test_cortex_m4f_build_sizes_stack(reports, aid):
     assert result(rep, "Cortex-M4F build + link").status == fw.PASS, result(rep, "Cortex-M4F build + link").detail
     a = rep.artifact
     single = result(rep, "M4F f32 path single precision")
-    if a.kind == "model" or a.name == "travkan_features":  # the extractor's non-_f64 functions are float32 throughout
+    if a.kind in ("model", "fixed") or a.name == "travkan_features":  # the extractor's non-_f64 functions are float32
         assert single.status == fw.PASS, single.detail
     else:  # a float64 library (the fwlib stand-in) links soft-double code: flagged, by design
         assert single.status == fw.FLAG and "soft-double code linked" in single.detail, single.detail
@@ -177,8 +177,42 @@ def test_cortex_m4f_build_sizes_stack(reports, aid):
     assert f["object"]["ram"] == 0, "the artifact's own object has writable data"
     assert f["object"]["flash"] >= own  # gc-sections only ever drops code
     assert 0 < f["stack"]["own"] <= f["stack"]["total"]
-    roots = [f"{a.name}_f32_batch"] if a.kind == "model" else a.declared(selftest=False)
+    roots = [a.entry] if a.entry else a.declared(selftest=False)
     assert f["stack"]["chain"][0] == f["stack"]["root"] in roots
+
+
+@pytest.mark.firmware
+@pytest.mark.parametrize("aid", ARTS)
+def test_cortex_m0plus_build_of_a_fixed_point_model(reports, aid):
+    """Only a fixed-point model gets the Cortex-M0+ checks: flash <= 8 KB, no float code, stack within
+    NAME_STACK_BYTES (the default Lite's meet all three)."""
+    need("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-objdump", "arm-none-eabi-nm")
+    rep = reports(aid, "device")
+    checks = [r for r in rep.results if r.check in fw.M0_CHECKS]
+    if rep.artifact.kind != "fixed":
+        assert checks == [] and rep.m0plus == {}
+        return
+    assert [r.check for r in checks] == list(fw.M0_CHECKS)
+    assert all(r.status == fw.PASS for r in checks), [(r.check, r.status, r.detail) for r in checks]
+    f = rep.m0plus
+    assert 0 < f["model_linked"]["flash"] <= fw.M0_FLASH_TARGET and f["float_symbols"] == []
+    assert f"-D{rep.artifact.upper}_COMPACT" in f["flags"] and "__aeabi_lmul" in f["helpers"]  # Armv6-M: no SMULL
+    assert 0 < f["stack"]["total"] <= f["stack"]["declared"] == rep.artifact.header_int("STACK_BYTES")
+    assert f["stack"]["root"] == f"{rep.artifact.name}_q_batch"
+
+
+@pytest.mark.firmware
+def test_m0plus_catches_float_code_in_a_fixed_point_model(tmp_path):
+    need("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-objdump", "arm-none-eabi-nm")
+    for ext in (".c", ".h"):
+        shutil.copy(REPO / "generated" / f"travkan_lite_fixed{ext}", tmp_path / f"travkan_lite_fixed{ext}")
+    c = tmp_path / "travkan_lite_fixed.c"
+    text = c.read_text()
+    line = re.search(r"\*margin_q = \(int32_t\)\(m >> (\d+)\);", text)
+    c.write_text(text.replace(line.group(0), f"*margin_q = (int32_t)((float)m * {2.0 ** -int(line.group(1))}f);"))
+    results, figures = fw.measure_m0plus(fw.Artifact(c, c.with_suffix(".h")), tmp_path)
+    got = by_check(results)["M0+ integer only (nm)"]
+    assert got.status == fw.FAIL and "__aeabi_l2f" in got.detail and "__aeabi_fmul" in figures["float_symbols"]
 
 
 @pytest.mark.firmware
@@ -360,6 +394,8 @@ def test_memory_figures_and_map_origins():
 def test_artifact_kind_and_declared_functions():
     stub, lib = fw.Artifact(STUB_C, STUB_H), fw.Artifact(LIB_C, LIB_C.with_suffix(".h"))
     assert stub.kind == "model" and lib.kind == "library"
+    fixed = fw.Artifact(REPO / "generated" / "travkan_lite_fixed.c", REPO / "generated" / "travkan_lite_fixed.h")
+    assert fixed.kind == "fixed" and fixed.entry == "travkan_lite_fixed_q_batch" and lib.entry is None
     assert stub.declared(selftest=False) == ["fwstub_f32", "fwstub_f32_batch", "fwstub_f64", "fwstub_f64_batch",
                                              "fwstub_info"]
     assert lib.functions == ["fwlib_moments", "fwlib_info", "fwlib_selftest"]
@@ -443,8 +479,8 @@ def test_cortex_m_runs_every_generated_artifact_on_every_board(cortex_m_generate
     rc, data = cortex_m_generated
     assert rc == 0 and data["ok"]
     runs = {(f["artifact"], f["board"]): f for f in data["cortex_m"]}
-    assert set(runs) == {(a, b.machine) for a in ("travkan_features", "travkan_lite", "travkan_spline")
-                         for b in fw.cortexm.BOARDS}
+    assert set(runs) == {(a, b.machine) for a in ("travkan_features", "travkan_lite", "travkan_lite_fixed",
+                                                  "travkan_spline") for b in fw.cortexm.BOARDS}
     for f in runs.values():
         assert f["selftest"] == "pass" and f["hostile"] == "pass" and f["equal_host"], f
         assert f["flash"] > 0 and f["instructions_per_cell"] > 0
@@ -458,6 +494,14 @@ def test_cortex_m_runs_every_generated_artifact_on_every_board(cortex_m_generate
         assert scan["model"] == "travkan_lite" and scan["valid_cells"] > 1000
         assert scan["frame_instructions"] > scan["features_instructions"] * 0.5 > 0
         assert scan["ram_workspace"] > scan["points"] * 6 and scan["ram_points"] == scan["points"] * 16
+    # the fixed-point Lite: integer only, so every bit equals the host's on every core; its counts are
+    # deterministic (not timings): issue targets, at most 3,000 a cell on the M3, fewer than the float
+    # Lite's on the M4F
+    fixed = {b.core: runs[("travkan_lite_fixed", b.machine)] for b in fw.cortexm.BOARDS}
+    assert all(f["bits_equal_host"] for f in fixed.values())
+    assert fixed["Cortex-M3"]["instructions_per_cell"] <= 3000
+    assert fixed["Cortex-M4F"]["instructions_per_cell"] < runs[("travkan_lite", "mps2-an386")]["instructions_per_cell"]
+    assert fixed["Cortex-M4F"]["cells"] == runs[("travkan_lite", "mps2-an386")]["cells"]
     m4 = runs[("travkan_features", "mps2-an386")]
     # a deterministic count (not a timing): the float64 extractor took 1,689 M on this frame
     assert m4["frame_instructions"] < 60e6 and runs[("travkan_lite", "mps2-an386")]["cells"] == m4["valid_cells"]

@@ -6,10 +6,11 @@ clock) counts 40 instructions a tick: instruction counts, a proxy for cycles.
 Per board and artifact: the artifact's self-test, then each timed run (a `Bench`) that applies to
 it, built from scripts/firmware/probes/cortex_m/ and the board support of
 examples/firmware/cortex-m/board/: a model's batch call over the cells of a real scan (its feature
-table, embedded), the feature extractor's whole-scan path on the real scan and its hostile scans.
+table, embedded; a fixed-point model's as zq codes), the feature extractor's whole-scan path on the
+real scan and its hostile scans.
 Each run is also built for the host, and its result bits (hashes of every output) must equal the
-emulated core's.  A new artifact kind (fixed-point entry points with int16 inputs, say, or a
-build-only board for flash and stack) adds a Bench to BENCHES or a Board to BOARDS.
+emulated core's.  A new artifact kind adds a Bench to BENCHES (the fixed-point model's is "fixed"),
+a new core a Board to BOARDS (the build-only Cortex-M0+ is fwcheck's m0plus check).
 
 Standard library only, like fwcheck.py.
 """
@@ -110,6 +111,11 @@ def is_extractor(a) -> bool:
 
 def is_model(a) -> bool:
     return f"{a.name}_f32_batch" in a.functions
+
+
+def is_fixed(a) -> bool:
+    """A fixed-point model (export --precision fixed): NAME_q_batch on int16 codes."""
+    return f"{a.name}_q_batch" in a.functions
 
 
 def synthetic_scan(stride: int, path: Path) -> Path:
@@ -284,9 +290,46 @@ def summarize_scan(out: dict, prep: Prepared, board: Board) -> tuple[bool, str, 
     return not failed, detail, figures
 
 
-# A fixed-point model plugs in here: a Bench whose `applies` looks for NAME_q_batch, with its own probe.
+def prepare_fixed(a, ctx: Context, work: Path) -> Prepared | str:
+    """The cells a float model of the same inputs would run (the extractor's table of the scan, else
+    synthetic ones) as zq codes, by the model's own NAME_quantize_f32 on the host."""
+    n_in = a.header_int("N_IN")
+    if n_in is None:
+        return f"{a.h.name}: no #define {a.upper}_N_IN"
+    extractor = _extractor_for(ctx, n_in)
+    if extractor is not None:
+        got = feature_table(ctx, extractor, work)
+        if isinstance(got, str):
+            return got
+        table, rows, label = got
+        label = f"{rows} cells of {label} ({extractor.name})"
+    else:
+        table, rows, label = synthetic_cells(ctx, n_in), 4096, "4096 synthetic cells"
+    exe, codes = work / "quantize_table", ctx.root / f"zq_{a.name}.bin"
+    defines = _probe_defines(a, [f"-DPROBE_N_IN={n_in}"])
+    err = build_host(ctx, exe, "quantize_table.c", [*defines, f"-D{a.upper}_WITH_FLOAT_HELPERS"], [a], None, work)
+    if err:
+        return f"zq codes: {err}"
+    proc = ctx.fw.run([str(exe), str(table), str(codes)], cwd=work, timeout=300)
+    if proc.returncode != 0:
+        return f"zq codes: exit {proc.returncode}"
+    return Prepared(codes, label, defines + [f"-DBENCH_MAX_CELLS={rows}"], notes={"cells": rows})
+
+
+def summarize_fixed(out: dict, prep: Prepared, board: Board) -> tuple[bool, str, dict]:
+    b = out["bench"]
+    cells = int(b["cells"])
+    per_cell = int(b["cycles"]) * INSTRUCTIONS_PER_TICK / max(cells, 1)
+    hostile = int(b["hostile_flags"])
+    hostile_ok = hostile & 1 == 1 and hostile & 4 == 4  # the ZQ_NONFINITE row, the codes beyond the clip
+    figures = {"instructions_per_cell": round(per_cell, 1), "cells": cells, "cells_source": prep.data_label,
+               "traversable": int(b["go"]), "ties": 0, "hostile": "pass" if hostile_ok else "fail"}
+    return hostile_ok, f"{per_cell:,.0f} instructions a cell over {prep.data_label} (integer only)", figures
+
+
 BENCHES = (
     Bench("model", "bench_model.c", is_model, prepare_model, summarize_model),
+    Bench("fixed", "bench_fixed.c", is_fixed, prepare_fixed, summarize_fixed),
     Bench("scan", "bench_scan.c", is_extractor, prepare_scan, summarize_scan),
 )
 

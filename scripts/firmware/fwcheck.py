@@ -121,8 +121,16 @@ class Artifact:
 
     @property
     def kind(self) -> str:
-        """model (the NAME_f32_batch API: probed through it) or library (e.g. the feature extractor)."""
-        return "model" if f"{self.name}_f32_batch" in self.functions else "library"
+        """model (the NAME_f32_batch API: probed through it), fixed (a fixed-point model, export --precision
+        fixed: probed through NAME_q_batch) or library (e.g. the feature extractor)."""
+        if f"{self.name}_f32_batch" in self.functions:
+            return "model"
+        return "fixed" if f"{self.name}_q_batch" in self.functions else "library"
+
+    @property
+    def entry(self) -> str | None:
+        """The one function a firmware links: NAME_f32_batch of a model, NAME_q_batch of a fixed one."""
+        return {"model": f"{self.name}_f32_batch", "fixed": f"{self.name}_q_batch"}.get(self.kind)
 
     def header_int(self, suffix: str) -> int | None:
         m = re.search(rf"#define\s+{self.upper}_{suffix}\s+\(?(\d+)u?\)?", self.h.read_text(errors="replace"))
@@ -135,6 +143,7 @@ class Report:
     results: list[Result] = field(default_factory=list)
     figures: dict = field(default_factory=dict)
     cortex_m: list[dict] = field(default_factory=list)  # one dict per board and run (cortexm.check)
+    m0plus: dict = field(default_factory=dict)  # a fixed-point model's Cortex-M0+ build (measure_m0plus)
 
     @property
     def ok(self) -> bool:
@@ -205,12 +214,12 @@ def selftest_defines(a: Artifact, main: bool = True) -> list[str]:
 def probe_defines(a: Artifact, functions: list[str]) -> list[str] | str:
     """-D flags pointing a probe (probes/probe.h) at the artifact; an error text when a model has no N_IN."""
     flags = [f'-DPROBE_HEADER="{a.h.name}"', f"-DPROBE_NAME={a.name}"]
-    if a.kind != "model":
+    if a.kind == "library":
         return flags + ["-DPROBE_FUNCTIONS=" + " ".join(f"PROBE_REF({f})" for f in functions)]
     n_in, n_out = a.header_int("N_IN"), a.header_int("N_OUT") or 2
     if n_in is None:
         return f"{a.h.name}: no #define {a.upper}_N_IN"
-    return flags + [f"-DPROBE_N_IN={n_in}", f"-DPROBE_N_OUT={n_out}"]
+    return flags + [f"-DPROBE_N_IN={n_in}", f"-DPROBE_N_OUT={n_out}"] + (["-DPROBE_FIXED"] if a.kind == "fixed" else [])
 
 
 def compile_obj(cc: str, a: Artifact, out: Path, flags: list[str] | tuple[str, ...]) -> subprocess.CompletedProcess:
@@ -436,21 +445,25 @@ M4_CHECKS = ("Cortex-M4F build + link", "M4F flash target", "M4F stack target", 
 ARM = {"cc": "arm-none-eabi-gcc", "size": "arm-none-eabi-size", "nm": "arm-none-eabi-nm", "objdump": "arm-none-eabi-objdump"}
 
 
-def m4_build(a: Artifact, m4: Path) -> tuple[Path, dict[str, Path]] | str:
-    """Strict cross-compile of NAME.o (.su/.ci beside it) and the two probe links; an error text on failure."""
+PROBE_MAINS = {"model": "link_model.c", "fixed": "link_fixed.c", "library": "link_library.c"}
+
+
+def m4_build(a: Artifact, m4: Path, cflags: tuple[str, ...] = M4_FLAGS) -> tuple[Path, dict[str, Path]] | str:
+    """Strict cross-compile of NAME.o (.su/.ci beside it) and the two probe links; an error text on failure.
+    ``cflags``: the core's code generation (the Cortex-M4F's by default)."""
     obj = m4 / f"{a.name}.o"
     callgraph = ["-fcallgraph-info=su"] if _supports(ARM["cc"], "-fcallgraph-info=su", m4) else []
-    proc = compile_obj(ARM["cc"], a, obj, [*STRICT_WARNINGS, *PARITY_FLAGS, *M4_FLAGS, "-fstack-usage", *callgraph])
+    proc = compile_obj(ARM["cc"], a, obj, [*STRICT_WARNINGS, *PARITY_FLAGS, *cflags, "-fstack-usage", *callgraph])
     if proc.returncode != 0:
         return f"cross-compile: {tail(proc)}"
     defines = probe_defines(a, a.single_precision())
     if isinstance(defines, str):
         return defines
-    main_c = PROBES / ("link_model.c" if a.kind == "model" else "link_library.c")
+    main_c = PROBES / PROBE_MAINS[a.kind]
     elves = {}
     for label, extra in (("baseline", []), ("model", ["-DPROBE_CALL"])):
         elf = m4 / f"{label}.elf"
-        proc = run([ARM["cc"], *M4_FLAGS, *M4_LINK, f"-Wl,-Map={label}.map", *extra, *defines, "-I", str(a.h.parent),
+        proc = run([ARM["cc"], *cflags, *M4_LINK, f"-Wl,-Map={label}.map", *extra, *defines, "-I", str(a.h.parent),
                     str(main_c), str(obj), "-lm", "-o", str(elf)], cwd=m4)
         if proc.returncode != 0:
             return f"link ({label}): {tail(proc)}"
@@ -472,7 +485,7 @@ def m4_stack(a: Artifact, obj: Path, elf: Path) -> dict:
     """Own-code chain from .su/.ci, libm-inclusive chain from the linked ELF's disassembly; raises on recursion."""
     su_path, ci_path = obj.with_suffix(".su"), obj.with_suffix(".ci")
     su = parse_stack_usage(su_path.read_text()) if su_path.is_file() else {}
-    roots = [f"{a.name}_f32_batch"] if a.kind == "model" else a.single_precision()
+    roots = [a.entry] if a.entry else a.single_precision()
     stack: dict = {"per_function": {f: b for f, (b, _) in sorted(su.items())},
                    "dynamic": sorted(f for f, (_, kind) in su.items() if not kind.startswith("static")),
                    "declared": a.header_int("STACK_BYTES")}
@@ -519,11 +532,14 @@ def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list
     figures.update(kind=a.kind, stack=stack, targets={"flash": target, "stack": STACK_TARGET}, form=a.form,
                    libm_linked=sorted(s for s in new_syms if re.match(r"^[a-z]\w*f$", s) and not s.startswith(a.name)))
     model, flag = figures["model_linked"], FAIL if strict_size else FLAG
-    probe = "f32_batch" if a.kind == "model" else "every declared function but the _f64 ones"
+    probe = a.entry.removeprefix(a.name + "_") if a.entry else "every declared function but the _f64 ones"
     results = [Result(names[0], PASS, f"obj flash {figures['object']['flash']} B (all entry points); linked {probe}:"
                       f" +{model['flash']} B flash, +{model['ram']} B RAM over an empty main"
                       f" ({figures['linked']['flash']} B total)")]
-    if a.kind != "model":
+    if a.kind == "fixed":
+        results.append(Result(names[1], PASS, f"fixed-point: {model['flash']} B, its flash target is the Cortex-M0+"
+                                              " compact build's (m0plus)"))
+    elif a.kind != "model":
         results.append(Result(names[1], PASS, f"library artifact, no flash target; {model['flash']} B"))
     elif target is None:
         results.append(Result(names[1], FLAG, f"form unknown, no target; model flash {model['flash']} B"))
@@ -536,6 +552,60 @@ def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list
                           f"soft-double code linked ({len(soft_double)}): {', '.join(soft_double[:8])}"
                           f"{', ...' if len(soft_double) > 8 else ''}" if soft_double
                           else "no double-precision helpers or double libm linked"))
+    return results, figures
+
+
+# ---------------------------------------------------------------- Cortex-M0+ (a fixed-point model)
+
+M0_CHECKS = ("Cortex-M0+ build + link", "M0+ flash target", "M0+ integer only (nm)", "M0+ stack <= NAME_STACK_BYTES")
+M0_FLAGS = ("-mcpu=cortex-m0plus", "-mthumb", "-Os", "-ffunction-sections", "-fdata-sections")
+M0_FLASH_TARGET = 8 * 1024
+# single- or double-precision soft-float helpers, or a libm function in either precision
+FLOAT_CODE = re.compile(r"^(__aeabi_([fd]\w+|[ilu]+2[fd])|__\w*[sd]f\w*|"
+                        r"(exp|expm1|tanh|sinh|cosh|sin|cos|tan|log|log1p|sqrt|pow|atan|atan2|floor|ceil|fmod"
+                        r"|round|trunc|fabs|ldexp|frexp)f?)$")
+
+
+def measure_m0plus(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list[Result], dict]:
+    """A fixed-point model on the Cortex-M0+ (Armv6-M: no FPU, no 32 x 32 -> 64 multiply): its compact
+    build (-DNAME_COMPACT -Os) linked through NAME_q_batch alone; flash against M0_FLASH_TARGET, no
+    floating-point code at all (nm of what the link adds), the deepest stack against NAME_STACK_BYTES."""
+    if a.kind != "fixed":
+        return [], {}
+    names = M0_CHECKS
+    if (r := missing(names[0], *ARM.values())):
+        return [Result(n, SKIP, r.detail) for n in names], {}
+    m0 = work / "m0plus"
+    m0.mkdir(exist_ok=True)
+    built = m4_build(a, m0, (*M0_FLAGS, f"-D{a.upper}_COMPACT"))
+    if isinstance(built, str):
+        return [Result(names[0], FAIL, built)], {}
+    obj, elves = built
+    figures = m4_sizes(a, obj, elves)
+    try:
+        stack = m4_stack(a, obj, elves["model"])
+    except ValueError as exc:
+        return [Result(names[0], FAIL, str(exc))], figures
+    added = ({s for s, _ in nm_symbols(elves["model"], ARM["nm"])} - {s for s, _ in nm_symbols(elves["baseline"], ARM["nm"])})
+    floats = sorted(s for s in added if FLOAT_CODE.match(s))
+    helpers = sorted(s for s in added if not s.startswith((a.name + "_", ".")))
+    model, flag = figures["model_linked"], FAIL if strict_size else FLAG
+    figures.update(stack=stack, float_symbols=floats, helpers=helpers, flags=[*M0_FLAGS, f"-D{a.upper}_COMPACT"],
+                   targets={"flash": M0_FLASH_TARGET, "stack": stack["declared"]})
+    ok_flash = model["flash"] <= M0_FLASH_TARGET
+    declared = stack["declared"]
+    ok_stack = declared is not None and 0 <= stack["total"] <= declared and not stack["dynamic"]
+    results = [
+        Result(names[0], PASS, f"-DNAME_COMPACT -Os; linked q_batch: +{model['flash']} B flash, +{model['ram']} B RAM"
+                               f" over an empty main (library helpers: {', '.join(helpers) or 'none'})"),
+        Result(names[1], PASS if ok_flash else flag,
+               f"{model['flash']} B {'<=' if ok_flash else '>'} target {M0_FLASH_TARGET} B"),
+        Result(names[2], FAIL if floats else PASS, f"float code linked: {', '.join(floats)}" if floats
+               else "no __aeabi_f*/__aeabi_d*, soft-float or libm symbol linked"),
+        Result(names[3], PASS if ok_stack else flag,
+               f"{stack['root']}: {stack['total']} B ({' > '.join(stack.get('linked_chain') or stack['chain'])}) "
+               f"{'<=' if ok_stack else '>'} {a.upper}_STACK_BYTES={declared}"),
+    ]
     return results, figures
 
 
@@ -562,7 +632,7 @@ def _supports(cc: str, flag: str, work: Path) -> bool:
 
 # ---------------------------------------------------------------- driver
 
-CHECKS = ("strict", "cxx", "symbols", "stack", "selftest", "sanitizers", "m4", "aarch64", "cortex-m")
+CHECKS = ("strict", "cxx", "symbols", "stack", "selftest", "sanitizers", "m4", "m0plus", "aarch64", "cortex-m")
 
 
 def check_artifact(a: Artifact, work: Path, only: tuple[str, ...] = CHECKS, strict_size: bool = False,
@@ -583,6 +653,9 @@ def check_artifact(a: Artifact, work: Path, only: tuple[str, ...] = CHECKS, stri
         rep.results.append(check_sanitizers(a, work))
     if "m4" in only:
         results, rep.figures = measure_m4(a, work, strict_size)
+        rep.results += results
+    if "m0plus" in only:
+        results, rep.m0plus = measure_m0plus(a, work, strict_size)
         rep.results += results
     if "aarch64" in only:
         rep.results.append(check_aarch64(a, work))
@@ -618,7 +691,7 @@ def summary(reports: list[Report]) -> str:
         m, s = f["model_linked"], f["stack"]
         tgt = f["targets"]["flash"]
         origin = m.get("by_origin", {})
-        form = f["form"] if f["kind"] == "model" else "library"
+        form = f["form"] if f["kind"] == "model" else f["kind"]
         lines.append(f"{rep.artifact.name:<{w}}  {form:<7} {f['object']['flash']:>9} {m['flash']:>8}"
                      f" {origin.get('model', 0):>7} {origin.get('libm.a', 0):>6} {m['ram']:>6}"
                      f" {s['total']:>6}  {f'flash <= {tgt} B' if tgt else 'no flash target'}, stack <= {STACK_TARGET} B")
@@ -668,6 +741,7 @@ def to_json(reports: list[Report], ok: bool) -> dict:
             "summary": headline(r),
             "m4": r.figures,
             "cortex_m": r.cortex_m,
+            "m0plus": r.m0plus,
         } for r in reports],
         "cortex_m": [f for r in reports for f in r.cortex_m],
     }
