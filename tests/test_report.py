@@ -8,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from travkan_codegen.cli import main
+from travkan_codegen.evaluation.firmware import board_table, read_firmware_json
 from travkan_codegen.evaluation.results import (
     PEER_KEYS,
     Split,
@@ -164,6 +165,22 @@ def test_report_bad_bench_json_fails_first(tmp_path, capsys):
     out = tmp_path / "R.md"
     assert main(["report", "--quick", "--out", str(out), "--bench-json", str(bad)]) == 2
     assert "--bench-json" in capsys.readouterr().err and not out.exists()
+
+
+def test_board_table_adds_the_fixed_point_model_where_it_ran(tmp_path):
+    """A fixed-point model's bench (firmware_check's "fixed" runs) gets its own column, board by board."""
+    path = tmp_path / "fw.json"
+    _fake_firmware(path)
+    data = json.loads(path.read_text())
+    assert "integer only" not in board_table(data["cortex_m"])  # no fixed run: the table as before
+    data["cortex_m"].append({"board": "mps2-an385", "core": "Cortex-M3", "artifact": "travkan_lite_fixed",
+                             "bench": "fixed", "selftest": "pass", "instructions_per_cell": 2_893.4, "cells": 3_361,
+                             "flash": 18_607, "equal_host": True, "bits_equal_host": True})
+    path.write_text(json.dumps(data))
+    boards = _table(board_table(read_firmware_json(path)))
+    assert boards["mps2-an385 (Cortex-M3)"][2:4] == ["2,832", "2,893"]
+    assert boards["mps2-an386 (Cortex-M4F)"][2:4] == ["2,832", "-"]  # no fixed run on that board
+    assert all(len(cells) == 7 for cells in boards.values())
 
 
 def test_report_bad_firmware_json_fails_first(tmp_path, capsys):

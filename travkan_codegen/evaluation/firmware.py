@@ -53,21 +53,29 @@ def read_firmware_json(path: str | Path) -> list[dict]:
     return runs
 
 
-def board_table(runs: list[dict], extractor: str = "travkan_features", model: str = "travkan_lite") -> str:
-    """Markdown: one row per board with a whole-frame run of `extractor` (and the `model` bench)."""
+def board_table(runs: list[dict], extractor: str = "travkan_features", model: str = "travkan_lite",
+                fixed: str = "travkan_lite_fixed") -> str:
+    """Markdown: one row per board with a whole-frame run of `extractor` (and the `model` bench); a column
+    for the `fixed` (integer-only) model's bench where the JSON has one, its cells the same scan's."""
+    fixed_cell = {r["board"]: r["instructions_per_cell"] for r in runs if r["artifact"] == fixed and r["bench"] == "fixed"}
+    fixed_head = f" `{fixed}` per cell (integer only) |" if fixed_cell else ""
     lines = ["| board (core) | frame: points -> P(traversable) | features (`NAME_features_f32`) | "
-             f"`{model}` per cell | flash: extractor + {model} | RAM: workspace + points | results vs host |",
-             "|---|---:|---:|---:|---:|---:|---|"]
+             f"`{model}` per cell |{fixed_head} flash: extractor + {model} | RAM: workspace + points | results vs host |",
+             "|---|---:|---:|---:|" + ("---:|" if fixed_cell else "") + "---:|---:|---|"]
     per_cell = {r["board"]: r["instructions_per_cell"] for r in runs if r["artifact"] == model and r["bench"] == "model"}
+
+    def count(v: float | None) -> str:
+        return "-" if v is None else f"{v:,.0f}"
+
     for r in runs:
         if r["artifact"] != extractor or r["bench"] != "scan":
             continue
         host = "every bit" if r.get("bits_equal_host") else "decisions" if r["equal_host"] else "**differ**"
-        cell = per_cell.get(r["board"])
+        fixed_col = f" {count(fixed_cell.get(r['board']))} |" if fixed_cell else ""
         lines.append(
             f"| {r['board']} ({r['core']}) | {r['frame_instructions'] / 1e6:,.1f} M | "
             f"{r['features_instructions'] / 1e6:,.1f} M ({r['features_instructions'] / r['points']:,.0f} a point) | "
-            f"{'-' if cell is None else f'{cell:,.0f}'} | {r['flash']:,} B | "
+            f"{count(per_cell.get(r['board']))} |{fixed_col} {r['flash']:,} B | "
             f"{r['ram_workspace']:,} + {r['ram_points']:,} B | {host} |")
     scan = next((r for r in runs if r["artifact"] == extractor and r["bench"] == "scan"), None)
     if scan is not None:
