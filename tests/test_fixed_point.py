@@ -251,8 +251,11 @@ BAD_FIXED = {
                            "edge (1, 0): a divisor reaches 0"),
     "no kernel": (lambda d: _tanh_edge(d).update(expr="p0*log(2 + sin(x))", params={"p0": 1.0}),
                   "edge (1, 0): log has no fixed-point kernel"),
-    "sums beyond int32 codes": (lambda d: _tanh_edge(d).update(expr="p0*exp(p1*x**3)", params={"p0": 1.0, "p1": 3.0}),
+    "sums beyond int32 codes": (lambda d: _tanh_edge(d).update(expr="p0*exp(p1*x**3)", params={"p0": 1.0, "p1": 1.0}),
                                 "layers[1] input 0"),
+    # found by the fuzzing below: a piecewise cubic's coefficient beyond the coarsest format
+    "coefficient beyond every format": (lambda d: d["layers"][0]["edges"][2]["coef"][0].__setitem__(0, 1.0633823966279327e37),
+                                        "fits no format"),
 }
 
 

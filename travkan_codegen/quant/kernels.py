@@ -60,7 +60,10 @@ def frac_for(maxabs: float, limit: int = 2**31) -> int:
         return 30
     if not math.isfinite(maxabs):
         raise Refused("a value is not finite on the edge's domain")
-    return int(np.clip(math.floor(math.log2(limit * (1 - 2**-6) / maxabs)), -60, 62))
+    frac = int(np.clip(math.floor(math.log2(limit * (1 - 2**-6) / maxabs)), -60, 62))
+    if math.ldexp(maxabs, frac) >= limit:  # beyond the coarsest format (|v| above ~2^90 for int32)
+        raise Refused(f"a value of magnitude {maxabs:.3g} fits no format")
+    return frac
 
 
 class Builder:

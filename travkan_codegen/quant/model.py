@@ -196,6 +196,13 @@ def build(ir: IR) -> QModel:
                          "integer target")
     if ir.n_out != 2:
         raise InputError(f"--precision fixed: the model has {ir.n_out} logits; the integer margin needs 2")
+    try:
+        return _build(ir)
+    except (Refused, OverflowRefused) as exc:  # a whole-model format (an edge's own names the edge)
+        raise InputError(f"--precision fixed: {exc}") from None
+
+
+def _build(ir: IR) -> QModel:
     in_frac = input_frac(ir.normalization.clip)
     clip_q = round(ir.normalization.clip * 2**in_frac)
     sources = [(in_frac, -clip_q, clip_q)] * ir.n_in
