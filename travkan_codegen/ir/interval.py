@@ -25,8 +25,24 @@ def _arr(v: Any) -> np.ndarray:
     return np.asarray(v, dtype=np.float64)
 
 
+class _Arithmetic:
+    """The operators that follow from ``_lift``, ``+``, unary ``-`` and ``*`` (Interval, Dual)."""
+
+    def __radd__(self, other):
+        return self + other
+
+    def __sub__(self, other):
+        return self + (-self._lift(other))
+
+    def __rsub__(self, other):
+        return self._lift(other) + (-self)
+
+    def __rmul__(self, other):
+        return self * other
+
+
 @dataclass(frozen=True)
-class Interval:
+class Interval(_Arithmetic):
     """[lo, hi] element-wise; NaN never appears (an undefined operation widens to the whole line)."""
 
     lo: np.ndarray
@@ -59,24 +75,14 @@ class Interval:
         o = self._lift(other)
         return Interval.outward(self.lo + o.lo, self.hi + o.hi)
 
-    __radd__ = __add__
-
     def __neg__(self):
         return Interval(-self.hi, -self.lo)
-
-    def __sub__(self, other):
-        return self + (-self._lift(other))
-
-    def __rsub__(self, other):
-        return self._lift(other) + (-self)
 
     def __mul__(self, other):
         o = self._lift(other)
         with np.errstate(invalid="ignore"):  # 0 * inf: the product's enclosure is then the whole line
             p = np.stack([self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi])
         return Interval.outward(np.min(p, axis=0), np.max(p, axis=0))
-
-    __rmul__ = __mul__
 
     def reciprocal(self) -> "Interval":
         zero = self.contains_zero()
@@ -156,7 +162,7 @@ INTERVALS = SimpleNamespace(
 
 
 @dataclass(frozen=True)
-class Dual:
+class Dual(_Arithmetic):
     """A value enclosure and its derivative's enclosure, d/dx of the expression at every point of the value's x."""
 
     v: Interval
@@ -173,22 +179,12 @@ class Dual:
         o = self._lift(other)
         return Dual(self.v + o.v, self.d + o.d)
 
-    __radd__ = __add__
-
     def __neg__(self):
         return Dual(-self.v, -self.d)
-
-    def __sub__(self, other):
-        return self + (-self._lift(other))
-
-    def __rsub__(self, other):
-        return self._lift(other) + (-self)
 
     def __mul__(self, other):
         o = self._lift(other)
         return Dual(self.v * o.v, self.d * o.v + self.v * o.d)
-
-    __rmul__ = __mul__
 
     def __truediv__(self, other):
         o = self._lift(other)
