@@ -220,6 +220,19 @@ def _points(scan: Path, stride: int) -> int:
 # ------------------------------------------------------------------ the two timed runs
 
 
+def model_cells(ctx: Context, n_in: int, work: Path) -> tuple[Path, int, str] | str:
+    """A model's cells: the float32 feature table of the scan from an extractor with the model's inputs
+    among the artifacts, else 4096 synthetic cells; (table, rows, label), or an error text."""
+    extractor = _extractor_for(ctx, n_in)
+    if extractor is None:
+        return synthetic_cells(ctx, n_in), 4096, "4096 synthetic cells"
+    got = feature_table(ctx, extractor, work)
+    if isinstance(got, str):
+        return got
+    table, rows, label = got
+    return table, rows, f"{rows} cells of {label} ({extractor.name})"
+
+
 def prepare_model(a, ctx: Context, work: Path) -> Prepared | str:
     n_in, n_out = a.header_int("N_IN"), a.header_int("N_OUT") or 2
     if n_in is None:
@@ -227,16 +240,11 @@ def prepare_model(a, ctx: Context, work: Path) -> Prepared | str:
     threshold = _header_float(a, "THRESHOLD")
     defines = _probe_defines(a, [f"-DPROBE_N_IN={n_in}", f"-DPROBE_N_OUT={n_out}"]
                              + ([f"-DPROBE_THRESHOLD={threshold}"] if threshold else []))
-    extractor = _extractor_for(ctx, n_in)
-    if extractor is not None:
-        got = feature_table(ctx, extractor, work)
-        if isinstance(got, str):
-            return got
-        table, rows, label = got
-        return Prepared(table, f"{rows} cells of {label} ({extractor.name})", defines + [f"-DBENCH_MAX_CELLS={rows}"],
-                        notes={"cells": rows})
-    return Prepared(synthetic_cells(ctx, n_in), "4096 synthetic cells", defines + ["-DBENCH_MAX_CELLS=4096"],
-                    notes={"cells": 4096})
+    got = model_cells(ctx, n_in, work)
+    if isinstance(got, str):
+        return got
+    table, rows, label = got
+    return Prepared(table, label, defines + [f"-DBENCH_MAX_CELLS={rows}"], notes={"cells": rows})
 
 
 def summarize_model(out: dict, prep: Prepared, board: Board) -> tuple[bool, str, dict]:
@@ -296,15 +304,10 @@ def prepare_fixed(a, ctx: Context, work: Path) -> Prepared | str:
     n_in = a.header_int("N_IN")
     if n_in is None:
         return f"{a.h.name}: no #define {a.upper}_N_IN"
-    extractor = _extractor_for(ctx, n_in)
-    if extractor is not None:
-        got = feature_table(ctx, extractor, work)
-        if isinstance(got, str):
-            return got
-        table, rows, label = got
-        label = f"{rows} cells of {label} ({extractor.name})"
-    else:
-        table, rows, label = synthetic_cells(ctx, n_in), 4096, "4096 synthetic cells"
+    got = model_cells(ctx, n_in, work)
+    if isinstance(got, str):
+        return got
+    table, rows, label = got
     exe, codes = work / "quantize_table", ctx.root / f"zq_{a.name}.bin"
     defines = _probe_defines(a, [f"-DPROBE_N_IN={n_in}"])
     err = build_host(ctx, exe, "quantize_table.c", [*defines, f"-D{a.upper}_WITH_FLOAT_HELPERS"], [a], None, work)

@@ -509,14 +509,13 @@ def m4_stack(a: Artifact, obj: Path, elf: Path) -> dict:
     return stack
 
 
-def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list[Result], dict]:
-    """Cortex-M4F: strict cross-compile, object and linked flash/RAM, worst-case stack of the f32 path."""
-    names = M4_CHECKS
+def arm_measure(a: Artifact, out: Path, names: tuple[str, ...], cflags: tuple[str, ...]):
+    """Build (m4_build), sizes and stack of one Arm core's build in ``out``: (elves, figures, stack), or
+    (results, figures) to return at once -- every check SKIP for a missing tool, its build FAIL."""
     if (r := missing(names[0], *ARM.values())):
         return [Result(n, SKIP, r.detail) for n in names], {}
-    m4 = work / "m4"
-    m4.mkdir(exist_ok=True)
-    built = m4_build(a, m4)
+    out.mkdir(exist_ok=True)
+    built = m4_build(a, out, cflags)
     if isinstance(built, str):
         return [Result(names[0], FAIL, built)], {}
     obj, elves = built
@@ -525,6 +524,16 @@ def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list
         stack = m4_stack(a, obj, elves["model"])
     except ValueError as exc:  # recursion: no static bound
         return [Result(names[0], FAIL, str(exc))], figures
+    return elves, figures, stack
+
+
+def measure_m4(a: Artifact, work: Path, strict_size: bool = False) -> tuple[list[Result], dict]:
+    """Cortex-M4F: strict cross-compile, object and linked flash/RAM, worst-case stack of the f32 path."""
+    names = M4_CHECKS
+    measured = arm_measure(a, work / "m4", names, M4_FLAGS)
+    if isinstance(measured[0], list):
+        return measured
+    elves, figures, stack = measured
     new_syms = ({s for s, _ in nm_symbols(elves["model"], ARM["nm"])}
                 - {s for s, _ in nm_symbols(elves["baseline"], ARM["nm"])})
     soft_double = sorted((s for s in new_syms if SOFT_DOUBLE.match(s)), key=lambda s: (s.startswith("_"), s))
@@ -573,19 +582,10 @@ def measure_m0plus(a: Artifact, work: Path, strict_size: bool = False) -> tuple[
     if a.kind != "fixed":
         return [], {}
     names = M0_CHECKS
-    if (r := missing(names[0], *ARM.values())):
-        return [Result(n, SKIP, r.detail) for n in names], {}
-    m0 = work / "m0plus"
-    m0.mkdir(exist_ok=True)
-    built = m4_build(a, m0, (*M0_FLAGS, f"-D{a.upper}_COMPACT"))
-    if isinstance(built, str):
-        return [Result(names[0], FAIL, built)], {}
-    obj, elves = built
-    figures = m4_sizes(a, obj, elves)
-    try:
-        stack = m4_stack(a, obj, elves["model"])
-    except ValueError as exc:
-        return [Result(names[0], FAIL, str(exc))], figures
+    measured = arm_measure(a, work / "m0plus", names, (*M0_FLAGS, f"-D{a.upper}_COMPACT"))
+    if isinstance(measured[0], list):
+        return measured
+    elves, figures, stack = measured
     added = ({s for s, _ in nm_symbols(elves["model"], ARM["nm"])} - {s for s, _ in nm_symbols(elves["baseline"], ARM["nm"])})
     floats = sorted(s for s in added if FLOAT_CODE.match(s))
     helpers = sorted(s for s in added if not s.startswith((a.name + "_", ".")))
