@@ -21,7 +21,6 @@ exact increment -- on validation rows with one input pushed past the domain and 
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -30,6 +29,8 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from figure_tables import SHARED, default_sim_test, run, shared_kitti  # noqa: E402
 
 from travkan_codegen.ir import reference  # noqa: E402
 from travkan_codegen.ir.bspline import silu  # noqa: E402
@@ -41,32 +42,17 @@ from travkan_codegen.model.threshold import choose_threshold  # noqa: E402
 from travkan_codegen.symbolic.model_arrays import margin_layer, model_arrays  # noqa: E402
 from travkan_codegen.symbolic.probes import pushed  # noqa: E402
 
-CLI = [str(REPO / ".venv" / "bin" / "travkan-codegen")]
-SHARED = REPO.parent / "shared" / "data"
-
-
-def run(*argv: str) -> None:
-    subprocess.run([*CLI, *argv, "--quiet"], check=True)
-
 
 def tables(work: Path) -> dict[str, Path]:
     """name -> feature table, built where absent."""
-    sim = REPO / "build" / "default-model"
-    if not (sim / "sim_test.npz").is_file():
-        run("simulate", "--out", str(sim / "scans"), "--scans", "30", "--sequences", "00,08", "--seed", "1")
-        run("features", "--dataset", "semantickitti", "--root", str(sim / "scans"), "--split", "kitti", "--out",
-            str(sim / "sim.npz"), "--jobs", "2")
-    out = {"simulated HDL-64 test scans": sim / "sim_test.npz", "simulated os128 scans": work / "os128.npz"}
+    out = {"simulated HDL-64 test scans": default_sim_test(), "simulated os128 scans": work / "os128.npz"}
     if not out["simulated os128 scans"].is_file():
         run("simulate", "--out", str(work / "os128"), "--scans", "12", "--sequences", "00", "--sensor", "os128",
             "--seed", "11")
         run("features", "--dataset", "kitti5", "--root", str(work / "os128"), "--features", "geom+remission",
             "--out", str(out["simulated os128 scans"]))
-    if (SHARED / "semantickitti").is_dir():
-        out["SemanticKITTI frames (shared)"] = work / "kitti.npz"
-        if not out["SemanticKITTI frames (shared)"].is_file():
-            run("features", "--dataset", "semantickitti", "--root", str(SHARED / "semantickitti"), "--out",
-                str(work / "kitti.npz"))
+    if (kitti := shared_kitti(work / "kitti.npz")) is not None:
+        out["SemanticKITTI frames (shared)"] = kitti
     if (SHARED / "ouster").is_dir():
         out["Ouster recordings (shared, unlabelled)"] = work / "ouster.npz"
         if not out["Ouster recordings (shared, unlabelled)"].is_file():
