@@ -153,3 +153,19 @@ def unwritable(tmp_path: Path) -> Path:
         return folder
     return Path("/proc/self")
 
+
+def json_paths(node, prefix=()):
+    """Every path (a tuple of keys and indices) into a parsed JSON document, its root () first."""
+    yield prefix
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from json_paths(v, prefix + (k,))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from json_paths(v, prefix + (i,))
+
+
+def json_get(node, path):
+    for key in path:
+        node = node[key]
+    return node

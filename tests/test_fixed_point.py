@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _hostile import cli, refused, tree
+from _hostile import cli, json_get, json_paths, refused, tree
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from irfixtures import lite_ir
@@ -286,25 +286,7 @@ def test_the_default_fixed_export_writes_both_files(tmp_path):
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["travkan_lite_fixed.c", "travkan_lite_fixed.h"]
 
 
-def _float_paths(node, prefix=()):
-    """The paths of a manifest's float values."""
-    if isinstance(node, dict):
-        for k, v in node.items():
-            yield from _float_paths(v, prefix + (k,))
-    elif isinstance(node, list):
-        for i, v in enumerate(node):
-            yield from _float_paths(v, prefix + (i,))
-    elif type(node) is float:
-        yield prefix
-
-
-def _at(node, path):
-    for key in path:
-        node = node[key]
-    return node
-
-
-FLOAT_PATHS = list(_float_paths(TINY_MARGIN))
+FLOAT_PATHS = [p for p in json_paths(TINY_MARGIN) if type(json_get(TINY_MARGIN, p)) is float]
 NUMBERS = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from(
     [0.0, -0.0, 1e-320, 1e-45, 1e-6, 3.4e38, 1e300, -1e300, 1e6, -1e6, 40.0, -40.0])
 
@@ -317,7 +299,7 @@ def test_a_fuzzed_manifest_is_refused_or_keeps_its_bound(changes):
     inside its proved bound -- or is refused in one line; nothing wraps."""
     data = copy.deepcopy(TINY_MARGIN)
     for path, value in changes:
-        _at(data, path[:-1])[path[-1]] = value
+        json_get(data, path[:-1])[path[-1]] = value
     try:
         ir = IR.from_dict(data, "--lite m.json")
         files = render(ir, "numpy", "tkq_fuzz", precision="fixed")

@@ -13,7 +13,7 @@ import warnings
 from pathlib import Path
 
 import pytest
-from _hostile import cli, refused, tree
+from _hostile import cli, json_get, json_paths, refused, tree
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -164,17 +164,7 @@ JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_
                     max_leaves=12)
 
 
-def _paths(node, prefix=()):
-    yield prefix
-    if isinstance(node, dict):
-        for k, v in node.items():
-            yield from _paths(v, prefix + (k,))
-    elif isinstance(node, list):
-        for i, v in enumerate(node):
-            yield from _paths(v, prefix + (i,))
-
-
-PATHS = list(_paths(BASE))[1:]
+PATHS = list(json_paths(BASE))[1:]
 
 
 def _mutated(path, value) -> dict:
@@ -207,13 +197,7 @@ NUMBERS = st.floats(allow_nan=True, allow_infinity=True) | st.integers(-10**30, 
     [0.0, -0.0, 1e-320, 1e-45, 3.4e38, 3.5e38, 1e300, -1e300])
 
 
-def _get(node, path):
-    for key in path:
-        node = node[key]
-    return node
-
-
-FLOAT_PATHS = [p for p in PATHS if type(_get(BASE, p)) is float]
+FLOAT_PATHS = [p for p in PATHS if type(json_get(BASE, p)) is float]
 
 
 @pytest.mark.filterwarnings("error::RuntimeWarning")  # rendering an extreme but valid manifest prints nothing
@@ -223,7 +207,7 @@ def test_a_manifest_that_validates_renders_in_both_targets(changes):
     """Whatever the checks accept, the emitters can print: no overflow, no complex constant."""
     data = copy.deepcopy(BASE)
     for path, value in changes:
-        _get(data, path[:-1])[path[-1]] = value
+        json_get(data, path[:-1])[path[-1]] = value
     ir = _parse_within_a_second(data)
     if ir is not None:
         try:
