@@ -154,8 +154,8 @@ def unwritable(tmp_path: Path) -> Path:
     return Path("/proc/self")
 
 
-def json_paths(node, prefix: tuple = ()):
-    """Every path (keys and indices) in a JSON document, the root's ``()`` first: where to mutate it."""
+def json_paths(node, prefix=()):
+    """Every path (a tuple of keys and indices) into a parsed JSON document, its root () first."""
     yield prefix
     if isinstance(node, dict):
         for k, v in node.items():
@@ -163,3 +163,9 @@ def json_paths(node, prefix: tuple = ()):
     elif isinstance(node, list):
         for i, v in enumerate(node):
             yield from json_paths(v, prefix + (i,))
+
+
+def json_get(node, path):
+    for key in path:
+        node = node[key]
+    return node

@@ -88,14 +88,15 @@ def _ir(model_or_lite, what: str = "model_or_lite") -> IR:
 
 
 def export(model_or_lite: Model | Lite | IR, target: str = "c", out: PathLike = "generated", name: str | None = None,
-           *, with_features: bool = False, features_name: str = "travkan", selftest_vectors: int = 8,
+           *, precision: str = "float", with_features: bool = False, features_name: str = "travkan", selftest_vectors: int = 8,
            spline_eval: str = "auto", ood: str = DEFAULT_OOD, intensity_scale: float | None = None,
            reflectivity_scale: float | None = None) -> list[Path]:
     """Write dependency-free code into the folder ``out``: ``target`` c (NAME.c, NAME.h) or numpy (NAME.py).
 
     A Lite is emitted in its symbolic form, a TravKAN Model in its exact spline form; ``name``
-    prefixes every C symbol (default travkan_lite / travkan_spline). The C holds float32 and
-    float64 entry points both; ``ood`` decides a cell beyond the model's input domain: "unknown" (never
+    prefixes every C symbol (default travkan_lite / travkan_spline, travkan_lite_fixed). ``precision``
+    "float": the C holds float32 and float64 entry points both; "fixed": the Lite as integer-only C and
+    NumPy, bit-exact, with a proved error bound (docs/fixed-point.md). ``ood`` decides a cell beyond the model's input domain: "unknown" (never
     traversable, the default) or "decide" (flagged either way). ``with_features`` adds the C feature extractor
     FEATURES_NAME_features.c/.h (``features_name``; ``intensity_scale``/``reflectivity_scale`` bake
     another sensor's full scales into it). Returns the written paths; nothing is written on error.
@@ -105,12 +106,16 @@ def export(model_or_lite: Model | Lite | IR, target: str = "c", out: PathLike = 
     """
     from ..data.grid import PolarGrid
     from ..data.intensity import PARAMS, check_scale
-    from ..emit import DEFAULT_NAMES, render, write_files
+    from ..emit import default_name, render, write_files
     from ..emit.env import check_c_identifier
     from ..emit.features import render_features
 
     ir = _ir(model_or_lite)
-    name = check_c_identifier(DEFAULT_NAMES[ir.form] if name is None else name, param("name"))
+    if precision == "fixed" and with_features:
+        raise InputError(f"{param('with_features')}: its scan classifier calls a float model's logits; export the "
+                         f"extractor with {given('precision', 'float')} (its features feed NAME_quantize_f32 of the "
+                         "fixed model)")
+    name = check_c_identifier(default_name(ir.form, precision) if name is None else name, param("name"))
     if not 0 <= selftest_vectors <= 4096:
         raise InputError(f"{given('selftest_vectors', selftest_vectors)}: must be in 0..4096")
     if with_features and target != "c":
@@ -122,7 +127,7 @@ def export(model_or_lite: Model | Lite | IR, target: str = "c", out: PathLike = 
     if overrides and not with_features:
         raise InputError(f"{param(PARAMS[next(iter(overrides))])}: only with {param('with_features')} (the model "
                          "itself has no scale)")
-    files = render(ir, target, name, selftest_vectors, spline_eval, ood)
+    files = render(ir, target, name, selftest_vectors, spline_eval, ood, precision)
     if with_features:
         files.update(render_features(features_name, PolarGrid(), None, ir, overrides, ood))
     return write_files(files, out, param("out"))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from .. import api
-from ..emit import TARGETS
+from ..emit import PRECISIONS, TARGETS
 from ..emit.inputs import resolve
 from ..ir.manifest import DEFAULT_OOD, OOD_POLICIES
 
@@ -18,7 +18,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--form", choices=("lite", "spline"), default="lite", help="lite (symbolic, default) or spline (exact)")
     p.add_argument("--model", help="trained checkpoint (.pt); default: the packaged default model")
     p.add_argument("--lite", help="symbolic IR manifest (lite.json); default: the packaged one")
-    p.add_argument("--name", help="C identifier prefixing every symbol (default travkan_lite / travkan_spline)")
+    p.add_argument("--name", help="C identifier prefixing every symbol (default travkan_lite / travkan_spline; "
+                   "travkan_lite_fixed with --precision fixed)")
+    p.add_argument("--precision", choices=PRECISIONS, default="float",
+                   help="float: float32 and float64 entry points (default); fixed: integer arithmetic only "
+                   "(int16 inputs, NAME_q_batch; the lite form; docs/fixed-point.md)")
     p.add_argument("--out", default="generated", help="output directory (default: generated/)")
     p.add_argument("--selftest-vectors", type=int, default=8, help="golden vectors embedded for NAME_selftest (default 8)")
     p.add_argument("--spline-eval", choices=("auto", "basis", "ppoly"), default="auto",
@@ -42,10 +46,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     src = resolve(args.model, args.lite, args.form)
     ir = src.spline_ir() if args.form == "spline" else src.lite_ir()
-    paths = api.export(ir, args.target, args.out, args.name, with_features=args.with_features,
-                       features_name=args.features_name, selftest_vectors=args.selftest_vectors,
-                       spline_eval=args.spline_eval, intensity_scale=args.intensity_scale,
-                       reflectivity_scale=args.reflectivity_scale, ood=args.ood)
+    paths = api.export(ir, args.target, args.out, args.name, precision=args.precision,
+                       with_features=args.with_features, features_name=args.features_name,
+                       selftest_vectors=args.selftest_vectors, spline_eval=args.spline_eval,
+                       intensity_scale=args.intensity_scale, reflectivity_scale=args.reflectivity_scale, ood=args.ood)
     if not args.quiet:
         for p in paths:
             print(p)
