@@ -16,12 +16,12 @@ import pytest
 from _hostile import cli, refused, tree, write_scans
 from _worker_probe import loaded_modules
 
-from travkan_codegen import workers
+from travkan_codegen.data import workers
 from travkan_codegen.data.grid import PolarGrid
 from travkan_codegen.errors import MAX_JOBS, InputError
 from travkan_codegen.maps.outputs import ScanOutput, write_scan
 from travkan_codegen.maps.run import WORKER_BYTES
-from travkan_codegen.workers import available_memory, check_jobs, worker_pool
+from travkan_codegen.data.workers import available_memory, check_jobs, worker_pool
 
 
 def _stat(pid: int) -> tuple[int, str] | None:

@@ -12,7 +12,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "travkan_codegen"
-TOP_LEVEL = {"__init__", "__main__", "cli", "errors", "atomic", "workers"}  # the entry points and shared plumbing
+TOP_LEVEL = {"__init__", "__main__", "cli", "errors", "atomic"}  # the entry points and shared plumbing
 MAX_LOOSE = 2
 
 

@@ -28,7 +28,7 @@ from ..data.shards import DEFAULT_MAX_ROWS, AnyTable, ShardedTable, ShardWriter,
 from ..data.shards import labels as table_labels
 from ..data.table import FeatureTable, save_table
 from ..errors import InputError, check_count, given, param
-from ..workers import check_jobs
+from ..data.workers import check_jobs
 from .objects import Lite, Model, Training
 
 PathLike = Union[str, os.PathLike]

@@ -18,7 +18,7 @@ import numpy as np
 
 from .cluster import ordered
 from ..errors import InputError, param
-from ..workers import worker_pool
+from .workers import worker_pool
 from .features import (DEFAULT_EIGEN, DEFAULT_FEATURE_SET, compute_features, dropped_warning, feature_names, scan_scales,
                        usable_points)
 from .grid import PolarGrid

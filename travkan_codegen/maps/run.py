@@ -29,7 +29,7 @@ from ..data.labels import cell_labels
 from ..data.readers import ScanFile, iter_scan_file
 from ..data.scan import Scan
 from ..errors import InputError, param
-from ..workers import worker_pool
+from ..data.workers import worker_pool
 from . import render
 from .outputs import ScanOutput, write_scan
 from .predict import CBackend, ModelSpec, Predictor, sigmoid

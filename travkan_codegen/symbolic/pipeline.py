@@ -26,7 +26,7 @@ from ..ir.manifest import IR, Layer, PPolyEdge, PrunedEdge, SymbolicEdge
 from ..ir.reference import FLAG_OUT_OF_DOMAIN, normalize, out_of_domain
 from ..model.deployment import model_operating_point, model_threshold
 from ..model.metrics import MetricError, average_precision, balanced_accuracy, roc_auc
-from ..workers import worker_pool
+from ..data.workers import worker_pool
 from .assemble import count_ops
 from .fit import EdgeFit, Unit
 from .ladder import EdgeLadder, build_ladders

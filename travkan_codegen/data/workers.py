@@ -16,7 +16,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Callable
 
-from .errors import InputError, Spelling, check_count, spelling, use_spelling
+from ..errors import InputError, Spelling, check_count, spelling, use_spelling
 
 PARENT_POLL_S = 0.5
 
