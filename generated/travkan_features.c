@@ -1335,6 +1335,24 @@ static void travkan_feat_sink_init(travkan_feat_sink *sk)
     sk->n_out_of_domain = 0u;
 }
 
+/* Feature k's normalised value: the model's z, as its own normalisation computes it. */
+static double travkan_feat_z_f64(double x, size_t k)
+{
+    double z = (x - travkan_feat_norm_mean_f64[k]) * travkan_feat_norm_inv_std_f64[k];
+    z = z > travkan_feat_norm_clip_f64 ? travkan_feat_norm_clip_f64 : z;
+    return z < -travkan_feat_norm_clip_f64 ? -travkan_feat_norm_clip_f64 : z;
+}
+
+void travkan_features_normalize_f64(double *x, size_t n)
+{
+    size_t r, k;
+    for (r = 0; r < n; ++r) {
+        for (k = 0; k < 29u; ++k) {
+            x[r * 29u + k] = travkan_feat_z_f64(x[r * 29u + k], k);
+        }
+    }
+}
+
 /* 1 if some feature of the cell x [29] (normalised already under TRAVKAN_FEATURES_CLASSIFY_NORMALIZE)
  * lies outside the model's domain. */
 static int travkan_feat_out_of_domain_f64(const double *x)
@@ -1344,9 +1362,7 @@ static int travkan_feat_out_of_domain_f64(const double *x)
 #ifdef TRAVKAN_FEATURES_CLASSIFY_NORMALIZE
         const double z = x[k];
 #else
-        double z = (x[k] - travkan_feat_norm_mean_f64[k]) * travkan_feat_norm_inv_std_f64[k];
-        z = z > travkan_feat_norm_clip_f64 ? travkan_feat_norm_clip_f64 : z;
-        z = z < -travkan_feat_norm_clip_f64 ? -travkan_feat_norm_clip_f64 : z;
+        const double z = travkan_feat_z_f64(x[k], k);
 #endif
         if (!(z >= travkan_feat_dom_lo_f64[k] && z <= travkan_feat_dom_hi_f64[k])) {
             return 1;
@@ -1412,6 +1428,24 @@ static void travkan_feat_put_f64(travkan_feat_sink *sk, uint32_t c, const double
     }
 }
 
+/* Feature k's normalised value: the model's z, as its own normalisation computes it. */
+static float travkan_feat_z_f32(float x, size_t k)
+{
+    float z = (x - travkan_feat_norm_mean_f32[k]) * travkan_feat_norm_inv_std_f32[k];
+    z = z > travkan_feat_norm_clip_f32 ? travkan_feat_norm_clip_f32 : z;
+    return z < -travkan_feat_norm_clip_f32 ? -travkan_feat_norm_clip_f32 : z;
+}
+
+void travkan_features_normalize_f32(float *x, size_t n)
+{
+    size_t r, k;
+    for (r = 0; r < n; ++r) {
+        for (k = 0; k < 29u; ++k) {
+            x[r * 29u + k] = travkan_feat_z_f32(x[r * 29u + k], k);
+        }
+    }
+}
+
 /* 1 if some feature of the cell x [29] (normalised already under TRAVKAN_FEATURES_CLASSIFY_NORMALIZE)
  * lies outside the model's domain. */
 static int travkan_feat_out_of_domain_f32(const float *x)
@@ -1421,9 +1455,7 @@ static int travkan_feat_out_of_domain_f32(const float *x)
 #ifdef TRAVKAN_FEATURES_CLASSIFY_NORMALIZE
         const float z = x[k];
 #else
-        float z = (x[k] - travkan_feat_norm_mean_f32[k]) * travkan_feat_norm_inv_std_f32[k];
-        z = z > travkan_feat_norm_clip_f32 ? travkan_feat_norm_clip_f32 : z;
-        z = z < -travkan_feat_norm_clip_f32 ? -travkan_feat_norm_clip_f32 : z;
+        const float z = travkan_feat_z_f32(x[k], k);
 #endif
         if (!(z >= travkan_feat_dom_lo_f32[k] && z <= travkan_feat_dom_hi_f32[k])) {
             return 1;
@@ -2099,32 +2131,6 @@ int travkan_features_f64(const double *TRAVKAN_FEATURES_RESTRICT points, size_t 
     travkan_feat_sink_init(&sink);
     sink.dense = features;
     return travkan_feat_run_f64(points, n_points, ws, ws_bytes, TRAVKAN_FEATURES_WORKSPACE_BYTES(n_points), &sink, valid, stats);
-}
-
-void travkan_features_normalize_f64(double *x, size_t n)
-{
-    size_t r, k;
-    for (r = 0; r < n; ++r) {
-        for (k = 0; k < 29u; ++k) {
-            double z = (x[r * 29u + k] - travkan_feat_norm_mean_f64[k]) * travkan_feat_norm_inv_std_f64[k];
-            z = z > travkan_feat_norm_clip_f64 ? travkan_feat_norm_clip_f64 : z;
-            z = z < -travkan_feat_norm_clip_f64 ? -travkan_feat_norm_clip_f64 : z;
-            x[r * 29u + k] = z;
-        }
-    }
-}
-
-void travkan_features_normalize_f32(float *x, size_t n)
-{
-    size_t r, k;
-    for (r = 0; r < n; ++r) {
-        for (k = 0; k < 29u; ++k) {
-            float z = (x[r * 29u + k] - travkan_feat_norm_mean_f32[k]) * travkan_feat_norm_inv_std_f32[k];
-            z = z > travkan_feat_norm_clip_f32 ? travkan_feat_norm_clip_f32 : z;
-            z = z < -travkan_feat_norm_clip_f32 ? -travkan_feat_norm_clip_f32 : z;
-            x[r * 29u + k] = z;
-        }
-    }
 }
 
 int travkan_features_classify_scan(const float *TRAVKAN_FEATURES_RESTRICT points, size_t n_points,

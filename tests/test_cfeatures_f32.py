@@ -28,11 +28,15 @@ GRID = PolarGrid()
 MODELS = ("travkan_lite", "travkan_spline")
 
 
+def model_sources() -> dict[str, str]:
+    """The committed default Lite's and spline's C, to compile beside an extractor."""
+    return {f"{m}{ext}": (GENERATED / f"{m}{ext}").read_text() for m in MODELS for ext in (".c", ".h")}
+
+
 @pytest.fixture(scope="module")
 def c32():
     """The default extractor with the committed default Lite and spline compiled beside it."""
-    sources = {f"{m}{ext}": (GENERATED / f"{m}{ext}").read_text() for m in MODELS for ext in (".c", ".h")}
-    return build("tkf32", GRID, F.DEFAULT_FEATURE_SET, model_sources=sources,
+    return build("tkf32", GRID, F.DEFAULT_FEATURE_SET, model_sources=model_sources(),
                  model_functions=tuple(f"{m}_f32_batch" for m in MODELS))
 
 
@@ -299,8 +303,7 @@ def test_classify_scan_counts_out_of_domain_cells_and_reports_them_unknown(c32):
     np.testing.assert_array_equal(valid, r.valid)
     assert rc & 4 and st["n_out_of_domain"] == outside.sum()
     assert (prob[outside] == 0).all() and (prob[valid & ~outside] > 0).all()
-    sources = {f"{m}{ext}": (GENERATED / f"{m}{ext}").read_text() for m in MODELS for ext in (".c", ".h")}
-    decide = build("tkdecide", GRID, None, lite, model_sources=sources,
+    decide = build("tkdecide", GRID, None, lite, model_sources=model_sources(),
                    model_functions=("travkan_lite_f32_batch",), defines=("TKDECIDE_FEATURES_OOD_UNKNOWN=0",))
     rc0, prob0, _, st0 = decide.classify(raw, "travkan_lite_f32_batch")
     assert rc0 == rc and st0["n_out_of_domain"] == st["n_out_of_domain"]

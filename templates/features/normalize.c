@@ -10,15 +10,20 @@
 extern const fp_real tk_feat_norm_mean_fp[GEN_DIM], tk_feat_norm_inv_std_fp[GEN_DIM], tk_feat_norm_clip_fp;
 void tk_features_normalize_fp(fp_real *x, size_t n);
 /* ---- copied into the generated file from here on ---- */
+/* Feature k's normalised value: the model's z, as its own normalisation computes it. */
+static fp_real tk_feat_z_fp(fp_real x, size_t k)
+{
+    fp_real z = (x - tk_feat_norm_mean_fp[k]) * tk_feat_norm_inv_std_fp[k];
+    z = z > tk_feat_norm_clip_fp ? tk_feat_norm_clip_fp : z;
+    return z < -tk_feat_norm_clip_fp ? -tk_feat_norm_clip_fp : z;
+}
+
 void tk_features_normalize_fp(fp_real *x, size_t n)
 {
     size_t r, k;
     for (r = 0; r < n; ++r) {
         for (k = 0; k < GEN_DIM_U; ++k) {
-            fp_real z = (x[r * GEN_DIM_U + k] - tk_feat_norm_mean_fp[k]) * tk_feat_norm_inv_std_fp[k];
-            z = z > tk_feat_norm_clip_fp ? tk_feat_norm_clip_fp : z;
-            z = z < -tk_feat_norm_clip_fp ? -tk_feat_norm_clip_fp : z;
-            x[r * GEN_DIM_U + k] = z;
+            x[r * GEN_DIM_U + k] = tk_feat_z_fp(x[r * GEN_DIM_U + k], k);
         }
     }
 }
